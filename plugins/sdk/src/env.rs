@@ -1,0 +1,279 @@
+//! The safe environment trait and the `extern "C"` thunks that expose it.
+
+use crate::abi::*;
+use crate::buffers::write_to;
+use crate::error::{Error, Result, expect_len};
+use crate::export::{guarded, parse_json_arg, write_error};
+use crate::spec::EnvSpec;
+use serde_json::Value;
+
+/// The outcome of one step (the observation goes to the caller's buffer).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Step {
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+    /// Extra information as a JSON object; `None` sends nothing (cheapest).
+    pub info: Option<Value>,
+}
+
+/// An environment, implemented by a plugin author. Slice arguments already have the sizes the
+/// spec promises: the thunks check them and answer `INVALID_ARGUMENT` otherwise.
+pub trait Env: Send + 'static {
+    /// Called once, when the instance is created; the thunks cache it.
+    fn spec(&self) -> EnvSpec;
+    /// Starts an episode from `seed`; fills `obs`; returns an info object.
+    fn reset(&mut self, seed: u64, options: &Value, obs: &mut [f32]) -> Result<Value>;
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step>;
+    fn set_goal(&mut self, goal: &[f32]) -> Result<()>;
+    fn goal(&self, out: &mut [f32]) -> Result<()>;
+    /// Opaque bytes such that `set_state` of them makes later steps bit-identical.
+    fn state(&self) -> Result<Vec<u8>> {
+        Err(Error::unsupported("this env has no simulator state access"))
+    }
+    fn set_state(&mut self, _state: &[u8]) -> Result<()> {
+        Err(Error::unsupported("this env has no simulator state access"))
+    }
+    /// At most `rows` lines of at most `cols` characters.
+    fn render_text(&self, _cols: u32, _rows: u32, _overlay: &[AugurOverlayPoint]) -> Result<String> {
+        Err(Error::unsupported("this env has no text rendering"))
+    }
+}
+
+/// One env id a plugin offers and how to build it from its JSON config.
+#[derive(Clone, Copy)]
+pub struct EnvRegistration {
+    pub id: &'static str,
+    /// Empty: the plugin's version.
+    pub version: &'static str,
+    pub description: &'static str,
+    /// Called with the requested id and the config object (`{}` when none was given).
+    pub create: fn(id: &str, config: &Value) -> Result<Box<dyn Env>>,
+}
+
+impl EnvRegistration {
+    pub const fn new(id: &'static str, description: &'static str, create: fn(&str, &Value) -> Result<Box<dyn Env>>) -> Self {
+        Self { id, version: "", description, create }
+    }
+}
+
+/// What an SDK env instance pointer points to.
+pub(crate) struct EnvCell {
+    env: Box<dyn Env>,
+    spec: EnvSpec,
+    spec_json: String,
+    pub(crate) poisoned: bool,
+}
+
+impl crate::export::Poison for EnvCell {
+    fn poisoned(&mut self) -> &mut bool {
+        &mut self.poisoned
+    }
+}
+
+pub(crate) unsafe extern "C" fn create(
+    factory: *const AugurEnvFactory,
+    config: AugurStr,
+    instance_out: *mut AugurInstance,
+    vtable_out: *mut *const AugurEnvVtable,
+    error: *const AugurWriter,
+) -> AugurStatus {
+    crate::export::guarded_free(error, || {
+        let reg = unsafe { factory.as_ref() }
+            .and_then(|f| unsafe { (f.user_data as *const EnvRegistration).as_ref() })
+            .ok_or_else(|| Error::invalid("null factory"))?;
+        if instance_out.is_null() || vtable_out.is_null() {
+            return Err(Error::invalid("null out pointer"));
+        }
+        let config = parse_json_arg("config", config)?;
+        let env = (reg.create)(reg.id, &config)?;
+        let spec = env.spec();
+        spec.check().map_err(|e| Error::failed(format!("env '{}' produced a bad spec: {e}", reg.id)))?;
+        let spec_json = serde_json::to_string(&spec)?;
+        let cell = Box::new(EnvCell { env, spec, spec_json, poisoned: false });
+        unsafe {
+            *instance_out = Box::into_raw(cell).cast();
+            *vtable_out = &VTABLE;
+        }
+        Ok(())
+    })
+}
+
+pub(crate) static VTABLE: AugurEnvVtable = AugurEnvVtable {
+    struct_size: struct_size_of::<AugurEnvVtable>(),
+    destroy,
+    spec,
+    reset,
+    step,
+    step_batch,
+    set_goal,
+    get_goal,
+    get_state,
+    set_state,
+    render_text,
+};
+
+unsafe extern "C" fn destroy(env: AugurInstance) {
+    if !env.is_null() {
+        // Dropping may run plugin code that panics; never let it unwind into the host.
+        let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(unsafe { Box::from_raw(env as *mut EnvCell) })));
+    }
+}
+
+unsafe extern "C" fn spec(env: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus {
+    unsafe { guarded(env, error, |c: &mut EnvCell| Ok(write_to(out, c.spec_json.as_bytes()))) }
+}
+
+unsafe extern "C" fn reset(
+    env: AugurInstance,
+    seed: u64,
+    options: AugurStr,
+    obs_out: AugurF32Mut,
+    info: *const AugurWriter,
+    error: *const AugurWriter,
+) -> AugurStatus {
+    unsafe {
+        guarded(env, error, |c: &mut EnvCell| {
+            expect_len("observation buffer", obs_out.len, c.spec.observation.dim)?;
+            let options = parse_json_arg("options", options)?;
+            let info_value = c.env.reset(seed, &options, obs_out.as_mut_slice())?;
+            write_to(info, serde_json::to_string(&info_value)?.as_bytes());
+            Ok(())
+        })
+    }
+}
+
+fn step_one(c: &mut EnvCell, action: &[f32], obs: &mut [f32]) -> Result<Step> {
+    expect_len("action", action.len(), c.spec.action.dim)?;
+    expect_len("observation buffer", obs.len(), c.spec.observation.dim)?;
+    if let Some(i) = action.iter().position(|a| !a.is_finite()) {
+        return Err(Error::invalid(format!("action[{i}] is {}", action[i])));
+    }
+    c.env.step(action, obs)
+}
+
+unsafe extern "C" fn step(
+    env: AugurInstance,
+    action: AugurF32View,
+    obs_out: AugurF32Mut,
+    result: *mut AugurStepResult,
+    info: *const AugurWriter,
+    error: *const AugurWriter,
+) -> AugurStatus {
+    unsafe {
+        guarded(env, error, |c: &mut EnvCell| {
+            let result = result.as_mut().ok_or_else(|| Error::invalid("null result pointer"))?;
+            let s = step_one(c, action.as_slice(), obs_out.as_mut_slice())?;
+            *result = AugurStepResult { reward: s.reward, terminated: s.terminated as u8, truncated: s.truncated as u8 };
+            if let Some(v) = s.info {
+                write_to(info, serde_json::to_string(&v)?.as_bytes());
+            }
+            Ok(())
+        })
+    }
+}
+
+unsafe extern "C" fn step_batch(
+    envs: *const AugurInstance,
+    count: usize,
+    actions: AugurF32View,
+    obs_out: AugurF32Mut,
+    results: *mut AugurStepResult,
+    error: *const AugurWriter,
+) -> AugurStatus {
+    if count == 0 {
+        return AugurStatus::OK;
+    }
+    if envs.is_null() || results.is_null() {
+        unsafe { write_error(error, "null instance or result array") };
+        return AugurStatus::INVALID_ARGUMENT;
+    }
+    let envs = unsafe { core::slice::from_raw_parts(envs, count) };
+    let (actions, obs) = unsafe { (actions.as_slice(), obs_out.as_mut_slice()) };
+    let results = unsafe { core::slice::from_raw_parts_mut(results, count) };
+    let (mut a_off, mut o_off) = (0usize, 0usize);
+    for (i, &env) in envs.iter().enumerate() {
+        let status = unsafe {
+            guarded(env, error, |c: &mut EnvCell| {
+                let (ad, od) = (c.spec.action.dim, c.spec.observation.dim);
+                if a_off + ad > actions.len() || o_off + od > obs.len() {
+                    return Err(Error::invalid(format!(
+                        "batch of {count}: actions has {} values and obs buffer {}, too few for instance {i}",
+                        actions.len(),
+                        obs.len()
+                    )));
+                }
+                let s = step_one(c, &actions[a_off..a_off + ad], &mut obs[o_off..o_off + od])
+                    .map_err(|e| Error::failed(format!("instance {i}: {e}")))?;
+                results[i] = AugurStepResult { reward: s.reward, terminated: s.terminated as u8, truncated: s.truncated as u8 };
+                a_off += ad;
+                o_off += od;
+                Ok(())
+            })
+        };
+        if status != AugurStatus::OK {
+            return status;
+        }
+    }
+    if a_off != actions.len() || o_off != obs.len() {
+        unsafe { write_error(error, &format!("batch of {count}: actions has {} values (used {a_off}), obs buffer {} (used {o_off})", actions.len(), obs.len())) };
+        return AugurStatus::INVALID_ARGUMENT;
+    }
+    AugurStatus::OK
+}
+
+unsafe extern "C" fn set_goal(env: AugurInstance, goal: AugurF32View, error: *const AugurWriter) -> AugurStatus {
+    unsafe {
+        guarded(env, error, |c: &mut EnvCell| {
+            let g = goal.as_slice();
+            expect_len("goal", g.len(), c.spec.goal.dim)?;
+            c.env.set_goal(g)
+        })
+    }
+}
+
+unsafe extern "C" fn get_goal(env: AugurInstance, goal_out: AugurF32Mut, error: *const AugurWriter) -> AugurStatus {
+    unsafe {
+        guarded(env, error, |c: &mut EnvCell| {
+            expect_len("goal buffer", goal_out.len, c.spec.goal.dim)?;
+            c.env.goal(goal_out.as_mut_slice())
+        })
+    }
+}
+
+unsafe extern "C" fn get_state(env: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus {
+    unsafe {
+        guarded(env, error, |c: &mut EnvCell| {
+            let bytes = c.env.state()?;
+            write_to(out, &bytes);
+            Ok(())
+        })
+    }
+}
+
+unsafe extern "C" fn set_state(env: AugurInstance, state: AugurBytes, error: *const AugurWriter) -> AugurStatus {
+    unsafe { guarded(env, error, |c: &mut EnvCell| c.env.set_state(state.as_slice())) }
+}
+
+unsafe extern "C" fn render_text(
+    env: AugurInstance,
+    cols: u32,
+    rows: u32,
+    overlay: *const AugurOverlayPoint,
+    overlay_len: usize,
+    out: *const AugurWriter,
+    error: *const AugurWriter,
+) -> AugurStatus {
+    unsafe {
+        guarded(env, error, |c: &mut EnvCell| {
+            let points: &[AugurOverlayPoint] = if overlay_len == 0 || overlay.is_null() {
+                &[]
+            } else {
+                core::slice::from_raw_parts(overlay, overlay_len)
+            };
+            let text = c.env.render_text(cols, rows, points)?;
+            write_to(out, text.as_bytes());
+            Ok(())
+        })
+    }
+}

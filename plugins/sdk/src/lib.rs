@@ -1,0 +1,29 @@
+//! augur's plugin interface.
+//!
+//! - [`abi`]: the raw, versioned C ABI (`include/augur_plugin.h` is its C twin).
+//! - [`spec`]: the JSON documents that cross it (env spec, model description).
+//! - [`Env`], [`Model`] and [`export_plugin!`]: the safe side for Rust plugin authors; the macro
+//!   generates the `extern "C"` thunks, which catch panics and poison the instance.
+//! - [`buffers`]: host-owned writers/readers/sinks, shared by the host and the thunks.
+//! - [`Rng`]: a small seeded generator whose state serialises, for deterministic envs.
+
+pub mod abi;
+pub mod buffers;
+mod error;
+mod env;
+mod export;
+mod model;
+mod rng;
+pub mod spec;
+mod tensor;
+
+pub use env::{Env, EnvRegistration, Step};
+pub use error::{Error, Result};
+pub use export::{Plugin, __entry_impl};
+pub use model::{Model, ModelRegistration};
+pub use rng::Rng;
+pub use spec::{BoxSpace, Dim, EnvSpec, FieldSpec, ModelDescription, PhaseSpec, SuccessMetric};
+pub use tensor::{Batch, Tensor, TensorData, TensorRef, named_views};
+
+/// Re-exported so plugin crates need no direct serde_json dependency.
+pub use serde_json;

@@ -1,0 +1,178 @@
+//! The JSON documents that cross the ABI: what an env is ([`EnvSpec`]) and what a model needs
+//! ([`ModelDescription`]). Plugins in any language write these; the host parses and checks them.
+
+use serde::{Deserialize, Serialize};
+
+/// A box of `dim` reals. `low`/`high` are empty (unbounded) or have `dim` entries; `null` entries
+/// are unbounded on that side (JSON has no infinity).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BoxSpace {
+    pub dim: usize,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub low: Vec<Option<f32>>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub high: Vec<Option<f32>>,
+}
+
+impl BoxSpace {
+    pub fn unbounded(dim: usize) -> Self {
+        Self { dim, low: vec![], high: vec![] }
+    }
+
+    pub fn uniform(dim: usize, low: f32, high: f32) -> Self {
+        Self { dim, low: vec![Some(low); dim], high: vec![Some(high); dim] }
+    }
+
+    pub fn low(&self, i: usize) -> f32 {
+        self.low.get(i).copied().flatten().unwrap_or(f32::NEG_INFINITY)
+    }
+
+    pub fn high(&self, i: usize) -> f32 {
+        self.high.get(i).copied().flatten().unwrap_or(f32::INFINITY)
+    }
+
+    pub fn contains(&self, x: &[f32]) -> bool {
+        x.len() == self.dim && x.iter().enumerate().all(|(i, &v)| v >= self.low(i) && v <= self.high(i))
+    }
+
+    /// Names what is inconsistent, e.g. `"low has 3 entries for dim 2"`.
+    pub fn check(&self) -> Result<(), String> {
+        for (name, b) in [("low", &self.low), ("high", &self.high)] {
+            if !b.is_empty() && b.len() != self.dim {
+                return Err(format!("{name} has {} entries for dim {}", b.len(), self.dim));
+            }
+        }
+        for i in 0..self.dim {
+            if self.low(i) > self.high(i) {
+                return Err(format!("low[{i}] = {} is above high[{i}] = {}", self.low(i), self.high(i)));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How an env judges an episode and scores it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SuccessMetric {
+    /// `goal_distance` (success within `threshold` of the goal), `tasks_completed`, or `return`.
+    pub kind: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threshold: Option<f64>,
+    /// How the normalised score is computed, in words (e.g. "success rate × 100").
+    #[serde(default)]
+    pub score: String,
+}
+
+/// Everything the host needs to know about an env instance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EnvSpec {
+    pub id: String,
+    pub observation: BoxSpace,
+    pub action: BoxSpace,
+    pub goal: BoxSpace,
+    /// Episode limit (truncation).
+    pub max_steps: u32,
+    /// Seconds of simulated time per step.
+    pub dt: f64,
+    pub success: SuccessMetric,
+    /// Observation indices holding the agent's world position (x, y[, z]), for path overlays.
+    #[serde(default)]
+    pub position_indices: Vec<usize>,
+    /// Whether `get_state`/`set_state` are supported.
+    #[serde(default)]
+    pub state: bool,
+    /// Whether `render_text` draws something.
+    #[serde(default)]
+    pub render_text: bool,
+    /// Env-specific facts (maze grid, task list, ...).
+    #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
+    pub extra: serde_json::Value,
+}
+
+impl EnvSpec {
+    /// Parses and checks a spec JSON; the error names the first problem.
+    pub fn parse(json: &str) -> Result<Self, String> {
+        let spec: Self = serde_json::from_str(json).map_err(|e| format!("spec JSON: {e}"))?;
+        spec.check()?;
+        Ok(spec)
+    }
+
+    pub fn check(&self) -> Result<(), String> {
+        for (name, s) in [("observation", &self.observation), ("action", &self.action), ("goal", &self.goal)] {
+            s.check().map_err(|e| format!("{name} space: {e}"))?;
+        }
+        if self.observation.dim == 0 || self.action.dim == 0 {
+            return Err("observation and action dims must be positive".into());
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(format!("dt must be a positive number, got {}", self.dt));
+        }
+        if let Some(&i) = self.position_indices.iter().find(|&&i| i >= self.observation.dim) {
+            return Err(format!("position index {i} is outside the observation (dim {})", self.observation.dim));
+        }
+        Ok(())
+    }
+}
+
+/// A dimension in a field's shape: a number, or a symbol such as `"B"` (batch) or `"k"`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Dim {
+    Fixed(i64),
+    Symbol(String),
+}
+
+/// A named tensor a model consumes or produces.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FieldSpec {
+    pub name: String,
+    /// `f32`, `i64` or `bool`.
+    pub dtype: String,
+    pub shape: Vec<Dim>,
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
+}
+
+impl FieldSpec {
+    pub fn f32(name: &str, shape: &[Dim], description: &str) -> Self {
+        Self { name: name.into(), dtype: "f32".into(), shape: shape.to_vec(), description: description.into() }
+    }
+}
+
+/// One training phase (e.g. PCDT's `autoencoder`, then `policy`) and the batch it needs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PhaseSpec {
+    pub name: String,
+    pub fields: Vec<FieldSpec>,
+}
+
+/// What `describe` returns.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelDescription {
+    pub id: String,
+    /// Phases in training order.
+    pub phases: Vec<PhaseSpec>,
+    /// Fields `act` and `predict` read (leading dim = number of contexts).
+    pub context: Vec<FieldSpec>,
+    /// Tensors `predict` returns.
+    #[serde(default)]
+    pub predictions: Vec<FieldSpec>,
+    pub observation_dim: usize,
+    pub action_dim: usize,
+    /// Resolved hyperparameters.
+    #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
+    pub config: serde_json::Value,
+}
+
+impl ModelDescription {
+    pub fn parse(json: &str) -> Result<Self, String> {
+        let d: Self = serde_json::from_str(json).map_err(|e| format!("description JSON: {e}"))?;
+        if d.phases.is_empty() {
+            return Err("a model needs at least one training phase".into());
+        }
+        if d.action_dim == 0 {
+            return Err("action_dim must be positive".into());
+        }
+        Ok(d)
+    }
+}
