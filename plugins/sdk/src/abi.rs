@@ -2,10 +2,13 @@
 //! pointers and pointer+length views only. `include/augur_plugin.h` is the same ABI for C authors;
 //! `tests/c_header.rs` (host) checks that the two agree by building a C plugin and loading it.
 //!
-//! Rules (see shared/reference/anchors.md §1.5, §1.7):
+//! Rules (after the project reference `../shared/reference/anchors.md` §1.5, §1.7):
 //! - **Versioning.** The host refuses a plugin whose `abi_major` differs from its own. Minor
 //!   versions only append fields: every struct that can grow starts with `struct_size`, and a
-//!   reader never touches a field past `struct_size`.
+//!   reader never touches a field past `struct_size` (a host reading an older plugin's vtable
+//!   treats appended function pointers beyond its `struct_size` as absent).
+//! - **No null function pointers.** C authors fill every vtable entry; a function they do not
+//!   support returns `UNSUPPORTED`.
 //! - **Memory.** The host allocates every output buffer. Strings, JSON and byte streams leave the
 //!   plugin through [`AugurWriter`] callbacks, which copy. Whatever a plugin allocates (instances)
 //!   it frees in its own `destroy`.
@@ -249,9 +252,11 @@ pub struct AugurEnvVtable {
         info: *const AugurWriter,
         error: *const AugurWriter,
     ) -> AugurStatus,
-    /// [instance] Steps `count` instances of this same vtable at once (e.g. in parallel):
-    /// `envs[i]` takes `actions[i*act_dim..]`, writes `obs_out[i*obs_dim..]` and `results[i]`.
-    /// No info JSON. On error no instance is left half-stepped unless the message says which.
+    /// [each instance; all distinct] Steps `count` distinct instances of this same vtable at
+    /// once (e.g. in parallel): `envs[i]` takes `actions[i*act_dim..]`, writes
+    /// `obs_out[i*obs_dim..]` and `results[i]`. No info JSON. Sizes are checked before any
+    /// instance steps; an error while stepping instance i leaves instances before i stepped
+    /// (the message names i).
     pub step_batch: unsafe extern "C" fn(
         envs: *const AugurInstance,
         count: usize,

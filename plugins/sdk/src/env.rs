@@ -191,18 +191,27 @@ unsafe extern "C" fn step_batch(
     let envs = unsafe { core::slice::from_raw_parts(envs, count) };
     let (actions, obs) = unsafe { (actions.as_slice(), obs_out.as_mut_slice()) };
     let results = unsafe { core::slice::from_raw_parts_mut(results, count) };
+    // Check every size before stepping anything, so a size error leaves no instance advanced.
+    let (mut a_need, mut o_need) = (0usize, 0usize);
+    for (i, &env) in envs.iter().enumerate() {
+        let Some(cell) = (unsafe { (env as *const EnvCell).as_ref() }) else {
+            unsafe { write_error(error, &format!("instance {i} of the batch is null")) };
+            return AugurStatus::INVALID_ARGUMENT;
+        };
+        a_need += cell.spec.action.dim;
+        o_need += cell.spec.observation.dim;
+    }
+    if a_need != actions.len() || o_need != obs.len() {
+        unsafe {
+            write_error(error, &format!("batch of {count}: need {a_need} action values and an observation buffer of {o_need}; got {} and {}", actions.len(), obs.len()))
+        };
+        return AugurStatus::INVALID_ARGUMENT;
+    }
     let (mut a_off, mut o_off) = (0usize, 0usize);
     for (i, &env) in envs.iter().enumerate() {
         let status = unsafe {
             guarded(env, error, |c: &mut EnvCell| {
                 let (ad, od) = (c.spec.action.dim, c.spec.observation.dim);
-                if a_off + ad > actions.len() || o_off + od > obs.len() {
-                    return Err(Error::invalid(format!(
-                        "batch of {count}: actions has {} values and obs buffer {}, too few for instance {i}",
-                        actions.len(),
-                        obs.len()
-                    )));
-                }
                 let s = step_one(c, &actions[a_off..a_off + ad], &mut obs[o_off..o_off + od])
                     .map_err(|e| Error::failed(format!("instance {i}: {e}")))?;
                 results[i] = AugurStepResult { reward: s.reward, terminated: s.terminated as u8, truncated: s.truncated as u8 };
@@ -214,10 +223,6 @@ unsafe extern "C" fn step_batch(
         if status != AugurStatus::OK {
             return status;
         }
-    }
-    if a_off != actions.len() || o_off != obs.len() {
-        unsafe { write_error(error, &format!("batch of {count}: actions has {} values (used {a_off}), obs buffer {} (used {o_off})", actions.len(), obs.len())) };
-        return AugurStatus::INVALID_ARGUMENT;
     }
     AugurStatus::OK
 }

@@ -1,0 +1,8 @@
+//! augur's host application.
+//!
+//! - [`plugin_host`]: loading plugins through the C ABI, safe handles to env and model
+//!   instances, and the conformance validator.
+//! - [`cli`]: the `augur` command line.
+
+pub mod cli;
+pub mod plugin_host;

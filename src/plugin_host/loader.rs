@@ -1,0 +1,213 @@
+//! Loads one plugin file: dlopen (leaked, never closed — anchors.md §1.5), the entry symbol,
+//! the ABI version gate, and a checked copy of the descriptor.
+
+use augur_plugin::abi::*;
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Why a file could not be loaded as a plugin. The message always names the file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LoadError {
+    NotFound { path: PathBuf },
+    NotASharedLibrary { path: PathBuf, reason: String },
+    MissingEntry { path: PathBuf },
+    EntryFailed { path: PathBuf },
+    AbiMajorMismatch { path: PathBuf, plugin: (u16, u16), host: (u16, u16) },
+    Malformed { path: PathBuf, reason: String },
+}
+
+impl fmt::Display for LoadError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NotFound { path } => write!(f, "{}: no such file", path.display()),
+            Self::NotASharedLibrary { path, reason } => {
+                write!(f, "{}: not a loadable shared library ({reason})", path.display())
+            }
+            Self::MissingEntry { path } => write!(
+                f,
+                "{}: not an augur plugin: it does not export the entry symbol `{AUGUR_ENTRY_SYMBOL}`",
+                path.display()
+            ),
+            Self::EntryFailed { path } => {
+                write!(f, "{}: `{AUGUR_ENTRY_SYMBOL}` returned no descriptor (the plugin failed to initialise)", path.display())
+            }
+            Self::AbiMajorMismatch { path, plugin, host } => write!(
+                f,
+                "{}: plugin ABI {}.{} is incompatible with this augur's plugin ABI {}.{} (major versions differ); \
+                 rebuild the plugin against augur-plugin {}.x",
+                path.display(),
+                plugin.0,
+                plugin.1,
+                host.0,
+                host.1,
+                host.0
+            ),
+            Self::Malformed { path, reason } => write!(f, "{}: malformed plugin descriptor: {reason}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for LoadError {}
+
+/// A loaded plugin file and what it offers.
+#[derive(Debug)]
+pub struct PluginLibrary {
+    pub path: PathBuf,
+    pub name: String,
+    pub version: String,
+    pub abi: (u16, u16),
+    pub envs: Vec<EnvFactory>,
+    pub models: Vec<ModelFactory>,
+}
+
+/// An env factory of a loaded plugin.
+#[derive(Clone, Debug)]
+pub struct EnvFactory {
+    pub id: String,
+    pub version: String,
+    pub description: String,
+    pub path: Arc<PathBuf>,
+    pub(crate) raw: FactoryPtr<AugurEnvFactory>,
+}
+
+/// A model factory of a loaded plugin.
+#[derive(Clone, Debug)]
+pub struct ModelFactory {
+    pub id: String,
+    pub version: String,
+    pub description: String,
+    pub path: Arc<PathBuf>,
+    pub(crate) raw: FactoryPtr<AugurModelFactory>,
+}
+
+/// A pointer into a plugin's `'static` factory table.
+#[derive(Clone, Copy)]
+pub(crate) struct FactoryPtr<T>(pub(crate) *const T);
+
+impl<T> fmt::Debug for FactoryPtr<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "FactoryPtr({:p})", self.0)
+    }
+}
+
+// Plugins are never unloaded, factory tables are immutable, and `create` is [thread-safe].
+unsafe impl<T> Send for FactoryPtr<T> {}
+unsafe impl<T> Sync for FactoryPtr<T> {}
+
+impl<T> FactoryPtr<T> {
+    pub(crate) fn get(&self) -> &'static T {
+        unsafe { &*self.0 }
+    }
+}
+
+/// The size of the v1.0 descriptor: plugins of any 1.x minor have at least these fields.
+const DESCRIPTOR_V1_0_SIZE: usize = core::mem::offset_of!(AugurPluginDescriptor, model_factory_count) + core::mem::size_of::<usize>();
+const ENV_FACTORY_V1_0_SIZE: usize = core::mem::size_of::<AugurEnvFactory>();
+const MODEL_FACTORY_V1_0_SIZE: usize = core::mem::size_of::<AugurModelFactory>();
+
+fn read_str(path: &Path, what: &str, s: AugurStr) -> Result<String, LoadError> {
+    if s.ptr.is_null() && s.len > 0 {
+        return Err(LoadError::Malformed { path: path.into(), reason: format!("{what} is a null pointer with length {}", s.len) });
+    }
+    String::from_utf8(unsafe { s.as_bytes() }.to_vec())
+        .map_err(|_| LoadError::Malformed { path: path.into(), reason: format!("{what} is not UTF-8") })
+}
+
+/// Reads `count` factories laid out `stride` bytes apart (newer minors append fields, so the
+/// plugin's `struct_size` is the stride), checking each.
+unsafe fn factory_table<T>(
+    path: &Path,
+    kind: &str,
+    base: *const T,
+    count: usize,
+    min_size: usize,
+    size_of: impl Fn(&T) -> u32,
+) -> Result<Vec<*const T>, LoadError> {
+    if count == 0 {
+        return Ok(vec![]);
+    }
+    if base.is_null() {
+        return Err(LoadError::Malformed { path: path.into(), reason: format!("{count} {kind} factories but a null table") });
+    }
+    if count > 10_000 {
+        return Err(LoadError::Malformed { path: path.into(), reason: format!("implausible {kind} factory count {count}") });
+    }
+    let stride = size_of(unsafe { &*base }) as usize;
+    if stride < min_size {
+        return Err(LoadError::Malformed {
+            path: path.into(),
+            reason: format!("{kind} factory struct_size {stride} is below the ABI 1.0 size {min_size}"),
+        });
+    }
+    Ok((0..count).map(|i| unsafe { (base as *const u8).add(i * stride) } as *const T).collect())
+}
+
+/// Loads `path` as a plugin. The library is leaked on success and on failure alike, since it
+/// may already have run code that must not be unloaded.
+pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
+    if !path.is_file() {
+        return Err(LoadError::NotFound { path: path.into() });
+    }
+    // SAFETY: loading runs the library's initialisers; we only load files the user configured
+    // (plugin folders, --plugin), as anchors.md §1.5 requires.
+    let lib = unsafe { libloading::Library::new(path) }
+        .map_err(|e| LoadError::NotASharedLibrary { path: path.into(), reason: e.to_string() })?;
+    let lib: &'static libloading::Library = Box::leak(Box::new(lib));
+    let entry: AugurEntryFn = unsafe { lib.get::<AugurEntryFn>(AUGUR_ENTRY_SYMBOL.as_bytes()) }
+        .map(|s| *s)
+        .map_err(|_| LoadError::MissingEntry { path: path.into() })?;
+    let desc = unsafe { entry() };
+    if desc.is_null() {
+        return Err(LoadError::EntryFailed { path: path.into() });
+    }
+    // The first three fields are at fixed offsets in every version: read them before anything.
+    let (major, minor, size) = unsafe { ((*desc).abi_major, (*desc).abi_minor, (*desc).struct_size as usize) };
+    let host = (AUGUR_ABI_MAJOR, AUGUR_ABI_MINOR);
+    if major != AUGUR_ABI_MAJOR {
+        return Err(LoadError::AbiMajorMismatch { path: path.into(), plugin: (major, minor), host });
+    }
+    if size < DESCRIPTOR_V1_0_SIZE {
+        return Err(LoadError::Malformed {
+            path: path.into(),
+            reason: format!("descriptor struct_size {size} is below the ABI 1.0 size {DESCRIPTOR_V1_0_SIZE}"),
+        });
+    }
+    let d = unsafe { &*desc };
+    let name = read_str(path, "plugin name", d.name)?;
+    let version = read_str(path, "plugin version", d.version)?;
+    let shared_path = Arc::new(path.to_path_buf());
+
+    let mut envs = Vec::new();
+    for raw in unsafe { factory_table(path, "env", d.env_factories, d.env_factory_count, ENV_FACTORY_V1_0_SIZE, |f| f.struct_size)? } {
+        let f = unsafe { &*raw };
+        envs.push(EnvFactory {
+            id: read_str(path, "env factory id", f.id)?,
+            version: read_str(path, "env factory version", f.version)?,
+            description: read_str(path, "env factory description", f.description)?,
+            path: shared_path.clone(),
+            raw: FactoryPtr(raw),
+        });
+    }
+    let mut models = Vec::new();
+    for raw in unsafe { factory_table(path, "model", d.model_factories, d.model_factory_count, MODEL_FACTORY_V1_0_SIZE, |f| f.struct_size)? } {
+        let f = unsafe { &*raw };
+        models.push(ModelFactory {
+            id: read_str(path, "model factory id", f.id)?,
+            version: read_str(path, "model factory version", f.version)?,
+            description: read_str(path, "model factory description", f.description)?,
+            path: shared_path.clone(),
+            raw: FactoryPtr(raw),
+        });
+    }
+    let mut seen = std::collections::HashSet::new();
+    for id in envs.iter().map(|f| &f.id).chain(models.iter().map(|f| &f.id)) {
+        if id.is_empty() {
+            return Err(LoadError::Malformed { path: path.into(), reason: "a factory has an empty id".into() });
+        }
+        if !seen.insert(id.clone()) {
+            return Err(LoadError::Malformed { path: path.into(), reason: format!("factory id '{id}' appears twice") });
+        }
+    }
+    Ok(PluginLibrary { path: path.into(), name, version, abi: (major, minor), envs, models })
+}

@@ -1,0 +1,16 @@
+//! The plugin host: finds plugin files, loads them through the versioned C ABI (never
+//! unloading them), and wraps their env and model instances in safe handles.
+
+mod call;
+pub mod discovery;
+mod env;
+mod loader;
+mod model;
+mod registry;
+pub mod validate;
+
+pub use call::CallError;
+pub use env::{EnvInstance, StepOutcome, Transition};
+pub use loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, load_plugin};
+pub use model::ModelInstance;
+pub use registry::{Registry, RegistryProblem};

@@ -1,0 +1,119 @@
+//! Every plugin the host knows, by factory id.
+
+use super::discovery;
+use super::loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, load_plugin};
+use std::path::{Path, PathBuf};
+
+/// Something that went wrong while building the registry; shown as a warning, never fatal.
+#[derive(Debug, Clone)]
+pub enum RegistryProblem {
+    Load(LoadError),
+    /// A factory id offered by two files: the first one found wins.
+    DuplicateId { id: String, kept: PathBuf, ignored: PathBuf },
+}
+
+impl std::fmt::Display for RegistryProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Load(e) => e.fmt(f),
+            Self::DuplicateId { id, kept, ignored } => {
+                write!(f, "{}: id '{id}' is already provided by {}; ignored", ignored.display(), kept.display())
+            }
+        }
+    }
+}
+
+/// Loaded plugins and their factories.
+#[derive(Default, Debug)]
+pub struct Registry {
+    pub plugins: Vec<PluginLibrary>,
+    pub problems: Vec<RegistryProblem>,
+}
+
+impl Registry {
+    /// Discovers plugins in the standard folders, then loads `explicit` files (`--plugin`).
+    /// Explicit files that fail are errors; discovered files that fail are problems.
+    pub fn discover(explicit: &[PathBuf]) -> Result<Self, LoadError> {
+        let mut reg = Self::default();
+        for file in explicit {
+            reg.add(load_plugin(file)?);
+        }
+        for file in discovery::find_plugin_files(&discovery::search_dirs()) {
+            if reg.contains_file(&file) {
+                continue;
+            }
+            match load_plugin(&file) {
+                Ok(p) => reg.add(p),
+                Err(e) => reg.problems.push(RegistryProblem::Load(e)),
+            }
+        }
+        Ok(reg)
+    }
+
+    /// Only the given files, no discovery.
+    pub fn from_files(files: &[PathBuf]) -> Result<Self, LoadError> {
+        let mut reg = Self::default();
+        for f in files {
+            reg.add(load_plugin(f)?);
+        }
+        Ok(reg)
+    }
+
+    fn contains_file(&self, file: &Path) -> bool {
+        let key = file.canonicalize().ok();
+        self.plugins.iter().any(|p| p.path == file || (key.is_some() && p.path.canonicalize().ok() == key))
+    }
+
+    /// Adds a plugin, dropping factories whose id is already taken (with a problem recorded).
+    pub fn add(&mut self, mut plugin: PluginLibrary) {
+        let mut problems = Vec::new();
+        let taken = |id: &str, reg: &Registry| reg.find_env(id).map(|f| f.path.to_path_buf()).or_else(|| reg.find_model(id).map(|f| f.path.to_path_buf()));
+        plugin.envs.retain(|f| match taken(&f.id, self) {
+            Some(kept) => {
+                problems.push(RegistryProblem::DuplicateId { id: f.id.clone(), kept, ignored: plugin.path.clone() });
+                false
+            }
+            None => true,
+        });
+        plugin.models.retain(|f| match taken(&f.id, self) {
+            Some(kept) => {
+                problems.push(RegistryProblem::DuplicateId { id: f.id.clone(), kept, ignored: plugin.path.clone() });
+                false
+            }
+            None => true,
+        });
+        self.problems.extend(problems);
+        self.plugins.push(plugin);
+    }
+
+    pub fn envs(&self) -> impl Iterator<Item = &EnvFactory> {
+        self.plugins.iter().flat_map(|p| p.envs.iter())
+    }
+
+    pub fn models(&self) -> impl Iterator<Item = &ModelFactory> {
+        self.plugins.iter().flat_map(|p| p.models.iter())
+    }
+
+    pub fn find_env(&self, id: &str) -> Option<&EnvFactory> {
+        self.envs().find(|f| f.id == id)
+    }
+
+    pub fn find_model(&self, id: &str) -> Option<&ModelFactory> {
+        self.models().find(|f| f.id == id)
+    }
+
+    /// The env factory `id`, or an error listing the ids that exist.
+    pub fn env(&self, id: &str) -> Result<&EnvFactory, String> {
+        self.find_env(id).ok_or_else(|| {
+            let ids: Vec<&str> = self.envs().map(|f| f.id.as_str()).collect();
+            format!("no env plugin provides '{id}' (known envs: {})", if ids.is_empty() { "none".into() } else { ids.join(", ") })
+        })
+    }
+
+    pub fn model(&self, id: &str) -> Result<&ModelFactory, String> {
+        self.find_model(id).ok_or_else(|| {
+            let ids: Vec<&str> = self.models().map(|f| f.id.as_str()).collect();
+            format!("no model plugin provides '{id}' (known models: {})", if ids.is_empty() { "none".into() } else { ids.join(", ") })
+        })
+    }
+}

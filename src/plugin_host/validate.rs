@@ -1,0 +1,444 @@
+//! Conformance checks for plugin factories (after Gymnasium's `check_env` and clap-validator):
+//! each check is run, recorded, and never allowed to take the host down with it.
+
+use super::env::{EnvInstance, StepOutcome};
+use super::loader::{EnvFactory, ModelFactory};
+use super::model::ModelInstance;
+use augur_plugin::Rng;
+use augur_plugin::spec::{Dim, FieldSpec, ModelDescription};
+use augur_plugin::{Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+
+/// The outcome of one check.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", tag = "result", content = "detail")]
+pub enum Outcome {
+    Pass(String),
+    Fail(String),
+    Skip(String),
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Check {
+    pub name: String,
+    pub outcome: Outcome,
+}
+
+/// All checks of one factory.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FactoryReport {
+    /// `env` or `model`.
+    pub kind: String,
+    pub id: String,
+    pub checks: Vec<Check>,
+}
+
+impl FactoryReport {
+    pub fn passed(&self) -> bool {
+        self.checks.iter().all(|c| !matches!(c.outcome, Outcome::Fail(_)))
+    }
+}
+
+struct Recorder {
+    checks: Vec<Check>,
+}
+
+impl Recorder {
+    fn record(&mut self, name: &str, r: Result<String, String>) -> bool {
+        let ok = r.is_ok();
+        let outcome = match r {
+            Ok(d) => Outcome::Pass(d),
+            Err(e) => Outcome::Fail(e),
+        };
+        self.checks.push(Check { name: name.into(), outcome });
+        ok
+    }
+    fn skip(&mut self, name: &str, why: &str) {
+        self.checks.push(Check { name: name.into(), outcome: Outcome::Skip(why.into()) });
+    }
+}
+
+const STEPS: usize = 20;
+
+fn all_finite(xs: &[f32]) -> Result<(), String> {
+    match xs.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(format!("value [{i}] is {}", xs[i])),
+    }
+}
+
+/// Deterministic actions inside the action box (unbounded sides use ±1).
+fn action_sequence(env: &EnvInstance, seed: u64, n: usize) -> Vec<Vec<f32>> {
+    let space = &env.spec().action;
+    let mut rng = Rng::new(seed);
+    (0..n)
+        .map(|_| {
+            (0..space.dim)
+                .map(|i| {
+                    let lo = if space.low(i).is_finite() { space.low(i) } else { -1.0 };
+                    let hi = if space.high(i).is_finite() { space.high(i) } else { 1.0 };
+                    rng.uniform(lo as f64, hi as f64) as f32
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Resets with `seed` and plays `actions`, returning every observation and step outcome.
+fn trajectory(env: &mut EnvInstance, seed: u64, actions: &[Vec<f32>]) -> Result<(Vec<Vec<f32>>, Vec<StepOutcome>), String> {
+    let (first, _) = env.reset(seed, &Value::Null).map_err(|e| e.to_string())?;
+    let mut obs = vec![first];
+    let mut outs = Vec::new();
+    for a in actions {
+        let mut o = vec![0.0; env.spec().observation.dim];
+        let s = env.step_into(a, &mut o).map_err(|e| e.to_string())?;
+        obs.push(o);
+        outs.push(s);
+        if s.terminated || s.truncated {
+            break;
+        }
+    }
+    Ok((obs, outs))
+}
+
+fn same_bits(a: &[Vec<f32>], b: &[Vec<f32>]) -> Option<String> {
+    for (t, (x, y)) in a.iter().zip(b).enumerate() {
+        for (i, (p, q)) in x.iter().zip(y).enumerate() {
+            if p.to_bits() != q.to_bits() {
+                return Some(format!("observation {t}[{i}]: {p} vs {q}"));
+            }
+        }
+    }
+    (a.len() != b.len()).then(|| format!("{} vs {} observations", a.len(), b.len()))
+}
+
+/// Runs every env check on `factory` (config `{}`).
+pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
+    let mut r = Recorder { checks: vec![] };
+    let id = factory.id.clone();
+    let report = |r: Recorder| FactoryReport { kind: "env".into(), id: id.clone(), checks: r.checks };
+    let create = || EnvInstance::create(factory, &json!({})).map_err(|e| e.to_string());
+
+    let mut env = match create() {
+        Ok(e) => {
+            let s = e.spec();
+            r.record(
+                "create + spec",
+                Ok(format!("obs {}, action {}, goal {}, max_steps {}, dt {}", s.observation.dim, s.action.dim, s.goal.dim, s.max_steps, s.dt)),
+            );
+            e
+        }
+        Err(e) => {
+            r.record("create + spec", Err(e));
+            return report(r);
+        }
+    };
+    let spec = env.spec().clone();
+
+    // reset: the buffer starts as NaN, so unwritten entries show up as non-finite.
+    let mut obs = vec![f32::NAN; spec.observation.dim];
+    let reset = env.reset_into(0, &Value::Null, &mut obs).map_err(|e| e.to_string());
+    let reset_ok = r.record(
+        "reset fills a finite observation",
+        reset.and_then(|info| {
+            all_finite(&obs)?;
+            if info.is_object() { Ok(format!("{} values", obs.len())) } else { Err(format!("info is not a JSON object: {info}")) }
+        }),
+    );
+    if reset_ok {
+        let out_of_space: Vec<usize> =
+            (0..obs.len()).filter(|&i| obs[i] < spec.observation.low(i) - 1e-4 || obs[i] > spec.observation.high(i) + 1e-4).collect();
+        r.record(
+            "observation inside its space",
+            if out_of_space.is_empty() { Ok(String::new()) } else { Err(format!("dims {out_of_space:?} are outside the declared bounds")) },
+        );
+    }
+
+    let actions = action_sequence(&env, 7, STEPS);
+    r.record("steps give finite outputs", {
+        let mut res = Ok(format!("{STEPS} steps"));
+        for (t, a) in actions.iter().enumerate() {
+            let out = env.step(a).map_err(|e| format!("step {t}: {e}")).and_then(|tr| {
+                all_finite(&tr.observation).map_err(|e| format!("step {t}: observation {e}"))?;
+                if !tr.reward.is_finite() {
+                    return Err(format!("step {t}: reward is {}", tr.reward));
+                }
+                if !tr.info.is_object() {
+                    return Err(format!("step {t}: info is not a JSON object"));
+                }
+                Ok(tr.terminated || tr.truncated)
+            });
+            match out {
+                Ok(true) => {
+                    res = Ok(format!("episode ended after {} steps", t + 1));
+                    break;
+                }
+                Ok(false) => {}
+                Err(e) => {
+                    res = Err(e);
+                    break;
+                }
+            }
+        }
+        res
+    });
+
+    r.record("same seed gives the same trajectory", {
+        create().and_then(|mut other| {
+            let (a, ra) = trajectory(&mut env, 123, &actions)?;
+            let (b, rb) = trajectory(&mut other, 123, &actions)?;
+            let (c, _) = trajectory(&mut env, 123, &actions)?;
+            if let Some(d) = same_bits(&a, &b) {
+                return Err(format!("two instances differ at {d}"));
+            }
+            if let Some(d) = same_bits(&a, &c) {
+                return Err(format!("a second reset of one instance differs at {d}"));
+            }
+            if ra != rb {
+                return Err("rewards or termination flags differ".into());
+            }
+            Ok(format!("{} steps compared bit for bit", a.len() - 1))
+        })
+    });
+
+    r.record("wrong-sized action is rejected", {
+        let _ = env.reset(1, &Value::Null);
+        let mut o = vec![0.0; spec.observation.dim];
+        let mut bad = || -> Result<String, String> {
+            for len in [spec.action.dim + 1, 0] {
+                let a = vec![0.0f32; len];
+                match unsafe { env.step_unchecked(&a, &mut o) } {
+                    Ok(_) => return Err(format!("an action of {len} values (want {}) was accepted", spec.action.dim)),
+                    Err(e) if e.is_panic() => return Err(format!("an action of {len} values crashed the instance: {e}")),
+                    Err(_) => {}
+                }
+            }
+            let a = vec![0.0f32; spec.action.dim];
+            env.step_into(&a, &mut o).map_err(|e| format!("after rejecting, a valid step failed: {e}"))?;
+            Ok("errors, and the instance stays usable".into())
+        };
+        bad()
+    });
+
+    if spec.goal.dim > 0 {
+        r.record("goal set/get round-trips", {
+            let g: Vec<f32> = (0..spec.goal.dim)
+                .map(|i| {
+                    let (lo, hi) = (spec.goal.low(i), spec.goal.high(i));
+                    if lo.is_finite() && hi.is_finite() { lo + 0.25 * (hi - lo) } else { 0.25 }
+                })
+                .collect();
+            env.set_goal(&g).and_then(|()| env.goal()).map_err(|e| e.to_string()).and_then(|got| {
+                if got == g { Ok(format!("{g:?}")) } else { Err(format!("set {g:?}, got {got:?}")) }
+            })
+        });
+    } else {
+        r.skip("goal set/get round-trips", "goal dim is 0");
+    }
+
+    if spec.state {
+        r.record("state save/restore replays exactly", {
+            (|| {
+                env.reset(5, &Value::Null).map_err(|e| e.to_string())?;
+                let warmup = action_sequence(&env, 11, 3);
+                for a in &warmup {
+                    env.step(a).map_err(|e| e.to_string())?;
+                }
+                let saved = env.state().map_err(|e| e.to_string())?;
+                let play = |env: &mut EnvInstance| -> Result<Vec<Vec<f32>>, String> {
+                    let mut out = vec![];
+                    for a in &actions[..10.min(actions.len())] {
+                        let t = env.step(a).map_err(|e| e.to_string())?;
+                        out.push(t.observation);
+                        if t.terminated || t.truncated {
+                            break;
+                        }
+                    }
+                    Ok(out)
+                };
+                let first = play(&mut env)?;
+                env.set_state(&saved).map_err(|e| e.to_string())?;
+                let second = play(&mut env)?;
+                if let Some(d) = same_bits(&first, &second) {
+                    return Err(format!("replay differs at {d}"));
+                }
+                match env.set_state(&[0xAB; 3]) {
+                    Ok(()) => Err("set_state accepted 3 garbage bytes".into()),
+                    Err(e) if e.is_panic() => Err(format!("garbage state crashed the instance: {e}")),
+                    Err(_) => Ok(format!("{} state bytes, {} steps replayed", saved.len(), first.len())),
+                }
+            })()
+        });
+    } else {
+        r.skip("state save/restore replays exactly", "the spec says the env has no state access");
+    }
+
+    r.record("batched stepping matches single steps", {
+        (|| {
+            let n = 3;
+            let mut batch: Vec<EnvInstance> = (0..n).map(|_| create()).collect::<Result<_, _>>()?;
+            let mut single: Vec<EnvInstance> = (0..n).map(|_| create()).collect::<Result<_, _>>()?;
+            for (i, (b, s)) in batch.iter_mut().zip(single.iter_mut()).enumerate() {
+                b.reset(40 + i as u64, &Value::Null).map_err(|e| e.to_string())?;
+                s.reset(40 + i as u64, &Value::Null).map_err(|e| e.to_string())?;
+            }
+            let (ad, od) = (spec.action.dim, spec.observation.dim);
+            let acts: Vec<f32> = action_sequence(&batch[0], 3, n).concat();
+            let mut obs_b = vec![0.0; n * od];
+            let mut res_b = vec![StepOutcome::default(); n];
+            EnvInstance::step_batch(&mut batch, &acts, &mut obs_b, &mut res_b).map_err(|e| e.to_string())?;
+            for i in 0..n {
+                let mut o = vec![0.0; od];
+                let s = single[i].step_into(&acts[i * ad..(i + 1) * ad], &mut o).map_err(|e| e.to_string())?;
+                if let Some(d) = same_bits(&[o], &[obs_b[i * od..(i + 1) * od].to_vec()]) {
+                    return Err(format!("instance {i}: {d}"));
+                }
+                if s != res_b[i] {
+                    return Err(format!("instance {i}: outcome {s:?} vs batched {:?}", res_b[i]));
+                }
+            }
+            Ok(format!("{n} instances"))
+        })()
+    });
+
+    if spec.render_text {
+        r.record("render_text fits the requested size", {
+            (|| {
+                for (cols, rows) in [(40u32, 12u32), (7, 3), (1, 1), (0, 0)] {
+                    let text = env.render_text(cols, rows, &[]).map_err(|e| format!("{cols}x{rows}: {e}"))?;
+                    let lines: Vec<&str> = if text.is_empty() { vec![] } else { text.split('\n').collect() };
+                    if lines.len() > rows as usize {
+                        return Err(format!("{cols}x{rows}: {} lines", lines.len()));
+                    }
+                    if let Some(l) = lines.iter().find(|l| l.chars().count() > cols as usize) {
+                        return Err(format!("{cols}x{rows}: a line of {} characters", l.chars().count()));
+                    }
+                }
+                Ok("40x12, 7x3, 1x1, 0x0".into())
+            })()
+        });
+    } else {
+        r.skip("render_text fits the requested size", "the spec says the env does not render text");
+    }
+    report(r)
+}
+
+/// Dims the validator builds models with.
+const MODEL_OBS: usize = 4;
+const MODEL_ACT: usize = 2;
+const MODEL_GOAL: usize = 2;
+
+fn resolve_dim(d: &Dim, batch: usize, desc: &ModelDescription) -> Result<usize, String> {
+    match d {
+        Dim::Fixed(n) if *n >= 0 => Ok(*n as usize),
+        Dim::Fixed(n) => Err(format!("negative dim {n}")),
+        Dim::Symbol(s) => match s.as_str() {
+            "B" | "batch" => Ok(batch),
+            "observation_dim" | "obs" => Ok(desc.observation_dim),
+            "action_dim" | "act" => Ok(desc.action_dim),
+            "goal_dim" | "goal" => Ok(desc.config.get("goal_dim").and_then(Value::as_u64).unwrap_or(MODEL_GOAL as u64) as usize),
+            other => desc
+                .config
+                .get(other)
+                .and_then(Value::as_u64)
+                .map(|n| n as usize)
+                .ok_or_else(|| format!("dim '{other}' is neither B nor a key of the model's config")),
+        },
+    }
+}
+
+fn synthetic_fields(fields: &[FieldSpec], batch: usize, desc: &ModelDescription, seed: u64) -> Result<Vec<(String, Tensor)>, String> {
+    let mut rng = Rng::new(seed);
+    fields
+        .iter()
+        .map(|f| {
+            let shape: Vec<usize> = f.shape.iter().map(|d| resolve_dim(d, batch, desc)).collect::<Result<_, _>>().map_err(|e| format!("field '{}': {e}", f.name))?;
+            let n: usize = shape.iter().product();
+            let data = match f.dtype.as_str() {
+                "f32" => TensorData::F32((0..n).map(|_| (0.5 * rng.normal()) as f32).collect()),
+                "i64" => TensorData::I64((0..n).map(|i| i as i64 % 2).collect()),
+                "bool" => TensorData::Bool(vec![1; n]),
+                other => return Err(format!("field '{}' has unknown dtype '{other}'", f.name)),
+            };
+            Ok((f.name.clone(), Tensor { shape: shape.iter().map(|&d| d as i64).collect(), data }))
+        })
+        .collect()
+}
+
+/// Runs every model check on `factory`, built for a small synthetic env.
+pub fn validate_model(factory: &ModelFactory) -> FactoryReport {
+    let mut r = Recorder { checks: vec![] };
+    let config = json!({ "observation_dim": MODEL_OBS, "action_dim": MODEL_ACT, "goal_dim": MODEL_GOAL });
+    let create = || ModelInstance::create(factory, &config).map_err(|e| e.to_string());
+    let done = |r: Recorder| FactoryReport { kind: "model".into(), id: factory.id.clone(), checks: r.checks };
+    let mut model = match create() {
+        Ok(m) => {
+            let d = m.description();
+            let phases: Vec<&str> = d.phases.iter().map(|p| p.name.as_str()).collect();
+            r.record("create + describe", Ok(format!("phases {phases:?}, action dim {}", d.action_dim)));
+            m
+        }
+        Err(e) => {
+            r.record("create + describe", Err(e));
+            return done(r);
+        }
+    };
+    let desc = model.description().clone();
+    for phase in &desc.phases {
+        r.record(&format!("train_step '{}' gives a finite loss", phase.name), {
+            synthetic_fields(&phase.fields, 8, &desc, 1).and_then(|batch| {
+                let metrics = model.train_step(&phase.name, &batch).map_err(|e| e.to_string())?;
+                match metrics.iter().find(|(n, _)| n == "loss") {
+                    Some((_, v)) if v.is_finite() => Ok(format!("loss {v:.4}")),
+                    Some((_, v)) => Err(format!("loss is {v}")),
+                    None => Err("no 'loss' metric reported".into()),
+                }
+            })
+        });
+    }
+    let context = synthetic_fields(&desc.context, 3, &desc, 2);
+    r.record("act gives N × action_dim finite actions", {
+        context.clone().and_then(|ctx| {
+            let a = model.act(&ctx, 3).map_err(|e| e.to_string())?;
+            all_finite(&a).map(|()| format!("{} values", a.len()))
+        })
+    });
+    r.record("predict gives finite tensors", {
+        context.clone().and_then(|ctx| {
+            let out = model.predict(&ctx).map_err(|e| e.to_string())?;
+            for (name, t) in &out {
+                if let Some(v) = t.as_f32() {
+                    all_finite(v).map_err(|e| format!("'{name}': {e}"))?;
+                }
+            }
+            let names: Vec<&str> = out.iter().map(|(n, _)| n.as_str()).collect();
+            Ok(format!("{names:?}"))
+        })
+    });
+    r.record("save → load reproduces actions", {
+        context.clone().and_then(|ctx| {
+            let before = model.act(&ctx, 3).map_err(|e| e.to_string())?;
+            let bytes = model.save().map_err(|e| e.to_string())?;
+            let mut fresh = create()?;
+            fresh.load(&bytes).map_err(|e| e.to_string())?;
+            let after = fresh.act(&ctx, 3).map_err(|e| e.to_string())?;
+            if before.iter().zip(&after).all(|(a, b)| a.to_bits() == b.to_bits()) {
+                Ok(format!("{} bytes", bytes.len()))
+            } else {
+                Err(format!("actions {before:?} became {after:?}"))
+            }
+        })
+    });
+    r.record("bad input is rejected", {
+        let unknown = model.train_step("no-such-phase", &[]);
+        let missing = model.act(&[], 3);
+        match (unknown, missing) {
+            (Ok(_), _) => Err("an unknown phase was accepted".into()),
+            (_, Ok(_)) => Err("act without its context fields was accepted".into()),
+            (Err(e), _) | (_, Err(e)) if e.is_panic() => Err(format!("bad input crashed the instance: {e}")),
+            _ => Ok("unknown phase and missing fields give errors".into()),
+        }
+    });
+    done(r)
+}
