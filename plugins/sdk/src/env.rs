@@ -213,7 +213,7 @@ unsafe extern "C" fn step_batch(
             guarded(env, error, |c: &mut EnvCell| {
                 let (ad, od) = (c.spec.action.dim, c.spec.observation.dim);
                 let s = step_one(c, &actions[a_off..a_off + ad], &mut obs[o_off..o_off + od])
-                    .map_err(|e| Error::failed(format!("instance {i}: {e}")))?;
+                    .map_err(|e| e.prefixed(&format!("instance {i}")))?;
                 results[i] = AugurStepResult { reward: s.reward, terminated: s.terminated as u8, truncated: s.truncated as u8 };
                 a_off += ad;
                 o_off += od;

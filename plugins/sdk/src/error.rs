@@ -28,6 +28,14 @@ impl Error {
             Self::InvalidArgument(m) | Self::Unsupported(m) | Self::Failed(m) => m,
         }
     }
+    /// The same kind of error with `prefix: ` before its message.
+    pub fn prefixed(self, prefix: &str) -> Self {
+        match self {
+            Self::InvalidArgument(m) => Self::InvalidArgument(format!("{prefix}: {m}")),
+            Self::Unsupported(m) => Self::Unsupported(format!("{prefix}: {m}")),
+            Self::Failed(m) => Self::Failed(format!("{prefix}: {m}")),
+        }
+    }
     pub(crate) fn status(&self) -> crate::abi::AugurStatus {
         use crate::abi::AugurStatus;
         match self {

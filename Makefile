@@ -1,0 +1,38 @@
+# augur's two entry points: `make run` (build everything, run the main job) and `make test`.
+CARGO ?= cargo
+CC ?= cc
+C_PLUGIN_FLAGS := -std=c99 -O2 -Wall -Wextra -shared -fPIC -I plugins/sdk/include
+
+.PHONY: all vendor build build-release c-plugins run test bench clean
+
+all: build
+
+# MuJoCo 3.17.0 from its PyPI wheel (idempotent; never at run time).
+vendor:
+	@./plugins/vendor/vendor.sh
+
+build: vendor
+	$(CARGO) build --workspace
+	@$(MAKE) --no-print-directory c-plugins PROFILE=debug
+
+build-release: vendor
+	$(CARGO) build --workspace --release
+	@$(MAKE) --no-print-directory c-plugins PROFILE=release
+
+# The C example plugin goes beside the Rust plugins, in the build's plugin folder.
+c-plugins:
+	$(CC) $(C_PLUGIN_FLAGS) plugins/examples/c-pointmass/pointmass.c -o target/$(PROFILE)/libaugur_c_pointmass.so -lm
+
+# The main job: list every plugin, then validate each one found in the build folder.
+run: build-release
+	./target/release/augur plugins
+	@for f in target/release/libaugur_*.so; do ./target/release/augur plugins validate "$$f" || exit 1; done
+
+test: build
+	$(CARGO) test --workspace
+
+bench: build-release
+	$(CARGO) bench --bench abi_overhead
+
+clean:
+	$(CARGO) clean
