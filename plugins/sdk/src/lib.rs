@@ -18,7 +18,7 @@ pub mod spec;
 mod tensor;
 
 pub use env::{Env, EnvRegistration, Step};
-pub use error::{Error, Result};
+pub use error::{Error, Result, expect_len};
 pub use export::{Plugin, __entry_impl};
 pub use model::{Model, ModelRegistration};
 pub use rng::Rng;

@@ -1,0 +1,11 @@
+//! Shared pieces of augur's MuJoCo env plugins (AntMaze, Kitchen, Sawyer, point mass):
+//! - [`state`]: a versioned binary codec for `get_state`/`set_state` payloads;
+//! - [`canvas`]: a character grid for `render_text`, with world → cell projection and overlays;
+//! - [`assets`]: where the vendored model assets are found at run time.
+
+pub mod assets;
+pub mod canvas;
+pub mod state;
+
+pub use canvas::{Canvas, Projection};
+pub use state::{StateReader, StateWriter};
