@@ -192,39 +192,101 @@ unsafe extern "C" fn step_batch(
     let (actions, obs) = unsafe { (actions.as_slice(), obs_out.as_mut_slice()) };
     let results = unsafe { core::slice::from_raw_parts_mut(results, count) };
     // Check every size before stepping anything, so a size error leaves no instance advanced.
-    let (mut a_need, mut o_need) = (0usize, 0usize);
+    let mut dims = Vec::with_capacity(count);
     for (i, &env) in envs.iter().enumerate() {
         let Some(cell) = (unsafe { (env as *const EnvCell).as_ref() }) else {
             unsafe { write_error(error, &format!("instance {i} of the batch is null")) };
             return AugurStatus::INVALID_ARGUMENT;
         };
-        a_need += cell.spec.action.dim;
-        o_need += cell.spec.observation.dim;
+        dims.push((cell.spec.action.dim, cell.spec.observation.dim));
     }
+    let (a_need, o_need) = dims.iter().fold((0, 0), |(a, o), (ad, od)| (a + ad, o + od));
     if a_need != actions.len() || o_need != obs.len() {
         unsafe {
             write_error(error, &format!("batch of {count}: need {a_need} action values and an observation buffer of {o_need}; got {} and {}", actions.len(), obs.len()))
         };
         return AugurStatus::INVALID_ARGUMENT;
     }
-    let (mut a_off, mut o_off) = (0usize, 0usize);
-    for (i, &env) in envs.iter().enumerate() {
-        let status = unsafe {
-            guarded(env, error, |c: &mut EnvCell| {
-                let (ad, od) = (c.spec.action.dim, c.spec.observation.dim);
-                let s = step_one(c, &actions[a_off..a_off + ad], &mut obs[o_off..o_off + od])
-                    .map_err(|e| e.prefixed(&format!("instance {i}")))?;
-                results[i] = AugurStepResult { reward: s.reward, terminated: s.terminated as u8, truncated: s.truncated as u8 };
-                a_off += ad;
-                o_off += od;
-                Ok(())
-            })
-        };
-        if status != AugurStatus::OK {
-            return status;
+    // Instances are independent, so large batches are split over the cores.
+    let threads = if count >= PARALLEL_BATCH_MIN {
+        std::thread::available_parallelism().map_or(1, |n| n.get()).min(count)
+    } else {
+        1
+    };
+    let per = count.div_ceil(threads);
+    let mut jobs = Vec::with_capacity(threads);
+    let (mut a_rest, mut o_rest, mut r_rest) = (actions, obs, results);
+    for t in 0..threads {
+        let lo = t * per;
+        let hi = ((t + 1) * per).min(count);
+        let (an, on) = dims[lo..hi].iter().fold((0, 0), |(a, o), (ad, od)| (a + ad, o + od));
+        let (a, ar) = a_rest.split_at(an);
+        let (o, or) = std::mem::take(&mut o_rest).split_at_mut(on);
+        let (r, rr) = std::mem::take(&mut r_rest).split_at_mut(hi - lo);
+        (a_rest, o_rest, r_rest) = (ar, or, rr);
+        jobs.push(BatchJob { first: lo, envs: SendPtrs(&envs[lo..hi]), dims: &dims[lo..hi], actions: a, obs: o, results: r });
+    }
+    let failures: Vec<(AugurStatus, String)> = if threads == 1 {
+        jobs.into_iter().filter_map(BatchJob::run).collect()
+    } else {
+        std::thread::scope(|s| {
+            let handles: Vec<_> = jobs.into_iter().map(|j| s.spawn(move || j.run())).collect();
+            handles.into_iter().filter_map(|h| h.join().unwrap_or_else(|_| Some((AugurStatus::PANIC, "a batch worker panicked".into())))).collect()
+        })
+    };
+    match failures.into_iter().next() {
+        None => AugurStatus::OK,
+        Some((status, message)) => {
+            unsafe { write_error(error, &message) };
+            status
         }
     }
-    AugurStatus::OK
+}
+
+/// Below this many instances a batch is stepped on the calling thread.
+const PARALLEL_BATCH_MIN: usize = 16;
+
+/// Instance pointers of one batch slice. Each instance is distinct (the ABI requires it) and
+/// `Env: Send`, so a slice can be stepped on another thread.
+struct SendPtrs<'a>(&'a [AugurInstance]);
+unsafe impl Send for SendPtrs<'_> {}
+
+struct BatchJob<'a> {
+    first: usize,
+    envs: SendPtrs<'a>,
+    dims: &'a [(usize, usize)],
+    actions: &'a [f32],
+    obs: &'a mut [f32],
+    results: &'a mut [AugurStepResult],
+}
+
+impl BatchJob<'_> {
+    /// Steps the slice in order; the first failure stops it and is returned.
+    fn run(self) -> Option<(AugurStatus, String)> {
+        let (mut a_off, mut o_off) = (0usize, 0usize);
+        for (k, (&env, &(ad, od))) in self.envs.0.iter().zip(self.dims).enumerate() {
+            let i = self.first + k;
+            let mut message = crate::buffers::VecWriter::new();
+            let status = unsafe {
+                guarded(env, &message.as_abi(), |c: &mut EnvCell| {
+                    let s = step_one(c, &self.actions[a_off..a_off + ad], &mut self.obs[o_off..o_off + od])
+                        .map_err(|e| e.prefixed(&format!("instance {i}")))?;
+                    self.results[k] = AugurStepResult { reward: s.reward, terminated: s.terminated as u8, truncated: s.truncated as u8 };
+                    Ok(())
+                })
+            };
+            if status != AugurStatus::OK {
+                let mut m = message.into_string_lossy();
+                if status == AugurStatus::PANIC || status == AugurStatus::POISONED {
+                    m = format!("instance {i}: {m}");
+                }
+                return Some((status, m));
+            }
+            a_off += ad;
+            o_off += od;
+        }
+        None
+    }
 }
 
 unsafe extern "C" fn set_goal(env: AugurInstance, goal: AugurF32View, error: *const AugurWriter) -> AugurStatus {
