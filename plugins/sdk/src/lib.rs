@@ -9,6 +9,7 @@
 
 pub mod abi;
 pub mod buffers;
+pub mod fields;
 mod error;
 mod env;
 mod export;
