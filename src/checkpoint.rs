@@ -1,0 +1,221 @@
+//! Checkpoint files: one self-contained file per trained model.
+//!
+//! The file is a valid **safetensors** file (Python's `safetensors` reads its tensors): the
+//! model plugin's `save` stream (weights, optimiser state, its own metadata) with augur's JSON
+//! header added under the `__metadata__` key `augur.checkpoint`. The header says what the
+//! weights are (plugin id and version, full config, env id and dims, normalisation statistics,
+//! training step, dataset hash), so the file loads with nothing else. Writes are atomic (temp
+//! file in the same folder, fsync, rename).
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+use std::fmt;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub const FORMAT: &str = "augur-checkpoint/1";
+pub const METADATA_KEY: &str = "augur.checkpoint";
+/// A header larger than this is refused (safetensors itself caps headers at 100 MB).
+const MAX_HEADER: u64 = 100 * 1024 * 1024;
+
+/// Per-dimension observation statistics the host normalises with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Normalization {
+    pub observation_mean: Vec<f32>,
+    pub observation_std: Vec<f32>,
+}
+
+/// What augur records about a checkpoint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointHeader {
+    pub format: String,
+    pub plugin_id: String,
+    pub plugin_version: String,
+    /// The model's resolved config (`describe().config`).
+    pub config: Value,
+    pub env_id: String,
+    pub observation_dim: usize,
+    pub action_dim: usize,
+    pub goal_dim: usize,
+    #[serde(default)]
+    pub normalization: Option<Normalization>,
+    pub training_step: u64,
+    /// The phase trained last (e.g. `policy`).
+    #[serde(default)]
+    pub phase: Option<String>,
+    #[serde(default)]
+    pub dataset_hash: Option<String>,
+}
+
+#[derive(Debug)]
+pub enum CheckpointError {
+    Io { path: PathBuf, source: std::io::Error },
+    /// The bytes are not a usable checkpoint; `reason` says what is wrong.
+    Invalid { path: PathBuf, reason: String },
+}
+
+impl fmt::Display for CheckpointError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::Invalid { path, reason } => write!(f, "{}: not a valid augur checkpoint: {reason}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for CheckpointError {}
+
+/// A parsed safetensors layout: its header object and where the data section starts.
+struct Layout {
+    header: Map<String, Value>,
+    data_start: usize,
+}
+
+fn parse_layout(bytes: &[u8]) -> Result<Layout, String> {
+    if bytes.len() < 8 {
+        return Err(format!("{} bytes is too short for a safetensors header", bytes.len()));
+    }
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap());
+    if n > MAX_HEADER || 8 + n as usize > bytes.len() {
+        return Err(format!("header length {n} does not fit in {} bytes (truncated file?)", bytes.len()));
+    }
+    let data_start = 8 + n as usize;
+    let header: Map<String, Value> = serde_json::from_slice(&bytes[8..data_start]).map_err(|e| format!("header is not a JSON object: {e}"))?;
+    let data_len = bytes.len() - data_start;
+    for (name, entry) in &header {
+        if name == "__metadata__" {
+            continue;
+        }
+        let offsets = entry
+            .get("data_offsets")
+            .and_then(Value::as_array)
+            .filter(|a| a.len() == 2)
+            .and_then(|a| Some((a[0].as_u64()?, a[1].as_u64()?)))
+            .ok_or_else(|| format!("tensor '{name}' has no valid data_offsets"))?;
+        if offsets.0 > offsets.1 || offsets.1 as usize > data_len {
+            return Err(format!("tensor '{name}' spans bytes {}..{} but the data section has {data_len} (truncated file?)", offsets.0, offsets.1));
+        }
+    }
+    Ok(Layout { header, data_start })
+}
+
+/// Adds augur's header to a plugin's safetensors stream.
+pub fn wrap(model_bytes: &[u8], header: &CheckpointHeader) -> Result<Vec<u8>, String> {
+    let mut layout = parse_layout(model_bytes).map_err(|e| format!("the plugin's save stream: {e}"))?;
+    let meta = layout.header.entry("__metadata__").or_insert_with(|| Value::Object(Map::new()));
+    let Value::Object(meta) = meta else {
+        return Err("the plugin's save stream has a non-object __metadata__".into());
+    };
+    meta.insert(METADATA_KEY.into(), Value::String(serde_json::to_string(header).expect("header serialises")));
+    let mut json = serde_json::to_vec(&Value::Object(layout.header)).expect("header serialises");
+    // Keep the data section 8-byte aligned, as safetensors writers do.
+    while (8 + json.len()) % 8 != 0 {
+        json.push(b' ');
+    }
+    let mut out = Vec::with_capacity(8 + json.len() + model_bytes.len() - layout.data_start);
+    out.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&model_bytes[layout.data_start..]);
+    Ok(out)
+}
+
+/// Reads augur's header out of checkpoint bytes (which stay a valid safetensors stream).
+pub fn parse_header(bytes: &[u8]) -> Result<CheckpointHeader, String> {
+    let layout = parse_layout(bytes)?;
+    let text = layout
+        .header
+        .get("__metadata__")
+        .and_then(|m| m.get(METADATA_KEY))
+        .and_then(Value::as_str)
+        .ok_or_else(|| format!("no '{METADATA_KEY}' metadata (a plain safetensors file, not an augur checkpoint?)"))?;
+    let h: CheckpointHeader = serde_json::from_str(text).map_err(|e| format!("'{METADATA_KEY}' metadata: {e}"))?;
+    if h.format != FORMAT {
+        return Err(format!("format '{}', this augur reads '{FORMAT}'", h.format));
+    }
+    Ok(h)
+}
+
+/// Writes a checkpoint atomically: a temp file beside `path`, fsync, then rename over it.
+pub fn write(path: &Path, model_bytes: &[u8], header: &CheckpointHeader) -> Result<(), CheckpointError> {
+    let bytes = wrap(model_bytes, header).map_err(|reason| CheckpointError::Invalid { path: path.into(), reason })?;
+    let io = |source| CheckpointError::Io { path: path.into(), source };
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io)?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "checkpoint".into());
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(&bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}
+
+/// Reads and checks a checkpoint; returns its header and the bytes to hand to the plugin's
+/// `load`.
+pub fn read(path: &Path) -> Result<(CheckpointHeader, Vec<u8>), CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.into(), source })?;
+    let header = parse_header(&bytes).map_err(|reason| CheckpointError::Invalid { path: path.into(), reason })?;
+    Ok((header, bytes))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A minimal safetensors stream with one f32 tensor [2].
+    fn plugin_stream() -> Vec<u8> {
+        let header = br#"{"w":{"dtype":"F32","shape":[2],"data_offsets":[0,8]},"__metadata__":{"model":"toy"}}"#;
+        let mut v = (header.len() as u64).to_le_bytes().to_vec();
+        v.extend_from_slice(header);
+        v.extend_from_slice(&1.5f32.to_le_bytes());
+        v.extend_from_slice(&(-2.0f32).to_le_bytes());
+        v
+    }
+
+    fn header() -> CheckpointHeader {
+        CheckpointHeader {
+            format: FORMAT.into(),
+            plugin_id: "toy".into(),
+            plugin_version: "0.1.0".into(),
+            config: serde_json::json!({"k": 3}),
+            env_id: "sawyer-reach-v0".into(),
+            observation_dim: 6,
+            action_dim: 3,
+            goal_dim: 3,
+            normalization: None,
+            training_step: 42,
+            phase: Some("policy".into()),
+            dataset_hash: Some("abc".into()),
+        }
+    }
+
+    #[test]
+    fn wrap_keeps_tensors_and_plugin_metadata_and_adds_the_header() {
+        let bytes = wrap(&plugin_stream(), &header()).unwrap();
+        assert_eq!(parse_header(&bytes).unwrap(), header());
+        let layout = parse_layout(&bytes).unwrap();
+        assert_eq!(layout.header["__metadata__"]["model"], "toy");
+        assert_eq!(layout.data_start % 8, 0);
+        assert_eq!(&bytes[layout.data_start..layout.data_start + 4], &1.5f32.to_le_bytes());
+    }
+
+    #[test]
+    fn atomic_write_then_read_and_truncation_is_refused() {
+        let dir = std::env::temp_dir().join(format!("augur-ckpt-test-{}", std::process::id()));
+        let path = dir.join("model.augur");
+        write(&path, &plugin_stream(), &header()).unwrap();
+        let (h, bytes) = read(&path).unwrap();
+        assert_eq!(h.training_step, 42);
+        assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().contains(".tmp-")));
+        std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
+        let err = read(&path).unwrap_err().to_string();
+        assert!(err.contains("model.augur") && err.contains("truncated"), "{err}");
+        assert!(parse_header(&plugin_stream()).unwrap_err().contains("not an augur checkpoint"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
