@@ -403,6 +403,7 @@ impl AugurStr {
         Self { ptr: s.as_ptr(), len: s.len() }
     }
 
+    #[allow(clippy::should_implement_trait)] // borrows; FromStr would have to own
     pub fn from_str(s: &str) -> Self {
         Self { ptr: s.as_ptr(), len: s.len() }
     }

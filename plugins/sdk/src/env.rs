@@ -121,7 +121,10 @@ unsafe extern "C" fn destroy(env: AugurInstance) {
 }
 
 unsafe extern "C" fn spec(env: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus {
-    unsafe { guarded(env, error, |c: &mut EnvCell| Ok(write_to(out, c.spec_json.as_bytes()))) }
+    unsafe { guarded(env, error, |c: &mut EnvCell| {
+            write_to(out, c.spec_json.as_bytes());
+            Ok(())
+        }) }
 }
 
 unsafe extern "C" fn reset(

@@ -98,7 +98,10 @@ unsafe extern "C" fn destroy(model: AugurInstance) {
 }
 
 unsafe extern "C" fn describe(model: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus {
-    unsafe { guarded(model, error, |c: &mut ModelCell| Ok(write_to(out, c.description_json.as_bytes()))) }
+    unsafe { guarded(model, error, |c: &mut ModelCell| {
+            write_to(out, c.description_json.as_bytes());
+            Ok(())
+        }) }
 }
 
 unsafe extern "C" fn train_step(

@@ -123,7 +123,7 @@ impl<'a> TensorRef<'a> {
         } else if t.data.is_null() {
             return Err(Error::invalid("null data pointer"));
         } else {
-            if (t.data as usize) % size != 0 {
+            if !(t.data as usize).is_multiple_of(size) {
                 return Err(Error::invalid(format!("data pointer is not aligned for {}", t.dtype.name())));
             }
             unsafe { core::slice::from_raw_parts(t.data.cast(), t.byte_len) }

@@ -21,6 +21,7 @@ pub struct Projection {
 }
 
 impl Projection {
+    #[allow(clippy::too_many_arguments)] // a world box and a cell region, spelled out
     /// Fits `[xmin, xmax] × [ymin, ymax]` into the `cols × rows` region at (`col0`, `row0`).
     pub fn fit(xmin: f64, xmax: f64, ymin: f64, ymax: f64, col0: usize, row0: usize, cols: usize, rows: usize) -> Self {
         let w = (xmax - xmin).max(1e-9);
