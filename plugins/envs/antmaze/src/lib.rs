@@ -159,9 +159,12 @@ pub fn load_model(id: &str, config: &Value) -> Result<MjModel> {
     compile(&parse_config(id, config)?.maze)
 }
 
+/// A cached compiled model: (fingerprint, grid rows, model).
+type CachedModel = (u64, Vec<String>, Arc<MjModel>);
+
 /// Compiled models, shared read-only by instances with the same grid (a few kept).
 fn shared_model(maze: &Maze) -> Result<Arc<MjModel>> {
-    static CACHE: Mutex<Vec<(u64, Vec<String>, Arc<MjModel>)>> = Mutex::new(Vec::new());
+    static CACHE: Mutex<Vec<CachedModel>> = Mutex::new(Vec::new());
     let (fp, rows) = (maze.fingerprint(), maze.to_strings());
     {
         let cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
@@ -628,7 +631,8 @@ impl Env for AntMazeEnv {
     /// The maze from above (+x right, +y up, so grid row 0 is at the bottom): walls `#`, the
     /// env's trail `*`, host overlay (trail `*`, predicted `.`, goal `g`), the goal `G`, the
     /// ant `@`, then host cursors `+`; a status line (step, distance) at the bottom when there
-    /// are at least 4 rows. When the size allows, each maze cell is an exact k×k/2 block.
+    /// are at least 4 rows. When the size allows, each maze cell is an exact k×k/2 block;
+    /// smaller sizes sample the maze at each character's centre.
     fn render_text(&self, cols: u32, rows: u32, overlay: &[AugurOverlayPoint]) -> Result<String> {
         let mut cv = Canvas::new(cols, rows);
         let (c, r) = (cv.cols(), cv.rows());
@@ -641,31 +645,34 @@ impl Env for AntMazeEnv {
         let [xmin, xmax, ymin, ymax] = self.maze.bounds();
         let k = (c / nc).min(2 * map_rows / nr);
         let k = k - k % 2;
-        let proj = if k >= 2 {
+        // The drawing region: exact k × k/2 blocks per maze cell when they fit, else the whole map area.
+        let (rc0, rr0, rw, rh) = if k >= 2 {
             let (w, h) = (k * nc, k / 2 * nr);
-            Projection::fit(xmin, xmax, ymin, ymax, (c - w) / 2, (map_rows - h) / 2, w, h)
+            ((c - w) / 2, (map_rows - h) / 2, w, h)
         } else {
-            Projection::fit(xmin, xmax, ymin, ymax, 0, 0, c, map_rows)
+            (0, 0, c, map_rows)
         };
-        let half = self.maze.scale() / 2.0;
-        let eps = 1e-6 * self.maze.scale();
-        for i in 0..nr {
-            for j in 0..nc {
-                if self.maze.is_free(i, j) {
-                    continue;
-                }
-                let [cx, cy] = self.maze.cell_to_xy(i, j);
-                if let (Some((c0, r0)), Some((c1, r1))) =
-                    (proj.cell(cx - half + eps, cy + half - eps), proj.cell(cx + half - eps, cy - half + eps))
-                {
-                    for rr in r0..=r1 {
-                        for cc in c0..=c1 {
-                            cv.put(cc, rr, '#');
-                        }
+        let proj = Projection::fit(xmin, xmax, ymin, ymax, rc0, rr0, rw, rh);
+        // Walls: each character is a wall if the world point at its centre is. The inverse
+        // below mirrors `Projection::fit` (same scale and centring).
+        let (w, h) = (xmax - xmin, ymax - ymin);
+        let scale = (rw as f64 / w).min(2.0 * rh as f64 / h);
+        if scale > 0.0 && scale.is_finite() {
+            let off_c = rc0 as f64 + (rw as f64 - w * scale) / 2.0;
+            let off_r = rr0 as f64 + (rh as f64 - h * scale / 2.0) / 2.0;
+            for rr in rr0..rr0 + rh {
+                for cc in rc0..rc0 + rw {
+                    let x = xmin + (cc as f64 + 0.5 - off_c) / scale;
+                    let y = ymax - (rr as f64 + 0.5 - off_r) * 2.0 / scale;
+                    if let Some((i, j)) = self.maze.xy_to_cell(x, y)
+                        && !self.maze.is_free(i, j)
+                    {
+                        cv.put(cc, rr, '#');
                     }
                 }
             }
         }
+        let eps = 1e-6 * self.maze.scale();
         let clampxy = |x: f64, y: f64| (x.clamp(xmin + eps, xmax - eps), y.clamp(ymin + eps, ymax - eps));
         for p in self.trail.iter() {
             cv.plot(&proj, p[0] as f64, p[1] as f64, '*');
