@@ -1,1 +1,41 @@
+//! Shared candle building blocks for augur's model plugins.
+//!
+//! One job per module, candle-transformers style: every module is built from a
+//! [`VarBuilder`](candle_nn::VarBuilder) and takes its train/eval mode explicitly through a
+//! [`Ctx`]; there are no hidden globals (dropout draws from the [`Ctx`]'s seeded
+//! [`augur_plugin::Rng`] on CPU).
+//!
+//! - [`init`]: a seeded `VarMap` backend, so parameter initialisation is reproducible.
+//! - [`layers`]: [`Ctx`], [`linear`], [`LayerNorm`], [`Dropout`].
+//! - [`pos`]: sinusoidal positional encodings (interleaved sin/cos, or `[sin | cos]` halves).
+//! - [`attention`]: multi-head self-attention with additive masks (causal, key-padding).
+//! - [`transformer`]: pre-/post-LN blocks with a GELU MLP and a stack with optional final LN.
+//! - [`optim`]: Adam/AdamW with global-norm clipping and state that saves as tensors.
+//! - [`model`]: the [`Net`] trait and [`CandleModel`], which turns a `Net` into an
+//!   [`augur_plugin::Model`] (device, batch → tensors, safetensors checkpoints).
+//!
+//! See `API.md` next to this crate's `Cargo.toml` for a short guide.
 
+pub mod attention;
+pub mod init;
+pub mod layers;
+pub mod model;
+pub mod optim;
+pub mod pos;
+pub mod transformer;
+
+pub use attention::{MultiHeadAttention, causal_mask, key_padding_mask, MASK_VALUE};
+pub use init::seeded_var_builder;
+pub use layers::{Ctx, Dropout, LayerNorm, linear, linear_params};
+pub use model::{CandleModel, Inputs, Loss, Net, PhaseOptimizer, device_from_name, parse_config};
+pub use optim::{OptimConfig, OptimKind, Optimizer, StepStats};
+pub use pos::{PeKind, sinusoidal};
+pub use transformer::{Block, NormPlacement, Transformer, TransformerConfig};
+
+pub use candle_core;
+pub use candle_nn;
+
+/// Converts a candle error into the SDK's error type (kind `Failed`) with context.
+pub fn cerr(what: &str) -> impl FnOnce(candle_core::Error) -> augur_plugin::Error + '_ {
+    move |e| augur_plugin::Error::failed(format!("{what}: {e}"))
+}

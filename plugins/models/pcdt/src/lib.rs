@@ -1,1 +1,320 @@
+//! PCDT — "Predictive Coding for Decision Transformer" (Luu, Lee and Yoo, arXiv:2410.03408) as an
+//! augur model plugin (model id `pcdt`), in candle on [`augur_nn`].
+//!
+//! Two phases, in order (see `describe`):
+//! 1. `autoencoder`: a bidirectional encoder over `[g, E_1..E_k, s_{t-k+1..t}]` (goal and state
+//!    linear embeddings, learned dummy tokens E, sinusoidal PE) whose outputs at the dummy
+//!    positions are the codes z; a 1-layer bidirectional decoder over the codes and mask tokens
+//!    reconstructs the k states and predicts the L future states; MSE over both with padding
+//!    excluded (pcdt.md §2, Eq. 3). Adam 1e-4, gradient clip 1.0.
+//! 2. `policy`: a causal GPT over `(z_t, s_t, a_t)` tokens, tanh action head, BC MSE; z comes
+//!    from the frozen encoder in eval mode with a stop-gradient (pcdt.md §3, Eq. 2). Adam 1e-4.
+//!
+//! The host's sampler draws the masks (`keep`), windows and goals; the model only honours
+//! `keep` and `valid` (pcdt.md §6.4 and §7 "mask sampling" are the sampler's business).
+//!
+//! # Config keys (defaults = paper; options = released code, pcdt.md §6/§7)
+//!
+//! | key | default | option (reference) |
+//! |---|---|---|
+//! | `observation_dim`, `action_dim`, `goal_dim` | required | |
+//! | `device` / `seed` | `"cpu"` / 0 | `"cuda"` (crate feature `cuda`) |
+//! | `k` | 10 | 5 Kitchen, 3 Sawyer (§4) |
+//! | `L` | 100 | 40 / 8 (§4); 180 released AntMaze (§6.8); 0 = history-only `mae_h` (§6.9) |
+//! | `hidden` | 256 | (§4) |
+//! | `encoder_layers` / `decoder_layers` / `ae_heads` | 2 / 1 / 4 | (§4) |
+//! | `ae_ff` | null = 4·hidden | released 1024 (§6.1; paper silent) |
+//! | `ae_dropout` | 0.1 | released 0.1 (§6.1; paper silent) |
+//! | `masked_tokens` | `"drop"` (paper/MAE, §2) | `"zero"`: zeroed, PE kept (§6.2 `padding_zeros`) |
+//! | `encoder_layout` | `"blocks"` `[g, E.., s..]` (§2) | `"interleaved"` PE indices (§6.1) |
+//! | `ae_lr` / `ae_grad_clip` | 1e-4 / 1.0 | (§4, §6.4) |
+//! | `policy_hidden` | null = hidden | needs `latent_projection` if different |
+//! | `policy_layers` / `policy_heads` / `policy_dropout` | 4 / 1 / 0.1 | 3/0.1 medium-diverse, 5/0.05 Kitchen (§4, §7) |
+//! | `policy_ff` | null = 4·policy_hidden | (§6.7) |
+//! | `policy_norm` / `policy_final_norm` | `"post"` / false (released, §6.7; paper silent) | `"pre"` / true (GPT-2) |
+//! | `policy_embed_ln` / `policy_pe_scale` | true / 0.5 (released, §6.7) | |
+//! | `action_tokens` | true (paper, §3) | false = `(z_t, s_t)` tokens (§6.6 `action_condition`) |
+//! | `latent_projection` | false (released: z enters unprojected, §6.7) | true: Linear(hidden → policy_hidden) |
+//! | `conditioning` | `"codes"` | `"goal"`: Linear(goal), DT_G-like (§6.9 `goal_condition`) |
+//! | `latent_encoding` | `"window"` (faithful, §6.10) | `"causal"`: z_i sees only s_{≤i} (§7) |
+//! | `policy_loss` | `"all"` positions (§6.7, §6.10) | `"last"` position only (§7) |
+//! | `encoder_dropout_in_policy` | false (eval mode, §7) | true: dropout active (§6.13) |
+//! | `policy_optimizer` / `policy_lr` / `policy_weight_decay` | `"adam"` / 1e-4 / null (0; 1e-4 for AdamW) | `"adamw"` + 1e-4 (§6.14) |
+//! | `policy_grad_clip` | null (none, §6.14) | |
+//!
+//! Choices where the paper is silent follow the released code (pcdt.md §7): encoder PE is
+//! interleaved sin/cos (§6.1), encoder/decoder blocks are pre-LN with GELU and a final LN
+//! (§6.1, §6.3), the decoder head is Linear(hidden → obs) at the mask positions (§6.3), and the
+//! reconstruction/prediction loss is normalised per valid element (§6.4).
+//!
+//! Not implemented here (host or later work): mask/goal sampling (host), optional Gaussian-NLL
+//! action head, learned timestep embedding (`use_pe_as_timestep`), state normalisation.
 
+pub mod config;
+pub mod net;
+
+pub use config::{Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, PolicyLoss};
+
+use augur_nn::{CandleModel, Ctx, Inputs, LayerNorm, Loss, Net, PhaseOptimizer, linear_params};
+use augur_plugin::fields::{self, predictions};
+use augur_plugin::serde_json::{self, Value};
+use augur_plugin::spec::Dim;
+use augur_plugin::{FieldSpec, Model, ModelDescription, ModelRegistration, PhaseSpec, Result};
+use candle_core::{D, DType, Tensor};
+use candle_nn::VarBuilder;
+use net::{Decoder, Encoder, Policy, latents};
+
+pub const MODEL_ID: &str = "pcdt";
+pub const PHASE_AUTOENCODER: &str = "autoencoder";
+pub const PHASE_POLICY: &str = "policy";
+
+/// The PCDT networks and their config.
+pub struct Pcdt {
+    pub config: PcdtConfig,
+    pub encoder: Encoder,
+    pub decoder: Decoder,
+    pub policy: Policy,
+}
+
+/// Parameter counts per component (`encoder`, `decoder`, `policy`, `total`) for a config, by
+/// formula (the test checks it against the built model and a hand computation).
+pub fn parameter_counts(c: &PcdtConfig) -> Vec<(String, usize)> {
+    let (h, ph, k) = (c.hidden, c.policy_hidden(), c.k);
+    let encoder = linear_params(c.goal_dim, h) + linear_params(c.observation_dim, h) + k * h + c.encoder_tf().params();
+    let decoder = h + c.decoder_tf().params() + linear_params(h, c.observation_dim);
+    let mut policy = linear_params(c.observation_dim, ph) + c.policy_tf().params() + linear_params(ph, c.action_dim);
+    if c.action_tokens {
+        policy += linear_params(c.action_dim, ph);
+    }
+    if c.conditioning == Conditioning::Codes && c.latent_projection {
+        policy += linear_params(h, ph);
+    }
+    if c.conditioning == Conditioning::Goal {
+        policy += linear_params(c.goal_dim, ph);
+    }
+    if c.policy_embed_ln {
+        policy += LayerNorm::params(ph);
+    }
+    vec![("encoder".into(), encoder), ("decoder".into(), decoder), ("policy".into(), policy), ("total".into(), encoder + decoder + policy)]
+}
+
+fn sym(s: &str) -> Dim {
+    Dim::Symbol(s.into())
+}
+
+fn field(name: &str, dtype: &str, shape: &[&str], description: &str) -> FieldSpec {
+    FieldSpec { name: name.into(), dtype: dtype.into(), shape: shape.iter().map(|s| sym(s)).collect(), description: description.into() }
+}
+
+impl Pcdt {
+    pub fn new(config: PcdtConfig, vb: VarBuilder) -> Result<Self> {
+        Ok(Self {
+            encoder: Encoder::new(&config, vb.pp("encoder"))?,
+            decoder: Decoder::new(&config, vb.pp("decoder"))?,
+            policy: Policy::new(&config, vb.pp("policy"))?,
+            config,
+        })
+    }
+
+    fn dims(&self) -> (usize, usize, usize, usize, usize) {
+        let c = &self.config;
+        (c.k, c.future_len, c.observation_dim, c.action_dim, c.goal_dim)
+    }
+
+    /// states, valid, goals, [B] from a batch; `keep` is `keep ∧ valid` when `with_keep`.
+    fn window(&self, x: &Inputs, with_keep: bool) -> Result<(usize, Tensor, Tensor, Tensor, Tensor)> {
+        let (k, _, o, _, g) = self.dims();
+        let b = x.leading_dim(fields::STATES)?;
+        let states = x.f32(fields::STATES, &[b, k, o])?;
+        let valid = x.mask(fields::VALID, &[b, k])?;
+        let keep = if with_keep { (x.mask(fields::KEEP, &[b, k])? * &valid)? } else { valid.clone() };
+        let goals = x.f32(fields::GOALS, &[b, g])?;
+        Ok((b, states, valid, keep, goals))
+    }
+
+    fn actions(&self, x: &Inputs, b: usize) -> Result<Option<Tensor>> {
+        let (k, _, _, a, _) = self.dims();
+        if self.config.action_tokens { Ok(Some(x.f32(fields::ACTIONS, &[b, k, a])?)) } else { Ok(None) }
+    }
+
+    /// The policy's conditioning tokens for a window, from the frozen encoder (stop-gradient).
+    fn condition(&self, states: &Tensor, keep: &Tensor, goals: &Tensor, ctx: &mut Ctx) -> Result<(Tensor, Option<Tensor>)> {
+        let c = &self.config;
+        let z = match c.conditioning {
+            Conditioning::Goal => None,
+            Conditioning::Codes => Some(latents(&self.encoder, c.latent_encoding, states, keep, goals, ctx)?.detach()),
+        };
+        Ok((self.policy.condition(z.as_ref(), goals, c.k)?, z))
+    }
+
+    fn autoencoder_loss(&self, x: &Inputs, ctx: &mut Ctx) -> Result<Loss> {
+        let (k, l, o, _, _) = self.dims();
+        let (b, states, valid, keep, goals) = self.window(x, true)?;
+        let z = self.encoder.encode(&states, &keep, &goals, ctx)?;
+        let pred = self.decoder.decode(&z, ctx)?;
+        let (target, w) = if l > 0 {
+            let fut = x.f32(fields::FUTURE_STATES, &[b, l, o])?;
+            let fv = x.mask(fields::FUTURE_VALID, &[b, l])?;
+            (Tensor::cat(&[&states, &fut], 1)?, Tensor::cat(&[&valid, &fv], 1)?)
+        } else {
+            (states, valid)
+        };
+        // Eq. 3 over s_{t-k+1..t+L}; padding excluded, normalised per valid element (§6.4).
+        let se = (pred - &target)?.sqr()?.sum(D::Minus1)?; // [B, k+L]
+        let wse = (&se * &w)?;
+        let denom = (w.sum_all()?.to_scalar::<f32>()? as f64).max(1.0) * o as f64;
+        let loss = (wse.sum_all()? / denom)?;
+        let part = |from: usize, len: usize| -> Result<f64> {
+            if len == 0 {
+                return Ok(0.0);
+            }
+            let n = (w.narrow(1, from, len)?.sum_all()?.to_scalar::<f32>()? as f64).max(1.0) * o as f64;
+            Ok(wse.narrow(1, from, len)?.sum_all()?.to_scalar::<f32>()? as f64 / n)
+        };
+        let metrics = vec![("reconstruction_mse".into(), part(0, k)?), ("future_mse".into(), part(k, l)?)];
+        Ok(Loss { loss, metrics })
+    }
+
+    fn policy_loss(&self, x: &Inputs, ctx: &mut Ctx) -> Result<Loss> {
+        let (k, _, _, a, _) = self.dims();
+        // Stage 2 encodes the whole unmasked window (Algorithm 1; released DT.py:313-314), so
+        // `keep` is not read here.
+        let (b, states, valid, keep, goals) = self.window(x, false)?;
+        let target = x.f32(fields::ACTIONS, &[b, k, a])?;
+        let (cond, _) = if self.config.encoder_dropout_in_policy {
+            self.condition(&states, &keep, &goals, &mut ctx.reborrow())?
+        } else {
+            self.condition(&states, &keep, &goals, &mut Ctx::eval())?
+        };
+        let acts = self.actions(x, b)?;
+        let pred = self.policy.forward(&cond, &states, acts.as_ref(), &valid, ctx)?;
+        let w = match self.config.policy_loss {
+            PolicyLoss::All => valid,
+            PolicyLoss::Last => {
+                let last = Tensor::cat(&[Tensor::zeros((b, k - 1), DType::F32, x.device())?, Tensor::ones((b, 1), DType::F32, x.device())?], 1)?;
+                (valid * last)?
+            }
+        };
+        let se = (pred - &target)?.sqr()?.sum(D::Minus1)?;
+        let denom = (w.sum_all()?.to_scalar::<f32>()? as f64).max(1.0) * a as f64;
+        let loss = ((se * &w)?.sum_all()? / denom)?;
+        Ok(Loss { loss, metrics: vec![] })
+    }
+
+    fn act_all(&self, x: &Inputs) -> Result<(Tensor, Option<Tensor>, Tensor)> {
+        let (b, states, valid, keep, goals) = self.window(x, true)?;
+        let (cond, z) = self.condition(&states, &keep, &goals, &mut Ctx::eval())?;
+        let acts = self.actions(x, b)?;
+        let pred = self.policy.forward(&cond, &states, acts.as_ref(), &valid, &mut Ctx::eval())?;
+        let k = self.config.k;
+        Ok((pred.narrow(1, k - 1, 1)?.squeeze(1)?, z, keep))
+    }
+}
+
+impl Net for Pcdt {
+    fn describe(&self) -> ModelDescription {
+        let c = &self.config;
+        let window = vec![
+            field(fields::STATES, "f32", &["B", "k", "observation_dim"], "states s_{t-k+1..t}"),
+            field(fields::VALID, "bool", &["B", "k"], "real (not padding) history positions"),
+            field(fields::KEEP, "bool", &["B", "k"], "states shown to the encoder after masking (⊆ valid)"),
+            field(fields::GOALS, "f32", &["B", "goal_dim"], "goal g"),
+        ];
+        let mut ae = window.clone();
+        if c.future_len > 0 {
+            ae.push(field(fields::FUTURE_STATES, "f32", &["B", "L", "observation_dim"], "targets s_{t+1..t+L}"));
+            ae.push(field(fields::FUTURE_VALID, "bool", &["B", "L"], "real future positions"));
+        }
+        let mut pol: Vec<FieldSpec> = window.iter().filter(|f| f.name != fields::KEEP).cloned().collect();
+        pol.push(field(fields::ACTIONS, "f32", &["B", "k", "action_dim"], "behaviour actions a_{t-k+1..t} (BC targets)"));
+        let mut context = window;
+        if c.action_tokens {
+            context.push(field(fields::ACTIONS, "f32", &["B", "k", "action_dim"], "previous actions; the last (a_t) is ignored"));
+        }
+        let mut phases = vec![];
+        if c.conditioning == Conditioning::Codes {
+            phases.push(PhaseSpec { name: PHASE_AUTOENCODER.into(), fields: ae });
+        }
+        phases.push(PhaseSpec { name: PHASE_POLICY.into(), fields: pol });
+        let mut predictions = vec![];
+        if c.future_len > 0 {
+            predictions.push(field(predictions::FUTURE_STATES, "f32", &["B", "L", "observation_dim"], "decoder's predicted future states"));
+        }
+        predictions.push(field(predictions::RECONSTRUCTION, "f32", &["B", "k", "observation_dim"], "decoder's reconstructed history"));
+        predictions.push(field(predictions::LATENTS, "f32", &["B", "k", "hidden"], "codes z"));
+        predictions.push(field(predictions::ACTION, "f32", &["B", "action_dim"], "the action at step t"));
+        ModelDescription {
+            id: MODEL_ID.into(),
+            phases,
+            context,
+            predictions,
+            observation_dim: c.observation_dim,
+            action_dim: c.action_dim,
+            config: serde_json::to_value(c).unwrap_or(Value::Null),
+        }
+    }
+
+    fn optimizers(&self) -> Vec<PhaseOptimizer> {
+        let c = &self.config;
+        let mut out = vec![];
+        if c.conditioning == Conditioning::Codes {
+            out.push(PhaseOptimizer { phase: PHASE_AUTOENCODER.into(), var_prefixes: vec!["encoder.".into(), "decoder.".into()], config: c.ae_optim() });
+        }
+        // Only the policy's parameters: the encoder stays frozen in stage 2 (Eq. 2).
+        out.push(PhaseOptimizer { phase: PHASE_POLICY.into(), var_prefixes: vec!["policy.".into()], config: c.policy_optim() });
+        out
+    }
+
+    fn loss(&self, phase: &str, batch: &Inputs, ctx: &mut Ctx) -> Result<Loss> {
+        match phase {
+            PHASE_AUTOENCODER => self.autoencoder_loss(batch, ctx),
+            PHASE_POLICY => self.policy_loss(batch, ctx),
+            other => Err(augur_plugin::Error::invalid(format!("unknown phase '{other}'"))),
+        }
+    }
+
+    fn act(&self, context: &Inputs) -> Result<Tensor> {
+        Ok(self.act_all(context)?.0)
+    }
+
+    fn predict(&self, context: &Inputs) -> Result<Vec<(String, Tensor)>> {
+        let (action, z, keep) = self.act_all(context)?;
+        let z = match z {
+            Some(z) => z,
+            None => {
+                // Goal conditioning: the encoder is untrained, but still report its codes.
+                let (_, states, _, _, goals) = self.window(context, true)?;
+                self.encoder.encode(&states, &keep, &goals, &mut Ctx::eval())?
+            }
+        };
+        let pred = self.decoder.decode(&z, &mut Ctx::eval())?;
+        let (k, l) = (self.config.k, self.config.future_len);
+        let mut out = vec![];
+        if l > 0 {
+            out.push((predictions::FUTURE_STATES.to_string(), pred.narrow(1, k, l)?));
+        }
+        out.push((predictions::RECONSTRUCTION.to_string(), pred.narrow(1, 0, k)?));
+        out.push((predictions::LATENTS.to_string(), z));
+        out.push((predictions::ACTION.to_string(), action));
+        Ok(out)
+    }
+}
+
+/// Builds the model (also usable from Rust, e.g. tests and `augur model info`).
+pub fn build(config: &Value) -> Result<CandleModel<Pcdt>> {
+    let c = PcdtConfig::from_json(MODEL_ID, config)?;
+    let device = augur_nn::device_from_name(&c.device)?;
+    let seed = c.seed;
+    CandleModel::new(MODEL_ID, device, seed, move |vb| Pcdt::new(c, vb))
+}
+
+fn create(_id: &str, config: &Value) -> Result<Box<dyn Model>> {
+    Ok(Box::new(build(config)?))
+}
+
+augur_plugin::export_plugin! {
+    name: "augur-model-pcdt",
+    version: env!("CARGO_PKG_VERSION"),
+    envs: [],
+    models: [ModelRegistration::new(MODEL_ID, "PCDT: predictive-coding trajectory autoencoder + causal transformer policy (arXiv:2410.03408)", create)],
+}

@@ -1,0 +1,116 @@
+//! Basic layers and the forward-pass context.
+
+use augur_plugin::Rng;
+use candle_core::{D, Device, Module, Result, Tensor};
+use candle_nn::{Init, Linear, VarBuilder};
+
+/// Forward-pass context: the mode (train or eval) and the random source for dropout.
+///
+/// There is no global train flag: every `forward` that behaves differently in training takes a
+/// `&mut Ctx`. `Ctx::eval()` needs no RNG.
+pub struct Ctx<'a> {
+    pub train: bool,
+    rng: Option<&'a mut Rng>,
+}
+
+impl<'a> Ctx<'a> {
+    /// Training mode; dropout masks are drawn from `rng` (on CPU; see [`Dropout`]).
+    pub fn train(rng: &'a mut Rng) -> Self {
+        Self { train: true, rng: Some(rng) }
+    }
+
+    /// Evaluation mode: dropout is the identity.
+    pub fn eval() -> Ctx<'static> {
+        Ctx { train: false, rng: None }
+    }
+
+    /// A shorter-lived context with the same mode and RNG.
+    pub fn reborrow(&mut self) -> Ctx<'_> {
+        Ctx { train: self.train, rng: self.rng.as_deref_mut() }
+    }
+
+    pub fn rng(&mut self) -> Option<&mut Rng> {
+        self.rng.as_deref_mut()
+    }
+}
+
+/// Inverted dropout with probability `p`. On CPU the mask comes from the context's seeded RNG
+/// (bit-reproducible); on other devices candle's device RNG is used (seeded once at model
+/// creation), to avoid a host → device copy per call.
+#[derive(Clone, Copy, Debug)]
+pub struct Dropout {
+    pub p: f32,
+}
+
+impl Dropout {
+    pub fn new(p: f32) -> Self {
+        Self { p }
+    }
+
+    pub fn forward(&self, x: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
+        if !ctx.train || self.p <= 0.0 {
+            return Ok(x.clone());
+        }
+        if self.p >= 1.0 {
+            return x.zeros_like();
+        }
+        match (x.device(), ctx.rng()) {
+            (Device::Cpu, Some(rng)) => {
+                let keep = 1.0 - self.p as f64;
+                let scale = (1.0 / keep) as f32;
+                let mask: Vec<f32> = (0..x.elem_count()).map(|_| if rng.next_f64() < keep { scale } else { 0.0 }).collect();
+                let mask = Tensor::from_vec(mask, x.shape(), x.device())?.to_dtype(x.dtype())?;
+                x * mask
+            }
+            (Device::Cpu, None) => candle_core::bail!("dropout in training mode needs a Ctx with an RNG"),
+            _ => candle_nn::ops::dropout(x, self.p),
+        }
+    }
+}
+
+/// Layer normalisation over the last dimension, written with differentiable primitive ops
+/// (candle-nn's fused kernel has no backward pass). Parameters: `weight` (ones), `bias` (zeros).
+#[derive(Clone, Debug)]
+pub struct LayerNorm {
+    pub weight: Tensor,
+    pub bias: Tensor,
+    pub eps: f64,
+}
+
+impl LayerNorm {
+    pub fn new(size: usize, eps: f64, vb: VarBuilder) -> Result<Self> {
+        let weight = vb.get_with_hints(size, "weight", Init::Const(1.0))?;
+        let bias = vb.get_with_hints(size, "bias", Init::Const(0.0))?;
+        Ok(Self { weight, bias, eps })
+    }
+
+    /// Parameter count of a LayerNorm of width `size`.
+    pub fn params(size: usize) -> usize {
+        2 * size
+    }
+}
+
+impl Module for LayerNorm {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let mean = x.mean_keepdim(D::Minus1)?;
+        let xc = x.broadcast_sub(&mean)?;
+        let var = xc.sqr()?.mean_keepdim(D::Minus1)?;
+        let xn = xc.broadcast_div(&(var + self.eps)?.sqrt()?)?;
+        xn.broadcast_mul(&self.weight)?.broadcast_add(&self.bias)
+    }
+}
+
+/// A linear layer `y = x Wᵀ + b` (`weight` [out, in], `bias` [out]) with PyTorch's default
+/// initialisation (both uniform in ±1/√in). Works on inputs of any rank ≥ 1.
+pub fn linear(in_dim: usize, out_dim: usize, vb: VarBuilder) -> Result<Linear> {
+    let bound = 1.0 / (in_dim.max(1) as f64).sqrt();
+    let init = Init::Uniform { lo: -bound, up: bound };
+    let w = vb.get_with_hints((out_dim, in_dim), "weight", init)?;
+    let b = vb.get_with_hints(out_dim, "bias", init)?;
+    Ok(Linear::new(w, Some(b)))
+}
+
+/// Parameter count of [`linear`]`(in_dim, out_dim)`.
+pub fn linear_params(in_dim: usize, out_dim: usize) -> usize {
+    in_dim * out_dim + out_dim
+}

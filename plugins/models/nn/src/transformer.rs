@@ -1,0 +1,227 @@
+//! Transformer blocks (pre-LN or post-LN, GELU MLP) and a stack of them.
+
+use crate::attention::MultiHeadAttention;
+use crate::layers::{Ctx, Dropout, LayerNorm, linear, linear_params};
+use candle_core::{Module, Result, Tensor};
+use candle_nn::{Linear, VarBuilder};
+use serde::{Deserialize, Serialize};
+
+/// Where the LayerNorms sit in a block.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NormPlacement {
+    /// `x = x + Drop(Attn(LN(x)))`, `x = x + Drop(MLP(LN(x)))` (GPT-2, PyTorch `norm_first`).
+    Pre,
+    /// `x = LN(x + Drop(Attn(x)))`, `x = LN(x + Drop(MLP(x)))` (original Transformer).
+    Post,
+}
+
+fn d_heads() -> usize {
+    1
+}
+fn d_layers() -> usize {
+    1
+}
+fn d_dropout() -> f32 {
+    0.1
+}
+fn d_norm() -> NormPlacement {
+    NormPlacement::Pre
+}
+fn d_eps() -> f64 {
+    1e-5
+}
+
+/// Hyperparameters of a [`Transformer`] stack.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransformerConfig {
+    pub hidden: usize,
+    #[serde(default = "d_heads")]
+    pub heads: usize,
+    #[serde(default = "d_layers")]
+    pub layers: usize,
+    /// MLP width; `None` means 4 × hidden.
+    #[serde(default)]
+    pub ff: Option<usize>,
+    /// Attention-probability, residual and MLP dropout.
+    #[serde(default = "d_dropout")]
+    pub dropout: f32,
+    #[serde(default = "d_norm")]
+    pub norm: NormPlacement,
+    /// A LayerNorm after the last block.
+    #[serde(default)]
+    pub final_norm: bool,
+    #[serde(default = "d_eps")]
+    pub ln_eps: f64,
+}
+
+impl TransformerConfig {
+    pub fn new(hidden: usize, heads: usize, layers: usize) -> Self {
+        Self { hidden, heads, layers, ff: None, dropout: d_dropout(), norm: d_norm(), final_norm: false, ln_eps: d_eps() }
+    }
+
+    pub fn ff_dim(&self) -> usize {
+        self.ff.unwrap_or(4 * self.hidden)
+    }
+
+    pub fn block_params(&self) -> usize {
+        let (h, f) = (self.hidden, self.ff_dim());
+        MultiHeadAttention::params(h) + 2 * LayerNorm::params(h) + linear_params(h, f) + linear_params(f, h)
+    }
+
+    /// Parameter count of the whole stack.
+    pub fn params(&self) -> usize {
+        self.layers * self.block_params() + if self.final_norm { LayerNorm::params(self.hidden) } else { 0 }
+    }
+}
+
+/// One block: parameters `ln1`, `attn`, `ln2`, `fc1` (h → ff), `fc2` (ff → h).
+#[derive(Clone, Debug)]
+pub struct Block {
+    ln1: LayerNorm,
+    attn: MultiHeadAttention,
+    ln2: LayerNorm,
+    fc1: Linear,
+    fc2: Linear,
+    drop: Dropout,
+    norm: NormPlacement,
+}
+
+impl Block {
+    pub fn new(cfg: &TransformerConfig, vb: VarBuilder) -> Result<Self> {
+        let (h, f) = (cfg.hidden, cfg.ff_dim());
+        Ok(Self {
+            ln1: LayerNorm::new(h, cfg.ln_eps, vb.pp("ln1"))?,
+            attn: MultiHeadAttention::new(h, cfg.heads, cfg.dropout, vb.pp("attn"))?,
+            ln2: LayerNorm::new(h, cfg.ln_eps, vb.pp("ln2"))?,
+            fc1: linear(h, f, vb.pp("fc1"))?,
+            fc2: linear(f, h, vb.pp("fc2"))?,
+            drop: Dropout::new(cfg.dropout),
+            norm: cfg.norm,
+        })
+    }
+
+    fn mlp(&self, x: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
+        let y = self.fc2.forward(&self.fc1.forward(x)?.gelu_erf()?)?;
+        self.drop.forward(&y, ctx)
+    }
+
+    /// `x`: `[B, T, h]`; `mask` as in [`MultiHeadAttention::forward`].
+    pub fn forward(&self, x: &Tensor, mask: Option<&Tensor>, ctx: &mut Ctx) -> Result<Tensor> {
+        match self.norm {
+            NormPlacement::Pre => {
+                let a = self.attn.forward(&self.ln1.forward(x)?, mask, ctx)?;
+                let x = (x + self.drop.forward(&a, ctx)?)?;
+                let m = self.mlp(&self.ln2.forward(&x)?, ctx)?;
+                x + m
+            }
+            NormPlacement::Post => {
+                let a = self.attn.forward(x, mask, ctx)?;
+                let x = self.ln1.forward(&(x + self.drop.forward(&a, ctx)?)?)?;
+                let m = self.mlp(&x, ctx)?;
+                self.ln2.forward(&(x + m)?)
+            }
+        }
+    }
+}
+
+/// A stack of blocks (`blocks.{i}`) and an optional final LayerNorm (`ln_f`).
+#[derive(Clone, Debug)]
+pub struct Transformer {
+    blocks: Vec<Block>,
+    ln_f: Option<LayerNorm>,
+}
+
+impl Transformer {
+    pub fn new(cfg: &TransformerConfig, vb: VarBuilder) -> Result<Self> {
+        let blocks = (0..cfg.layers).map(|i| Block::new(cfg, vb.pp("blocks").pp(i))).collect::<Result<_>>()?;
+        let ln_f = if cfg.final_norm { Some(LayerNorm::new(cfg.hidden, cfg.ln_eps, vb.pp("ln_f"))?) } else { None };
+        Ok(Self { blocks, ln_f })
+    }
+
+    pub fn forward(&self, x: &Tensor, mask: Option<&Tensor>, ctx: &mut Ctx) -> Result<Tensor> {
+        let mut x = x.clone();
+        for b in &self.blocks {
+            x = b.forward(&x, mask, ctx)?;
+        }
+        match &self.ln_f {
+            Some(ln) => ln.forward(&x),
+            None => Ok(x),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::attention::{causal_mask, key_padding_mask};
+    use crate::init::seeded_var_builder;
+    use candle_core::{DType, Device};
+    use candle_nn::VarMap;
+
+    fn stack(norm: NormPlacement) -> (VarMap, Transformer, TransformerConfig) {
+        let vm = VarMap::new();
+        let vb = seeded_var_builder(&vm, 3, DType::F32, &Device::Cpu);
+        let mut cfg = TransformerConfig::new(16, 2, 2);
+        cfg.norm = norm;
+        cfg.final_norm = true;
+        let t = Transformer::new(&cfg, vb).unwrap();
+        (vm, t, cfg)
+    }
+
+    #[test]
+    fn parameter_count_matches_the_varmap() {
+        let (vm, _, cfg) = stack(NormPlacement::Pre);
+        let n: usize = vm.all_vars().iter().map(|v| v.elem_count()).sum();
+        assert_eq!(n, cfg.params());
+        // 4·(16·16+16) + 2·32 + (16·64+64) + (64·16+16) per block, 2 blocks, + 32.
+        assert_eq!(cfg.params(), 2 * (1088 + 64 + 1088 + 1040) + 32);
+    }
+
+    #[test]
+    fn causal_and_padding_masks_hide_keys_exactly() {
+        for norm in [NormPlacement::Pre, NormPlacement::Post] {
+            let (_, t, _) = stack(norm);
+            let dev = Device::Cpu;
+            let x = Tensor::randn(0f32, 1.0, (2, 6, 16), &dev).unwrap();
+            let keep = Tensor::new(&[[1f32, 1., 0., 1., 1., 1.], [1., 1., 1., 1., 1., 1.]], &dev).unwrap();
+            let mask = causal_mask(6, &dev).unwrap().broadcast_add(&key_padding_mask(&keep).unwrap()).unwrap();
+            let y = t.forward(&x, Some(&mask), &mut Ctx::eval()).unwrap();
+            // Perturb position 4 of both rows and position 2 (a padded key) of row 0.
+            let mut xv = x.to_vec3::<f32>().unwrap();
+            for r in 0..2 {
+                for v in xv[r][4].iter_mut() {
+                    *v += 3.0;
+                }
+            }
+            for v in xv[0][2].iter_mut() {
+                *v -= 5.0;
+            }
+            let x2 = Tensor::new(xv, &dev).unwrap();
+            let y2 = t.forward(&x2, Some(&mask), &mut Ctx::eval()).unwrap();
+            let (a, b) = (y.to_vec3::<f32>().unwrap(), y2.to_vec3::<f32>().unwrap());
+            for r in 0..2 {
+                for p in [0, 1, 3] {
+                    assert_eq!(a[r][p], b[r][p], "{norm:?} row {r} pos {p}");
+                }
+                assert_ne!(a[r][4], b[r][4]);
+            }
+        }
+    }
+
+    #[test]
+    fn dropout_is_seeded_and_off_in_eval() {
+        let (_, t, _) = stack(NormPlacement::Pre);
+        let x = Tensor::ones((1, 4, 16), DType::F32, &Device::Cpu).unwrap();
+        let run = |seed| {
+            let mut rng = augur_plugin::Rng::new(seed);
+            t.forward(&x, None, &mut Ctx::train(&mut rng)).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap()
+        };
+        assert_eq!(run(1), run(1));
+        assert_ne!(run(1), run(2));
+        let e1 = t.forward(&x, None, &mut Ctx::eval()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let e2 = t.forward(&x, None, &mut Ctx::eval()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert_eq!(e1, e2);
+    }
+}
