@@ -77,9 +77,9 @@ fn the_model_abi_trains_acts_predicts_and_round_trips_checkpoints() {
     let g: Vec<f32> = (0..n).map(|_| rng.normal() as f32).collect();
     let a: Vec<f32> = (0..n).flat_map(|i| [s[i * 3] + g[i], -s[i * 3 + 1]]).collect();
     let batch = vec![
-        ("observations".to_string(), Tensor::f32(vec![n as i64, 3], s.clone())),
+        ("states".to_string(), Tensor::f32(vec![n as i64, 1, 3], s.clone())),
         ("goals".to_string(), Tensor::f32(vec![n as i64, 1], g.clone())),
-        ("actions".to_string(), Tensor::f32(vec![n as i64, 2], a)),
+        ("actions".to_string(), Tensor::f32(vec![n as i64, 1, 2], a)),
     ];
     let loss = |m: &[(String, f64)]| m.iter().find(|(k, _)| k == "loss").unwrap().1;
     let first = loss(&model.train_step("policy", &batch).unwrap());

@@ -1,5 +1,6 @@
 //! The `augur` command line. Each subcommand lives in its own module; this one only parses.
 
+mod dataset;
 mod plugins;
 mod table;
 
@@ -23,6 +24,8 @@ pub struct Cli {
 pub enum Command {
     /// List plugins (`augur plugins`) or check one (`augur plugins validate FILE`).
     Plugins(plugins::PluginsArgs),
+    /// Inspect offline datasets (`augur dataset info FILE [--env ID] [--json]`).
+    Dataset(dataset::DatasetArgs),
 }
 
 /// Parses the command line and runs it; errors print as one message, never a panic.
@@ -30,6 +33,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Plugins(args)) => plugins::run(&cli.plugins, args),
+        Some(Command::Dataset(args)) => dataset::run(&cli.plugins, args),
         None => {
             use clap::CommandFactory;
             let _ = Cli::command().print_help();

@@ -1,0 +1,205 @@
+//! Batched evaluation: N envs step together (the plugin's `step_batch`, split over the cores),
+//! one batched `act` call per step, episodes handed out until the requested count is done.
+
+use super::context::ContextBuffer;
+use crate::plugin_host::{CallError, EnvInstance, ModelInstance, StepOutcome};
+use augur_plugin::spec::EnvSpec;
+use serde::Serialize;
+use serde_json::Value;
+
+/// How the model's goal vector is built from the env's goal.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GoalProjection {
+    /// The env's goal as it is (dims must match the model's goal_dim).
+    EnvGoal,
+    /// A fixed template with the env goal written at `indices` — the released code's AntMaze
+    /// eval goal: a dataset state with xy overwritten by the target (pcdt.md §6.11).
+    Template { template: Vec<f32>, indices: Vec<usize> },
+}
+
+impl GoalProjection {
+    pub fn project(&self, env_goal: &[f32]) -> Vec<f32> {
+        match self {
+            Self::EnvGoal => env_goal.to_vec(),
+            Self::Template { template, indices } => {
+                let mut g = template.clone();
+                for (&i, &v) in indices.iter().zip(env_goal) {
+                    if i < g.len() {
+                        g[i] = v;
+                    }
+                }
+                g
+            }
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct EvalOptions {
+    pub episodes: usize,
+    /// Seed of episode e is `seed + e`.
+    pub seed: u64,
+    /// Reset options JSON passed to every reset (e.g. a fixed goal).
+    pub reset_options: Value,
+    pub goal: GoalProjection,
+    /// Return-to-go at the start of each episode (DT_R); 1 for sparse goal reaching.
+    pub target_return: f32,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        Self { episodes: 10, seed: 0, reset_options: Value::Null, goal: GoalProjection::EnvGoal, target_return: 1.0 }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EpisodeResult {
+    pub episode: usize,
+    pub seed: u64,
+    pub success: bool,
+    #[serde(rename = "return")]
+    pub episode_return: f64,
+    pub length: u32,
+    /// The D4RL-style normalised score of this episode (× 100).
+    pub score: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EvalReport {
+    pub env_id: String,
+    pub episodes: Vec<EpisodeResult>,
+    pub mean_score: f64,
+    pub std_score: f64,
+    pub success_rate: f64,
+}
+
+/// The normalised score (× 100) of an episode, by the env's success metric: goal reaching is
+/// success × 100; task completion is return / max_return × 100 (max_return from the spec's
+/// `extra.max_return`, else the number of `extra.tasks`, else 1).
+pub fn episode_score(spec: &EnvSpec, episode_return: f64, success: bool) -> f64 {
+    match spec.success.kind.as_str() {
+        "goal_distance" => 100.0 * success as u8 as f64,
+        "tasks_completed" => {
+            let max = spec
+                .extra
+                .get("max_return")
+                .and_then(Value::as_f64)
+                .or_else(|| spec.extra.get("tasks").and_then(Value::as_array).map(|t| t.len() as f64))
+                .filter(|m| *m > 0.0)
+                .unwrap_or(1.0);
+            100.0 * (episode_return / max).clamp(0.0, 1.0)
+        }
+        _ => episode_return,
+    }
+}
+
+fn mean_std(xs: &[f64]) -> (f64, f64) {
+    if xs.is_empty() {
+        return (0.0, 0.0);
+    }
+    let m = xs.iter().sum::<f64>() / xs.len() as f64;
+    let v = xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / xs.len() as f64;
+    (m, v.sqrt())
+}
+
+#[derive(Clone, Copy, Default)]
+struct Running {
+    episode: usize,
+    seed: u64,
+    ret: f64,
+    length: u32,
+    success: bool,
+    active: bool,
+}
+
+/// Runs `opts.episodes` episodes of `model` in `envs` (all of one factory), `envs.len()` at a
+/// time. `progress(done, total)` is called as episodes finish; returning false cancels.
+pub fn evaluate(
+    model: &mut ModelInstance,
+    envs: &mut [EnvInstance],
+    opts: &EvalOptions,
+    mut progress: impl FnMut(usize, usize) -> bool,
+) -> Result<EvalReport, String> {
+    let n = envs.len();
+    if n == 0 {
+        return Err("evaluation needs at least one env".into());
+    }
+    let spec = envs[0].spec().clone();
+    let desc = model.description().clone();
+    if desc.action_dim != spec.action.dim {
+        return Err(format!("the model acts in {} dims, env '{}' takes {}", desc.action_dim, spec.id, spec.action.dim));
+    }
+    let k = desc.config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
+    let goal_dim = desc.config.get("goal_dim").and_then(Value::as_u64).map(|g| g as usize).unwrap_or(spec.goal.dim);
+    let (od, ad) = (spec.observation.dim, spec.action.dim);
+    let mut ctx = ContextBuffer::new(n, k, od, ad, goal_dim);
+    let mut run = vec![Running::default(); n];
+    let mut results = Vec::with_capacity(opts.episodes);
+    let mut next_episode = 0usize;
+    let call = |e: CallError| e.to_string();
+
+    let start = |i: usize, env: &mut EnvInstance, ctx: &mut ContextBuffer, run: &mut Running, next: &mut usize| -> Result<(), String> {
+        if *next >= opts.episodes {
+            run.active = false;
+            return Ok(());
+        }
+        let seed = opts.seed + *next as u64;
+        let (obs, _) = env.reset(seed, &opts.reset_options).map_err(call)?;
+        let goal = opts.goal.project(&env.goal().map_err(call)?);
+        if goal.len() != goal_dim {
+            return Err(format!("the goal has {} dims, the model wants {goal_dim} (pick a goal projection)", goal.len()));
+        }
+        ctx.reset(i, &obs, &goal, opts.target_return);
+        *run = Running { episode: *next, seed, active: true, ..Default::default() };
+        *next += 1;
+        Ok(())
+    };
+    for (i, env) in envs.iter_mut().enumerate() {
+        start(i, env, &mut ctx, &mut run[i], &mut next_episode)?;
+    }
+
+    let mut obs = vec![0.0f32; n * od];
+    let mut outcomes = vec![StepOutcome::default(); n];
+    while run.iter().any(|r| r.active) {
+        let fields = ctx.fields(&desc.context)?;
+        let actions = model.act(&fields, n).map_err(call)?;
+        if run.iter().all(|r| r.active) {
+            EnvInstance::step_batch(envs, &actions, &mut obs, &mut outcomes).map_err(call)?;
+        } else {
+            for i in (0..n).filter(|&i| run[i].active) {
+                outcomes[i] = envs[i].step_into(&actions[i * ad..(i + 1) * ad], &mut obs[i * od..(i + 1) * od]).map_err(call)?;
+            }
+        }
+        for i in 0..n {
+            if !run[i].active {
+                continue;
+            }
+            let s = outcomes[i];
+            let r = &mut run[i];
+            r.ret += s.reward;
+            r.length += 1;
+            r.success |= s.reward > 0.0 && spec.success.kind == "goal_distance";
+            ctx.record_step(i, &actions[i * ad..(i + 1) * ad], s.reward, &obs[i * od..(i + 1) * od]);
+            if s.terminated || s.truncated || r.length >= spec.max_steps {
+                let success = r.success || (spec.success.kind != "goal_distance" && s.terminated);
+                results.push(EpisodeResult {
+                    episode: r.episode,
+                    seed: r.seed,
+                    success,
+                    episode_return: r.ret,
+                    length: r.length,
+                    score: episode_score(&spec, r.ret, success),
+                });
+                if !progress(results.len(), opts.episodes) {
+                    return Err(format!("evaluation cancelled after {} of {} episodes", results.len(), opts.episodes));
+                }
+                start(i, &mut envs[i], &mut ctx, &mut run[i], &mut next_episode)?;
+            }
+        }
+    }
+    results.sort_by_key(|r| r.episode);
+    let scores: Vec<f64> = results.iter().map(|r| r.score).collect();
+    let (mean_score, std_score) = mean_std(&scores);
+    let success_rate = results.iter().filter(|r| r.success).count() as f64 / results.len().max(1) as f64;
+    Ok(EvalReport { env_id: spec.id.clone(), episodes: results, mean_score, std_score, success_rate })
+}

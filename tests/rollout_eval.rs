@@ -1,0 +1,66 @@
+//! Batched evaluation of a model in an env, through the real plugins.
+
+mod support;
+
+use augur::plugin_host::{EnvInstance, ModelInstance, Registry};
+use augur::rollout::{EvalOptions, evaluate};
+use augur_plugin::{Rng, Tensor};
+use serde_json::json;
+use support::*;
+
+/// Trains `fixture-linear` to imitate a = 3·(g − p) − v on the C point mass, then evaluates it.
+#[test]
+fn a_trained_policy_reaches_goals_and_evaluation_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = compile_c_plugin(&[&c_example()], dir.path(), "libaugur_c_pointmass.so");
+    let reg = Registry::from_files(&[c, built_plugin("libfixture_plugins.so")]).unwrap();
+    let config = json!({"observation_dim": 4, "goal_dim": 2, "action_dim": 2, "lr": 0.2});
+    let mut model = ModelInstance::create(reg.model("fixture-linear").unwrap(), &config).unwrap();
+
+    let mut rng = Rng::new(4);
+    let n = 256;
+    let mut s = Vec::new();
+    let mut g = Vec::new();
+    let mut a = Vec::new();
+    for _ in 0..n {
+        let st: Vec<f32> = (0..4).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
+        let gl: Vec<f32> = (0..2).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
+        a.extend([3.0 * (gl[0] - st[0]) - st[2], 3.0 * (gl[1] - st[1]) - st[3]]);
+        s.extend(st);
+        g.extend(gl);
+    }
+    let batch = vec![
+        ("states".to_string(), Tensor::f32(vec![n, 1, 4], s)),
+        ("goals".to_string(), Tensor::f32(vec![n, 2], g)),
+        ("actions".to_string(), Tensor::f32(vec![n, 1, 2], a)),
+    ];
+    let mut loss = f64::INFINITY;
+    for _ in 0..400 {
+        loss = model.train_step("policy", &batch).unwrap()[0].1;
+    }
+    assert!(loss < 1e-3, "loss {loss}");
+
+    let factory = reg.env("c-pointmass-v0").unwrap();
+    let mut envs: Vec<EnvInstance> = (0..6).map(|_| EnvInstance::create(factory, &json!({})).unwrap()).collect();
+    let opts = EvalOptions { episodes: 20, seed: 100, ..Default::default() };
+    let mut calls = 0;
+    let report = evaluate(&mut model, &mut envs, &opts, |done, total| {
+        calls += 1;
+        assert!(done <= total);
+        true
+    })
+    .unwrap();
+    assert_eq!(report.episodes.len(), 20);
+    assert_eq!(calls, 20);
+    assert!(report.episodes.iter().enumerate().all(|(i, e)| e.episode == i && e.seed == 100 + i as u64 && e.length <= 100));
+    assert!(report.success_rate >= 0.8, "success rate {}: {:?}", report.success_rate, report.episodes);
+    assert!((report.mean_score - 100.0 * report.success_rate).abs() < 1e-9);
+
+    // Same seeds, different parallelism: the same episodes.
+    let mut fewer: Vec<EnvInstance> = (0..3).map(|_| EnvInstance::create(factory, &json!({})).unwrap()).collect();
+    let again = evaluate(&mut model, &mut fewer, &opts, |_, _| true).unwrap();
+    assert_eq!(again.episodes, report.episodes);
+
+    let cancelled = evaluate(&mut model, &mut fewer, &opts, |done, _| done < 5).unwrap_err();
+    assert!(cancelled.contains("cancelled after 5 of 20"), "{cancelled}");
+}
