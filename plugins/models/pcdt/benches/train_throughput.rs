@@ -1,0 +1,175 @@
+//! PCDT training throughput (samples/s) for both phases and single-context act latency, at the
+//! paper config (AntMaze dims obs 29, act 8, goal 29; hidden 256, k 10, L 100), batch 256.
+//!
+//! `cargo bench -p augur-model-pcdt --bench train_throughput -- [options]`
+//!
+//! Options (all optional):
+//!   --batch N          training batch size (256)
+//!   --steps N          timed steps per phase; the median is reported (5)
+//!   --warmup N         untimed steps first (2)
+//!   --act-steps N      timed act calls (50, after 5 warmup calls)
+//!   --threads N        CPU threads for candle's matmuls and rayon (2; sets RAYON_NUM_THREADS
+//!                      unless it is already set in the environment)
+//!   --no-action-tokens (z_t, s_t) tokens, the layout torch_pcdt.py uses without --action-tokens
+//!   --phase ae|policy|act|all   what to time (all)
+//!
+//! Prints one JSON line in the same shape as ../shared/bench/torch_pcdt.py, so the two can be
+//! compared directly (run torch_pcdt.py with `--threads` equal to this bench's `--threads`, and
+//! with `--action-tokens` unless `--no-action-tokens` is given here).
+//!
+//! To match torch_pcdt.py the policy phase uses AdamW (lr 1e-4, weight decay 1e-4); the
+//! autoencoder phase uses Adam 1e-4 with gradient clipping 1.0 (the crate defaults). Dropout is
+//! 0.1 everywhere, as in both models' defaults.
+
+use augur_plugin::serde_json::json;
+use augur_plugin::{Batch, Model, Rng, Tensor, TensorData};
+use std::time::Instant;
+
+struct Args {
+    batch: usize,
+    steps: usize,
+    warmup: usize,
+    act_steps: usize,
+    threads: usize,
+    action_tokens: bool,
+    phase: String,
+}
+
+fn parse_args() -> Args {
+    let mut a = Args { batch: 256, steps: 5, warmup: 2, act_steps: 50, threads: 2, action_tokens: true, phase: "all".into() };
+    let mut it = std::env::args().skip(1);
+    while let Some(arg) = it.next() {
+        let mut num = |name: &str| -> usize {
+            it.next().and_then(|v| v.parse().ok()).unwrap_or_else(|| panic!("{name} needs a number"))
+        };
+        match arg.as_str() {
+            "--batch" => a.batch = num("--batch"),
+            "--steps" => a.steps = num("--steps").max(1),
+            "--warmup" => a.warmup = num("--warmup"),
+            "--act-steps" => a.act_steps = num("--act-steps").max(1),
+            "--threads" => a.threads = num("--threads").max(1),
+            "--no-action-tokens" => a.action_tokens = false,
+            "--phase" => a.phase = it.next().expect("--phase needs ae|policy|act|all"),
+            // `cargo bench` passes `--bench`; ignore it and anything unknown.
+            _ => {}
+        }
+    }
+    a
+}
+
+const OBS: usize = 29;
+const ACT: usize = 8;
+const GOAL: usize = 29;
+const K: usize = 10;
+const L: usize = 100;
+
+fn f32t(shape: &[usize], data: Vec<f32>) -> Tensor {
+    Tensor::f32(shape.iter().map(|&d| d as i64).collect(), data)
+}
+
+fn boolt(shape: &[usize], data: Vec<u8>) -> Tensor {
+    Tensor { shape: shape.iter().map(|&d| d as i64).collect(), data: TensorData::Bool(data) }
+}
+
+/// A synthetic batch like torch_pcdt.py's: normal states/goals, uniform actions in [-1, 1],
+/// ~70% of history states kept, everything valid.
+fn synthetic(b: usize, rng: &mut Rng) -> Vec<(String, Tensor)> {
+    let mut normal = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.normal() as f32).collect() };
+    let states = normal(b * K * OBS);
+    let future = normal(b * L * OBS);
+    let goals = normal(b * GOAL);
+    let actions: Vec<f32> = (0..b * K * ACT).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
+    let keep: Vec<u8> = (0..b * K).map(|_| u8::from(rng.next_f64() > 0.3)).collect();
+    vec![
+        ("states".into(), f32t(&[b, K, OBS], states)),
+        ("valid".into(), boolt(&[b, K], vec![1; b * K])),
+        ("keep".into(), boolt(&[b, K], keep)),
+        ("goals".into(), f32t(&[b, GOAL], goals)),
+        ("future_states".into(), f32t(&[b, L, OBS], future)),
+        ("future_valid".into(), boolt(&[b, L], vec![1; b * L])),
+        ("actions".into(), f32t(&[b, K, ACT], actions)),
+    ]
+}
+
+fn as_batch(items: &[(String, Tensor)]) -> Batch<'_> {
+    Batch { fields: items.iter().map(|(n, t)| (n.as_str(), t.view())).collect() }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// Seconds per call: `warmup` untimed calls, then the median of `steps` timed calls.
+fn time_it(warmup: usize, steps: usize, mut f: impl FnMut()) -> (f64, f64, f64) {
+    for _ in 0..warmup {
+        f();
+    }
+    let times: Vec<f64> = (0..steps)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    let (lo, hi) = times.iter().fold((f64::MAX, 0f64), |(lo, hi), &t| (lo.min(t), hi.max(t)));
+    (median(times), lo, hi)
+}
+
+fn main() {
+    let a = parse_args();
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        // SAFETY: single-threaded here, before candle or rayon start any thread.
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", a.threads.to_string()) };
+    }
+    let threads = candle_core::utils::get_num_threads();
+
+    let config = json!({
+        "observation_dim": OBS, "action_dim": ACT, "goal_dim": GOAL,
+        "k": K, "L": L, "hidden": 256,
+        "action_tokens": a.action_tokens,
+        "policy_optimizer": "adamw", "policy_weight_decay": 1e-4,
+        "seed": 0,
+    });
+    let mut model = augur_model_pcdt::build(&config).expect("build pcdt");
+    let mut rng = Rng::new(0);
+    let data = synthetic(a.batch, &mut rng);
+    let batch = as_batch(&data);
+    let b = a.batch as f64;
+    let want = |p: &str| a.phase == "all" || a.phase == p;
+
+    let mut out = json!({
+        "candle": "0.11", "threads": threads, "batch": a.batch, "k": K, "L": L, "layers": 4,
+        "action_tokens": a.action_tokens, "steps": a.steps,
+    });
+    if want("ae") {
+        let (t, lo, hi) = time_it(a.warmup, a.steps, || {
+            model.train_step(augur_model_pcdt::PHASE_AUTOENCODER, &batch).expect("autoencoder step");
+        });
+        out["ae_samples_per_s"] = json!(b / t);
+        out["ae_step_ms"] = json!({"median": t * 1e3, "min": lo * 1e3, "max": hi * 1e3});
+    }
+    if want("policy") {
+        let (t, lo, hi) = time_it(a.warmup, a.steps, || {
+            model.train_step(augur_model_pcdt::PHASE_POLICY, &batch).expect("policy step");
+        });
+        out["policy_samples_per_s"] = json!(b / t);
+        out["policy_step_ms"] = json!({"median": t * 1e3, "min": lo * 1e3, "max": hi * 1e3});
+    }
+    if want("act") {
+        // One context (B = 1): the last window of the batch, all history valid and kept.
+        let mut one = synthetic(1, &mut rng);
+        for (name, t) in one.iter_mut() {
+            if name == "keep" {
+                *t = boolt(&[1, K], vec![1; K]);
+            }
+        }
+        let ctx = as_batch(&one);
+        let mut action = vec![0f32; ACT];
+        let (t, lo, hi) = time_it(5, a.act_steps, || model.act(&ctx, &mut action).expect("act"));
+        out["act_latency_ms"] = json!(t * 1e3);
+        out["act_latency_ms_range"] = json!([lo * 1e3, hi * 1e3]);
+    }
+    println!("{out}");
+}
