@@ -82,6 +82,10 @@ fn collect_sample_train_checkpoint_reload_and_evaluate_pcdt() {
     };
     let path = dir.path().join("pcdt.augur");
     checkpoint::write(&path, &model.save().unwrap(), &header).unwrap();
+    if let Some(copy) = std::env::var_os("AUGUR_CHECKPOINT_CROSSCHECK") {
+        // For the manual check that Python's safetensors reads the file (tests/checkpoint_crosscheck.py).
+        std::fs::copy(&path, copy).unwrap();
+    }
     let (read_header, bytes) = checkpoint::read(&path).unwrap();
     assert_eq!(read_header, header);
     let mut restored = ModelInstance::create(factory, &read_header.config).unwrap();
