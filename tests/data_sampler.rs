@@ -333,6 +333,7 @@ fn field_spec_resolution_and_errors() {
     let sym = |x: &str| Dim::Symbol(x.into());
     // A model description: config gives k and L; fields use symbols and fixed dims.
     let desc = ModelDescription {
+        parameters: Default::default(),
         id: "toy".into(),
         phases: vec![PhaseSpec {
             name: "policy".into(),

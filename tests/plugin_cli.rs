@@ -48,3 +48,18 @@ fn validate_reports_a_panicking_env_as_failed_and_still_checks_the_rest() {
     assert!(text.lines().any(|l| l.contains("fixture-linear") && l.contains("PASS") && l.contains("save → load")), "{text}");
     assert!(!text.lines().any(|l| l.contains("fixture-linear") && l.contains("FAIL")), "{text}");
 }
+
+#[test]
+fn model_info_prints_pcdt_parameter_counts_at_the_paper_config() {
+    let out = augur().args(["model", "info", "pcdt"]).output().unwrap();
+    let text = stdout_of(&out);
+    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    // Paper config (hidden 256, k 10, L 100, 4 policy layers) at AntMaze dims 29/8/29.
+    for (component, count) in [("encoder", "1,597,952"), ("decoder", "797,981"), ("policy", "3,171,592"), ("total", "5,567,525")] {
+        assert!(text.lines().any(|l| l.starts_with(component) && l.trim_end().ends_with(count)), "{component} {count}:\n{text}");
+    }
+    assert!(text.contains("train 'autoencoder'") && text.contains("future_states"), "{text}");
+    let bad = augur().args(["model", "info", "no-such-model"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("known models"));
+}

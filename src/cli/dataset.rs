@@ -1,5 +1,7 @@
 //! `augur dataset info FILE [--env ID] [--json]`: keys, shapes, dtypes, episodes, lengths,
 //! returns and success statistics; with `--env`, a dims check against that env's spec.
+//! `augur dataset verify FILE --env ID [--tolerance T]`: the replay consistency check of a
+//! collected file.
 
 use super::table;
 use crate::data::stats::DatasetStats;
@@ -35,11 +37,26 @@ enum DatasetAction {
         #[arg(long, value_name = "METRES")]
         jump: Option<f32>,
     },
+    /// Replay a collected file's actions from its recorded starts in the env and check the
+    /// observations, goals, rewards and episode ends match (files from `augur collect`).
+    Verify {
+        file: PathBuf,
+        /// The env the file was collected in.
+        #[arg(long)]
+        env: String,
+        /// Largest accepted |recorded − replayed| observation value.
+        #[arg(long, default_value_t = crate::collect::replay::DEFAULT_TOLERANCE)]
+        tolerance: f64,
+        /// No progress lines on stderr.
+        #[arg(long, short)]
+        quiet: bool,
+    },
 }
 
 pub fn run(explicit: &[PathBuf], args: DatasetArgs) -> Result<ExitCode> {
     match args.action {
         DatasetAction::Info { file, env, json, split_terminals, jump } => info(explicit, &file, env.as_deref(), json, split_terminals, jump),
+        DatasetAction::Verify { file, env, tolerance, quiet } => super::collect::verify_file(explicit, &file, &env, tolerance, quiet),
     }
 }
 

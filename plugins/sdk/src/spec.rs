@@ -162,6 +162,10 @@ pub struct ModelDescription {
     /// Resolved hyperparameters.
     #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
     pub config: serde_json::Value,
+    /// Trainable parameter counts per component (e.g. `encoder`, `decoder`, `policy`), for
+    /// `augur model info`.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub parameters: std::collections::BTreeMap<String, u64>,
 }
 
 impl ModelDescription {

@@ -22,6 +22,7 @@
 //! - State: MuJoCo's integration state plus step count, RNG, goal and the render trail, tagged
 //!   with the maze's fingerprint; `set_state` restores all of it (the trail included).
 
+pub mod collector;
 pub mod maze;
 pub mod model;
 
@@ -717,3 +718,6 @@ augur_plugin::export_plugin! {
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+mod collector_tests;

@@ -1035,3 +1035,7 @@ augur_plugin::export_plugin! {
 
 #[cfg(test)]
 mod tests;
+
+pub mod demo;
+#[cfg(test)]
+mod demo_tests;

@@ -328,6 +328,7 @@ impl Net for DecisionTransformer {
             ]
         };
         ModelDescription {
+            parameters: Default::default(),
             id: self.conditioning.id().into(),
             phases: vec![PhaseSpec { name: PHASE_POLICY.into(), fields: common("behaviour actions a_{t-k+1..t} (inputs and MSE targets)") }],
             context: common("previous actions; the last (a_t) is ignored"),

@@ -148,6 +148,7 @@ impl Net for Gcbc {
         let mut train = self.window_fields();
         train.push(field(fields::ACTIONS, "f32", &["B", "k", "action_dim"], "behaviour actions (NLL targets)"));
         ModelDescription {
+            parameters: Default::default(),
             id: self.id().into(),
             phases: vec![PhaseSpec { name: PHASE_POLICY.into(), fields: train }],
             context: self.window_fields(),

@@ -362,6 +362,7 @@ impl Net for WaypointTransformer {
         let mut pol = window.clone();
         pol.push(field(fields::ACTIONS, "f32", &["B", "k", "action_dim"], "behaviour actions (NLL targets)"));
         ModelDescription {
+            parameters: Default::default(),
             id: WT_ID.into(),
             phases: vec![PhaseSpec { name: PHASE_WAYPOINT.into(), fields: wp }, PhaseSpec { name: PHASE_POLICY.into(), fields: pol }],
             context: window,

@@ -63,11 +63,17 @@ impl MultiHeadAttention {
         let q = split(self.q.forward(x)?)?;
         let k = split(self.k.forward(x)?)?;
         let v = split(self.v.forward(x)?)?;
-        let mut scores = (q.matmul(&k.t()?.contiguous()?)? * (1.0 / (hd as f64).sqrt()))?;
-        if let Some(m) = mask {
-            scores = scores.broadcast_add(m)?;
-        }
-        let p = candle_nn::ops::softmax(&scores, D::Minus1)?;
+        let scale = 1.0 / (hd as f64).sqrt();
+        let p = if crate::fused::usable(&q) {
+            // Scale, mask and softmax in one pass (and one pass back); `k.t()` is read in place.
+            crate::fused::scaled_masked_softmax(&q.matmul(&k.t()?)?, mask, scale)?
+        } else {
+            let mut scores = (q.matmul(&k.t()?.contiguous()?)? * scale)?;
+            if let Some(m) = mask {
+                scores = scores.broadcast_add(m)?;
+            }
+            candle_nn::ops::softmax(&scores, D::Minus1)?
+        };
         let p = self.attn_drop.forward(&p, ctx)?;
         let y = p.matmul(&v)?.transpose(1, 2)?.contiguous()?.reshape((b, t, h))?;
         self.out.forward(&y)

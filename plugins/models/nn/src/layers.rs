@@ -92,6 +92,10 @@ impl LayerNorm {
 
 impl Module for LayerNorm {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        if crate::fused::usable(x) && crate::fused::usable(&self.weight) && crate::fused::usable(&self.bias) {
+            // One fused pass forward and one backward (same formula, see `fused`).
+            return crate::fused::layer_norm(x, &self.weight, &self.bias, self.eps);
+        }
         let mean = x.mean_keepdim(D::Minus1)?;
         let xc = x.broadcast_sub(&mean)?;
         let var = xc.sqr()?.mean_keepdim(D::Minus1)?;

@@ -17,6 +17,7 @@
 //! See `API.md` next to this crate's `Cargo.toml` for a short guide.
 
 pub mod attention;
+mod fused;
 pub mod init;
 pub mod layers;
 pub mod model;

@@ -352,7 +352,9 @@ fn config_differences(saved: &Value, current: &Value) -> Vec<String> {
 
 impl<N: Net> Model for CandleModel<N> {
     fn describe(&self) -> ModelDescription {
-        self.description.clone()
+        let mut d = self.description.clone();
+        d.parameters = self.parameter_counts_by_prefix().into_iter().map(|(k, v)| (k, v as u64)).collect();
+        d
     }
 
     fn train_step(&mut self, phase: &str, batch: &Batch) -> Result<Vec<(String, f64)>> {

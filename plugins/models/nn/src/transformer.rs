@@ -103,7 +103,9 @@ impl Block {
     }
 
     fn mlp(&self, x: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
-        let y = self.fc2.forward(&self.fc1.forward(x)?.gelu_erf()?)?;
+        let h = self.fc1.forward(x)?;
+        let h = if crate::fused::usable(&h) { crate::fused::gelu_erf(&h)? } else { h.gelu_erf()? };
+        let y = self.fc2.forward(&h)?;
         self.drop.forward(&y, ctx)
     }
 

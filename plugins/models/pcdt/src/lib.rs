@@ -244,6 +244,7 @@ impl Net for Pcdt {
         predictions.push(field(predictions::LATENTS, "f32", &["B", "k", "hidden"], "codes z"));
         predictions.push(field(predictions::ACTION, "f32", &["B", "action_dim"], "the action at step t"));
         ModelDescription {
+            parameters: Default::default(),
             id: MODEL_ID.into(),
             phases,
             context,

@@ -1,0 +1,221 @@
+//! `augur collect ENV_ID --out FILE [--episodes N | --steps N] [--seed S] [--variant V]
+//! [--obs-noise SIGMA | --no-obs-noise] [--force] [--verify] [--quiet]`: runs the env's scripted
+//! collector and writes the D4RL layout; and the replay check behind `augur dataset verify`.
+
+use crate::collect::replay::{self, VerifyOptions};
+use crate::collect::{self, Amount, CollectOptions, Progress};
+use crate::data::{LoadOptions, load};
+use crate::plugin_host::{EnvInstance, Registry};
+use anyhow::{Result, anyhow, bail};
+use clap::Args;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+#[derive(Args, Debug)]
+pub struct CollectArgs {
+    /// The env to collect in (e.g. sawyer-reach-v0).
+    pub env: String,
+    /// The D4RL `.hdf5` file to write.
+    #[arg(long, short, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Number of episodes (default: the collector's own, e.g. 120 for Sawyer).
+    #[arg(long, value_name = "N", conflicts_with = "steps")]
+    pub episodes: Option<usize>,
+    /// Number of transitions (the last episode is cut to fit).
+    #[arg(long, value_name = "N")]
+    pub steps: Option<usize>,
+    /// Seed of the whole collection (the same seed writes the same file).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Dataset variant (sawyer: paper, play, completed; antmaze: play, diverse; ...).
+    #[arg(long)]
+    pub variant: Option<String>,
+    /// σ of Gaussian noise added to the recorded observations (default: the collector's, 0 for
+    /// Sawyer).
+    #[arg(long, value_name = "SIGMA", conflicts_with = "no_obs_noise")]
+    pub obs_noise: Option<f64>,
+    /// No observation noise (needed for `augur dataset verify`).
+    #[arg(long)]
+    pub no_obs_noise: bool,
+    /// Overwrite FILE if it exists.
+    #[arg(long)]
+    pub force: bool,
+    /// Replay the written file in a fresh env afterwards (`augur dataset verify`).
+    #[arg(long)]
+    pub verify: bool,
+    /// No progress lines on stderr.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Progress on stderr: a redrawn line on a terminal, otherwise a line every few seconds.
+pub(super) struct Reporter {
+    what: String,
+    quiet: bool,
+    tty: bool,
+    last: Option<Instant>,
+    drew: bool,
+}
+
+impl Reporter {
+    pub(super) fn new(what: impl Into<String>, quiet: bool) -> Self {
+        Self { what: what.into(), quiet, tty: std::io::stderr().is_terminal(), last: None, drew: false }
+    }
+
+    pub(super) fn update(&mut self, done: usize, total: usize, unit: &str, extra: &str, fraction: f64, elapsed: Duration, eta: Option<Duration>) {
+        if self.quiet {
+            return;
+        }
+        let now = Instant::now();
+        let finished = fraction >= 1.0;
+        let every = if self.tty { Duration::from_millis(100) } else { Duration::from_secs(5) };
+        if !finished && self.last.is_some_and(|t| now - t < every) {
+            return;
+        }
+        if !finished && !self.tty && self.last.is_none() && elapsed < Duration::from_secs(1) {
+            // Short jobs print only their final line when not on a terminal.
+            self.last = Some(now);
+            return;
+        }
+        self.last = Some(now);
+        let eta = eta.filter(|_| !finished).map(|d| format!("  ETA {}", human(d))).unwrap_or_default();
+        let width = 24;
+        let filled = ((fraction * width as f64).round() as usize).min(width);
+        let bar = format!("[{}{}]", "#".repeat(filled), ".".repeat(width - filled));
+        let line = format!("{}: {bar} {done}/{total} {unit}{extra}  {}{eta}", self.what, human(elapsed));
+        let mut err = std::io::stderr().lock();
+        if self.tty {
+            let _ = write!(err, "\r\x1b[2K{line}");
+            self.drew = true;
+            if finished {
+                let _ = writeln!(err);
+                self.drew = false;
+            }
+        } else {
+            let _ = writeln!(err, "{line}");
+        }
+        let _ = err.flush();
+    }
+
+    pub(super) fn finish(&mut self) {
+        if self.drew {
+            let _ = writeln!(std::io::stderr());
+            self.drew = false;
+        }
+    }
+}
+
+fn human(d: Duration) -> String {
+    let s = d.as_secs_f64();
+    if s < 60.0 {
+        format!("{s:.1} s")
+    } else if s < 3600.0 {
+        format!("{}m{:02}s", (s / 60.0) as u64, (s % 60.0) as u64)
+    } else {
+        format!("{}h{:02}m", (s / 3600.0) as u64, ((s % 3600.0) / 60.0) as u64)
+    }
+}
+
+fn file_size(path: &Path) -> String {
+    std::fs::metadata(path).map(|m| format!("{} bytes", m.len())).unwrap_or_else(|_| "size unknown".into())
+}
+
+pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
+    let amount = match (args.episodes, args.steps) {
+        (Some(0), _) => bail!("--episodes must be at least 1"),
+        (_, Some(0)) => bail!("--steps must be at least 1"),
+        (Some(n), None) => Amount::Episodes(n),
+        (None, Some(n)) => Amount::Steps(n),
+        (None, None) => Amount::Default,
+        (Some(_), Some(_)) => bail!("give --episodes or --steps, not both"),
+    };
+    let obs_noise = match (args.obs_noise, args.no_obs_noise) {
+        (Some(s), _) if !(s.is_finite() && s >= 0.0) => bail!("--obs-noise must be a finite σ ≥ 0, got {s}"),
+        (Some(s), _) => Some(s),
+        (None, true) => Some(0.0),
+        (None, false) => None,
+    };
+    let mut collector = collect::collector_for(&args.env, args.variant.as_deref())?;
+    collect::check_writable(&args.out, args.force)?;
+    let reg = Registry::discover(explicit)?;
+    let factory = reg.env(&args.env).map_err(|e| anyhow!(e))?;
+    let config = collector.env_config();
+    let mut env = EnvInstance::create(factory, &config).map_err(|e| anyhow!("{e}"))?;
+
+    let opts = CollectOptions { amount, seed: args.seed, obs_noise };
+    let mut rep = Reporter::new(format!("collect {}", args.env), args.quiet);
+    let mut on_progress = |p: &Progress| {
+        let (done, total, unit, extra) = match p.planned_transitions {
+            Some(n) => (p.transitions, n, "steps", format!(" ({} episodes)", p.episodes)),
+            None => (p.episodes, p.planned_episodes, "episodes", format!(" ({} steps)", p.transitions)),
+        };
+        rep.update(done, total, unit, &extra, p.fraction(), p.elapsed, p.eta());
+    };
+    let collection = collect::collect(&mut env, collector.as_mut(), &opts, &mut on_progress)?;
+    rep.finish();
+    collect::write(&args.out, &collection)?;
+
+    println!(
+        "collected {} episodes, {} transitions in {} (variant {}, seed {}, observation noise σ {}) in {}",
+        collection.episodes.len(),
+        collection.dataset.len(),
+        collection.env_id,
+        collection.variant,
+        collection.seed,
+        collection.obs_noise,
+        human(collection.elapsed)
+    );
+    println!("demonstrator: {}", collector.describe());
+    for k in collection.by_kind() {
+        if k.episodes > 0 {
+            println!("  {:<10} {:>6} episodes   success {}/{} ({:.1}%)", k.kind, k.episodes, k.successes, k.episodes, 100.0 * k.success_rate());
+        }
+    }
+    println!("wrote {} ({})", args.out.display(), file_size(&args.out));
+    if args.verify {
+        drop(env);
+        return verify_file(explicit, &args.out, &args.env, replay::DEFAULT_TOLERANCE, args.quiet);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `augur dataset verify FILE --env ID`: replays the file in a fresh env. Exit 0 when it
+/// matches, 1 with the first mismatch (naming the episode and step) otherwise.
+pub(super) fn verify_file(explicit: &[PathBuf], file: &Path, env_id: &str, tolerance: f64, quiet: bool) -> Result<ExitCode> {
+    if !(tolerance.is_finite() && tolerance >= 0.0) {
+        bail!("--tolerance must be a finite number ≥ 0, got {tolerance}");
+    }
+    let ds = load(file, &LoadOptions::for_env(env_id))?;
+    let reg = Registry::discover(explicit)?;
+    let factory = reg.env(env_id).map_err(|e| anyhow!(e))?;
+    let config = collect::collector_for(env_id, None).map(|c| c.env_config()).unwrap_or_else(|_| serde_json::json!({}));
+    let mut env = EnvInstance::create(factory, &config).map_err(|e| anyhow!("{e}"))?;
+    let mut rep = Reporter::new(format!("verify {}", file.display()), quiet);
+    let start = Instant::now();
+    let mut on_progress = |done: usize, total: usize| {
+        let f = if total == 0 { 1.0 } else { done as f64 / total as f64 };
+        let el = start.elapsed();
+        rep.update(done, total, "episodes", "", f, el, (f > 0.0).then(|| el.mul_f64((1.0 - f) / f)));
+    };
+    let result = replay::verify(&ds, &mut env, &VerifyOptions { tolerance }, &mut on_progress);
+    rep.finish();
+    match result {
+        Ok(r) => {
+            println!(
+                "OK {}: replayed {} episodes ({} steps) in {env_id}; max |observation error| {:.3e} (tolerance {tolerance:e}){}; goals, rewards and episode ends match",
+                file.display(),
+                r.episodes,
+                r.transitions,
+                r.max_observation_error,
+                if r.checked_next_observations { ", next_observations checked" } else { "" }
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) => {
+            println!("FAIL {}: {e}", file.display());
+            Ok(ExitCode::from(1))
+        }
+    }
+}

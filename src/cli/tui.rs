@@ -1,0 +1,26 @@
+//! `augur tui [--theme NAME|FILE] [--keys FILE] [--no-mouse]` (also `augur` alone).
+
+use clap::Args;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Args, Debug, Default, Clone)]
+pub struct TuiArgs {
+    /// Colour theme: dark, light, high-contrast, or a .toml file (default: config, else dark).
+    #[arg(long, value_name = "NAME|FILE")]
+    pub theme: Option<String>,
+    /// A keybinding file (`[keys] action = "key"`) overriding the defaults.
+    #[arg(long, value_name = "FILE")]
+    pub keys: Option<PathBuf>,
+    /// Do not capture the mouse.
+    #[arg(long)]
+    pub no_mouse: bool,
+    /// Training steps per phase for jobs started with `t`.
+    #[arg(long, value_name = "N")]
+    pub train_steps: Option<u64>,
+}
+
+pub fn run(plugins: &[PathBuf], args: TuiArgs) -> anyhow::Result<ExitCode> {
+    crate::tui::run(crate::tui::Options { theme: args.theme, keys: args.keys, no_mouse: args.no_mouse, plugins: plugins.to_vec(), train_steps: args.train_steps })?;
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,500 @@
+//! Scripted data collection in the real envs, written in the D4RL layout.
+//!
+//! A [`Collector`] is a scripted demonstrator for one family of envs: it plans each episode
+//! (which reset options to use, what kind of episode it is) and picks each action. The
+//! framework ([`collect`]) owns everything else, the same for every collector: it resets the
+//! env through the plugin ABI ([`EnvInstance`]), steps it, adds the optional observation noise,
+//! records every transition, and lays out the per-episode bookkeeping that lets
+//! [`replay::verify`] rebuild each episode's start exactly:
+//!
+//! | key | shape | meaning |
+//! |-----|-------|---------|
+//! | `observations` | `[N, obs]` | what the policy saw (the env's observation, plus noise if any) |
+//! | `actions` | `[N, act]` | the action sent to the env (after clipping to the action box) |
+//! | `rewards` | `[N]` f32 | the env's reward for that step |
+//! | `terminals`, `timeouts` | `[N]` enum bool | env termination; truncation (or the `--steps` cut) |
+//! | `next_observations` | `[N, obs]` | the observation after the step (so the last step of an episode is checkable too) |
+//! | `infos/goal` | `[N, goal]` | the env's goal after the reset (`get_goal`) |
+//! | `infos/episode` | `[N]` | episode index in the file (0, 1, ...) |
+//! | `infos/episode_seed` | `[N]` | the seed passed to `reset` (< 2²⁴, so exact in f32) |
+//! | `infos/episode_kind` | `[N]` | index into [`Collector::kinds`] (Sawyer: 0 play, 1 completed) |
+//! | `infos/obs_noise` | `[N]` | σ of the Gaussian observation noise (0 when off) |
+//! | `infos/reset_<key>` | `[N, len]` | reset option `key` of the episode (0 where not given) |
+//! | `infos/reset_<key>_given` | `[N]` | 1 when the episode's reset passed option `key` |
+//!
+//! Option values are rounded to f32 *before* the reset, so the stored values are exactly the
+//! ones the env saw. Collection is deterministic given the seed: the collector's random stream
+//! is `Rng::new(seed)`, the observation noise has its own stream, and episode `i` resets with
+//! [`episode_seed`]`(seed, i)`.
+//!
+//! Collectors are found by env id with [`collector_for`]; [`COLLECTORS`] lists them.
+
+pub mod replay;
+pub mod sawyer;
+
+use crate::data::d4rl::{self, WriteOptions};
+use crate::data::{Dataset, DatasetBuilder, SegmentOptions};
+use crate::plugin_host::EnvInstance;
+use anyhow::{Context, Result, anyhow, bail};
+use augur_plugin::Rng;
+use augur_plugin::spec::EnvSpec;
+use serde_json::{Map, Value, json};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Episode reset seeds are kept below 2²⁴ so `infos/episode_seed` (f32) stores them exactly.
+pub const EPISODE_SEED_LIMIT: u64 = 1 << 24;
+
+/// The prefix of the per-episode reset option keys in `infos`.
+pub const RESET_PREFIX: &str = "reset_";
+/// The suffix of the "option was given" flags.
+pub const GIVEN_SUFFIX: &str = "_given";
+
+/// Hard cap on one episode's length, for envs that never end their episodes.
+const MAX_EPISODE_STEPS: usize = 10_000_000;
+
+/// The reset seed of episode `index` of a collection seeded with `seed` (below
+/// [`EPISODE_SEED_LIMIT`]).
+pub fn episode_seed(seed: u64, index: usize) -> u64 {
+    let mut x = seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    (x ^ (x >> 31)) % EPISODE_SEED_LIMIT
+}
+
+/// What the framework tells a collector about the episode it is planning.
+#[derive(Clone, Debug)]
+pub struct EpisodeContext<'a> {
+    /// Episode index in the file (0-based).
+    pub index: usize,
+    /// How many episodes the collection will have: exact with `--episodes` (or the collector's
+    /// default), an estimate (steps ÷ `max_steps`, rounded up) with `--steps`.
+    pub planned: usize,
+    pub spec: &'a EnvSpec,
+}
+
+/// How one episode starts.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EpisodePlan {
+    /// Index into [`Collector::kinds`].
+    pub kind: usize,
+    /// Reset options: keys from [`Collector::reset_options`], each an array of numbers
+    /// (rounded to f32 by the framework before the reset). Options not listed are not passed.
+    pub options: Vec<(String, Vec<f64>)>,
+}
+
+/// A scripted demonstrator for the envs of one family. The framework calls, per episode,
+/// [`plan`](Self::plan), resets the env, calls [`begin`](Self::begin), then
+/// [`act`](Self::act) before each step until the env terminates or truncates.
+pub trait Collector {
+    /// The env id this collector drives.
+    fn env_id(&self) -> &str;
+    /// The dataset variant (`paper`, `play`, `diverse`, ...).
+    fn variant(&self) -> &str;
+    /// One line for the summary: what the demonstrator does.
+    fn describe(&self) -> String;
+    /// Names of the episode kinds, indexed by [`EpisodePlan::kind`] (stored in
+    /// `infos/episode_kind`).
+    fn kinds(&self) -> &'static [&'static str];
+    /// The reset options this collector may pass, with their lengths; they fix the `infos`
+    /// layout (`infos/reset_<key>`, `infos/reset_<key>_given`).
+    fn reset_options(&self) -> &'static [(&'static str, usize)];
+    /// The env config the collection needs (`{}` for the env's defaults).
+    fn env_config(&self) -> Value {
+        json!({})
+    }
+    /// Episodes collected when neither `--episodes` nor `--steps` is given.
+    fn default_episodes(&self) -> Option<usize> {
+        None
+    }
+    /// σ of the Gaussian observation noise when `--obs-noise` is not given.
+    fn default_obs_noise(&self) -> f64 {
+        0.0
+    }
+    /// Extra per-step arrays (`infos/<key>`, with their widths) that [`record`](Self::record)
+    /// fills, e.g. qpos/qvel read from a twin of the env.
+    fn extra_infos(&self) -> &'static [(&'static str, usize)] {
+        &[]
+    }
+    /// Plans episode `ctx.index`.
+    fn plan(&mut self, ctx: &EpisodeContext, rng: &mut Rng) -> Result<EpisodePlan>;
+    /// Called after the reset with the first observation (as the policy sees it) and the
+    /// reset info.
+    fn begin(&mut self, env: &mut EnvInstance, obs: &[f32], info: &Value) -> Result<()> {
+        let _ = (env, obs, info);
+        Ok(())
+    }
+    /// Writes the action for observation `obs` at step `step` (0-based) into `action`.
+    /// The framework clips it to the action box and records the clipped action.
+    fn act(&mut self, env: &mut EnvInstance, obs: &[f32], step: usize, rng: &mut Rng, action: &mut [f32]) -> Result<()>;
+    /// Fills the extra arrays of [`extra_infos`](Self::extra_infos) for the step about to be
+    /// taken (one slice per key, in order).
+    fn record(&mut self, env: &mut EnvInstance, out: &mut [Vec<f32>]) -> Result<()> {
+        let _ = (env, out);
+        Ok(())
+    }
+}
+
+/// A registered collector family.
+pub struct CollectorEntry {
+    /// Env ids starting with this are handled.
+    pub prefix: &'static str,
+    /// Variants it accepts (the first is the default).
+    pub variants: &'static [&'static str],
+    pub description: &'static str,
+    /// `None` while the demonstrator is not written yet: [`collector_for`] then says so.
+    pub create: Option<fn(env_id: &str, variant: &str) -> Result<Box<dyn Collector>>>,
+}
+
+/// Every collector family, by env-id prefix.
+pub const COLLECTORS: &[CollectorEntry] = &[
+    CollectorEntry {
+        prefix: "sawyer-reach",
+        variants: sawyer::VARIANTS,
+        description: "scripted proportional reacher: 110 play + 10 completed trajectories of 20 steps (the paper's protocol)",
+        create: Some(sawyer::create),
+    },
+    CollectorEntry {
+        prefix: "antmaze-",
+        variants: &["play", "diverse"],
+        description: "BFS waypoint planner over a locomotion controller (plugins/envs/antmaze/src/collector.rs, not wired in yet)",
+        create: None,
+    },
+    CollectorEntry {
+        prefix: "kitchen-",
+        variants: &["complete", "partial", "mixed"],
+        description: "scripted multi-task demonstrator (plugins/envs/kitchen/src/demo.rs, not wired in yet)",
+        create: None,
+    },
+];
+
+/// The collector for `env_id` (variant `None` = its default), or an error saying why not.
+pub fn collector_for(env_id: &str, variant: Option<&str>) -> Result<Box<dyn Collector>> {
+    let Some(entry) = COLLECTORS.iter().find(|c| env_id.starts_with(c.prefix)) else {
+        let known: Vec<String> = COLLECTORS.iter().filter(|c| c.create.is_some()).map(|c| format!("{}*", c.prefix)).collect();
+        bail!("no collector for '{env_id}' (collectors exist for: {})", known.join(", "));
+    };
+    let Some(create) = entry.create else {
+        bail!("no collector for {env_id} yet: {}", entry.description);
+    };
+    let variant = variant.unwrap_or(entry.variants[0]);
+    if !entry.variants.contains(&variant) {
+        bail!("unknown variant '{variant}' for {env_id} (known: {})", entry.variants.join(", "));
+    }
+    create(env_id, variant)
+}
+
+/// How much to collect.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Amount {
+    /// The collector's default number of episodes.
+    Default,
+    Episodes(usize),
+    /// Exactly this many transitions; the last episode is cut (with a timeout) to fit.
+    Steps(usize),
+}
+
+#[derive(Clone, Debug)]
+pub struct CollectOptions {
+    pub amount: Amount,
+    pub seed: u64,
+    /// σ of the Gaussian observation noise; `None` = the collector's default.
+    pub obs_noise: Option<f64>,
+}
+
+impl Default for CollectOptions {
+    fn default() -> Self {
+        Self { amount: Amount::Default, seed: 0, obs_noise: None }
+    }
+}
+
+/// Where a collection stands (for progress lines).
+#[derive(Clone, Debug)]
+pub struct Progress {
+    pub episodes: usize,
+    pub planned_episodes: usize,
+    pub transitions: usize,
+    /// The target transitions with `--steps`.
+    pub planned_transitions: Option<usize>,
+    pub elapsed: Duration,
+}
+
+impl Progress {
+    /// Fraction done in [0, 1].
+    pub fn fraction(&self) -> f64 {
+        match self.planned_transitions {
+            Some(n) if n > 0 => self.transitions as f64 / n as f64,
+            _ if self.planned_episodes > 0 => self.episodes as f64 / self.planned_episodes as f64,
+            _ => 1.0,
+        }
+        .clamp(0.0, 1.0)
+    }
+    /// Estimated time left (None before the first episode ends).
+    pub fn eta(&self) -> Option<Duration> {
+        let f = self.fraction();
+        (f > 0.0).then(|| self.elapsed.mul_f64((1.0 - f) / f))
+    }
+}
+
+/// One episode's outcome, for the summary.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeSummary {
+    pub kind: usize,
+    pub length: usize,
+    pub success: bool,
+    pub final_distance: Option<f64>,
+}
+
+/// Per-kind counts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct KindSummary {
+    pub kind: String,
+    pub episodes: usize,
+    pub successes: usize,
+}
+
+impl KindSummary {
+    pub fn success_rate(&self) -> f64 {
+        if self.episodes == 0 { 0.0 } else { self.successes as f64 / self.episodes as f64 }
+    }
+}
+
+/// A finished collection.
+#[derive(Clone, Debug)]
+pub struct Collection {
+    pub dataset: Dataset,
+    pub env_id: String,
+    pub variant: String,
+    pub seed: u64,
+    pub obs_noise: f64,
+    pub kinds: Vec<String>,
+    pub episodes: Vec<EpisodeSummary>,
+    pub elapsed: Duration,
+}
+
+impl Collection {
+    /// Episodes and successes per kind, in [`Collector::kinds`] order.
+    pub fn by_kind(&self) -> Vec<KindSummary> {
+        self.kinds
+            .iter()
+            .enumerate()
+            .map(|(k, name)| {
+                let eps = self.episodes.iter().filter(|e| e.kind == k);
+                KindSummary { kind: name.clone(), episodes: eps.clone().count(), successes: eps.filter(|e| e.success).count() }
+            })
+            .collect()
+    }
+}
+
+fn env_err(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow!("{e}")
+}
+
+/// Runs `collector` in `env` and returns the recorded dataset. `progress` is called after
+/// every episode.
+pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &CollectOptions, progress: &mut dyn FnMut(&Progress)) -> Result<Collection> {
+    let spec = env.spec().clone();
+    if spec.id != collector.env_id() {
+        bail!("the collector drives '{}' but the env is '{}'", collector.env_id(), spec.id);
+    }
+    let obs_noise = opts.obs_noise.unwrap_or_else(|| collector.default_obs_noise());
+    if !(obs_noise.is_finite() && obs_noise >= 0.0) {
+        bail!("observation noise must be a finite σ ≥ 0, got {obs_noise}");
+    }
+    let per_episode = (spec.max_steps as usize).max(1);
+    let (planned, step_budget) = match opts.amount {
+        Amount::Episodes(0) | Amount::Steps(0) => bail!("nothing to collect: the amount must be at least 1"),
+        Amount::Episodes(n) => (n, None),
+        Amount::Steps(n) => (n.div_ceil(per_episode), Some(n)),
+        Amount::Default => match collector.default_episodes() {
+            Some(n) => (n, None),
+            None => bail!("the {} collector has no default size: give --episodes N or --steps N", spec.id),
+        },
+    };
+    let kinds = collector.kinds();
+    let option_keys = collector.reset_options();
+    let extras = collector.extra_infos();
+    let (od, ad, gd) = (spec.observation.dim, spec.action.dim, spec.goal.dim);
+    let mut builder = DatasetBuilder::new(od, ad);
+    let mut rng = Rng::new(opts.seed);
+    let mut noise_rng = Rng::new(opts.seed ^ 0x6F62_735F_6E6F_6973);
+    let mut summaries = Vec::new();
+    let mut extra_rows: Vec<Vec<f32>> = extras.iter().map(|(_, w)| vec![0.0; *w]).collect();
+    let (lo, hi) = (&spec.action.low, &spec.action.high);
+    let start = Instant::now();
+    let mut transitions = 0usize;
+    let mut index = 0usize;
+    let noisy = |obs: &[f32], rng: &mut Rng| -> Vec<f32> {
+        if obs_noise == 0.0 { obs.to_vec() } else { obs.iter().map(|&o| o + (obs_noise * rng.normal()) as f32).collect() }
+    };
+
+    loop {
+        let done = match step_budget {
+            Some(n) => transitions >= n,
+            None => index >= planned,
+        };
+        if done {
+            break;
+        }
+        let ctx = EpisodeContext { index, planned: planned.max(index + 1), spec: &spec };
+        let plan = collector.plan(&ctx, &mut rng).with_context(|| format!("planning episode {index}"))?;
+        if plan.kind >= kinds.len() {
+            bail!("episode {index}: the collector planned kind {} but has only {} kinds", plan.kind, kinds.len());
+        }
+        // Options, rounded to f32 so the file holds exactly what the env saw.
+        let mut options = Map::new();
+        let mut option_rows: Vec<(Vec<f32>, f32)> = option_keys.iter().map(|(_, len)| (vec![0.0; *len], 0.0)).collect();
+        for (key, values) in &plan.options {
+            let Some(slot) = option_keys.iter().position(|(k, _)| k == key) else {
+                bail!("episode {index}: reset option '{key}' is not among the collector's declared options");
+            };
+            if values.len() != option_keys[slot].1 {
+                bail!("episode {index}: reset option '{key}' has {} values, declared {}", values.len(), option_keys[slot].1);
+            }
+            let rounded: Vec<f32> = values.iter().map(|&v| v as f32).collect();
+            if rounded.iter().any(|v| !v.is_finite()) {
+                bail!("episode {index}: reset option '{key}' is not finite: {values:?}");
+            }
+            options.insert(key.clone(), json!(rounded.iter().map(|&v| v as f64).collect::<Vec<f64>>()));
+            option_rows[slot] = (rounded, 1.0);
+        }
+        let options = Value::Object(options);
+        let eseed = episode_seed(opts.seed, index);
+        let (obs0, info) = env.reset(eseed, &options).map_err(env_err).with_context(|| format!("episode {index}: reset with seed {eseed} and options {options}"))?;
+        let goal = env.goal().map_err(env_err)?;
+        if goal.len() != gd {
+            bail!("episode {index}: the env's goal has {} values, its spec says {gd}", goal.len());
+        }
+        let mut seen = noisy(&obs0, &mut noise_rng);
+        collector.begin(env, &seen, &info).with_context(|| format!("episode {index}: starting the demonstrator"))?;
+        let fixed: Vec<(String, Vec<f32>)> = {
+            let mut v = vec![
+                ("goal".to_string(), goal.clone()),
+                ("episode".to_string(), vec![index as f32]),
+                ("episode_seed".to_string(), vec![eseed as f32]),
+                ("episode_kind".to_string(), vec![plan.kind as f32]),
+                ("obs_noise".to_string(), vec![obs_noise as f32]),
+            ];
+            for ((key, _), (vals, given)) in option_keys.iter().zip(&option_rows) {
+                v.push((format!("{RESET_PREFIX}{key}"), vals.clone()));
+                v.push((format!("{RESET_PREFIX}{key}{GIVEN_SUFFIX}"), vec![*given]));
+            }
+            v
+        };
+        let mut action = vec![0.0f32; ad];
+        let mut length = 0usize;
+        let mut success = false;
+        let mut final_distance = None;
+        loop {
+            action.iter_mut().for_each(|a| *a = 0.0);
+            collector.act(env, &seen, length, &mut rng, &mut action).with_context(|| format!("episode {index}, step {length}: choosing the action"))?;
+            for (i, a) in action.iter_mut().enumerate() {
+                if !a.is_finite() {
+                    bail!("episode {index}, step {length}: the demonstrator produced action[{i}] = {a}");
+                }
+                if let Some(Some(l)) = lo.get(i) {
+                    *a = a.max(*l);
+                }
+                if let Some(Some(h)) = hi.get(i) {
+                    *a = a.min(*h);
+                }
+            }
+            collector.record(env, &mut extra_rows).with_context(|| format!("episode {index}, step {length}: recording extras"))?;
+            let tr = env.step(&action).map_err(env_err).with_context(|| format!("episode {index}, step {length}"))?;
+            length += 1;
+            transitions += 1;
+            success |= tr.reward > 0.0 || tr.info.get("success").and_then(Value::as_bool) == Some(true);
+            if let Some(d) = tr.info.get("distance").and_then(Value::as_f64) {
+                final_distance = Some(d);
+            }
+            let next = noisy(&tr.observation, &mut noise_rng);
+            let cut = step_budget.is_some_and(|n| transitions >= n) || length >= MAX_EPISODE_STEPS;
+            let timeout = tr.truncated || (cut && !tr.terminated);
+            let mut infos: Vec<(&str, &[f32])> = fixed.iter().map(|(k, v)| (k.as_str(), v.as_slice())).collect();
+            infos.push(("next_observations", &next));
+            for ((k, _), row) in extras.iter().zip(&extra_rows) {
+                infos.push((k, row));
+            }
+            builder.push(&seen, &action, tr.reward, tr.terminated, timeout, &infos);
+            seen = next;
+            if tr.terminated || tr.truncated || cut {
+                break;
+            }
+        }
+        builder.end_episode();
+        summaries.push(EpisodeSummary { kind: plan.kind, length, success, final_distance });
+        index += 1;
+        progress(&Progress {
+            episodes: index,
+            planned_episodes: planned.max(index),
+            transitions,
+            planned_transitions: step_budget,
+            elapsed: start.elapsed(),
+        });
+    }
+    let mut dataset = builder.finish(&SegmentOptions { timeouts: true, terminals: true, jump: None });
+    // One value per transition is stored `[N]`, as D4RL does, not `[N, 1]`.
+    for a in dataset.infos.values_mut() {
+        if a.shape.len() == 2 && a.shape[1] == 1 {
+            a.shape.truncate(1);
+        }
+    }
+    dataset.validate().map_err(|e| anyhow!("the collected dataset is inconsistent: {e}"))?;
+    Ok(Collection {
+        dataset,
+        env_id: spec.id.clone(),
+        variant: collector.variant().to_string(),
+        seed: opts.seed,
+        obs_noise,
+        kinds: kinds.iter().map(|s| s.to_string()).collect(),
+        episodes: summaries,
+        elapsed: start.elapsed(),
+    })
+}
+
+/// Checks, before a long collection, that `path` can be written: its folder exists and a file
+/// can be created there, and (unless `overwrite`) that it does not exist yet.
+pub fn check_writable(path: &Path, overwrite: bool) -> Result<()> {
+    if path.as_os_str().is_empty() {
+        bail!("the output path is empty");
+    }
+    if path.is_dir() {
+        bail!("cannot write {}: it is a directory", path.display());
+    }
+    if path.exists() && !overwrite {
+        bail!("{} already exists (pass --force to overwrite it)", path.display());
+    }
+    let dir = parent_dir(path);
+    if !dir.is_dir() {
+        bail!("cannot write {}: folder {} does not exist", path.display(), dir.display());
+    }
+    let probe = temp_path(path);
+    std::fs::File::create(&probe).with_context(|| format!("cannot write {}", path.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+fn temp_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    parent_dir(path).join(format!(".{name}.{}.partial", std::process::id()))
+}
+
+/// Writes a collection in the D4RL layout (gzip, f32 rewards, enum-bool flags), through a
+/// temporary file in the same folder so a failed write never leaves half a file.
+pub fn write(path: &Path, collection: &Collection) -> Result<()> {
+    let tmp = temp_path(path);
+    let result = d4rl::write(&tmp, &collection.dataset, &WriteOptions::default()).map_err(|e| anyhow!("{e}"));
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("writing {}", path.display()));
+    }
+    std::fs::rename(&tmp, path).with_context(|| format!("moving the new file to {}", path.display()))
+}

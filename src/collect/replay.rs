@@ -1,0 +1,221 @@
+//! The env-consistency check of a collected file: every episode is reset from its recorded
+//! start (`infos/episode_seed` and the `infos/reset_<key>` options) and its recorded actions are
+//! replayed in the env; the observations the env produces must match the recorded ones (and
+//! `next_observations`, when present) within a tolerance, the goal after the reset must match
+//! `infos/goal`, and rewards and termination must match exactly.
+//!
+//! Only files collected without observation noise can pass (`infos/obs_noise` = 0); a file
+//! with noise is refused with a message saying so.
+
+use super::{GIVEN_SUFFIX, RESET_PREFIX};
+use crate::data::{Array, Dataset};
+use crate::plugin_host::EnvInstance;
+use serde_json::{Map, Value, json};
+use std::ops::Range;
+
+/// The default tolerance on observations (absolute, per value).
+pub const DEFAULT_TOLERANCE: f64 = 1e-5;
+
+#[derive(Clone, Debug)]
+pub struct VerifyOptions {
+    /// Largest accepted |recorded − replayed| of any observation value (and goal value).
+    pub tolerance: f64,
+}
+
+impl Default for VerifyOptions {
+    fn default() -> Self {
+        Self { tolerance: DEFAULT_TOLERANCE }
+    }
+}
+
+/// What a passing check measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReplayReport {
+    pub episodes: usize,
+    pub transitions: usize,
+    /// The largest |recorded − replayed| over every observation value compared.
+    pub max_observation_error: f64,
+    /// Whether `next_observations` was checked too.
+    pub checked_next_observations: bool,
+}
+
+/// Why a file failed the check.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ReplayError {
+    /// The file lacks what a replay needs (a collected file has it).
+    Missing { key: String, why: String },
+    /// The file's layout or bookkeeping cannot be replayed.
+    Layout(String),
+    /// The env refused a reset or a step.
+    Env { episode: usize, step: usize, message: String },
+    /// A recorded value differs from the replay. `step` counts actions taken: step 0 is the
+    /// observation after the reset, step t the one after the t-th action.
+    Mismatch { episode: usize, step: usize, row: usize, what: String, recorded: f64, replayed: f64, tolerance: f64 },
+}
+
+impl std::fmt::Display for ReplayError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Missing { key, why } => write!(f, "the file has no '{key}': {why}"),
+            Self::Layout(m) => f.write_str(m),
+            Self::Env { episode, step, message } => write!(f, "episode {episode}, step {step}: the env failed: {message}"),
+            Self::Mismatch { episode, step, row, what, recorded, replayed, tolerance } => {
+                let at = if *step == 0 { "step 0 (reset)".to_string() } else { format!("step {step}") };
+                write!(
+                    f,
+                    "episode {episode}, {at}, row {row}: {what} is {recorded} in the file but {replayed} on replay (|Δ| = {:.3e}, tolerance {tolerance:e})",
+                    (recorded - replayed).abs()
+                )
+            }
+        }
+    }
+}
+
+impl std::error::Error for ReplayError {}
+
+fn require<'a>(ds: &'a Dataset, key: &str, width: usize) -> Result<&'a Array, ReplayError> {
+    let a = ds.info(key).ok_or_else(|| ReplayError::Missing {
+        key: format!("infos/{key}"),
+        why: "replay needs each episode's recorded start (files written by `augur collect` have it)".into(),
+    })?;
+    if a.row_len() != width {
+        return Err(ReplayError::Layout(format!("infos/{key} has {} values per row, expected {width}", a.row_len())));
+    }
+    Ok(a)
+}
+
+/// The reset options of the episode starting at `row`, from `infos/reset_<key>` and its
+/// `_given` flag.
+fn options_at(ds: &Dataset, row: usize) -> Value {
+    let mut map = Map::new();
+    for (name, given) in &ds.infos {
+        let Some(key) = name.strip_prefix(RESET_PREFIX).and_then(|k| k.strip_suffix(GIVEN_SUFFIX)) else { continue };
+        if given.row_len() != 1 || given.data[row] < 0.5 {
+            continue;
+        }
+        if let Some(values) = ds.infos.get(&format!("{RESET_PREFIX}{key}")) {
+            let v: Vec<f64> = values.row(row).iter().map(|&x| x as f64).collect();
+            map.insert(key.to_string(), json!(v));
+        }
+    }
+    Value::Object(map)
+}
+
+/// Splits rows into episodes by `infos/episode` (the collector's own numbering), checking it
+/// agrees with the loaded segmentation.
+fn episodes(ds: &Dataset, index: &Array) -> Result<Vec<Range<usize>>, ReplayError> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for i in 1..=ds.len() {
+        if i == ds.len() || index.data[i] != index.data[start] {
+            out.push(start..i);
+            start = i;
+        }
+    }
+    if out != ds.episodes {
+        return Err(ReplayError::Layout(format!(
+            "infos/episode splits the file into {} episodes but its timeouts/terminals into {}",
+            out.len(),
+            ds.episodes.len()
+        )));
+    }
+    Ok(out)
+}
+
+/// Replays every episode of `ds` in `env` (a fresh instance of the env the file was collected
+/// in, with the collector's config). `progress(done, total)` is called after each episode.
+pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progress: &mut dyn FnMut(usize, usize)) -> Result<ReplayReport, ReplayError> {
+    let spec = env.spec().clone();
+    ds.check_env(&spec).map_err(|e| ReplayError::Layout(e.to_string()))?;
+    if ds.is_empty() {
+        return Err(ReplayError::Layout("the file has no transitions".into()));
+    }
+    let seeds = require(ds, "episode_seed", 1)?;
+    let index = require(ds, "episode", 1)?;
+    let goal = require(ds, "goal", spec.goal.dim)?;
+    if let Some(noise) = ds.info("obs_noise") {
+        if let Some(&s) = noise.data.iter().find(|&&s| s != 0.0) {
+            return Err(ReplayError::Layout(format!(
+                "the file was collected with observation noise (σ = {s}); replay reproduces the noise-free observations only, so collect with --no-obs-noise to check it"
+            )));
+        }
+    }
+    let next = ds.info("next_observations").filter(|a| a.row_len() == ds.observation_dim);
+    let eps = episodes(ds, index)?;
+    let od = ds.observation_dim;
+    let tol = opts.tolerance;
+    let mut max_err = 0.0f64;
+    let mut obs = vec![0.0f32; od];
+    let total = eps.len();
+
+    let compare = |episode: usize, step: usize, row: usize, what: &str, recorded: &[f32], replayed: &[f32], max_err: &mut f64| -> Result<(), ReplayError> {
+        for (d, (&a, &b)) in recorded.iter().zip(replayed).enumerate() {
+            let err = (a as f64 - b as f64).abs();
+            if !(err <= tol) {
+                return Err(ReplayError::Mismatch { episode, step, row, what: format!("{what}[{d}]"), recorded: a as f64, replayed: b as f64, tolerance: tol });
+            }
+            *max_err = max_err.max(err);
+        }
+        Ok(())
+    };
+
+    for (e, range) in eps.iter().enumerate() {
+        let first = range.start;
+        let ep_no = index.data[first] as usize;
+        let seed = seeds.data[first];
+        if !(seed >= 0.0 && seed.fract() == 0.0) {
+            return Err(ReplayError::Layout(format!("episode {ep_no}: infos/episode_seed {seed} is not a seed")));
+        }
+        for r in range.clone() {
+            if seeds.data[r] != seed || goal.row(r) != goal.row(first) {
+                return Err(ReplayError::Layout(format!("episode {ep_no}: infos/episode_seed or infos/goal changes within the episode (row {r})")));
+            }
+        }
+        let options = options_at(ds, first);
+        env.reset_into(seed as u64, &options, &mut obs).map_err(|m| ReplayError::Env { episode: ep_no, step: 0, message: m.to_string() })?;
+        let g = env.goal().map_err(|m| ReplayError::Env { episode: ep_no, step: 0, message: m.to_string() })?;
+        compare(ep_no, 0, first, "goal", goal.row(first), &g, &mut 0.0)?;
+        compare(ep_no, 0, first, "observation", ds.observation(first), &obs, &mut max_err)?;
+        for (t, row) in range.clone().enumerate() {
+            let step = t + 1;
+            let s = env.step_into(ds.action(row), &mut obs).map_err(|m| ReplayError::Env { episode: ep_no, step, message: m.to_string() })?;
+            let last = row + 1 == range.end;
+            if let Some(n) = next {
+                compare(ep_no, step, row, "next_observation", n.row(row), &obs, &mut max_err)?;
+            }
+            if !last {
+                compare(ep_no, step, row + 1, "observation", ds.observation(row + 1), &obs, &mut max_err)?;
+            }
+            if (s.reward as f32) as f64 != ds.rewards[row] {
+                return Err(ReplayError::Mismatch { episode: ep_no, step, row, what: "reward".into(), recorded: ds.rewards[row], replayed: s.reward, tolerance: 0.0 });
+            }
+            if s.terminated != (ds.terminals[row] != 0) {
+                return Err(ReplayError::Mismatch {
+                    episode: ep_no,
+                    step,
+                    row,
+                    what: "terminal".into(),
+                    recorded: ds.terminals[row] as f64,
+                    replayed: s.terminated as u8 as f64,
+                    tolerance: 0.0,
+                });
+            }
+            if (s.terminated || s.truncated) && !last {
+                return Err(ReplayError::Mismatch {
+                    episode: ep_no,
+                    step,
+                    row,
+                    what: "episode end (the env ended the episode here, the file goes on)".into(),
+                    recorded: 0.0,
+                    replayed: 1.0,
+                    tolerance: 0.0,
+                });
+            }
+            if s.truncated && ds.timeouts[row] == 0 {
+                return Err(ReplayError::Mismatch { episode: ep_no, step, row, what: "timeout".into(), recorded: 0.0, replayed: 1.0, tolerance: 0.0 });
+            }
+        }
+        progress(e + 1, total);
+    }
+    Ok(ReplayReport { episodes: eps.len(), transitions: ds.len(), max_observation_error: max_err, checked_next_observations: next.is_some() })
+}

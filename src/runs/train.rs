@@ -1,0 +1,233 @@
+//! The training loop shared by scripts and the TUI: phases in order, metrics to the run
+//! directory, `last`/`best` checkpoints, a NaN/inf guard, cancellation, and resume (the step
+//! count continues from the model's; the optimiser state travels in the plugin's save stream).
+
+use super::RunDir;
+use super::progress::Progress;
+use crate::checkpoint::{self, CheckpointHeader};
+use crate::data::Dataset;
+use crate::data::mask::MaskGenerator;
+use crate::data::sampler::{Sampler, SamplerConfig};
+use crate::plugin_host::ModelInstance;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// One phase to train for `steps` optimiser steps.
+#[derive(Clone, Debug)]
+pub struct PhasePlan {
+    pub phase: String,
+    pub steps: u64,
+}
+
+/// Evaluation during training: called every `every` steps of the last phase (and at its end);
+/// returns the score (higher is better) and metrics to log.
+pub struct EvalHook<'a> {
+    pub every: u64,
+    pub run: &'a mut dyn FnMut(&mut ModelInstance) -> Result<(f64, Vec<(String, f64)>), String>,
+}
+
+pub struct TrainSpec<'a> {
+    pub phases: Vec<PhasePlan>,
+    pub sampler: SamplerConfig,
+    /// A fresh mask generator per phase.
+    pub mask: &'a mut dyn FnMut() -> Box<dyn MaskGenerator>,
+    /// Steps between checkpoints (and best-by-loss checks).
+    pub checkpoint_every: u64,
+    /// The model's step count before this run (resume).
+    pub start_step: u64,
+    /// Header template; `training_step` and `phase` are filled per checkpoint.
+    pub header: CheckpointHeader,
+    /// Sample on a background thread (off when the mask generator must stay on this thread).
+    pub prefetch: bool,
+    pub eval: Option<EvalHook<'a>>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum TrainStatus {
+    Completed,
+    Cancelled,
+    /// A non-finite metric at `step`.
+    Diverged { step: u64, phase: String, metric: String, value: f64 },
+}
+
+#[derive(Clone, Debug)]
+pub struct TrainOutcome {
+    pub status: TrainStatus,
+    /// The model's step count now (the last *good* step after a divergence).
+    pub step: u64,
+    /// Mean metrics of the last logged interval, per phase (`phase/name`).
+    pub final_metrics: Vec<(String, f64)>,
+    /// (step, value, criterion) of `best.augur`.
+    pub best: Option<(u64, f64, String)>,
+    /// Step stored in `last.augur`.
+    pub last_checkpoint: Option<u64>,
+    pub wall_s: f64,
+}
+
+impl TrainStatus {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Completed => "completed",
+            Self::Cancelled => "cancelled",
+            Self::Diverged { .. } => "diverged",
+        }
+    }
+}
+
+fn is_loss(name: &str) -> bool {
+    name.contains("loss")
+}
+
+/// Runs the phases. Checkpoints go to `run.checkpoint("last")` / `("best")`; after a
+/// divergence nothing more is written, so `last.augur` keeps the last good state.
+pub fn train(
+    model: &mut ModelInstance,
+    ds: Arc<Dataset>,
+    spec: TrainSpec<'_>,
+    run: &mut RunDir,
+    progress: &mut dyn FnMut(&Progress),
+    cancel: &AtomicBool,
+) -> Result<TrainOutcome, String> {
+    let started = Instant::now();
+    let desc = model.description().clone();
+    let run_path = run.path.clone();
+    let io = move |e: std::io::Error| format!("{}: {e}", run_path.display());
+    let mut step = spec.start_step;
+    let mut best: Option<(u64, f64, String)> = None;
+    let mut last_checkpoint = None;
+    let mut final_metrics: Vec<(String, f64)> = Vec::new();
+    let every = spec.checkpoint_every.max(1);
+    let n_phases = spec.phases.len();
+    let TrainSpec { phases, sampler, mask, header, prefetch, mut eval, .. } = spec;
+
+    let save = |model: &mut ModelInstance, which: &str, step: u64, phase: &str, run: &RunDir| -> Result<(), String> {
+        let mut h = header.clone();
+        h.training_step = step;
+        h.phase = Some(phase.to_string());
+        let bytes = model.save().map_err(|e| e.to_string())?;
+        checkpoint::write(&run.checkpoint(which), &bytes, &h).map_err(|e| e.to_string())
+    };
+
+    for (pi, plan) in phases.iter().enumerate() {
+        let last_phase = pi + 1 == n_phases;
+        let phase = plan.phase.as_str();
+        let s = Sampler::for_model(ds.clone(), sampler.clone(), &desc, phase, mask()).map_err(|e| e.to_string())?;
+        enum Source {
+            Inline(Sampler),
+            Background(crate::data::sampler::Prefetcher),
+        }
+        let mut source = if prefetch { Source::Background(s.prefetch(2)) } else { Source::Inline(s) };
+        let label = format!("train {}/{phase}", desc.id);
+        let phase_start = Instant::now();
+        let mut sums: Vec<(String, f64, u32)> = Vec::new();
+        let mut phase_best: Option<f64> = None;
+        let mut shown: Vec<(String, f64)> = Vec::new();
+        for i in 0..plan.steps {
+            if cancel.load(Ordering::Relaxed) {
+                save(model, "last", step, phase, run)?;
+                run.flush().map_err(&io)?;
+                return Ok(TrainOutcome { status: TrainStatus::Cancelled, step, final_metrics, best, last_checkpoint: Some(step), wall_s: started.elapsed().as_secs_f64() });
+            }
+            let batch = match &mut source {
+                Source::Inline(s) => s.next_batch(),
+                Source::Background(p) => p.next_batch().ok_or("the sampler thread stopped")?,
+            };
+            let metrics = match model.train_step(phase, &batch) {
+                Ok(m) => m,
+                // Plugins may refuse a non-finite loss themselves ("loss is NaN; no update made").
+                Err(e) if ["NaN", "not finite", "non-finite", "infinite", " inf"].iter().any(|w| e.message.contains(w)) => {
+                    run.flush().map_err(&io)?;
+                    let value = if e.message.contains("NaN") { f64::NAN } else { f64::INFINITY };
+                    return Ok(TrainOutcome {
+                        status: TrainStatus::Diverged { step: step + 1, phase: phase.into(), metric: "loss".into(), value },
+                        step,
+                        final_metrics,
+                        best,
+                        last_checkpoint,
+                        wall_s: started.elapsed().as_secs_f64(),
+                    });
+                }
+                Err(e) => return Err(format!("step {}: {e}", step + 1)),
+            };
+            let any_loss = metrics.iter().any(|(n, _)| is_loss(n));
+            if let Some((name, value)) = metrics.iter().find(|(n, v)| (!any_loss || is_loss(n)) && !v.is_finite()) {
+                run.flush().map_err(&io)?;
+                return Ok(TrainOutcome {
+                    status: TrainStatus::Diverged { step: step + 1, phase: phase.into(), metric: name.clone(), value: *value },
+                    step,
+                    final_metrics,
+                    best,
+                    last_checkpoint,
+                    wall_s: started.elapsed().as_secs_f64(),
+                });
+            }
+            step += 1;
+            for (name, v) in &metrics {
+                run.scalar(step, &format!("{phase}/{name}"), *v).map_err(&io)?;
+                match sums.iter_mut().find(|(n, _, _)| n == name) {
+                    Some(e) => {
+                        e.1 += v;
+                        e.2 += 1;
+                    }
+                    None => sums.push((name.clone(), *v, 1)),
+                }
+            }
+            let done = i + 1;
+            let boundary = done % every == 0 || done == plan.steps;
+            if boundary {
+                let means: Vec<(String, f64)> = sums.iter().map(|(n, s, c)| (n.clone(), s / *c as f64)).collect();
+                sums.clear();
+                save(model, "last", step, phase, run)?;
+                last_checkpoint = Some(step);
+                shown = means.iter().filter(|(n, _)| is_loss(n)).cloned().collect();
+                if shown.is_empty() {
+                    shown = means.clone();
+                }
+                for (n, v) in &means {
+                    let key = format!("{phase}/{n}");
+                    match final_metrics.iter_mut().find(|(k, _)| *k == key) {
+                        Some(e) => e.1 = *v,
+                        None => final_metrics.push((key, *v)),
+                    }
+                }
+                // Best by loss (lower is better) unless evaluation runs during training.
+                if eval.is_none() {
+                    if let Some((_, loss)) = shown.first() {
+                        if phase_best.is_none_or(|b| *loss < b) {
+                            phase_best = Some(*loss);
+                            save(model, "best", step, phase, run)?;
+                            best = Some((step, *loss, format!("{phase}/{} (lowest interval mean)", shown[0].0)));
+                        }
+                    }
+                }
+                run.flush().map_err(&io)?;
+            }
+            if last_phase && let Some(hook) = eval.as_mut() {
+                if done % hook.every.max(1) == 0 || done == plan.steps {
+                    let (score, ms) = (hook.run)(model)?;
+                    for (n, v) in &ms {
+                        run.scalar(step, &format!("eval/{n}"), *v).map_err(&io)?;
+                    }
+                    if best.as_ref().is_none_or(|b| score > b.1) {
+                        save(model, "best", step, phase, run)?;
+                        best = Some((step, score, "eval/score (highest)".into()));
+                    }
+                }
+            }
+            progress(&Progress {
+                label: label.clone(),
+                done,
+                total: plan.steps,
+                elapsed: phase_start.elapsed(),
+                metrics: shown.clone(),
+                finished: done == plan.steps,
+            });
+        }
+        if plan.steps == 0 {
+            continue;
+        }
+    }
+    run.flush().map_err(&io)?;
+    Ok(TrainOutcome { status: TrainStatus::Completed, step, final_metrics, best, last_checkpoint, wall_s: started.elapsed().as_secs_f64() })
+}

@@ -1,0 +1,872 @@
+//! The application state, input handling (`handle_*`) and the pure-ish view (`draw`). The app
+//! talks to workers only through channels and mailboxes; it is generic over the ratatui
+//! backend (tests use `TestBackend`).
+
+use super::keys::{Action, Keymap};
+use super::panes;
+use super::script::{BackendFactory, ScriptEvent, ScriptFailure, ScriptReq, ScriptWorker, WorkbenchCmd};
+use super::theme::Theme;
+use super::worker::{self, EventSink, Level, Mailbox, RolloutCmd, RolloutView, TrainHandle, TrainJob, TrainState, TrainView, Worker};
+use crate::plugin_host::Registry;
+use ratatui::Frame;
+use ratatui::crossterm::event::{Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers, MouseButton, MouseEvent, MouseEventKind};
+use ratatui::layout::{Constraint, Direction, Layout, Rect};
+use std::collections::VecDeque;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::sync::mpsc::Receiver;
+
+pub const MIN_W: u16 = 40;
+pub const MIN_H: u16 = 12;
+const LOG_CAP: usize = 5000;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Pane {
+    Rollout,
+    Predictions,
+    Training,
+    Log,
+    Repl,
+}
+
+impl Pane {
+    pub const ALL: [Pane; 5] = [Pane::Rollout, Pane::Predictions, Pane::Training, Pane::Log, Pane::Repl];
+    pub fn title(self) -> &'static str {
+        match self {
+            Pane::Rollout => "Rollout",
+            Pane::Predictions => "Predictions",
+            Pane::Training => "Training",
+            Pane::Log => "Log",
+            Pane::Repl => "REPL",
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum PickKind {
+    Env,
+    Model,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Modal {
+    Picker { kind: PickKind, items: Vec<(String, String)>, selected: usize },
+    Prompt { title: String, input: String, purpose: PromptPurpose },
+    ConfirmQuit(String),
+    Help,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum PromptPurpose {
+    LoadCheckpoint,
+    SaveCheckpoint,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum ReplKind {
+    Input,
+    Value,
+    Error,
+    Print,
+}
+
+pub struct Repl {
+    pub lines: Vec<String>,
+    pub row: usize,
+    pub col: usize,
+    pub history: Vec<String>,
+    pub hist_pos: Option<usize>,
+    pub output: Vec<(ReplKind, String)>,
+    pub completions: Vec<String>,
+    pub next_id: u64,
+    pub running: Option<u64>,
+    pub history_path: Option<PathBuf>,
+    pub engine: String,
+}
+
+impl Repl {
+    fn text(&self) -> String {
+        self.lines.join("\n")
+    }
+    fn set_text(&mut self, s: &str) {
+        self.lines = s.split('\n').map(String::from).collect();
+        if self.lines.is_empty() {
+            self.lines.push(String::new());
+        }
+        self.row = self.lines.len() - 1;
+        self.col = self.lines[self.row].chars().count();
+    }
+    fn byte_col(&self) -> usize {
+        let l = &self.lines[self.row];
+        l.char_indices().nth(self.col).map(|(i, _)| i).unwrap_or(l.len())
+    }
+    /// The identifier (with dots) ending at the cursor.
+    pub fn word_before_cursor(&self) -> String {
+        let l = &self.lines[self.row][..self.byte_col()];
+        let start = l.rfind(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.' || c == ':')).map(|i| i + 1).unwrap_or(0);
+        l[start..].to_string()
+    }
+}
+
+/// How the app is put together; everything a test may want to replace.
+pub struct AppConfig {
+    pub registry: Arc<Registry>,
+    pub theme: Theme,
+    pub keymap: Keymap,
+    pub mouse: bool,
+    pub backend: BackendFactory,
+    pub history_path: Option<PathBuf>,
+    /// Start the workers (false in pure view tests).
+    pub workers: bool,
+    pub train_steps: u64,
+}
+
+pub struct App {
+    pub theme: Theme,
+    pub keymap: Keymap,
+    pub mouse: bool,
+    pub registry: Arc<Registry>,
+    pub focus: Pane,
+    pub last_focus: Pane,
+    pub zoomed: bool,
+    pub layout: usize,
+    pub modal: Option<Modal>,
+    pub log: VecDeque<(Level, String)>,
+    pub log_scroll: usize,
+    pub repl: Repl,
+    pub rollout: RolloutView,
+    pub train: TrainView,
+    pub past_runs: Vec<TrainView>,
+    pub env_id: Option<String>,
+    pub model_id: Option<String>,
+    pub quit: bool,
+    pub dirty: bool,
+    pub rects: Vec<(Pane, Rect)>,
+    pub train_steps: u64,
+    rollout_box: Arc<Mailbox<RolloutView>>,
+    train_box: Arc<Mailbox<TrainView>>,
+    rollout_worker: Option<Worker<RolloutCmd>>,
+    train_job: Option<TrainHandle>,
+    script: Option<ScriptWorker>,
+    events: EventSink,
+    events_rx: Receiver<worker::Event>,
+    sent_size: (u16, u16),
+    dropped_seen: u64,
+}
+
+impl App {
+    pub fn new(cfg: AppConfig) -> Self {
+        let (events, events_rx) = EventSink::channel(1024);
+        let rollout_box = Arc::new(Mailbox::default());
+        let rollout_worker = cfg.workers.then(|| worker::spawn_rollout(rollout_box.clone(), events.clone()));
+        let history: Vec<String> = cfg
+            .history_path
+            .as_ref()
+            .and_then(|p| std::fs::read_to_string(p).ok())
+            .map(|s| s.lines().map(|l| l.replace("\\n", "\n")).collect())
+            .unwrap_or_default();
+        let script = cfg.workers.then(|| ScriptWorker::spawn(cfg.backend));
+        let mut app = Self {
+            theme: cfg.theme,
+            keymap: cfg.keymap,
+            mouse: cfg.mouse,
+            registry: cfg.registry,
+            focus: Pane::Rollout,
+            last_focus: Pane::Rollout,
+            zoomed: false,
+            layout: 0,
+            modal: None,
+            log: VecDeque::new(),
+            log_scroll: 0,
+            repl: Repl {
+                lines: vec![String::new()],
+                row: 0,
+                col: 0,
+                history,
+                hist_pos: None,
+                output: vec![],
+                completions: vec![],
+                next_id: 1,
+                running: None,
+                history_path: cfg.history_path,
+                engine: "starting".into(),
+            },
+            rollout: RolloutView { speed: 10.0, ..Default::default() },
+            train: TrainView::default(),
+            past_runs: vec![],
+            env_id: None,
+            model_id: None,
+            quit: false,
+            dirty: true,
+            rects: vec![],
+            train_steps: cfg.train_steps,
+            rollout_box,
+            train_box: Arc::new(Mailbox::default()),
+            rollout_worker,
+            train_job: None,
+            script,
+            events,
+            events_rx,
+            sent_size: (0, 0),
+            dropped_seen: 0,
+        };
+        let (ne, nm) = (app.registry.envs().count(), app.registry.models().count());
+        app.push_log(Level::Info, format!("augur workbench: {ne} envs, {nm} models. e: pick env, m: pick model, s: step, t: train, ?: keys"));
+        for p in app.registry.problems.clone() {
+            app.push_log(Level::Warn, p.to_string());
+        }
+        app
+    }
+
+    pub fn push_log(&mut self, level: Level, msg: impl Into<String>) {
+        for line in msg.into().lines() {
+            if self.log.len() >= LOG_CAP {
+                self.log.pop_front();
+            }
+            self.log.push_back((level, line.to_string()));
+        }
+        self.dirty = true;
+    }
+
+    /// Test hooks: put a view in place as if a worker had sent it.
+    pub fn set_rollout_view(&mut self, v: RolloutView) {
+        self.rollout = v;
+        self.dirty = true;
+    }
+    pub fn set_train_view(&mut self, v: TrainView) {
+        self.train = v;
+        self.dirty = true;
+    }
+
+    pub fn training_active(&self) -> bool {
+        matches!(self.train.state, TrainState::Preparing | TrainState::Running | TrainState::Paused) && self.train_job.as_ref().is_some_and(|j| !j.handle.is_finished())
+    }
+
+    fn script_busy(&self) -> bool {
+        self.script.as_ref().is_some_and(|s| s.is_busy())
+    }
+
+    fn send(&mut self, c: RolloutCmd) {
+        if let Some(w) = &self.rollout_worker {
+            if w.tx.try_send(c).is_err() {
+                self.push_log(Level::Warn, "the rollout worker is busy; command dropped");
+            }
+        }
+    }
+
+    /// Drains worker mailboxes and events. Returns true when something changed.
+    pub fn pump(&mut self) -> bool {
+        if let Some(v) = self.rollout_box.take() {
+            if self.rollout != v {
+                self.rollout = v;
+                self.dirty = true;
+            }
+        }
+        if let Some(v) = self.train_box.take() {
+            if self.train != v {
+                self.train = v;
+                self.dirty = true;
+            }
+        }
+        while let Ok(worker::Event::Log(l, m)) = self.events_rx.try_recv() {
+            self.push_log(l, m);
+        }
+        let dropped = self.events.dropped.load(Ordering::Relaxed);
+        if dropped != self.dropped_seen {
+            self.dropped_seen = dropped;
+            self.push_log(Level::Warn, format!("{dropped} log lines were dropped (log flood)"));
+        }
+        let mut script_events = vec![];
+        if let Some(s) = &self.script {
+            while let Ok(e) = s.rx.try_recv() {
+                script_events.push(e);
+            }
+        }
+        for e in script_events {
+            self.on_script_event(e);
+        }
+        let d = self.dirty;
+        d
+    }
+
+    fn on_script_event(&mut self, e: ScriptEvent) {
+        self.dirty = true;
+        match e {
+            ScriptEvent::Ready(name) => self.repl.engine = name,
+            ScriptEvent::Started(id) => self.repl.running = Some(id),
+            ScriptEvent::Value(_, v) => {
+                self.repl.running = None;
+                if !v.is_empty() {
+                    self.repl.output.push((ReplKind::Value, v));
+                }
+            }
+            ScriptEvent::Error(_, f) => {
+                self.repl.running = None;
+                self.push_error(&f);
+            }
+            ScriptEvent::Print(s) => {
+                self.repl.output.push((ReplKind::Print, s.clone()));
+                self.push_log(Level::Print, s);
+            }
+            ScriptEvent::Completions(prefix, items) => self.apply_completions(&prefix, items),
+            ScriptEvent::Workbench(c) => self.workbench(c),
+        }
+        let n = self.repl.output.len();
+        if n > 2000 {
+            self.repl.output.drain(..n - 2000);
+        }
+    }
+
+    fn push_error(&mut self, f: &ScriptFailure) {
+        self.repl.output.push((ReplKind::Error, format!("error at {}:{}: {}", f.line, f.column, f.message)));
+        if !f.snippet.is_empty() {
+            self.repl.output.push((ReplKind::Error, format!("  {}", f.snippet)));
+            self.repl.output.push((ReplKind::Error, format!("  {}^", " ".repeat(f.column.saturating_sub(1)))));
+        }
+    }
+
+    fn apply_completions(&mut self, prefix: &str, items: Vec<String>) {
+        if self.repl.word_before_cursor() != prefix {
+            return;
+        }
+        match items.len() {
+            0 => self.repl.completions = vec![],
+            1 => {
+                let add: String = items[0].chars().skip(prefix.chars().count()).collect();
+                if items[0].starts_with(prefix) {
+                    self.insert_str(&add);
+                }
+                self.repl.completions = vec![];
+            }
+            _ => {
+                let common = items.iter().skip(1).fold(items[0].clone(), |acc, s| acc.chars().zip(s.chars()).take_while(|(a, b)| a == b).map(|(a, _)| a).collect());
+                if common.len() > prefix.len() && common.starts_with(prefix) {
+                    let add: String = common.chars().skip(prefix.chars().count()).collect();
+                    self.insert_str(&add);
+                }
+                self.repl.completions = items;
+            }
+        }
+    }
+
+    /// Runs a workbench command from a script or a key.
+    pub fn workbench(&mut self, c: WorkbenchCmd) {
+        match c {
+            WorkbenchCmd::Env(id) => self.pick_env(&id),
+            WorkbenchCmd::Model(id) => self.pick_model(&id),
+            WorkbenchCmd::Step(n) => self.send(RolloutCmd::Step(n)),
+            WorkbenchCmd::Reset(s) => self.send(RolloutCmd::Reset(s)),
+            WorkbenchCmd::Play(p) => self.send(RolloutCmd::Play(p)),
+            WorkbenchCmd::Goal(g) => self.send(RolloutCmd::SetGoal(Some(g))),
+            WorkbenchCmd::Train(n) => {
+                self.train_steps = n.max(1);
+                self.start_training();
+            }
+            WorkbenchCmd::Checkpoint(p) => self.load_checkpoint(PathBuf::from(p)),
+        }
+    }
+
+    pub fn pick_env(&mut self, id: &str) {
+        match self.registry.env(id) {
+            Ok(f) => {
+                let f = f.clone();
+                self.env_id = Some(f.id.clone());
+                self.send(RolloutCmd::LoadEnv(f));
+            }
+            Err(e) => self.push_log(Level::Error, e),
+        }
+    }
+
+    pub fn pick_model(&mut self, id: &str) {
+        match self.registry.model(id) {
+            Ok(f) => {
+                let f = f.clone();
+                self.model_id = Some(f.id.clone());
+                self.send(RolloutCmd::LoadModel(f));
+            }
+            Err(e) => self.push_log(Level::Error, e),
+        }
+    }
+
+    fn load_checkpoint(&mut self, p: PathBuf) {
+        let models: Vec<_> = self.registry.models().cloned().collect();
+        self.send(RolloutCmd::LoadCheckpoint(p, models));
+    }
+
+    fn start_training(&mut self) {
+        if self.training_active() {
+            if let Some(j) = &self.train_job {
+                let p = !j.control.pause.load(Ordering::Relaxed);
+                j.control.pause.store(p, Ordering::Relaxed);
+                self.push_log(Level::Info, if p { "training paused" } else { "training resumed" });
+            }
+            return;
+        }
+        let (Some(env), Some(model)) = (self.env_id.clone(), self.model_id.clone()) else {
+            self.push_log(Level::Warn, "pick an env (e) and a model (m) before training");
+            return;
+        };
+        let (Ok(env), Ok(model)) = (self.registry.env(&env).cloned(), self.registry.model(&model).cloned()) else { return };
+        if !self.train.phases.is_empty() {
+            let mut old = std::mem::take(&mut self.train);
+            old.state = if old.state == TrainState::Running { TrainState::Stopped } else { old.state };
+            self.past_runs.push(old);
+            if self.past_runs.len() > 3 {
+                self.past_runs.remove(0);
+            }
+        }
+        let job = TrainJob { env, model, steps_per_phase: self.train_steps, dataset: None, episodes: 40, batch_size: 32 };
+        let tx = self.rollout_worker.as_ref().map(|w| w.tx.clone());
+        self.train_job = Some(worker::spawn_training(job, self.train_box.clone(), self.events.clone(), tx));
+        self.push_log(Level::Info, format!("training started ({} steps per phase)", self.train_steps));
+    }
+
+    pub fn stop_training(&mut self) -> bool {
+        if let Some(j) = &self.train_job
+            && !j.handle.is_finished()
+        {
+            j.control.stop.store(true, Ordering::Relaxed);
+            self.push_log(Level::Warn, "stopping training");
+            return true;
+        }
+        false
+    }
+
+    // ------------------------------------------------------------------ input
+
+    pub fn handle_event(&mut self, ev: Event) {
+        match ev {
+            Event::Key(k) if k.kind != KeyEventKind::Release => self.handle_key(k),
+            Event::Mouse(m) if self.mouse => self.handle_mouse(m),
+            Event::Resize(..) => self.dirty = true,
+            Event::Paste(s) => {
+                if self.focus == Pane::Repl {
+                    self.insert_str(&s);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    pub fn handle_mouse(&mut self, m: MouseEvent) {
+        let at = |r: &Rect| m.column >= r.x && m.column < r.x + r.width && m.row >= r.y && m.row < r.y + r.height;
+        let hit = self.rects.iter().find(|(_, r)| at(r)).map(|(p, _)| *p);
+        match m.kind {
+            MouseEventKind::Down(MouseButton::Left) => {
+                if let Some(p) = hit {
+                    self.set_focus(p);
+                }
+            }
+            MouseEventKind::ScrollUp if hit == Some(Pane::Log) => self.log_scroll = self.log_scroll.saturating_add(3),
+            MouseEventKind::ScrollDown if hit == Some(Pane::Log) => self.log_scroll = self.log_scroll.saturating_sub(3),
+            _ => return,
+        }
+        self.dirty = true;
+    }
+
+    fn set_focus(&mut self, p: Pane) {
+        if p != self.focus {
+            self.last_focus = self.focus;
+            self.focus = p;
+        }
+    }
+
+    pub fn handle_key(&mut self, k: KeyEvent) {
+        self.dirty = true;
+        if let Some(m) = self.modal.take() {
+            self.modal = self.modal_key(m, k);
+            return;
+        }
+        let action = self.keymap.action(&k);
+        if action == Some(Action::Interrupt) {
+            return self.interrupt();
+        }
+        if self.focus == Pane::Repl {
+            return self.repl_key(k);
+        }
+        if let Some(a) = action {
+            self.act(a);
+        }
+    }
+
+    fn interrupt(&mut self) {
+        if let Some(s) = &self.script
+            && s.is_busy()
+        {
+            s.cancel.store(true, Ordering::SeqCst);
+            self.push_log(Level::Warn, "interrupting the script");
+        } else if self.stop_training() {
+        } else if self.rollout.playing {
+            self.send(RolloutCmd::Play(false));
+        } else {
+            self.push_log(Level::Info, "nothing to interrupt (q quits)");
+        }
+    }
+
+    pub fn act(&mut self, a: Action) {
+        match a {
+            Action::Quit => {
+                if self.training_active() || self.script_busy() {
+                    let what = if self.training_active() { "a training job is running" } else { "a script is running" };
+                    self.modal = Some(Modal::ConfirmQuit(what.into()));
+                } else {
+                    self.quit = true;
+                }
+            }
+            Action::Interrupt => self.interrupt(),
+            Action::Help => self.modal = Some(Modal::Help),
+            Action::FocusNext | Action::FocusPrev => {
+                let i = Pane::ALL.iter().position(|p| *p == self.focus).unwrap_or(0);
+                let n = Pane::ALL.len();
+                let j = if a == Action::FocusNext { (i + 1) % n } else { (i + n - 1) % n };
+                self.set_focus(Pane::ALL[j]);
+            }
+            Action::Zoom => self.zoomed = !self.zoomed,
+            Action::RotateLayout => self.layout = (self.layout + 1) % panes::LAYOUTS,
+            Action::FocusRepl => self.set_focus(Pane::Repl),
+            Action::PickEnv => {
+                let items: Vec<_> = self.registry.envs().map(|f| (f.id.clone(), f.description.clone())).collect();
+                let selected = self.env_id.as_ref().and_then(|id| items.iter().position(|(i, _)| i == id)).unwrap_or(0);
+                self.modal = Some(Modal::Picker { kind: PickKind::Env, items, selected });
+            }
+            Action::PickModel => {
+                let items: Vec<_> = self.registry.models().map(|f| (f.id.clone(), f.description.clone())).collect();
+                let selected = self.model_id.as_ref().and_then(|id| items.iter().position(|(i, _)| i == id)).unwrap_or(0);
+                self.modal = Some(Modal::Picker { kind: PickKind::Model, items, selected });
+            }
+            Action::LoadCheckpoint => self.modal = Some(Modal::Prompt { title: "load checkpoint".into(), input: String::new(), purpose: PromptPurpose::LoadCheckpoint }),
+            Action::SaveCheckpoint => self.modal = Some(Modal::Prompt { title: "save checkpoint to".into(), input: "model.augur".into(), purpose: PromptPurpose::SaveCheckpoint }),
+            Action::Train => self.start_training(),
+            Action::StopTrain => {
+                if !self.stop_training() {
+                    self.push_log(Level::Info, "no training job is running");
+                }
+            }
+            Action::Step => self.send(RolloutCmd::Step(1)),
+            Action::PlayPause => self.send(RolloutCmd::TogglePlay),
+            Action::Faster => self.send(RolloutCmd::Speed(self.rollout.speed * 2.0)),
+            Action::Slower => self.send(RolloutCmd::Speed(self.rollout.speed / 2.0)),
+            Action::StepBack => self.send(RolloutCmd::StepBack),
+            Action::Reset => self.send(RolloutCmd::Reset(None)),
+            Action::CursorLeft => self.cursor([-1, 0, 0]),
+            Action::CursorRight => self.cursor([1, 0, 0]),
+            Action::CursorUp => self.cursor([0, 1, 0]),
+            Action::CursorDown => self.cursor([0, -1, 0]),
+            Action::CursorRaise => self.cursor([0, 0, 1]),
+            Action::CursorLower => self.cursor([0, 0, -1]),
+            Action::SetGoal => self.send(RolloutCmd::SetGoal(None)),
+            Action::ScrollUp => self.log_scroll = self.log_scroll.saturating_add(5),
+            Action::ScrollDown => self.log_scroll = self.log_scroll.saturating_sub(5),
+        }
+    }
+
+    fn cursor(&mut self, d: [i32; 3]) {
+        match self.focus {
+            Pane::Log => {
+                self.log_scroll = if d[1] > 0 { self.log_scroll.saturating_add(1) } else if d[1] < 0 { self.log_scroll.saturating_sub(1) } else { self.log_scroll };
+            }
+            _ => self.send(RolloutCmd::MoveCursor(d)),
+        }
+    }
+
+    fn modal_key(&mut self, m: Modal, k: KeyEvent) -> Option<Modal> {
+        match m {
+            Modal::Help => None,
+            Modal::ConfirmQuit(w) => match k.code {
+                KeyCode::Char('y') | KeyCode::Char('Y') | KeyCode::Enter => {
+                    self.stop_training();
+                    if let Some(s) = &self.script {
+                        s.cancel.store(true, Ordering::SeqCst);
+                    }
+                    self.quit = true;
+                    None
+                }
+                KeyCode::Char('n') | KeyCode::Esc => None,
+                _ => Some(Modal::ConfirmQuit(w)),
+            },
+            Modal::Picker { kind, items, mut selected } => {
+                match k.code {
+                    KeyCode::Esc | KeyCode::Char('q') => return None,
+                    KeyCode::Up | KeyCode::Char('k') => selected = selected.saturating_sub(1),
+                    KeyCode::Down | KeyCode::Char('j') => selected = (selected + 1).min(items.len().saturating_sub(1)),
+                    KeyCode::Home => selected = 0,
+                    KeyCode::End => selected = items.len().saturating_sub(1),
+                    KeyCode::Enter => {
+                        if let Some((id, _)) = items.get(selected) {
+                            let id = id.clone();
+                            match kind {
+                                PickKind::Env => self.pick_env(&id),
+                                PickKind::Model => self.pick_model(&id),
+                            }
+                        }
+                        return None;
+                    }
+                    KeyCode::Char(c) if c.is_alphanumeric() => {
+                        if let Some(i) = items.iter().enumerate().skip(selected + 1).chain(items.iter().enumerate()).find(|(_, (id, _))| id.starts_with(c)).map(|(i, _)| i) {
+                            selected = i;
+                        }
+                    }
+                    _ => {}
+                }
+                Some(Modal::Picker { kind, items, selected })
+            }
+            Modal::Prompt { title, mut input, purpose } => {
+                match k.code {
+                    KeyCode::Esc => return None,
+                    KeyCode::Enter => {
+                        let p = PathBuf::from(input.trim());
+                        match purpose {
+                            PromptPurpose::LoadCheckpoint => self.load_checkpoint(p),
+                            PromptPurpose::SaveCheckpoint => self.send(RolloutCmd::SaveCheckpoint(p)),
+                        }
+                        return None;
+                    }
+                    KeyCode::Backspace => {
+                        input.pop();
+                    }
+                    KeyCode::Char(c) if !k.modifiers.contains(KeyModifiers::CONTROL) => input.push(c),
+                    _ => {}
+                }
+                Some(Modal::Prompt { title, input, purpose })
+            }
+        }
+    }
+
+    fn insert_str(&mut self, s: &str) {
+        for ch in s.chars() {
+            if ch == '\n' {
+                self.newline();
+            } else if ch != '\r' {
+                let b = self.repl.byte_col();
+                self.repl.lines[self.repl.row].insert(b, ch);
+                self.repl.col += 1;
+            }
+        }
+    }
+
+    fn newline(&mut self) {
+        let b = self.repl.byte_col();
+        let rest = self.repl.lines[self.repl.row].split_off(b);
+        self.repl.row += 1;
+        self.repl.lines.insert(self.repl.row, rest);
+        self.repl.col = 0;
+    }
+
+    fn needs_more(src: &str) -> bool {
+        let mut depth = 0i32;
+        let mut in_str = false;
+        let mut prev = ' ';
+        for c in src.chars() {
+            match c {
+                '"' if prev != '\\' => in_str = !in_str,
+                '(' | '[' | '{' if !in_str => depth += 1,
+                ')' | ']' | '}' if !in_str => depth -= 1,
+                _ => {}
+            }
+            prev = c;
+        }
+        depth > 0 || src.trim_end().ends_with('\\')
+    }
+
+    fn repl_key(&mut self, k: KeyEvent) {
+        let ctrl = k.modifiers.contains(KeyModifiers::CONTROL);
+        let alt = k.modifiers.contains(KeyModifiers::ALT);
+        let r = &mut self.repl;
+        match k.code {
+            KeyCode::Esc => {
+                self.focus = if self.last_focus == Pane::Repl { Pane::Rollout } else { self.last_focus };
+                self.repl.completions.clear();
+            }
+            KeyCode::Enter if alt || k.modifiers.contains(KeyModifiers::SHIFT) => self.newline(),
+            KeyCode::Char('j') if ctrl => self.newline(),
+            KeyCode::Enter => {
+                let src = r.text();
+                if Self::needs_more(&src) {
+                    return self.newline();
+                }
+                self.submit(src);
+            }
+            KeyCode::Tab => {
+                let w = r.word_before_cursor();
+                if let Some(s) = &self.script {
+                    let _ = s.tx.try_send(ScriptReq::Complete(w));
+                }
+            }
+            KeyCode::Up if r.row == 0 => {
+                if r.history.is_empty() {
+                    return;
+                }
+                let p = r.hist_pos.map(|p| p.saturating_sub(1)).unwrap_or(r.history.len() - 1);
+                r.hist_pos = Some(p);
+                let h = r.history[p].clone();
+                r.set_text(&h);
+            }
+            KeyCode::Down if r.row + 1 == r.lines.len() => {
+                if let Some(p) = r.hist_pos {
+                    if p + 1 < r.history.len() {
+                        r.hist_pos = Some(p + 1);
+                        let h = r.history[p + 1].clone();
+                        r.set_text(&h);
+                    } else {
+                        r.hist_pos = None;
+                        r.set_text("");
+                    }
+                }
+            }
+            KeyCode::Up => {
+                r.row -= 1;
+                r.col = r.col.min(r.lines[r.row].chars().count());
+            }
+            KeyCode::Down => {
+                r.row += 1;
+                r.col = r.col.min(r.lines[r.row].chars().count());
+            }
+            KeyCode::Left => {
+                if r.col > 0 {
+                    r.col -= 1;
+                } else if r.row > 0 {
+                    r.row -= 1;
+                    r.col = r.lines[r.row].chars().count();
+                }
+            }
+            KeyCode::Right => {
+                if r.col < r.lines[r.row].chars().count() {
+                    r.col += 1;
+                } else if r.row + 1 < r.lines.len() {
+                    r.row += 1;
+                    r.col = 0;
+                }
+            }
+            KeyCode::Home => r.col = 0,
+            KeyCode::Char('a') if ctrl => r.col = 0,
+            KeyCode::End => r.col = r.lines[r.row].chars().count(),
+            KeyCode::Char('e') if ctrl => r.col = r.lines[r.row].chars().count(),
+            KeyCode::Char('u') if ctrl => {
+                let b = r.byte_col();
+                r.lines[r.row].drain(..b);
+                r.col = 0;
+            }
+            KeyCode::Char('l') if ctrl => r.output.clear(),
+            KeyCode::Backspace => {
+                if r.col > 0 {
+                    r.col -= 1;
+                    let b = r.byte_col();
+                    r.lines[r.row].remove(b);
+                } else if r.row > 0 {
+                    let line = r.lines.remove(r.row);
+                    r.row -= 1;
+                    r.col = r.lines[r.row].chars().count();
+                    r.lines[r.row].push_str(&line);
+                }
+            }
+            KeyCode::Delete => {
+                let b = r.byte_col();
+                if b < r.lines[r.row].len() {
+                    r.lines[r.row].remove(b);
+                } else if r.row + 1 < r.lines.len() {
+                    let next = r.lines.remove(r.row + 1);
+                    r.lines[r.row].push_str(&next);
+                }
+            }
+            KeyCode::PageUp => self.log_scroll = self.log_scroll.saturating_add(5),
+            KeyCode::PageDown => self.log_scroll = self.log_scroll.saturating_sub(5),
+            KeyCode::Char(c) if !ctrl => {
+                self.insert_str(&c.to_string());
+            }
+            _ => {}
+        }
+    }
+
+    fn submit(&mut self, src: String) {
+        let r = &mut self.repl;
+        r.completions.clear();
+        r.hist_pos = None;
+        r.set_text("");
+        if src.trim().is_empty() {
+            return;
+        }
+        for (i, l) in src.lines().enumerate() {
+            r.output.push((ReplKind::Input, format!("{} {l}", if i == 0 { ">" } else { "." })));
+        }
+        if r.history.last() != Some(&src) {
+            r.history.push(src.clone());
+            if let Some(p) = &r.history_path {
+                if let Some(d) = p.parent() {
+                    let _ = std::fs::create_dir_all(d);
+                }
+                use std::io::Write;
+                if let Ok(mut f) = std::fs::OpenOptions::new().create(true).append(true).open(p) {
+                    let _ = writeln!(f, "{}", src.replace('\n', "\\n"));
+                }
+            }
+        }
+        let id = r.next_id;
+        r.next_id += 1;
+        match &self.script {
+            Some(s) => {
+                if s.tx.try_send(ScriptReq::Eval(id, src)).is_err() {
+                    self.push_log(Level::Warn, "the script engine is busy (Ctrl-C interrupts)");
+                }
+            }
+            None => self.repl.output.push((ReplKind::Error, "no script engine".into())),
+        }
+    }
+
+    // ------------------------------------------------------------------ view
+
+    pub fn draw(&mut self, f: &mut Frame) {
+        let area = f.area();
+        if area.width < MIN_W || area.height < MIN_H {
+            panes::too_small(f, area, &self.theme);
+            self.rects.clear();
+            return;
+        }
+        let [main, status] = Layout::vertical([Constraint::Min(1), Constraint::Length(1)]).areas(area);
+        self.rects = if self.zoomed { vec![(self.focus, main)] } else { panes::layout(self.layout, main) };
+        for (p, r) in self.rects.clone() {
+            panes::draw_pane(f, self, p, r);
+        }
+        panes::status_bar(f, self, status);
+        if let Some(m) = &self.modal {
+            panes::modal(f, self, m, main);
+        }
+        // Tell the rollout worker the size to render at.
+        if let Some((_, r)) = self.rects.iter().find(|(p, _)| *p == Pane::Rollout) {
+            let inner = panes::rollout_text_area(*r);
+            let size = (inner.width, inner.height);
+            if size != self.sent_size && self.rollout_worker.is_some() {
+                self.sent_size = size;
+                self.send(RolloutCmd::Resize(size.0, size.1));
+            }
+        }
+        self.dirty = false;
+    }
+
+    pub fn shutdown(&mut self) {
+        self.stop_training();
+        if let Some(w) = self.rollout_worker.take() {
+            let _ = w.tx.try_send(RolloutCmd::Shutdown);
+        }
+        if let Some(s) = &self.script {
+            s.cancel.store(true, Ordering::SeqCst);
+        }
+        if let Some(j) = self.train_job.take() {
+            j.control.stop.store(true, Ordering::Relaxed);
+            let deadline = std::time::Instant::now() + std::time::Duration::from_secs(2);
+            while !j.handle.is_finished() && std::time::Instant::now() < deadline {
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+        }
+    }
+}
+
+impl Drop for App {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+pub fn split(dir: Direction, area: Rect, c: &[Constraint]) -> Vec<Rect> {
+    Layout::default().direction(dir).constraints(c.to_vec()).split(area).to_vec()
+}

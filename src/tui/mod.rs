@@ -1,0 +1,182 @@
+//! The interactive workbench (`augur` with no subcommand): ratatui + crossterm.
+//!
+//! Threads: the UI thread only reads input, drains worker mailboxes and draws on a frame tick;
+//! a rollout worker owns the env and the rollout model; a training worker (one per job) owns
+//! its model and sampler; a script worker owns the REPL engine. See [`worker`] and [`script`].
+
+pub mod app;
+pub mod keys;
+pub mod panes;
+pub mod script;
+pub mod theme;
+pub mod worker;
+
+use app::{App, AppConfig};
+use keys::Keymap;
+use ratatui::Terminal;
+use ratatui::backend::{Backend, CrosstermBackend};
+use ratatui::crossterm::event::{self, DisableBracketedPaste, DisableMouseCapture, EnableBracketedPaste, EnableMouseCapture};
+use ratatui::crossterm::execute;
+use ratatui::crossterm::terminal::{EnterAlternateScreen, LeaveAlternateScreen, disable_raw_mode, enable_raw_mode};
+use std::io;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::time::{Duration, Instant};
+use theme::Theme;
+
+/// Frame tick: at most one redraw per 16 ms, only when something changed.
+pub const FRAME: Duration = Duration::from_millis(16);
+
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    pub theme: Option<String>,
+    pub keys: Option<PathBuf>,
+    pub no_mouse: bool,
+    pub plugins: Vec<PathBuf>,
+    pub train_steps: Option<u64>,
+}
+
+fn config_dir() -> Option<PathBuf> {
+    std::env::var_os("XDG_CONFIG_HOME").map(PathBuf::from).filter(|p| p.is_absolute()).or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config"))).map(|d| d.join("augur"))
+}
+
+fn state_dir() -> Option<PathBuf> {
+    std::env::var_os("XDG_STATE_HOME").map(PathBuf::from).filter(|p| p.is_absolute()).or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/state"))).map(|d| d.join("augur"))
+}
+
+/// `tui.toml` in the config folder: `theme = "light"`, `mouse = false`, `keys = "file"`,
+/// `train_steps = 200`, and/or a `[keys]` table.
+#[derive(Default, serde::Deserialize)]
+struct FileConfig {
+    theme: Option<String>,
+    mouse: Option<bool>,
+    keys: Option<toml::Value>,
+    train_steps: Option<u64>,
+}
+
+/// Builds the app config from flags, the config file and the environment.
+pub fn resolve(opts: &Options, registry: crate::plugin_host::Registry) -> Result<AppConfig, String> {
+    let file: FileConfig = match config_dir().map(|d| d.join("tui.toml")).filter(|p| p.is_file()) {
+        Some(p) => toml::from_str(&std::fs::read_to_string(&p).map_err(|e| e.to_string())?).map_err(|e| format!("{}: {e}", p.display()))?,
+        None => FileConfig::default(),
+    };
+    let no_color = theme::no_color_env();
+    let theme_name = opts.theme.clone().or(std::env::var("AUGUR_THEME").ok()).or(file.theme).unwrap_or_else(|| "dark".into());
+    let theme = Theme::load(&theme_name, no_color)?;
+    let mut keymap = Keymap::default();
+    match &file.keys {
+        Some(toml::Value::Table(t)) => keymap.apply_toml(&toml::to_string(&toml::Value::Table(t.clone())).unwrap_or_default())?,
+        Some(toml::Value::String(p)) if opts.keys.is_none() => keymap.apply_toml(&std::fs::read_to_string(p).map_err(|e| format!("{p}: {e}"))?)?,
+        _ => {}
+    }
+    let keys_file = opts.keys.clone().or_else(|| config_dir().map(|d| d.join("keys.toml")).filter(|p| p.is_file()));
+    if let Some(p) = keys_file {
+        keymap.apply_toml(&std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    let history_path = std::env::var_os("AUGUR_HISTORY").map(PathBuf::from).or_else(|| state_dir().map(|d| d.join("repl_history")));
+    Ok(AppConfig {
+        registry: std::sync::Arc::new(registry),
+        theme,
+        keymap,
+        mouse: !opts.no_mouse && file.mouse.unwrap_or(true) && std::env::var_os("AUGUR_NO_MOUSE").is_none(),
+        backend: script::default_backend(),
+        history_path,
+        workers: true,
+        train_steps: opts.train_steps.or(file.train_steps).unwrap_or(200),
+    })
+}
+
+static MOUSE_ON: AtomicBool = AtomicBool::new(false);
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+/// Leaves raw mode and the alternate screen; safe to call more than once.
+pub fn restore_terminal() {
+    let _ = disable_raw_mode();
+    let mut out = io::stdout();
+    if MOUSE_ON.swap(false, Ordering::SeqCst) {
+        let _ = execute!(out, DisableMouseCapture);
+    }
+    let _ = execute!(out, DisableBracketedPaste, LeaveAlternateScreen, ratatui::crossterm::cursor::Show);
+}
+
+extern "C" fn on_signal(sig: libc::c_int) {
+    SIGNAL.store(sig, Ordering::SeqCst);
+}
+
+fn install_signal_handlers() {
+    for sig in [libc::SIGTERM, libc::SIGHUP, libc::SIGINT, libc::SIGQUIT] {
+        // SAFETY: the handler only stores to an atomic (async-signal-safe).
+        unsafe { libc::signal(sig, on_signal as *const () as libc::sighandler_t) };
+    }
+}
+
+/// Runs the workbench on the real terminal until the user quits or a signal arrives.
+pub fn run(opts: Options) -> anyhow::Result<()> {
+    let registry = crate::plugin_host::Registry::discover(&opts.plugins).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let cfg = resolve(&opts, registry).map_err(|e| anyhow::anyhow!(e))?;
+    let mouse = cfg.mouse;
+    let prev = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        restore_terminal();
+        prev(info);
+    }));
+    install_signal_handlers();
+    enable_raw_mode()?;
+    let mut out = io::stdout();
+    execute!(out, EnterAlternateScreen, EnableBracketedPaste)?;
+    if mouse {
+        execute!(out, EnableMouseCapture)?;
+        MOUSE_ON.store(true, Ordering::SeqCst);
+    }
+    let result = (|| -> anyhow::Result<()> {
+        let mut terminal = Terminal::new(CrosstermBackend::new(io::stdout()))?;
+        terminal.clear()?;
+        let mut app = App::new(cfg);
+        let r = event_loop(&mut terminal, &mut app);
+        app.shutdown();
+        r
+    })();
+    restore_terminal();
+    let sig = SIGNAL.load(Ordering::SeqCst);
+    if sig != 0 && sig != libc::SIGINT {
+        eprintln!("augur: terminated by signal {sig}");
+    }
+    result
+}
+
+fn event_loop<B: Backend>(terminal: &mut Terminal<B>, app: &mut App) -> anyhow::Result<()>
+where
+    B::Error: Send + Sync + 'static,
+{
+    let mut last_draw = Instant::now() - FRAME;
+    loop {
+        let wait = FRAME.saturating_sub(last_draw.elapsed());
+        if event::poll(wait)? {
+            // Handle every pending input before drawing once.
+            loop {
+                app.handle_event(event::read()?);
+                if app.quit || !event::poll(Duration::ZERO)? {
+                    break;
+                }
+            }
+        }
+        match SIGNAL.load(Ordering::SeqCst) {
+            0 => {}
+            s if s == libc::SIGINT => {
+                // Outside raw mode Ctrl-C arrives as a signal; treat it like the key.
+                SIGNAL.store(0, Ordering::SeqCst);
+                app.act(keys::Action::Interrupt);
+            }
+            _ => break,
+        }
+        if app.quit {
+            break;
+        }
+        app.pump();
+        if app.dirty {
+            terminal.draw(|f| app.draw(f))?;
+            last_draw = Instant::now();
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,871 @@
+//! Worker threads. The UI thread never calls into a plugin: the rollout worker owns the env and
+//! the rollout model, the training worker owns its own model instance and sampler, and the
+//! script worker owns the script engine. Commands go in over bounded channels; results come
+//! back as coalesced snapshots in a [`Mailbox`] (the newest one wins) plus bounded log events.
+
+use crate::data::mask::RandomRatio;
+use crate::data::sampler::{Sampler, SamplerConfig};
+use crate::data::{Dataset, DatasetBuilder, SegmentOptions};
+use crate::plugin_host::{EnvFactory, EnvInstance, ModelFactory, ModelInstance};
+use crate::rollout::ContextBuffer;
+use augur_plugin::abi::{AugurOverlayKind, AugurOverlayPoint};
+use augur_plugin::spec::EnvSpec;
+use augur_plugin::{Rng, TensorData};
+use serde_json::{Value, json};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// A single-slot, overwrite-on-put box: how workers hand the UI their latest state without
+/// ever blocking on it or queueing stale frames.
+pub struct Mailbox<T> {
+    slot: Mutex<Option<T>>,
+    pub puts: AtomicU64,
+}
+
+impl<T> Default for Mailbox<T> {
+    fn default() -> Self {
+        Self { slot: Mutex::new(None), puts: AtomicU64::new(0) }
+    }
+}
+
+impl<T> Mailbox<T> {
+    pub fn put(&self, v: T) {
+        *self.slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(v);
+        self.puts.fetch_add(1, Ordering::Relaxed);
+    }
+    pub fn take(&self) -> Option<T> {
+        self.slot.lock().unwrap_or_else(|e| e.into_inner()).take()
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    Info,
+    Warn,
+    Error,
+    Print,
+}
+
+/// Log lines and one-off notices from any worker (bounded; overflow is counted, not queued).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    Log(Level, String),
+}
+
+#[derive(Clone)]
+pub struct EventSink {
+    tx: SyncSender<Event>,
+    pub dropped: Arc<AtomicU64>,
+}
+
+impl EventSink {
+    pub fn channel(cap: usize) -> (Self, Receiver<Event>) {
+        let (tx, rx) = sync_channel(cap);
+        (Self { tx, dropped: Arc::new(AtomicU64::new(0)) }, rx)
+    }
+    pub fn log(&self, level: Level, msg: impl Into<String>) {
+        if let Err(TrySendError::Full(_)) = self.tx.try_send(Event::Log(level, msg.into())) {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+/// The model config the workbench uses for a fresh model on an env: the dims, plus small,
+/// fast hyperparameters for PCDT (k and L from the paper's Sawyer setting).
+pub fn model_config(model_id: &str, spec: &EnvSpec) -> Value {
+    let goal_dim = goal_dim(spec);
+    let mut c = json!({
+        "observation_dim": spec.observation.dim, "action_dim": spec.action.dim, "goal_dim": goal_dim, "seed": 1,
+    });
+    if model_id == "pcdt" {
+        let extra = json!({"k": 3, "L": 8, "hidden": 32, "encoder_layers": 1, "decoder_layers": 1, "ae_heads": 2,
+            "policy_layers": 1, "ae_dropout": 0.0, "policy_dropout": 0.0, "ae_lr": 3e-3, "policy_lr": 3e-3});
+        for (k, v) in extra.as_object().unwrap() {
+            c[k] = v.clone();
+        }
+    }
+    c
+}
+
+/// The model's goal: the env goal when it is a position (its dims match `position_indices`),
+/// else a full state.
+pub fn goal_dim(spec: &EnvSpec) -> usize {
+    if !spec.position_indices.is_empty() && spec.position_indices.len() == spec.goal.dim { spec.goal.dim } else { spec.observation.dim }
+}
+
+fn project_goal(spec: &EnvSpec, env_goal: &[f32], obs: &[f32]) -> Vec<f32> {
+    if goal_dim(spec) == env_goal.len() {
+        return env_goal.to_vec();
+    }
+    let mut g = obs.to_vec();
+    for (&i, &v) in spec.position_indices.iter().zip(env_goal) {
+        g[i] = v;
+    }
+    g
+}
+
+fn position(spec: &EnvSpec, obs: &[f32]) -> Option<[f32; 3]> {
+    let p = &spec.position_indices;
+    if p.len() < 2 {
+        return None;
+    }
+    Some([obs[p[0]], obs[p[1]], p.get(2).map(|&i| obs[i]).unwrap_or(0.0)])
+}
+
+/// Creates a model, retrying with only the dims when the plugin rejects the extras.
+pub fn create_model(factory: &ModelFactory, spec: &EnvSpec) -> Result<ModelInstance, String> {
+    let cfg = model_config(&factory.id, spec);
+    match ModelInstance::create(factory, &cfg) {
+        Ok(m) => Ok(m),
+        Err(first) => {
+            let dims = json!({"observation_dim": spec.observation.dim, "action_dim": spec.action.dim, "goal_dim": goal_dim(spec)});
+            ModelInstance::create(factory, &dims).map_err(|_| first.to_string())
+        }
+    }
+}
+
+/// A demonstration dataset for envs whose goal is a position reached by position-delta
+/// actions (Sawyer, point masses): a noisy proportional controller; random actions otherwise.
+pub fn collect_demos(env: &mut EnvInstance, episodes: u64, seed: u64) -> Result<Dataset, String> {
+    let spec = env.spec().clone();
+    let (od, ad) = (spec.observation.dim, spec.action.dim);
+    let mut b = DatasetBuilder::new(od, ad);
+    let mut rng = Rng::new(seed);
+    let p = spec.position_indices.clone();
+    let controllable = p.len() == spec.goal.dim && ad >= p.len();
+    for ep in 0..episodes {
+        let (mut obs, _) = env.reset(seed + ep, &Value::Null).map_err(|e| e.to_string())?;
+        let goal = env.goal().map_err(|e| e.to_string())?;
+        for _ in 0..spec.max_steps.min(200) {
+            let a: Vec<f32> = (0..ad)
+                .map(|i| {
+                    let u = if controllable && i < p.len() { 8.0 * (goal[i] - obs[p[i]]) } else { 0.0 };
+                    (u + 0.3 * rng.normal() as f32).clamp(spec.action.low(i).max(-1.0), spec.action.high(i).min(1.0))
+                })
+                .collect();
+            let t = env.step(&a).map_err(|e| e.to_string())?;
+            b.push(&obs, &a, t.reward, t.terminated, t.truncated, &[]);
+            obs = t.observation;
+            if t.terminated || t.truncated {
+                break;
+            }
+        }
+        b.end_episode();
+    }
+    Ok(b.finish(&SegmentOptions::default()))
+}
+
+// ---------------------------------------------------------------- rollout worker
+
+pub enum RolloutCmd {
+    LoadEnv(EnvFactory),
+    LoadModel(ModelFactory),
+    /// Model weights (from a checkpoint or the trainer), with a label for the status line.
+    Weights(Vec<u8>, String),
+    Step(u32),
+    Play(bool),
+    TogglePlay,
+    /// Steps per second while playing.
+    Speed(f64),
+    StepBack,
+    Reset(Option<u64>),
+    /// Move the goal cursor by (dx, dy, dz) in units of 1/20 of the goal box.
+    MoveCursor([i32; 3]),
+    SetGoal(Option<Vec<f32>>),
+    Resize(u16, u16),
+    /// Load a checkpoint; the factories are searched for its `plugin_id`.
+    LoadCheckpoint(PathBuf, Vec<ModelFactory>),
+    SaveCheckpoint(PathBuf),
+    Shutdown,
+}
+
+/// What the rollout pane and predictions pane show; rebuilt by the worker after each change.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RolloutView {
+    pub env_id: Option<String>,
+    pub model_id: Option<String>,
+    pub weights: String,
+    pub text: String,
+    pub size: (u16, u16),
+    pub t: u32,
+    pub max_steps: u32,
+    pub seed: u64,
+    pub reward: f64,
+    pub ret: f64,
+    pub success: bool,
+    pub done: bool,
+    pub distance: Option<f64>,
+    pub distances: Vec<f64>,
+    /// What the policy predicts for the next step, and what was executed at the last step.
+    pub predicted_action: Vec<f32>,
+    pub executed_action: Vec<f32>,
+    pub action_names: Vec<String>,
+    pub predicted_path: Vec<[f32; 3]>,
+    pub trail_len: usize,
+    pub z_stats: Option<ZStats>,
+    pub goal: Vec<f32>,
+    pub cursor: Option<Vec<f32>>,
+    pub playing: bool,
+    pub speed: f64,
+    pub history: usize,
+    pub k: usize,
+    pub horizon: usize,
+    pub tasks: Vec<(String, bool)>,
+    pub error: Option<String>,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ZStats {
+    pub mean: f64,
+    pub std: f64,
+    pub min: f64,
+    pub max: f64,
+    pub norm: f64,
+}
+
+impl ZStats {
+    pub fn of(xs: &[f32]) -> Option<Self> {
+        if xs.is_empty() {
+            return None;
+        }
+        let n = xs.len() as f64;
+        let mean = xs.iter().map(|&x| x as f64).sum::<f64>() / n;
+        let var = xs.iter().map(|&x| (x as f64 - mean).powi(2)).sum::<f64>() / n;
+        let min = xs.iter().fold(f64::INFINITY, |a, &x| a.min(x as f64));
+        let max = xs.iter().fold(f64::NEG_INFINITY, |a, &x| a.max(x as f64));
+        let norm = xs.iter().map(|&x| (x as f64).powi(2)).sum::<f64>().sqrt();
+        Some(Self { mean, std: var.sqrt(), min, max, norm })
+    }
+}
+
+struct Snapshot {
+    state: Vec<u8>,
+    ctx: Option<ContextBuffer>,
+    obs: Vec<f32>,
+    t: u32,
+    ret: f64,
+    success: bool,
+    trail: usize,
+    executed: Vec<f32>,
+}
+
+struct Rollout {
+    env: Option<EnvInstance>,
+    model: Option<ModelInstance>,
+    ctx: Option<ContextBuffer>,
+    obs: Vec<f32>,
+    view: RolloutView,
+    trail: Vec<[f32; 3]>,
+    history: Vec<Snapshot>,
+    rng: Rng,
+    events: EventSink,
+}
+
+const MAX_HISTORY: usize = 2000;
+
+impl Rollout {
+    fn spec(&self) -> Option<&EnvSpec> {
+        self.env.as_ref().map(|e| e.spec())
+    }
+
+    fn fail(&mut self, what: &str, e: impl std::fmt::Display) {
+        let msg = format!("{what}: {e}");
+        self.events.log(Level::Error, msg.clone());
+        self.view.error = Some(msg);
+        self.view.playing = false;
+    }
+
+    fn load_env(&mut self, f: EnvFactory) {
+        match EnvInstance::create(&f, &json!({})) {
+            Ok(env) => {
+                let spec = env.spec().clone();
+                self.events.log(Level::Info, format!("env {} loaded (obs {}, act {}, goal {}, max {})", spec.id, spec.observation.dim, spec.action.dim, spec.goal.dim, spec.max_steps));
+                self.view.env_id = Some(spec.id.clone());
+                self.view.max_steps = spec.max_steps;
+                self.view.action_names = spec.extra.get("action").and_then(Value::as_array).map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect()).unwrap_or_default();
+                self.env = Some(env);
+                if let Some(m) = &self.model
+                    && m.description().action_dim != spec.action.dim
+                {
+                    self.events.log(Level::Warn, "the loaded model does not fit this env; it was dropped");
+                    self.model = None;
+                    self.view.model_id = None;
+                }
+                self.view.cursor = None;
+                self.reset(Some(self.view.seed));
+            }
+            Err(e) => self.fail("load env", e),
+        }
+    }
+
+    fn load_model(&mut self, f: ModelFactory) {
+        let Some(spec) = self.spec().cloned() else {
+            self.fail("load model", "pick an env first");
+            return;
+        };
+        match create_model(&f, &spec) {
+            Ok(m) => {
+                let c = &m.description().config;
+                self.view.k = c.get("k").and_then(Value::as_u64).unwrap_or(1) as usize;
+                self.view.horizon = c.get("L").and_then(Value::as_u64).unwrap_or(0) as usize;
+                self.view.model_id = Some(f.id.clone());
+                self.view.weights = "untrained".into();
+                self.events.log(Level::Info, format!("model {} created (k {}, L {})", f.id, self.view.k, self.view.horizon));
+                self.model = Some(m);
+                self.reset(Some(self.view.seed));
+            }
+            Err(e) => self.fail("load model", e),
+        }
+    }
+
+    fn weights(&mut self, bytes: Vec<u8>, label: String) {
+        match self.model.as_mut() {
+            Some(m) => match m.load(&bytes) {
+                Ok(()) => {
+                    self.view.weights = label;
+                    self.predict();
+                }
+                Err(e) => self.fail("load weights", e),
+            },
+            None => self.fail("load weights", "no model loaded"),
+        }
+    }
+
+    fn reset(&mut self, seed: Option<u64>) {
+        let seed = seed.unwrap_or_else(|| self.view.seed.wrapping_add(1));
+        self.view.seed = seed;
+        let Some(env) = self.env.as_mut() else { return };
+        let r = env.reset(seed, &Value::Null);
+        let (obs, _) = match r {
+            Ok(x) => x,
+            Err(e) => return self.fail("reset", e),
+        };
+        let goal = env.goal().unwrap_or_default();
+        let spec = env.spec().clone();
+        self.obs = obs;
+        self.view.goal = goal.clone();
+        self.view.t = 0;
+        self.view.ret = 0.0;
+        self.view.reward = 0.0;
+        self.view.success = false;
+        self.view.done = false;
+        self.view.error = None;
+        self.view.executed_action = vec![0.0; spec.action.dim];
+        self.view.distances.clear();
+        self.trail.clear();
+        self.history.clear();
+        self.trail.extend(position(&spec, &self.obs));
+        self.ctx = self.model.as_ref().map(|m| {
+            let k = m.description().config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
+            let mut c = ContextBuffer::new(1, k, spec.observation.dim, spec.action.dim, goal_dim(&spec));
+            c.reset(0, &self.obs, &project_goal(&spec, &goal, &self.obs), 1.0);
+            c
+        });
+        self.after_step();
+    }
+
+    /// The action for the current context: the model's, or a seeded random one.
+    fn policy_action(&mut self) -> Result<Vec<f32>, String> {
+        let spec = self.spec().cloned().ok_or("no env")?;
+        let a = match (self.model.as_mut(), self.ctx.as_ref()) {
+            (Some(m), Some(c)) => {
+                let fields = c.fields(&m.description().context)?;
+                m.act(&fields, 1).map_err(|e| e.to_string())?
+            }
+            _ => (0..spec.action.dim).map(|_| (self.rng.normal() as f32 * 0.5).clamp(-1.0, 1.0)).collect(),
+        };
+        Ok(a.iter().enumerate().map(|(i, &v)| if v.is_finite() { v.clamp(spec.action.low(i), spec.action.high(i)) } else { 0.0 }).collect())
+    }
+
+    fn step(&mut self) {
+        if self.env.is_none() {
+            return self.fail("step", "pick an env first (e)");
+        }
+        if self.view.done {
+            self.view.playing = false;
+            return;
+        }
+        let a = match self.policy_action() {
+            Ok(a) => a,
+            Err(e) => return self.fail("act", e),
+        };
+        let env = self.env.as_mut().unwrap();
+        if self.history.len() >= MAX_HISTORY {
+            self.history.remove(0);
+        }
+        let state = if env.spec().state { env.state().ok() } else { None };
+        if let Some(state) = state {
+            self.history.push(Snapshot {
+                state,
+                ctx: self.ctx.clone(),
+                obs: self.obs.clone(),
+                t: self.view.t,
+                ret: self.view.ret,
+                success: self.view.success,
+                trail: self.trail.len(),
+                executed: self.view.executed_action.clone(),
+            });
+        }
+        let tr = match env.step(&a) {
+            Ok(t) => t,
+            Err(e) => return self.fail("step", e),
+        };
+        let spec = env.spec().clone();
+        self.view.t += 1;
+        self.view.reward = tr.reward;
+        self.view.ret += tr.reward;
+        self.view.success |= tr.info.get("success").and_then(Value::as_bool).unwrap_or(spec.success.kind == "goal_distance" && tr.reward > 0.0);
+        self.view.done = tr.terminated || tr.truncated || self.view.t >= spec.max_steps;
+        if let Some(tasks) = tr.info.get("tasks_completed").and_then(Value::as_array) {
+            let done: Vec<String> = tasks.iter().filter_map(|x| x.as_str().map(String::from)).collect();
+            let all = spec.extra.get("tasks").and_then(Value::as_array).cloned().unwrap_or_default();
+            self.view.tasks = all.iter().filter_map(|x| x.as_str()).map(|t| (t.to_string(), done.iter().any(|d| d == t))).collect();
+        }
+        if let Some(c) = self.ctx.as_mut() {
+            c.record_step(0, &a, tr.reward, &tr.observation);
+        }
+        self.view.executed_action = a;
+        self.obs = tr.observation;
+        self.trail.extend(position(&spec, &self.obs));
+        if self.view.done {
+            self.view.playing = false;
+            self.events.log(Level::Info, format!("episode done at t={} return {:.2} success {}", self.view.t, self.view.ret, self.view.success));
+        }
+        self.after_step();
+    }
+
+    fn step_back(&mut self) {
+        let Some(s) = self.history.pop() else {
+            self.events.log(Level::Warn, "nothing to step back to");
+            return;
+        };
+        let env = self.env.as_mut().unwrap();
+        if let Err(e) = env.set_state(&s.state) {
+            return self.fail("step back", e);
+        }
+        self.ctx = s.ctx;
+        self.obs = s.obs;
+        self.view.t = s.t;
+        self.view.ret = s.ret;
+        self.view.success = s.success;
+        self.view.done = false;
+        self.view.executed_action = s.executed;
+        self.trail.truncate(s.trail);
+        self.view.distances.pop();
+        self.view.distances.pop();
+        self.after_step();
+    }
+
+    fn predict(&mut self) {
+        self.view.predicted_path.clear();
+        self.view.z_stats = None;
+        let Some(spec) = self.spec().cloned() else { return };
+        let (Some(m), Some(c)) = (self.model.as_mut(), self.ctx.as_ref()) else {
+            self.view.predicted_action.clear();
+            return;
+        };
+        let Ok(fields) = c.fields(&m.description().context) else { return };
+        if let Ok(a) = m.act(&fields, 1) {
+            self.view.predicted_action = a;
+        }
+        match m.predict(&fields) {
+            Ok(preds) => {
+                for (name, t) in preds {
+                    match (name.as_str(), &t.data) {
+                        ("future_states", TensorData::F32(v)) if t.shape.len() == 3 => {
+                            let od = t.shape[2] as usize;
+                            let l = t.shape[1] as usize;
+                            self.view.predicted_path = (0..l).filter_map(|j| v.get(j * od..(j + 1) * od)).filter_map(|s| if s.len() == spec.observation.dim { position(&spec, s) } else { None }).collect();
+                        }
+                        ("action", TensorData::F32(v)) => self.view.predicted_action = v.iter().take(spec.action.dim).copied().collect(),
+                        ("latents", TensorData::F32(v)) => self.view.z_stats = ZStats::of(v),
+                        _ => {}
+                    }
+                }
+            }
+            Err(e) => self.events.log(Level::Warn, format!("predict: {e}")),
+        }
+    }
+
+    fn after_step(&mut self) {
+        let Some(spec) = self.spec().cloned() else { return };
+        let pos = position(&spec, &self.obs);
+        self.view.distance = pos.map(|p| {
+            let g = &self.view.goal;
+            (0..g.len().min(spec.position_indices.len())).map(|i| (p[i] - g[i]) as f64).map(|d| d * d).sum::<f64>().sqrt()
+        });
+        if let Some(d) = self.view.distance {
+            self.view.distances.push(d);
+        }
+        self.view.history = self.history.len();
+        self.view.trail_len = self.trail.len();
+        self.predict();
+        self.render();
+    }
+
+    fn overlay(&self) -> Vec<AugurOverlayPoint> {
+        let pt = |p: &[f32], kind| AugurOverlayPoint { x: p[0], y: p.get(1).copied().unwrap_or(0.0), z: p.get(2).copied().unwrap_or(0.0), kind };
+        let mut o: Vec<AugurOverlayPoint> = self.trail.iter().map(|p| pt(p, AugurOverlayKind::TRAIL)).collect();
+        o.extend(self.view.predicted_path.iter().map(|p| pt(p, AugurOverlayKind::PREDICTED)));
+        if (2..=3).contains(&self.view.goal.len()) {
+            o.push(pt(&self.view.goal, AugurOverlayKind::GOAL));
+        }
+        if let Some(c) = &self.view.cursor {
+            o.push(pt(c, AugurOverlayKind::CURSOR));
+        }
+        o
+    }
+
+    fn render(&mut self) {
+        let (w, h) = self.view.size;
+        let overlay = self.overlay();
+        let Some(env) = self.env.as_mut() else { return };
+        if w == 0 || h == 0 || !env.spec().render_text {
+            self.view.text.clear();
+            return;
+        }
+        match env.render_text(w as u32, h as u32, &overlay) {
+            Ok(t) => self.view.text = t,
+            Err(e) => self.view.text = format!("render failed: {e}"),
+        }
+    }
+
+    fn move_cursor(&mut self, d: [i32; 3]) {
+        let Some(spec) = self.spec().cloned() else { return };
+        let gd = spec.goal.dim;
+        if !(2..=3).contains(&gd) {
+            self.events.log(Level::Warn, format!("goal cursor needs a 2-D or 3-D goal; {} has {gd}", spec.id));
+            return;
+        }
+        let mut c = self.view.cursor.clone().unwrap_or_else(|| self.view.goal.clone());
+        for i in 0..gd {
+            let (lo, hi) = (spec.goal.low(i), spec.goal.high(i));
+            let step = if lo.is_finite() && hi.is_finite() && hi > lo { (hi - lo) / 20.0 } else { 0.25 };
+            c[i] += d[i] as f32 * step;
+            if lo.is_finite() && hi.is_finite() {
+                c[i] = c[i].clamp(lo, hi);
+            }
+        }
+        self.view.cursor = Some(c);
+        self.render();
+    }
+
+    fn set_goal(&mut self, g: Option<Vec<f32>>) {
+        let Some(g) = g.or_else(|| self.view.cursor.clone()) else {
+            self.events.log(Level::Warn, "move the cursor (h/j/k/l) before setting the goal");
+            return;
+        };
+        let Some(env) = self.env.as_mut() else { return };
+        let spec = env.spec().clone();
+        if let Err(e) = env.set_goal(&g) {
+            return self.fail("set goal", e);
+        }
+        self.view.goal = env.goal().unwrap_or(g);
+        if let Some(c) = self.ctx.as_mut() {
+            c.set_goal(0, &project_goal(&spec, &self.view.goal, &self.obs));
+        }
+        self.events.log(Level::Info, format!("goal set to {}", fmt_vec(&self.view.goal)));
+        self.view.cursor = None;
+        self.after_step();
+    }
+}
+
+impl Rollout {
+    fn load_checkpoint(&mut self, path: &std::path::Path, models: &[ModelFactory]) {
+        let (h, bytes) = match crate::checkpoint::read(path) {
+            Ok(x) => x,
+            Err(e) => return self.fail("load checkpoint", e),
+        };
+        let Some(f) = models.iter().find(|f| f.id == h.plugin_id) else {
+            return self.fail("load checkpoint", format!("no model plugin '{}' is loaded", h.plugin_id));
+        };
+        if let Some(spec) = self.spec()
+            && spec.id != h.env_id
+        {
+            self.events.log(Level::Warn, format!("checkpoint was trained on {}, the env is {}", h.env_id, spec.id));
+        }
+        match ModelInstance::create(f, &h.config).and_then(|mut m| m.load(&bytes).map(|()| m)) {
+            Ok(m) => {
+                let c = &m.description().config;
+                self.view.k = c.get("k").and_then(Value::as_u64).unwrap_or(1) as usize;
+                self.view.horizon = c.get("L").and_then(Value::as_u64).unwrap_or(0) as usize;
+                self.view.model_id = Some(f.id.clone());
+                self.view.weights = format!("{} (step {})", path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(), h.training_step);
+                self.events.log(Level::Info, format!("checkpoint {} loaded: {} trained {} steps", path.display(), h.plugin_id, h.training_step));
+                self.model = Some(m);
+                self.reset(Some(self.view.seed));
+            }
+            Err(e) => self.fail("load checkpoint", e),
+        }
+    }
+
+    fn save_checkpoint(&mut self, path: &std::path::Path) {
+        let (Some(m), Some(spec)) = (self.model.as_mut(), self.env.as_ref().map(|e| e.spec().clone())) else {
+            return self.fail("save checkpoint", "load an env and a model first");
+        };
+        let desc = m.description().clone();
+        let header = crate::checkpoint::CheckpointHeader {
+            format: crate::checkpoint::FORMAT.into(),
+            plugin_id: self.view.model_id.clone().unwrap_or_default(),
+            plugin_version: String::new(),
+            config: desc.config.clone(),
+            env_id: spec.id.clone(),
+            observation_dim: spec.observation.dim,
+            action_dim: spec.action.dim,
+            goal_dim: goal_dim(&spec),
+            normalization: None,
+            training_step: 0,
+            phase: None,
+            dataset_hash: None,
+        };
+        match m.save().map_err(|e| e.to_string()).and_then(|b| crate::checkpoint::write(path, &b, &header).map_err(|e| e.to_string())) {
+            Ok(()) => self.events.log(Level::Info, format!("checkpoint written to {}", path.display())),
+            Err(e) => self.fail("save checkpoint", e),
+        }
+    }
+}
+
+pub fn fmt_vec(v: &[f32]) -> String {
+    format!("({})", v.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join(", "))
+}
+
+pub struct Worker<C> {
+    pub tx: SyncSender<C>,
+    pub handle: Option<JoinHandle<()>>,
+}
+
+pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Worker<RolloutCmd> {
+    let (tx, rx) = sync_channel::<RolloutCmd>(64);
+    let handle = std::thread::Builder::new()
+        .name("augur-rollout".into())
+        .spawn(move || {
+            let mut r = Rollout { env: None, model: None, ctx: None, obs: vec![], view: RolloutView { speed: 10.0, ..Default::default() }, trail: vec![], history: vec![], rng: Rng::new(7), events };
+            let mut next_play = Instant::now();
+            loop {
+                let timeout = if r.view.playing { next_play.saturating_duration_since(Instant::now()) } else { Duration::from_secs(3600) };
+                let cmd = match rx.recv_timeout(timeout) {
+                    Ok(c) => Some(c),
+                    Err(RecvTimeoutError::Timeout) => None,
+                    Err(RecvTimeoutError::Disconnected) => return,
+                };
+                match cmd {
+                    None => {
+                        r.step();
+                        next_play = Instant::now() + Duration::from_secs_f64(1.0 / r.view.speed.max(0.1));
+                    }
+                    Some(RolloutCmd::Shutdown) => return,
+                    Some(c) => {
+                        match c {
+                            RolloutCmd::LoadEnv(f) => r.load_env(f),
+                            RolloutCmd::LoadModel(f) => r.load_model(f),
+                            RolloutCmd::Weights(b, label) => r.weights(b, label),
+                            RolloutCmd::Step(n) => {
+                                r.view.playing = false;
+                                for _ in 0..n {
+                                    r.step();
+                                }
+                            }
+                            RolloutCmd::Play(p) => r.view.playing = p && r.env.is_some(),
+                            RolloutCmd::TogglePlay => r.view.playing = !r.view.playing && r.env.is_some(),
+                            RolloutCmd::Speed(s) => r.view.speed = s.clamp(0.5, 240.0),
+                            RolloutCmd::StepBack => {
+                                r.view.playing = false;
+                                r.step_back()
+                            }
+                            RolloutCmd::Reset(seed) => r.reset(seed),
+                            RolloutCmd::MoveCursor(d) => r.move_cursor(d),
+                            RolloutCmd::SetGoal(g) => r.set_goal(g),
+                            RolloutCmd::Resize(w, h) => {
+                                r.view.size = (w, h);
+                                r.render();
+                            }
+                            RolloutCmd::LoadCheckpoint(p, models) => r.load_checkpoint(&p, &models),
+                            RolloutCmd::SaveCheckpoint(p) => r.save_checkpoint(&p),
+                            RolloutCmd::Shutdown => unreachable!(),
+                        }
+                        if r.view.playing && next_play < Instant::now() {
+                            next_play = Instant::now();
+                        }
+                    }
+                }
+                view.put(r.view.clone());
+            }
+        })
+        .expect("spawn the rollout worker");
+    Worker { tx, handle: Some(handle) }
+}
+
+// ---------------------------------------------------------------- training worker
+
+pub struct TrainJob {
+    pub env: EnvFactory,
+    pub model: ModelFactory,
+    pub steps_per_phase: u64,
+    pub dataset: Option<PathBuf>,
+    pub episodes: u64,
+    pub batch_size: usize,
+}
+
+/// The training pane's data. Curves are thinned to at most `MAX_POINTS` per phase.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TrainView {
+    pub run: String,
+    pub phases: Vec<String>,
+    pub curves: Vec<Vec<(f64, f64)>>,
+    pub phase: usize,
+    pub step: u64,
+    pub total: u64,
+    pub steps_per_sec: f64,
+    pub eta_s: Option<f64>,
+    pub lr: Option<f64>,
+    pub last_loss: Option<f64>,
+    pub last_eval: Option<f64>,
+    pub state: TrainState,
+    pub dataset: String,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TrainState {
+    #[default]
+    Idle,
+    Preparing,
+    Running,
+    Paused,
+    Done,
+    Stopped,
+    Failed,
+}
+
+pub const MAX_POINTS: usize = 1200;
+
+#[derive(Default)]
+pub struct TrainControl {
+    pub pause: AtomicBool,
+    pub stop: AtomicBool,
+}
+
+pub struct TrainHandle {
+    pub control: Arc<TrainControl>,
+    pub handle: JoinHandle<()>,
+}
+
+/// Starts a training job: collect or load data, train every phase, stream metrics to `view`,
+/// and send weights to the rollout worker every 25 steps and at the end.
+pub fn spawn_training(job: TrainJob, view: Arc<Mailbox<TrainView>>, events: EventSink, rollout: Option<SyncSender<RolloutCmd>>) -> TrainHandle {
+    let control = Arc::new(TrainControl::default());
+    let ctl = control.clone();
+    let handle = std::thread::Builder::new()
+        .name("augur-train".into())
+        .spawn(move || {
+            let mut v = TrainView { run: format!("{}@{}", job.model.id, job.env.id), state: TrainState::Preparing, ..Default::default() };
+            view.put(v.clone());
+            let r = train(&job, &mut v, &view, &events, rollout.as_ref(), &ctl);
+            if let Err(e) = r {
+                events.log(Level::Error, format!("training {}: {e}", v.run));
+                v.state = if ctl.stop.load(Ordering::Relaxed) { TrainState::Stopped } else { TrainState::Failed };
+            }
+            view.put(v);
+        })
+        .expect("spawn the training worker");
+    TrainHandle { control, handle }
+}
+
+fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &EventSink, rollout: Option<&SyncSender<RolloutCmd>>, ctl: &TrainControl) -> Result<(), String> {
+    let mut env = EnvInstance::create(&job.env, &json!({})).map_err(|e| e.to_string())?;
+    let spec = env.spec().clone();
+    let ds = match &job.dataset {
+        Some(p) => {
+            v.dataset = p.display().to_string();
+            crate::data::load(p, &crate::data::LoadOptions::for_env(&spec.id)).map_err(|e| e.to_string())?
+        }
+        None => {
+            v.dataset = format!("demo:{}x{}", job.episodes, spec.id);
+            collect_demos(&mut env, job.episodes, 1000)?
+        }
+    };
+    events.log(Level::Info, format!("training on {} ({} transitions, {} episodes)", v.dataset, ds.len(), ds.episodes.len()));
+    let ds = Arc::new(ds);
+    let mut model = create_model(&job.model, &spec)?;
+    let desc = model.description().clone();
+    v.phases = desc.phases.iter().map(|p| p.name.clone()).collect();
+    v.curves = vec![vec![]; v.phases.len()];
+    v.total = job.steps_per_phase * v.phases.len() as u64;
+    v.state = TrainState::Running;
+    let gd = goal_dim(&spec);
+    let started = Instant::now();
+    let mut rate_mark = (Instant::now(), 0u64);
+    for (pi, phase) in v.phases.clone().iter().enumerate() {
+        v.phase = pi;
+        let mut cfg = SamplerConfig { batch_size: job.batch_size, seed: 9 + pi as u64, ..Default::default() };
+        cfg.apply_model_config(&desc.config);
+        cfg.batch_size = job.batch_size;
+        if gd != spec.observation.dim {
+            cfg.projection = crate::data::goal::GoalProjection::Indices(spec.position_indices.clone());
+        }
+        let mut sampler = Sampler::for_model(ds.clone(), cfg, &desc, phase, Box::new(RandomRatio { ratio: 0.3 })).map_err(|e| e.to_string())?.prefetch(2);
+        for _ in 0..job.steps_per_phase {
+            while ctl.pause.load(Ordering::Relaxed) && !ctl.stop.load(Ordering::Relaxed) {
+                if v.state != TrainState::Paused {
+                    v.state = TrainState::Paused;
+                    view.put(v.clone());
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            if ctl.stop.load(Ordering::Relaxed) {
+                v.state = TrainState::Stopped;
+                events.log(Level::Warn, format!("training {} stopped at step {}", v.run, v.step));
+                return Ok(());
+            }
+            v.state = TrainState::Running;
+            let batch = sampler.next_batch().ok_or("the sampler stopped")?;
+            let metrics = model.train_step(phase, &batch).map_err(|e| e.to_string())?;
+            v.step += 1;
+            let get = |k: &str| metrics.iter().find(|(n, _)| n == k).map(|x| x.1);
+            if let Some(l) = get("loss").or(metrics.first().map(|x| x.1)) {
+                v.last_loss = Some(l);
+                push_thinned(&mut v.curves[pi], (v.step as f64, l));
+            }
+            v.lr = get("lr").or(v.lr);
+            let dt = rate_mark.0.elapsed().as_secs_f64();
+            if dt > 0.5 {
+                v.steps_per_sec = (v.step - rate_mark.1) as f64 / dt;
+                rate_mark = (Instant::now(), v.step);
+            } else if v.steps_per_sec == 0.0 {
+                v.steps_per_sec = v.step as f64 / started.elapsed().as_secs_f64().max(1e-6);
+            }
+            v.eta_s = (v.steps_per_sec > 0.0).then(|| (v.total - v.step) as f64 / v.steps_per_sec);
+            if v.step % 25 == 0
+                && let Some(tx) = rollout
+                && let Ok(b) = model.save()
+            {
+                let _ = tx.try_send(RolloutCmd::Weights(b, format!("training step {}", v.step)));
+            }
+            view.put(v.clone());
+        }
+    }
+    if let Some(tx) = rollout
+        && let Ok(b) = model.save()
+    {
+        let _ = tx.try_send(RolloutCmd::Weights(b, format!("trained {} steps", v.step)));
+    }
+    v.state = TrainState::Done;
+    v.eta_s = Some(0.0);
+    events.log(Level::Info, format!("training {} done: {} steps, last loss {:.4}", v.run, v.step, v.last_loss.unwrap_or(f64::NAN)));
+    Ok(())
+}
+
+/// Appends, halving the resolution (every other point) when the curve is full.
+pub fn push_thinned(curve: &mut Vec<(f64, f64)>, p: (f64, f64)) {
+    if curve.len() >= MAX_POINTS {
+        let mut i = 0;
+        curve.retain(|_| {
+            i += 1;
+            i % 2 == 1
+        });
+    }
+    curve.push(p);
+}

@@ -1,0 +1,103 @@
+//! `augur collect` and `augur dataset verify` from the command line: a small Sawyer collection
+//! that verifies, a tampered file that fails naming its episode and step, and the errors for
+//! unknown env ids, bad flags and unwritable paths.
+
+mod support;
+
+use augur::data::d4rl::{WriteOptions, write};
+use augur::data::{LoadOptions, load};
+use std::path::Path;
+use support::*;
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// Runs `augur ARGS` and returns (exit code, stdout, stderr).
+fn augur_run(args: &[&str]) -> (i32, String, String) {
+    let out = augur().args(args).output().unwrap();
+    (out.status.code().unwrap_or(-1), text(&out.stdout), text(&out.stderr))
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn collect_writes_a_file_that_loads_and_verifies_and_a_tampered_copy_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("sawyer.hdf5");
+    let (code, out, err) = augur_run(&["collect", "sawyer-reach-v0", "--out", s(&file), "--episodes", "6", "--seed", "3", "--verify"]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(out.contains("collected 6 episodes, 120 transitions in sawyer-reach-v0 (variant paper, seed 3, observation noise σ 0)"), "{out}");
+    assert!(out.lines().any(|l| l.trim_start().starts_with("play") && l.contains("5 episodes")), "{out}");
+    assert!(out.lines().any(|l| l.trim_start().starts_with("completed") && l.contains("1 episodes")), "{out}");
+    assert!(out.contains(&format!("wrote {}", file.display())), "{out}");
+    assert!(out.contains("OK ") && out.contains("replayed 6 episodes (120 steps)"), "{out}");
+    assert!(err.contains("collect sawyer-reach-v0: [") && err.contains("6/6 episodes"), "progress on stderr: {err}");
+
+    // `dataset info` reads it.
+    let (code, out, _) = augur_run(&["dataset", "info", s(&file), "--env", "sawyer-reach-v0"]);
+    assert_eq!(code, 0);
+    assert!(out.contains("episodes      6") && out.contains("min 20  mean 20.0  max 20") && out.contains("dims match"), "{out}");
+
+    // Existing files are kept unless --force.
+    let (code, _, err) = augur_run(&["collect", "sawyer-reach-v0", "--out", s(&file), "--episodes", "1"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("already exists (pass --force to overwrite it)"), "{err}");
+    let (code, out, err) = augur_run(&["collect", "sawyer-reach-v0", "--out", s(&file), "--steps", "30", "--seed", "3", "--force", "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.is_empty(), "--quiet: {err}");
+    assert!(out.contains("collected 2 episodes, 30 transitions"), "{out}");
+
+    // A tampered copy: one observation of episode 1, step 4 (row 24) moved by 1 mm.
+    let mut ds = load(&file, &LoadOptions::for_env("sawyer-reach-v0")).unwrap();
+    ds.observations[24 * 6 + 2] += 1e-3;
+    let bad = dir.path().join("tampered.hdf5");
+    write(&bad, &ds, &WriteOptions::default()).unwrap();
+    let (code, out, err) = augur_run(&["dataset", "verify", s(&bad), "--env", "sawyer-reach-v0", "--quiet"]);
+    assert_eq!(code, 1, "{out}\n{err}");
+    assert!(out.starts_with("FAIL ") && out.contains("episode 1, step 4, row 24: observation[2] is"), "{out}");
+    // A looser tolerance accepts it.
+    let (code, out, _) = augur_run(&["dataset", "verify", s(&bad), "--env", "sawyer-reach-v0", "--tolerance", "0.01", "-q"]);
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("replayed 2 episodes (30 steps)"), "{out}");
+}
+
+#[test]
+fn collect_errors_are_clear() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.hdf5");
+    let o = s(&out);
+    let missing_dir = dir.path().join("no/such/folder/x.hdf5");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["collect", "cartpole-v1", "--out", o], "no collector for 'cartpole-v1' (collectors exist for: sawyer-reach*"),
+        (vec!["collect", "sawyer-reach-v0", "--out", o, "--variant", "diverse"], "unknown variant 'diverse' for sawyer-reach-v0 (known: paper, play, completed)"),
+        (vec!["collect", "sawyer-reach-v0", "--out", o, "--episodes", "0"], "--episodes must be at least 1"),
+        (vec!["collect", "sawyer-reach-v0", "--out", o, "--steps", "0"], "--steps must be at least 1"),
+        (vec!["collect", "sawyer-reach-v0", "--out", o, "--obs-noise=-1"], "--obs-noise must be a finite σ ≥ 0, got -1"),
+        (vec!["collect", "sawyer-reach-v0", "--out", s(&missing_dir)], "does not exist"),
+        (vec!["collect", "sawyer-reach-v0", "--out", s(dir.path())], "it is a directory"),
+        (vec!["collect", "sawyer-reach-v0", "--out", o, "--episodes", "2", "--steps", "5"], "cannot be used with"),
+        (vec!["collect", "sawyer-reach-v0", "--out", o, "--episodes", "two"], "invalid value 'two'"),
+        (vec!["collect", "sawyer-reach-v0"], "--out <FILE>"),
+        (vec!["dataset", "verify", o], "--env <ENV>"),
+        (vec!["dataset", "verify", o, "--env", "sawyer-reach-v0"], "x.hdf5"),
+    ];
+    for (args, needle) in cases {
+        let (code, stdout, err) = augur_run(&args);
+        assert_eq!(code, 2, "{args:?}: {stdout}\n{err}");
+        assert!(err.contains(needle), "{args:?}: expected {needle:?} in:\n{err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    assert!(!out.exists(), "no file is left behind by a failed command");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "no temporary files are left behind");
+
+    // An env id with a family but no demonstrator yet says so (once one is wired in, the
+    // missing folder is the error instead).
+    for id in ["antmaze-large-play-v2", "kitchen-mixed-v0"] {
+        let (code, _, err) = augur_run(&["collect", id, "--out", s(&missing_dir)]);
+        assert_eq!(code, 2);
+        assert!(err.contains(&format!("no collector for {id} yet")) || err.contains("does not exist"), "{err}");
+    }
+}

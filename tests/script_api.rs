@@ -1,0 +1,234 @@
+//! The rhai scripting API end to end: errors with positions, the sandbox, masks, goals,
+//! horizons, resume, the NaN guard, typo detection and cancellation.
+
+mod support;
+
+use augur::data::d4rl::{self, WriteOptions};
+use augur::data::{DatasetBuilder, SegmentOptions};
+use augur::plugin_host::{EnvInstance, Registry};
+use augur::scripting::{OutputKind, Session, SessionOptions};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+const TINY_PCDT: &str = r#"#{ k: 3, L: 4, hidden: 16, encoder_layers: 1, decoder_layers: 1, ae_heads: 2, policy_layers: 1, ae_dropout: 0.0, policy_dropout: 0.0 }"#;
+
+struct T {
+    s: Session,
+    out: Arc<Mutex<Vec<String>>>,
+    dir: tempfile::TempDir,
+}
+
+fn session_with(max_ops: u64) -> T {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Arc::new(Mutex::new(Vec::new()));
+    let o = out.clone();
+    let opts = SessionOptions {
+        runs_dir: dir.path().join("runs"),
+        datasets_dir: dir.path().join("datasets"),
+        max_operations: max_ops,
+        mask_pool: 64,
+        output: Arc::new(move |k, s| {
+            if k == OutputKind::Print {
+                o.lock().unwrap().push(s.to_string())
+            }
+        }),
+        progress: Some(Arc::new(|_| {})),
+        ..Default::default()
+    };
+    // Only the build folder's plugins (no user folders).
+    let reg = Registry::from_files(&[support::built_plugin("libaugur_env_mujoco_pointmass.so"), support::built_plugin("libaugur_model_pcdt.so")]).unwrap();
+    T { s: Session::with_registry(reg, opts), out, dir }
+}
+
+fn session() -> T {
+    session_with(1_000_000)
+}
+
+/// A small goal-reaching dataset in the point-mass env, written as D4RL; named after the env
+/// so the session finds the env (and its 2-D goal) from the file name.
+fn pointmass_dataset(dir: &Path) -> PathBuf {
+    let reg = Registry::from_files(&[support::built_plugin("libaugur_env_mujoco_pointmass.so")]).unwrap();
+    let mut env = EnvInstance::create(reg.env("mujoco-pointmass-v0").unwrap(), &json!({})).unwrap();
+    let mut b = DatasetBuilder::new(4, 2);
+    for ep in 0..8 {
+        let (mut obs, _) = env.reset(ep, &json!(null)).unwrap();
+        let goal = env.goal().unwrap();
+        for _ in 0..20 {
+            let a: Vec<f32> = (0..2).map(|i| (3.0 * (goal[i] - obs[i]) - obs[2 + i]).clamp(-1.0, 1.0)).collect();
+            let t = env.step(&a).unwrap();
+            b.push(&obs, &a, t.reward, false, false, &[]);
+            obs = t.observation;
+        }
+        b.end_episode();
+    }
+    let ds = b.finish(&SegmentOptions::default());
+    let path = dir.join("mujoco-pointmass-v0.hdf5");
+    d4rl::write(&path, &ds, &WriteOptions::default()).unwrap();
+    path
+}
+
+fn setup_lines(t: &T) -> String {
+    let ds = pointmass_dataset(t.dir.path());
+    format!("let ds = dataset(\"{}\");\nlet e = env(\"mujoco-pointmass-v0\");\nlet m = model(\"pcdt\", {TINY_PCDT});\n", ds.display())
+}
+
+#[test]
+fn a_syntax_error_reports_line_column_and_a_caret() {
+    let mut t = session();
+    let err = t.s.run_source("broken.rhai", "let a = 1;\nlet b = a +;\nprint(b);\n").unwrap_err();
+    assert_eq!(err.source_name, "broken.rhai");
+    assert_eq!(err.line, Some(2), "{err}");
+    assert_eq!(err.column, Some(12), "{err}");
+    let text = err.to_string();
+    assert!(text.starts_with("broken.rhai:2:12: "), "{text}");
+    assert!(text.contains("2 | let b = a +;") && text.contains("  |            ^"), "{text}");
+    // A runtime error points at the call.
+    let err = t.s.run_source("rt.rhai", "let x = 1;\n\nlet y = mask_random(2.0);\n").unwrap_err();
+    assert_eq!((err.line, err.column), (Some(3), Some(9)), "{err}");
+    assert!(err.message.contains("ratio must be in [0, 1]"), "{err}");
+}
+
+#[test]
+fn an_endless_loop_is_stopped_by_the_operation_limit() {
+    let mut t = session_with(50_000);
+    let start = std::time::Instant::now();
+    let err = t.s.run_source("loop.rhai", "let i = 0;\nloop { i += 1; }\n").unwrap_err();
+    assert!(err.message.contains("operation limit"), "{err}");
+    assert_eq!(err.line, Some(2));
+    assert!(start.elapsed().as_secs() < 5);
+    // eval is disabled.
+    assert!(t.s.eval_line("eval(\"1 + 1\")").is_err());
+}
+
+#[test]
+fn the_cancel_flag_interrupts_a_running_script() {
+    let mut t = session_with(0);
+    let flag = t.s.cancel_flag();
+    let h = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        flag.store(true, std::sync::atomic::Ordering::Relaxed);
+    });
+    let err = t.s.run_source("spin.rhai", "let x = 0;\nwhile true { x += 1; }\n").unwrap_err();
+    h.join().unwrap();
+    assert!(err.message.contains("cancelled"), "{err}");
+    // The next evaluation starts with the flag cleared; variables survived.
+    assert!(t.s.eval_line("x > 0").unwrap().as_bool().unwrap());
+}
+
+#[test]
+fn mask_previews_match_the_pattern_and_bad_closures_are_rejected() {
+    let mut t = session();
+    let _ = t.s.eval_line("preview_mask(mask_keep_last(2), 4, 3)").unwrap();
+    assert_eq!(*t.out.lock().unwrap(), vec!["..##", "..##", "..##"]);
+    t.out.lock().unwrap().clear();
+    let rows = t.s.eval_line("preview_mask(mask_random(0.5), 6, 20)").unwrap().into_array().unwrap();
+    assert_eq!(rows.len(), 20);
+    for r in t.out.lock().unwrap().iter() {
+        assert_eq!(r.len(), 6);
+        assert_eq!(r.matches('#').count(), 3, "{r}");
+    }
+    t.out.lock().unwrap().clear();
+    // A user closure: keep every other position, newest kept.
+    let _ = t.s.eval_line("preview_mask(|k, rng| { let m = []; for i in 0..k { m.push((k - 1 - i) % 2 == 0); } m }, 5, 2)").unwrap();
+    assert_eq!(*t.out.lock().unwrap(), vec!["#.#.#", "#.#.#"]);
+    let err = t.s.eval_line("preview_mask(|k, rng| [true, false], 3, 2)").unwrap_err();
+    assert!(err.message.contains("returned an array of 2 values, but k = 3"), "{err}");
+    let err = t.s.eval_line("preview_mask(|k, rng| 5, 3, 1)").unwrap_err();
+    assert!(err.message.contains("must return an array of k = 3 bools"), "{err}");
+    // Mixtures take [weight, mask] pairs.
+    let rows = t.s.eval_line("preview_mask(mask_mix([[1.0, mask_keep_last(1)], [0.0, mask_all()]]), 3, 4)").unwrap().into_array().unwrap();
+    assert!(rows.iter().all(|r| r.clone().into_string().unwrap() == "..#"));
+}
+
+#[test]
+fn scripted_goals_reach_the_env() {
+    let mut t = session();
+    let g = t.s.eval_line("let e = env(\"mujoco-pointmass-v0\"); e.reset(3, goal_xy(0.5, -0.25)); e.goal()").unwrap().into_array().unwrap();
+    let g: Vec<f64> = g.iter().map(|v| v.as_float().unwrap()).collect();
+    assert!((g[0] - 0.5).abs() < 1e-6 && (g[1] + 0.25).abs() < 1e-6, "{g:?}");
+    // Through a rollout of an (untrained) model, the goal reaches the env and the context.
+    let src = format!("let m = model(\"pcdt\", {TINY_PCDT}); let r = rollout(m, e, #{{ goal: goal_xy(-0.4, 0.3), seed: 1 }}); r.step(); [r.state().goal, e.goal(), r.predictions().future_states.len()]");
+    let v = t.s.eval_line(&src).unwrap().into_array().unwrap();
+    for i in 0..2 {
+        let g: Vec<f64> = v[i].clone().into_array().unwrap().iter().map(|x| x.as_float().unwrap()).collect();
+        assert!((g[0] + 0.4).abs() < 1e-6 && (g[1] - 0.3).abs() < 1e-6, "{g:?}");
+    }
+    assert_eq!(v[2].as_int().unwrap(), 4, "L predicted future states");
+}
+
+#[test]
+fn horizons_are_settable_before_training_and_refused_after() {
+    let mut t = session();
+    let setup = setup_lines(&t);
+    let _ = t.s.run_source("setup.rhai", &setup).unwrap();
+    let _ = t.s.eval_line("m.k = 2; m.L = 3;").unwrap();
+    assert_eq!(t.s.eval_line("m.k").unwrap().as_int().unwrap(), 2);
+    let _ = t.s.eval_line("train(m, ds, #{ steps: 3, batch: 8, quiet: true })").unwrap();
+    assert_eq!(t.s.eval_line("[m.k, m.L, m.step]").unwrap().into_array().unwrap().iter().map(|x| x.as_int().unwrap()).collect::<Vec<_>>(), [2, 3, 6]);
+    let err = t.s.eval_line("m.k = 5;").unwrap_err();
+    assert!(err.message.contains("cannot change 'k'") && err.message.contains("trained for 6 steps with k = 2, L = 3"), "{err}");
+    let err = t.s.eval_line("m.L = 50;").unwrap_err();
+    assert!(err.message.contains("cannot change 'L'"), "{err}");
+    // A custom mask of the wrong length is refused before training starts.
+    let err = t.s.eval_line("let m2 = model(\"pcdt\", #{ k: 3, L: 2, hidden: 16, encoder_layers: 1, ae_heads: 2, policy_layers: 1 }); train(m2, ds, #{ steps: 1, batch: 4, mask: |k, rng| [true] })").unwrap_err();
+    assert!(err.message.contains("returned an array of 1 values, but k = 3"), "{err}");
+}
+
+#[test]
+fn typos_in_fields_and_options_list_the_valid_names() {
+    let mut t = session();
+    let setup = setup_lines(&t);
+    let _ = t.s.run_source("setup.rhai", &setup).unwrap();
+    let err = t.s.eval_line("m.kk").unwrap_err();
+    assert!(err.message.contains("no field 'kk'") && err.message.contains("did you mean 'k'") && err.message.contains("valid fields: id, version, k, L"), "{err}");
+    let err = t.s.eval_line("e.obs_dimm").unwrap_err();
+    assert!(err.message.contains("did you mean 'obs_dim'") && err.message.contains("action_dim"), "{err}");
+    let err = t.s.eval_line("ds.transitons").unwrap_err();
+    assert!(err.message.contains("did you mean 'transitions'"), "{err}");
+    let err = t.s.eval_line("train(m, ds, #{ stesp: 3 })").unwrap_err();
+    assert!(err.message.contains("unknown train option 'stesp'") && err.message.contains("did you mean 'steps'"), "{err}");
+    let err = t.s.eval_line("m.hiden = 8;").unwrap_err();
+    assert!(err.message.contains("did you mean 'hidden'"), "{err}");
+    let err = t.s.eval_line("model(\"pcdt\", #{ hiddn: 8 })").unwrap_err();
+    assert!(err.message.contains("hiddn"), "{err}");
+    // Completion knows the API and the variables' fields.
+    assert!(t.s.completions("mask_k").contains(&"mask_keep_last".to_string()));
+    assert!(t.s.completions("m.enc").contains(&"m.encoder_layers".to_string()));
+    assert!(t.s.completions("e.re").contains(&"e.reset".to_string()));
+}
+
+#[test]
+fn resume_continues_the_step_count_and_nan_stops_cleanly() {
+    let mut t = session();
+    let setup = setup_lines(&t);
+    let _ = t.s.run_source("setup.rhai", &setup).unwrap();
+    let ckpt = t.dir.path().join("m.augur");
+    let src = format!(
+        "train(m, ds, #{{ phase: \"autoencoder\", steps: 4, batch: 8, quiet: true }});\nsave(m, \"{0}\");\nlet m2 = load(\"{0}\");\nlet r = train(m2, ds, #{{ phase: \"autoencoder\", steps: 3, batch: 8, quiet: true }});\n[m2.step, r.run_dir]",
+        ckpt.display()
+    );
+    let v = t.s.eval_line(&src).unwrap().into_array().unwrap();
+    assert_eq!(v[0].as_int().unwrap(), 7);
+    let run = PathBuf::from(v[1].clone().into_string().unwrap());
+    let csv = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let steps: Vec<u64> = csv.lines().skip(1).filter(|l| l.contains("autoencoder/loss")).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+    assert_eq!(steps, [5, 6, 7]);
+    let (h, _) = augur::checkpoint::read(&run.join("checkpoints/last.augur")).unwrap();
+    assert_eq!(h.training_step, 7);
+
+    // lr = 1e30: the first update blows the weights up, a later loss is not finite.
+    let err = t.s.eval_line("let m3 = model(\"pcdt\", #{ k: 3, L: 4, hidden: 16, encoder_layers: 1, ae_heads: 2, policy_layers: 1, ae_grad_clip: () }); train(m3, ds, #{ phase: \"autoencoder\", steps: 20, batch: 8, lr: 1e30, checkpoint_every: 1, quiet: true })").unwrap_err();
+    assert!(err.message.contains("stopped at step") && err.message.contains("loss is"), "{err}");
+    let step: u64 = err.message.split("stopped at step ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    assert!(step >= 2, "{err}");
+    let runs: Vec<PathBuf> = std::fs::read_dir(t.dir.path().join("runs")).unwrap().map(|e| e.unwrap().path()).collect();
+    let diverged = runs.iter().find(|r| std::fs::read_to_string(r.join("summary.json")).is_ok_and(|s| s.contains("\"diverged\""))).expect("a diverged run");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(diverged.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "diverged");
+    assert_eq!(summary["diverged"]["step"], step);
+    let (h, _) = augur::checkpoint::read(&diverged.join("checkpoints/last.augur")).unwrap();
+    assert_eq!(h.training_step, step - 1, "the last good step is kept");
+    // The model keeps its last good step count.
+    assert_eq!(t.s.eval_line("m3.step").unwrap().as_int().unwrap(), (step - 1) as i64);
+}
