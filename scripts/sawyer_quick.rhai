@@ -1,6 +1,6 @@
 // Sawyer reach: PCDT vs DT_G vs DT_R (paper §V, "Sawyer"): success rate and final distance.
 //
-//   augur run scripts/sawyer_quick.rhai          quick CPU settings (a few minutes)
+//   augur run scripts/sawyer_quick.rhai          quick CPU settings (about 5 minutes on 2 cores, debug build)
 //
 // Set `full = true` below for the paper's settings (hidden 256, batch 1024, 80 epochs per
 // stage, lr 1e-4; many hours on a CPU). k = 3 and L = 8 are the paper's Sawyer horizons; PCDT
@@ -13,18 +13,18 @@ let ds = dataset("sawyer-reach-v0");
 let e = env("sawyer-reach-v0");
 print(`${ds}`);
 
-let hidden = if full { 256 } else { 64 };
-let batch = if full { 1024 } else { 128 };
+let hidden = if full { 256 } else { 32 };
+let batch = if full { 1024 } else { 64 };
 let lr = if full { 1e-4 } else { 1e-3 };
-let steps = if full { 0 } else { 600 };              // per phase; full: 80 epochs
+let steps = if full { 0 } else { 400 };              // per phase; full: 80 epochs
 let episodes = if full { 100 } else { 50 };
 let seeds = if full { 5 } else { 3 };
 
 let methods = [
-    #{ name: "PCDT", id: "pcdt", cfg: #{ k: 3, L: 8, hidden: hidden, encoder_layers: 2, decoder_layers: 1, ae_heads: 4,
-                                          policy_layers: if full { 5 } else { 3 }, policy_dropout: 0.05 } },
-    #{ name: "DT_G", id: "dt-goal", cfg: #{ k: 3, hidden: hidden, layers: 3, heads: 1, dropout: 0.1, warmup_steps: if full { 10000 } else { 50 } } },
-    #{ name: "DT_R", id: "dt-return", cfg: #{ k: 3, hidden: hidden, layers: 3, heads: 1, dropout: 0.1, warmup_steps: if full { 10000 } else { 50 } },
+    #{ name: "PCDT", id: "pcdt", cfg: #{ k: 3, L: 8, hidden: hidden, encoder_layers: 2, decoder_layers: 1, ae_heads: 2,
+                                          policy_layers: if full { 5 } else { 2 }, policy_dropout: 0.05 } },
+    #{ name: "DT_G", id: "dt-goal", cfg: #{ k: 3, hidden: hidden, layers: if full { 3 } else { 2 }, heads: 1, dropout: 0.1, warmup_steps: if full { 10000 } else { 50 } } },
+    #{ name: "DT_R", id: "dt-return", cfg: #{ k: 3, hidden: hidden, layers: if full { 3 } else { 2 }, heads: 1, dropout: 0.1, warmup_steps: if full { 10000 } else { 50 } },
        target_return: 15.0 },
 ];
 
@@ -36,7 +36,8 @@ for m in methods {
     }
     let net = model(m.id, m.cfg);
     let opts = #{ batch: batch, lr: lr, seed: 0, name: `sawyer-${m.id}` };
-    if full { opts.epochs = 80; } else { opts.steps = steps; }
+    // PCDT trains two phases of `steps`; the single-phase DTs get the same total number of updates.
+    if full { opts.epochs = 80; } else { opts.steps = if m.id == "pcdt" { steps } else { 2 * steps }; }
     train(net, ds, opts);
     let eopts = #{ episodes: episodes, seeds: seeds, name: `sawyer-eval-${m.id}` };
     if "target_return" in m { eopts.target_return = m.target_return; }

@@ -64,6 +64,7 @@ impl Reporter {
         Self { what: what.into(), quiet, tty: std::io::stderr().is_terminal(), last: None, drew: false }
     }
 
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn update(&mut self, done: usize, total: usize, unit: &str, extra: &str, fraction: f64, elapsed: Duration, eta: Option<Duration>) {
         if self.quiet {
             return;

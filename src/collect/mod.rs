@@ -14,7 +14,7 @@
 //! | `rewards` | `[N]` f32 | the env's reward for that step |
 //! | `terminals`, `timeouts` | `[N]` enum bool | env termination; truncation (or the `--steps` cut) |
 //! | `next_observations` | `[N, obs]` | the observation after the step (so the last step of an episode is checkable too) |
-//! | `infos/goal` | `[N, goal]` | the env's goal after the reset (`get_goal`) |
+//! | `infos/goal` | `[N, goal]` | the env's goal in force when the step was taken (`get_goal` after the reset, then each [`Collector::after_step`] retarget) |
 //! | `infos/episode` | `[N]` | episode index in the file (0, 1, ...) |
 //! | `infos/episode_seed` | `[N]` | the seed passed to `reset` (< 2²⁴, so exact in f32) |
 //! | `infos/episode_kind` | `[N]` | index into [`Collector::kinds`] (Sawyer: 0 play, 1 completed) |
@@ -134,7 +134,22 @@ pub trait Collector {
         let _ = (env, out);
         Ok(())
     }
+    /// Called after each step with the new observation (as the policy sees it): a new goal to
+    /// `set_goal` on the env (AntMaze retargeting after a reach), or `None`. The framework
+    /// records the goal in force per row, and the replay re-applies it.
+    fn after_step(&mut self, env: &mut EnvInstance, next_obs: &[f32], rng: &mut Rng) -> Result<Option<Vec<f32>>> {
+        let _ = (env, next_obs, rng);
+        Ok(None)
+    }
+    /// Whether an episode goes on after the env reports `terminated` (until truncation), as
+    /// D4RL's AntMaze collection does; `terminals` then mark goal reaches, not episode ends.
+    fn continue_after_terminal(&self) -> bool {
+        false
+    }
 }
+
+/// Builds a collector for an env id and a variant.
+pub type CreateCollector = fn(env_id: &str, variant: &str) -> Result<Box<dyn Collector>>;
 
 /// A registered collector family.
 pub struct CollectorEntry {
@@ -144,7 +159,7 @@ pub struct CollectorEntry {
     pub variants: &'static [&'static str],
     pub description: &'static str,
     /// `None` while the demonstrator is not written yet: [`collector_for`] then says so.
-    pub create: Option<fn(env_id: &str, variant: &str) -> Result<Box<dyn Collector>>>,
+    pub create: Option<CreateCollector>,
 }
 
 /// Every collector family, by env-id prefix.
@@ -362,7 +377,7 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
         let options = Value::Object(options);
         let eseed = episode_seed(opts.seed, index);
         let (obs0, info) = env.reset(eseed, &options).map_err(env_err).with_context(|| format!("episode {index}: reset with seed {eseed} and options {options}"))?;
-        let goal = env.goal().map_err(env_err)?;
+        let mut goal = env.goal().map_err(env_err)?;
         if goal.len() != gd {
             bail!("episode {index}: the env's goal has {} values, its spec says {gd}", goal.len());
         }
@@ -370,7 +385,6 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
         collector.begin(env, &seen, &info).with_context(|| format!("episode {index}: starting the demonstrator"))?;
         let fixed: Vec<(String, Vec<f32>)> = {
             let mut v = vec![
-                ("goal".to_string(), goal.clone()),
                 ("episode".to_string(), vec![index as f32]),
                 ("episode_seed".to_string(), vec![eseed as f32]),
                 ("episode_kind".to_string(), vec![plan.kind as f32]),
@@ -410,16 +424,22 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
             }
             let next = noisy(&tr.observation, &mut noise_rng);
             let cut = step_budget.is_some_and(|n| transitions >= n) || length >= MAX_EPISODE_STEPS;
+            let ends = tr.truncated || cut || (tr.terminated && !collector.continue_after_terminal());
             let timeout = tr.truncated || (cut && !tr.terminated);
             let mut infos: Vec<(&str, &[f32])> = fixed.iter().map(|(k, v)| (k.as_str(), v.as_slice())).collect();
+            infos.push(("goal", &goal));
             infos.push(("next_observations", &next));
             for ((k, _), row) in extras.iter().zip(&extra_rows) {
                 infos.push((k, row));
             }
             builder.push(&seen, &action, tr.reward, tr.terminated, timeout, &infos);
             seen = next;
-            if tr.terminated || tr.truncated || cut {
+            if ends {
                 break;
+            }
+            if let Some(g) = collector.after_step(env, &seen, &mut rng).with_context(|| format!("episode {index}, step {length}: retargeting"))? {
+                env.set_goal(&g).map_err(env_err).with_context(|| format!("episode {index}, step {length}: set_goal({g:?})"))?;
+                goal = env.goal().map_err(env_err)?;
             }
         }
         builder.end_episode();
@@ -433,7 +453,8 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
             elapsed: start.elapsed(),
         });
     }
-    let mut dataset = builder.finish(&SegmentOptions { timeouts: true, terminals: true, jump: None });
+    // Episodes are the explicit ends (terminals may be mid-episode goal reaches).
+    let mut dataset = builder.finish(&SegmentOptions { timeouts: true, terminals: false, jump: None });
     // One value per transition is stored `[N]`, as D4RL does, not `[N, 1]`.
     for a in dataset.infos.values_mut() {
         if a.shape.len() == 2 && a.shape[1] == 1 {

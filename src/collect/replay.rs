@@ -101,9 +101,9 @@ fn options_at(ds: &Dataset, row: usize) -> Value {
     Value::Object(map)
 }
 
-/// Splits rows into episodes by `infos/episode` (the collector's own numbering), checking it
-/// agrees with the loaded segmentation.
-fn episodes(ds: &Dataset, index: &Array) -> Result<Vec<Range<usize>>, ReplayError> {
+/// Splits rows into episodes by `infos/episode` (the collector's own numbering; `terminals`
+/// may be mid-episode goal reaches, so the loaded segmentation is not used).
+fn episodes(ds: &Dataset, index: &Array) -> Vec<Range<usize>> {
     let mut out = Vec::new();
     let mut start = 0;
     for i in 1..=ds.len() {
@@ -112,14 +112,7 @@ fn episodes(ds: &Dataset, index: &Array) -> Result<Vec<Range<usize>>, ReplayErro
             start = i;
         }
     }
-    if out != ds.episodes {
-        return Err(ReplayError::Layout(format!(
-            "infos/episode splits the file into {} episodes but its timeouts/terminals into {}",
-            out.len(),
-            ds.episodes.len()
-        )));
-    }
-    Ok(out)
+    out
 }
 
 /// Replays every episode of `ds` in `env` (a fresh instance of the env the file was collected
@@ -133,15 +126,13 @@ pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progres
     let seeds = require(ds, "episode_seed", 1)?;
     let index = require(ds, "episode", 1)?;
     let goal = require(ds, "goal", spec.goal.dim)?;
-    if let Some(noise) = ds.info("obs_noise") {
-        if let Some(&s) = noise.data.iter().find(|&&s| s != 0.0) {
-            return Err(ReplayError::Layout(format!(
-                "the file was collected with observation noise (σ = {s}); replay reproduces the noise-free observations only, so collect with --no-obs-noise to check it"
-            )));
-        }
+    if let Some(&s) = ds.info("obs_noise").and_then(|noise| noise.data.iter().find(|&&s| s != 0.0)) {
+        return Err(ReplayError::Layout(format!(
+            "the file was collected with observation noise (σ = {s}); replay reproduces the noise-free observations only, so collect with --no-obs-noise to check it"
+        )));
     }
     let next = ds.info("next_observations").filter(|a| a.row_len() == ds.observation_dim);
-    let eps = episodes(ds, index)?;
+    let eps = episodes(ds, index);
     let od = ds.observation_dim;
     let tol = opts.tolerance;
     let mut max_err = 0.0f64;
@@ -151,7 +142,8 @@ pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progres
     let compare = |episode: usize, step: usize, row: usize, what: &str, recorded: &[f32], replayed: &[f32], max_err: &mut f64| -> Result<(), ReplayError> {
         for (d, (&a, &b)) in recorded.iter().zip(replayed).enumerate() {
             let err = (a as f64 - b as f64).abs();
-            if !(err <= tol) {
+            // NaN fails too.
+            if err.is_nan() || err > tol {
                 return Err(ReplayError::Mismatch { episode, step, row, what: format!("{what}[{d}]"), recorded: a as f64, replayed: b as f64, tolerance: tol });
             }
             *max_err = max_err.max(err);
@@ -167,8 +159,8 @@ pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progres
             return Err(ReplayError::Layout(format!("episode {ep_no}: infos/episode_seed {seed} is not a seed")));
         }
         for r in range.clone() {
-            if seeds.data[r] != seed || goal.row(r) != goal.row(first) {
-                return Err(ReplayError::Layout(format!("episode {ep_no}: infos/episode_seed or infos/goal changes within the episode (row {r})")));
+            if seeds.data[r] != seed {
+                return Err(ReplayError::Layout(format!("episode {ep_no}: infos/episode_seed changes within the episode (row {r})")));
             }
         }
         let options = options_at(ds, first);
@@ -176,8 +168,14 @@ pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progres
         let g = env.goal().map_err(|m| ReplayError::Env { episode: ep_no, step: 0, message: m.to_string() })?;
         compare(ep_no, 0, first, "goal", goal.row(first), &g, &mut 0.0)?;
         compare(ep_no, 0, first, "observation", ds.observation(first), &obs, &mut max_err)?;
+        let mut current_goal = g;
         for (t, row) in range.clone().enumerate() {
             let step = t + 1;
+            if goal.row(row) != current_goal.as_slice() {
+                // The collector retargeted the env here (`Collector::after_step`).
+                env.set_goal(goal.row(row)).map_err(|m| ReplayError::Env { episode: ep_no, step, message: format!("set_goal: {m}") })?;
+                current_goal = goal.row(row).to_vec();
+            }
             let s = env.step_into(ds.action(row), &mut obs).map_err(|m| ReplayError::Env { episode: ep_no, step, message: m.to_string() })?;
             let last = row + 1 == range.end;
             if let Some(n) = next {
@@ -200,12 +198,12 @@ pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progres
                     tolerance: 0.0,
                 });
             }
-            if (s.terminated || s.truncated) && !last {
+            if s.truncated && !last {
                 return Err(ReplayError::Mismatch {
                     episode: ep_no,
                     step,
                     row,
-                    what: "episode end (the env ended the episode here, the file goes on)".into(),
+                    what: "episode end (the env truncated the episode here, the file goes on)".into(),
                     recorded: 0.0,
                     replayed: 1.0,
                     tolerance: 0.0,

@@ -202,7 +202,7 @@ enum Track {
     Fixed,
     /// Pull the microwave handle `ahead` rad further along its arc about the hinge `c`, yawing the
     /// hand by `follow` × the door angle; done when the door angle (qpos 22) ≤ `until`.
-    Door { c: V3, yaw0: f64, phi0: f64, ahead: f64, until: f64 },
+    Door { c: V3, psi0: f64, local: V3, ahead: f64, until: f64 },
     /// Roll the hand about world +y to `ahead` rad past the knob angle −qpos[idx]; done when
     /// qpos[idx] ≤ `until`.
     Knob { idx: usize, ahead: f64, until: f64 },
@@ -508,14 +508,12 @@ impl Demonstrator {
     fn resolve(&self, w: Waypoint, obs: &[f32]) -> (Waypoint, Option<bool>) {
         match w.track {
             Track::Fixed => (w, None),
-            Track::Door { c, yaw0, phi0, ahead, until } => {
+            Track::Door { c, psi0, local, ahead, until } => {
                 let phi = obs[22] as f64;
-                let h = self.site(self.sites.microhandle);
-                let rel = sub(h, c);
-                let (s, co) = (-ahead).sin_cos();
-                let pos = [c[0] + co * rel[0] - s * rel[1], c[1] + s * rel[0] + co * rel[1], h[2]];
-                let d = phi - ahead - phi0;
-                let rot = mat_mul(&rot_z(yaw0 + MICRO_YAW_FOLLOW * d), &forward_rot());
+                let ang = psi0 + phi - ahead;
+                let w0 = rot_z_apply(ang, local);
+                let pos = [c[0] + w0[0], c[1] + w0[1], w.pos[2]];
+                let rot = mat_mul(&rot_z(ang + MICRO_HOOK_YAW), &forward_rot());
                 (Waypoint { pos, rot, ..w }, Some(phi <= until))
             }
             Track::Knob { idx, ahead, until } => {
@@ -689,7 +687,8 @@ impl Demonstrator {
         let grasp = add(b, [0.0, -0.035, 0.0]);
         let mut v = vec![
             Waypoint::new(add(b, [0.0, -0.15, 0.0]), r0, OPEN).tol(0.03),
-            Waypoint::new(grasp, r0, OPEN).tol(0.012),
+            Waypoint::new(add(b, [0.0, -0.10, 0.0]), r0, OPEN).tol(0.008).limit(20),
+            Waypoint::new(grasp, r0, OPEN).tol(0.012).speed(0.2).limit(20),
             Waypoint::new(grasp, r0, CLOSED).hold(6).tol(0.02),
         ];
         v.push(
@@ -703,43 +702,39 @@ impl Demonstrator {
         v
     }
 
+    /// Microwave: approach the handle bar along the door normal, grasp it, and pull it along the
+    /// door's arc about the hinge (the target stays `MICRO_AHEAD` rad ahead of the observed door
+    /// angle), yawing the hand with the door; then release and back off.
     fn plan_microwave(&self) -> Vec<Waypoint> {
-        let h = self.site(self.sites.microhandle);
         let c = self.data.xanchor()[self.sites.micro_joint];
         let xm = self.data.xmat()[self.sites.microdoor_body];
-        // door frame: x axis (column 0), outward normal −y (minus column 1)
-        let n = [-xm[1], -xm[4], 0.0];
-        let n = scale(n, 1.0 / norm(n));
-        let yaw0 = n[0].atan2(-n[1]); // approach direction −n = Rz(yaw)·(0,1,0)
-        let r_at = |d: f64| mat_mul(&rot_z(yaw0 + MICRO_YAW_FOLLOW * d), &forward_rot());
-        let arc = |d: f64| {
-            let rel = sub(h, c);
-            let (s, co) = d.sin_cos();
-            [c[0] + co * rel[0] - s * rel[1], c[1] + s * rel[0] + co * rel[1], h[2]]
-        };
-        let mut v = vec![
-            Waypoint::new(add(h, scale(n, 0.14)), r_at(0.0), OPEN).tol(0.03),
-            Waypoint::new(h, r_at(0.0), OPEN).tol(0.012),
-            Waypoint::new(h, r_at(0.0), CLOSED).hold(6).tol(0.02),
-        ];
         let phi0 = self.data.qpos()[22];
-        v.push(
-            Waypoint::new(h, r_at(0.0), CLOSED)
-                .track(Track::Door { c, yaw0, phi0, ahead: MICRO_AHEAD, until: MICRO_UNTIL })
-                .speed(0.3)
+        // door yaw at angle 0
+        let psi0 = xm[3].atan2(xm[0]) - phi0;
+        let h = self.site(self.sites.microhandle);
+        // handle in door coordinates (≈ 0.475, −0.108)
+        let rel = rot_z_apply(-(psi0 + phi0), sub(h, c));
+        let pt = |ang: f64, x: f64, y: f64| {
+            let w = rot_z_apply(ang, [x, y, 0.0]);
+            [c[0] + w[0], c[1] + w[1], h[2]]
+        };
+        let a0 = psi0 + phi0;
+        let r = mat_mul(&rot_z(a0), &forward_rot());
+        let (hx, hy) = (rel[0], rel[1]);
+        let local = [hx, hy, 0.0];
+        let ae = psi0 + MICRO_UNTIL;
+        let r_end = mat_mul(&rot_z(ae), &forward_rot());
+        vec![
+            Waypoint::new(pt(a0, hx, hy - 0.14), r, OPEN).tol(0.03),
+            Waypoint::new(pt(a0, hx, hy), r, OPEN).tol(0.012),
+            Waypoint::new(pt(a0, hx, hy), r, CLOSED).hold(6).tol(0.02),
+            Waypoint::new(h, r, CLOSED)
+                .track(Track::Door { c, psi0, local, ahead: MICRO_AHEAD, until: MICRO_UNTIL })
+                .speed(0.15)
                 .limit(60),
-        );
-        let end = arc(MICRO_UNTIL - phi0);
-        let (s, co) = (MICRO_UNTIL - phi0).sin_cos();
-        let n_end = [co * n[0] - s * n[1], s * n[0] + co * n[1], 0.0];
-        let r_end = r_at(MICRO_UNTIL - phi0);
-        v.push(Waypoint::new(end, r_end, OPEN).hold(4).tol(0.04).rot_tol(0.4).limit(6));
-        v.push(
-            Waypoint::new(add(end, scale(n_end, 0.12)), r_end, OPEN)
-                .tol(0.04)
-                .rot_tol(0.5),
-        );
-        v
+            Waypoint::new(pt(ae, hx, hy), r_end, OPEN).hold(4).tol(0.04).rot_tol(0.4).limit(6),
+            Waypoint::new(pt(ae, hx, hy - 0.12), r_end, OPEN).tol(0.04).rot_tol(0.5).limit(20),
+        ]
     }
 
     fn plan_kettle(&self) -> Vec<Waypoint> {
@@ -781,11 +776,12 @@ const LIMIT_MARGIN: f64 = 0.05;
 /// its limit.
 const NOMINAL_POSTURE: [f64; ARM] = [0.15, -1.3, 1.84, -2.48, 0.26, 0.71, 1.6];
 const GRAVITY_FF: f64 = 1.0;
-const KNOB_AHEAD: f64 = 0.35;
+const KNOB_AHEAD: f64 = 0.7;
 const KNOB_UNTIL: f64 = -0.95;
-const MICRO_AHEAD: f64 = 0.25;
+const MICRO_AHEAD: f64 = 0.12;
 const MICRO_UNTIL: f64 = -0.95;
-const MICRO_YAW_FOLLOW: f64 = 0.5;
+/// Hand yaw relative to the door frame (0: pointing into the door along −normal).
+const MICRO_HOOK_YAW: f64 = 0.0;
 const KETTLE_ROLL: f64 = -std::f64::consts::FRAC_PI_2;
 
 /// Damped least squares with joint weights `w` and a null-space velocity `z`:
@@ -861,6 +857,10 @@ fn mat_mul(a: &M3, b: &M3) -> M3 {
 fn rot_y(t: f64) -> M3 {
     let (s, c) = t.sin_cos();
     [c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c]
+}
+fn rot_z_apply(t: f64, v: V3) -> V3 {
+    let (s, c) = t.sin_cos();
+    [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]]
 }
 fn rot_z(t: f64) -> M3 {
     let (s, c) = t.sin_cos();

@@ -54,3 +54,27 @@ fn probe() {
     }
     println!("{ok}/{n}");
 }
+
+#[test]
+#[ignore]
+fn probe_door() {
+    let mut env = KitchenEnv::new("kitchen-complete-v0", &json!({"obs_noise": false})).unwrap();
+    for ang in [-0.1, -0.2, -0.3, -0.6, -1.0] {
+        let mut q = D4RL_INIT_QPOS;
+        q[22] = ang;
+        env.set_qpos(&q).unwrap();
+        let mut obs = [0f32; OBS_DIM];
+        for _ in 0..5 { env.step(&[0.0; 9], &mut obs).unwrap(); }
+        println!("set {ang} -> {}", env.qpos()[22]);
+    }
+}
+
+#[test]
+#[ignore]
+fn probe_seed() {
+    let task = std::env::var("TASK").unwrap_or("light switch".into());
+    let seed: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
+    let tasks: Vec<&str> = task.split(',').collect();
+    let o = run("kitchen-complete-v0", &tasks, seed, json!({}), true);
+    println!("seed {seed} completed {:?} at {:?} steps {} records {:?}", o.completed, o.done_at, o.steps, o.records);
+}
