@@ -29,6 +29,7 @@
 //!
 //! Collectors are found by env id with [`collector_for`]; [`COLLECTORS`] lists them.
 
+pub mod antmaze;
 pub mod replay;
 pub mod sawyer;
 
@@ -61,6 +62,18 @@ pub fn episode_seed(seed: u64, index: usize) -> u64 {
     x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     (x ^ (x >> 31)) % EPISODE_SEED_LIMIT
+}
+
+/// A reset option's JSON value: integral values as JSON integers (envs read cell indices such
+/// as AntMaze's `start_cell` with `as_u64`), the others as floats. Used by the collection and
+/// by the replay, so both pass the env the same options.
+pub fn option_value(values: &[f32]) -> Value {
+    Value::Array(
+        values
+            .iter()
+            .map(|&v| if v.fract() == 0.0 && v.abs() < EPISODE_SEED_LIMIT as f32 { json!(v as i64) } else { json!(v as f64) })
+            .collect(),
+    )
 }
 
 /// What the framework tells a collector about the episode it is planning.
@@ -141,8 +154,9 @@ pub trait Collector {
         let _ = (env, next_obs, rng);
         Ok(None)
     }
-    /// Whether an episode goes on after the env reports `terminated` (until truncation), as
-    /// D4RL's AntMaze collection does; `terminals` then mark goal reaches, not episode ends.
+    /// Whether an episode goes on after the env reports `terminated` (until truncation, or the
+    /// spec's `max_steps`, whichever comes first), as D4RL's AntMaze collection does;
+    /// `terminals` then mark goal reaches, not episode ends, and the last step is a timeout.
     fn continue_after_terminal(&self) -> bool {
         false
     }
@@ -155,8 +169,11 @@ pub type CreateCollector = fn(env_id: &str, variant: &str) -> Result<Box<dyn Col
 pub struct CollectorEntry {
     /// Env ids starting with this are handled.
     pub prefix: &'static str,
-    /// Variants it accepts (the first is the default).
+    /// Variants it accepts (the first is the default unless `default_variant` is given).
     pub variants: &'static [&'static str],
+    /// The default variant for an env id (AntMaze: `play`/`diverse`/`fixed` from the id);
+    /// `None` = the first of `variants`.
+    pub default_variant: Option<fn(env_id: &str) -> &'static str>,
     pub description: &'static str,
     /// `None` while the demonstrator is not written yet: [`collector_for`] then says so.
     pub create: Option<CreateCollector>,
@@ -167,18 +184,21 @@ pub const COLLECTORS: &[CollectorEntry] = &[
     CollectorEntry {
         prefix: "sawyer-reach",
         variants: sawyer::VARIANTS,
+        default_variant: None,
         description: "scripted proportional reacher: 110 play + 10 completed trajectories of 20 steps (the paper's protocol)",
         create: Some(sawyer::create),
     },
     CollectorEntry {
         prefix: "antmaze-",
-        variants: &["play", "diverse"],
-        description: "BFS waypoint planner over a locomotion controller (plugins/envs/antmaze/src/collector.rs, not wired in yet)",
-        create: None,
+        variants: antmaze::VARIANTS,
+        default_variant: Some(antmaze::default_variant),
+        description: "BFS waypoint planner over a steered trot (plugins/envs/antmaze/src/collector.rs): 1000-step episodes, a new target after each reach",
+        create: Some(antmaze::create),
     },
     CollectorEntry {
         prefix: "kitchen-",
         variants: &["complete", "partial", "mixed"],
+        default_variant: None,
         description: "scripted multi-task demonstrator (plugins/envs/kitchen/src/demo.rs, not wired in yet)",
         create: None,
     },
@@ -193,7 +213,7 @@ pub fn collector_for(env_id: &str, variant: Option<&str>) -> Result<Box<dyn Coll
     let Some(create) = entry.create else {
         bail!("no collector for {env_id} yet: {}", entry.description);
     };
-    let variant = variant.unwrap_or(entry.variants[0]);
+    let variant = variant.unwrap_or_else(|| entry.default_variant.map_or(entry.variants[0], |f| f(env_id)));
     if !entry.variants.contains(&variant) {
         bail!("unknown variant '{variant}' for {env_id} (known: {})", entry.variants.join(", "));
     }
@@ -371,7 +391,7 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
             if rounded.iter().any(|v| !v.is_finite()) {
                 bail!("episode {index}: reset option '{key}' is not finite: {values:?}");
             }
-            options.insert(key.clone(), json!(rounded.iter().map(|&v| v as f64).collect::<Vec<f64>>()));
+            options.insert(key.clone(), option_value(&rounded));
             option_rows[slot] = (rounded, 1.0);
         }
         let options = Value::Object(options);
@@ -423,9 +443,13 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
                 final_distance = Some(d);
             }
             let next = noisy(&tr.observation, &mut noise_rng);
-            let cut = step_budget.is_some_and(|n| transitions >= n) || length >= MAX_EPISODE_STEPS;
-            let ends = tr.truncated || cut || (tr.terminated && !collector.continue_after_terminal());
-            let timeout = tr.truncated || (cut && !tr.terminated);
+            let goes_on = collector.continue_after_terminal();
+            // Episodes that go on past `terminated` end at the spec's step limit even when the
+            // env reports `terminated` (not `truncated`) on that step.
+            let cut = step_budget.is_some_and(|n| transitions >= n) || length >= MAX_EPISODE_STEPS || (goes_on && length >= per_episode);
+            let ends = tr.truncated || cut || (tr.terminated && !goes_on);
+            // A cut is a timeout; a terminal ends the episode only where episodes stop at it.
+            let timeout = tr.truncated || (cut && (goes_on || !tr.terminated));
             let mut infos: Vec<(&str, &[f32])> = fixed.iter().map(|(k, v)| (k.as_str(), v.as_slice())).collect();
             infos.push(("goal", &goal));
             infos.push(("next_observations", &next));

@@ -10,7 +10,7 @@
 use super::{GIVEN_SUFFIX, RESET_PREFIX};
 use crate::data::{Array, Dataset};
 use crate::plugin_host::EnvInstance;
-use serde_json::{Map, Value, json};
+use serde_json::{Map, Value};
 use std::ops::Range;
 
 /// The default tolerance on observations (absolute, per value).
@@ -94,8 +94,7 @@ fn options_at(ds: &Dataset, row: usize) -> Value {
             continue;
         }
         if let Some(values) = ds.infos.get(&format!("{RESET_PREFIX}{key}")) {
-            let v: Vec<f64> = values.row(row).iter().map(|&x| x as f64).collect();
-            map.insert(key.to_string(), json!(v));
+            map.insert(key.to_string(), super::option_value(values.row(row)));
         }
     }
     Value::Object(map)

@@ -1062,6 +1062,8 @@ fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Record> {
             "augur_version": env!("CARGO_PKG_VERSION"),
             "model": { "plugin_id": mo.id, "plugin_version": mo.version, "config": mo.resolved(), "training_step": mo.step },
             "env": { "id": env_id, "plugin_version": f.version, "config": env_cfg },
+            // `augur plot` draws evaluation paths over the maze from the spec's extra.maze.
+            "env_spec": env_spec_json(&spec),
             "episodes_per_seed": episodes,
             "seeds": seeds,
             "reset_options": base.reset_options,

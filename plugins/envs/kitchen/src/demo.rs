@@ -49,6 +49,13 @@
 //! limit. A subtask ends when its waypoints are done or after its step budget; if a subtask's
 //! element is already at its goal when it would start, it is skipped.
 //!
+//! # Status (measured, D4RL observation noise + action noise σ 0.1, from the reset pose)
+//! light switch 10/10 (~45 steps), slide cabinet 10/10 (~60), kettle 10/10 (~70 to completion,
+//! ~115 with put-down and retreat), bottom burner 7/10 (70–120), **microwave 0/10**: the friction
+//! grasp of the thin handle bar slips once the door reaches about −0.2 rad (success needs
+//! < −0.45). A side hook (one finger between bar and door) was tried and dropped: the required
+//! hand yaw (~110°) sent the DLS into joint limits from the reset posture.
+//!
 //! Success is judged by the env (`completed_tasks`: observed element qpos within
 //! [`BONUS_THRESH`] of the goal); [`element_done`] applies the same rule to an observation.
 //!
@@ -57,10 +64,9 @@
 //! all Cartesian speeds, default 1), `subtask_budget` (max steps per subtask, default 120),
 //! `assets_dir` (passed to [`crate::load_model`]).
 
-use crate::{
-    ACT_DIM, ACTION_SCALE, BONUS_THRESH, ELEMENTS, FRAME_SKIP, N_ROBOT, OBS_DIM,
-    TaskSet,
-};
+#![allow(clippy::needless_range_loop, clippy::collapsible_if)]
+
+use crate::{ACT_DIM, ACTION_SCALE, BONUS_THRESH, ELEMENTS, FRAME_SKIP, N_ROBOT, OBS_DIM, TaskSet};
 use augur_plugin::serde_json::{Value, json};
 use augur_plugin::{Error, Result, Rng};
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
@@ -137,11 +143,13 @@ impl DemoConfig {
         };
         for (k, v) in map {
             let num = |min: f64| {
-                v.as_f64().filter(|x| x.is_finite() && *x >= min).ok_or_else(|| {
-                    Error::invalid(format!(
-                        "demonstrator config '{k}' must be a number ≥ {min}, got {v}"
-                    ))
-                })
+                v.as_f64()
+                    .filter(|x| x.is_finite() && *x >= min)
+                    .ok_or_else(|| {
+                        Error::invalid(format!(
+                            "demonstrator config '{k}' must be a number ≥ {min}, got {v}"
+                        ))
+                    })
             };
             match k.as_str() {
                 "action_noise" => c.action_noise = num(0.0)?,
@@ -202,10 +210,20 @@ enum Track {
     Fixed,
     /// Pull the microwave handle `ahead` rad further along its arc about the hinge `c`, yawing the
     /// hand by `follow` × the door angle; done when the door angle (qpos 22) ≤ `until`.
-    Door { c: V3, psi0: f64, local: V3, ahead: f64, until: f64 },
+    Door {
+        c: V3,
+        psi0: f64,
+        local: V3,
+        ahead: f64,
+        until: f64,
+    },
     /// Roll the hand about world +y to `ahead` rad past the knob angle −qpos[idx]; done when
     /// qpos[idx] ≤ `until`.
-    Knob { idx: usize, ahead: f64, until: f64 },
+    Knob {
+        idx: usize,
+        ahead: f64,
+        until: f64,
+    },
 }
 
 impl Waypoint {
@@ -508,7 +526,13 @@ impl Demonstrator {
     fn resolve(&self, w: Waypoint, obs: &[f32]) -> (Waypoint, Option<bool>) {
         match w.track {
             Track::Fixed => (w, None),
-            Track::Door { c, psi0, local, ahead, until } => {
+            Track::Door {
+                c,
+                psi0,
+                local,
+                ahead,
+                until,
+            } => {
                 let phi = obs[22] as f64;
                 let ang = psi0 + phi - ahead;
                 let w0 = rot_z_apply(ang, local);
@@ -607,7 +631,10 @@ impl Demonstrator {
             for c in 0..ARM {
                 let [lo, hi] = self.limits[c];
                 let next = q[c] + dq[c] * self.dt;
-                if wt[c] > 0.0 && ((next < lo + LIMIT_MARGIN && dq[c] < 0.0) || (next > hi - LIMIT_MARGIN && dq[c] > 0.0)) {
+                if wt[c] > 0.0
+                    && ((next < lo + LIMIT_MARGIN && dq[c] < 0.0)
+                        || (next > hi - LIMIT_MARGIN && dq[c] > 0.0))
+                {
                     wt[c] = 0.0;
                     changed = true;
                 }
@@ -620,7 +647,9 @@ impl Demonstrator {
             if wt[c] == 0.0 {
                 let [lo, hi] = self.limits[c];
                 // push gently back inside
-                dq[c] = ((lo + LIMIT_MARGIN - q[c]).max(0.0) + (hi - LIMIT_MARGIN - q[c]).min(0.0)) / self.dt * 0.5;
+                dq[c] = ((lo + LIMIT_MARGIN - q[c]).max(0.0) + (hi - LIMIT_MARGIN - q[c]).min(0.0))
+                    / self.dt
+                    * 0.5;
             }
         }
         // gravity feed-forward: the servo needs target − q = bias / kp at rest
@@ -687,18 +716,36 @@ impl Demonstrator {
         let grasp = add(b, [0.0, -0.035, 0.0]);
         let mut v = vec![
             Waypoint::new(add(b, [0.0, -0.15, 0.0]), r0, OPEN).tol(0.03),
-            Waypoint::new(add(b, [0.0, -0.10, 0.0]), r0, OPEN).tol(0.008).limit(20),
-            Waypoint::new(grasp, r0, OPEN).tol(0.012).speed(0.2).limit(20),
+            Waypoint::new(add(b, [0.0, -0.10, 0.0]), r0, OPEN)
+                .tol(0.008)
+                .limit(20),
+            Waypoint::new(grasp, r0, OPEN)
+                .tol(0.012)
+                .speed(0.2)
+                .limit(20),
             Waypoint::new(grasp, r0, CLOSED).hold(6).tol(0.02),
         ];
         v.push(
             Waypoint::new(grasp, r0, CLOSED)
-                .track(Track::Knob { idx, ahead: KNOB_AHEAD, until: KNOB_UNTIL })
+                .track(Track::Knob {
+                    idx,
+                    ahead: KNOB_AHEAD,
+                    until: KNOB_UNTIL,
+                })
                 .limit(40),
         );
         let rt = mat_mul(&rot_y(-KNOB_UNTIL), &r0);
-        v.push(Waypoint::new(grasp, rt, OPEN).hold(4).tol(0.03).rot_tol(0.3));
-        v.push(Waypoint::new(add(b, [0.0, -0.15, 0.0]), rt, OPEN).tol(0.04).rot_tol(0.5));
+        v.push(
+            Waypoint::new(grasp, rt, OPEN)
+                .hold(4)
+                .tol(0.03)
+                .rot_tol(0.3),
+        );
+        v.push(
+            Waypoint::new(add(b, [0.0, -0.15, 0.0]), rt, OPEN)
+                .tol(0.04)
+                .rot_tol(0.5),
+        );
         v
     }
 
@@ -729,11 +776,24 @@ impl Demonstrator {
             Waypoint::new(pt(a0, hx, hy), r, OPEN).tol(0.012),
             Waypoint::new(pt(a0, hx, hy), r, CLOSED).hold(6).tol(0.02),
             Waypoint::new(h, r, CLOSED)
-                .track(Track::Door { c, psi0, local, ahead: MICRO_AHEAD, until: MICRO_UNTIL })
+                .track(Track::Door {
+                    c,
+                    psi0,
+                    local,
+                    ahead: MICRO_AHEAD,
+                    until: MICRO_UNTIL,
+                })
                 .speed(0.15)
                 .limit(60),
-            Waypoint::new(pt(ae, hx, hy), r_end, OPEN).hold(4).tol(0.04).rot_tol(0.4).limit(6),
-            Waypoint::new(pt(ae, hx, hy - 0.12), r_end, OPEN).tol(0.04).rot_tol(0.5).limit(20),
+            Waypoint::new(pt(ae, hx, hy), r_end, OPEN)
+                .hold(4)
+                .tol(0.04)
+                .rot_tol(0.4)
+                .limit(6),
+            Waypoint::new(pt(ae, hx, hy - 0.12), r_end, OPEN)
+                .tol(0.04)
+                .rot_tol(0.5)
+                .limit(20),
         ]
     }
 
@@ -743,14 +803,24 @@ impl Demonstrator {
         let rk = mat_mul(&rot_y(KETTLE_ROLL), &forward_rot());
         let g = &ELEMENTS[6].goal;
         // handle site sits 0.259 above the kettle body origin
-        let hz = k[2] - self.data.qpos()[25] ;
-        let goal_handle = [g[0] + (k[0] - self.data.qpos()[23]), g[1] + (k[1] - self.data.qpos()[24]), g[2] + hz];
+        let hz = k[2] - self.data.qpos()[25];
+        let goal_handle = [
+            g[0] + (k[0] - self.data.qpos()[23]),
+            g[1] + (k[1] - self.data.qpos()[24]),
+            g[2] + hz,
+        ];
         let lift = 0.08;
         vec![
-            Waypoint::new(add(k, [0.0, -0.16, 0.02]), rk, OPEN).tol(0.03).rot_tol(0.1),
-            Waypoint::new(add(k, [0.0, -0.0, 0.0]), rk, OPEN).tol(0.012).rot_tol(0.1),
+            Waypoint::new(add(k, [0.0, -0.16, 0.02]), rk, OPEN)
+                .tol(0.03)
+                .rot_tol(0.1),
+            Waypoint::new(add(k, [0.0, -0.0, 0.0]), rk, OPEN)
+                .tol(0.012)
+                .rot_tol(0.1),
             Waypoint::new(k, rk, CLOSED).hold(8).tol(0.02),
-            Waypoint::new(add(k, [0.0, 0.0, lift]), rk, CLOSED).tol(0.03).speed(0.25),
+            Waypoint::new(add(k, [0.0, 0.0, lift]), rk, CLOSED)
+                .tol(0.03)
+                .speed(0.25),
             Waypoint::new(add(goal_handle, [0.0, 0.0, lift]), rk, CLOSED)
                 .tol(0.03)
                 .speed(0.3)
@@ -758,7 +828,9 @@ impl Demonstrator {
             Waypoint::new(add(goal_handle, [0.0, 0.0, 0.01]), rk, CLOSED)
                 .tol(0.02)
                 .speed(0.2),
-            Waypoint::new(add(goal_handle, [0.0, 0.0, 0.01]), rk, OPEN).hold(6).tol(0.03),
+            Waypoint::new(add(goal_handle, [0.0, 0.0, 0.01]), rk, OPEN)
+                .hold(6)
+                .tol(0.03),
             Waypoint::new(add(goal_handle, [0.0, -0.16, 0.01]), rk, OPEN).tol(0.04),
         ]
     }
@@ -894,7 +966,11 @@ fn solve6(mut a: [[f64; 6]; 6], mut b: [f64; 6]) -> [f64; 6] {
     let mut x = [0.0; 6];
     for i in (0..6).rev() {
         let s: f64 = (i + 1..6).map(|c| a[i][c] * x[c]).sum();
-        x[i] = if a[i][i].abs() < 1e-12 { 0.0 } else { (b[i] - s) / a[i][i] };
+        x[i] = if a[i][i].abs() < 1e-12 {
+            0.0
+        } else {
+            (b[i] - s) / a[i][i]
+        };
     }
     x
 }
@@ -907,7 +983,17 @@ impl Demonstrator {
             Some(w) if self.current.is_some() => {
                 let (ep, er) = self.errors(w);
                 let (p, _) = self.ee();
-                format!("wp {} ep {ep:.3} er {er:.3} ee [{:.3} {:.3} {:.3}] tgt [{:.3} {:.3} {:.3}] h {:.3?}", self.wp, p[0], p[1], p[2], w.pos[0], w.pos[1], w.pos[2], self.site(self.sites.microhandle))
+                format!(
+                    "wp {} ep {ep:.3} er {er:.3} ee [{:.3} {:.3} {:.3}] tgt [{:.3} {:.3} {:.3}] h {:.3?}",
+                    self.wp,
+                    p[0],
+                    p[1],
+                    p[2],
+                    w.pos[0],
+                    w.pos[1],
+                    w.pos[2],
+                    self.site(self.sites.microhandle)
+                )
             }
             _ => "idle".into(),
         }

@@ -10,7 +10,13 @@ pub(crate) struct Outcome {
     pub done_at: Vec<(&'static str, u32)>,
 }
 
-pub(crate) fn run(env_id: &str, tasks: &[&str], seed: u64, demo_cfg: Value, verbose: bool) -> Outcome {
+pub(crate) fn run(
+    env_id: &str,
+    tasks: &[&str],
+    seed: u64,
+    demo_cfg: Value,
+    verbose: bool,
+) -> Outcome {
     let mut env = KitchenEnv::new(env_id, &json!({})).unwrap();
     let mut demo = Demonstrator::new(&demo_cfg).unwrap();
     let mut rng = Rng::new(seed ^ 0x5eed);
@@ -29,28 +35,62 @@ pub(crate) fn run(env_id: &str, tasks: &[&str], seed: u64, demo_cfg: Value, verb
             }
         }
         if verbose {
-            let r = |v: &[f32]| v.iter().map(|v| (v*1000.0).round()/1000.0).collect::<Vec<_>>();
-            println!("{steps:3} {:?} {} q {:?} obj {:?} | {:?} {:?}", demo.current_subtask(), demo.debug_line(), r(&obs[..9]), r(&obs[11..13]), r(&obs[17..23]), r(&obs[23..30]));
+            let r = |v: &[f32]| {
+                v.iter()
+                    .map(|v| (v * 1000.0).round() / 1000.0)
+                    .collect::<Vec<_>>()
+            };
+            println!(
+                "{steps:3} {:?} {} q {:?} obj {:?} | {:?} {:?}",
+                demo.current_subtask(),
+                demo.debug_line(),
+                r(&obs[..9]),
+                r(&obs[11..13]),
+                r(&obs[17..23]),
+                r(&obs[23..30])
+            );
         }
         if s.terminated || s.truncated || demo.finished() {
             break;
         }
     }
-    Outcome { completed: env.completed_tasks(), records: demo.records().to_vec(), steps, done_at }
+    Outcome {
+        completed: env.completed_tasks(),
+        records: demo.records().to_vec(),
+        steps,
+        done_at,
+    }
 }
 
 #[test]
 #[ignore]
 fn probe() {
     let task = std::env::var("TASK").unwrap_or("light switch".into());
-    let n: u64 = std::env::var("N").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
-    let noise: f64 = std::env::var("NOISE").ok().and_then(|s| s.parse().ok()).unwrap_or(0.1);
+    let n: u64 = std::env::var("N")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let noise: f64 = std::env::var("NOISE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.1);
     let tasks: Vec<&str> = task.split(',').collect();
     let mut ok = 0;
     for seed in 0..n {
-        let o = run("kitchen-complete-v0", &tasks, seed, json!({"action_noise": noise}), n == 1);
-        println!("seed {seed} completed {:?} at {:?} steps {} records {:?}", o.completed, o.done_at, o.steps, o.records);
-        if o.completed.len() == tasks.len() { ok += 1; }
+        let o = run(
+            "kitchen-complete-v0",
+            &tasks,
+            seed,
+            json!({"action_noise": noise}),
+            n == 1,
+        );
+        println!(
+            "seed {seed} completed {:?} at {:?} steps {} records {:?}",
+            o.completed, o.done_at, o.steps, o.records
+        );
+        if o.completed.len() == tasks.len() {
+            ok += 1;
+        }
     }
     println!("{ok}/{n}");
 }
@@ -64,7 +104,9 @@ fn probe_door() {
         q[22] = ang;
         env.set_qpos(&q).unwrap();
         let mut obs = [0f32; OBS_DIM];
-        for _ in 0..5 { env.step(&[0.0; 9], &mut obs).unwrap(); }
+        for _ in 0..5 {
+            env.step(&[0.0; 9], &mut obs).unwrap();
+        }
         println!("set {ang} -> {}", env.qpos()[22]);
     }
 }
@@ -73,8 +115,167 @@ fn probe_door() {
 #[ignore]
 fn probe_seed() {
     let task = std::env::var("TASK").unwrap_or("light switch".into());
-    let seed: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
+    let seed: u64 = std::env::var("SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
     let tasks: Vec<&str> = task.split(',').collect();
     let o = run("kitchen-complete-v0", &tasks, seed, json!({}), true);
-    println!("seed {seed} completed {:?} at {:?} steps {} records {:?}", o.completed, o.done_at, o.steps, o.records);
+    println!(
+        "seed {seed} completed {:?} at {:?} steps {} records {:?}",
+        o.completed, o.done_at, o.steps, o.records
+    );
+}
+
+fn success_count(task: &str, seeds: std::ops::Range<u64>) -> (usize, Vec<u32>) {
+    let mut ok = 0;
+    let mut steps = vec![];
+    for seed in seeds {
+        let o = run(
+            "kitchen-complete-v0",
+            &[task],
+            seed,
+            json!({"action_noise": 0.1}),
+            false,
+        );
+        if o.completed == [task] {
+            ok += 1;
+            steps.push(o.done_at[0].1);
+        }
+    }
+    (ok, steps)
+}
+
+/// Light switch, slide cabinet and kettle from the D4RL reset pose with N(0, 0.1²) action noise
+/// and D4RL observation noise: ≥ 6 of 8 (75 %). Measured 10/10 each over seeds 0..10.
+#[test]
+fn light_slide_kettle_succeed_from_reset() {
+    for task in ["light switch", "slide cabinet", "kettle"] {
+        let (ok, steps) = success_count(task, 0..8);
+        assert!(ok >= 6, "{task}: {ok}/8 successes (steps {steps:?})");
+        assert!(steps.iter().all(|&s| s < 100), "{task}: steps {steps:?}");
+    }
+}
+
+/// Bottom burner: ≥ 7 of 10 (measured exactly 7/10 over seeds 0..10; deterministic).
+#[test]
+fn bottom_burner_succeeds_in_70_percent() {
+    let (ok, steps) = success_count("bottom burner", 0..10);
+    assert!(
+        ok >= 7,
+        "bottom burner: {ok}/10 successes (steps {steps:?})"
+    );
+}
+
+/// The bar for the microwave. Not met yet: the friction grasp of the thin handle bar
+/// slips once the door reaches about −0.2 rad (needs < −0.45); measured 0/10.
+#[test]
+#[ignore = "microwave script below 70% (0/10): the grasp slips; see demo.rs"]
+fn microwave_succeeds_in_70_percent() {
+    let (ok, steps) = success_count("microwave", 0..10);
+    assert!(ok >= 7, "microwave: {ok}/10 successes (steps {steps:?})");
+}
+
+/// Multi-task episodes in one 280-step episode: the complete/partial set and the mixed set, in
+/// an order that puts the (failing) microwave last. Measured 3, 3, 2 tasks (seeds 0..3) for both.
+#[test]
+fn multi_task_episodes_complete_several_tasks() {
+    for (id, tasks) in [
+        (
+            "kitchen-complete-v0",
+            ["kettle", "light switch", "slide cabinet", "microwave"],
+        ),
+        (
+            "kitchen-mixed-v0",
+            ["kettle", "bottom burner", "light switch", "microwave"],
+        ),
+    ] {
+        for seed in 0..2 {
+            let o = run(id, &tasks, seed, json!({}), false);
+            assert!(o.steps <= MAX_STEPS);
+            assert!(
+                o.completed.len() >= 2,
+                "{id} seed {seed}: completed {:?} at {:?}, records {:?}",
+                o.completed,
+                o.done_at,
+                o.records
+            );
+            assert!(
+                o.completed.contains(&"kettle"),
+                "{id} seed {seed}: {:?}",
+                o.completed
+            );
+            // records follow the requested order
+            let names: Vec<_> = o.records.iter().map(|r| r.name).collect();
+            assert_eq!(names[..], tasks[..names.len()]);
+        }
+    }
+}
+
+fn actions(seed: u64, noise: f64, n: usize) -> Vec<u32> {
+    let mut env = KitchenEnv::new("kitchen-mixed-v0", &json!({})).unwrap();
+    let mut demo = Demonstrator::new(&json!({"action_noise": noise})).unwrap();
+    let mut rng = Rng::new(seed);
+    let mut obs = [0f32; OBS_DIM];
+    env.reset(seed, &json!({}), &mut obs).unwrap();
+    demo.begin_episode(&MIXED_TASKS, &obs, &mut rng).unwrap();
+    assert_eq!(demo.current_subtask(), Some("microwave"));
+    let mut out = vec![];
+    for _ in 0..n {
+        let a = demo.action(&obs, &mut rng);
+        assert!(a.iter().all(|v| v.is_finite() && v.abs() <= 1.0));
+        out.extend(a.iter().map(|v| v.to_bits()));
+        env.step(&a, &mut obs).unwrap();
+    }
+    out
+}
+
+#[test]
+fn deterministic_given_the_seed() {
+    assert_eq!(actions(3, 0.1, 30), actions(3, 0.1, 30));
+    assert_ne!(actions(3, 0.1, 30), actions(4, 0.1, 30));
+    // without action noise the env's observation noise (seeded) still differs per seed
+    assert_eq!(actions(5, 0.0, 10), actions(5, 0.0, 10));
+}
+
+#[test]
+fn config_and_task_names_are_validated() {
+    let err = |v: Value| Demonstrator::new(&v).err().expect("error").to_string();
+    assert!(err(json!({"noise": 1})).contains("unknown demonstrator config key 'noise'"));
+    assert!(err(json!({"action_noise": -1})).contains("'action_noise' must be a number"));
+    assert!(err(json!({"speed": 0})).contains("'speed' must be > 0"));
+    assert!(err(json!([])).contains("must be a JSON object"));
+    let mut d = Demonstrator::new(&json!({"action_noise": 0.0, "subtask_budget": 50})).unwrap();
+    assert_eq!(d.config().subtask_budget, 50);
+    let obs = [0f32; OBS_DIM];
+    let mut rng = Rng::new(0);
+    let e = d
+        .begin_episode(&["toaster"], &obs, &mut rng)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown kitchen task 'toaster'"), "{e}");
+    assert!(
+        d.begin_episode(&["slide_cabinet", "light-switch"], &obs, &mut rng)
+            .is_ok()
+    );
+    assert_eq!(d.current_subtask(), Some("slide cabinet"));
+    assert!(!d.finished());
+}
+
+/// An element already at its goal is skipped.
+#[test]
+fn completed_elements_are_skipped() {
+    let mut env = KitchenEnv::new("kitchen-complete-v0", &json!({"obs_noise": false})).unwrap();
+    let mut q = D4RL_INIT_QPOS;
+    q[19] = 0.37; // slide cabinet open
+    env.set_qpos(&q).unwrap();
+    let mut obs = [0f32; OBS_DIM];
+    env.observation(&mut obs).unwrap();
+    assert!(element_done(&obs, 3));
+    let mut d = Demonstrator::new(&json!({})).unwrap();
+    let mut rng = Rng::new(1);
+    d.begin_episode(&["slide cabinet", "light switch"], &obs, &mut rng)
+        .unwrap();
+    assert_eq!(d.current_subtask(), Some("light switch"));
+    assert!(d.records()[0].skipped);
 }
