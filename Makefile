@@ -3,7 +3,7 @@ CARGO ?= cargo
 CC ?= cc
 C_PLUGIN_FLAGS := -std=c99 -O2 -Wall -Wextra -shared -fPIC -I plugins/sdk/include
 
-.PHONY: all vendor build build-release c-plugins run test bench clean
+.PHONY: all vendor build build-release c-plugins run test bench clean tmux
 
 all: build
 
@@ -28,7 +28,11 @@ run: build-release
 	./target/release/augur plugins
 	@for f in target/release/libaugur_*.so; do ./target/release/augur plugins validate "$$f" || exit 1; done
 
-test: build
+# The TUI's end-to-end test (tests/tui_tmux.rs) drives the binary inside tmux.
+tmux:
+	@command -v tmux >/dev/null || (apt-get update && apt-get install -y tmux)
+
+test: build tmux
 	$(CARGO) test --workspace
 
 bench: build-release

@@ -152,7 +152,8 @@ fn every_size_down_to_1x1_draws_without_panicking() {
             }
         }
     }
-    for (w, h) in [(40, 12), (41, 12), (40, 13), (1, 1), (0, 0), (200, 50)] {
+    // (0×0 is left out: TestBackend itself cannot print an empty buffer.)
+    for (w, h) in [(40, 12), (41, 12), (40, 13), (1, 1), (1, 50), (200, 1), (200, 50)] {
         render(&mut a, w, h);
     }
 }

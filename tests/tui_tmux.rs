@@ -69,7 +69,8 @@ fn tmux_sawyer_pcdt_step_overlay_and_quit() {
     if let Some(p) = std::env::var_os("AUGUR_PLUGIN_PATH") {
         cmd.push_str(&format!(" AUGUR_PLUGIN_PATH={}", p.to_string_lossy()));
     }
-    cmd.push_str(&format!(" {bin} --no-mouse; sleep 0.2"));
+    // `augur` alone opens the workbench (mouse off through the environment).
+    cmd.push_str(&format!(" AUGUR_NO_MOUSE=1 {bin}; sleep 0.2"));
     let out = tmux(&["new-session", "-d", "-s", &name, "-x", "150", "-y", "40", &cmd]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let s = Session { name };
@@ -94,6 +95,9 @@ fn tmux_sawyer_pcdt_step_overlay_and_quit() {
     // The REPL's workbench commands drive the same rollout.
     s.keys(&[":", "step 2", "Enter"]);
     s.wait_for("the REPL step", 30, |t| t.contains("t 5/20") && t.contains("step 5/20"));
+    // And the rhai engine evaluates script input (its value is printed under it).
+    s.keys(&["let x = 20; x * 3 + 1337", "Enter"]);
+    s.wait_for("a rhai value", 30, |t| t.contains("1397"));
     s.keys(&["Escape"]);
     std::thread::sleep(Duration::from_millis(200));
     // Step back (state restore).

@@ -30,6 +30,8 @@
 //! Collectors are found by env id with [`collector_for`]; [`COLLECTORS`] lists them.
 
 pub mod antmaze;
+// `kitchen.rs` (the Kitchen collector) is written but not compiled in: linking the kitchen
+// plugin's rlib beside the AntMaze one fails (both export `augur_plugin_entry`); see its docs.
 pub mod replay;
 pub mod sawyer;
 
@@ -154,6 +156,13 @@ pub trait Collector {
         let _ = (env, next_obs, rng);
         Ok(None)
     }
+    /// Called after each step (before [`after_step`](Self::after_step)): whether the
+    /// demonstrator is done with the episode (Kitchen: every scripted subtask has ended). The
+    /// episode then ends on this step, marked as a timeout (a cut, not a terminal), before the
+    /// env terminates or truncates it.
+    fn episode_over(&self) -> bool {
+        false
+    }
     /// Whether an episode goes on after the env reports `terminated` (until truncation, or the
     /// spec's `max_steps`, whichever comes first), as D4RL's AntMaze collection does;
     /// `terminals` then mark goal reaches, not episode ends, and the last step is a timeout.
@@ -199,7 +208,7 @@ pub const COLLECTORS: &[CollectorEntry] = &[
         prefix: "kitchen-",
         variants: &["complete", "partial", "mixed"],
         default_variant: None,
-        description: "scripted multi-task demonstrator (plugins/envs/kitchen/src/demo.rs, not wired in yet)",
+        description: "scripted multi-task demonstrator (plugins/envs/kitchen/src/demo.rs; src/collect/kitchen.rs is written but cannot be linked beside the AntMaze plugin yet: both plugin rlibs export `augur_plugin_entry`)",
         create: None,
     },
 ];
@@ -446,7 +455,10 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
             let goes_on = collector.continue_after_terminal();
             // Episodes that go on past `terminated` end at the spec's step limit even when the
             // env reports `terminated` (not `truncated`) on that step.
-            let cut = step_budget.is_some_and(|n| transitions >= n) || length >= MAX_EPISODE_STEPS || (goes_on && length >= per_episode);
+            let cut = step_budget.is_some_and(|n| transitions >= n)
+                || length >= MAX_EPISODE_STEPS
+                || (goes_on && length >= per_episode)
+                || collector.episode_over();
             let ends = tr.truncated || cut || (tr.terminated && !goes_on);
             // A cut is a timeout; a terminal ends the episode only where episodes stop at it.
             let timeout = tr.truncated || (cut && (goes_on || !tr.terminated));

@@ -79,7 +79,7 @@ pub fn resolve(opts: &Options, registry: crate::plugin_host::Registry) -> Result
         theme,
         keymap,
         mouse: !opts.no_mouse && file.mouse.unwrap_or(true) && std::env::var_os("AUGUR_NO_MOUSE").is_none(),
-        backend: script::default_backend(),
+        backend: script::default_backend_with(opts.plugins.clone()),
         history_path,
         workers: true,
         train_steps: opts.train_steps.or(file.train_steps).unwrap_or(200),

@@ -145,6 +145,10 @@ impl ScriptWorker {
 /// sees the input: `env ID`, `model ID`, `step [N]`, `reset [SEED]`, `play`, `pause`,
 /// `goal X Y [Z]`, `train [STEPS]`, `load FILE`, `help`.
 pub fn parse_command(src: &str) -> Option<Result<WorkbenchCmd, String>> {
+    // Anything that looks like script syntax goes to the engine.
+    if src.contains(['(', ')', '"', '=', ';', '{', '[', '.']) && !src.starts_with("goal ") && !src.starts_with("load ") {
+        return None;
+    }
     let mut w = src.split_whitespace();
     let head = w.next()?;
     let rest: Vec<&str> = w.collect();
@@ -224,7 +228,61 @@ impl ScriptBackend for NoEngine {
     }
 }
 
-/// The backend the app ships with.
+/// The rhai scripting engine ([`crate::scripting::Session`]) as a REPL backend.
+pub struct RhaiBackend {
+    pub session: crate::scripting::Session,
+}
+
+impl ScriptBackend for RhaiBackend {
+    fn eval(&mut self, src: &str) -> Result<String, ScriptFailure> {
+        match self.session.eval_line(src) {
+            Ok(v) if v.is_unit() => Ok(String::new()),
+            Ok(v) if v.is_string() => Ok(format!("{v:?}")),
+            Ok(v) => Ok(v.to_string()),
+            Err(e) => Err(ScriptFailure {
+                line: e.line.unwrap_or(1),
+                column: e.column.unwrap_or(1),
+                message: e.message.clone(),
+                snippet: e.snippet.clone().unwrap_or_default(),
+            }),
+        }
+    }
+    fn completions(&mut self, prefix: &str) -> Vec<String> {
+        self.session.completions(prefix)
+    }
+    fn name(&self) -> String {
+        "rhai".into()
+    }
+}
+
+/// The backend the app ships with: the workbench commands in front of the rhai session
+/// (plugins: discovery plus `plugins`). Prints go to the REPL and the log; progress lines are
+/// dropped (the training pane shows the workbench's own jobs).
+pub fn default_backend_with(plugins: Vec<std::path::PathBuf>) -> BackendFactory {
+    Box::new(move |ctx: BackendCtx| {
+        let print = ctx.print.clone();
+        let opts = crate::scripting::SessionOptions {
+            plugins,
+            output: Arc::new(move |_kind, s: &str| print.print(s)),
+            progress: Some(Arc::new(|_p: &crate::runs::progress::Progress| {})),
+            cancel: ctx.cancel.clone(),
+            ..Default::default()
+        };
+        match crate::scripting::Session::new(opts) {
+            Ok(session) => Box::new(CommandBackend { inner: Some(RhaiBackend { session }), workbench: ctx.workbench }) as Box<dyn ScriptBackend>,
+            Err(e) => {
+                ctx.print.print(&format!("the script engine failed to start: {e}; workbench commands only"));
+                Box::new(CommandBackend::<NoEngine> { inner: None, workbench: ctx.workbench })
+            }
+        }
+    })
+}
+
 pub fn default_backend() -> BackendFactory {
+    default_backend_with(vec![])
+}
+
+/// Only the workbench commands (no engine), for tests and benchmarks.
+pub fn commands_only() -> BackendFactory {
     Box::new(|ctx: BackendCtx| Box::new(CommandBackend::<NoEngine> { inner: None, workbench: ctx.workbench }) as Box<dyn ScriptBackend>)
 }

@@ -41,7 +41,7 @@
 //! Each subtask is a short list of waypoints computed when it starts, relative to the object's
 //! site in the kinematics copy (see [`SUBTASKS`]): approach in front of the handle/lever/knob,
 //! move in, grasp or cage it, perform the motion (microwave: follow the door's arc about its
-//! hinge while yawing the hand; kettle: grasp the handle with the fingers closing vertically,
+//! hinge while yawing the hand, re-grasping after each slip; kettle: grasp the handle with the fingers closing vertically,
 //! lift, carry to the top-left burner, put down; light switch: sweep the lever to the left with
 //! the closed fingers; slide cabinet: cage the handle and slide right; burners: grasp the knob bar
 //! and roll the hand by ~1 rad), release and back off. A waypoint is done when the end effector
@@ -50,11 +50,17 @@
 //! element is already at its goal when it would start, it is skipped.
 //!
 //! # Status (measured, D4RL observation noise + action noise σ 0.1, from the reset pose)
-//! light switch 10/10 (~45 steps), slide cabinet 10/10 (~60), kettle 10/10 (~70 to completion,
-//! ~115 with put-down and retreat), bottom burner 7/10 (70–120), **microwave 0/10**: the friction
-//! grasp of the thin handle bar slips once the door reaches about −0.2 rad (success needs
-//! < −0.45). A side hook (one finger between bar and door) was tried and dropped: the required
-//! hand yaw (~110°) sent the DLS into joint limits from the reset posture.
+//! Seeds 0–9: microwave 10/10 (71–113 steps), kettle 10/10, slide cabinet 10/10, light switch
+//! 9/10, bottom burner 9/10 (82–111 steps). The D4RL order (microwave, kettle, light switch,
+//! slide cabinet) completes 3 tasks in 280 steps in 7 of 10 episodes (at least the microwave in
+//! all).
+//!
+//! Notes. A closed-grip waypoint commands the fingers with −1 so the servo target saturates at 0
+//! whatever the action noise (a proportional command left the noisy target near the finger and
+//! the grip at a few N). The microwave's friction grasp of the 2 cm bar still slips after
+//! ~0.2 rad, so the script is a ratchet: grasp, pull along the arc until the hand is
+//! `MICRO_SLIP` from the handle, release, back off, and re-plan from the new door angle (about
+//! three grasps). Arm limits include the actuators' ctrlrange.
 //!
 //! Success is judged by the env (`completed_tasks`: observed element qpos within
 //! [`BONUS_THRESH`] of the goal); [`element_done`] applies the same rule to an observation.
@@ -217,6 +223,11 @@ enum Track {
         ahead: f64,
         until: f64,
     },
+    /// `off` metres in front of the microwave handle (along the door's outward normal), the hand
+    /// facing the door; follows the current door angle.
+    Handle {
+        off: f64,
+    },
     /// Roll the hand about world +y to `ahead` rad past the knob angle −qpos[idx]; done when
     /// qpos[idx] ≤ `until`.
     Knob {
@@ -289,7 +300,8 @@ pub struct Demonstrator {
     ee_site: usize,
     sites: Sites,
     kp: [f64; N_ROBOT],
-    /// Arm joint ranges (the tighter of the model's range and the env's position bounds).
+    /// Arm joint ranges (the tightest of the model's range, the env's position bounds and the
+    /// actuators' ctrlrange).
     limits: [[f64; 2]; ARM],
     dt: f64,
     // episode state
@@ -304,6 +316,8 @@ pub struct Demonstrator {
     records: Vec<SubtaskRecord>,
     /// The final (idle) pose held after the last subtask.
     idle: Option<Waypoint>,
+    /// The resolved waypoint of the last action (debugging).
+    last_wp: Option<Waypoint>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -361,7 +375,9 @@ impl Demonstrator {
         for (c, l) in limits.iter_mut().enumerate() {
             let r = model.jnt_range()[c];
             let b = crate::ROBOT_POS_BOUNDS[c];
-            *l = [r[0].max(b[0]), r[1].min(b[1])];
+            // the actuator's ctrlrange binds too (joint 6: ctrl ≤ 2.18 while its range is 3.75)
+            let cr = model.actuator_ctrlrange()[c];
+            *l = [r[0].max(b[0]).max(cr[0]), r[1].min(b[1]).min(cr[1])];
         }
         let dt = model.ffi().opt.timestep * FRAME_SKIP as f64;
         let data = MjData::try_new(model)
@@ -384,6 +400,7 @@ impl Demonstrator {
             integral: [0.0; 3],
             records: Vec::new(),
             idle: None,
+            last_wp: None,
         })
     }
 
@@ -460,6 +477,17 @@ impl Demonstrator {
                 continue;
             }
             if self.wp >= self.script.len() {
+                // the microwave ratchet: re-grasp until the door is open
+                let i = self.current.unwrap();
+                if ELEMENTS[i].name == "microwave" && !element_done(obs, i) {
+                    self.script = self.plan(i);
+                    self.wp = 0;
+                    self.wp_steps = 0;
+                    self.integral = [0.0; 3];
+                    if !self.script.is_empty() {
+                        continue;
+                    }
+                }
                 self.end_subtask(obs);
                 continue;
             }
@@ -478,6 +506,7 @@ impl Demonstrator {
             break w;
         };
         let q = self.control(&wp, obs);
+        self.last_wp = Some(wp);
         self.wp_steps += 1;
         self.task_steps += 1;
         self.steps += 1;
@@ -538,7 +567,17 @@ impl Demonstrator {
                 let w0 = rot_z_apply(ang, local);
                 let pos = [c[0] + w0[0], c[1] + w0[1], w.pos[2]];
                 let rot = mat_mul(&rot_z(ang + MICRO_HOOK_YAW), &forward_rot());
-                (Waypoint { pos, rot, ..w }, Some(phi <= until))
+                // the grasp slipped: end this pull (the script re-grasps)
+                let (p, _) = self.ee();
+                let slipped = norm(sub(p, self.site(self.sites.microhandle))) > MICRO_SLIP;
+                (Waypoint { pos, rot, ..w }, Some(phi <= until || slipped))
+            }
+            Track::Handle { off } => {
+                let (h, a) = self.handle_pose();
+                let n = rot_z_apply(a, [0.0, -1.0, 0.0]);
+                let pos = add(h, scale(n, off));
+                let rot = mat_mul(&rot_z(a), &forward_rot());
+                (Waypoint { pos, rot, ..w }, None)
             }
             Track::Knob { idx, ahead, until } => {
                 let th = obs[idx] as f64;
@@ -666,7 +705,14 @@ impl Demonstrator {
             }
         }
         for f in 7..9 {
-            out[f] = ((w.grip - obs[f] as f64) / self.dt / ACTION_SCALE).clamp(-1.0, 1.0);
+            out[f] = if w.grip <= CLOSED {
+                // squeeze: the target saturates at 0 whatever the action noise, so the grip force
+                // is the servo's full kp·q (a proportional command would leave the noisy target
+                // near the finger and the grip weak)
+                -1.0
+            } else {
+                ((w.grip - obs[f] as f64) / self.dt / ACTION_SCALE).clamp(-1.0, 1.0)
+            };
         }
         out
     }
@@ -713,16 +759,17 @@ impl Demonstrator {
     fn plan_knob(&self, site: usize, idx: usize) -> Vec<Waypoint> {
         let b = self.site(site);
         let r0 = forward_rot();
-        let grasp = add(b, [0.0, -0.035, 0.0]);
+        let grasp = add(b, [0.0, -KNOB_GRASP_DEPTH, 0.0]);
         let mut v = vec![
             Waypoint::new(add(b, [0.0, -0.15, 0.0]), r0, OPEN).tol(0.03),
             Waypoint::new(add(b, [0.0, -0.10, 0.0]), r0, OPEN)
                 .tol(0.008)
-                .limit(20),
+                .rot_tol(KNOB_ALIGN_ROT_TOL)
+                .limit(KNOB_ALIGN_STEPS),
             Waypoint::new(grasp, r0, OPEN)
                 .tol(0.012)
-                .speed(0.2)
-                .limit(20),
+                .speed(KNOB_INSERT_SPEED)
+                .limit(KNOB_INSERT_STEPS),
             Waypoint::new(grasp, r0, CLOSED).hold(6).tol(0.02),
         ];
         v.push(
@@ -749,32 +796,53 @@ impl Demonstrator {
         v
     }
 
+    /// The microwave handle site and the door's current yaw (world).
+    fn handle_pose(&self) -> (V3, f64) {
+        let xm = self.data.xmat()[self.sites.microdoor_body];
+        (self.site(self.sites.microhandle), xm[3].atan2(xm[0]))
+    }
+
     /// Microwave: approach the handle bar along the door normal, grasp it, and pull it along the
     /// door's arc about the hinge (the target stays `MICRO_AHEAD` rad ahead of the observed door
-    /// angle), yawing the hand with the door; then release and back off.
+    /// angle), yawing the hand with the door. The friction grasp of the thin bar slips after
+    /// ~0.2 rad, so the pull ends when the hand is `MICRO_SLIP` from the handle (or the door is
+    /// open), the hand releases and backs off, and [`Demonstrator::action`] re-plans this script
+    /// from the new door angle until the door is open (a ratchet of ~3 grasps).
     fn plan_microwave(&self) -> Vec<Waypoint> {
         let c = self.data.xanchor()[self.sites.micro_joint];
-        let xm = self.data.xmat()[self.sites.microdoor_body];
         let phi0 = self.data.qpos()[22];
+        let (h, a0) = self.handle_pose();
         // door yaw at angle 0
-        let psi0 = xm[3].atan2(xm[0]) - phi0;
-        let h = self.site(self.sites.microhandle);
+        let psi0 = a0 - phi0;
         // handle in door coordinates (≈ 0.475, −0.108)
-        let rel = rot_z_apply(-(psi0 + phi0), sub(h, c));
-        let pt = |ang: f64, x: f64, y: f64| {
-            let w = rot_z_apply(ang, [x, y, 0.0]);
-            [c[0] + w[0], c[1] + w[1], h[2]]
-        };
-        let a0 = psi0 + phi0;
+        let rel = rot_z_apply(-a0, sub(h, c));
         let r = mat_mul(&rot_z(a0), &forward_rot());
-        let (hx, hy) = (rel[0], rel[1]);
-        let local = [hx, hy, 0.0];
-        let ae = psi0 + MICRO_UNTIL;
-        let r_end = mat_mul(&rot_z(ae), &forward_rot());
-        vec![
-            Waypoint::new(pt(a0, hx, hy - 0.14), r, OPEN).tol(0.03),
-            Waypoint::new(pt(a0, hx, hy), r, OPEN).tol(0.012),
-            Waypoint::new(pt(a0, hx, hy), r, CLOSED).hold(6).tol(0.02),
+        let local = [rel[0], rel[1], 0.0];
+        let n = rot_z_apply(a0, [0.0, -1.0, 0.0]);
+        let grasp = add(h, scale(n, MICRO_GRASP_OFF));
+        let (p, _) = self.ee();
+        let mut v = vec![];
+        if norm(sub(p, h)) > 0.2 {
+            // first approach: from well in front
+            v.push(
+                Waypoint::new(h, r, OPEN)
+                    .track(Track::Handle { off: 0.14 })
+                    .tol(0.03),
+            );
+        }
+        v.extend([
+            Waypoint::new(h, r, OPEN)
+                .track(Track::Handle { off: MICRO_PRE })
+                .tol(0.02)
+                .limit(25),
+            // fixed targets: tracking the handle here would chase it while pushing it shut
+            Waypoint::new(grasp, r, OPEN)
+                .tol(0.012)
+                .speed(0.25)
+                .limit(20),
+            Waypoint::new(grasp, r, CLOSED)
+                .hold(MICRO_CLOSE_STEPS)
+                .tol(0.02),
             Waypoint::new(h, r, CLOSED)
                 .track(Track::Door {
                     c,
@@ -783,18 +851,21 @@ impl Demonstrator {
                     ahead: MICRO_AHEAD,
                     until: MICRO_UNTIL,
                 })
-                .speed(0.15)
-                .limit(60),
-            Waypoint::new(pt(ae, hx, hy), r_end, OPEN)
-                .hold(4)
-                .tol(0.04)
-                .rot_tol(0.4)
-                .limit(6),
-            Waypoint::new(pt(ae, hx, hy - 0.12), r_end, OPEN)
-                .tol(0.04)
+                .speed(MICRO_PULL_SPEED)
+                .limit(40),
+            Waypoint::new(h, r, OPEN)
+                .track(Track::Handle { off: 0.0 })
+                .hold(3)
+                .tol(1.0)
+                .rot_tol(9.0)
+                .limit(3),
+            Waypoint::new(h, r, OPEN)
+                .track(Track::Handle { off: MICRO_PRE })
+                .tol(0.03)
                 .rot_tol(0.5)
-                .limit(20),
-        ]
+                .limit(15),
+        ]);
+        v
     }
 
     fn plan_kettle(&self) -> Vec<Waypoint> {
@@ -842,16 +913,32 @@ const K_INT: f64 = 20.0;
 const K_ROT: f64 = 6.0;
 const MAX_ANG: f64 = 2.0;
 const DAMPING: f64 = 0.05;
-const K_NULL: f64 = 1.0;
+const K_NULL: f64 = 0.3;
 const LIMIT_MARGIN: f64 = 0.05;
 /// The posture the null-space term pulls toward: the D4RL reset pose with joint 2 moved off
 /// its limit.
 const NOMINAL_POSTURE: [f64; ARM] = [0.15, -1.3, 1.84, -2.48, 0.26, 0.71, 1.6];
 const GRAVITY_FF: f64 = 1.0;
 const KNOB_AHEAD: f64 = 0.7;
+/// End-effector site distance in front of the knob bar centre when grasping (m).
+const KNOB_GRASP_DEPTH: f64 = 0.045;
+/// Pre-insertion alignment: orientation tolerance (rad) and step limit; insertion speed and limit.
+const KNOB_ALIGN_ROT_TOL: f64 = 0.05;
+const KNOB_ALIGN_STEPS: u32 = 30;
+const KNOB_INSERT_SPEED: f64 = 0.15;
+const KNOB_INSERT_STEPS: u32 = 25;
 const KNOB_UNTIL: f64 = -0.95;
 const MICRO_AHEAD: f64 = 0.12;
-const MICRO_UNTIL: f64 = -0.95;
+/// The pull ends at this door angle (success: < −0.45).
+const MICRO_UNTIL: f64 = -0.65;
+/// Hand–handle distance (m) that counts as a slipped grasp.
+const MICRO_SLIP: f64 = 0.05;
+/// Grasp point in front of the handle axis (m).
+const MICRO_GRASP_OFF: f64 = 0.005;
+/// Pre-grasp / back-off distance in front of the handle (m).
+const MICRO_PRE: f64 = 0.07;
+const MICRO_CLOSE_STEPS: u32 = 6;
+const MICRO_PULL_SPEED: f64 = 0.15;
 /// Hand yaw relative to the door frame (0: pointing into the door along −normal).
 const MICRO_HOOK_YAW: f64 = 0.0;
 const KETTLE_ROLL: f64 = -std::f64::consts::FRAC_PI_2;
@@ -979,7 +1066,7 @@ impl Demonstrator {
     /// A one-line debug summary: waypoint index, position and orientation errors.
     #[doc(hidden)]
     pub fn debug_line(&self) -> String {
-        match self.script.get(self.wp) {
+        match self.last_wp.as_ref() {
             Some(w) if self.current.is_some() => {
                 let (ep, er) = self.errors(w);
                 let (p, _) = self.ee();

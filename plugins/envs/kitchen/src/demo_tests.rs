@@ -27,11 +27,43 @@ pub(crate) fn run(
     let mut steps = 0;
     loop {
         let a = demo.action(&obs, &mut rng);
+        if verbose && std::env::var("ACTIONS").is_ok() {
+            println!(
+                "   action {:?}",
+                a.iter()
+                    .map(|v| (v * 100.0).round() / 100.0)
+                    .collect::<Vec<_>>()
+            );
+        }
         let s = env.step(&a, &mut obs).unwrap();
         steps += 1;
         for t in env.completed_tasks() {
             if !done_at.iter().any(|(n, _)| *n == t) {
                 done_at.push((t, steps));
+            }
+        }
+        if verbose && std::env::var("CONTACTS").is_ok() {
+            let m = env.data.model();
+            let door = m
+                .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY, "microdoorroot")
+                .unwrap() as i32;
+            let name =
+                |b: i32| m.id_to_name(mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY, b as usize);
+            for c in env.data.contact() {
+                let b = [
+                    m.geom_bodyid()[c.geom[0] as usize],
+                    m.geom_bodyid()[c.geom[1] as usize],
+                ];
+                if b.contains(&door) || std::env::var("CONTACTS").unwrap() == "all" {
+                    println!(
+                        "   contact {:?}/{} {:?}/{} dist {:.4}",
+                        name(b[0]),
+                        c.geom[0],
+                        name(b[1]),
+                        c.geom[1],
+                        c.dist
+                    );
+                }
             }
         }
         if verbose {
@@ -157,27 +189,47 @@ fn light_slide_kettle_succeed_from_reset() {
     }
 }
 
-/// Bottom burner: ≥ 7 of 10 (measured exactly 7/10 over seeds 0..10; deterministic).
+/// Bottom burner: ≥ 8 of 10 (measured 9/10 over seeds 0..10, 82–111 steps; deterministic).
 #[test]
-fn bottom_burner_succeeds_in_70_percent() {
+fn bottom_burner_succeeds_in_80_percent() {
     let (ok, steps) = success_count("bottom burner", 0..10);
     assert!(
-        ok >= 7,
+        ok >= 8,
         "bottom burner: {ok}/10 successes (steps {steps:?})"
     );
 }
 
-/// The bar for the microwave. Not met yet: the friction grasp of the thin handle bar
-/// slips once the door reaches about −0.2 rad (needs < −0.45); measured 0/10.
+/// The bar for the microwave (≥ 70 %): the grasp–pull–release ratchet. Measured 10/10
+/// over seeds 0..10, 71–113 steps.
 #[test]
-#[ignore = "microwave script below 70% (0/10): the grasp slips; see demo.rs"]
 fn microwave_succeeds_in_70_percent() {
     let (ok, steps) = success_count("microwave", 0..10);
     assert!(ok >= 7, "microwave: {ok}/10 successes (steps {steps:?})");
 }
 
+/// The D4RL order (microwave, kettle, light switch, slide cabinet) in one 280-step episode.
+/// Measured 2, 1, 3, 3, 3 tasks for seeds 0..5 (seeds 0..10: 3 tasks in 7).
+#[test]
+fn d4rl_order_episode_completes_several_tasks() {
+    let tasks = ["microwave", "kettle", "light switch", "slide cabinet"];
+    let mut total = 0;
+    let mut per_seed = vec![];
+    for seed in 0..5 {
+        let o = run("kitchen-complete-v0", &tasks, seed, json!({}), false);
+        assert!(o.steps <= MAX_STEPS);
+        assert!(
+            o.completed.contains(&"microwave"),
+            "seed {seed}: {:?}",
+            o.completed
+        );
+        total += o.completed.len();
+        per_seed.push(o.completed.len());
+    }
+    assert!(total >= 10, "completed per seed {per_seed:?}");
+}
+
 /// Multi-task episodes in one 280-step episode: the complete/partial set and the mixed set, in
-/// an order that puts the (failing) microwave last. Measured 3, 3, 2 tasks (seeds 0..3) for both.
+/// an order that puts the microwave last. Measured 3, 3, 2 tasks (seeds 0..3) for both.
 #[test]
 fn multi_task_episodes_complete_several_tasks() {
     for (id, tasks) in [
@@ -278,4 +330,48 @@ fn completed_elements_are_skipped() {
         .unwrap();
     assert_eq!(d.current_subtask(), Some("light switch"));
     assert!(d.records()[0].skipped);
+}
+
+#[test]
+#[ignore]
+fn probe_micro_from() {
+    let ang: f64 = std::env::var("ANG")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(-0.2);
+    let n: u64 = std::env::var("N")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3);
+    for seed in 0..n {
+        let mut env = KitchenEnv::new("kitchen-complete-v0", &json!({})).unwrap();
+        let mut demo = Demonstrator::new(&json!({"action_noise": 0.1})).unwrap();
+        let mut rng = Rng::new(seed ^ 0x5eed);
+        let mut obs = [0f32; OBS_DIM];
+        env.reset(seed, &json!({"tasks": ["microwave"]}), &mut obs)
+            .unwrap();
+        let mut q = env.qpos().to_vec();
+        q[22] = ang;
+        env.set_qpos(&q).unwrap();
+        env.observation(&mut obs).unwrap();
+        demo.begin_episode(&["microwave"], &obs, &mut rng).unwrap();
+        let mut min = 0.0f64;
+        let mut steps = 0;
+        loop {
+            let a = demo.action(&obs, &mut rng);
+            let s = env.step(&a, &mut obs).unwrap();
+            steps += 1;
+            min = min.min(env.qpos()[22]);
+            if n == 1 {
+                println!("{steps} {} door {:.3}", demo.debug_line(), env.qpos()[22]);
+            }
+            if s.terminated || s.truncated || demo.finished() {
+                break;
+            }
+        }
+        println!(
+            "seed {seed} from {ang}: min door {min:.3} final {:.3} steps {steps}",
+            env.qpos()[22]
+        );
+    }
 }

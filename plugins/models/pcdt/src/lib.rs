@@ -53,6 +53,14 @@
 pub mod config;
 pub mod net;
 
+/// The plugin's own caching allocator. Training churns through many large temporaries per step;
+/// glibc's malloc serves each from fresh `mmap`ed pages and returns them on free, so much of a
+/// step went to page faults. A cdylib has its own Rust global allocator, so this stays inside
+/// the plugin (the ABI copies everything that crosses it and each side frees its own memory).
+/// `local_dynamic_tls`: mimalloc's thread-locals must work in a `dlopen`ed library.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 pub use config::{Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, PolicyLoss};
 
 use augur_nn::{CandleModel, Ctx, Inputs, LayerNorm, Loss, Net, PhaseOptimizer, linear_params};

@@ -1,0 +1,233 @@
+//! The AntMaze collector (src/collect/antmaze.rs) through the real `antmaze-*` plugin: 1000-step
+//! episodes, the goal per row and the retargets after each reach, determinism, variants from the
+//! env id, the episode end at the step limit when the last step is a reach, the replay check;
+//! and the shipped `datasets/antmaze-umaze-v2-small.hdf5`.
+
+mod support;
+
+use augur::collect::replay::{self, ReplayReport, VerifyOptions};
+use augur::collect::{self, Amount, CollectOptions, Collection, antmaze};
+use augur::data::{Dataset, LoadOptions, load};
+use augur::plugin_host::{EnvInstance, Registry};
+use serde_json::{Value, json};
+use support::*;
+
+const UMAZE: &str = "antmaze-umaze-v2";
+
+fn env(id: &str, config: &Value) -> EnvInstance {
+    let reg = Registry::from_files(&[built_plugin("libaugur_env_antmaze.so")]).unwrap();
+    EnvInstance::create(reg.env(id).unwrap(), config).unwrap()
+}
+
+/// The env as the collector configures it (`{"max_steps": 1000}`).
+fn collector_env(id: &str) -> EnvInstance {
+    let config = collect::collector_for(id, None).unwrap().env_config();
+    assert_eq!(config, json!({"max_steps": 1000}));
+    env(id, &config)
+}
+
+fn run(env: &mut EnvInstance, id: &str, variant: Option<&str>, amount: Amount, seed: u64) -> Collection {
+    let mut c = collect::collector_for(id, variant).unwrap();
+    collect::collect(env, c.as_mut(), &CollectOptions { amount, seed, obs_noise: None }, &mut |_| {}).unwrap()
+}
+
+fn verify(ds: &Dataset, env: &mut EnvInstance) -> ReplayReport {
+    replay::verify(ds, env, &VerifyOptions::default(), &mut |_, _| {}).unwrap_or_else(|e| panic!("replay failed: {e}"))
+}
+
+fn info_row(ds: &Dataset, key: &str, row: usize) -> Vec<f32> {
+    ds.info(key).unwrap_or_else(|| panic!("no infos/{key}")).row(row).to_vec()
+}
+
+/// The cell (row, col) of a point: cells are 4 m, centred at 4·(col − 1), 4·(row − 1) (the R
+/// cell (1, 1) at the origin) in every built-in maze.
+fn cell_of(p: &[f32]) -> (i64, i64) {
+    (((p[1] as f64 + 2.0) / 4.0).floor() as i64 + 1, ((p[0] as f64 + 2.0) / 4.0).floor() as i64 + 1)
+}
+
+/// Per episode: the rows where the goal in force changes are exactly the rows after a reach
+/// (terminal), each reach has reward 1 and only reaches do, and only the last row is a timeout.
+/// Returns (reaches, first reach step) per episode.
+fn check_goal_segments(ds: &Dataset) -> Vec<(usize, Option<usize>)> {
+    let goal = ds.info("goal").unwrap();
+    let mut out = Vec::new();
+    for (i, e) in ds.episodes.iter().enumerate() {
+        let mut reaches = 0;
+        let mut first = None;
+        for r in e.clone() {
+            assert_eq!(ds.rewards[r], ds.terminals[r] as f64, "episode {i}, row {r}: reward 1 exactly on reaches");
+            assert_eq!(ds.timeouts[r] != 0, r + 1 == e.end, "episode {i}, row {r}: only the last step is a timeout");
+            if ds.terminals[r] != 0 {
+                reaches += 1;
+                first.get_or_insert(r - e.start + 1);
+                // The torso is within 0.5 m of the goal in force after a reach.
+                let next = info_row(ds, "next_observations", r);
+                let g = goal.row(r);
+                assert!(((next[0] - g[0]) as f64).hypot((next[1] - g[1]) as f64) <= 0.5 + 1e-6, "episode {i}, row {r}");
+            }
+            if r + 1 < e.end {
+                let changed = goal.row(r + 1) != goal.row(r);
+                assert_eq!(changed, ds.terminals[r] != 0, "episode {i}, row {}: a new goal exactly after each reach", r + 1);
+            }
+        }
+        out.push((reaches, first));
+    }
+    out
+}
+
+/// Two 1000-step umaze episodes: the layout, the start and goal options, the goal per row with
+/// its retargets, and the replay check; the same seed gives the same file, another seed differs.
+#[test]
+fn umaze_episodes_run_1000_steps_retarget_after_each_reach_and_replay() {
+    let mut env = collector_env(UMAZE);
+    let col = run(&mut env, UMAZE, None, Amount::Episodes(2), 0);
+    let ds = &col.dataset;
+    assert_eq!(col.variant, "fixed");
+    assert_eq!((ds.observation_dim, ds.action_dim), (29, 8));
+    assert_eq!(ds.len(), 2000);
+    assert_eq!(ds.episodes, vec![0..1000, 1000..2000]);
+    for (i, e) in ds.episodes.iter().enumerate() {
+        // Fixed variant: the R cell to a target in the goal cell (row 3, col 1), both passed
+        // as reset options; the first row's goal is the option, as the env read it back.
+        assert_eq!(info_row(ds, "reset_start_cell", e.start), vec![1.0, 1.0]);
+        assert_eq!(info_row(ds, "reset_start_cell_given", e.start), vec![1.0]);
+        assert_eq!(info_row(ds, "reset_goal_given", e.start), vec![1.0]);
+        let g0 = info_row(ds, "goal", e.start);
+        assert_eq!(info_row(ds, "reset_goal", e.start), g0);
+        assert_eq!(cell_of(&g0), (3, 1), "episode {i}: goal {g0:?}");
+        assert!(ds.observation(e.start)[0].abs() < 0.11 && ds.observation(e.start)[1].abs() < 0.11, "starts at the R cell centre ± reset noise");
+        assert!(e.clone().all(|r| info_row(ds, "episode_kind", r) == vec![0.0] && info_row(ds, "obs_noise", r) == vec![0.0]));
+        // Every goal of the episode lies in a free cell (umaze has only one goal cell).
+        assert!(e.clone().all(|r| cell_of(&info_row(ds, "goal", r)) == (3, 1)));
+    }
+    let reaches = check_goal_segments(ds);
+    eprintln!("umaze fixed, 2 episodes: (reaches, first reach step) = {reaches:?}");
+    for (i, (n, first)) in reaches.iter().enumerate() {
+        // U maze start → goal takes ≈ 200–250 steps (collector.rs), then the ant keeps reaching
+        // new targets in the goal cell.
+        let first = first.unwrap_or_else(|| panic!("episode {i} never reached its goal"));
+        assert!(first <= 500, "episode {i}: first reach at step {first}");
+        assert!(*n >= 3, "episode {i}: {n} reaches");
+        assert!(col.episodes[i].success && col.episodes[i].length == 1000);
+    }
+    // The terminals are not episode ends: the loader's AntMaze preset (timeouts + xy jumps)
+    // finds the same two episodes in the written file.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.hdf5");
+    collect::write(&path, &col).unwrap();
+    let back = load(&path, &LoadOptions::for_env(UMAZE)).unwrap();
+    assert_eq!(back.episodes, ds.episodes);
+    assert_eq!(back.observations, ds.observations);
+    assert_eq!(back.infos, ds.infos);
+    let report = verify(&back, &mut collector_env(UMAZE));
+    assert_eq!((report.episodes, report.transitions), (2, 2000));
+    assert!(report.checked_next_observations && report.max_observation_error <= 1e-5, "{report:?}");
+
+    // Determinism: the same seed writes the same bytes, another seed other data.
+    let again = run(&mut env, UMAZE, None, Amount::Episodes(2), 0);
+    let path2 = dir.path().join("b.hdf5");
+    collect::write(&path2, &again).unwrap();
+    assert!(std::fs::read(&path).unwrap() == std::fs::read(&path2).unwrap(), "same seed: byte-identical files");
+    let other = run(&mut env, UMAZE, None, Amount::Steps(200), 1);
+    assert_ne!(other.dataset.actions[..200 * 8], ds.actions[..200 * 8]);
+    assert_ne!(info_row(&other.dataset, "goal", 0), info_row(ds, "goal", 0));
+}
+
+/// `play` / `diverse` from the env id: random start cells, goals per the variant, replayed.
+/// (A short step limit keeps it fast: episodes end at the spec's `max_steps`.)
+#[test]
+fn variants_come_from_the_env_id_and_diverse_starts_and_goals_vary() {
+    for (id, want) in [
+        ("antmaze-umaze-v2", "fixed"),
+        ("antmaze-umaze-diverse-v2", "diverse"),
+        ("antmaze-medium-play-v2", "play"),
+        ("antmaze-medium-diverse-v2", "diverse"),
+        ("antmaze-large-play-v2", "play"),
+        ("antmaze-large-diverse-v2", "diverse"),
+    ] {
+        let c = collect::collector_for(id, None).unwrap();
+        assert_eq!((c.env_id(), c.variant()), (id, want));
+        assert_eq!(c.kinds(), antmaze::KINDS);
+        assert_eq!(c.default_episodes(), Some(1000), "D4RL's 1000 × 1000 steps");
+        assert!(c.continue_after_terminal());
+    }
+    assert_eq!(collect::collector_for("antmaze-large-play-v2", Some("diverse")).unwrap().variant(), "diverse");
+    let e = collect::collector_for("antmaze-umaze-v2", Some("paper")).err().unwrap().to_string();
+    assert_eq!(e, "unknown variant 'paper' for antmaze-umaze-v2 (known: fixed, play, diverse)");
+    assert!(collect::collector_for("antmaze-huge-v9", None).err().unwrap().to_string().contains("unknown env id 'antmaze-huge-v9'"));
+
+    let id = "antmaze-medium-diverse-v2";
+    let config = json!({"max_steps": 150});
+    let mut e = env(id, &config);
+    let col = run(&mut e, id, None, Amount::Episodes(4), 3);
+    let ds = &col.dataset;
+    assert_eq!(ds.episodes, vec![0..150, 150..300, 300..450, 450..600]);
+    let starts: Vec<Vec<f32>> = ds.episodes.iter().map(|e| info_row(ds, "reset_start_cell", e.start)).collect();
+    let goals: Vec<Vec<f32>> = ds.episodes.iter().map(|e| info_row(ds, "goal", e.start)).collect();
+    for (s, g) in starts.iter().zip(&goals) {
+        let (r, c) = cell_of(g);
+        assert_ne!((r as f32, c as f32), (s[0], s[1]), "the goal is in another cell than the start");
+    }
+    assert!(starts.iter().any(|s| s != &starts[0]), "random start cells: {starts:?}");
+    assert!(ds.episodes.iter().all(|e| info_row(ds, "episode_kind", e.start) == vec![2.0]));
+    check_goal_segments(ds);
+    let report = verify(ds, &mut env(id, &config));
+    assert_eq!(report.transitions, 600);
+}
+
+/// D4RL's terminals are reaches, not episode ends: an episode whose last allowed step is a reach
+/// still ends there, with a timeout (the env reports `terminated`, not `truncated`, then).
+#[test]
+fn an_episode_whose_last_step_is_a_reach_ends_at_the_limit_with_a_timeout() {
+    let mut e = collector_env(UMAZE);
+    let full = run(&mut e, UMAZE, None, Amount::Episodes(1), 7);
+    let ds = &full.dataset;
+    // A reach after the first one, at step k (1-based).
+    let reach_rows: Vec<usize> = (0..ds.len()).filter(|&r| ds.terminals[r] != 0).collect();
+    assert!(reach_rows.len() >= 2, "{reach_rows:?}");
+    let k = reach_rows[1] + 1;
+    // The same collection with the limit at k: the same first k rows, ending on the reach.
+    let config = json!({"max_steps": k});
+    let mut short = env(UMAZE, &config);
+    let cut = run(&mut short, UMAZE, None, Amount::Episodes(2), 7);
+    let cds = &cut.dataset;
+    assert_eq!(cds.episodes[0], 0..k);
+    assert_eq!(cds.observations[..k * 29], ds.observations[..k * 29]);
+    assert_eq!((cds.terminals[k - 1], cds.timeouts[k - 1]), (1, 1));
+    assert_eq!(cds.episodes[1].len(), k);
+    let report = verify(cds, &mut env(UMAZE, &config));
+    assert_eq!(report.episodes, 2);
+    // With --steps the cut of the last episode is a timeout too, even on a reach.
+    let steps = run(&mut e, UMAZE, None, Amount::Steps(k), 7);
+    assert_eq!((steps.dataset.terminals[k - 1], steps.dataset.timeouts[k - 1]), (1, 1));
+}
+
+/// The shipped small umaze file: loads with the reader's AntMaze preset into its episodes of
+/// 1000 steps, every episode reaches its goal, the whole file replays (≈ 12 s in debug), and the collection
+/// command of datasets/README.md reproduces them exactly.
+#[test]
+fn shipped_antmaze_umaze_small_loads_and_replays() {
+    const EPISODES: usize = 30;
+    let path = repo_root().join("datasets/antmaze-umaze-v2-small.hdf5");
+    let ds = load(&path, &LoadOptions::for_env(UMAZE)).unwrap();
+    assert_eq!((ds.observation_dim, ds.action_dim), (29, 8));
+    assert_eq!(ds.len(), EPISODES * 1000);
+    assert_eq!(ds.episodes.len(), EPISODES);
+    assert!(ds.episodes.iter().all(|e| e.len() == 1000));
+    assert_eq!(ds.stored_dtypes["terminals"], "bool");
+    for key in ["observations", "actions", "rewards", "terminals", "timeouts", "next_observations", "infos/goal", "infos/episode_seed", "infos/reset_start_cell", "infos/reset_goal"] {
+        assert!(ds.keys.iter().any(|k| k.key == key), "missing {key}");
+    }
+    let reaches = check_goal_segments(&ds);
+    assert!(reaches.iter().all(|(n, _)| *n >= 1), "every episode reaches its goal: {reaches:?}");
+
+    let mut env = collector_env(UMAZE);
+    ds.check_env(env.spec()).unwrap();
+    let report = verify(&ds, &mut env);
+    assert_eq!((report.episodes, report.transitions), (EPISODES, EPISODES * 1000));
+    assert!(report.max_observation_error <= 1e-5, "{report:?}");
+    // `augur collect antmaze-umaze-v2 --episodes 30 --seed 0`: its first episodes are these.
+    let fresh = run(&mut env, UMAZE, None, Amount::Episodes(2), 0);
+    assert!(fresh.dataset.observations == ds.observations[..2000 * 29] && fresh.dataset.actions == ds.actions[..2000 * 8], "regenerating gives other data: the env or the demonstrator changed? regenerate with the command in datasets/README.md");
+    assert_eq!(fresh.dataset.info("goal").unwrap().data, ds.info("goal").unwrap().data[..2000 * 2]);
+}
