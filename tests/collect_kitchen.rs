@@ -1,16 +1,72 @@
-//! The Kitchen collector is not wired in yet (src/collect/kitchen.rs is written, but the kitchen
-//! plugin's rlib cannot be linked beside the AntMaze one: both define `augur_plugin_entry`).
-//! Until it is, `augur collect kitchen-*` stops with a message that says so; once it is wired,
-//! this test fails and should be replaced by the collection tests (determinism, episode ends,
-//! the goal per row, the replay check, the shipped file).
+//! The Kitchen collector (src/collect/kitchen.rs) through the real `kitchen-*` plugin: scripted
+//! multi-task episodes, determinism, episode kinds per variant, and the replay check.
 
-use augur::collect;
+mod support;
+
+use augur::collect::replay::{self, VerifyOptions};
+use augur::collect::{self, Amount, CollectOptions, Collection};
+use augur::plugin_host::{EnvInstance, Registry};
+use support::*;
+
+fn run(id: &str, variant: Option<&str>, episodes: usize, seed: u64) -> (Collection, EnvInstance) {
+    let reg = Registry::from_files(&[built_plugin("libaugur_env_kitchen.so")]).unwrap();
+    let mut c = collect::collector_for(id, variant).unwrap();
+    let mut env = EnvInstance::create(reg.env(id).unwrap(), &c.env_config()).unwrap();
+    let col = collect::collect(&mut env, c.as_mut(), &CollectOptions { amount: Amount::Episodes(episodes), seed, obs_noise: None }, &mut |_| {}).unwrap();
+    (col, env)
+}
 
 #[test]
-fn kitchen_ids_say_there_is_no_collector_yet_and_why() {
-    for id in ["kitchen-complete-v0", "kitchen-partial-v0", "kitchen-mixed-v0"] {
-        let e = collect::collector_for(id, None).err().expect("no Kitchen collector is wired in yet").to_string();
-        assert!(e.starts_with(&format!("no collector for {id} yet: ")), "{e}");
-        assert!(e.contains("src/collect/kitchen.rs") && e.contains("augur_plugin_entry"), "{e}");
+fn complete_episodes_do_the_target_tasks_deterministically_and_replay_exactly() {
+    let (col, mut env) = run("kitchen-complete-v0", None, 2, 3);
+    let ds = &col.dataset;
+    assert_eq!(ds.episodes.len(), 2);
+    assert_eq!(ds.observation_dim, 60);
+    assert_eq!(ds.action_dim, 9);
+    // The scripted tasks complete: rewards count newly completed target tasks.
+    let total: f64 = ds.rewards.iter().sum();
+    assert!(total >= 4.0, "2 complete-set episodes completed only {total} target tasks");
+    assert!(ds.episodes.iter().all(|e| e.len() <= 450));
+    let report = replay::verify(ds, &mut env, &VerifyOptions::default(), &mut |_, _| {}).unwrap_or_else(|e| panic!("replay: {e}"));
+    assert_eq!(report.episodes, 2);
+    let (again, _) = run("kitchen-complete-v0", None, 2, 3);
+    assert_eq!(again.dataset.observations, ds.observations);
+    assert_eq!(again.dataset.actions, ds.actions);
+}
+
+#[test]
+fn mixed_episodes_never_attempt_the_whole_target_set() {
+    let (col, _) = run("kitchen-mixed-v0", None, 2, 5);
+    let kinds = col.dataset.info("episode_kind").expect("episode kinds");
+    for e in &col.dataset.episodes {
+        assert_eq!(kinds.row(e.start)[0], collect::kitchen::OTHER as f32);
     }
+    assert!(collect::collector_for("kitchen-mixed-v0", Some("sideways")).is_err());
+}
+
+#[test]
+fn the_shipped_kitchen_file_loads_and_its_first_episodes_replay() {
+    use augur::data::{LoadOptions, load};
+    let path = repo_root().join("datasets/kitchen-mixed-v0-small.hdf5");
+    let mut ds = load(&path, &LoadOptions::for_env("kitchen-mixed-v0")).unwrap();
+    assert_eq!((ds.episodes.len(), ds.len()), (50, 20167));
+    // Replaying all 50 episodes takes ~35 s in debug; the first 3 show the file is consistent.
+    let keep = ds.episodes[2].end;
+    ds.episodes.truncate(3);
+    ds.observations.truncate(keep * 60);
+    ds.actions.truncate(keep * 9);
+    ds.rewards.truncate(keep);
+    ds.terminals.truncate(keep);
+    ds.timeouts.truncate(keep);
+    for a in ds.infos.values_mut() {
+        let w = a.row_len();
+        a.data.truncate(keep * w);
+        a.shape[0] = keep;
+    }
+    let reg = Registry::from_files(&[built_plugin("libaugur_env_kitchen.so")]).unwrap();
+    let config = collect::collector_for("kitchen-mixed-v0", None).unwrap().env_config();
+    let mut env = EnvInstance::create(reg.env("kitchen-mixed-v0").unwrap(), &config).unwrap();
+    let report = replay::verify(&ds, &mut env, &VerifyOptions::default(), &mut |_, _| {}).unwrap_or_else(|e| panic!("replay: {e}"));
+    assert_eq!(report.episodes, 3);
+    assert_eq!(report.max_observation_error, 0.0);
 }

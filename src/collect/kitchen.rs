@@ -1,22 +1,11 @@
-//! **Status: not compiled in yet.** `augur` cannot link the kitchen plugin's rlib beside the
-//! AntMaze one: both crates expand `augur_plugin::export_plugin!`, so each defines the
-//! `#[no_mangle]` symbol `augur_plugin_entry`, and the linker stops with "duplicate symbol:
-//! augur_plugin_entry". To wire this in: fix the duplicate (split each plugin into an rlib crate
-//! and a thin cdylib crate that exports the entry, or link with
-//! `-Wl,--allow-multiple-definition`), add `augur-env-kitchen` to the host's `[dependencies]`,
-//! add `pub mod kitchen;` to src/collect/mod.rs and in its `COLLECTORS` entry set
-//! `variants: kitchen::VARIANTS`, `default_variant: Some(kitchen::default_variant)`,
-//! `create: Some(kitchen::create)`. Built alone (without AntMaze) it was run: 30 mixed episodes,
-//! 10,690 transitions, replayed exactly (see datasets/README.md).
-//!
 //! The `kitchen-*` collector: scripted multi-task FrankaKitchen episodes from the demonstrator
 //! of plugins/envs/kitchen/src/demo.rs (Jacobian-based Cartesian control through waypoint
 //! scripts per subtask, N(0, 0.1²) action noise), in the env plugin through the ABI.
 //!
 //! D4RL's Kitchen data are relabelled teleoperation demonstrations (environments.md §2.5): each
 //! demonstration performs a sequence of subtasks, and the files differ in which sequences they
-//! hold. Here each episode performs a sequence of 4 distinct subtasks (elements of [`ELEMENTS`]),
-//! one after another:
+//! hold. Here each episode performs a sequence of 4 distinct subtasks (elements of [`ELEMENTS`]
+//! with a script; the hinge cabinet has none yet), one after another:
 //!
 //! - **complete** (`kitchen-complete-v0`): every episode performs the env's 4 target tasks in
 //!   D4RL's order (microwave, kettle, light switch, slide cabinet for complete/partial;
@@ -91,12 +80,16 @@ fn shuffle(items: &mut [usize], rng: &mut Rng) {
     }
 }
 
-/// A random sequence of [`TASKS_PER_EPISODE`] distinct elements whose set is not `target`'s.
+/// Elements the demonstrator has no script for; random sequences leave them out.
+pub const UNSCRIPTED: &[&str] = &["hinge cabinet"];
+
+/// A random sequence of [`TASKS_PER_EPISODE`] distinct scripted elements whose set is not
+/// `target`'s.
 pub fn other_sequence(target: &[usize], rng: &mut Rng) -> Vec<usize> {
     let mut sorted_target = target.to_vec();
     sorted_target.sort_unstable();
     loop {
-        let mut all: Vec<usize> = (0..ELEMENTS.len()).collect();
+        let mut all: Vec<usize> = (0..ELEMENTS.len()).filter(|&i| !UNSCRIPTED.contains(&ELEMENTS[i].name)).collect();
         shuffle(&mut all, rng);
         all.truncate(TASKS_PER_EPISODE);
         let mut set = all.clone();

@@ -30,8 +30,7 @@
 //! Collectors are found by env id with [`collector_for`]; [`COLLECTORS`] lists them.
 
 pub mod antmaze;
-// `kitchen.rs` (the Kitchen collector) is written but not compiled in: linking the kitchen
-// plugin's rlib beside the AntMaze one fails (both export `augur_plugin_entry`); see its docs.
+pub mod kitchen;
 pub mod replay;
 pub mod sawyer;
 
@@ -206,10 +205,10 @@ pub const COLLECTORS: &[CollectorEntry] = &[
     },
     CollectorEntry {
         prefix: "kitchen-",
-        variants: &["complete", "partial", "mixed"],
-        default_variant: None,
-        description: "scripted multi-task demonstrator (plugins/envs/kitchen/src/demo.rs; src/collect/kitchen.rs is written but cannot be linked beside the AntMaze plugin yet: both plugin rlibs export `augur_plugin_entry`)",
-        create: None,
+        variants: kitchen::VARIANTS,
+        default_variant: Some(kitchen::default_variant),
+        description: "scripted multi-task demonstrator (plugins/envs/kitchen/src/demo.rs): Jacobian end-effector control through per-subtask waypoint scripts, 4 subtasks per episode",
+        create: Some(kitchen::create),
     },
 ];
 

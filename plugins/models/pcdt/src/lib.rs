@@ -58,8 +58,30 @@ pub mod net;
 /// step went to page faults. A cdylib has its own Rust global allocator, so this stays inside
 /// the plugin (the ABI copies everything that crosses it and each side frees its own memory).
 /// `local_dynamic_tls`: mimalloc's thread-locals must work in a `dlopen`ed library.
+///
+/// [`tune_allocator`] (called by [`build`]) also turns off mimalloc's purging of freed memory
+/// back to the OS, which otherwise still refaults most large temporaries: the heap keeps its peak
+/// size. The host can override it with the environment variable `MIMALLOC_PURGE_DELAY`.
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+/// `mi_option_purge_delay` in mimalloc v3's option enum (the crate exports no constant for it).
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// Sets the plugin allocator's purge delay to -1 (never purge) unless the environment set it.
+/// Idempotent and cheap; only affects this plugin's private mimalloc instance.
+pub fn tune_allocator() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // SAFETY: plain option getters/setters of the statically linked mimalloc. 1000 ms is
+        // v3's default for this option: a guard against a renumbered enum in another version.
+        unsafe {
+            if libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY) == 1000 {
+                libmimalloc_sys::mi_option_set_default(MI_OPTION_PURGE_DELAY, -1);
+            }
+        }
+    });
+}
 
 pub use config::{Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, PolicyLoss};
 
@@ -311,6 +333,7 @@ impl Net for Pcdt {
 
 /// Builds the model (also usable from Rust, e.g. tests and `augur model info`).
 pub fn build(config: &Value) -> Result<CandleModel<Pcdt>> {
+    tune_allocator();
     let c = PcdtConfig::from_json(MODEL_ID, config)?;
     let device = augur_nn::device_from_name(&c.device)?;
     let seed = c.seed;
