@@ -1,6 +1,7 @@
 // Sawyer reach: PCDT vs DT_G vs DT_R (paper §V, "Sawyer"): success rate and final distance.
 //
-//   augur run scripts/sawyer_quick.rhai          quick CPU settings (about 5 minutes on 2 cores, debug build)
+//   augur run scripts/sawyer_quick.rhai          quick CPU settings (about 1.5 minutes in a release build,
+//                                                5-10 minutes in a debug build, on 2 cores)
 //
 // Set `full = true` below for the paper's settings (hidden 256, batch 1024, 80 epochs per
 // stage, lr 1e-4; many hours on a CPU). k = 3 and L = 8 are the paper's Sawyer horizons; PCDT
@@ -8,17 +9,19 @@
 // apart from k (the same 3-step context as PCDT, so the comparison is about conditioning).
 
 let full = false;
+// tests/script_experiments.rs defines AUGUR_SMOKE to make every run a few steps long.
+let smoke = is_def_var("AUGUR_SMOKE");
 
 let ds = dataset("sawyer-reach-v0");
 let e = env("sawyer-reach-v0");
 print(`${ds}`);
 
-let hidden = if full { 256 } else { 32 };
-let batch = if full { 1024 } else { 64 };
+let hidden = if full { 256 } else if smoke { 16 } else { 32 };
+let batch = if full { 1024 } else if smoke { 8 } else { 64 };
 let lr = if full { 1e-4 } else { 1e-3 };
-let steps = if full { 0 } else { 400 };              // per phase; full: 80 epochs
-let episodes = if full { 100 } else { 50 };
-let seeds = if full { 5 } else { 3 };
+let steps = if full { 0 } else if smoke { 2 } else { 400 };   // per phase; full: 80 epochs
+let episodes = if full { 100 } else if smoke { 2 } else { 50 };
+let seeds = if full { 5 } else if smoke { 1 } else { 3 };
 
 let methods = [
     #{ name: "PCDT", id: "pcdt", cfg: #{ k: 3, L: 8, hidden: hidden, encoder_layers: 2, decoder_layers: 1, ae_heads: 2,

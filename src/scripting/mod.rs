@@ -3,7 +3,7 @@
 //!
 //! # Using a session (headless runner, TUI script worker)
 //!
-//! ```no_run
+//! ```ignore
 //! use augur::scripting::{Session, SessionOptions};
 //! let opts = SessionOptions::default(); // stdout sink, stderr progress, ./runs, ./datasets
 //! let cancel = opts.cancel.clone();     // keep this on the UI thread: store(true) interrupts

@@ -1,7 +1,7 @@
 //! Multi-head self-attention with additive masks.
 
 use crate::layers::{Ctx, Dropout, linear, linear_params};
-use candle_core::{D, DType, Device, Module, Result, Tensor};
+use candle_core::{D, DType, Device, Result, Tensor};
 use candle_nn::{Linear, VarBuilder};
 
 /// The value added to attention scores at masked positions. Finite, so a fully masked row
@@ -60,9 +60,9 @@ impl MultiHeadAttention {
         let (b, t, h) = x.dims3()?;
         let hd = h / self.heads;
         let split = |y: Tensor| -> Result<Tensor> { y.reshape((b, t, self.heads, hd))?.transpose(1, 2)?.contiguous() };
-        let q = split(self.q.forward(x)?)?;
-        let k = split(self.k.forward(x)?)?;
-        let v = split(self.v.forward(x)?)?;
+        let q = split(crate::fused::linear(&self.q, x)?)?;
+        let k = split(crate::fused::linear(&self.k, x)?)?;
+        let v = split(crate::fused::linear(&self.v, x)?)?;
         let scale = 1.0 / (hd as f64).sqrt();
         let p = if crate::fused::usable(&q) {
             // Scale, mask and softmax in one pass (and one pass back); `k.t()` is read in place.
@@ -76,6 +76,6 @@ impl MultiHeadAttention {
         };
         let p = self.attn_drop.forward(&p, ctx)?;
         let y = p.matmul(&v)?.transpose(1, 2)?.contiguous()?.reshape((b, t, h))?;
-        self.out.forward(&y)
+        crate::fused::linear(&self.out, &y)
     }
 }

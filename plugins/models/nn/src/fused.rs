@@ -369,6 +369,102 @@ pub(crate) fn scaled_masked_softmax(scores: &Tensor, mask: Option<&Tensor>, scal
     }
 }
 
+// ---------------------------------------------------------------------------------------------
+// Linear layers: `x Wᵀ + b` with a fused bias add. candle's broadcast-add backward reduces the
+// bias gradient over all rows serially (and strided); here it is one parallel pass.
+
+struct BiasAdd;
+
+impl CustomOp2 for BiasAdd {
+    fn name(&self) -> &'static str {
+        "augur-bias-add"
+    }
+
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (y, b) = (slice(s1, l1, "bias add")?, slice(s2, l2, "bias add")?);
+        let n = b.len();
+        if n == 0 || y.len() % n != 0 {
+            candle_core::bail!("fused bias add: {} elements are not rows of {n}", y.len());
+        }
+        let mut out = vec![0f32; y.len()];
+        let o = Out(out.as_mut_ptr());
+        par_rows(y.len() / n, n, |r| {
+            let dst = unsafe { o.slice(r.start * n..r.end * n) };
+            for (src, dst) in y[r.start * n..r.end * n].chunks_exact(n).zip(dst.chunks_exact_mut(n)) {
+                for j in 0..n {
+                    dst[j] = src[j] + b[j];
+                }
+            }
+        });
+        Ok((CpuStorage::F32(out), l1.shape().clone()))
+    }
+
+    fn bwd(&self, _y: &Tensor, b: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {
+        let g = grad.contiguous()?;
+        let db = g.apply_op1_no_bwd(&ColumnSum { n: b.elem_count() })?.reshape(b.shape())?;
+        Ok((Some(g), Some(db)))
+    }
+}
+
+/// Rows per block of [`ColumnSum`] (a constant, so the summation order does not depend on the
+/// number of threads).
+const COL_BLOCK: usize = 64;
+
+/// Sums a contiguous `[rows, n]` tensor over its rows: `[n]`.
+struct ColumnSum {
+    n: usize,
+}
+
+impl CustomOp1 for ColumnSum {
+    fn name(&self) -> &'static str {
+        "augur-column-sum"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let g = slice(s, l, "column sum")?;
+        let n = self.n;
+        let rows = g.len() / n.max(1);
+        let blocks = rows.div_ceil(COL_BLOCK);
+        let mut partial = vec![0f32; blocks * n];
+        let p = Out(partial.as_mut_ptr());
+        par_rows(blocks, COL_BLOCK * n, |br| {
+            for blk in br {
+                let acc = unsafe { p.slice(blk * n..(blk + 1) * n) };
+                let r = blk * COL_BLOCK..((blk + 1) * COL_BLOCK).min(rows);
+                for row in g[r.start * n..r.end * n].chunks_exact(n) {
+                    for j in 0..n {
+                        acc[j] += row[j];
+                    }
+                }
+            }
+        });
+        let mut out = vec![0f32; n];
+        for blk in partial.chunks_exact(n) {
+            for j in 0..n {
+                out[j] += blk[j];
+            }
+        }
+        Ok((CpuStorage::F32(out), Shape::from(n)))
+    }
+}
+
+/// `x Wᵀ + b` for a [`candle_nn::Linear`], as its `forward` computes it, but with the fused bias
+/// add for contiguous f32 inputs on the CPU (anything else goes through `forward` itself).
+pub(crate) fn linear(l: &candle_nn::Linear, x: &Tensor) -> Result<Tensor> {
+    use candle_core::Module;
+    let w = l.weight();
+    match l.bias() {
+        Some(b) if usable(x) && usable(w) && usable(b) && x.is_contiguous() && x.rank() >= 2 => {
+            let (out, inp) = w.dims2()?;
+            let mut shape = x.dims().to_vec();
+            let rows = x.elem_count() / shape.last().copied().unwrap_or(1).max(1);
+            *shape.last_mut().unwrap() = out;
+            x.reshape((rows, inp))?.matmul(&w.t()?)?.apply_op2(b, BiasAdd)?.reshape(shape)
+        }
+        _ => l.forward(x),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -414,6 +510,26 @@ mod tests {
         let gf = (fused(&x) * &g).unwrap().sum_all().unwrap().backward().unwrap();
         let gc = (composed(&x) * &g).unwrap().sum_all().unwrap().backward().unwrap();
         for v in [&w, &b] {
+            close(gf.get(v.as_tensor()).unwrap(), gc.get(v.as_tensor()).unwrap(), 1e-4);
+        }
+    }
+
+    #[test]
+    fn linear_matches_candle_nn_with_gradients() {
+        use candle_core::Module;
+        let dev = Device::Cpu;
+        let w = Var::from_tensor(&Tensor::randn(0f32, 0.3, (24, 40), &dev).unwrap()).unwrap();
+        let b = Var::from_tensor(&Tensor::randn(0f32, 0.3, 24, &dev).unwrap()).unwrap();
+        let lin = candle_nn::Linear::new(w.as_tensor().clone(), Some(b.as_tensor().clone()));
+        // 3 × 700 rows: several column-sum blocks and (with ≥ 2 threads) the parallel path.
+        let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (3, 700, 40), &dev).unwrap()).unwrap();
+        let g = Tensor::randn(0f32, 1.0, (3, 700, 24), &dev).unwrap();
+        let (yf, yc) = (linear(&lin, x.as_tensor()).unwrap(), lin.forward(x.as_tensor()).unwrap());
+        assert_eq!(yf.dims(), yc.dims());
+        close(&yf, &yc, 0.0);
+        let gf = (yf * &g).unwrap().sum_all().unwrap().backward().unwrap();
+        let gc = (yc * &g).unwrap().sum_all().unwrap().backward().unwrap();
+        for v in [&x, &w, &b] {
             close(gf.get(v.as_tensor()).unwrap(), gc.get(v.as_tensor()).unwrap(), 1e-4);
         }
     }

@@ -103,9 +103,9 @@ impl Block {
     }
 
     fn mlp(&self, x: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
-        let h = self.fc1.forward(x)?;
+        let h = crate::fused::linear(&self.fc1, x)?;
         let h = if crate::fused::usable(&h) { crate::fused::gelu_erf(&h)? } else { h.gelu_erf()? };
-        let y = self.fc2.forward(&h)?;
+        let y = crate::fused::linear(&self.fc2, &h)?;
         self.drop.forward(&y, ctx)
     }
 

@@ -13,7 +13,8 @@
 //!   --no-action-tokens (z_t, s_t) tokens, the layout torch_pcdt.py uses without --action-tokens
 //!   --phase ae|policy|act|all   what to time (all)
 //!
-//! Prints one JSON line in the same shape as ../shared/bench/torch_pcdt.py, so the two can be
+//! Prints one JSON line (plus `ae_cpu_ms` / `policy_cpu_ms`: median CPU time per step over all
+//! threads, steadier than wall time on a loaded machine) in the same shape as ../shared/bench/torch_pcdt.py, so the two can be
 //! compared directly (run torch_pcdt.py with `--threads` equal to this bench's `--threads`, and
 //! with `--action-tokens` unless `--no-action-tokens` is given here).
 //!
@@ -101,20 +102,36 @@ fn median(mut v: Vec<f64>) -> f64 {
     if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
-/// Seconds per call: `warmup` untimed calls, then the median of `steps` timed calls.
-fn time_it(warmup: usize, steps: usize, mut f: impl FnMut()) -> (f64, f64, f64) {
+/// CPU time of the whole process so far (all threads, user + system), in seconds, from each
+/// thread's `/proc/self/task/*/schedstat` (ns); `None` where that is unavailable (non-Linux).
+/// On a loaded machine this is a steadier measure of the work done than wall time.
+fn cpu_seconds() -> Option<f64> {
+    let mut ns = 0u64;
+    for task in std::fs::read_dir("/proc/self/task").ok()? {
+        let stat = std::fs::read_to_string(task.ok()?.path().join("schedstat")).ok()?;
+        ns += stat.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(ns as f64 * 1e-9)
+}
+
+/// Seconds per call: `warmup` untimed calls, then the median of `steps` timed calls; also the
+/// median CPU seconds per call (all threads), where available.
+fn time_it(warmup: usize, steps: usize, mut f: impl FnMut()) -> (f64, f64, f64, Option<f64>) {
     for _ in 0..warmup {
         f();
     }
-    let times: Vec<f64> = (0..steps)
+    let (times, cpu): (Vec<f64>, Vec<Option<f64>>) = (0..steps)
         .map(|_| {
+            let c = cpu_seconds();
             let t = Instant::now();
             f();
-            t.elapsed().as_secs_f64()
+            let wall = t.elapsed().as_secs_f64();
+            (wall, c.zip(cpu_seconds()).map(|(a, b)| b - a))
         })
-        .collect();
+        .unzip();
     let (lo, hi) = times.iter().fold((f64::MAX, 0f64), |(lo, hi), &t| (lo.min(t), hi.max(t)));
-    (median(times), lo, hi)
+    let cpu: Option<Vec<f64>> = cpu.into_iter().collect();
+    (median(times), lo, hi, cpu.map(median))
 }
 
 fn main() {
@@ -144,18 +161,20 @@ fn main() {
         "action_tokens": a.action_tokens, "steps": a.steps,
     });
     if want("ae") {
-        let (t, lo, hi) = time_it(a.warmup, a.steps, || {
+        let (t, lo, hi, cpu) = time_it(a.warmup, a.steps, || {
             model.train_step(augur_model_pcdt::PHASE_AUTOENCODER, &batch).expect("autoencoder step");
         });
         out["ae_samples_per_s"] = json!(b / t);
         out["ae_step_ms"] = json!({"median": t * 1e3, "min": lo * 1e3, "max": hi * 1e3});
+        out["ae_cpu_ms"] = json!(cpu.map(|c| c * 1e3));
     }
     if want("policy") {
-        let (t, lo, hi) = time_it(a.warmup, a.steps, || {
+        let (t, lo, hi, cpu) = time_it(a.warmup, a.steps, || {
             model.train_step(augur_model_pcdt::PHASE_POLICY, &batch).expect("policy step");
         });
         out["policy_samples_per_s"] = json!(b / t);
         out["policy_step_ms"] = json!({"median": t * 1e3, "min": lo * 1e3, "max": hi * 1e3});
+        out["policy_cpu_ms"] = json!(cpu.map(|c| c * 1e3));
     }
     if want("act") {
         // One context (B = 1): the last window of the batch, all history valid and kept.
@@ -167,7 +186,7 @@ fn main() {
         }
         let ctx = as_batch(&one);
         let mut action = vec![0f32; ACT];
-        let (t, lo, hi) = time_it(5, a.act_steps, || model.act(&ctx, &mut action).expect("act"));
+        let (t, lo, hi, _) = time_it(5, a.act_steps, || model.act(&ctx, &mut action).expect("act"));
         out["act_latency_ms"] = json!(t * 1e3);
         out["act_latency_ms_range"] = json!([lo * 1e3, hi * 1e3]);
     }

@@ -62,15 +62,18 @@ pub mod net;
 /// [`tune_allocator`] (called by [`build`]) also turns off mimalloc's purging of freed memory
 /// back to the OS, which otherwise still refaults most large temporaries: the heap keeps its peak
 /// size. The host can override it with the environment variable `MIMALLOC_PURGE_DELAY`.
+#[cfg(feature = "mimalloc")]
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 /// `mi_option_purge_delay` in mimalloc v3's option enum (the crate exports no constant for it).
+#[cfg(feature = "mimalloc")]
 const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 
 /// Sets the plugin allocator's purge delay to -1 (never purge) unless the environment set it.
 /// Idempotent and cheap; only affects this plugin's private mimalloc instance.
-pub fn tune_allocator() {
+#[cfg(feature = "mimalloc")]
+fn tune_allocator() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // SAFETY: plain option getters/setters of the statically linked mimalloc. 1000 ms is
@@ -82,6 +85,9 @@ pub fn tune_allocator() {
         }
     });
 }
+
+#[cfg(not(feature = "mimalloc"))]
+fn tune_allocator() {}
 
 pub use config::{Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, PolicyLoss};
 

@@ -118,7 +118,8 @@ impl Decoder {
         let m = self.pe_target.broadcast_add(&self.mask_token)?.unsqueeze(0)?.broadcast_as((b, self.targets, h))?.contiguous()?;
         let x = Tensor::cat(&[&codes, &m], 1)?;
         let y = self.tf.forward(&x, None, ctx)?;
-        self.head.forward(&y.narrow(1, k, self.targets)?)
+        // Contiguous first: candle runs a strided input through a per-sample batched matmul.
+        self.head.forward(&y.narrow(1, k, self.targets)?.contiguous()?)
     }
 }
 
@@ -193,7 +194,7 @@ impl Policy {
         let mask = causal_mask(t, states.device())?.broadcast_add(&key_padding_mask(&keep)?)?;
         let y = self.tf.forward(&x, Some(&mask), ctx)?;
         let s_out = y.reshape((b, k, self.n, ph))?.narrow(2, 1, 1)?.squeeze(2)?;
-        self.head.forward(&s_out)?.tanh()
+        self.head.forward(&s_out.contiguous()?)?.tanh()
     }
 }
 

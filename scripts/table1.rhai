@@ -1,0 +1,220 @@
+// Table I (paper §V-B): average D4RL normalised scores of PCDT and the baselines DT_R, DT_G, WT,
+// GCBC and BC on six AntMaze and two FrankaKitchen datasets, printed beside the paper's numbers.
+//
+//   augur run scripts/table1.rhai
+//
+// Quick mode (`full = false`, the default): the shipped small datasets
+// (datasets/antmaze-umaze-v2-small.hdf5, datasets/kitchen-mixed-v0-small.hdf5), tiny models and a
+// few hundred updates per model, 1 training seed, 3 evaluation seeds: a smoke test of the whole
+// pipeline on a CPU (see scripts/README.md for the time), not a reproduction of the numbers.
+//
+// Full mode (`full = true`): the paper's settings (pcdt.md §4 and §7): hidden 256, batch 1024,
+// 80 epochs per stage, lr 1e-4, k / L = 10 / 100 (AntMaze) and 5 / 40 (Kitchen), per-dataset
+// policy layers and dropout, 100 (AntMaze) / 50 (Kitchen) evaluation episodes per training seed,
+// mean ± std over 5 training seeds. The baselines take their own papers' settings (pcdt.md §8).
+// Point `data` below at your D4RL files (`augur collect` writes D4RL-sized stand-ins, see
+// datasets/README.md). Expect days of CPU time; a GPU build of the model plugins helps.
+
+let full = false;
+// The test suite (tests/script_experiments.rs) defines AUGUR_SMOKE before running a script to
+// make every run a few steps long; its presence is the flag.
+let smoke = is_def_var("AUGUR_SMOKE");
+
+// Full mode: dataset id -> D4RL file. Edit these paths.
+let data = #{
+    "antmaze-umaze-v2": "d4rl/antmaze-umaze-v2.hdf5",
+    "antmaze-umaze-diverse-v2": "d4rl/antmaze-umaze-diverse-v2.hdf5",
+    "antmaze-medium-play-v2": "d4rl/antmaze-medium-play-v2.hdf5",
+    "antmaze-medium-diverse-v2": "d4rl/antmaze-medium-diverse-v2.hdf5",
+    "antmaze-large-play-v2": "d4rl/antmaze-large-play-v2.hdf5",
+    "antmaze-large-diverse-v2": "d4rl/antmaze-large-diverse-v2.hdf5",
+    "kitchen-partial-v0": "d4rl/kitchen-partial-v0.hdf5",
+    "kitchen-mixed-v0": "d4rl/kitchen-mixed-v0.hdf5",
+};
+// Quick mode: the shipped small datasets (found by name in datasets/).
+let quick_data = #{
+    "antmaze-umaze-v2": "antmaze-umaze-v2-small",
+    "kitchen-mixed-v0": "kitchen-mixed-v0-small",
+};
+
+// The paper's Table I (pcdt.md §5.1), for reference.
+let paper = #{
+    "antmaze-umaze-v2":          #{ "dt-return": "53.6±7.3", "dt-goal": "61.2±5.8", wt: "64.9±6.1", gcbc: "65.6±9.9",  bc: "54.6", pcdt: "70.8±3.9" },
+    "antmaze-umaze-diverse-v2":  #{ "dt-return": "42.2±5.4", "dt-goal": "66.0±5.3", wt: "71.5±7.6", gcbc: "60.9±11.2", bc: "45.6", pcdt: "71.5±3.0" },
+    "antmaze-medium-play-v2":    #{ "dt-return": "0.0±0.0",  "dt-goal": "56.0±9.4", wt: "62.8±5.8", gcbc: "71.9±16.2", bc: "0.0",  pcdt: "75.2±5.7" },
+    "antmaze-medium-diverse-v2": #{ "dt-return": "0.0±0.0",  "dt-goal": "59.5±7.6", wt: "66.7±3.9", gcbc: "67.3±10.1", bc: "0.0",  pcdt: "83.2±4.8" },
+    "antmaze-large-play-v2":     #{ "dt-return": "0.0±0.0",  "dt-goal": "22.0±7.5", wt: "72.5±2.8", gcbc: "23.1±15.6", bc: "0.0",  pcdt: "74.8±6.2" },
+    "antmaze-large-diverse-v2":  #{ "dt-return": "0.0±0.0",  "dt-goal": "21.0±6.6", wt: "72.0±3.4", gcbc: "20.2±9.1",  bc: "0.0",  pcdt: "73.6±5.7" },
+    "kitchen-partial-v0":        #{ "dt-return": "31.4±19.5", "dt-goal": "65.2±1.9", wt: "63.8±3.5", gcbc: "38.5±11.8", bc: "38.0", pcdt: "74.5±5.0" },
+    "kitchen-mixed-v0":          #{ "dt-return": "25.8±5.0", "dt-goal": "55.4±3.8", wt: "70.9±2.1", gcbc: "46.7±20.1", bc: "51.5", pcdt: "75.6±4.7" },
+    "antmaze average":           #{ "dt-return": "16.0", "dt-goal": "47.6", wt: "68.4", gcbc: "51.5", bc: "16.7", pcdt: "74.9" },
+    "kitchen average":           #{ "dt-return": "28.6", "dt-goal": "60.3", wt: "67.4", gcbc: "42.6", bc: "44.8", pcdt: "75.1" },
+    "overall average":           #{ "dt-return": "19.1", "dt-goal": "50.8", wt: "68.1", gcbc: "49.3", bc: "23.7", pcdt: "74.9" },
+};
+
+let methods = [
+    #{ id: "pcdt", name: "PCDT" },
+    #{ id: "dt-return", name: "DT_R" },
+    #{ id: "dt-goal", name: "DT_G" },
+    #{ id: "wt", name: "WT" },
+    #{ id: "gcbc", name: "GCBC" },
+    #{ id: "bc", name: "BC" },
+];
+
+// ---------------------------------------------------------------------------------------------
+// Settings per method and dataset. `size` is "full", "quick" or "smoke".
+
+// Policy layers / dropout per dataset (pcdt.md §7).
+fn pcdt_policy(ds_id) {
+    if ds_id.starts_with("kitchen") { [5, 0.05] } else if ds_id == "antmaze-medium-diverse-v2" { [3, 0.1] } else { [4, 0.1] }
+}
+
+// #{ cfg: model config, phases: [[phase ("" = all), train options]], target_return } for one method.
+fn plan(id, ds_id, size) {
+    let ant = ds_id.starts_with("antmaze");
+    let full = size == "full";
+    let smoke = size == "smoke";
+    // Quick / smoke: updates per phase, batch, lr.
+    let steps = if smoke { 2 } else { 300 };
+    let batch = if smoke { 8 } else { 64 };
+    let qlr = 1e-3;
+    let p = pcdt_policy(ds_id);
+    switch id {
+        "pcdt" => {
+            let cfg = if full {
+                #{ k: if ant { 10 } else { 5 }, L: if ant { 100 } else { 40 }, hidden: 256, encoder_layers: 2, decoder_layers: 1, ae_heads: 4,
+                   policy_layers: p[0], policy_dropout: p[1] }
+            } else {
+                #{ k: if ant { 10 } else { 5 }, L: if smoke { 8 } else if ant { 100 } else { 40 }, hidden: if smoke { 16 } else { 32 },
+                   encoder_layers: 1, decoder_layers: 1, ae_heads: 2, policy_layers: if smoke { 1 } else { 2 }, policy_dropout: p[1] }
+            };
+            let t = if full { #{ epochs: 80, batch: 1024, lr: 1e-4 } } else { #{ steps: steps, batch: batch, lr: qlr } };
+            #{ cfg: cfg, phases: [["", t]] }
+        }
+        "dt-return" | "dt-goal" => {
+            // kzl/decision-transformer gym settings: K 20, hidden 128, 3 layers, 1 head,
+            // batch 64, lr 1e-4, 10k warmup, 10 iterations x 10k steps.
+            let cfg = if full { #{ k: 20, hidden: 128, layers: 3, heads: 1, dropout: 0.1, warmup_steps: 10000 } }
+                      else { #{ k: 10, hidden: if smoke { 16 } else { 32 }, layers: if smoke { 1 } else { 2 }, heads: 1, dropout: 0.1, warmup_steps: if smoke { 1 } else { 50 } } };
+            let t = if full { #{ steps: 100000, batch: 64, lr: 1e-4 } } else { #{ steps: 2 * steps, batch: batch, lr: qlr } };
+            let r = #{ cfg: cfg, phases: [["", t]] };
+            if id == "dt-return" { r.target_return = if ant { 1.0 } else { 4.0 }; }
+            r
+        }
+        "wt" => {
+            // The released WT code: waypoint net 40k steps, policy 30k steps, batch 1024, lr 1e-3
+            // (the plugin's defaults); the goal space is xy on AntMaze, the full goal on Kitchen.
+            let cfg = if full { #{} }
+                      else { #{ hidden: if smoke { 16 } else { 32 }, heads: 2, layers: 1, waypoint_hidden: if smoke { [16] } else { [128, 128] },
+                                head_hidden: if smoke { 16 } else { 64 }, head_mlp: if smoke { [16] } else { [128] } } };
+            let w = if full { #{ steps: 40000, batch: 1024 } } else { #{ steps: steps, batch: batch } };
+            let pol = if full { #{ steps: 30000, batch: 1024 } } else { #{ steps: steps, batch: batch } };
+            if ant { w.goal_dims = [0, 1]; pol.goal_dims = [0, 1]; }
+            #{ cfg: cfg, phases: [["waypoint", w], ["policy", pol]] }
+        }
+        "gcbc" | "bc" => {
+            // RvS-G: AntMaze batch 16384, 20k steps, dropout 0; Kitchen batch 256, 50 epochs, dropout 0.1.
+            let cfg = if full { #{ hidden: [1024, 1024], dropout: if ant { 0.0 } else { 0.1 } } }
+                      else { #{ hidden: if smoke { [16] } else { [128, 128] }, dropout: if ant { 0.0 } else { 0.1 } } };
+            let t = if full { if ant { #{ steps: 20000, batch: 16384, lr: 1e-3 } } else { #{ epochs: 50, batch: 256, lr: 1e-3 } } }
+                    else { #{ steps: 2 * steps, batch: if smoke { 8 } else { 256 }, lr: qlr } };
+            if ant && id == "gcbc" { t.goal_dims = [0, 1]; }
+            #{ cfg: cfg, phases: [["", t]] }
+        }
+        _ => { throw `no plan for model '${id}'`; }
+    }
+}
+
+fn mean_std(xs) {
+    let n = xs.len();
+    if n == 0 { return [0.0, 0.0]; }
+    let m = 0.0;
+    for x in xs { m += x; }
+    m /= n.to_float();
+    let v = 0.0;
+    for x in xs { v += (x - m) * (x - m); }
+    [m, if n > 1 { (v / n.to_float()).sqrt() } else { 0.0 }]
+}
+
+// ---------------------------------------------------------------------------------------------
+
+let size = if smoke { "smoke" } else if full { "full" } else { "quick" };
+let sources = if full { data } else { quick_data };
+let datasets = sources.keys();
+datasets.sort();
+let train_seeds = if full { [0, 1, 2, 3, 4] } else { [0] };
+
+let available = [];
+for m in methods {
+    if has_model(m.id) { available.push(m); } else { print(`skipping ${m.name}: no '${m.id}' model plugin is installed`); }
+}
+let ids = available.map(|m| m.id);
+
+// One cell of the table: train one model per training seed, evaluate each. Each dataset is
+// loaded once, then the methods are swept over it.
+let rows = [];
+for ds_id in datasets {
+  let ant = ds_id.starts_with("antmaze");
+  let ds = dataset(sources[ds_id], #{ env: ds_id });
+  let e = if smoke { env(ds_id, #{ max_steps: 5 }) } else { env(ds_id) };
+  rows += sweep(#{ dataset: [ds_id], method: ids }, |p| {
+    let episodes = if smoke { 1 } else if full { if ant { 100 } else { 50 } } else { if ant { 10 } else { 5 } };
+    let pl = plan(p.method, ds_id, size);
+    let scores = [];
+    let last = ();
+    for seed in train_seeds {
+        let net = model(p.method, pl.cfg);
+        for ph in pl.phases {
+            let t = ph[1];
+            t.seed = seed;
+            t.name = `table1-${ds_id}-${p.method}-s${seed}`;
+            if ph[0] != "" { t.phase = ph[0]; }
+            train(net, ds, t);
+        }
+        let eo = #{ episodes: episodes, seeds: if full { [seed] } else if smoke { 1 } else { 3 }, name: `table1-eval-${ds_id}-${p.method}-s${seed}` };
+        if "target_return" in pl { eo.target_return = pl.target_return; }
+        last = evaluate(net, e, eo);
+        scores.push(last.mean);
+    }
+    // Full: spread over training seeds; quick (one training seed): over evaluation seeds.
+    let ms = if scores.len() > 1 { mean_std(scores) } else { [last.mean, last.std] };
+    #{ score: ms[0], std: ms[1], paper: paper[ds_id][p.method] }
+  });
+}
+
+// Long format: one row per (dataset, method).
+for i in 0..rows.len() { rows[i].ours = `${fmt(rows[i].score, 1)}±${fmt(rows[i].std, 1)}`; }
+print("");
+print(table(rows, ["dataset", "method", "ours", "paper"]));
+
+// Table I layout: datasets down, methods across, "ours (paper)" per cell, with averages.
+let pivot = [];
+let families = [["antmaze", "antmaze average"], ["kitchen", "kitchen average"]];
+let all_means = #{};
+for fam in families {
+    let fam_rows = datasets.filter(|d| d.starts_with(fam[0]));
+    if fam_rows.is_empty() { continue; }
+    let sums = #{};
+    for d in fam_rows {
+        let row = #{ dataset: d };
+        for m in available {
+            let r = rows.filter(|x| x.dataset == d && x.method == m.id)[0];
+            row[m.name] = `${fmt(r.score, 1)}±${fmt(r.std, 1)} (${r.paper})`;
+            sums[m.id] = (if m.id in sums { sums[m.id] } else { [] }) + [r.score];
+            all_means[m.id] = (if m.id in all_means { all_means[m.id] } else { [] }) + [r.score];
+        }
+        pivot.push(row);
+    }
+    let avg = #{ dataset: fam[1] };
+    for m in available { avg[m.name] = `${fmt(mean_std(sums[m.id])[0], 1)} (${paper[fam[1]][m.id]})`; }
+    pivot.push(avg);
+}
+let overall = #{ dataset: "overall average" };
+for m in available { overall[m.name] = `${fmt(mean_std(all_means[m.id])[0], 1)} (${paper["overall average"][m.id]})`; }
+pivot.push(overall);
+
+let note = if full { "mean ± std over 5 training seeds" } else { "quick mode: small shipped datasets, tiny models, mean ± std over evaluation seeds" };
+print("");
+print(`Table I: D4RL normalised score, ours (paper); ${note}`);
+print("(the paper's averages are over all 6 AntMaze / 2 Kitchen datasets; ours over the datasets run)");
+print(table(pivot, ["dataset"] + available.map(|m| m.name)));
