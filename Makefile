@@ -36,7 +36,7 @@ test: build tmux
 	$(CARGO) test --workspace
 
 bench: build-release
-	$(CARGO) bench --bench abi_overhead
+	$(CARGO) bench --bench abi_overhead --bench env_throughput
 
 clean:
 	$(CARGO) clean
