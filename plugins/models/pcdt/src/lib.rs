@@ -66,7 +66,7 @@ pub mod net;
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-/// `mi_option_purge_delay` in mimalloc v3's option enum (the crate exports no constant for it).
+/// `mi_option_purge_delay` in mimalloc v2's option enum (the crate exports no constant for it).
 #[cfg(feature = "mimalloc")]
 const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 
@@ -76,10 +76,10 @@ const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 fn tune_allocator() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
-        // SAFETY: plain option getters/setters of the statically linked mimalloc. 1000 ms is
-        // v3's default for this option: a guard against a renumbered enum in another version.
+        // SAFETY: plain option getters/setters of the statically linked mimalloc. 10 ms is
+        // v2's default for this option: a guard against a renumbered enum in another version.
         unsafe {
-            if libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY) == 1000 {
+            if libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY) == 10 {
                 libmimalloc_sys::mi_option_set_default(MI_OPTION_PURGE_DELAY, -1);
             }
         }
