@@ -55,6 +55,12 @@ fn a_trained_policy_reaches_goals_and_evaluation_is_deterministic() {
     assert!(report.episodes.iter().enumerate().all(|(i, e)| e.episode == i && e.seed == 100 + i as u64 && e.length <= 100));
     assert!(report.success_rate >= 0.8, "success rate {}: {:?}", report.success_rate, report.episodes);
     assert!((report.mean_score - 100.0 * report.success_rate).abs() < 1e-9);
+    // Paths and distances are recorded per episode (the point mass's position is obs[0..2]).
+    for e in &report.episodes {
+        assert_eq!(e.path.len(), e.length as usize + 1);
+        let (last, min) = (e.final_distance.unwrap(), e.min_distance.unwrap());
+        assert!(min <= last && (!e.success || min <= 0.1 + 1e-6), "{e:?}");
+    }
 
     // Same seeds, different parallelism: the same episodes.
     let mut fewer: Vec<EnvInstance> = (0..3).map(|_| EnvInstance::create(factory, &json!({})).unwrap()).collect();

@@ -6,6 +6,7 @@ use crate::plugin_host::{CallError, EnvInstance, ModelInstance, StepOutcome};
 use augur_plugin::spec::EnvSpec;
 use serde::Serialize;
 use serde_json::Value;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// How the model's goal vector is built from the env's goal.
 #[derive(Clone, Debug, PartialEq)]
@@ -62,6 +63,13 @@ pub struct EpisodeResult {
     pub length: u32,
     /// The D4RL-style normalised score of this episode (× 100).
     pub score: f64,
+    /// ‖position − goal‖ at the end (null when the env goal is not a position).
+    pub final_distance: Option<f64>,
+    pub min_distance: Option<f64>,
+    /// The env's goal for the episode.
+    pub goal: Vec<f32>,
+    /// Positions (the spec's `position_indices`) from the first observation to the last.
+    pub path: Vec<Vec<f32>>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -93,7 +101,7 @@ pub fn episode_score(spec: &EnvSpec, episode_return: f64, success: bool) -> f64 
     }
 }
 
-fn mean_std(xs: &[f64]) -> (f64, f64) {
+pub fn mean_std(xs: &[f64]) -> (f64, f64) {
     if xs.is_empty() {
         return (0.0, 0.0);
     }
@@ -102,7 +110,16 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
     (m, v.sqrt())
 }
 
-#[derive(Clone, Copy, Default)]
+/// Distance from the agent's position (`position_indices`) to a goal of the same size.
+fn distance(spec: &EnvSpec, obs: &[f32], goal: &[f32]) -> Option<f64> {
+    let ix = &spec.position_indices;
+    if ix.is_empty() || goal.len() != ix.len() {
+        return None;
+    }
+    Some(ix.iter().zip(goal).map(|(&i, &g)| ((obs[i] - g) as f64).powi(2)).sum::<f64>().sqrt())
+}
+
+#[derive(Clone, Default)]
 struct Running {
     episode: usize,
     seed: u64,
@@ -110,6 +127,10 @@ struct Running {
     length: u32,
     success: bool,
     active: bool,
+    goal: Vec<f32>,
+    path: Vec<Vec<f32>>,
+    min_d: Option<f64>,
+    last_d: Option<f64>,
 }
 
 /// Runs `opts.episodes` episodes of `model` in `envs` (all of one factory), `envs.len()` at a
@@ -118,7 +139,18 @@ pub fn evaluate(
     model: &mut ModelInstance,
     envs: &mut [EnvInstance],
     opts: &EvalOptions,
+    progress: impl FnMut(usize, usize) -> bool,
+) -> Result<EvalReport, String> {
+    evaluate_cancellable(model, envs, opts, progress, &AtomicBool::new(false))
+}
+
+/// As [`evaluate`], also stopping between steps once `cancel` is set (Ctrl-C, the TUI).
+pub fn evaluate_cancellable(
+    model: &mut ModelInstance,
+    envs: &mut [EnvInstance],
+    opts: &EvalOptions,
     mut progress: impl FnMut(usize, usize) -> bool,
+    cancel: &AtomicBool,
 ) -> Result<EvalReport, String> {
     let n = envs.len();
     if n == 0 {
@@ -137,6 +169,7 @@ pub fn evaluate(
     let mut results = Vec::with_capacity(opts.episodes);
     let mut next_episode = 0usize;
     let call = |e: CallError| e.to_string();
+    let position = |obs: &[f32]| -> Vec<f32> { spec.position_indices.iter().map(|&j| obs[j]).collect() };
 
     let start = |i: usize, env: &mut EnvInstance, ctx: &mut ContextBuffer, run: &mut Running, next: &mut usize| -> Result<(), String> {
         if *next >= opts.episodes {
@@ -145,12 +178,14 @@ pub fn evaluate(
         }
         let seed = opts.seed + *next as u64;
         let (obs, _) = env.reset(seed, &opts.reset_options).map_err(call)?;
-        let goal = opts.goal.project(&env.goal().map_err(call)?);
+        let env_goal = env.goal().map_err(call)?;
+        let goal = opts.goal.project(&env_goal);
         if goal.len() != goal_dim {
             return Err(format!("the goal has {} dims, the model wants {goal_dim} (pick a goal projection)", goal.len()));
         }
         ctx.reset(i, &obs, &goal, opts.target_return);
-        *run = Running { episode: *next, seed, active: true, ..Default::default() };
+        let d = distance(&spec, &obs, &env_goal);
+        *run = Running { episode: *next, seed, active: true, path: vec![position(&obs)], goal: env_goal, min_d: d, last_d: d, ..Default::default() };
         *next += 1;
         Ok(())
     };
@@ -161,6 +196,9 @@ pub fn evaluate(
     let mut obs = vec![0.0f32; n * od];
     let mut outcomes = vec![StepOutcome::default(); n];
     while run.iter().any(|r| r.active) {
+        if cancel.load(Ordering::Relaxed) {
+            return Err(format!("evaluation cancelled after {} of {} episodes", results.len(), opts.episodes));
+        }
         let fields = ctx.fields(&desc.context)?;
         let actions = model.act(&fields, n).map_err(call)?;
         if run.iter().all(|r| r.active) {
@@ -175,11 +213,19 @@ pub fn evaluate(
                 continue;
             }
             let s = outcomes[i];
+            let o = &obs[i * od..(i + 1) * od];
             let r = &mut run[i];
             r.ret += s.reward;
             r.length += 1;
             r.success |= s.reward > 0.0 && spec.success.kind == "goal_distance";
-            ctx.record_step(i, &actions[i * ad..(i + 1) * ad], s.reward, &obs[i * od..(i + 1) * od]);
+            r.path.push(position(o));
+            let d = distance(&spec, o, &r.goal);
+            r.last_d = d;
+            r.min_d = match (r.min_d, d) {
+                (Some(a), Some(b)) => Some(a.min(b)),
+                (a, b) => a.or(b),
+            };
+            ctx.record_step(i, &actions[i * ad..(i + 1) * ad], s.reward, o);
             if s.terminated || s.truncated || r.length >= spec.max_steps {
                 let success = r.success || (spec.success.kind != "goal_distance" && s.terminated);
                 results.push(EpisodeResult {
@@ -189,6 +235,10 @@ pub fn evaluate(
                     episode_return: r.ret,
                     length: r.length,
                     score: episode_score(&spec, r.ret, success),
+                    final_distance: r.last_d,
+                    min_distance: r.min_d,
+                    goal: std::mem::take(&mut r.goal),
+                    path: std::mem::take(&mut r.path),
                 });
                 if !progress(results.len(), opts.episodes) {
                     return Err(format!("evaluation cancelled after {} of {} episodes", results.len(), opts.episodes));

@@ -5,4 +5,4 @@ pub mod context;
 pub mod evaluate;
 
 pub use context::ContextBuffer;
-pub use evaluate::{EvalOptions, EvalReport, EpisodeResult, GoalProjection, evaluate};
+pub use evaluate::{EpisodeResult, EvalOptions, EvalReport, GoalProjection, evaluate, evaluate_cancellable};
