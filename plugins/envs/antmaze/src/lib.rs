@@ -111,11 +111,7 @@ pub fn parse_config(id: &str, config: &Value) -> Result<Config> {
         Value::Object(map) => {
             for (key, value) in map {
                 match key.as_str() {
-                    "max_steps" => {
-                        max_steps = value.as_u64().filter(|&n| n >= 1 && n <= u32::MAX as u64).ok_or_else(|| {
-                            Error::invalid(format!("config 'max_steps' must be a positive integer, got {value}"))
-                        })? as u32;
-                    }
+                    "max_steps" => max_steps = augur_mujoco::config::max_steps(value)?,
                     "maze" => {
                         let m = match value {
                             Value::String(s) => Maze::from_text(s),
@@ -134,13 +130,11 @@ pub fn parse_config(id: &str, config: &Value) -> Result<Config> {
                         };
                         maze = Some(m.map_err(|e| e.prefixed("config 'maze'"))?);
                     }
-                    other => {
-                        return Err(Error::invalid(format!("unknown config key '{other}' (known: maze, max_steps)")));
-                    }
+                    other => return Err(augur_mujoco::config::unknown_key(other, &["maze", "max_steps"])),
                 }
             }
         }
-        other => return Err(Error::invalid(format!("config must be a JSON object, got {other}"))),
+        other => return Err(augur_mujoco::config::object(other).unwrap_err()),
     }
     let custom_maze = maze.is_some();
     let maze = match maze {

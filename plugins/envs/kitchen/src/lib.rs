@@ -398,14 +398,8 @@ fn parse_config(id: &str, config: &Value) -> Result<Config> {
         max_steps: MAX_STEPS,
         keyframe_reset: false,
     };
-    let map = match config {
-        Value::Null => return Ok(c),
-        Value::Object(m) => m,
-        other => {
-            return Err(Error::invalid(format!(
-                "config must be a JSON object, got {other}"
-            )));
-        }
+    let Some(map) = augur_mujoco::config::object(config)? else {
+        return Ok(c);
     };
     for (key, value) in map {
         match key.as_str() {
@@ -422,16 +416,7 @@ fn parse_config(id: &str, config: &Value) -> Result<Config> {
                 }
             }
             "tasks" => c.tasks = TaskSet::from_json(value, "config 'tasks'")?,
-            "max_steps" => {
-                c.max_steps = value
-                    .as_u64()
-                    .filter(|&n| n >= 1 && n <= u32::MAX as u64)
-                    .ok_or_else(|| {
-                        Error::invalid(format!(
-                            "config 'max_steps' must be a positive integer, got {value}"
-                        ))
-                    })? as u32
-            }
+            "max_steps" => c.max_steps = augur_mujoco::config::max_steps(value)?,
             "init_qpos" => {
                 c.keyframe_reset = match value.as_str() {
                     Some("d4rl") => false,
@@ -443,17 +428,12 @@ fn parse_config(id: &str, config: &Value) -> Result<Config> {
                     }
                 }
             }
-            "assets_dir" => {
-                if !value.is_string() {
-                    return Err(Error::invalid(format!(
-                        "config 'assets_dir' must be a string, got {value}"
-                    )));
-                }
-            }
+            "assets_dir" => augur_mujoco::config::assets_dir(value)?,
             other => {
-                return Err(Error::invalid(format!(
-                    "unknown config key '{other}' (known: obs_noise, tasks, max_steps, init_qpos, assets_dir)"
-                )));
+                return Err(augur_mujoco::config::unknown_key(
+                    other,
+                    &["obs_noise", "tasks", "max_steps", "init_qpos", "assets_dir"],
+                ));
             }
         }
     }

@@ -119,33 +119,10 @@ impl PointMassEnv {
     /// `max_steps` (a positive integer, default 200). Unknown keys are an error.
     pub fn new(config: &Value) -> Result<Self> {
         let mut max_steps = MAX_STEPS;
-        match config {
-            Value::Null => {}
-            Value::Object(map) => {
-                for (key, value) in map {
-                    match key.as_str() {
-                        "max_steps" => {
-                            max_steps = value
-                                .as_u64()
-                                .filter(|&n| n >= 1 && n <= u32::MAX as u64)
-                                .ok_or_else(|| {
-                                Error::invalid(format!(
-                                    "config 'max_steps' must be a positive integer, got {value}"
-                                ))
-                            })? as u32;
-                        }
-                        other => {
-                            return Err(Error::invalid(format!(
-                                "unknown config key '{other}' (known: max_steps)"
-                            )));
-                        }
-                    }
-                }
-            }
-            other => {
-                return Err(Error::invalid(format!(
-                    "config must be a JSON object, got {other}"
-                )));
+        for (key, value) in augur_mujoco::config::object(config)?.into_iter().flatten() {
+            match key.as_str() {
+                "max_steps" => max_steps = augur_mujoco::config::max_steps(value)?,
+                other => return Err(augur_mujoco::config::unknown_key(other, &["max_steps"])),
             }
         }
         let model = shared_model()?;

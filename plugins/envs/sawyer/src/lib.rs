@@ -149,40 +149,11 @@ const GOAL_DIM: usize = 3;
 /// (string, where the vendored assets live). Unknown keys are an error.
 fn parse_config(config: &Value) -> Result<u32> {
     let mut max_steps = MAX_STEPS;
-    match config {
-        Value::Null => {}
-        Value::Object(map) => {
-            for (key, value) in map {
-                match key.as_str() {
-                    "max_steps" => {
-                        max_steps = value
-                            .as_u64()
-                            .filter(|&n| n >= 1 && n <= u32::MAX as u64)
-                            .ok_or_else(|| {
-                                Error::invalid(format!(
-                                    "config 'max_steps' must be a positive integer, got {value}"
-                                ))
-                            })? as u32;
-                    }
-                    "assets_dir" => {
-                        if !value.is_string() {
-                            return Err(Error::invalid(format!(
-                                "config 'assets_dir' must be a string, got {value}"
-                            )));
-                        }
-                    }
-                    other => {
-                        return Err(Error::invalid(format!(
-                            "unknown config key '{other}' (known: max_steps, assets_dir)"
-                        )));
-                    }
-                }
-            }
-        }
-        other => {
-            return Err(Error::invalid(format!(
-                "config must be a JSON object, got {other}"
-            )));
+    for (key, value) in augur_mujoco::config::object(config)?.into_iter().flatten() {
+        match key.as_str() {
+            "max_steps" => max_steps = augur_mujoco::config::max_steps(value)?,
+            "assets_dir" => augur_mujoco::config::assets_dir(value)?,
+            other => return Err(augur_mujoco::config::unknown_key(other, &["max_steps", "assets_dir"])),
         }
     }
     Ok(max_steps)
