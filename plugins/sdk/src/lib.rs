@@ -16,6 +16,7 @@ mod export;
 mod model;
 mod rng;
 pub mod spec;
+pub mod testing;
 mod tensor;
 
 pub use env::{Env, EnvRegistration, Step};

@@ -1,6 +1,5 @@
 use super::*;
 use augur_plugin::abi::*;
-use augur_plugin::buffers::VecWriter;
 use mujoco_rs::prelude::MjtObjBase as MjtObj;
 
 fn env(id: &str) -> AntMazeEnv {
@@ -517,13 +516,7 @@ fn frames_convert_and_round_trip() {
     assert!(m.is_wall_at(0.0, 4.0) && !m.is_wall_at(8.0, 4.0) && m.is_wall_at(100.0, 0.0));
 }
 
-fn lines_fit(text: &str, cols: usize, rows: usize) {
-    let lines: Vec<&str> = if text.is_empty() { vec![] } else { text.split('\n').collect() };
-    assert!(lines.len() <= rows, "{} lines for {rows} rows", lines.len());
-    for l in &lines {
-        assert!(l.chars().count() <= cols, "line {l:?} wider than {cols}");
-    }
-}
+use augur_plugin::testing::assert_fits as lines_fit;
 
 #[test]
 fn render_text_draws_maze_ant_goal_trail_and_overlay() {
@@ -577,41 +570,14 @@ fn render_text_draws_maze_ant_goal_trail_and_overlay() {
 /// The exported entry point works end to end through the C ABI.
 #[test]
 fn abi_entry_point_offers_all_six_envs() {
-    let desc = unsafe { &*augur_plugin_entry() };
-    assert_eq!(desc.abi_major, AUGUR_ABI_MAJOR);
-    assert_eq!(desc.env_factory_count, 6);
-    let factories = unsafe { std::slice::from_raw_parts(desc.env_factories, 6) };
-    let ids: Vec<String> = factories.iter().map(|f| unsafe { f.id.to_string_lossy() }.to_string()).collect();
-    assert_eq!(ids, ENV_IDS.to_vec());
-
-    let mut err = VecWriter::new();
-    let err_w = err.as_abi();
-    let factory = &factories[4];
-    let mut inst: AugurInstance = core::ptr::null_mut();
-    let mut vt: *const AugurEnvVtable = core::ptr::null();
-    assert_eq!(unsafe { (factory.create)(factory, AugurStr::from_str("{}"), &mut inst, &mut vt, &err_w) }, AugurStatus::OK);
-    let vt = unsafe { &*vt };
-    let mut obs = [0.0f32; OBS_DIM];
-    let mut info = VecWriter::new();
-    let iw = info.as_abi();
-    assert_eq!(
-        unsafe { (vt.reset)(inst, 1, AugurStr::from_str("{}"), AugurF32Mut::from_slice(&mut obs), &iw, &err_w) },
-        AugurStatus::OK
-    );
-    let mut res = AugurStepResult::default();
-    let act = [0.1f32; 8];
-    assert_eq!(
-        unsafe { (vt.step)(inst, AugurF32View::from_slice(&act), AugurF32Mut::from_slice(&mut obs), &mut res, core::ptr::null(), &err_w) },
-        AugurStatus::OK
-    );
+    use augur_plugin::testing::{EnvClient, env_ids};
+    assert_eq!(unsafe { &*augur_plugin_entry() }.abi_major, AUGUR_ABI_MAJOR);
+    assert_eq!(env_ids(augur_plugin_entry), ENV_IDS.to_vec());
+    let id = ENV_IDS[4];
+    let mut env = EnvClient::create(augur_plugin_entry, id, "{}").unwrap();
+    env.reset(1, "{}").unwrap();
+    let (obs, _, _) = env.step(&[0.1f32; 8]).unwrap();
     assert!(obs.iter().all(|v| v.is_finite()));
-    let bad = "{\"maze\": [\"###\", \"#R#\"]}";
-    let mut inst2: AugurInstance = core::ptr::null_mut();
-    let mut vt2: *const AugurEnvVtable = core::ptr::null();
-    assert_eq!(
-        unsafe { (factory.create)(factory, AugurStr::from_str(bad), &mut inst2, &mut vt2, &err_w) },
-        AugurStatus::INVALID_ARGUMENT
-    );
-    unsafe { (vt.destroy)(inst) };
-    drop(err);
+    let bad = EnvClient::create(augur_plugin_entry, id, "{\"maze\": [\"###\", \"#R#\"]}").err().unwrap();
+    assert_eq!(bad.status, AugurStatus::INVALID_ARGUMENT);
 }

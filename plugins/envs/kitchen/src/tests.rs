@@ -1,6 +1,5 @@
 use super::*;
 use augur_plugin::abi::*;
-use augur_plugin::buffers::VecWriter;
 
 fn env_with(id: &str, config: Value) -> KitchenEnv {
     KitchenEnv::new(id, &config).expect("env builds")
@@ -665,17 +664,7 @@ fn set_goal_moves_the_targets_and_bad_inputs_are_rejected() {
     assert_eq!(e.steps(), steps, "rejected steps do not count");
 }
 
-fn lines_fit(text: &str, cols: usize, rows: usize) {
-    let lines: Vec<&str> = if text.is_empty() {
-        vec![]
-    } else {
-        text.split('\n').collect()
-    };
-    assert!(lines.len() <= rows, "{} lines for {rows} rows", lines.len());
-    for l in &lines {
-        assert!(l.chars().count() <= cols, "line {l:?} wider than {cols}");
-    }
-}
+use augur_plugin::testing::assert_fits as lines_fit;
 
 #[test]
 fn render_text_shows_tasks_and_fits_any_size() {
@@ -739,103 +728,17 @@ fn render_text_shows_tasks_and_fits_any_size() {
 /// The exported entry point works end to end through the C ABI.
 #[test]
 fn abi_entry_point_offers_all_three_envs() {
-    let desc = unsafe { &*augur_plugin_entry() };
-    assert_eq!(desc.abi_major, AUGUR_ABI_MAJOR);
-    assert_eq!(desc.env_factory_count, 3);
-    let factories = unsafe { core::slice::from_raw_parts(desc.env_factories, 3) };
-    let ids: Vec<String> = factories
-        .iter()
-        .map(|f| unsafe { f.id.to_string_lossy() }.to_string())
-        .collect();
-    assert_eq!(ids, ENV_IDS.to_vec());
-
-    let mut err = VecWriter::new();
-    let err_w = err.as_abi();
-    let factory = &factories[2];
-    let mut inst: AugurInstance = core::ptr::null_mut();
-    let mut vt: *const AugurEnvVtable = core::ptr::null();
-    assert_eq!(
-        unsafe {
-            (factory.create)(
-                factory,
-                AugurStr::from_str("{}"),
-                &mut inst,
-                &mut vt,
-                &err_w,
-            )
-        },
-        AugurStatus::OK
-    );
-    let vt = unsafe { &*vt };
-    let mut spec_out = VecWriter::new();
-    let w = spec_out.as_abi();
-    assert_eq!(unsafe { (vt.spec)(inst, &w, &err_w) }, AugurStatus::OK);
-    let spec = EnvSpec::parse(std::str::from_utf8(&spec_out.buf).unwrap()).unwrap();
-    assert_eq!(spec.id, "kitchen-mixed-v0");
-
-    let mut obs = [0.0f32; OBS_DIM];
-    let mut info = VecWriter::new();
-    let iw = info.as_abi();
-    let opts = r#"{"tasks":["kettle"]}"#;
-    assert_eq!(
-        unsafe {
-            (vt.reset)(
-                inst,
-                1,
-                AugurStr::from_str(opts),
-                AugurF32Mut::from_slice(&mut obs),
-                &iw,
-                &err_w,
-            )
-        },
-        AugurStatus::OK
-    );
-    assert!(std::str::from_utf8(&info.buf).unwrap().contains("kettle"));
-    let bad = r#"{"tasks":["toaster"]}"#;
-    assert_eq!(
-        unsafe {
-            (vt.reset)(
-                inst,
-                1,
-                AugurStr::from_str(bad),
-                AugurF32Mut::from_slice(&mut obs),
-                &iw,
-                &err_w,
-            )
-        },
-        AugurStatus::INVALID_ARGUMENT
-    );
-    let mut res = AugurStepResult::default();
-    assert_eq!(
-        unsafe {
-            (vt.step)(
-                inst,
-                AugurF32View::from_slice(&ZERO),
-                AugurF32Mut::from_slice(&mut obs),
-                &mut res,
-                core::ptr::null(),
-                &err_w,
-            )
-        },
-        AugurStatus::OK
-    );
+    use augur_plugin::testing::{EnvClient, env_ids};
+    assert_eq!(unsafe { &*augur_plugin_entry() }.abi_major, AUGUR_ABI_MAJOR);
+    assert_eq!(env_ids(augur_plugin_entry), ENV_IDS.to_vec());
+    let mut env = EnvClient::create(augur_plugin_entry, ENV_IDS[2], "{}").unwrap();
+    assert_eq!(env.spec.id, "kitchen-mixed-v0");
+    let (_, info) = env.reset(1, r#"{"tasks":["kettle"]}"#).unwrap();
+    assert!(info.contains("kettle"));
+    let bad = env.reset(1, r#"{"tasks":["toaster"]}"#).unwrap_err();
+    assert_eq!(bad.status, AugurStatus::INVALID_ARGUMENT);
+    let (_, res, _) = env.step(&ZERO).unwrap();
     assert_eq!((res.reward, res.terminated, res.truncated), (0.0, 0, 0));
-
-    let bad_cfg = r#"{"tasks": ["oven"]}"#;
-    let mut inst2: AugurInstance = core::ptr::null_mut();
-    let mut vt2: *const AugurEnvVtable = core::ptr::null();
-    assert_eq!(
-        unsafe {
-            (factory.create)(
-                factory,
-                AugurStr::from_str(bad_cfg),
-                &mut inst2,
-                &mut vt2,
-                &err_w,
-            )
-        },
-        AugurStatus::INVALID_ARGUMENT
-    );
-    unsafe { (vt.destroy)(inst) };
-    drop(err);
+    let bad_cfg = EnvClient::create(augur_plugin_entry, ENV_IDS[2], r#"{"tasks": ["oven"]}"#).err().unwrap();
+    assert_eq!(bad_cfg.status, AugurStatus::INVALID_ARGUMENT);
 }

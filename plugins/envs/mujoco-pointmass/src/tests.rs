@@ -1,6 +1,5 @@
 use super::*;
 use augur_plugin::abi::*;
-use augur_plugin::buffers::VecWriter;
 
 fn env() -> PointMassEnv {
     PointMassEnv::new(&json!({})).expect("env builds")
@@ -432,17 +431,7 @@ fn set_state_rejects_garbage() {
     e.set_state(&good).unwrap();
 }
 
-fn lines_fit(text: &str, cols: usize, rows: usize) {
-    let lines: Vec<&str> = if text.is_empty() {
-        vec![]
-    } else {
-        text.split('\n').collect()
-    };
-    assert!(lines.len() <= rows, "{} lines for {rows} rows", lines.len());
-    for l in &lines {
-        assert!(l.chars().count() <= cols, "line {l:?} wider than {cols}");
-    }
-}
+use augur_plugin::testing::assert_fits as lines_fit;
 
 #[test]
 fn render_text_draws_the_scene_within_bounds() {
@@ -555,174 +544,51 @@ fn render_text_draws_the_scene_within_bounds() {
 /// The exported entry point works end to end through the C ABI, as the host will call it.
 #[test]
 fn abi_entry_point_creates_a_working_env() {
+    use augur_plugin::testing::{EnvClient, env_ids};
     let desc = unsafe { &*augur_plugin_entry() };
     assert_eq!(desc.abi_major, AUGUR_ABI_MAJOR);
-    assert_eq!(desc.env_factory_count, 1);
     assert_eq!(desc.model_factory_count, 0);
-    let factory = unsafe { &*desc.env_factories };
-    assert_eq!(unsafe { factory.id.to_string_lossy() }, ENV_ID);
+    assert_eq!(env_ids(augur_plugin_entry), [ENV_ID]);
 
-    let mut err = VecWriter::new();
-    let err_w = err.as_abi();
-    let mut inst: AugurInstance = core::ptr::null_mut();
-    let mut vt: *const AugurEnvVtable = core::ptr::null();
-    let status = unsafe {
-        (factory.create)(
-            factory,
-            AugurStr::from_str("{}"),
-            &mut inst,
-            &mut vt,
-            &err_w,
-        )
-    };
-    assert_eq!(status, AugurStatus::OK);
-    let vt = unsafe { &*vt };
-
-    let mut spec_out = VecWriter::new();
-    let w = spec_out.as_abi();
-    assert_eq!(unsafe { (vt.spec)(inst, &w, &err_w) }, AugurStatus::OK);
-    let spec = EnvSpec::parse(std::str::from_utf8(&spec_out.buf).unwrap()).unwrap();
-    assert_eq!(spec.observation.dim, 4);
-
-    let mut obs = [0.0f32; 4];
-    let mut info = VecWriter::new();
-    let iw = info.as_abi();
-    let opts = r#"{"start":[0.0,0.0],"goal":[0.2,0.0]}"#;
-    assert_eq!(
-        unsafe {
-            (vt.reset)(
-                inst,
-                1,
-                AugurStr::from_str(opts),
-                AugurF32Mut::from_slice(&mut obs),
-                &iw,
-                &err_w,
-            )
-        },
-        AugurStatus::OK
-    );
-    assert!(std::str::from_utf8(&info.buf).unwrap().contains("distance"));
-
-    let mut state = VecWriter::new();
-    let sw = state.as_abi();
-    assert_eq!(
-        unsafe { (vt.get_state)(inst, &sw, &err_w) },
-        AugurStatus::OK
-    );
+    let mut env = EnvClient::create(augur_plugin_entry, ENV_ID, "{}").unwrap();
+    assert_eq!(env.spec.observation.dim, 4);
+    let (_, info) = env.reset(1, r#"{"start":[0.0,0.0],"goal":[0.2,0.0]}"#).unwrap();
+    assert!(info.contains("distance"));
+    let state = env.state().unwrap();
 
     let act = [1.0f32, 0.0];
-    let mut res = AugurStepResult::default();
-    let mut step_info = VecWriter::new();
-    let siw = step_info.as_abi();
     let mut first = Vec::new();
+    let mut last_info = String::new();
     for _ in 0..5 {
-        assert_eq!(
-            unsafe {
-                (vt.step)(
-                    inst,
-                    AugurF32View::from_slice(&act),
-                    AugurF32Mut::from_slice(&mut obs),
-                    &mut res,
-                    &siw,
-                    &err_w,
-                )
-            },
-            AugurStatus::OK
-        );
+        let (obs, res, info) = env.step(&act).unwrap();
         first.push((obs, res));
+        last_info = info;
         if res.terminated == 1 {
             break;
         }
     }
     assert_eq!(first.last().unwrap().1.terminated, 1);
-    assert!(
-        std::str::from_utf8(&step_info.buf)
-            .unwrap()
-            .contains("\"success\":true")
-    );
+    assert!(last_info.contains("\"success\":true"));
 
-    assert_eq!(
-        unsafe { (vt.set_state)(inst, AugurBytes::from_slice(&state.buf), &err_w) },
-        AugurStatus::OK
-    );
+    env.set_state(&state).unwrap();
     for (o, r) in &first {
-        assert_eq!(
-            unsafe {
-                (vt.step)(
-                    inst,
-                    AugurF32View::from_slice(&act),
-                    AugurF32Mut::from_slice(&mut obs),
-                    &mut res,
-                    core::ptr::null(),
-                    &err_w,
-                )
-            },
-            AugurStatus::OK
-        );
-        assert_eq!((obs.map(f32::to_bits), res), (o.map(f32::to_bits), *r));
+        let (obs, res, _) = env.step(&act).unwrap();
+        assert_eq!((bits_of(&obs), res), (bits_of(o), *r));
     }
-    let junk = [1u8, 2, 3];
-    assert_eq!(
-        unsafe { (vt.set_state)(inst, AugurBytes::from_slice(&junk), &err_w) },
-        AugurStatus::INVALID_ARGUMENT
-    );
+    assert_eq!(env.set_state(&[1, 2, 3]).unwrap_err().status, AugurStatus::INVALID_ARGUMENT);
 
-    let mut text = VecWriter::new();
-    let tw = text.as_abi();
-    assert_eq!(
-        unsafe { (vt.render_text)(inst, 0, 0, core::ptr::null(), 0, &tw, &err_w) },
-        AugurStatus::OK
-    );
-    assert!(text.buf.is_empty());
-    assert_eq!(
-        unsafe { (vt.render_text)(inst, 20, 10, core::ptr::null(), 0, &tw, &err_w) },
-        AugurStatus::OK
-    );
-    assert!(std::str::from_utf8(&text.buf).unwrap().contains('@'));
+    assert!(env.render(0, 0, &[]).unwrap().is_empty());
+    assert!(env.render(20, 10, &[]).unwrap().contains('@'));
 
     // Batch stepping two instances through step_batch.
-    let mut inst2: AugurInstance = core::ptr::null_mut();
-    let mut vt2: *const AugurEnvVtable = core::ptr::null();
-    assert_eq!(
-        unsafe { (factory.create)(factory, AugurStr::EMPTY, &mut inst2, &mut vt2, &err_w) },
-        AugurStatus::OK
-    );
-    let envs = [inst, inst2];
-    let acts = [0.5f32, 0.5, -0.5, -0.5];
-    let mut obs2 = [0.0f32; 8];
-    let mut results = [AugurStepResult::default(); 2];
-    assert_eq!(
-        unsafe {
-            (vt.step_batch)(
-                envs.as_ptr(),
-                2,
-                AugurF32View::from_slice(&acts),
-                AugurF32Mut::from_slice(&mut obs2),
-                results.as_mut_ptr(),
-                &err_w,
-            )
-        },
-        AugurStatus::OK
-    );
+    let other = EnvClient::create(augur_plugin_entry, ENV_ID, "").unwrap();
+    let mut envs = [env, other];
+    EnvClient::step_batch(&mut envs, &[0.5, 0.5, -0.5, -0.5]).unwrap();
 
-    let bad_cfg = r#"{"nope": 1}"#;
-    let mut inst3: AugurInstance = core::ptr::null_mut();
-    let mut vt3: *const AugurEnvVtable = core::ptr::null();
-    assert_eq!(
-        unsafe {
-            (factory.create)(
-                factory,
-                AugurStr::from_str(bad_cfg),
-                &mut inst3,
-                &mut vt3,
-                &err_w,
-            )
-        },
-        AugurStatus::INVALID_ARGUMENT
-    );
-    unsafe {
-        (vt.destroy)(inst);
-        (vt.destroy)(inst2);
-    }
-    drop(err);
+    let bad = EnvClient::create(augur_plugin_entry, ENV_ID, r#"{"nope": 1}"#).err().unwrap();
+    assert_eq!(bad.status, AugurStatus::INVALID_ARGUMENT);
+}
+
+fn bits_of(o: &[f32]) -> Vec<u32> {
+    o.iter().map(|v| v.to_bits()).collect()
 }

@@ -1,6 +1,5 @@
 use super::*;
 use augur_plugin::abi::*;
-use augur_plugin::buffers::VecWriter;
 
 fn env() -> SawyerEnv {
     SawyerEnv::new(ENV_ID, &json!({})).expect("env builds")
@@ -696,17 +695,7 @@ fn bad_goals_starts_and_actions_give_clear_errors() {
     e.set_goal(&WORKSPACE_HIGH.map(|v| v as f32)).unwrap();
 }
 
-fn lines_fit(text: &str, cols: usize, rows: usize) {
-    let lines: Vec<&str> = if text.is_empty() {
-        vec![]
-    } else {
-        text.split('\n').collect()
-    };
-    assert!(lines.len() <= rows, "{} lines for {rows} rows", lines.len());
-    for l in &lines {
-        assert!(l.chars().count() <= cols, "line {l:?} wider than {cols}");
-    }
-}
+use augur_plugin::testing::assert_fits as lines_fit;
 
 fn find(text: &str, ch: char) -> Vec<(usize, usize)> {
     text.split('\n')
@@ -847,137 +836,26 @@ fn render_text_draws_both_views_within_bounds() {
 /// The exported entry point works end to end through the C ABI, as the host will call it.
 #[test]
 fn abi_entry_point_creates_a_working_env() {
-    let desc = unsafe { &*augur_plugin_entry() };
-    assert_eq!(desc.abi_major, AUGUR_ABI_MAJOR);
-    assert_eq!(desc.env_factory_count, 1);
-    let factory = unsafe { &*desc.env_factories };
-    assert_eq!(unsafe { factory.id.to_string_lossy() }, ENV_ID);
-
-    let mut err = VecWriter::new();
-    let err_w = err.as_abi();
-    let mut inst: AugurInstance = core::ptr::null_mut();
-    let mut vt: *const AugurEnvVtable = core::ptr::null();
-    assert_eq!(
-        unsafe {
-            (factory.create)(
-                factory,
-                AugurStr::from_str("{}"),
-                &mut inst,
-                &mut vt,
-                &err_w,
-            )
-        },
-        AugurStatus::OK
-    );
-    let vt = unsafe { &*vt };
-
-    let mut spec_out = VecWriter::new();
-    let w = spec_out.as_abi();
-    assert_eq!(unsafe { (vt.spec)(inst, &w, &err_w) }, AugurStatus::OK);
-    let spec = EnvSpec::parse(std::str::from_utf8(&spec_out.buf).unwrap()).unwrap();
-    assert_eq!(
-        (spec.observation.dim, spec.action.dim, spec.goal.dim),
-        (6, 3, 3)
-    );
-
-    let mut obs = [0.0f32; 6];
-    let mut info = VecWriter::new();
-    let iw = info.as_abi();
-    let opts = r#"{"goal":[0.0,0.7,0.15]}"#;
-    assert_eq!(
-        unsafe {
-            (vt.reset)(
-                inst,
-                1,
-                AugurStr::from_str(opts),
-                AugurF32Mut::from_slice(&mut obs),
-                &iw,
-                &err_w,
-            )
-        },
-        AugurStatus::OK
-    );
-    assert!(std::str::from_utf8(&info.buf).unwrap().contains("distance"));
-    let mut state = VecWriter::new();
-    let sw = state.as_abi();
-    assert_eq!(
-        unsafe { (vt.get_state)(inst, &sw, &err_w) },
-        AugurStatus::OK
-    );
-
+    use augur_plugin::testing::{EnvClient, env_ids};
+    assert_eq!(unsafe { &*augur_plugin_entry() }.abi_major, AUGUR_ABI_MAJOR);
+    assert_eq!(env_ids(augur_plugin_entry), [ENV_ID]);
+    let mut env = EnvClient::create(augur_plugin_entry, ENV_ID, "{}").unwrap();
+    let s = &env.spec;
+    assert_eq!((s.observation.dim, s.action.dim, s.goal.dim), (6, 3, 3));
+    let (_, info) = env.reset(1, r#"{"goal":[0.0,0.7,0.15]}"#).unwrap();
+    assert!(info.contains("distance"));
+    let state = env.state().unwrap();
     let act = [0.0f32, 1.0, 0.0];
-    let mut res = AugurStepResult::default();
-    let mut first = Vec::new();
-    for _ in 0..4 {
-        assert_eq!(
-            unsafe {
-                (vt.step)(
-                    inst,
-                    AugurF32View::from_slice(&act),
-                    AugurF32Mut::from_slice(&mut obs),
-                    &mut res,
-                    core::ptr::null(),
-                    &err_w,
-                )
-            },
-            AugurStatus::OK
-        );
-        first.push((obs, res));
+    let first: Vec<_> = (0..4).map(|_| env.step(&act).unwrap()).collect();
+    assert!(first.iter().any(|(_, r, _)| r.reward == 1.0), "passes through the goal 10 cm ahead");
+    env.set_state(&state).unwrap();
+    let bits = |o: &[f32]| o.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    for (o, r, _) in &first {
+        let (obs, res, _) = env.step(&act).unwrap();
+        assert_eq!((bits(&obs), res), (bits(o), *r));
     }
-    assert!(
-        first.iter().any(|(_, r)| r.reward == 1.0),
-        "passes through the goal 10 cm ahead"
-    );
-    assert_eq!(
-        unsafe { (vt.set_state)(inst, AugurBytes::from_slice(&state.buf), &err_w) },
-        AugurStatus::OK
-    );
-    for (o, r) in &first {
-        assert_eq!(
-            unsafe {
-                (vt.step)(
-                    inst,
-                    AugurF32View::from_slice(&act),
-                    AugurF32Mut::from_slice(&mut obs),
-                    &mut res,
-                    core::ptr::null(),
-                    &err_w,
-                )
-            },
-            AugurStatus::OK
-        );
-        assert_eq!((obs.map(f32::to_bits), res), (o.map(f32::to_bits), *r));
-    }
-    assert_eq!(
-        unsafe { (vt.set_state)(inst, AugurBytes::from_slice(&[1u8, 2, 3]), &err_w) },
-        AugurStatus::INVALID_ARGUMENT
-    );
-    let bad = r#"{"goal":[0.0,0.7]}"#;
-    assert_eq!(
-        unsafe {
-            (vt.reset)(
-                inst,
-                1,
-                AugurStr::from_str(bad),
-                AugurF32Mut::from_slice(&mut obs),
-                &iw,
-                &err_w,
-            )
-        },
-        AugurStatus::INVALID_ARGUMENT
-    );
-    let mut text = VecWriter::new();
-    let tw = text.as_abi();
-    assert_eq!(
-        unsafe { (vt.render_text)(inst, 0, 0, core::ptr::null(), 0, &tw, &err_w) },
-        AugurStatus::OK
-    );
-    assert!(text.buf.is_empty());
-    assert_eq!(
-        unsafe { (vt.render_text)(inst, 60, 16, core::ptr::null(), 0, &tw, &err_w) },
-        AugurStatus::OK
-    );
-    assert!(std::str::from_utf8(&text.buf).unwrap().contains('@'));
-    unsafe { (vt.destroy)(inst) };
-    drop(err);
+    assert_eq!(env.set_state(&[1, 2, 3]).unwrap_err().status, AugurStatus::INVALID_ARGUMENT);
+    assert_eq!(env.reset(1, r#"{"goal":[0.0,0.7]}"#).unwrap_err().status, AugurStatus::INVALID_ARGUMENT);
+    assert!(env.render(0, 0, &[]).unwrap().is_empty());
+    assert!(env.render(60, 16, &[]).unwrap().contains('@'));
 }
