@@ -22,6 +22,12 @@ print(m);
 let mask = mask_mix([[0.5, mask_released()], [0.5, |k, rng| { let m = []; for i in 0..k { m.push(i == k - 1 || rng.chance(0.5)); } m }]]);
 preview_mask(mask, 3, 6);
 
+// 3b. Goals: which later state of its trajectory each training window is conditioned on. The
+//     default is the paper's g ~ U(s_t..s_H) (goal_uniform_future()); goal_fn takes a rhai
+//     function of (t, len, rng) that returns an index in t..len-1 (pass it as train's `goal`).
+preview_goals(goal_uniform_future(), ds, 3);
+preview_goals(goal_fn(|t, len, rng| { if rng.chance(0.5) { len - 1 } else { t + rng.below(len - t) } }), ds, 3);
+
 // 4. Train both phases (autoencoder, then policy). Each train() writes a run directory with
 //    metrics.csv, TensorBoard events and last/best checkpoints.
 let r = train(m, ds, #{ steps: 150, batch: 64, lr: 1e-3, seed: 0, mask: mask });

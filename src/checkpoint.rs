@@ -18,12 +18,10 @@ pub const METADATA_KEY: &str = "augur.checkpoint";
 /// A header larger than this is refused (safetensors itself caps headers at 100 MB).
 const MAX_HEADER: u64 = 100 * 1024 * 1024;
 
-/// Per-dimension observation statistics the host normalises with.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Normalization {
-    pub observation_mean: Vec<f32>,
-    pub observation_std: Vec<f32>,
-}
+/// Per-dimension observation (and goal) statistics the host normalises with
+/// ([`crate::data::normalize`]).
+pub use crate::data::normalize::Normalization;
+use crate::data::normalize::StateNormalization;
 
 /// What augur records about a checkpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -37,6 +35,7 @@ pub struct CheckpointHeader {
     pub observation_dim: usize,
     pub action_dim: usize,
     pub goal_dim: usize,
+    /// Present exactly when the config's `state_normalization` is `mean_std` (checked on read).
     #[serde(default)]
     pub normalization: Option<Normalization>,
     pub training_step: u64,
@@ -132,11 +131,48 @@ pub fn parse_header(bytes: &[u8]) -> Result<CheckpointHeader, String> {
     if h.format != FORMAT {
         return Err(format!("format '{}', this augur reads '{FORMAT}'", h.format));
     }
+    let mut h = h;
+    // Written before state normalisation existed: the model was trained on raw states, so its
+    // config says so explicitly (a plugin's default could now be mean_std, e.g. DT).
+    if let Value::Object(c) = &mut h.config
+        && !c.contains_key(crate::data::normalize::CONFIG_KEY)
+        && h.normalization.is_none()
+    {
+        c.insert(crate::data::normalize::CONFIG_KEY.into(), Value::String("none".into()));
+    }
+    h.check_normalization()?;
     Ok(h)
 }
 
+impl CheckpointHeader {
+    /// The normalisation the config asks for and the statistics stored must agree: `mean_std`
+    /// needs statistics of the header's observation / goal dims; `none` must have none. Fills
+    /// missing goal statistics of old full-state-goal files (see [`Normalization::check`]).
+    pub fn check_normalization(&mut self) -> Result<(), String> {
+        let mode = StateNormalization::from_config(&self.plugin_id, &self.config)?;
+        match (mode, self.normalization.as_mut()) {
+            (StateNormalization::None, None) => Ok(()),
+            (StateNormalization::None, Some(_)) => Err(format!(
+                "the header has state normalisation statistics but the config of '{}' says state_normalization = \"none\" (or does not set it)",
+                self.plugin_id
+            )),
+            (StateNormalization::MeanStd, None) => Err(format!(
+                "the config of '{}' says state_normalization = \"mean_std\" but the header has no normalisation statistics (the model cannot be used without the dataset mean/std it was trained with)",
+                self.plugin_id
+            )),
+            (StateNormalization::MeanStd, Some(n)) => {
+                n.check(self.observation_dim, self.goal_dim).map_err(|e| format!("normalisation statistics: {e}"))
+            }
+        }
+    }
+}
+
 /// Writes a checkpoint atomically: a temp file beside `path`, fsync, then rename over it.
+///
+/// A header that [`read`] would refuse (normalisation statistics missing for a `mean_std`
+/// model, or of the wrong size) is refused here, before anything is written.
 pub fn write(path: &Path, model_bytes: &[u8], header: &CheckpointHeader) -> Result<(), CheckpointError> {
+    header.clone().check_normalization().map_err(|reason| CheckpointError::Invalid { path: path.into(), reason })?;
     let bytes = wrap(model_bytes, header).map_err(|reason| CheckpointError::Invalid { path: path.into(), reason })?;
     let io = |source| CheckpointError::Io { path: path.into(), source };
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
@@ -182,7 +218,7 @@ mod tests {
             format: FORMAT.into(),
             plugin_id: "toy".into(),
             plugin_version: "0.1.0".into(),
-            config: serde_json::json!({"k": 3}),
+            config: serde_json::json!({"k": 3, "state_normalization": "none"}),
             env_id: "sawyer-reach-v0".into(),
             observation_dim: 6,
             action_dim: 3,
@@ -217,5 +253,84 @@ mod tests {
         assert!(err.contains("model.augur") && err.contains("truncated"), "{err}");
         assert!(parse_header(&plugin_stream()).unwrap_err().contains("not an augur checkpoint"));
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    fn stats() -> Normalization {
+        Normalization {
+            observation_mean: vec![0.5, -1.0, 2.0, 0.0, 3.0, 1.0],
+            observation_std: vec![1.0, 2.0, 0.5, 1.0, 4.0, 1.0],
+            goal_mean: vec![0.5, -1.0, 2.0],
+            goal_std: vec![1.0, 2.0, 0.5],
+        }
+    }
+
+    fn normalising() -> CheckpointHeader {
+        let mut h = header();
+        h.config = serde_json::json!({"k": 3, "state_normalization": "mean_std"});
+        h.normalization = Some(stats());
+        h
+    }
+
+    #[test]
+    fn normalisation_statistics_round_trip_exactly() {
+        let dir = tempfile_dir("norm");
+        let path = dir.join("dt.augur");
+        write(&path, &plugin_stream(), &normalising()).unwrap();
+        let (h, _) = read(&path).unwrap();
+        assert_eq!(h.normalization, Some(stats()));
+        assert_eq!(h, normalising());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn missing_or_mis_sized_statistics_are_refused_on_write_and_read() {
+        let dir = tempfile_dir("badnorm");
+        let path = dir.join("dt.augur");
+        // mean_std without statistics: refused before anything is written.
+        let mut h = normalising();
+        h.normalization = None;
+        let e = write(&path, &plugin_stream(), &h).unwrap_err().to_string();
+        assert!(e.contains("dt.augur") && e.contains("mean_std") && e.contains("no normalisation statistics"), "{e}");
+        assert!(!path.exists());
+        // ... and a file that has that header anyway (hand-edited, another writer) is refused on read.
+        std::fs::write(&path, wrap(&plugin_stream(), &h).unwrap()).unwrap();
+        let e = read(&path).unwrap_err().to_string();
+        assert!(e.contains("not a valid augur checkpoint") && e.contains("no normalisation statistics"), "{e}");
+        // Wrong length: the vector and both sizes are named.
+        let mut h = normalising();
+        h.normalization.as_mut().unwrap().observation_std.pop();
+        std::fs::write(&path, wrap(&plugin_stream(), &h).unwrap()).unwrap();
+        let e = read(&path).unwrap_err().to_string();
+        assert!(e.contains("observation_std has 5 entries") && e.contains("observation dim is 6"), "{e}");
+        // A zero std.
+        let mut h = normalising();
+        h.normalization.as_mut().unwrap().goal_std[2] = 0.0;
+        assert!(write(&path, &plugin_stream(), &h).unwrap_err().to_string().contains("goal_std[2] is 0"));
+        // Statistics for a model that says "none".
+        let mut h = header();
+        h.normalization = Some(stats());
+        assert!(write(&path, &plugin_stream(), &h).unwrap_err().to_string().contains("says state_normalization = \"none\""));
+        // An unknown mode.
+        let mut h = normalising();
+        h.config["state_normalization"] = serde_json::json!("minmax");
+        assert!(write(&path, &plugin_stream(), &h).unwrap_err().to_string().contains("\"none\" or \"mean_std\""));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn checkpoints_from_before_normalisation_read_as_raw_state_models() {
+        let mut h = header();
+        h.config = serde_json::json!({"k": 3});
+        let back = parse_header(&wrap(&plugin_stream(), &h).unwrap()).unwrap();
+        assert_eq!(back.config, serde_json::json!({"k": 3, "state_normalization": "none"}));
+        // With statistics but no key the file is inconsistent, not legacy: refused.
+        h.normalization = Some(stats());
+        assert!(parse_header(&wrap(&plugin_stream(), &h).unwrap()).unwrap_err().contains("state_normalization = \"none\""));
+    }
+
+    fn tempfile_dir(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("augur-ckpt-{tag}-{}-{:?}", std::process::id(), std::thread::current().id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d
     }
 }

@@ -1,7 +1,10 @@
 //! `augur model info ID`: what a model plugin trains on, what it needs to act, its resolved
-//! config and its parameter counts.
+//! config, its state normalisation and its parameter counts. `augur model checkpoint FILE`: what
+//! a checkpoint holds (plugin, config, dims, step, dataset hash, normalisation statistics).
 
 use super::table;
+use crate::checkpoint;
+use crate::data::normalize::StateNormalization;
 use crate::plugin_host::{EnvInstance, ModelInstance, Registry};
 use anyhow::{Context, Result, anyhow};
 use augur_plugin::spec::{Dim, FieldSpec};
@@ -31,11 +34,20 @@ enum ModelAction {
         #[arg(long)]
         json: bool,
     },
+    /// A checkpoint's header: plugin, config, dims, training step, dataset hash and the state
+    /// normalisation statistics (per dimension).
+    Checkpoint {
+        /// The `.augur` file.
+        file: std::path::PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run(explicit: &[std::path::PathBuf], args: ModelArgs) -> Result<ExitCode> {
     match args.action {
         ModelAction::Info { id, env, config, json } => info(explicit, &id, env.as_deref(), &config, json),
+        ModelAction::Checkpoint { file, json } => checkpoint_info(&file, json),
     }
 }
 
@@ -97,6 +109,41 @@ fn info(explicit: &[std::path::PathBuf], id: &str, env: Option<&str>, extra: &st
     }
     println!();
     println!("config: {}", serde_json::to_string(&d.config)?);
+    let mode = StateNormalization::from_config(id, &d.config).map_err(|e| anyhow!(e))?;
+    println!("{}", normalization_line(mode));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn normalization_line(mode: StateNormalization) -> String {
+    match mode {
+        StateNormalization::None => "state normalisation: none (the model sees raw states)".into(),
+        StateNormalization::MeanStd => {
+            "state normalisation: mean_std (the host normalises states and goals by the training data's per-dimension mean/std and stores them in the checkpoint)".into()
+        }
+    }
+}
+
+fn checkpoint_info(file: &std::path::Path, as_json: bool) -> Result<ExitCode> {
+    let (h, bytes) = checkpoint::read(file)?;
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&h)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("checkpoint {} ({} bytes, {})", file.display(), bytes.len(), h.format);
+    println!("model '{}' {}, trained {} steps{}", h.plugin_id, h.plugin_version, h.training_step, h.phase.as_deref().map(|p| format!(" (last phase {p})")).unwrap_or_default());
+    println!("env {}: observation {}, action {}, goal {}", if h.env_id.is_empty() { "?" } else { &h.env_id }, h.observation_dim, h.action_dim, h.goal_dim);
+    println!("dataset hash: {}", h.dataset_hash.as_deref().unwrap_or("-"));
+    println!("config: {}", serde_json::to_string(&h.config)?);
+    let mode = StateNormalization::from_config(&h.plugin_id, &h.config).map_err(|e| anyhow!(e))?;
+    println!("{}", normalization_line(mode));
+    if let Some(n) = &h.normalization {
+        let rows: Vec<Vec<String>> = (0..n.observation_mean.len())
+            .map(|i| vec![format!("obs[{i}]"), format!("{:.6}", n.observation_mean[i]), format!("{:.6}", n.observation_std[i])])
+            .chain((0..n.goal_mean.len()).map(|i| vec![format!("goal[{i}]"), format!("{:.6}", n.goal_mean[i]), format!("{:.6}", n.goal_std[i])]))
+            .collect();
+        println!();
+        print!("{}", table::render(&["DIM", "MEAN", "STD"], &rows));
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -8,6 +8,7 @@
 //! - [`sampler`]: windows, goals, masks, returns-to-go; batches shaped by a model's field specs;
 //!   a prefetching background thread. [`goal`] and [`mask`] hold the strategies.
 //! - [`stats`]: what `augur dataset info` prints.
+//! - [`normalize`]: per-dimension state mean/std, applied host-side for models that ask for it.
 
 pub mod d4rl;
 pub mod error;
@@ -15,6 +16,7 @@ pub mod goal;
 pub mod h5;
 pub mod mask;
 pub mod minari;
+pub mod normalize;
 pub mod rng;
 pub mod sampler;
 pub mod segment;

@@ -3,15 +3,28 @@
 //! tensors in exactly the fields (and shapes) a model's [`FieldSpec`]s ask for
 //! (`augur_plugin::fields`). Deterministic given the seed; [`Prefetcher`] runs the same sampler
 //! on a background thread and yields the identical batch sequence.
+//!
+//! State normalisation ([`super::normalize`]): with [`SamplerConfig::normalization`] set, every
+//! state written into a batch (`states`, `future_states`, `lookahead_states`) is (s − mean)/std
+//! and `goals` use the goal statistics; padding stays zero. [`Sampler::for_model`] computes the
+//! statistics from the dataset when the model's config says `state_normalization: "mean_std"`
+//! and none were given ([`Sampler::normalization`] returns what was used, for checkpoints and
+//! rollouts).
+//!
+//! Goals chosen by the caller: [`Sampler::next_batch_with_goals`] asks a [`GoalIndexFn`] (a rhai
+//! goal function, on the script's thread) for each window's goal index instead of
+//! [`SamplerConfig::goal`]; everything else is drawn exactly as in [`Sampler::next_batch`].
 
 use super::error::{DataError, Result};
 use super::goal::{GoalProjection, GoalStrategy};
 use super::mask::{KeepAll, MaskGenerator};
+use super::normalize::{self, Normalization, StateNormalization};
 use super::rng::Rng;
 use super::Dataset;
 use augur_plugin::fields;
 use augur_plugin::spec::{Dim, FieldSpec, ModelDescription};
 use augur_plugin::{Tensor, TensorData};
+use std::convert::Infallible;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
@@ -47,6 +60,16 @@ pub struct SamplerConfig {
     /// Returns-to-go are multiplied by this (DT's `scale`).
     pub rtg_scale: f64,
     pub seed: u64,
+    /// State / goal statistics to normalise with (`None`: raw units). [`Sampler::for_model`]
+    /// fills it from the dataset for models that ask for `mean_std`.
+    pub normalization: Option<Arc<Normalization>>,
+}
+
+/// Picks the goal of each window on the caller's side (e.g. a rhai function, which cannot run
+/// on the sampler thread). `t` is the window's last step and `len` the episode's length, both
+/// relative to the episode; the answer must be in `t..len`.
+pub trait GoalIndexFn {
+    fn goal_index(&mut self, episode: usize, t: usize, len: usize) -> std::result::Result<usize, String>;
 }
 
 impl Default for SamplerConfig {
@@ -63,6 +86,7 @@ impl Default for SamplerConfig {
             future_until_goal: false,
             rtg_scale: 1.0,
             seed: 0,
+            normalization: None,
         }
     }
 }
@@ -211,9 +235,28 @@ impl Sampler {
     /// A sampler for one training phase of a model: `k`/`L`/`K`/`batch_size` come from the
     /// model's config where present, and its `observation_dim`/`action_dim`/`goal_dim` must
     /// match the dataset and goal projection.
+    ///
+    /// Normalisation follows the model's `state_normalization`: `mean_std` uses
+    /// `cfg.normalization` or, when that is `None`, statistics of `ds` through `cfg.projection`;
+    /// `none` with statistics given is an error (they would be silently ignored otherwise).
     pub fn for_model(ds: Arc<Dataset>, mut cfg: SamplerConfig, desc: &ModelDescription, phase: &str, mask: Box<dyn MaskGenerator>) -> Result<Self> {
         cfg.apply_model_config(&desc.config);
         let file = ds.source.clone();
+        let mode = StateNormalization::from_config(&desc.id, &desc.config).map_err(|m| DataError::config(&file, Some(normalize::CONFIG_KEY), m))?;
+        match (mode, &cfg.normalization) {
+            (StateNormalization::MeanStd, None) => {
+                let n = Normalization::from_dataset(&ds, &cfg.projection).map_err(|m| DataError::config(&file, None, m))?;
+                cfg.normalization = Some(Arc::new(n));
+            }
+            (StateNormalization::None, Some(_)) => {
+                return Err(DataError::config(
+                    &file,
+                    Some(normalize::CONFIG_KEY),
+                    format!("model '{}' has state_normalization = \"none\", but normalisation statistics were given to its sampler", desc.id),
+                ));
+            }
+            _ => {}
+        }
         let p = desc.phases.iter().find(|p| p.name == phase).ok_or_else(|| {
             let have: Vec<&str> = desc.phases.iter().map(|p| p.name.as_str()).collect();
             DataError::config(&file, None, format!("model '{}' has no phase '{phase}' (it has {have:?})", desc.id))
@@ -229,7 +272,7 @@ impl Sampler {
         Self::with_mask(ds, cfg, &p.fields, mask)
     }
 
-    pub fn with_mask(ds: Arc<Dataset>, cfg: SamplerConfig, specs: &[FieldSpec], mask: Box<dyn MaskGenerator>) -> Result<Self> {
+    pub fn with_mask(ds: Arc<Dataset>, mut cfg: SamplerConfig, specs: &[FieldSpec], mask: Box<dyn MaskGenerator>) -> Result<Self> {
         let file = ds.source.clone();
         let bad = |key: Option<&str>, m: String| DataError::config(&file, key, m);
         if cfg.batch_size == 0 || cfg.k == 0 {
@@ -241,6 +284,11 @@ impl Sampler {
             GoalStrategy::Fixed(g) => g.len(),
             _ => cfg.projection.dim(ds.observation_dim),
         };
+        if let Some(n) = &cfg.normalization {
+            let mut n = (**n).clone();
+            n.check(ds.observation_dim, goal_dim).map_err(|m| bad(Some(normalize::CONFIG_KEY), format!("normalisation statistics: {m}")))?;
+            cfg.normalization = Some(Arc::new(n));
+        }
         let sym = Symbols {
             b: cfg.batch_size,
             k: cfg.k,
@@ -318,6 +366,10 @@ impl Sampler {
     pub fn dataset(&self) -> &Arc<Dataset> {
         &self.ds
     }
+    /// The statistics batches are normalised with (`None`: raw units).
+    pub fn normalization(&self) -> Option<&Arc<Normalization>> {
+        self.cfg.normalization.as_ref()
+    }
 
     /// Draws a window end: (episode index, t as a global row).
     fn draw_t(&mut self) -> (usize, usize) {
@@ -327,8 +379,30 @@ impl Sampler {
         (ep, self.ds.episodes[ep].start + lo + (u - self.cum[j]))
     }
 
-    /// The next batch.
+    /// The next batch, goals from [`SamplerConfig::goal`].
     pub fn next_batch(&mut self) -> Batch {
+        match self.fill(|strategy, rng, _ep, t, len| Ok::<_, Infallible>(strategy.sample_index(t, len - 1, rng))) {
+            Ok(b) => b,
+            Err(never) => match never {},
+        }
+    }
+
+    /// The next batch with each window's goal index chosen by `goal_fn` (called once per window,
+    /// in batch order, on this thread). An error from `goal_fn`, or an index outside `t..len`,
+    /// ends the batch with that error.
+    pub fn next_batch_with_goals(&mut self, goal_fn: &mut dyn GoalIndexFn) -> std::result::Result<Batch, String> {
+        self.fill(|_, _, ep, t, len| {
+            let g = goal_fn.goal_index(ep, t, len)?;
+            if g < t || g >= len {
+                return Err(format!("goal index {g} for the window ending at t = {t} of episode {ep} (length {len}) is outside {t}..={}", len - 1));
+            }
+            Ok(Some(g))
+        })
+    }
+
+    /// Fills one batch; `pick(strategy, rng, episode, t, len)` gives the goal step (relative to
+    /// the episode) of each window, `None` for fixed goals.
+    fn fill<E>(&mut self, mut pick: impl FnMut(&GoalStrategy, &mut Rng, usize, usize, usize) -> std::result::Result<Option<usize>, E>) -> std::result::Result<Batch, E> {
         let Symbols { b, k, l, lookahead, observation_dim: od, action_dim: ad, goal_dim: gd } = self.sym.clone();
         let want = |kind: Kind| self.plans.iter().any(|p| p.kind == kind);
         let (w_states, w_actions, w_goals, w_future, w_fvalid, w_look, w_rtg, w_ts, w_keep) = (
@@ -355,12 +429,13 @@ impl Sampler {
 
         self.mask.begin_batch(b, &mut self.rng);
         let ds = Arc::clone(&self.ds);
+        let norm = self.cfg.normalization.clone();
         let mut vflags = vec![false; k];
         for i in 0..b {
             let (ep, t) = self.draw_t();
             let e = ds.episodes[ep].clone();
             let last = e.end - 1;
-            let goal_row = self.cfg.goal.sample_index(t - e.start, last - e.start, &mut self.rng).map(|g| e.start + g);
+            let goal_row = pick(&self.cfg.goal, &mut self.rng, ep, t - e.start, e.len())?.map(|g| e.start + g);
             // History: rows t-k+1..=t, the ones before the episode's start are padding.
             let first = t.saturating_sub(k - 1).max(e.start);
             let pad = k - (t - first + 1);
@@ -371,7 +446,11 @@ impl Sampler {
                 valid[i * k + j] = 1;
             }
             if w_states {
-                states[(i * k + pad) * od..(i + 1) * k * od].copy_from_slice(&ds.observations[first * od..(t + 1) * od]);
+                let rows = &mut states[(i * k + pad) * od..(i + 1) * k * od];
+                rows.copy_from_slice(&ds.observations[first * od..(t + 1) * od]);
+                if let Some(n) = &norm {
+                    n.normalize_states(rows);
+                }
             }
             if w_actions {
                 actions[(i * k + pad) * ad..(i + 1) * k * ad].copy_from_slice(&ds.actions[first * ad..(t + 1) * ad]);
@@ -380,6 +459,9 @@ impl Sampler {
                 for j in pad..k {
                     let row = (first + (j - pad) + lookahead).min(last);
                     look[(i * k + j) * od..(i * k + j + 1) * od].copy_from_slice(ds.observation(row));
+                }
+                if let Some(n) = &norm {
+                    n.normalize_states(&mut look[(i * k + pad) * od..(i + 1) * k * od]);
                 }
             }
             if w_rtg {
@@ -399,7 +481,11 @@ impl Sampler {
             }
             let nf = fend.saturating_sub(t);
             if w_future && nf > 0 {
-                future[i * l * od..(i * l + nf) * od].copy_from_slice(&ds.observations[(t + 1) * od..(t + 1 + nf) * od]);
+                let rows = &mut future[i * l * od..(i * l + nf) * od];
+                rows.copy_from_slice(&ds.observations[(t + 1) * od..(t + 1 + nf) * od]);
+                if let Some(n) = &norm {
+                    n.normalize_states(rows);
+                }
             }
             if w_fvalid {
                 fvalid[i * l..i * l + nf].fill(1);
@@ -410,6 +496,10 @@ impl Sampler {
                     (GoalStrategy::Fixed(g), _) => out.copy_from_slice(g),
                     (_, Some(g)) => self.cfg.projection.project(ds.observation(g), out),
                     _ => {}
+                }
+                // Projected from raw states, then normalised with the goal statistics.
+                if let Some(n) = &norm {
+                    n.normalize_goals(out);
                 }
             }
             if w_keep {
@@ -448,7 +538,7 @@ impl Sampler {
             seen.push((p.kind, out.len()));
             out.push((p.name.clone(), Tensor { shape: p.shape.clone(), data }));
         }
-        out
+        Ok(out)
     }
 
     /// Moves this sampler to a background thread that keeps up to `depth` batches ready.

@@ -3,10 +3,19 @@
 //!
 //! Unfilled positions (fewer than k steps since reset) are left-padded with zeros and marked
 //! invalid, so models mask them (pcdt.md §3 "Inference"; §6.10 on warm-up).
+//!
+//! State normalisation ([`crate::data::normalize`]): the buffer keeps raw observations and
+//! goals; with statistics attached ([`ContextBuffer::with_normalization`]) the `states` and
+//! `goals` it hands the model are normalised exactly as the training sampler normalised them
+//! (padding stays zero), and [`ContextBuffer::raw_predictions`] maps state-valued `predict`
+//! outputs back to raw units. Every caller (evaluation, script rollouts, the TUI) gets the same
+//! transform by going through the buffer.
 
-use augur_plugin::fields;
+use crate::data::normalize::Normalization;
+use augur_plugin::fields::{self, predictions};
 use augur_plugin::spec::{Dim, FieldSpec};
 use augur_plugin::{Tensor, TensorData};
+use std::sync::Arc;
 
 /// Context of N episodes: per env a ring of the last k (state, action, return-to-go, t).
 #[derive(Clone, Debug)]
@@ -25,6 +34,7 @@ pub struct ContextBuffer {
     goals: Vec<f32>,
     t: Vec<i64>,
     return_left: Vec<f32>,
+    norm: Option<Arc<Normalization>>,
 }
 
 impl ContextBuffer {
@@ -44,6 +54,35 @@ impl ContextBuffer {
             goals: vec![0.0; n * goal_dim],
             t: vec![0; n],
             return_left: vec![0.0; n],
+            norm: None,
+        }
+    }
+
+    /// Attaches the model's normalisation statistics (`None`: raw units); they must have this
+    /// buffer's observation and goal dims.
+    pub fn with_normalization(mut self, norm: Option<Arc<Normalization>>) -> Result<Self, String> {
+        if let Some(n) = &norm {
+            let mut n = (**n).clone();
+            n.check(self.obs_dim, self.goal_dim).map_err(|e| format!("normalisation statistics: {e}"))?;
+            self.norm = Some(Arc::new(n));
+        } else {
+            self.norm = None;
+        }
+        Ok(self)
+    }
+
+    /// The statistics `fields` normalises with.
+    pub fn normalization(&self) -> Option<&Arc<Normalization>> {
+        self.norm.as_ref()
+    }
+
+    /// Maps the state-valued outputs of `predict` back to raw units in place (a no-op without
+    /// statistics): `future_states` and `reconstruction` (last dim = observation dim) with the
+    /// state statistics, `waypoint` (last dim = goal dim) with the goal statistics. Other
+    /// outputs (actions, latents) are left as they are.
+    pub fn raw_predictions(&self, preds: &mut [(String, Tensor)]) {
+        if let Some(n) = &self.norm {
+            denormalize_predictions(n, preds);
         }
     }
 
@@ -117,6 +156,26 @@ impl ContextBuffer {
         (0..self.n).flat_map(|i| (0..k).map(move |j| (j >= k - self.len[i]) as u8)).collect()
     }
 
+    /// The states as the model sees them: normalised where the window is filled, zero padding.
+    fn model_states(&self) -> Vec<f32> {
+        let mut s = self.states.clone();
+        if let Some(norm) = &self.norm {
+            let (k, od) = (self.k, self.obs_dim);
+            for i in 0..self.n {
+                norm.normalize_states(&mut s[(i * k + k - self.len[i]) * od..(i + 1) * k * od]);
+            }
+        }
+        s
+    }
+
+    fn model_goals(&self) -> Vec<f32> {
+        let mut g = self.goals.clone();
+        if let Some(norm) = &self.norm {
+            norm.normalize_goals(&mut g);
+        }
+        g
+    }
+
     /// Builds the fields `specs` asks for (by name, see fields.rs), for all N envs. Dims are
     /// checked against the specs; the error names the field.
     pub fn fields(&self, specs: &[FieldSpec]) -> Result<Vec<(String, Tensor)>, String> {
@@ -125,10 +184,10 @@ impl ContextBuffer {
             .iter()
             .map(|spec| {
                 let (shape, data) = match spec.name.as_str() {
-                    fields::STATES => (vec![n, k, self.obs_dim as i64], TensorData::F32(self.states.clone())),
+                    fields::STATES => (vec![n, k, self.obs_dim as i64], TensorData::F32(self.model_states())),
                     fields::VALID | fields::KEEP => (vec![n, k], TensorData::Bool(self.valid())),
                     fields::ACTIONS => (vec![n, k, self.act_dim as i64], TensorData::F32(self.actions.clone())),
-                    fields::GOALS => (vec![n, self.goal_dim as i64], TensorData::F32(self.goals.clone())),
+                    fields::GOALS => (vec![n, self.goal_dim as i64], TensorData::F32(self.model_goals())),
                     fields::RETURNS_TO_GO => (vec![n, k], TensorData::F32(self.rtg.clone())),
                     fields::TIMESTEPS => (vec![n, k], TensorData::I64(self.timesteps.clone())),
                     other => return Err(format!("the model asks for context field '{other}', which a rollout cannot provide")),
@@ -137,6 +196,19 @@ impl ContextBuffer {
                 Ok((spec.name.clone(), Tensor { shape, data }))
             })
             .collect()
+    }
+}
+
+/// [`ContextBuffer::raw_predictions`] for callers that hold the statistics themselves.
+pub fn denormalize_predictions(norm: &Normalization, preds: &mut [(String, Tensor)]) {
+    for (name, t) in preds.iter_mut() {
+        let last = t.shape.last().copied().unwrap_or(0).max(0) as usize;
+        let TensorData::F32(v) = &mut t.data else { continue };
+        match name.as_str() {
+            predictions::FUTURE_STATES | predictions::RECONSTRUCTION if last == norm.observation_dim() => norm.denormalize_states(v),
+            predictions::WAYPOINT if last == norm.goal_dim() && last > 0 => norm.denormalize_goals(v),
+            _ => {}
+        }
     }
 }
 

@@ -1,11 +1,15 @@
 //! Batched evaluation: N envs step together (the plugin's `step_batch`, split over the cores),
 //! one batched `act` call per step, episodes handed out until the requested count is done.
+//! States and goals reach the model through [`ContextBuffer`], normalised with
+//! [`EvalOptions::normalization`] when the model's config says `state_normalization: "mean_std"`.
 
 use super::context::ContextBuffer;
+use crate::data::normalize::{Normalization, StateNormalization};
 use crate::plugin_host::{CallError, EnvInstance, ModelInstance, StepOutcome};
 use augur_plugin::spec::EnvSpec;
 use serde::Serialize;
 use serde_json::Value;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// How the model's goal vector is built from the env's goal.
@@ -45,11 +49,28 @@ pub struct EvalOptions {
     pub goal: GoalProjection,
     /// Return-to-go at the start of each episode (DT_R); 1 for sparse goal reaching.
     pub target_return: f32,
+    /// The statistics the model was trained with; required when its config says
+    /// `state_normalization: "mean_std"`, refused when it says `"none"`.
+    pub normalization: Option<Arc<Normalization>>,
 }
 
 impl Default for EvalOptions {
     fn default() -> Self {
-        Self { episodes: 10, seed: 0, reset_options: Value::Null, goal: GoalProjection::EnvGoal, target_return: 1.0 }
+        Self { episodes: 10, seed: 0, reset_options: Value::Null, goal: GoalProjection::EnvGoal, target_return: 1.0, normalization: None }
+    }
+}
+
+/// Checks that `norm` is what `model`'s config asks for (statistics present exactly when it
+/// says `mean_std`); the error names the model and what to do.
+pub fn check_normalization(model_id: &str, config: &Value, norm: Option<&Normalization>) -> Result<(), String> {
+    match (StateNormalization::from_config(model_id, config)?, norm) {
+        (StateNormalization::MeanStd, None) => Err(format!(
+            "model '{model_id}' normalises its states (state_normalization = \"mean_std\") but no statistics were given: pass the dataset mean/std it was trained with (a checkpoint's header carries them)"
+        )),
+        (StateNormalization::None, Some(_)) => {
+            Err(format!("model '{model_id}' has state_normalization = \"none\" but normalisation statistics were given; they would be applied to a model that expects raw states"))
+        }
+        _ => Ok(()),
     }
 }
 
@@ -164,7 +185,8 @@ pub fn evaluate_cancellable(
     let k = desc.config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
     let goal_dim = desc.config.get("goal_dim").and_then(Value::as_u64).map(|g| g as usize).unwrap_or(spec.goal.dim);
     let (od, ad) = (spec.observation.dim, spec.action.dim);
-    let mut ctx = ContextBuffer::new(n, k, od, ad, goal_dim);
+    check_normalization(&desc.id, &desc.config, opts.normalization.as_deref())?;
+    let mut ctx = ContextBuffer::new(n, k, od, ad, goal_dim).with_normalization(opts.normalization.clone())?;
     let mut run = vec![Running::default(); n];
     let mut results = Vec::with_capacity(opts.episodes);
     let mut next_episode = 0usize;

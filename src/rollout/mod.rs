@@ -4,5 +4,5 @@
 pub mod context;
 pub mod evaluate;
 
-pub use context::ContextBuffer;
-pub use evaluate::{EpisodeResult, EvalOptions, EvalReport, GoalProjection, evaluate, evaluate_cancellable};
+pub use context::{ContextBuffer, denormalize_predictions};
+pub use evaluate::{EpisodeResult, EvalOptions, EvalReport, GoalProjection, check_normalization, evaluate, evaluate_cancellable};

@@ -1,13 +1,19 @@
 //! The training loop shared by scripts and the TUI: phases in order, metrics to the run
 //! directory, `last`/`best` checkpoints, a NaN/inf guard, cancellation, and resume (the step
 //! count continues from the model's; the optimiser state travels in the plugin's save stream).
+//!
+//! State normalisation: for a model whose config says `state_normalization: "mean_std"` the
+//! statistics are, in order, the sampler config's, the header template's (a resumed model keeps
+//! the statistics it was trained with), or computed from the dataset; they go into every batch
+//! and every checkpoint header, and come back in [`TrainOutcome::normalization`].
 
 use super::RunDir;
 use super::progress::Progress;
 use crate::checkpoint::{self, CheckpointHeader};
 use crate::data::Dataset;
 use crate::data::mask::MaskGenerator;
-use crate::data::sampler::{Sampler, SamplerConfig};
+use crate::data::normalize::{Normalization, StateNormalization};
+use crate::data::sampler::{GoalIndexFn, Sampler, SamplerConfig};
 use crate::plugin_host::ModelInstance;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -41,6 +47,9 @@ pub struct TrainSpec<'a> {
     /// Sample on a background thread (off when the mask generator must stay on this thread).
     pub prefetch: bool,
     pub eval: Option<EvalHook<'a>>,
+    /// Goal indices chosen on this thread (a rhai goal function) instead of
+    /// `sampler.goal`; sampling then runs inline (no prefetch thread).
+    pub goal_fn: Option<&'a mut dyn GoalIndexFn>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -63,6 +72,8 @@ pub struct TrainOutcome {
     /// Step stored in `last.augur`.
     pub last_checkpoint: Option<u64>,
     pub wall_s: f64,
+    /// The statistics the batches were normalised with (`None` for raw-state models).
+    pub normalization: Option<Arc<Normalization>>,
 }
 
 impl TrainStatus {
@@ -99,7 +110,26 @@ pub fn train(
     let mut final_metrics: Vec<(String, f64)> = Vec::new();
     let every = spec.checkpoint_every.max(1);
     let n_phases = spec.phases.len();
-    let TrainSpec { phases, sampler, mask, header, prefetch, mut eval, .. } = spec;
+    let TrainSpec { phases, mut sampler, mask, mut header, prefetch, mut eval, mut goal_fn, .. } = spec;
+    let prefetch = prefetch && goal_fn.is_none();
+    let normalization = match StateNormalization::from_config(&desc.id, &desc.config)? {
+        StateNormalization::None => {
+            if sampler.normalization.is_some() || header.normalization.is_some() {
+                return Err(format!("model '{}' has state_normalization = \"none\" but normalisation statistics were given", desc.id));
+            }
+            None
+        }
+        StateNormalization::MeanStd => {
+            let n = match (sampler.normalization.take(), header.normalization.take()) {
+                (Some(n), _) => n,
+                (None, Some(h)) => Arc::new(h),
+                (None, None) => Arc::new(Normalization::from_dataset(&ds, &sampler.projection)?),
+            };
+            header.normalization = Some((*n).clone());
+            sampler.normalization = Some(n.clone());
+            Some(n)
+        }
+    };
 
     let save = |model: &mut ModelInstance, which: &str, step: u64, phase: &str, run: &RunDir| -> Result<(), String> {
         let mut h = header.clone();
@@ -127,10 +157,13 @@ pub fn train(
             if cancel.load(Ordering::Relaxed) {
                 save(model, "last", step, phase, run)?;
                 run.flush().map_err(&io)?;
-                return Ok(TrainOutcome { status: TrainStatus::Cancelled, step, final_metrics, best, last_checkpoint: Some(step), wall_s: started.elapsed().as_secs_f64() });
+                return Ok(TrainOutcome { status: TrainStatus::Cancelled, step, final_metrics, best, last_checkpoint: Some(step), wall_s: started.elapsed().as_secs_f64(), normalization: normalization.clone() });
             }
             let batch = match &mut source {
-                Source::Inline(s) => s.next_batch(),
+                Source::Inline(s) => match goal_fn.as_deref_mut() {
+                    Some(f) => s.next_batch_with_goals(f).map_err(|e| format!("step {} ({phase}): {e}", step + 1))?,
+                    None => s.next_batch(),
+                },
                 Source::Background(p) => p.next_batch().ok_or("the sampler thread stopped")?,
             };
             let metrics = match model.train_step(phase, &batch) {
@@ -146,6 +179,7 @@ pub fn train(
                         best,
                         last_checkpoint,
                         wall_s: started.elapsed().as_secs_f64(),
+                        normalization: normalization.clone(),
                     });
                 }
                 Err(e) => return Err(format!("step {}: {e}", step + 1)),
@@ -160,6 +194,7 @@ pub fn train(
                     best,
                     last_checkpoint,
                     wall_s: started.elapsed().as_secs_f64(),
+                    normalization: normalization.clone(),
                 });
             }
             step += 1;
@@ -229,5 +264,5 @@ pub fn train(
         }
     }
     run.flush().map_err(&io)?;
-    Ok(TrainOutcome { status: TrainStatus::Completed, step, final_metrics, best, last_checkpoint, wall_s: started.elapsed().as_secs_f64() })
+    Ok(TrainOutcome { status: TrainStatus::Completed, step, final_metrics, best, last_checkpoint, wall_s: started.elapsed().as_secs_f64(), normalization })
 }

@@ -1,16 +1,23 @@
 //! The typed script API: objects (`Env`, `Dataset`, `Model`, `Mask`, `Goal`, `GoalSampler`,
-//! `Rollout`, `Record`) and the functions that make and use them. Property access goes through
-//! one indexer per type, so an unknown field is an error that lists the valid ones.
+//! `Trajectory`, `Rollout`, `Record`) and the functions that make and use them. Property access
+//! goes through one indexer per type, so an unknown field is an error that lists the valid ones.
+//!
+//! State normalisation: a model whose config says `state_normalization: "mean_std"` gets the
+//! training dataset's statistics on its first `train` (kept across resumes, saved in its
+//! checkpoints, restored by `load`), and every `evaluate`, `rollout` and `predictions` applies
+//! them through [`crate::rollout::ContextBuffer`] (predicted states come back in raw units).
 
 use super::convert::*;
+use super::goals::{self, GoalSampler, ScriptGoal, Trajectory};
 use super::masks::{self, Mask, MaskSpec, ScriptRng};
 use super::{OutputKind, OutputSink};
 use crate::checkpoint::{self, CheckpointHeader};
 use crate::data::goal::{GoalProjection as TrainProjection, GoalStrategy};
-use crate::data::sampler::{SamplerConfig, WindowPolicy};
+use crate::data::normalize::{Normalization, StateNormalization};
+use crate::data::sampler::{GoalIndexFn, SamplerConfig, WindowPolicy};
 use crate::data::{Dataset, LoadOptions};
 use crate::plugin_host::{EnvInstance, ModelInstance, Registry};
-use crate::rollout::{ContextBuffer, EvalOptions, GoalProjection as EvalProjection};
+use crate::rollout::{ContextBuffer, EvalOptions, GoalProjection as EvalProjection, check_normalization};
 use crate::runs::progress::Progress;
 use crate::runs::train::{EvalHook, PhasePlan, TrainSpec, TrainStatus};
 use crate::runs::{self, RunDir};
@@ -141,6 +148,9 @@ pub struct ModelObj {
     pub trained: bool,
     pub last_run: Option<PathBuf>,
     pub dataset_hash: Option<String>,
+    /// State statistics of the data it was trained on (models with `state_normalization:
+    /// "mean_std"`), from its first training or its checkpoint.
+    pub normalization: Option<Arc<Normalization>>,
 }
 
 #[derive(Clone)]
@@ -175,9 +185,6 @@ impl Goal {
         }
     }
 }
-
-#[derive(Clone, Debug)]
-pub struct GoalSampler(pub GoalStrategy);
 
 /// A result or a step: named fields, read-only, typo-checked.
 #[derive(Clone)]
@@ -218,7 +225,7 @@ pub struct Rollout(pub Rc<RefCell<RolloutObj>>);
 pub const ENV_FIELDS: &[&str] = &["id", "obs_dim", "action_dim", "goal_dim", "max_steps", "dt", "success", "position_indices", "extra", "spec", "obs", "config", "t", "return", "info", "version"];
 pub const ENV_METHODS: &[&str] = &["reset", "step", "render", "goal", "set_goal"];
 pub const DS_FIELDS: &[&str] = &["path", "name", "transitions", "episodes", "obs_dim", "action_dim", "env", "hash"];
-pub const MODEL_FIELDS: &[&str] = &["id", "version", "k", "L", "step", "trained", "created", "phase", "phases", "config", "env", "last_run"];
+pub const MODEL_FIELDS: &[&str] = &["id", "version", "k", "L", "step", "trained", "created", "phase", "phases", "config", "env", "last_run", "normalization"];
 pub const ROLLOUT_FIELDS: &[&str] = &["t", "done", "success", "return", "goal", "seed"];
 pub const ROLLOUT_METHODS: &[&str] = &["step", "run", "predictions", "state"];
 pub const RNG_METHODS: &[&str] = &["float", "below", "chance", "range"];
@@ -227,7 +234,7 @@ pub const RNG_METHODS: &[&str] = &["float", "below", "chance", "range"];
 pub const FUNCTIONS: &[&str] = &[
     "env", "dataset", "model", "load", "save", "train", "evaluate", "rollout", "sweep", "grid", "mask_all", "mask_random", "mask_keep_last",
     "mask_span", "mask_released", "mask_mix", "mask_fn", "preview_mask", "goal_xy", "goal_xyz", "goal_cell", "goal_tasks", "goal_vec",
-    "goal_uniform_future", "goal_geometric", "goal_final", "goal_released", "table", "fmt", "has_model", "has_env", "models", "envs", "help",
+    "goal_uniform_future", "goal_geometric", "goal_final", "goal_released", "goal_fn", "preview_goals", "table", "fmt", "has_model", "has_env", "models", "envs", "help",
     "to_map", "runs_dir", "collect",
 ];
 
@@ -372,11 +379,30 @@ fn header_for(m: &ModelObj) -> CheckpointHeader {
         observation_dim: d.observation_dim,
         action_dim: d.action_dim,
         goal_dim: d.config.get("goal_dim").and_then(Value::as_u64).unwrap_or(0) as usize,
-        normalization: None,
+        normalization: m.normalization.as_deref().cloned(),
         training_step: m.step,
         phase: m.phase.clone(),
         dataset_hash: m.dataset_hash.clone(),
     }
+}
+
+/// The model's normalisation mode (from its resolved config, else the user's / `none`).
+fn norm_mode(m: &ModelObj) -> RR<StateNormalization> {
+    match m.resolved() {
+        Some(c) => Ok(StateNormalization::from_config(&m.id, c)?),
+        None => Ok(StateNormalization::from_config(&m.id, &Value::Object(m.user.clone()))?),
+    }
+}
+
+/// A `mean_std` model can only act once it has the statistics of its training data.
+fn needs_stats(m: &ModelObj, what: &str) -> RR<()> {
+    if norm_mode(m)? == StateNormalization::MeanStd && m.normalization.is_none() {
+        return fail(format!(
+            "cannot {what} model '{}': it normalises states by its training data's mean/std (state_normalization = \"mean_std\") and has none yet; train it (or load a checkpoint) first, or create it with state_normalization: \"none\"",
+            m.id
+        ));
+    }
+    Ok(())
 }
 
 fn opt_bool(map: &Map, key: &str) -> RR<bool> {
@@ -435,6 +461,7 @@ pub(crate) fn register(engine: &mut Engine, host: Rc<Host>) {
         .register_type_with_name::<Mask>("Mask")
         .register_type_with_name::<Goal>("Goal")
         .register_type_with_name::<GoalSampler>("GoalSampler")
+        .register_type_with_name::<Trajectory>("Trajectory")
         .register_type_with_name::<Record>("Record")
         .register_type_with_name::<Rollout>("Rollout")
         .register_type_with_name::<ScriptRng>("Rng");
@@ -630,6 +657,7 @@ fn new_model(host: &Host, id: &str, cfg: Map) -> RR<Model> {
         trained: false,
         last_run: None,
         dataset_hash: None,
+        normalization: None,
     }))))
 }
 
@@ -659,6 +687,8 @@ fn register_model(engine: &mut Engine, host: Rc<Host>) {
             trained: true,
             last_run: None,
             dataset_hash: header.dataset_hash.clone(),
+            // checkpoint::read has checked them against the config and the dims.
+            normalization: header.normalization.clone().map(Arc::new),
         }))))
     });
     engine.register_fn("save", |m: &mut Model, path: &str| -> RR<()> {
@@ -666,6 +696,7 @@ fn register_model(engine: &mut Engine, host: Rc<Host>) {
         if o.inst.is_none() {
             return fail(format!("model '{}' has not been created yet (train or evaluate it first)", o.id));
         }
+        needs_stats(&o, "save")?;
         let header = header_for(&o);
         let bytes = o.inst.as_mut().unwrap().save().map_err(|e| e.to_string())?;
         checkpoint::write(Path::new(path), &bytes, &header).map_err(|e| e.to_string().into())
@@ -689,6 +720,17 @@ fn register_model(engine: &mut Engine, host: Rc<Host>) {
             "config" => from_json(o.resolved().unwrap_or(&Value::Object(o.user.clone()))),
             "env" => o.env_id.clone().map(Dynamic::from).unwrap_or(Dynamic::UNIT),
             "last_run" => o.last_run.as_ref().map(|p| Dynamic::from(p.display().to_string())).unwrap_or(Dynamic::UNIT),
+            "normalization" => match &o.normalization {
+                Some(n) => {
+                    let mut m = Map::new();
+                    m.insert("mean".into(), float_array(&n.observation_mean));
+                    m.insert("std".into(), float_array(&n.observation_std));
+                    m.insert("goal_mean".into(), float_array(&n.goal_mean));
+                    m.insert("goal_std".into(), float_array(&n.goal_std));
+                    Dynamic::from_map(m)
+                }
+                None => Dynamic::UNIT,
+            },
             other => {
                 if let Some(v) = o.value(other) {
                     from_json(&v)
@@ -795,15 +837,32 @@ fn register_masks_goals(engine: &mut Engine, host: Rc<Host>) {
     engine.register_fn("goal_vec", |v: Array| -> RR<Goal> { Ok(Goal::Vector(floats("goal_vec", &Dynamic::from_array(v))?)) });
     engine.register_fn("to_string", |g: &mut Goal| g.describe());
     engine.register_fn("to_debug", |g: &mut Goal| g.describe());
-    engine.register_fn("goal_uniform_future", || GoalSampler(GoalStrategy::UniformFuture));
-    engine.register_fn("goal_final", || GoalSampler(GoalStrategy::Final));
-    engine.register_fn("goal_released", || GoalSampler(GoalStrategy::ReleasedCode));
+    engine.register_fn("goal_uniform_future", || GoalSampler::Builtin(GoalStrategy::UniformFuture));
+    engine.register_fn("goal_final", || GoalSampler::Builtin(GoalStrategy::Final));
+    engine.register_fn("goal_released", || GoalSampler::Builtin(GoalStrategy::ReleasedCode));
     engine.register_fn("goal_geometric", |p: f64| -> RR<GoalSampler> {
         let g = GoalStrategy::Geometric { p };
         g.check()?;
-        Ok(GoalSampler(g))
+        Ok(GoalSampler::Builtin(g))
     });
-    engine.register_fn("to_string", |g: &mut GoalSampler| format!("{:?}", g.0));
+    engine.register_fn("goal_fn", |f: FnPtr| GoalSampler::Script(f));
+    engine.register_fn("to_string", |g: &mut GoalSampler| g.describe());
+    engine.register_fn("to_debug", |g: &mut GoalSampler| g.describe());
+    let h = host.clone();
+    engine.register_fn("preview_goals", move |ctx: NativeCallContext, g: Dynamic, d: Ds, n: i64| -> RR<Array> {
+        let g = goals::sampler_from(&g)?;
+        let rows = goals::preview(&ctx, &g, d.0.ds.clone(), n.clamp(0, 100_000) as usize, 0)?;
+        for r in &rows {
+            let get = |k: &str| r.get(k).and_then(|v| v.as_int().ok()).unwrap_or(-1);
+            h.say(&format!("episode {:>4}  t {:>5} / len {:<5} -> goal {}", get("episode"), get("t"), get("len"), get("goal")));
+        }
+        Ok(rows.into_iter().map(Dynamic::from_map).collect())
+    });
+    engine.register_indexer_get(|tr: &mut Trajectory, prop: ImmutableString| tr.get(prop.as_str()));
+    engine.register_fn("state", |tr: &mut Trajectory, i: i64| tr.state(i));
+    engine.register_fn("action", |tr: &mut Trajectory, i: i64| tr.action(i));
+    engine.register_fn("reward", |tr: &mut Trajectory, i: i64| tr.reward(i));
+    engine.register_fn("to_string", |tr: &mut Trajectory| format!("Trajectory(episode {}, {} steps)", tr.episode, tr.len));
 }
 
 const TRAIN_OPTS: &[&str] = &[
@@ -865,8 +924,9 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
     if opt_bool(&opts, "released")? {
         sampler = sampler.released_code();
     }
-    if let Some(g) = opts.get("goal") {
-        sampler.goal = g.clone().try_cast::<GoalSampler>().ok_or("the train option 'goal' takes a goal sampler: goal_uniform_future(), goal_geometric(p), goal_final(), goal_released()")?.0;
+    let goal_sampler = opts.get("goal").map(goals::sampler_from).transpose()?;
+    if let Some(GoalSampler::Builtin(g)) = &goal_sampler {
+        sampler.goal = g.clone();
     }
     if let Some(w) = opts.get("window") {
         sampler.window = match want_str("window", w)?.as_str() {
@@ -877,6 +937,22 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
     }
     sampler.apply_model_config(&desc.config);
     sampler.batch_size = batch;
+    // State normalisation (pcdt.md §8: DT normalises states by the dataset mean/std): a model
+    // keeps the statistics of its first training data, so a resume on other data stays
+    // consistent with its weights.
+    let norm_mode = StateNormalization::from_config(&mo.id, &desc.config)?;
+    let normalization = match norm_mode {
+        StateNormalization::None => None,
+        StateNormalization::MeanStd => Some(match &mo.normalization {
+            Some(n) => n.clone(),
+            None => Arc::new(Normalization::from_dataset(&data, &sampler.projection)?),
+        }),
+    };
+    sampler.normalization = normalization.clone();
+    let mut script_goal = match &goal_sampler {
+        Some(GoalSampler::Script(f)) => Some(ScriptGoal::new(ctx, f.clone(), data.clone(), sampler.seed)),
+        _ => None,
+    };
     let mask = match opts.get("mask") {
         Some(m) => masks::mask_from(m)?,
         None => Mask(Rc::new(MaskSpec::Released(None))),
@@ -906,6 +982,7 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
             }
             eval_opts.episodes = n;
             eval_opts.goal = eval_projection(eo.inst.spec(), gd, mo.template.as_deref())?;
+            eval_opts.normalization = normalization.clone();
             opts.get("eval_every").map(|c| want_u64("eval_every", c)).transpose()?.unwrap_or((steps / 5).max(1))
         }
         None => 0,
@@ -923,7 +1000,8 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
     let name = opts.get("name").map(|n| want_str("name", n)).transpose()?.unwrap_or_else(|| format!("train-{}", mo.id));
     let mut run = host.open_run(&name)?;
     let start_step = mo.step;
-    let header = header_for(&mo);
+    let mut header = header_for(&mo);
+    header.normalization = normalization.as_deref().cloned();
     let run_json = json!({
         "kind": "train",
         "augur_version": env!("CARGO_PKG_VERSION"),
@@ -939,7 +1017,9 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
         "k": sampler.k,
         "L": sampler.future_len,
         "mask": mask.0.describe(),
-        "goal_sampler": format!("{:?}", sampler.goal),
+        "goal_sampler": goal_sampler.as_ref().map(GoalSampler::describe).unwrap_or_else(|| GoalSampler::Builtin(sampler.goal.clone()).describe()),
+        "state_normalization": norm_mode.name(),
+        "normalization": normalization.as_deref(),
         "goal_projection": format!("{:?}", sampler.projection),
         "checkpoint_every": checkpoint_every,
         "eval_every": eval_every,
@@ -955,14 +1035,22 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
         header,
         prefetch: true,
         eval: (eval_every > 0).then_some(EvalHook { every: eval_every, run: &mut eval_fn }),
+        goal_fn: script_goal.as_mut().map(|g| g as &mut dyn GoalIndexFn),
     };
     let mo = &mut *mo;
     let inst = mo.inst.as_mut().unwrap();
-    let outcome = runs::train::train(inst, data, spec_t, &mut run, &mut |p| host.report(quiet, p), &host.cancel)?;
+    let outcome = match runs::train::train(inst, data, spec_t, &mut run, &mut |p| host.report(quiet, p), &host.cancel) {
+        Ok(o) => o,
+        // A goal function's own error keeps its kind and position (operation limit, type).
+        Err(e) => return Err(script_goal.as_mut().and_then(ScriptGoal::take_error).unwrap_or_else(|| e.into())),
+    };
     mo.step = outcome.step;
     if outcome.step > start_step {
         mo.trained = true;
         mo.phase = phases.last().cloned();
+        if mo.normalization.is_none() {
+            mo.normalization = outcome.normalization.clone();
+        }
     }
     mo.last_run = Some(run.path.clone());
     let metrics: serde_json::Map<String, Value> = outcome.final_metrics.iter().map(|(k, v)| (k.clone(), json!(v))).collect();
@@ -1039,7 +1127,8 @@ fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Record> {
     let want_gd = mo.inst.as_ref().and_then(|i| i.description().config.get("goal_dim").and_then(Value::as_u64)).map(|g| g as usize).unwrap_or(default_gd);
     ensure_model(host, &mut mo, od, spec.action.dim, want_gd, Some(&env_id), None, None)?;
     let gd = mo.inst.as_ref().unwrap().description().config.get("goal_dim").and_then(Value::as_u64).unwrap_or(default_gd as u64) as usize;
-    let mut base = EvalOptions { episodes, goal: eval_projection(&spec, gd, mo.template.as_deref())?, ..Default::default() };
+    needs_stats(&mo, "evaluate")?;
+    let mut base = EvalOptions { episodes, goal: eval_projection(&spec, gd, mo.template.as_deref())?, normalization: mo.normalization.clone(), ..Default::default() };
     if let Some(g) = opts.get("goal") {
         base.reset_options = goal_from(g)?.reset_options();
     }
@@ -1071,6 +1160,7 @@ fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Record> {
             "goal_projection": format!("{:?}", base.goal),
             "target_return": base.target_return,
             "parallel_envs": envs.len(),
+            "normalization": base.normalization.as_deref(),
         }),
     )?;
     let step = mo.step;
@@ -1163,6 +1253,10 @@ fn new_rollout(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Rollout> 
     ensure_model(host, &mut mo, od, spec.action.dim, gd, Some(&spec.id), None, None)?;
     let proj = eval_projection(&spec, gd, mo.template.as_deref())?;
     let k = mo.inst.as_ref().unwrap().description().config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
+    needs_stats(&mo, "roll out")?;
+    let desc = mo.inst.as_ref().unwrap().description();
+    check_normalization(&mo.id, &desc.config, mo.normalization.as_deref())?;
+    let norm = mo.normalization.clone();
     drop(mo);
     let mut e = env.0.borrow_mut();
     let (obs, info) = e.inst.reset(seed, &options).map_err(|e| e.to_string())?;
@@ -1171,7 +1265,7 @@ fn new_rollout(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Rollout> 
     e.info = info;
     e.t = 0;
     e.ret = 0.0;
-    let mut ctx = ContextBuffer::new(1, k, od, spec.action.dim, gd);
+    let mut ctx = ContextBuffer::new(1, k, od, spec.action.dim, gd).with_normalization(norm)?;
     ctx.reset(0, &obs, &proj.project(&env_goal), target);
     drop(e);
     Ok(Rollout(Rc::new(RefCell::new(RolloutObj { model: model.clone(), env: env.clone(), ctx, t: 0, ret: 0.0, done: false, success: false, env_goal, last_action: None, seed }))))
@@ -1262,7 +1356,9 @@ fn register_rollout(engine: &mut Engine, host: Rc<Host>) {
         let inst = mo.inst.as_mut().ok_or("the rollout's model was reset (its config changed)")?;
         let fields = o.ctx.fields(&inst.description().context)?;
         let action = inst.act(&fields, 1).map_err(|e| e.to_string())?;
-        let preds = inst.predict(&fields).map_err(|e| e.to_string())?;
+        let mut preds = inst.predict(&fields).map_err(|e| e.to_string())?;
+        // Predicted states (PCDT's future, WT's waypoint) in raw units, as the env shows them.
+        o.ctx.raw_predictions(&mut preds);
         let mut rec = Record::new("Predictions");
         rec.set("action", float_array(&action));
         for (name, t) in preds {

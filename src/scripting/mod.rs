@@ -29,9 +29,17 @@
 //! - **Sandbox.** Operation limit ([`SessionOptions::max_operations`] per evaluation), call depth
 //!   64, expression depth 64, strings ≤ 1 MiB, arrays ≤ 1M elements, maps ≤ 100k entries,
 //!   `eval` disabled, strict variables, no modules / imports.
+//! - **Script callbacks.** Mask closures fill a pre-sampled pool ([`masks`]); goal functions
+//!   (`goal_fn(|t, len, rng| index)`) are called once per sampled window on this thread, with
+//!   training sampling inline ([`goals`] says why: rhai is built without `sync`). Each callback
+//!   call runs under the operation limit and the cancel flag.
+//! - **State normalisation.** Models whose config says `state_normalization: "mean_std"` carry
+//!   their training data's statistics (`m.normalization`, checkpoints); `evaluate`, `rollout` and
+//!   `predictions` apply / undo them ([`crate::data::normalize`]).
 
 pub mod api;
 pub mod convert;
+pub mod goals;
 pub mod masks;
 
 use crate::plugin_host::Registry;

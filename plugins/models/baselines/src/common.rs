@@ -17,6 +17,27 @@ use candle_core::{D, DType, Module, Tensor};
 use candle_nn::{Init, Linear, VarBuilder};
 use serde::{Deserialize, Serialize};
 
+/// The state normalisation a model asks the host for (config key `state_normalization`). The
+/// host computes the dataset's per-dimension mean/std, normalises every state (and state-valued
+/// goal) it hands the model, stores the statistics in checkpoints and maps predicted states back
+/// (augur `src/data/normalize.rs`); the networks never see raw states of a `mean_std` model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StateNormalization {
+    None,
+    MeanStd,
+}
+
+/// DT_R / DT_G: the original DT normalises states by the dataset mean and std (pcdt.md §8).
+pub fn d_mean_std() -> StateNormalization {
+    StateNormalization::MeanStd
+}
+
+/// WT, GCBC, BC: raw states, as their released code (RvS / WT do not normalise).
+pub fn d_no_normalization() -> StateNormalization {
+    StateNormalization::None
+}
+
 /// MLP non-linearity.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -148,6 +148,9 @@ pub struct DtConfig {
     pub warmup_steps: u64,
     #[serde(default = "d_clip")]
     pub grad_clip: Option<f64>,
+    /// Host-side state normalisation: `mean_std` (DT's default, pcdt.md §8) or `none`.
+    #[serde(default = "crate::common::d_mean_std")]
+    pub state_normalization: crate::common::StateNormalization,
 }
 
 impl DtConfig {

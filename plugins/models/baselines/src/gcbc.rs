@@ -70,6 +70,9 @@ pub struct GcbcConfig {
     pub weight_decay: f64,
     #[serde(default)]
     pub grad_clip: Option<f64>,
+    /// Host-side state normalisation: `none` (RvS default) or `mean_std`.
+    #[serde(default = "crate::common::d_no_normalization")]
+    pub state_normalization: crate::common::StateNormalization,
 }
 
 impl GcbcConfig {

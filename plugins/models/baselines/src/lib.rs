@@ -27,7 +27,13 @@
 //! **gcbc / bc**: `k` 1, `hidden` [1024, 1024], `dropout` 0 (Kitchen 0.1), `log_std_init` 0,
 //! `optimizer` "adam", `lr` 1e-3, `weight_decay` 0, `grad_clip` null.
 //!
-//! State normalisation (DT) and goal / window sampling are the host's job.
+//! **every model**: `state_normalization` — `"mean_std"` for dt-return and dt-goal (the
+//! original DT normalises states by the dataset mean and std, pcdt.md §8), `"none"` for wt, gcbc
+//! and bc (their released code uses raw states). The host reads it from `describe().config`,
+//! normalises states and state-valued goals itself and keeps the statistics in the checkpoint;
+//! the networks only ever see what the host hands them.
+//!
+//! Goal / window sampling are the host's job too.
 
 pub mod common;
 pub mod dt;

@@ -132,6 +132,9 @@ pub struct WtConfig {
     pub weight_decay: f64,
     #[serde(default)]
     pub grad_clip: Option<f64>,
+    /// Host-side state normalisation: `none` (the released WT code) or `mean_std`.
+    #[serde(default = "crate::common::d_no_normalization")]
+    pub state_normalization: crate::common::StateNormalization,
 }
 
 impl WtConfig {

@@ -464,3 +464,19 @@ fn wt_padding_is_seen_by_default_and_hidden_with_padding_mask() {
     };
     assert_ne!(loss(false), loss(true));
 }
+
+/// The host reads `state_normalization` from `describe().config`: DT_R / DT_G default to the
+/// dataset mean/std (pcdt.md §8), the others to raw states; both values are accepted by every id,
+/// anything else is refused naming the valid values.
+#[test]
+fn state_normalization_defaults_per_model_and_is_configurable() {
+    for (id, default) in [("dt-return", "mean_std"), ("dt-goal", "mean_std"), ("wt", "none"), ("gcbc", "none"), ("bc", "none")] {
+        let d = create(id, &tiny(id, json!({}))).unwrap().describe();
+        assert_eq!(d.config["state_normalization"], default, "{id}");
+        let other = if default == "none" { "mean_std" } else { "none" };
+        let d = create(id, &tiny(id, json!({"state_normalization": other}))).unwrap().describe();
+        assert_eq!(d.config["state_normalization"], other, "{id}");
+        let err = create(id, &tiny(id, json!({"state_normalization": "zscore"}))).err().unwrap().to_string();
+        assert!(err.contains("zscore") && err.contains("mean_std") && err.contains("none"), "{id}: {err}");
+    }
+}

@@ -121,6 +121,22 @@ fn d_adam() -> OptimKind {
     OptimKind::Adam
 }
 
+/// The state normalisation PCDT asks the host for (config key `state_normalization`): the host
+/// normalises states and state-valued goals by the dataset's per-dimension mean/std, keeps the
+/// statistics in the checkpoint and maps predicted future states back to raw units.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StateNormalization {
+    /// Raw states (pcdt.md §7: normalisation "none" by default).
+    None,
+    /// (s − mean) / std per dimension (the §7 "optional mean/std").
+    MeanStd,
+}
+
+fn d_no_normalization() -> StateNormalization {
+    StateNormalization::None
+}
+
 /// Every key, its default and the reference section behind it are listed in the crate docs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -206,6 +222,9 @@ pub struct PcdtConfig {
     pub policy_weight_decay: Option<f64>,
     #[serde(default)]
     pub policy_grad_clip: Option<f64>,
+    /// Host-side state normalisation: `none` (paper default, pcdt.md §7) or `mean_std`.
+    #[serde(default = "d_no_normalization")]
+    pub state_normalization: StateNormalization,
 }
 
 impl PcdtConfig {
