@@ -57,9 +57,9 @@ impl MultiHeadAttention {
     /// `x`: `[B, T, h]`; `mask`: additive, broadcastable to `[B, heads, T, T]` (e.g. the sum of
     /// [`causal_mask`] and [`key_padding_mask`]).
     pub fn forward(&self, x: &Tensor, mask: Option<&Tensor>, ctx: &mut Ctx) -> Result<Tensor> {
-        let (b, t, h) = x.dims3()?;
+        let (_, _, h) = x.dims3()?;
         let hd = h / self.heads;
-        let split = |y: Tensor| -> Result<Tensor> { y.reshape((b, t, self.heads, hd))?.transpose(1, 2)?.contiguous() };
+        let split = |y: Tensor| crate::fused::split_heads(&y, self.heads);
         let q = split(crate::fused::linear(&self.q, x)?)?;
         let k = split(crate::fused::linear(&self.k, x)?)?;
         let v = split(crate::fused::linear(&self.v, x)?)?;
@@ -75,7 +75,7 @@ impl MultiHeadAttention {
             candle_nn::ops::softmax(&scores, D::Minus1)?
         };
         let p = self.attn_drop.forward(&p, ctx)?;
-        let y = p.matmul(&v)?.transpose(1, 2)?.contiguous()?.reshape((b, t, h))?;
+        let y = crate::fused::merge_heads(&p.matmul(&v)?)?;
         crate::fused::linear(&self.out, &y)
     }
 }

@@ -48,24 +48,57 @@ impl Dropout {
     }
 
     pub fn forward(&self, x: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
+        match self.cpu_mask(x, ctx)? {
+            Mask::Identity => Ok(x.clone()),
+            Mask::Zero => x.zeros_like(),
+            Mask::Cpu(m) if crate::fused::usable(x) => crate::fused::dropout_mul(x, &m),
+            Mask::Cpu(m) => x * m.to_dtype(x.dtype())?,
+            Mask::Device => candle_nn::ops::dropout(x, self.p),
+        }
+    }
+
+    /// `residual + dropout(x)`, as one fused op where it can be.
+    pub fn forward_add(&self, residual: &Tensor, x: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
+        match self.cpu_mask(x, ctx)? {
+            Mask::Cpu(m) if crate::fused::usable(x) && crate::fused::usable(residual) && residual.shape() == x.shape() => {
+                crate::fused::dropout_add(residual, x, &m)
+            }
+            Mask::Identity => residual + x,
+            Mask::Cpu(m) => residual + (x * m.to_dtype(x.dtype())?)?,
+            Mask::Zero => Ok(residual.clone()),
+            Mask::Device => residual + candle_nn::ops::dropout(x, self.p)?,
+        }
+    }
+
+    /// What dropout does to `x` in this context: nothing, zero it, or a scaled keep-mask drawn
+    /// from the context's RNG (CPU) or candle's device RNG (elsewhere).
+    fn cpu_mask(&self, x: &Tensor, ctx: &mut Ctx) -> Result<Mask> {
         if !ctx.train || self.p <= 0.0 {
-            return Ok(x.clone());
+            return Ok(Mask::Identity);
         }
         if self.p >= 1.0 {
-            return x.zeros_like();
+            return Ok(Mask::Zero);
         }
         match (x.device(), ctx.rng()) {
             (Device::Cpu, Some(rng)) => {
                 let keep = 1.0 - self.p as f64;
                 let scale = (1.0 / keep) as f32;
                 let mask: Vec<f32> = (0..x.elem_count()).map(|_| if rng.next_f64() < keep { scale } else { 0.0 }).collect();
-                let mask = Tensor::from_vec(mask, x.shape(), x.device())?.to_dtype(x.dtype())?;
-                x * mask
+                Ok(Mask::Cpu(Tensor::from_vec(mask, x.shape(), x.device())?))
             }
             (Device::Cpu, None) => candle_core::bail!("dropout in training mode needs a Ctx with an RNG"),
-            _ => candle_nn::ops::dropout(x, self.p),
+            _ => Ok(Mask::Device),
         }
     }
+}
+
+enum Mask {
+    Identity,
+    Zero,
+    /// An f32 keep-mask scaled by 1/(1-p), on the CPU.
+    Cpu(Tensor),
+    /// Use candle's device-side dropout.
+    Device,
 }
 
 /// Layer normalisation over the last dimension, written with differentiable primitive ops

@@ -102,11 +102,11 @@ impl Block {
         })
     }
 
-    fn mlp(&self, x: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
+    /// fc2(GELU(fc1(x))); its dropout is applied with the residual add.
+    fn mlp(&self, x: &Tensor) -> Result<Tensor> {
         let h = crate::fused::linear(&self.fc1, x)?;
         let h = if crate::fused::usable(&h) { crate::fused::gelu_erf(&h)? } else { h.gelu_erf()? };
-        let y = crate::fused::linear(&self.fc2, &h)?;
-        self.drop.forward(&y, ctx)
+        crate::fused::linear(&self.fc2, &h)
     }
 
     /// `x`: `[B, T, h]`; `mask` as in [`MultiHeadAttention::forward`].
@@ -114,15 +114,15 @@ impl Block {
         match self.norm {
             NormPlacement::Pre => {
                 let a = self.attn.forward(&self.ln1.forward(x)?, mask, ctx)?;
-                let x = (x + self.drop.forward(&a, ctx)?)?;
-                let m = self.mlp(&self.ln2.forward(&x)?, ctx)?;
-                x + m
+                let x = self.drop.forward_add(x, &a, ctx)?;
+                let m = self.mlp(&self.ln2.forward(&x)?)?;
+                self.drop.forward_add(&x, &m, ctx)
             }
             NormPlacement::Post => {
                 let a = self.attn.forward(x, mask, ctx)?;
-                let x = self.ln1.forward(&(x + self.drop.forward(&a, ctx)?)?)?;
-                let m = self.mlp(&x, ctx)?;
-                self.ln2.forward(&(x + m)?)
+                let x = self.ln1.forward(&self.drop.forward_add(x, &a, ctx)?)?;
+                let m = self.mlp(&x)?;
+                self.ln2.forward(&self.drop.forward_add(&x, &m, ctx)?)
             }
         }
     }

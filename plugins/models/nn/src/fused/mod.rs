@@ -1,5 +1,5 @@
 //! Fused CPU kernels (forward and backward) for the hot spots of transformer training:
-//! LayerNorm, GELU (erf) and scaled + masked softmax. Each is one candle custom op whose backward
+//! LayerNorm, GELU (erf), scaled + masked softmax and linear layers ([`linear`]). Each is one candle custom op whose backward
 //! is again a single fused pass, instead of the 5–20 elementwise tensor ops (each allocating a
 //! full-size temporary) that the composed versions cost.
 //!
@@ -11,6 +11,14 @@
 
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Result, Shape, Tensor};
 use std::ops::Range;
+
+mod dropout;
+mod heads;
+mod linear;
+mod math;
+pub(crate) use dropout::{dropout_add, dropout_mul};
+pub(crate) use heads::{merge_heads, split_heads};
+pub(crate) use linear::linear;
 
 /// A raw output pointer shared by the workers of one kernel; each worker writes disjoint rows.
 #[derive(Clone, Copy)]
@@ -175,16 +183,16 @@ pub(crate) fn layer_norm(x: &Tensor, weight: &Tensor, bias: &Tensor, eps: f64) -
 
 struct GeluOp;
 
-#[inline]
+#[inline(always)]
 fn gelu(v: f32) -> f32 {
-    // Identical to candle's f32 `gelu_erf`.
-    (candle_core::cpu::erf::erf_f32(v * std::f32::consts::FRAC_1_SQRT_2) + 1.) * 0.5 * v
+    // candle's f32 `gelu_erf` formula, with the vectorisable erf (within 1.5e-7 of libm's).
+    (math::erf(v * std::f32::consts::FRAC_1_SQRT_2) + 1.) * 0.5 * v
 }
 
-#[inline]
+#[inline(always)]
 fn gelu_grad(v: f32) -> f32 {
     // d/dx gelu_erf(x) = 0.5 + 0.398942 e^(-x²/2) x + 0.5 erf(x/√2) (candle's constants).
-    0.5 + 0.398942 * (-0.5 * v * v).exp() * v + 0.5 * candle_core::cpu::erf::erf_f32(v * std::f32::consts::FRAC_1_SQRT_2)
+    0.5 + 0.398942 * math::exp(-0.5 * v * v) * v + 0.5 * math::erf(v * std::f32::consts::FRAC_1_SQRT_2)
 }
 
 const ELEM_CHUNK: usize = 4096;
@@ -369,102 +377,6 @@ pub(crate) fn scaled_masked_softmax(scores: &Tensor, mask: Option<&Tensor>, scal
     }
 }
 
-// ---------------------------------------------------------------------------------------------
-// Linear layers: `x Wᵀ + b` with a fused bias add. candle's broadcast-add backward reduces the
-// bias gradient over all rows serially (and strided); here it is one parallel pass.
-
-struct BiasAdd;
-
-impl CustomOp2 for BiasAdd {
-    fn name(&self) -> &'static str {
-        "augur-bias-add"
-    }
-
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
-        let (y, b) = (slice(s1, l1, "bias add")?, slice(s2, l2, "bias add")?);
-        let n = b.len();
-        if n == 0 || y.len() % n != 0 {
-            candle_core::bail!("fused bias add: {} elements are not rows of {n}", y.len());
-        }
-        let mut out = vec![0f32; y.len()];
-        let o = Out(out.as_mut_ptr());
-        par_rows(y.len() / n, n, |r| {
-            let dst = unsafe { o.slice(r.start * n..r.end * n) };
-            for (src, dst) in y[r.start * n..r.end * n].chunks_exact(n).zip(dst.chunks_exact_mut(n)) {
-                for j in 0..n {
-                    dst[j] = src[j] + b[j];
-                }
-            }
-        });
-        Ok((CpuStorage::F32(out), l1.shape().clone()))
-    }
-
-    fn bwd(&self, _y: &Tensor, b: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {
-        let g = grad.contiguous()?;
-        let db = g.apply_op1_no_bwd(&ColumnSum { n: b.elem_count() })?.reshape(b.shape())?;
-        Ok((Some(g), Some(db)))
-    }
-}
-
-/// Rows per block of [`ColumnSum`] (a constant, so the summation order does not depend on the
-/// number of threads).
-const COL_BLOCK: usize = 64;
-
-/// Sums a contiguous `[rows, n]` tensor over its rows: `[n]`.
-struct ColumnSum {
-    n: usize,
-}
-
-impl CustomOp1 for ColumnSum {
-    fn name(&self) -> &'static str {
-        "augur-column-sum"
-    }
-
-    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        let g = slice(s, l, "column sum")?;
-        let n = self.n;
-        let rows = g.len() / n.max(1);
-        let blocks = rows.div_ceil(COL_BLOCK);
-        let mut partial = vec![0f32; blocks * n];
-        let p = Out(partial.as_mut_ptr());
-        par_rows(blocks, COL_BLOCK * n, |br| {
-            for blk in br {
-                let acc = unsafe { p.slice(blk * n..(blk + 1) * n) };
-                let r = blk * COL_BLOCK..((blk + 1) * COL_BLOCK).min(rows);
-                for row in g[r.start * n..r.end * n].chunks_exact(n) {
-                    for j in 0..n {
-                        acc[j] += row[j];
-                    }
-                }
-            }
-        });
-        let mut out = vec![0f32; n];
-        for blk in partial.chunks_exact(n) {
-            for j in 0..n {
-                out[j] += blk[j];
-            }
-        }
-        Ok((CpuStorage::F32(out), Shape::from(n)))
-    }
-}
-
-/// `x Wᵀ + b` for a [`candle_nn::Linear`], as its `forward` computes it, but with the fused bias
-/// add for contiguous f32 inputs on the CPU (anything else goes through `forward` itself).
-pub(crate) fn linear(l: &candle_nn::Linear, x: &Tensor) -> Result<Tensor> {
-    use candle_core::Module;
-    let w = l.weight();
-    match l.bias() {
-        Some(b) if usable(x) && usable(w) && usable(b) && x.is_contiguous() && x.rank() >= 2 => {
-            let (out, inp) = w.dims2()?;
-            let mut shape = x.dims().to_vec();
-            let rows = x.elem_count() / shape.last().copied().unwrap_or(1).max(1);
-            *shape.last_mut().unwrap() = out;
-            x.reshape((rows, inp))?.matmul(&w.t()?)?.apply_op2(b, BiasAdd)?.reshape(shape)
-        }
-        _ => l.forward(x),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -482,8 +394,9 @@ mod tests {
     fn check(shape: &[usize], fused: impl Fn(&Tensor) -> Tensor, composed: impl Fn(&Tensor) -> Tensor) {
         let dev = Device::Cpu;
         let x = Var::from_tensor(&(Tensor::randn(0f32, 1.0, shape, &dev).unwrap() * 2.0).unwrap()).unwrap();
-        let w = Tensor::randn(0f32, 1.0, shape, &dev).unwrap();
         let (yf, yc) = (fused(x.as_tensor()), composed(x.as_tensor()));
+        assert_eq!(yf.dims(), yc.dims());
+        let w = Tensor::randn(0f32, 1.0, yf.shape(), &dev).unwrap();
         close(&yf, &yc, 1e-5);
         let gf = (yf * &w).unwrap().sum_all().unwrap().backward().unwrap();
         let gc = (yc * &w).unwrap().sum_all().unwrap().backward().unwrap();
@@ -526,11 +439,22 @@ mod tests {
         let g = Tensor::randn(0f32, 1.0, (3, 700, 24), &dev).unwrap();
         let (yf, yc) = (linear(&lin, x.as_tensor()).unwrap(), lin.forward(x.as_tensor()).unwrap());
         assert_eq!(yf.dims(), yc.dims());
-        close(&yf, &yc, 0.0);
+        // The fused op starts from the bias and accumulates x Wᵀ: one rounding order apart.
+        close(&yf, &yc, 1e-6);
         let gf = (yf * &g).unwrap().sum_all().unwrap().backward().unwrap();
         let gc = (yc * &g).unwrap().sum_all().unwrap().backward().unwrap();
         for v in [&x, &w, &b] {
             close(gf.get(v.as_tensor()).unwrap(), gc.get(v.as_tensor()).unwrap(), 1e-4);
+        }
+    }
+
+    #[test]
+    fn head_split_and_merge_match_reshape_transpose_with_gradients() {
+        for heads in [1, 4] {
+            let composed_split = |x: &Tensor| x.reshape((3, 7, heads, 32 / heads)).unwrap().transpose(1, 2).unwrap().contiguous().unwrap();
+            check(&[3, 7, 32], |x| split_heads(x, heads).unwrap(), composed_split);
+            let composed_merge = |x: &Tensor| x.transpose(1, 2).unwrap().contiguous().unwrap().reshape((3, 7, 32)).unwrap();
+            check(&[3, heads, 7, 32 / heads], |x| merge_heads(x).unwrap(), composed_merge);
         }
     }
 

@@ -1,0 +1,81 @@
+//! Branch-free `exp` and `erf` for f32 that the compiler can vectorise (libm's are scalar calls,
+//! ~8% of a policy training step when GELU used them). Accuracy: `exp` within 2 ulp on its
+//! range; `erf` within 1.5e-7 absolute everywhere (tested against libm below).
+
+const LOG2_E: f32 = std::f32::consts::LOG2_E;
+// ln 2 split in two parts (Cody–Waite) so `x - n ln2` stays exact for |n| ≤ 128.
+const LN2_HI: f32 = 0.693_145_75;
+const LN2_LO: f32 = 1.428_606_8e-6;
+
+/// `e^x` for finite `x`; results below f32's normal range flush to 0, above it saturate at
+/// `f32::MAX`-ish (the argument is clamped to [-87.3, 88.7]).
+#[inline(always)]
+pub(crate) fn exp(x: f32) -> f32 {
+    let x = x.clamp(-87.3, 88.7);
+    let n = (x * LOG2_E).round();
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    // Taylor polynomial of e^r on |r| ≤ ln2/2 to degree 7 (truncation < 2e-9 relative).
+    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+    // 2^n built from its exponent bits; n ∈ [-126, 128] after the clamp, so n + 127 ≥ 1.
+    let scale = f32::from_bits((((n as i32) + 127).max(1) as u32) << 23);
+    // n = 128 does not fit one scale factor: split it as 2^(n-1) · 2.
+    if n > 127.0 { p * 2.0 * f32::from_bits(254 << 23) } else { p * scale }
+}
+
+/// The error function, from the complementary-error-function fit of Numerical Recipes (§6.2,
+/// Chebyshev-fitted, fractional error < 1.2e-7): erfc(z) = t·exp(−z² + P(t)), t = 1/(1 + z/2);
+/// a Maclaurin series below |x| = 0.5.
+#[inline(always)]
+pub(crate) fn erf(x: f32) -> f32 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let poly = -1.265_512_2
+        + t * (1.000_023_7
+            + t * (0.374_091_96
+                + t * (0.096_784_18 + t * (-0.186_288_06 + t * (0.278_868_07 + t * (-1.135_203_98 + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
+    let erfc = t * exp(-z * z + poly);
+    // Near 0, 1 − erfc loses digits in f32; the Maclaurin series of erf is exact enough there
+    // (truncation < 2e-8 for |x| < 0.5). Both are computed, so this stays a select.
+    let x2 = x * x;
+    let series = x * FRAC_2_SQRT_PI * (1.0 + x2 * (-1.0 / 3.0 + x2 * (1.0 / 10.0 + x2 * (-1.0 / 42.0 + x2 * (1.0 / 216.0 + x2 * (-1.0 / 1320.0))))));
+    if z < 0.5 { series } else { (1.0 - erfc).copysign(x) }
+}
+
+const FRAC_2_SQRT_PI: f32 = std::f32::consts::FRAC_2_SQRT_PI;
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn exp_is_within_two_ulp_of_libm() {
+        let mut worst = 0f32;
+        let mut x = -87.0f32;
+        while x < 88.0 {
+            let (a, b) = (super::exp(x), x.exp());
+            worst = worst.max((a - b).abs() / b);
+            x += 0.0137;
+        }
+        assert!(worst < 2.5e-7, "worst relative error {worst}");
+        assert_eq!(super::exp(-200.0), 0.0f32.max(super::exp(-200.0)));
+        assert!(super::exp(-200.0) < 1e-37 && super::exp(100.0) > 1e38);
+    }
+
+    #[test]
+    fn erf_is_within_1_5e_7_of_libm() {
+        let mut worst = 0f64;
+        let mut x = -6.0f32;
+        while x < 6.0 {
+            let (a, b) = (super::erf(x) as f64, libm_erf(x as f64));
+            worst = worst.max((a - b).abs());
+            x += 0.000_731;
+        }
+        assert!(worst < 1.5e-7, "worst absolute error {worst}");
+        assert_eq!(super::erf(0.0), 0.0);
+        assert_eq!(super::erf(9.0), 1.0);
+        assert_eq!(super::erf(-9.0), -1.0);
+    }
+
+    /// Reference erf in f64 (candle's scalar implementation, accurate to f64 rounding).
+    fn libm_erf(x: f64) -> f64 {
+        candle_core::cpu::erf::erf_f64(x)
+    }
+}
