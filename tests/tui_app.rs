@@ -2,14 +2,14 @@
 //! Sawyer env + PCDT model driven by keys (picker, step, step back, goal cursor, training).
 
 use augur::plugin_host::Registry;
-use augur::tui::app::{App, AppConfig, Pane, ReplKind};
+use augur::tui::app::{App, AppConfig, Pane, ReplKind, Side};
 use augur::tui::keys::Keymap;
 use augur::tui::script::{BackendCtx, ScriptBackend, ScriptFailure, WorkbenchCmd, default_backend};
 use augur::tui::theme::Theme;
 use augur::tui::worker::TrainState;
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
-use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+use ratatui::crossterm::event::{Event, KeyCode, KeyEvent, KeyModifiers, MouseButton, MouseEvent, MouseEventKind};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -188,6 +188,190 @@ fn sawyer_and_pcdt_through_picker_keys_step_back_goal_and_training() {
     assert_eq!(app.train.phases, ["autoencoder", "policy"]);
     assert!(app.train.curves.iter().all(|c| !c.is_empty()));
     assert!(wait(&mut app, &mut term, 20, |a| a.rollout.weights.starts_with("trained")), "{}", app.rollout.weights);
+    // The run was evaluated at its end with rollout::evaluate (10 episodes, scores × 100).
+    let e = app.train.last_eval.expect("an evaluation after training");
+    assert_eq!((e.episodes, e.step), (10, 60));
+    assert!((0.0..=100.0).contains(&e.score) && (e.score - 100.0 * e.success_rate).abs() < 1e-9, "{e:?}");
+    assert!(app.train.best_eval.is_some_and(|b| b.score >= e.score), "{:?}", app.train.best_eval);
+    // The status bar shows what the session really uses: PCDT's config device, the TUI mask.
+    assert_eq!(app.rollout.device.as_deref(), Some("cpu"));
+    assert_eq!(app.train.mask, "rand 0.3");
+    let screen = format!("{}", term.backend());
+    assert!(screen.contains(&format!("eval {:.1} @60", e.score)), "{screen}");
+    assert!(screen.contains("mask rand 0.3 │ device cpu │"), "{screen}");
     key(&mut app, KeyCode::Char('q'));
     assert!(app.quit);
+}
+
+fn click(app: &mut App, column: u16, row: u16) {
+    app.handle_event(Event::Mouse(MouseEvent { kind: MouseEventKind::Down(MouseButton::Left), column, row, modifiers: KeyModifiers::NONE }));
+}
+
+/// The screen position of picture cell (c, r) of `side`, as the last frame laid it out.
+fn screen_pos(app: &App, side: Side, c: u16, r: u16) -> (u16, u16) {
+    let pane = app.rects.iter().find(|(p, _)| *p == Pane::Rollout).expect("the rollout pane is on screen").1;
+    let areas = augur::tui::panes::rollout_text_areas(pane, if app.comparing() { 2 } else { 1 });
+    let a = areas[if side == Side::A { 0 } else { 1 }];
+    (a.x + c, a.y + r)
+}
+
+fn char_at(text: &str, c: u16, r: u16) -> Option<char> {
+    text.lines().nth(r as usize)?.chars().nth(c as usize)
+}
+
+/// A blank arena cell of the picture at least 4 columns from the goal and the agent.
+fn blank_cell(text: &str) -> (u16, u16) {
+    let find = |ch: char| text.lines().enumerate().find_map(|(r, l)| l.chars().position(|x| x == ch).map(|c| (c as i32, r as i32)));
+    let (g, a) = (find('G').unwrap_or((-9, -9)), find('@').unwrap_or((-9, -9)));
+    for (r, l) in text.lines().enumerate().skip(1) {
+        for (c, ch) in l.chars().enumerate().skip(1) {
+            let far = |p: (i32, i32)| (p.0 - c as i32).abs() >= 4 || (p.1 - r as i32).abs() >= 2;
+            if ch == ' ' && far(g) && far(a) && c + 1 < l.chars().count() {
+                return (c as u16, r as u16);
+            }
+        }
+    }
+    panic!("no blank cell in\n{text}");
+}
+
+#[test]
+fn clicking_the_arena_sets_the_goal_there_and_the_mouse_opt_out_is_respected() {
+    let reg = Registry::discover(&[]).unwrap();
+    assert!(reg.find_env("c-pointmass-v0").is_some(), "build the plugins first (make build)");
+    let mut app = App::new(cfg(reg, true));
+    let mut term = Terminal::new(TestBackend::new(120, 36)).unwrap();
+    app.pick_env("c-pointmass-v0");
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.text.contains('G') && a.rollout.size.0 > 20));
+    let before = app.rollout.goal.clone();
+    let (c, r) = blank_cell(&app.rollout.text);
+    let (x, y) = screen_pos(&app, Side::A, c, r);
+    click(&mut app, x, y);
+    // The env draws the new goal exactly in the clicked cell.
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.goal != before && char_at(&a.rollout.text, c, r) == Some('G')), "goal {:?}; picture:\n{}", app.rollout.goal, app.rollout.text);
+    assert!(app.rollout.goal_set_by_user);
+    let screen = format!("{}", term.backend());
+    assert_eq!(screen.lines().nth(y as usize).and_then(|l| l.chars().nth(x as usize + 1)), Some('G'), "{screen}");
+    // A click on the border or the header is not a goal.
+    let goal = app.rollout.goal.clone();
+    let (bx, by) = screen_pos(&app, Side::A, 0, 0);
+    click(&mut app, bx, by - 1);
+    click(&mut app, bx - 1, by + 3);
+    wait(&mut app, &mut term, 1, |_| false);
+    assert_eq!(app.rollout.goal, goal);
+    // With the mouse turned off, the same click does nothing.
+    app.mouse = false;
+    let (c2, r2) = blank_cell(&app.rollout.text);
+    let (x2, y2) = screen_pos(&app, Side::A, c2, r2);
+    click(&mut app, x2, y2);
+    wait(&mut app, &mut term, 1, |_| false);
+    assert_eq!(app.rollout.goal, goal, "mouse opt-out");
+}
+
+#[test]
+fn two_models_side_by_side_on_the_same_seed_in_lockstep() {
+    let reg = Registry::discover(&[]).unwrap();
+    assert!(reg.find_env("c-pointmass-v0").is_some() && reg.find_model("gcbc").is_some(), "build the plugins first (make build)");
+    let mut app = App::new(cfg(reg, true));
+    let mut term = Terminal::new(TestBackend::new(120, 36)).unwrap();
+    // Comparing needs an env; an unknown model or file is an error that names both readings.
+    app.workbench(WorkbenchCmd::Compare("gcbc".into()));
+    assert!(!app.comparing() && app.log.iter().any(|(_, m)| m.contains("load an env")));
+    app.pick_env("c-pointmass-v0");
+    app.pick_model("pcdt");
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.model_id.as_deref() == Some("pcdt")));
+    app.workbench(WorkbenchCmd::Compare("no-such-model".into()));
+    assert!(!app.comparing() && app.log.iter().any(|(_, m)| m.contains("'no-such-model' is neither a model id")));
+    key(&mut app, KeyCode::Char('s'));
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.t == 1));
+    // `compare gcbc` from the REPL's command path: B gets its own env and worker, both reset.
+    app.workbench(WorkbenchCmd::Compare("gcbc".into()));
+    let same = |a: &App| a.compare.as_ref().is_some_and(|b| b.model_id.as_deref() == Some("gcbc") && b.t == a.rollout.t && b.seed == a.rollout.seed && b.goal == a.rollout.goal && !b.text.is_empty());
+    assert!(wait(&mut app, &mut term, 20, |a| same(a) && a.rollout.t == 0), "{:?}", app.compare.as_ref().map(|b| (b.t, b.seed)));
+    let screen = format!("{}", term.backend());
+    assert!(screen.contains("A pcdt") && screen.contains("B gcbc · untrained") && screen.contains("model pcdt vs gcbc"), "{screen}");
+    // Step, step back and reset drive both sides.
+    for _ in 0..3 {
+        key(&mut app, KeyCode::Char('s'));
+    }
+    assert!(wait(&mut app, &mut term, 20, |a| same(a) && a.rollout.t == 3));
+    assert_ne!(app.rollout.executed_action, app.compare.as_ref().unwrap().executed_action, "two different policies act");
+    key(&mut app, KeyCode::Char('b'));
+    assert!(wait(&mut app, &mut term, 20, |a| same(a) && a.rollout.t == 2));
+    let seed = app.rollout.seed;
+    key(&mut app, KeyCode::Char('r'));
+    assert!(wait(&mut app, &mut term, 20, |a| same(a) && a.rollout.t == 0 && a.rollout.seed == seed + 1));
+    // Play fast: the sides never drift more than a step apart.
+    for _ in 0..3 {
+        key(&mut app, KeyCode::Char('+'));
+    }
+    key(&mut app, KeyCode::Char('p'));
+    let mut max_gap = 0;
+    let end = Instant::now() + Duration::from_secs(20);
+    while Instant::now() < end && app.rollout.t < 30 && !app.rollout.done {
+        app.pump();
+        term.draw(|f| app.draw(f)).unwrap();
+        let b = app.compare.as_ref().unwrap();
+        if !b.done && !app.rollout.done {
+            max_gap = max_gap.max((app.rollout.t as i64 - b.t as i64).abs());
+        }
+        std::thread::sleep(Duration::from_millis(3));
+    }
+    key(&mut app, KeyCode::Char('p'));
+    assert!(app.rollout.t >= 30 || app.rollout.done, "playing advanced A to {}", app.rollout.t);
+    assert!(max_gap <= 2, "the sides drifted {max_gap} steps apart");
+    assert!(wait(&mut app, &mut term, 20, |a| !a.rollout.playing && a.compare.as_ref().is_some_and(|b| !b.playing)));
+    // A click on B's half sets the same goal on both.
+    let goal = app.rollout.goal.clone();
+    let text_b = app.compare.as_ref().unwrap().text.clone();
+    let (c, r) = blank_cell(&text_b);
+    let (x, y) = screen_pos(&app, Side::B, c, r);
+    assert_eq!(app.rollout_cell_at(x, y), Some((Side::B, c, r)));
+    click(&mut app, x, y);
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.goal != goal && a.compare.as_ref().is_some_and(|b| b.goal == a.rollout.goal && char_at(&b.text, c, r) == Some('G'))));
+    // Leaving comparison mode: one rollout again, on the whole pane.
+    app.workbench(WorkbenchCmd::CompareOff);
+    assert!(!app.comparing());
+    let t = app.rollout.t;
+    key(&mut app, KeyCode::Char('s'));
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.size.0 > 60 && a.rollout.t == t + 1));
+    assert!(!format!("{}", term.backend()).contains("B gcbc · untrained"), "the split is gone");
+    // The key opens a picker for the second model; picking starts the comparison again.
+    key(&mut app, KeyCode::Char('c'));
+    assert!(matches!(app.modal, Some(augur::tui::app::Modal::Picker { kind: augur::tui::app::PickKind::Compare, .. })));
+    key(&mut app, KeyCode::Char('g'));
+    key(&mut app, KeyCode::Enter);
+    assert!(wait(&mut app, &mut term, 20, |a| a.compare.as_ref().is_some_and(|b| b.model_id.as_deref() == Some("gcbc") && b.t == 0)));
+    key(&mut app, KeyCode::Char('c'));
+    assert!(!app.comparing());
+}
+
+
+#[test]
+fn clicking_sawyers_top_view_sets_x_and_y_and_keeps_z() {
+    let reg = Registry::discover(&[]).unwrap();
+    assert!(reg.find_env("sawyer-reach-v0").is_some(), "build the plugins first (make build)");
+    let mut app = App::new(cfg(reg, true));
+    let mut term = Terminal::new(TestBackend::new(120, 36)).unwrap();
+    app.pick_env("sawyer-reach-v0");
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.text.contains("top x-y") && a.rollout.size.0 > 60));
+    // At 120×36 the picture is 68 columns: the top x-y view in columns 0..34, the side y-z view
+    // in 34..68 (see the README capture). Click inside the top view, away from the goal ring.
+    let before = app.rollout.goal.clone();
+    let (x, y) = screen_pos(&app, Side::A, 25, 12);
+    click(&mut app, x, y);
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.goal != before && char_at(&a.rollout.text, 25, 12) == Some('G')), "goal {:?}:\n{}", app.rollout.goal, app.rollout.text);
+    let top = app.rollout.goal.clone();
+    assert_eq!(top[2], before[2], "the top view does not show z, so z stays");
+    assert!(top[0] != before[0] && top[1] != before[1], "{before:?} -> {top:?}");
+    // Now the side view: y and z move, x stays.
+    let (x, y) = screen_pos(&app, Side::A, 45, 5);
+    click(&mut app, x, y);
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.goal != top && char_at(&a.rollout.text, 45, 5) == Some('G')), "goal {:?}:\n{}", app.rollout.goal, app.rollout.text);
+    assert_eq!(app.rollout.goal[0], top[0], "the side view does not show x, so x stays");
+    // A click on the frame's margin (outside the goal box) is refused with a message.
+    let goal = app.rollout.goal.clone();
+    let (x, y) = screen_pos(&app, Side::A, 1, 1);
+    click(&mut app, x, y);
+    assert!(wait(&mut app, &mut term, 20, |a| a.log.iter().any(|(_, m)| m.contains("no goal there"))));
+    assert_eq!(app.rollout.goal, goal);
 }

@@ -1,6 +1,7 @@
 //! End to end: the real `augur` binary inside tmux (send-keys / capture-pane). Picks the Sawyer
 //! env and the PCDT model with the picker keys, steps the rollout with keys and from the REPL,
-//! checks the step counter and the overlay change, then quits.
+//! checks the step counter and the overlay change, compares a second model side by side, then
+//! quits.
 
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -103,6 +104,16 @@ fn tmux_sawyer_pcdt_step_overlay_and_quit() {
     // Step back (state restore).
     s.keys(&["b"]);
     s.wait_for("a step back", 30, |t| t.contains("t 4/20") && t.contains("step 4/20"));
+
+    // A second model side by side: both sides reset on one seed, then step together.
+    s.keys(&[":", "compare gcbc", "Enter"]);
+    s.wait_for("the comparison", 30, |t| t.contains("B gcbc · untrained") && t.contains("model pcdt vs gcbc") && t.matches("t 0/20").count() == 2);
+    s.keys(&["step 2", "Enter"]);
+    s.wait_for("both sides stepping", 30, |t| t.matches("t 2/20").count() == 2 && t.matches("step 2/20").count() == 2);
+    s.keys(&["compare off", "Enter"]);
+    s.wait_for("the single rollout again", 30, |t| !t.contains("B gcbc · untrained") && t.contains("t 2/20"));
+    s.keys(&["Escape"]);
+    std::thread::sleep(Duration::from_millis(200));
 
     s.keys(&["q"]);
     let end = Instant::now() + Duration::from_secs(10);

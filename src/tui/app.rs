@@ -47,6 +47,15 @@ impl Pane {
 pub enum PickKind {
     Env,
     Model,
+    /// The second model of a side-by-side comparison.
+    Compare,
+}
+
+/// One side of the rollout pane: the first model (A) or the comparison model (B).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    A,
+    B,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -136,6 +145,8 @@ pub struct App {
     pub log_scroll: usize,
     pub repl: Repl,
     pub rollout: RolloutView,
+    /// The comparison model's rollout (B), when comparing; same env, seed and goal as A.
+    pub compare: Option<RolloutView>,
     pub train: TrainView,
     pub past_runs: Vec<TrainView>,
     pub env_id: Option<String>,
@@ -147,11 +158,15 @@ pub struct App {
     rollout_box: Arc<Mailbox<RolloutView>>,
     train_box: Arc<Mailbox<TrainView>>,
     rollout_worker: Option<Worker<RolloutCmd>>,
+    compare_box: Arc<Mailbox<RolloutView>>,
+    compare_worker: Option<Worker<RolloutCmd>>,
     train_job: Option<TrainHandle>,
+    workers: bool,
     script: Option<ScriptWorker>,
     events: EventSink,
     events_rx: Receiver<worker::Event>,
     sent_size: (u16, u16),
+    sent_size_b: (u16, u16),
     dropped_seen: u64,
 }
 
@@ -193,6 +208,7 @@ impl App {
                 engine: "starting".into(),
             },
             rollout: RolloutView { speed: 10.0, ..Default::default() },
+            compare: None,
             train: TrainView::default(),
             past_runs: vec![],
             env_id: None,
@@ -204,11 +220,15 @@ impl App {
             rollout_box,
             train_box: Arc::new(Mailbox::default()),
             rollout_worker,
+            compare_box: Arc::new(Mailbox::default()),
+            compare_worker: None,
             train_job: None,
+            workers: cfg.workers,
             script,
             events,
             events_rx,
             sent_size: (0, 0),
+            sent_size_b: (0, 0),
             dropped_seen: 0,
         };
         let (ne, nm) = (app.registry.envs().count(), app.registry.models().count());
@@ -238,6 +258,20 @@ impl App {
         self.train = v;
         self.dirty = true;
     }
+    /// Test hook: the comparison side's view (None leaves comparison mode's drawing).
+    pub fn set_compare_view(&mut self, v: Option<RolloutView>) {
+        self.compare = v;
+        self.dirty = true;
+    }
+
+    pub fn comparing(&self) -> bool {
+        self.compare.is_some()
+    }
+
+    /// The views drawn side by side in the rollout pane, in order.
+    pub fn sides(&self) -> Vec<(Side, &RolloutView)> {
+        std::iter::once((Side::A, &self.rollout)).chain(self.compare.as_ref().map(|v| (Side::B, v))).collect()
+    }
 
     pub fn training_active(&self) -> bool {
         matches!(self.train.state, TrainState::Preparing | TrainState::Running | TrainState::Paused) && self.train_job.as_ref().is_some_and(|j| !j.handle.is_finished())
@@ -248,29 +282,68 @@ impl App {
     }
 
     fn send(&mut self, c: RolloutCmd) {
-        if let Some(w) = &self.rollout_worker {
-            if w.tx.try_send(c).is_err() {
-                self.push_log(Level::Warn, "the rollout worker is busy; command dropped");
+        self.send_to(Side::A, c);
+    }
+
+    fn send_to(&mut self, side: Side, c: RolloutCmd) {
+        let w = match side {
+            Side::A => &self.rollout_worker,
+            Side::B => &self.compare_worker,
+        };
+        if let Some(w) = w
+            && w.tx.try_send(c).is_err()
+        {
+            self.push_log(Level::Warn, format!("the rollout worker ({side:?}) is busy; command dropped"));
+        }
+    }
+
+    /// Sends a rollout control to both sides of a comparison (just A otherwise): that is what
+    /// keeps them on the same seed, goal and step.
+    fn send_all(&mut self, c: RolloutCmd) {
+        if self.compare_worker.is_some() {
+            self.send_to(Side::B, c.clone());
+        }
+        self.send_to(Side::A, c);
+    }
+
+    /// Play or pause. In a comparison both sides get the same explicit state (a toggle could
+    /// leave one playing and one paused after an episode end).
+    fn play_pause(&mut self) {
+        match &self.compare {
+            Some(b) => {
+                let play = !(self.rollout.playing || b.playing);
+                self.send_all(RolloutCmd::Play(play));
             }
+            None => self.send(RolloutCmd::TogglePlay),
         }
     }
 
     /// Drains worker mailboxes and events. Returns true when something changed.
     pub fn pump(&mut self) -> bool {
-        if let Some(v) = self.rollout_box.take() {
-            if self.rollout != v {
-                self.rollout = v;
-                self.dirty = true;
-            }
+        if let Some(v) = self.rollout_box.take()
+            && self.rollout != v
+        {
+            self.rollout = v;
+            self.dirty = true;
         }
-        if let Some(v) = self.train_box.take() {
-            if self.train != v {
-                self.train = v;
-                self.dirty = true;
-            }
+        if let Some(v) = self.compare_box.take()
+            && self.compare_worker.is_some()
+            && self.compare.as_ref() != Some(&v)
+        {
+            self.compare = Some(v);
+            self.dirty = true;
         }
-        while let Ok(worker::Event::Log(l, m)) = self.events_rx.try_recv() {
-            self.push_log(l, m);
+        if let Some(v) = self.train_box.take()
+            && self.train != v
+        {
+            self.train = v;
+            self.dirty = true;
+        }
+        while let Ok(e) = self.events_rx.try_recv() {
+            match e {
+                worker::Event::Log(l, m) => self.push_log(l, m),
+                worker::Event::GoalPicked(g) => self.send_all(RolloutCmd::SetGoal(Some(g))),
+            }
         }
         let dropped = self.events.dropped.load(Ordering::Relaxed);
         if dropped != self.dropped_seen {
@@ -286,8 +359,7 @@ impl App {
         for e in script_events {
             self.on_script_event(e);
         }
-        let d = self.dirty;
-        d
+        self.dirty
     }
 
     fn on_script_event(&mut self, e: ScriptEvent) {
@@ -355,16 +427,75 @@ impl App {
         match c {
             WorkbenchCmd::Env(id) => self.pick_env(&id),
             WorkbenchCmd::Model(id) => self.pick_model(&id),
-            WorkbenchCmd::Step(n) => self.send(RolloutCmd::Step(n)),
-            WorkbenchCmd::Reset(s) => self.send(RolloutCmd::Reset(s)),
-            WorkbenchCmd::Play(p) => self.send(RolloutCmd::Play(p)),
-            WorkbenchCmd::Goal(g) => self.send(RolloutCmd::SetGoal(Some(g))),
+            WorkbenchCmd::Step(n) => self.send_all(RolloutCmd::Step(n)),
+            WorkbenchCmd::Reset(s) => self.send_all(RolloutCmd::Reset(s)),
+            WorkbenchCmd::Play(p) => self.send_all(RolloutCmd::Play(p)),
+            WorkbenchCmd::Goal(g) => self.send_all(RolloutCmd::SetGoal(Some(g))),
             WorkbenchCmd::Train(n) => {
                 self.train_steps = n.max(1);
                 self.start_training();
             }
             WorkbenchCmd::Checkpoint(p) => self.load_checkpoint(PathBuf::from(p)),
+            WorkbenchCmd::Compare(what) => self.start_compare(&what),
+            WorkbenchCmd::CompareOff => self.stop_compare(),
         }
+    }
+
+    /// Loads a second model (a registry id, else a checkpoint file) into its own env instance
+    /// and rollout worker, then resets both sides with A's seed and goal.
+    pub fn start_compare(&mut self, what: &str) {
+        let Some(env_id) = self.rollout.env_id.clone().or_else(|| self.env_id.clone()) else {
+            return self.push_log(Level::Warn, "compare: load an env (e) and a model (m) first; the second model runs beside the first");
+        };
+        let env = match self.registry.env(&env_id) {
+            Ok(f) => f.clone(),
+            Err(e) => return self.push_log(Level::Error, format!("compare: {e}")),
+        };
+        let load = match self.registry.model(what) {
+            Ok(m) => RolloutCmd::LoadModel(m.clone()),
+            Err(_) if std::path::Path::new(what).is_file() => RolloutCmd::LoadCheckpoint(PathBuf::from(what), self.registry.models().cloned().collect()),
+            Err(_) => {
+                let ids: Vec<String> = self.registry.models().map(|m| m.id.clone()).collect();
+                return self.push_log(Level::Error, format!("compare: '{what}' is neither a model id ({}) nor a checkpoint file", if ids.is_empty() { "none loaded".into() } else { ids.join(", ") }));
+            }
+        };
+        if !self.workers {
+            return;
+        }
+        if self.compare_worker.is_none() {
+            // A fresh mailbox, so nothing a previous comparison's worker left behind shows up.
+            self.compare_box = Arc::new(Mailbox::default());
+            self.compare_worker = Some(worker::spawn_rollout(self.compare_box.clone(), self.events.with_prefix("B: ")));
+            self.sent_size_b = (0, 0);
+        }
+        let (a_clock, b_clock) = (self.rollout_worker.as_ref().map(|w| w.clock.clone()), self.compare_worker.as_ref().map(|w| w.clock.clone()));
+        self.send_to(Side::B, RolloutCmd::LoadEnv(env));
+        self.send_to(Side::B, load);
+        self.send_to(Side::B, RolloutCmd::Speed(self.rollout.speed));
+        self.send_to(Side::B, RolloutCmd::Peer(a_clock));
+        self.send_to(Side::A, RolloutCmd::Peer(b_clock));
+        self.send_all(RolloutCmd::Play(false));
+        self.send_all(RolloutCmd::Reset(Some(self.rollout.seed)));
+        if self.rollout.goal_set_by_user {
+            self.send_all(RolloutCmd::SetGoal(Some(self.rollout.goal.clone())));
+        }
+        self.send_to(Side::B, RolloutCmd::SetCursor(self.rollout.cursor.clone()));
+        self.compare = Some(RolloutView { model_id: Some(what.to_string()), env_id: Some(env_id), speed: self.rollout.speed, weights: "loading".into(), ..Default::default() });
+        self.push_log(Level::Info, format!("comparing A {} with B {what} on seed {} (`compare off` or {} leaves)", self.rollout.model_id.as_deref().unwrap_or("random actions"), self.rollout.seed, self.keymap.hint(Action::Compare)));
+    }
+
+    pub fn stop_compare(&mut self) {
+        let Some(w) = self.compare_worker.take() else {
+            if self.compare.take().is_none() {
+                self.push_log(Level::Info, "not comparing (compare MODEL_ID starts)");
+            }
+            return;
+        };
+        let _ = w.tx.try_send(RolloutCmd::Shutdown);
+        self.compare = None;
+        self.compare_box.take();
+        self.send(RolloutCmd::Peer(None));
+        self.push_log(Level::Info, "comparison off");
     }
 
     pub fn pick_env(&mut self, id: &str) {
@@ -372,7 +503,7 @@ impl App {
             Ok(f) => {
                 let f = f.clone();
                 self.env_id = Some(f.id.clone());
-                self.send(RolloutCmd::LoadEnv(f));
+                self.send_all(RolloutCmd::LoadEnv(f));
             }
             Err(e) => self.push_log(Level::Error, e),
         }
@@ -384,6 +515,7 @@ impl App {
                 let f = f.clone();
                 self.model_id = Some(f.id.clone());
                 self.send(RolloutCmd::LoadModel(f));
+                self.resync_compare();
             }
             Err(e) => self.push_log(Level::Error, e),
         }
@@ -392,6 +524,15 @@ impl App {
     fn load_checkpoint(&mut self, p: PathBuf) {
         let models: Vec<_> = self.registry.models().cloned().collect();
         self.send(RolloutCmd::LoadCheckpoint(p, models));
+        self.resync_compare();
+    }
+
+    /// A new model on side A restarts its episode; when comparing, both sides restart on A's
+    /// seed (also when the load failed and A kept its episode), so they stay on one seed and step.
+    fn resync_compare(&mut self) {
+        if self.compare_worker.is_some() {
+            self.send_all(RolloutCmd::Reset(Some(self.rollout.seed)));
+        }
     }
 
     fn start_training(&mut self) {
@@ -440,11 +581,7 @@ impl App {
             Event::Key(k) if k.kind != KeyEventKind::Release => self.handle_key(k),
             Event::Mouse(m) if self.mouse => self.handle_mouse(m),
             Event::Resize(..) => self.dirty = true,
-            Event::Paste(s) => {
-                if self.focus == Pane::Repl {
-                    self.insert_str(&s);
-                }
-            }
+            Event::Paste(s) if self.focus == Pane::Repl => self.insert_str(&s),
             _ => {}
         }
     }
@@ -457,12 +594,32 @@ impl App {
                 if let Some(p) = hit {
                     self.set_focus(p);
                 }
+                // A click on the picture places the goal there (nothing to place without an env).
+                if hit == Some(Pane::Rollout)
+                    && self.modal.is_none()
+                    && self.rollout.env_id.is_some()
+                    && let Some((side, col, row)) = self.rollout_cell_at(m.column, m.row)
+                {
+                    self.send_to(side, RolloutCmd::PickGoalAt(col, row));
+                }
             }
             MouseEventKind::ScrollUp if hit == Some(Pane::Log) => self.log_scroll = self.log_scroll.saturating_add(3),
             MouseEventKind::ScrollDown if hit == Some(Pane::Log) => self.log_scroll = self.log_scroll.saturating_sub(3),
             _ => return,
         }
         self.dirty = true;
+    }
+
+    /// The side and picture cell (column, row within the env's text) under a screen position,
+    /// as the last frame laid the rollout pane out; None off the pictures.
+    pub fn rollout_cell_at(&self, col: u16, row: u16) -> Option<(Side, u16, u16)> {
+        let (_, pane) = self.rects.iter().find(|(p, _)| *p == Pane::Rollout)?;
+        let sides = self.sides();
+        let areas = panes::rollout_text_areas(*pane, sides.len());
+        sides.iter().zip(areas).find_map(|((side, _), a)| {
+            let inside = col >= a.x && col < a.x + a.width && row >= a.y && row < a.y + a.height;
+            inside.then(|| (*side, col - a.x, row - a.y))
+        })
     }
 
     fn set_focus(&mut self, p: Pane) {
@@ -497,8 +654,8 @@ impl App {
             s.cancel.store(true, Ordering::SeqCst);
             self.push_log(Level::Warn, "interrupting the script");
         } else if self.stop_training() {
-        } else if self.rollout.playing {
-            self.send(RolloutCmd::Play(false));
+        } else if self.rollout.playing || self.compare.as_ref().is_some_and(|b| b.playing) {
+            self.send_all(RolloutCmd::Play(false));
         } else {
             self.push_log(Level::Info, "nothing to interrupt (q quits)");
         }
@@ -543,19 +700,29 @@ impl App {
                     self.push_log(Level::Info, "no training job is running");
                 }
             }
-            Action::Step => self.send(RolloutCmd::Step(1)),
-            Action::PlayPause => self.send(RolloutCmd::TogglePlay),
-            Action::Faster => self.send(RolloutCmd::Speed(self.rollout.speed * 2.0)),
-            Action::Slower => self.send(RolloutCmd::Speed(self.rollout.speed / 2.0)),
-            Action::StepBack => self.send(RolloutCmd::StepBack),
-            Action::Reset => self.send(RolloutCmd::Reset(None)),
+            Action::Compare => {
+                if self.comparing() {
+                    self.stop_compare();
+                } else if self.rollout.env_id.is_none() && self.env_id.is_none() {
+                    self.push_log(Level::Warn, "compare: load an env (e) and a model (m) first");
+                } else {
+                    let items: Vec<_> = self.registry.models().map(|f| (f.id.clone(), f.description.clone())).collect();
+                    self.modal = Some(Modal::Picker { kind: PickKind::Compare, items, selected: 0 });
+                }
+            }
+            Action::Step => self.send_all(RolloutCmd::Step(1)),
+            Action::PlayPause => self.play_pause(),
+            Action::Faster => self.send_all(RolloutCmd::Speed(self.rollout.speed * 2.0)),
+            Action::Slower => self.send_all(RolloutCmd::Speed(self.rollout.speed / 2.0)),
+            Action::StepBack => self.send_all(RolloutCmd::StepBack),
+            Action::Reset => self.send_all(RolloutCmd::Reset(None)),
             Action::CursorLeft => self.cursor([-1, 0, 0]),
             Action::CursorRight => self.cursor([1, 0, 0]),
             Action::CursorUp => self.cursor([0, 1, 0]),
             Action::CursorDown => self.cursor([0, -1, 0]),
             Action::CursorRaise => self.cursor([0, 0, 1]),
             Action::CursorLower => self.cursor([0, 0, -1]),
-            Action::SetGoal => self.send(RolloutCmd::SetGoal(None)),
+            Action::SetGoal => self.send_all(RolloutCmd::SetGoal(None)),
             Action::ScrollUp => self.log_scroll = self.log_scroll.saturating_add(5),
             Action::ScrollDown => self.log_scroll = self.log_scroll.saturating_sub(5),
         }
@@ -566,7 +733,7 @@ impl App {
             Pane::Log => {
                 self.log_scroll = if d[1] > 0 { self.log_scroll.saturating_add(1) } else if d[1] < 0 { self.log_scroll.saturating_sub(1) } else { self.log_scroll };
             }
-            _ => self.send(RolloutCmd::MoveCursor(d)),
+            _ => self.send_all(RolloutCmd::MoveCursor(d)),
         }
     }
 
@@ -598,6 +765,7 @@ impl App {
                             match kind {
                                 PickKind::Env => self.pick_env(&id),
                                 PickKind::Model => self.pick_model(&id),
+                                PickKind::Compare => self.start_compare(&id),
                             }
                         }
                         return None;
@@ -831,21 +999,36 @@ impl App {
         if let Some(m) = &self.modal {
             panes::modal(f, self, m, main);
         }
-        // Tell the rollout worker the size to render at.
-        if let Some((_, r)) = self.rects.iter().find(|(p, _)| *p == Pane::Rollout) {
-            let inner = panes::rollout_text_area(*r);
-            let size = (inner.width, inner.height);
-            if size != self.sent_size && self.rollout_worker.is_some() {
-                self.sent_size = size;
-                self.send(RolloutCmd::Resize(size.0, size.1));
-            }
-        }
+        self.send_render_sizes();
         self.dirty = false;
+    }
+
+    /// Tells each rollout worker the size of its picture (half the pane each when comparing).
+    fn send_render_sizes(&mut self) {
+        let Some((_, r)) = self.rects.iter().find(|(p, _)| *p == Pane::Rollout).copied() else { return };
+        let areas = panes::rollout_text_areas(r, self.sides().len());
+        if let Some(a) = areas.first()
+            && (a.width, a.height) != self.sent_size
+            && self.rollout_worker.is_some()
+        {
+            self.sent_size = (a.width, a.height);
+            self.send_to(Side::A, RolloutCmd::Resize(a.width, a.height));
+        }
+        if let Some(b) = areas.get(1)
+            && (b.width, b.height) != self.sent_size_b
+            && self.compare_worker.is_some()
+        {
+            self.sent_size_b = (b.width, b.height);
+            self.send_to(Side::B, RolloutCmd::Resize(b.width, b.height));
+        }
     }
 
     pub fn shutdown(&mut self) {
         self.stop_training();
         if let Some(w) = self.rollout_worker.take() {
+            let _ = w.tx.try_send(RolloutCmd::Shutdown);
+        }
+        if let Some(w) = self.compare_worker.take() {
             let _ = w.tx.try_send(RolloutCmd::Shutdown);
         }
         if let Some(s) = &self.script {

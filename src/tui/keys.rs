@@ -39,6 +39,7 @@ actions! {
     FocusRepl = "focus_repl" [":", "i"] "type in the REPL (Esc leaves)";
     PickEnv = "pick_env" ["e"] "pick an env from the registry";
     PickModel = "pick_model" ["m"] "pick a model from the registry";
+    Compare = "compare" ["c"] "second model side by side / leave comparison";
     LoadCheckpoint = "load_checkpoint" ["o"] "load a checkpoint file";
     SaveCheckpoint = "save_checkpoint" ["w"] "save the trained model";
     Train = "train" ["t"] "start / pause training";

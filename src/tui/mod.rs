@@ -5,6 +5,7 @@
 //! its model and sampler; a script worker owns the REPL engine. See [`worker`] and [`script`].
 
 pub mod app;
+pub mod goal_pick;
 pub mod keys;
 pub mod panes;
 pub mod script;

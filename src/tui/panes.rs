@@ -1,7 +1,7 @@
 //! Drawing: layouts, each pane, the status bar and the modals. Every function takes the area
 //! it may draw in and never writes outside it (ratatui clamps; our own arithmetic saturates).
 
-use super::app::{App, Modal, Pane, PickKind, ReplKind, split};
+use super::app::{App, Modal, Pane, PickKind, ReplKind, Side, split};
 use super::keys::Action;
 use super::theme::Theme;
 use super::worker::{Level, RolloutView, TrainState, TrainView};
@@ -60,10 +60,29 @@ fn block<'a>(app: &App, p: Pane, extra: String) -> Block<'a> {
         .title(Span::styled(title, if focused { app.theme.title } else { app.theme.dim }))
 }
 
-/// The part of the rollout pane the env's text picture goes in (below one header line).
-pub fn rollout_text_area(r: Rect) -> Rect {
+/// `r` without its first `n` lines.
+fn below(r: Rect, n: u16) -> Rect {
+    let n = n.min(r.height);
+    Rect { y: r.y + n, height: r.height - n, ..r }
+}
+
+/// The columns of the rollout pane's sides: the whole inside for one, two halves with a
+/// one-column rule between them for a comparison.
+fn rollout_columns(r: Rect, sides: usize) -> Vec<Rect> {
     let inner = Block::default().borders(Borders::ALL).inner(r);
-    Rect { x: inner.x, y: inner.y.saturating_add(1).min(inner.y + inner.height), width: inner.width, height: inner.height.saturating_sub(1) }
+    if sides < 2 {
+        return vec![inner];
+    }
+    let left = inner.width.saturating_sub(1) / 2;
+    let right = inner.width.saturating_sub(left + 1);
+    vec![Rect { width: left, ..inner }, Rect { x: inner.x + (inner.width - right), width: right, ..inner }]
+}
+
+/// Where each side's picture goes: below one header line alone, below a title line and a
+/// header line per half when comparing. The mouse → picture-cell mapping uses these too.
+pub fn rollout_text_areas(r: Rect, sides: usize) -> Vec<Rect> {
+    let header = if sides < 2 { 1 } else { 2 };
+    rollout_columns(r, sides).into_iter().map(|c| below(c, header)).collect()
 }
 
 pub fn draw_pane(f: &mut Frame, app: &App, p: Pane, r: Rect) {
@@ -79,36 +98,81 @@ pub fn draw_pane(f: &mut Frame, app: &App, p: Pane, r: Rect) {
 fn rollout(f: &mut Frame, app: &App, r: Rect) {
     let v = &app.rollout;
     let th = &app.theme;
-    let extra = v.env_id.clone().unwrap_or_default();
+    let sides = app.sides();
+    let mut extra = v.env_id.clone().unwrap_or_default();
+    if let Some(b) = &app.compare {
+        extra.push_str(&format!(" · A {} vs B {}", model_label(v), model_label(b)));
+    }
     let b = block(app, Pane::Rollout, extra);
     let inner = b.inner(r);
     f.render_widget(b, r);
     if inner.height == 0 {
         return;
     }
-    let Some(_) = &v.env_id else {
+    if v.env_id.is_none() {
         let hint = vec![
             Line::styled("no env loaded", th.dim),
             Line::from(vec![Span::styled(app.keymap.hint(Action::PickEnv), th.accent), Span::raw(" pick an env, "), Span::styled(app.keymap.hint(Action::PickModel), th.accent), Span::raw(" a model")]),
         ];
         f.render_widget(Paragraph::new(hint), inner);
         return;
+    }
+    let columns = rollout_columns(r, sides.len());
+    let pictures = rollout_text_areas(r, sides.len());
+    let comparing = sides.len() > 1;
+    for (((side, view), col), pic) in sides.iter().zip(&columns).zip(&pictures) {
+        let mut header = *col;
+        if comparing {
+            f.render_widget(Paragraph::new(side_title(*side, view, th)), Rect { height: 1.min(col.height), ..*col });
+            header = below(*col, 1);
+        }
+        f.render_widget(Paragraph::new(rollout_header(view, th, comparing)), Rect { height: 1.min(header.height), ..header });
+        rollout_picture(f, view, th, *pic);
+    }
+    if comparing && let [left, _] = columns.as_slice() {
+        let rule = Rect { x: left.x + left.width, width: 1.min(inner.width), ..inner };
+        let lines: Vec<Line> = (0..rule.height).map(|_| Line::styled("│", th.dim)).collect();
+        f.render_widget(Paragraph::new(lines), rule);
+    }
+}
+
+/// A model's name for titles: its id, or what runs without one.
+fn model_label(v: &RolloutView) -> String {
+    v.model_id.clone().unwrap_or_else(|| "random actions".into())
+}
+
+/// "A pcdt · trained 400 steps": which side, which model, which weights.
+fn side_title<'a>(side: Side, v: &RolloutView, th: &Theme) -> Line<'a> {
+    let (letter, st) = match side {
+        Side::A => ("A ", th.phase(0)),
+        Side::B => ("B ", th.phase(1)),
     };
+    let weights = if v.weights.is_empty() { String::new() } else { format!(" · {}", v.weights) };
+    Line::from(vec![Span::styled(letter, st.add_modifier(Modifier::BOLD)), Span::styled(model_label(v), th.title), Span::styled(weights, th.dim)])
+}
+
+/// Step counter, reward, return, success, seed and play state of one rollout. `compact` (a
+/// comparison half) leads with what differs between the sides: step, success, return.
+fn rollout_header<'a>(v: &RolloutView, th: &Theme, compact: bool) -> Line<'a> {
     let play = if v.playing { format!("▶ {:.0}/s", v.speed) } else { format!("⏸ {:.0}/s", v.speed) };
-    let mut head = vec![
-        Span::styled(format!("t {}/{}", v.t, v.max_steps), th.accent.add_modifier(Modifier::BOLD)),
-        Span::raw(format!("  r {:+.2}  R {:.2}  ", v.reward, v.ret)),
-        if v.success { Span::styled("✓ success", th.ok) } else { Span::styled("· no success", th.dim) },
-        Span::raw(format!("  seed {}  {}", v.seed, play)),
-    ];
+    let t = Span::styled(format!("t {}/{}", v.t, v.max_steps), th.accent.add_modifier(Modifier::BOLD));
+    let success = if v.success { Span::styled("✓ success", th.ok) } else { Span::styled("· no success", th.dim) };
+    let mut head = if compact {
+        vec![t, Span::raw(" "), success, Span::raw(format!("  r {:+.2} R {:.2}  seed {}  {}", v.reward, v.ret, v.seed, play))]
+    } else {
+        vec![t, Span::raw(format!("  r {:+.2}  R {:.2}  ", v.reward, v.ret)), success, Span::raw(format!("  seed {}  {}", v.seed, play))]
+    };
     if let Some(c) = &v.cursor {
         head.push(Span::styled(format!("  cursor {}", super::worker::fmt_vec(c)), th.cursor));
     }
     if v.done {
         head.push(Span::styled("  done", th.warn));
     }
-    f.render_widget(Paragraph::new(Line::from(head)), Rect { height: 1, ..inner });
-    let area = rollout_text_area(r);
+    Line::from(head)
+}
+
+/// The env's own picture (trail, predicted future, goal, cursor), or the worker's error.
+fn rollout_picture(f: &mut Frame, v: &RolloutView, th: &Theme, area: Rect) {
     if let Some(e) = &v.error {
         f.render_widget(Paragraph::new(Span::styled(e.clone(), th.error)).wrap(Wrap { trim: true }), area);
         return;
@@ -152,12 +216,47 @@ fn bar(v: f32, half: usize) -> (String, String) {
 fn predictions(f: &mut Frame, app: &App, r: Rect) {
     let v: &RolloutView = &app.rollout;
     let th = &app.theme;
-    let b = block(app, Pane::Predictions, v.model_id.clone().map(|m| format!("{m} · {}", v.weights)).unwrap_or_default());
+    let title = match &app.compare {
+        Some(b) => format!("A {} vs B {}", model_label(v), model_label(b)),
+        None => v.model_id.clone().map(|m| format!("{m} · {}", v.weights)).unwrap_or_default(),
+    };
+    let b = block(app, Pane::Predictions, title);
     let inner = b.inner(r);
     f.render_widget(b, r);
     if inner.height == 0 || inner.width < 4 {
         return;
     }
+    let sides = app.sides();
+    if sides.len() < 2 {
+        return predictions_body(f, v, th, inner);
+    }
+    // Side by side when there is room for two sets of bars, else one above the other.
+    let dir = if inner.width >= 40 { Direction::Horizontal } else { Direction::Vertical };
+    let halves = split(dir, inner, &[Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)]);
+    for ((side, view), half) in sides.iter().zip(halves) {
+        // Side by side, B's half starts with a rule column.
+        let area = if dir == Direction::Horizontal && *side == Side::B {
+            let rule = Rect { width: 1.min(half.width), ..half };
+            let lines: Vec<Line> = (0..rule.height).map(|_| Line::styled("│", th.dim)).collect();
+            f.render_widget(Paragraph::new(lines), rule);
+            Rect { x: half.x + rule.width, width: half.width - rule.width, ..half }
+        } else {
+            half
+        };
+        if area.height == 0 || area.width == 0 {
+            continue;
+        }
+        f.render_widget(Paragraph::new(side_title(*side, view, th)), Rect { height: 1, ..area });
+        let body = below(area, 1);
+        if body.height > 0 && body.width >= 4 {
+            predictions_body(f, view, th, body);
+        }
+    }
+}
+
+/// Predicted vs executed action bars, z statistics, the predicted path, Kitchen tasks and the
+/// distance-to-goal sparkline of one rollout.
+fn predictions_body(f: &mut Frame, v: &RolloutView, th: &Theme, inner: Rect) {
     let dims = v.executed_action.len().max(v.predicted_action.len());
     let mut lines: Vec<Line> = vec![];
     let label_w = 5usize;
@@ -211,6 +310,29 @@ fn fmt_eta(s: f64) -> String {
     if s >= 3600 { format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60) } else { format!("{}:{:02}", s / 60, s % 60) }
 }
 
+/// The run's evaluations: the last score (mean normalised score × 100 over the episodes, with
+/// the success rate), the best when it was an earlier one, and earlier runs' best scores.
+pub fn eval_text(t: &TrainView, past: &[TrainView]) -> String {
+    let mut s = match (t.last_eval, t.evaluating) {
+        (Some(e), _) => format!("eval {:.1} @{} ({}/{} success)", e.score, e.step, (e.success_rate * e.episodes as f64).round(), e.episodes),
+        (None, true) => "eval running…".into(),
+        (None, false) => "eval —".into(),
+    };
+    if t.evaluating && t.last_eval.is_some() {
+        s.push_str(" · evaluating…");
+    }
+    if let Some(b) = t.best_eval
+        && Some(b) != t.last_eval
+    {
+        s.push_str(&format!(" · best {:.1} @{}", b.score, b.step));
+    }
+    let earlier: Vec<String> = past.iter().filter_map(|p| p.best_eval.map(|b| format!("{:.1}", b.score))).collect();
+    if !earlier.is_empty() {
+        s.push_str(&format!(" · earlier runs: {}", earlier.join(", ")));
+    }
+    s
+}
+
 fn training(f: &mut Frame, app: &App, r: Rect) {
     let t: &TrainView = &app.train;
     let th = &app.theme;
@@ -226,20 +348,30 @@ fn training(f: &mut Frame, app: &App, r: Rect) {
         return;
     }
     let pct = if t.total > 0 { 100.0 * t.step as f64 / t.total as f64 } else { 0.0 };
-    let stats = format!(
-        "{:?} {} {}/{} ({pct:.0}%) · {:.1} it/s · ETA {} · lr {} · loss {} · eval {}",
+    let progress = format!(
+        "{:?} {} {}/{} ({pct:.0}%) · {:.1} it/s · ETA {}",
         t.state,
         t.phases.get(t.phase).cloned().unwrap_or_default(),
         t.step,
         t.total,
         t.steps_per_sec,
         t.eta_s.map(fmt_eta).unwrap_or_else(|| "—".into()),
+    );
+    let optim = format!(
+        "lr {} · loss {}",
         t.lr.map(|x| format!("{x:.1e}")).unwrap_or_else(|| "—".into()),
         t.last_loss.map(|x| format!("{x:.4}")).unwrap_or_else(|| "—".into()),
-        t.last_eval.map(|x| format!("{x:.1}")).unwrap_or_else(|| "—".into()),
     );
-    let stats_h = if inner.height >= 4 { 2 } else { 1 };
-    f.render_widget(Paragraph::new(Span::styled(stats, th.text)).wrap(Wrap { trim: true }), Rect { height: stats_h.min(inner.height), ..inner });
+    let eval_style = if t.last_eval.is_some() { th.ok } else { th.dim };
+    // Progress and optimiser stats (wrapped over two rows when there is room), then the
+    // evaluation on a row of its own so that it never wraps out of sight.
+    let stats = format!("{progress} · {optim}");
+    let stats_h = if inner.height >= 7 && stats.chars().count() > inner.width as usize { 2 } else { 1 };
+    let stats = Paragraph::new(Span::styled(stats, th.text)).wrap(Wrap { trim: true });
+    f.render_widget(stats, Rect { height: stats_h.min(inner.height), ..inner });
+    let eval_row = below(inner, stats_h);
+    f.render_widget(Paragraph::new(Span::styled(eval_text(t, &app.past_runs), eval_style)), Rect { height: 1.min(eval_row.height), ..eval_row });
+    let stats_h = stats_h + 1;
     let cr = Rect { y: inner.y + stats_h.min(inner.height), height: inner.height.saturating_sub(stats_h), ..inner };
     if cr.height < 3 || cr.width < 10 {
         return;
@@ -371,17 +503,28 @@ pub fn status_bar(f: &mut Frame, app: &App, r: Rect) {
     let v = &app.rollout;
     let t = &app.train;
     let k = &app.keymap;
-    let device = "cpu";
+    let dash = || "—".to_string();
+    // Where the rollout model runs, from its resolved config (both sides when they differ).
+    let device = match (&v.device, app.compare.as_ref().map(|b| &b.device)) {
+        (a, Some(b)) if a != b => format!("{}/{}", a.clone().unwrap_or_else(dash), b.clone().unwrap_or_else(dash)),
+        (a, _) => a.clone().unwrap_or_else(dash),
+    };
+    // The mask is known for training started here (the sampler's pattern); else unknown.
+    let mask = if t.mask.is_empty() { dash() } else { t.mask.clone() };
     let run = match t.state {
         TrainState::Idle => "idle".to_string(),
         s => format!("{s:?} {}/{}", t.step, t.total).to_lowercase(),
     };
-    let rollout = if v.playing { "▶" } else { "⏸" };
+    let playing = v.playing || app.compare.as_ref().is_some_and(|b| b.playing);
+    let rollout = if playing { "▶" } else { "⏸" };
+    let mut model = v.model_id.clone().or(app.model_id.clone()).unwrap_or_else(dash);
+    if let Some(b) = &app.compare {
+        model = format!("{model} vs {}", model_label(b));
+    }
     let mut s = format!(
-        " env {} │ data {} │ model {} │ k {} L {} │ mask rand0.3 │ {device} │ train {run} │ {rollout} ",
+        " env {} │ data {} │ model {model} │ k {} L {} │ mask {mask} │ device {device} │ train {run} │ {rollout} ",
         v.env_id.as_deref().or(app.env_id.as_deref()).unwrap_or("—"),
         if t.dataset.is_empty() { "—" } else { &t.dataset },
-        v.model_id.as_deref().or(app.model_id.as_deref()).unwrap_or("—"),
         if v.k > 0 { v.k.to_string() } else { "—".into() },
         if v.horizon > 0 { v.horizon.to_string() } else { "—".into() },
     );
@@ -414,6 +557,7 @@ pub fn modal(f: &mut Frame, app: &App, m: &Modal, area: Rect) {
             let title = match kind {
                 PickKind::Env => " pick an env (↑↓ Enter, Esc) ",
                 PickKind::Model => " pick a model (↑↓ Enter, Esc) ",
+                PickKind::Compare => " compare with which model? (↑↓ Enter, Esc) ",
             };
             let r = centered(area, 72, items.len() as u16 + 2);
             f.render_widget(Clear, r);

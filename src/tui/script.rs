@@ -38,6 +38,10 @@ pub enum WorkbenchCmd {
     Goal(Vec<f32>),
     Train(u64),
     Checkpoint(String),
+    /// A second model beside the first on the same seed: a model id or a checkpoint file.
+    Compare(String),
+    /// Leave comparison mode.
+    CompareOff,
 }
 
 /// A cloneable handle scripts use to reach the workbench.
@@ -143,10 +147,11 @@ impl ScriptWorker {
 
 /// The workbench's own command words, understood by every backend before the script engine
 /// sees the input: `env ID`, `model ID`, `step [N]`, `reset [SEED]`, `play`, `pause`,
-/// `goal X Y [Z]`, `train [STEPS]`, `load FILE`, `help`.
+/// `goal X Y [Z]`, `train [STEPS]`, `load FILE`, `compare MODEL|FILE`, `compare off`.
 pub fn parse_command(src: &str) -> Option<Result<WorkbenchCmd, String>> {
-    // Anything that looks like script syntax goes to the engine.
-    if src.contains(['(', ')', '"', '=', ';', '{', '[', '.']) && !src.starts_with("goal ") && !src.starts_with("load ") {
+    // Anything that looks like script syntax goes to the engine (file names may have dots).
+    let takes_path = ["goal ", "load ", "compare "].iter().any(|p| src.starts_with(p));
+    if src.contains(['(', ')', '"', '=', ';', '{', '[', '.']) && !takes_path {
         return None;
     }
     let mut w = src.split_whitespace();
@@ -163,12 +168,17 @@ pub fn parse_command(src: &str) -> Option<Result<WorkbenchCmd, String>> {
         "goal" => rest.iter().map(|s| s.parse::<f32>().map_err(|_| format!("'{s}' is not a number"))).collect::<Result<Vec<_>, _>>().map(WorkbenchCmd::Goal),
         "train" => num(0).transpose().map(|n| WorkbenchCmd::Train(n.unwrap_or(200.0) as u64)),
         "load" => rest.first().map(|s| WorkbenchCmd::Checkpoint(s.to_string())).ok_or_else(|| "usage: load FILE".to_string()),
+        "compare" => match rest.as_slice() {
+            ["off"] => Ok(WorkbenchCmd::CompareOff),
+            [what] => Ok(WorkbenchCmd::Compare(what.to_string())),
+            _ => Err("usage: compare MODEL_ID | compare CHECKPOINT_FILE | compare off".to_string()),
+        },
         _ => return None,
     };
     Some(r)
 }
 
-pub const COMMAND_WORDS: [&str; 9] = ["env", "model", "step", "reset", "play", "pause", "goal", "train", "load"];
+pub const COMMAND_WORDS: [&str; 10] = ["env", "model", "step", "reset", "play", "pause", "goal", "train", "load", "compare"];
 
 /// A backend with only the workbench commands (used when no script engine is built in, and
 /// as the front of every backend).
@@ -285,4 +295,20 @@ pub fn default_backend() -> BackendFactory {
 /// Only the workbench commands (no engine), for tests and benchmarks.
 pub fn commands_only() -> BackendFactory {
     Box::new(|ctx: BackendCtx| Box::new(CommandBackend::<NoEngine> { inner: None, workbench: ctx.workbench }) as Box<dyn ScriptBackend>)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compare_takes_a_model_id_a_checkpoint_path_or_off() {
+        assert_eq!(parse_command("compare dt-goal"), Some(Ok(WorkbenchCmd::Compare("dt-goal".into()))));
+        assert_eq!(parse_command("compare runs/a/model.augur"), Some(Ok(WorkbenchCmd::Compare("runs/a/model.augur".into()))));
+        assert_eq!(parse_command("compare off"), Some(Ok(WorkbenchCmd::CompareOff)));
+        assert!(matches!(parse_command("compare"), Some(Err(e)) if e.starts_with("usage: compare")));
+        assert!(matches!(parse_command("compare a b"), Some(Err(_))));
+        // Script syntax still goes to the engine.
+        assert_eq!(parse_command("let compare = 1;"), None);
+    }
 }

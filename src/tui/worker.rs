@@ -13,7 +13,7 @@ use augur_plugin::spec::EnvSpec;
 use augur_plugin::{Rng, TensorData};
 use serde_json::{Value, json};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -54,21 +54,33 @@ pub enum Level {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Event {
     Log(Level, String),
+    /// A rollout worker turned a click into a goal point; the UI sets it on every rollout (so
+    /// both sides of a comparison get the same goal).
+    GoalPicked(Vec<f32>),
 }
 
 #[derive(Clone)]
 pub struct EventSink {
     tx: SyncSender<Event>,
     pub dropped: Arc<AtomicU64>,
+    /// Put before every log line (which side of a comparison said it).
+    prefix: &'static str,
 }
 
 impl EventSink {
     pub fn channel(cap: usize) -> (Self, Receiver<Event>) {
         let (tx, rx) = sync_channel(cap);
-        (Self { tx, dropped: Arc::new(AtomicU64::new(0)) }, rx)
+        (Self { tx, dropped: Arc::new(AtomicU64::new(0)), prefix: "" }, rx)
+    }
+    /// The same sink, tagging log lines with `prefix`.
+    pub fn with_prefix(&self, prefix: &'static str) -> Self {
+        Self { prefix, ..self.clone() }
     }
     pub fn log(&self, level: Level, msg: impl Into<String>) {
-        if let Err(TrySendError::Full(_)) = self.tx.try_send(Event::Log(level, msg.into())) {
+        self.send(Event::Log(level, format!("{}{}", self.prefix, msg.into())));
+    }
+    pub fn send(&self, e: Event) {
+        if let Err(TrySendError::Full(_)) = self.tx.try_send(e) {
             self.dropped.fetch_add(1, Ordering::Relaxed);
         }
     }
@@ -161,6 +173,16 @@ pub fn collect_demos(env: &mut EnvInstance, episodes: u64, seed: u64) -> Result<
 
 // ---------------------------------------------------------------- rollout worker
 
+/// What a rollout worker publishes about its play position, so that two workers playing side
+/// by side (a model comparison) never get more than one step apart.
+#[derive(Debug, Default)]
+pub struct StepClock {
+    pub t: AtomicU32,
+    /// Playing and not done: a peer ahead of this one waits for it.
+    pub running: AtomicBool,
+}
+
+#[derive(Clone)]
 pub enum RolloutCmd {
     LoadEnv(EnvFactory),
     LoadModel(ModelFactory),
@@ -176,6 +198,14 @@ pub enum RolloutCmd {
     /// Move the goal cursor by (dx, dy, dz) in units of 1/20 of the goal box.
     MoveCursor([i32; 3]),
     SetGoal(Option<Vec<f32>>),
+    /// A click at (col, row) of the picture: find the goal drawn there and report it as
+    /// [`Event::GoalPicked`].
+    PickGoalAt(u16, u16),
+    /// The other side of a comparison, whose play position this one keeps pace with.
+    Peer(Option<Arc<StepClock>>),
+    /// Put the goal cursor at a point (or hide it): a comparison's new side starts with the
+    /// cursor where the first side has it.
+    SetCursor(Option<Vec<f32>>),
     Resize(u16, u16),
     /// Load a checkpoint; the factories are searched for its `plugin_id`.
     LoadCheckpoint(PathBuf, Vec<ModelFactory>),
@@ -216,6 +246,10 @@ pub struct RolloutView {
     pub horizon: usize,
     pub tasks: Vec<(String, bool)>,
     pub error: Option<String>,
+    /// Where the model runs (`device` in its resolved config), e.g. "cpu".
+    pub device: Option<String>,
+    /// The goal was set by the user (cursor, click, `goal`), not drawn by the reset.
+    pub goal_set_by_user: bool,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -294,6 +328,7 @@ impl Rollout {
                     self.events.log(Level::Warn, "the loaded model does not fit this env; it was dropped");
                     self.model = None;
                     self.view.model_id = None;
+                    self.view.device = None;
                 }
                 self.view.cursor = None;
                 self.reset(Some(self.view.seed));
@@ -309,10 +344,7 @@ impl Rollout {
         };
         match create_model(&f, &spec) {
             Ok(m) => {
-                let c = &m.description().config;
-                self.view.k = c.get("k").and_then(Value::as_u64).unwrap_or(1) as usize;
-                self.view.horizon = c.get("L").and_then(Value::as_u64).unwrap_or(0) as usize;
-                self.view.model_id = Some(f.id.clone());
+                self.describe_model(&m, &f.id);
                 self.view.weights = "untrained".into();
                 self.events.log(Level::Info, format!("model {} created (k {}, L {})", f.id, self.view.k, self.view.horizon));
                 self.model = Some(m);
@@ -320,6 +352,15 @@ impl Rollout {
             }
             Err(e) => self.fail("load model", e),
         }
+    }
+
+    /// The view's model fields (id, k, L, device) from its resolved config.
+    fn describe_model(&mut self, m: &ModelInstance, id: &str) {
+        let c = &m.description().config;
+        self.view.k = c.get("k").and_then(Value::as_u64).unwrap_or(1) as usize;
+        self.view.horizon = c.get("L").and_then(Value::as_u64).unwrap_or(0) as usize;
+        self.view.device = c.get("device").and_then(Value::as_str).map(String::from);
+        self.view.model_id = Some(id.to_string());
     }
 
     fn weights(&mut self, bytes: Vec<u8>, label: String) {
@@ -348,6 +389,7 @@ impl Rollout {
         let spec = env.spec().clone();
         self.obs = obs;
         self.view.goal = goal.clone();
+        self.view.goal_set_by_user = false;
         self.view.t = 0;
         self.view.ret = 0.0;
         self.view.reward = 0.0;
@@ -554,6 +596,40 @@ impl Rollout {
         self.render();
     }
 
+    /// Turns a click on the picture into a goal point (see [`super::goal_pick`]) and reports it;
+    /// the UI then sets it like any other goal. Renders only; the env state is not touched.
+    fn pick_goal_at(&mut self, col: u16, row: u16) {
+        let (w, h) = self.view.size;
+        let Some(env) = self.env.as_mut() else {
+            return self.events.log(Level::Warn, "pick an env (e) before placing a goal");
+        };
+        let spec = env.spec().clone();
+        let gd = spec.goal.dim;
+        if !(2..=3).contains(&gd) || !spec.render_text {
+            return self.events.log(Level::Warn, format!("clicking a goal needs a drawn env with a 2-D or 3-D goal; {} has {gd}", spec.id));
+        }
+        let base = self.view.cursor.clone().unwrap_or_else(|| self.view.goal.clone());
+        if base.len() != gd || w == 0 || h == 0 {
+            return;
+        }
+        let plain = match env.render_text(w as u32, h as u32, &[]) {
+            Ok(t) => t,
+            Err(e) => return self.events.log(Level::Warn, format!("goal click: render failed: {e}")),
+        };
+        let low: Vec<f32> = (0..gd).map(|i| spec.goal.low(i)).collect();
+        let high: Vec<f32> = (0..gd).map(|i| spec.goal.high(i)).collect();
+        let bounds = super::goal_pick::search_bounds(&low, &high, &base);
+        let probe = |p: &[f32]| {
+            let pt = AugurOverlayPoint { x: p[0], y: p[1], z: p.get(2).copied().unwrap_or(0.0), kind: AugurOverlayKind::CURSOR };
+            env.render_text(w as u32, h as u32, &[pt]).map(|t| super::goal_pick::changed_cells(&plain, &t)).unwrap_or_default()
+        };
+        match super::goal_pick::find_goal_at((col as usize, row as usize), &base, &bounds, probe) {
+            Some(p) if p.miss <= super::goal_pick::MAX_MISS => self.events.send(Event::GoalPicked(p.goal)),
+            Some(p) => self.events.log(Level::Warn, format!("no goal there: column {col}, row {row} of the picture is outside {}'s goal box (the nearest goal is drawn {:.0} cells away)", spec.id, p.miss)),
+            None => self.events.log(Level::Warn, format!("no goal there: {} does not draw the goal cursor at this size", spec.id)),
+        }
+    }
+
     fn set_goal(&mut self, g: Option<Vec<f32>>) {
         let Some(g) = g.or_else(|| self.view.cursor.clone()) else {
             self.events.log(Level::Warn, "move the cursor (h/j/k/l) before setting the goal");
@@ -565,6 +641,7 @@ impl Rollout {
             return self.fail("set goal", e);
         }
         self.view.goal = env.goal().unwrap_or(g);
+        self.view.goal_set_by_user = true;
         if let Some(c) = self.ctx.as_mut() {
             c.set_goal(0, &project_goal(&spec, &self.view.goal, &self.obs));
         }
@@ -590,10 +667,7 @@ impl Rollout {
         }
         match ModelInstance::create(f, &h.config).and_then(|mut m| m.load(&bytes).map(|()| m)) {
             Ok(m) => {
-                let c = &m.description().config;
-                self.view.k = c.get("k").and_then(Value::as_u64).unwrap_or(1) as usize;
-                self.view.horizon = c.get("L").and_then(Value::as_u64).unwrap_or(0) as usize;
-                self.view.model_id = Some(f.id.clone());
+                self.describe_model(&m, &f.id);
                 self.view.weights = format!("{} (step {})", path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(), h.training_step);
                 self.events.log(Level::Info, format!("checkpoint {} loaded: {} trained {} steps", path.display(), h.plugin_id, h.training_step));
                 self.model = Some(m);
@@ -636,14 +710,19 @@ pub fn fmt_vec(v: &[f32]) -> String {
 pub struct Worker<C> {
     pub tx: SyncSender<C>,
     pub handle: Option<JoinHandle<()>>,
+    /// The worker's play position (what a comparison peer keeps pace with).
+    pub clock: Arc<StepClock>,
 }
 
 pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Worker<RolloutCmd> {
     let (tx, rx) = sync_channel::<RolloutCmd>(64);
+    let clock = Arc::new(StepClock::default());
+    let clock_out = clock.clone();
     let handle = std::thread::Builder::new()
         .name("augur-rollout".into())
         .spawn(move || {
             let mut r = Rollout { env: None, model: None, ctx: None, obs: vec![], view: RolloutView { speed: 10.0, ..Default::default() }, trail: vec![], history: vec![], rng: Rng::new(7), events };
+            let mut peer: Option<Arc<StepClock>> = None;
             let mut next_play = Instant::now();
             loop {
                 let timeout = if r.view.playing { next_play.saturating_duration_since(Instant::now()) } else { Duration::from_secs(3600) };
@@ -653,6 +732,11 @@ pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Work
                     Err(RecvTimeoutError::Disconnected) => return,
                 };
                 match cmd {
+                    // A comparison's side that is a step ahead waits for the other one.
+                    None if peer.as_ref().is_some_and(|p| p.running.load(Ordering::Acquire) && p.t.load(Ordering::Acquire) < r.view.t) => {
+                        next_play = Instant::now() + Duration::from_millis(2);
+                        continue;
+                    }
                     None => {
                         r.step();
                         next_play = Instant::now() + Duration::from_secs_f64(1.0 / r.view.speed.max(0.1));
@@ -679,6 +763,12 @@ pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Work
                             RolloutCmd::Reset(seed) => r.reset(seed),
                             RolloutCmd::MoveCursor(d) => r.move_cursor(d),
                             RolloutCmd::SetGoal(g) => r.set_goal(g),
+                            RolloutCmd::PickGoalAt(c, row) => r.pick_goal_at(c, row),
+                            RolloutCmd::Peer(p) => peer = p,
+                            RolloutCmd::SetCursor(c) => {
+                                r.view.cursor = c;
+                                r.render();
+                            }
                             RolloutCmd::Resize(w, h) => {
                                 r.view.size = (w, h);
                                 r.render();
@@ -692,11 +782,13 @@ pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Work
                         }
                     }
                 }
+                clock.t.store(r.view.t, Ordering::Release);
+                clock.running.store(r.view.playing && !r.view.done, Ordering::Release);
                 view.put(r.view.clone());
             }
         })
         .expect("spawn the rollout worker");
-    Worker { tx, handle: Some(handle) }
+    Worker { tx, handle: Some(handle), clock: clock_out }
 }
 
 // ---------------------------------------------------------------- training worker
@@ -708,6 +800,30 @@ pub struct TrainJob {
     pub dataset: Option<PathBuf>,
     pub episodes: u64,
     pub batch_size: usize,
+}
+
+/// Evaluation episodes after training and a few times during the last phase.
+pub const EVAL_EPISODES: usize = 10;
+
+/// Steps of the last phase between evaluations: a quarter of it, for phases of 100 steps or
+/// more (shorter jobs are evaluated at the end only).
+pub fn eval_every(steps_per_phase: u64) -> Option<u64> {
+    (steps_per_phase >= 100).then_some(steps_per_phase / 4)
+}
+
+/// The TUI's training mask: PCDT's paper default, 30% of the valid history states hidden.
+pub const TRAIN_MASK_RATIO: f64 = 0.3;
+
+/// Evaluation envs stepped together (`rollout::evaluate` batches over them).
+const EVAL_ENVS: usize = 5;
+
+/// Seeds of evaluation episodes start here, away from the demo-collection seeds (1000...).
+const EVAL_SEED: u64 = 50_000;
+
+/// The mask label for the status bar: the pattern when a phase reads `keep`, else "none".
+pub fn mask_label(desc: &augur_plugin::spec::ModelDescription) -> String {
+    let reads_keep = desc.phases.iter().any(|p| p.fields.iter().any(|f| f.name == augur_plugin::fields::KEEP));
+    if reads_keep { format!("rand {TRAIN_MASK_RATIO}") } else { "none".into() }
 }
 
 /// The training pane's data. Curves are thinned to at most `MAX_POINTS` per phase.
@@ -723,9 +839,26 @@ pub struct TrainView {
     pub eta_s: Option<f64>,
     pub lr: Option<f64>,
     pub last_loss: Option<f64>,
-    pub last_eval: Option<f64>,
+    /// The newest evaluation of this run, and its best one so far.
+    pub last_eval: Option<EvalScore>,
+    pub best_eval: Option<EvalScore>,
+    /// An evaluation is running now (training waits for it).
+    pub evaluating: bool,
     pub state: TrainState,
     pub dataset: String,
+    /// The state mask pattern the sampler applies, e.g. "rand 0.3"; "none" when no phase of
+    /// the model reads a keep mask.
+    pub mask: String,
+}
+
+/// One evaluation of a training run: the mean normalised score (× 100, as `rollout::evaluate`
+/// reports it) over `episodes` episodes, after `step` training steps.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EvalScore {
+    pub score: f64,
+    pub success_rate: f64,
+    pub episodes: usize,
+    pub step: u64,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -791,6 +924,7 @@ fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &
     let ds = Arc::new(ds);
     let mut model = create_model(&job.model, &spec)?;
     let desc = model.description().clone();
+    v.mask = mask_label(&desc);
     v.phases = desc.phases.iter().map(|p| p.name.clone()).collect();
     v.curves = vec![vec![]; v.phases.len()];
     v.total = job.steps_per_phase * v.phases.len() as u64;
@@ -806,8 +940,9 @@ fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &
         if gd != spec.observation.dim {
             cfg.projection = crate::data::goal::GoalProjection::Indices(spec.position_indices.clone());
         }
-        let mut sampler = Sampler::for_model(ds.clone(), cfg, &desc, phase, Box::new(RandomRatio { ratio: 0.3 })).map_err(|e| e.to_string())?.prefetch(2);
-        for _ in 0..job.steps_per_phase {
+        let mut sampler = Sampler::for_model(ds.clone(), cfg, &desc, phase, Box::new(RandomRatio { ratio: TRAIN_MASK_RATIO })).map_err(|e| e.to_string())?.prefetch(2);
+        let last_phase = pi + 1 == v.phases.len();
+        for phase_step in 1..=job.steps_per_phase {
             while ctl.pause.load(Ordering::Relaxed) && !ctl.stop.load(Ordering::Relaxed) {
                 if v.state != TrainState::Paused {
                     v.state = TrainState::Paused;
@@ -838,13 +973,17 @@ fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &
                 v.steps_per_sec = v.step as f64 / started.elapsed().as_secs_f64().max(1e-6);
             }
             v.eta_s = (v.steps_per_sec > 0.0).then(|| (v.total - v.step) as f64 / v.steps_per_sec);
-            if v.step % 25 == 0
+            if v.step.is_multiple_of(25)
                 && let Some(tx) = rollout
                 && let Ok(b) = model.save()
             {
                 let _ = tx.try_send(RolloutCmd::Weights(b, format!("training step {}", v.step)));
             }
             view.put(v.clone());
+            // Periodic evaluations of the policy (only the last phase trains what acts).
+            if last_phase && eval_every(job.steps_per_phase).is_some_and(|n| phase_step % n == 0) && phase_step < job.steps_per_phase {
+                run_eval(job, &mut model, &spec, &ds, v, view, events, ctl);
+            }
         }
     }
     if let Some(tx) = rollout
@@ -852,10 +991,57 @@ fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &
     {
         let _ = tx.try_send(RolloutCmd::Weights(b, format!("trained {} steps", v.step)));
     }
-    v.state = TrainState::Done;
     v.eta_s = Some(0.0);
-    events.log(Level::Info, format!("training {} done: {} steps, last loss {:.4}", v.run, v.step, v.last_loss.unwrap_or(f64::NAN)));
+    run_eval(job, &mut model, &spec, &ds, v, view, events, ctl);
+    if ctl.stop.load(Ordering::Relaxed) {
+        v.state = TrainState::Stopped;
+        return Ok(());
+    }
+    v.state = TrainState::Done;
+    let eval = v.last_eval.map(|e| format!(", eval {:.1} ({:.0}% success)", e.score, 100.0 * e.success_rate)).unwrap_or_default();
+    events.log(Level::Info, format!("training {} done: {} steps, last loss {:.4}{eval}", v.run, v.step, v.last_loss.unwrap_or(f64::NAN)));
     Ok(())
+}
+
+/// Evaluates the model being trained with the host's batched `rollout::evaluate` (fresh envs,
+/// fixed seeds, so scores of one run are comparable) and records the score in the view. A
+/// failure is logged, not fatal: training results stand without an evaluation.
+#[allow(clippy::too_many_arguments)] // the training loop's state, passed through
+fn run_eval(job: &TrainJob, model: &mut ModelInstance, spec: &EnvSpec, ds: &Dataset, v: &mut TrainView, view: &Mailbox<TrainView>, events: &EventSink, ctl: &TrainControl) {
+    if ctl.stop.load(Ordering::Relaxed) {
+        return;
+    }
+    v.evaluating = true;
+    view.put(v.clone());
+    let result = evaluate_model(job, model, spec, ds, &ctl.stop);
+    v.evaluating = false;
+    match result {
+        Ok(r) => {
+            let e = EvalScore { score: r.mean_score, success_rate: r.success_rate, episodes: r.episodes.len(), step: v.step };
+            if v.best_eval.is_none_or(|b| e.score > b.score) {
+                v.best_eval = Some(e);
+            }
+            v.last_eval = Some(e);
+        }
+        Err(e) if ctl.stop.load(Ordering::Relaxed) => events.log(Level::Warn, format!("evaluation of {} stopped: {e}", v.run)),
+        Err(e) => events.log(Level::Error, format!("evaluation of {}: {e}", v.run)),
+    }
+    view.put(v.clone());
+}
+
+fn evaluate_model(job: &TrainJob, model: &mut ModelInstance, spec: &EnvSpec, ds: &Dataset, stop: &AtomicBool) -> Result<crate::rollout::EvalReport, String> {
+    use crate::rollout::{EvalOptions, GoalProjection};
+    let n = EVAL_ENVS.min(EVAL_EPISODES);
+    let mut envs = (0..n).map(|_| EnvInstance::create(&job.env, &json!({})).map_err(|e| e.to_string())).collect::<Result<Vec<_>, _>>()?;
+    // The model's goal is what the workbench trained it on (see `goal_dim`): the env goal, or
+    // a dataset state with the goal written at the position indices.
+    let goal = if goal_dim(spec) == spec.goal.dim || ds.is_empty() {
+        GoalProjection::EnvGoal
+    } else {
+        GoalProjection::Template { template: ds.observation(0).to_vec(), indices: spec.position_indices.clone() }
+    };
+    let opts = EvalOptions { episodes: EVAL_EPISODES, seed: EVAL_SEED, goal, ..Default::default() };
+    crate::rollout::evaluate_cancellable(model, &mut envs, &opts, |_, _| true, stop)
 }
 
 /// Appends, halving the resolution (every other point) when the curve is full.
