@@ -375,3 +375,107 @@ fn clicking_sawyers_top_view_sets_x_and_y_and_keeps_z() {
     assert!(wait(&mut app, &mut term, 20, |a| a.log.iter().any(|(_, m)| m.contains("no goal there"))));
     assert_eq!(app.rollout.goal, goal);
 }
+
+/// Whether every entry of `a` is within `tol` of `b`'s (same length).
+fn close(a: &[f32], b: &[f32], tol: f32) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol)
+}
+
+/// DT_G normalises states (`state_normalization: "mean_std"` by default): a model trained in the
+/// TUI is rolled out, evaluated, saved and compared on the training sampler's statistics.
+#[test]
+fn dt_goal_trained_in_the_tui_rolls_out_evaluates_and_saves_on_the_samplers_normalisation() {
+    use augur::checkpoint;
+    use augur::data::goal::GoalProjection;
+    use augur::data::normalize::{Normalization, StateNormalization};
+    use augur::plugin_host::{EnvInstance, ModelInstance};
+    use augur::rollout::ContextBuffer;
+    use augur::tui::worker;
+    use serde_json::json;
+
+    let reg = Registry::discover(&[]).unwrap();
+    assert!(reg.find_env("c-pointmass-v0").is_some() && reg.find_model("dt-goal").is_some(), "build the plugins first (make build)");
+    let env_f = reg.env("c-pointmass-v0").unwrap().clone();
+    let model_f = reg.model("dt-goal").unwrap().clone();
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("dt.augur");
+    let mut app = App::new(AppConfig { train_steps: 10, ..cfg(reg, true) });
+    let mut term = Terminal::new(TestBackend::new(160, 45)).unwrap();
+    app.pick_env("c-pointmass-v0");
+    app.pick_model("dt-goal");
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.model_id.as_deref() == Some("dt-goal")));
+    // Untrained: the mode is known, there are no statistics, and saving says why it cannot.
+    assert_eq!(app.rollout.state_normalization, Some(StateNormalization::MeanStd));
+    assert_eq!(app.rollout.normalization, None);
+    assert!(format!("{}", term.backend()).contains("states: mean/std, no statistics yet"));
+    let save = |app: &mut App| {
+        key(app, KeyCode::Char('w'));
+        for _ in 0.."model.augur".len() {
+            key(app, KeyCode::Backspace);
+        }
+        typ(app, &ckpt.display().to_string());
+        key(app, KeyCode::Enter);
+    };
+    save(&mut app);
+    assert!(wait(&mut app, &mut term, 20, |a| a.log.iter().any(|(_, m)| m.contains("save checkpoint") && m.contains("no statistics yet"))));
+    assert!(!ckpt.exists());
+
+    // What the sampler computes: the mean/std of the TUI's demo data (40 episodes, seed 1000),
+    // goal dims from the position dims (c-pointmass's goal is its (x, y)).
+    let mut env = EnvInstance::create(&env_f, &json!({})).unwrap();
+    let ds = worker::collect_demos(&mut env, 40, 1000).unwrap();
+    let expected = Normalization::from_dataset(&ds, &GoalProjection::Indices(vec![0, 1])).unwrap();
+    assert!(expected.observation_std.iter().any(|&s| (s - 1.0).abs() > 0.05), "the statistics must matter: {}", expected.summary());
+
+    key(&mut app, KeyCode::Char('t'));
+    assert!(wait(&mut app, &mut term, 300, |a| a.train.state == TrainState::Done), "training state {:?}; log {:?}", app.train.state, app.log);
+    // The end-of-training evaluation ran on the same statistics (without them it is refused).
+    let e = app.train.last_eval.unwrap_or_else(|| panic!("an evaluation after training; log {:?}", app.log));
+    assert_eq!((e.episodes, e.step), (10, app.train.total));
+    let errors = |a: &App| a.log.iter().filter(|(l, m)| *l == worker::Level::Error && !m.contains("no statistics yet")).map(|x| x.1.clone()).collect::<Vec<_>>();
+    assert_eq!(errors(&app), Vec::<String>::new());
+    // The rollout worker got the weights with the sampler's statistics.
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.weights.starts_with("trained")), "{}", app.rollout.weights);
+    assert_eq!(app.rollout.normalization.as_deref(), Some(&expected));
+    assert!(format!("{}", term.backend()).contains("states: mean/std normalised (4 dims)"));
+
+    // Saved from the TUI, the checkpoint carries the statistics.
+    save(&mut app);
+    assert!(wait(&mut app, &mut term, 20, |a| a.log.iter().any(|(_, m)| m.contains("checkpoint written"))), "{:?}", app.log);
+    let (h, bytes) = checkpoint::read(&ckpt).unwrap();
+    assert_eq!(h.normalization.as_ref(), Some(&expected));
+
+    // The rollout's action at the start of an episode is the model's on the normalised
+    // context (and not what it would do on raw states).
+    let seed = app.rollout.seed;
+    key(&mut app, KeyCode::Char('r'));
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.seed == seed + 1 && a.rollout.t == 0));
+    let mut model = ModelInstance::create(&model_f, &h.config).unwrap();
+    model.load(&bytes).unwrap();
+    let (obs, _) = env.reset(seed + 1, &serde_json::Value::Null).unwrap();
+    let goal = env.goal().unwrap();
+    let k = h.config["k"].as_u64().unwrap() as usize;
+    let act_on = |model: &mut ModelInstance, norm: Option<Arc<Normalization>>| {
+        let mut c = ContextBuffer::new(1, k, 4, 2, 2).with_normalization(norm).unwrap();
+        c.reset(0, &obs, &goal, 1.0);
+        model.act(&c.fields(&model.description().context.clone()).unwrap(), 1).unwrap()
+    };
+    let normalised = act_on(&mut model, Some(Arc::new(expected.clone())));
+    let raw = act_on(&mut model, None);
+    assert!(!close(&normalised, &raw, 1e-4), "normalisation changes the action: {normalised:?} vs {raw:?}");
+    assert!(close(&app.rollout.predicted_action, &normalised, 1e-4), "rollout {:?}, normalised {normalised:?}, raw {raw:?}", app.rollout.predicted_action);
+
+    // Compare with the checkpoint: side B loads its statistics and, on the same seed and
+    // goal, acts exactly as A.
+    app.workbench(WorkbenchCmd::Compare(ckpt.display().to_string()));
+    let b_ready = |a: &App| a.compare.as_ref().is_some_and(|b| b.weights.starts_with("dt.augur") && b.t == 0 && b.seed == a.rollout.seed && !b.predicted_action.is_empty());
+    assert!(wait(&mut app, &mut term, 30, b_ready), "{:?}", app.compare);
+    let b = app.compare.clone().unwrap();
+    assert_eq!(b.normalization.as_deref(), Some(&expected));
+    assert!(close(&b.predicted_action, &app.rollout.predicted_action, 1e-5), "B {:?} vs A {:?}", b.predicted_action, app.rollout.predicted_action);
+    // A fresh dt-goal beside it has no statistics (it is untrained), whatever A has.
+    app.workbench(WorkbenchCmd::Compare("dt-goal".into()));
+    assert!(wait(&mut app, &mut term, 30, |a| a.compare.as_ref().is_some_and(|b| b.weights == "untrained" && b.model_id.as_deref() == Some("dt-goal"))));
+    assert_eq!(app.compare.as_ref().unwrap().normalization, None);
+    assert_eq!(app.rollout.normalization.as_deref(), Some(&expected));
+}

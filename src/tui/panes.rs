@@ -287,6 +287,9 @@ fn predictions_body(f: &mut Frame, v: &RolloutView, th: &Theme, inner: Rect) {
     if !v.predicted_path.is_empty() {
         lines.push(Line::styled(format!("predicted path: {} states (L = {})", v.predicted_path.len(), v.horizon), th.predicted));
     }
+    if let Some(l) = normalization_line(v, th) {
+        lines.push(l);
+    }
     if !v.tasks.is_empty() {
         let spans: Vec<Span> = v.tasks.iter().map(|(t, d)| Span::styled(format!("{}{} ", if *d { "✓" } else { "·" }, t), if *d { th.ok } else { th.dim })).collect();
         lines.push(Line::from(spans));
@@ -303,6 +306,18 @@ fn predictions_body(f: &mut Frame, v: &RolloutView, th: &Theme, inner: Rect) {
         let data: Vec<u64> = v.distances.iter().rev().take(w).rev().map(|d| (d * 1000.0).round() as u64).collect();
         f.render_widget(Sparkline::default().data(&data).style(th.goal), sp);
     }
+}
+
+/// What the model is shown of the states, for models that normalise them (`mean_std`): the
+/// statistics in use, or a warning that there are none yet (an untrained model sees raw states).
+fn normalization_line<'a>(v: &RolloutView, th: &Theme) -> Option<Line<'a>> {
+    if v.state_normalization != Some(crate::data::normalize::StateNormalization::MeanStd) {
+        return None;
+    }
+    Some(match &v.normalization {
+        Some(n) => Line::styled(format!("states: mean/std normalised ({} dims)", n.observation_dim()), th.dim),
+        None => Line::styled("states: mean/std, no statistics yet (train or load a checkpoint)", th.warn),
+    })
 }
 
 fn fmt_eta(s: f64) -> String {

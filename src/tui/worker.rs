@@ -4,6 +4,7 @@
 //! back as coalesced snapshots in a [`Mailbox`] (the newest one wins) plus bounded log events.
 
 use crate::data::mask::RandomRatio;
+use crate::data::normalize::{Normalization, StateNormalization};
 use crate::data::sampler::{Sampler, SamplerConfig};
 use crate::data::{Dataset, DatasetBuilder, SegmentOptions};
 use crate::plugin_host::{EnvFactory, EnvInstance, ModelFactory, ModelInstance};
@@ -186,8 +187,10 @@ pub struct StepClock {
 pub enum RolloutCmd {
     LoadEnv(EnvFactory),
     LoadModel(ModelFactory),
-    /// Model weights (from a checkpoint or the trainer), with a label for the status line.
-    Weights(Vec<u8>, String),
+    /// Model weights (from a checkpoint or the trainer), with a label for the status line and
+    /// the state normalisation statistics they were trained with (`None`: raw states; required
+    /// when the model's config says `state_normalization: "mean_std"`).
+    Weights(Vec<u8>, String, Option<Arc<Normalization>>),
     Step(u32),
     Play(bool),
     TogglePlay,
@@ -250,6 +253,11 @@ pub struct RolloutView {
     pub device: Option<String>,
     /// The goal was set by the user (cursor, click, `goal`), not drawn by the reset.
     pub goal_set_by_user: bool,
+    /// What the model's config asks for (`state_normalization`); `None` without a model.
+    pub state_normalization: Option<StateNormalization>,
+    /// The statistics the rollout context normalises states and goals with (the training
+    /// sampler's, or a checkpoint's); `None` for raw states or a `mean_std` model not trained yet.
+    pub normalization: Option<Arc<Normalization>>,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -290,6 +298,8 @@ struct Snapshot {
 struct Rollout {
     env: Option<EnvInstance>,
     model: Option<ModelInstance>,
+    /// The model's normalisation statistics (attached to every context built for it).
+    norm: Option<Arc<Normalization>>,
     ctx: Option<ContextBuffer>,
     obs: Vec<f32>,
     view: RolloutView,
@@ -302,6 +312,10 @@ struct Rollout {
 const MAX_HISTORY: usize = 2000;
 
 impl Rollout {
+    fn new(events: EventSink) -> Self {
+        Self { env: None, model: None, norm: None, ctx: None, obs: vec![], view: RolloutView { speed: 10.0, ..Default::default() }, trail: vec![], history: vec![], rng: Rng::new(7), events }
+    }
+
     fn spec(&self) -> Option<&EnvSpec> {
         self.env.as_ref().map(|e| e.spec())
     }
@@ -327,8 +341,10 @@ impl Rollout {
                 {
                     self.events.log(Level::Warn, "the loaded model does not fit this env; it was dropped");
                     self.model = None;
+                    self.set_norm(None);
                     self.view.model_id = None;
                     self.view.device = None;
+                    self.view.state_normalization = None;
                 }
                 self.view.cursor = None;
                 self.reset(Some(self.view.seed));
@@ -345,6 +361,8 @@ impl Rollout {
         match create_model(&f, &spec) {
             Ok(m) => {
                 self.describe_model(&m, &f.id);
+                // A fresh model has seen no data: no statistics until the trainer sends some.
+                self.set_norm(None);
                 self.view.weights = "untrained".into();
                 self.events.log(Level::Info, format!("model {} created (k {}, L {})", f.id, self.view.k, self.view.horizon));
                 self.model = Some(m);
@@ -354,26 +372,52 @@ impl Rollout {
         }
     }
 
-    /// The view's model fields (id, k, L, device) from its resolved config.
+    /// The view's model fields (id, k, L, device, normalisation mode) from its resolved config.
     fn describe_model(&mut self, m: &ModelInstance, id: &str) {
         let c = &m.description().config;
+        self.view.state_normalization = StateNormalization::from_config(id, c).ok();
         self.view.k = c.get("k").and_then(Value::as_u64).unwrap_or(1) as usize;
         self.view.horizon = c.get("L").and_then(Value::as_u64).unwrap_or(0) as usize;
         self.view.device = c.get("device").and_then(Value::as_str).map(String::from);
         self.view.model_id = Some(id.to_string());
     }
 
-    fn weights(&mut self, bytes: Vec<u8>, label: String) {
-        match self.model.as_mut() {
-            Some(m) => match m.load(&bytes) {
-                Ok(()) => {
-                    self.view.weights = label;
-                    self.predict();
-                }
-                Err(e) => self.fail("load weights", e),
-            },
-            None => self.fail("load weights", "no model loaded"),
+    fn weights(&mut self, bytes: Vec<u8>, label: String, norm: Option<Arc<Normalization>>) {
+        let Some(m) = self.model.as_mut() else {
+            return self.fail("load weights", "no model loaded");
+        };
+        let desc = m.description();
+        if let Err(e) = crate::rollout::check_normalization(&desc.id, &desc.config, norm.as_deref()) {
+            return self.fail("load weights", e);
         }
+        match m.load(&bytes) {
+            Ok(()) => {
+                self.view.weights = label;
+                // The episode goes on: the context keeps raw states, only what the model is
+                // shown changes.
+                self.set_norm(norm);
+                if let Some(c) = self.ctx.take() {
+                    match self.with_norm(c) {
+                        Ok(c) => self.ctx = Some(c),
+                        Err(e) => return self.fail("load weights", e),
+                    }
+                }
+                self.predict();
+                self.render();
+            }
+            Err(e) => self.fail("load weights", e),
+        }
+    }
+
+    /// The statistics the model's contexts are normalised with, and the view's copy of them.
+    fn set_norm(&mut self, norm: Option<Arc<Normalization>>) {
+        self.view.normalization = norm.clone();
+        self.norm = norm;
+    }
+
+    /// `c` with the model's current statistics attached.
+    fn with_norm(&self, c: ContextBuffer) -> Result<ContextBuffer, String> {
+        c.with_normalization(self.norm.clone())
     }
 
     fn reset(&mut self, seed: Option<u64>) {
@@ -401,13 +445,26 @@ impl Rollout {
         self.trail.clear();
         self.history.clear();
         self.trail.extend(position(&spec, &self.obs));
-        self.ctx = self.model.as_ref().map(|m| {
+        let ctx = self.model.as_ref().map(|m| {
             let k = m.description().config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
-            let mut c = ContextBuffer::new(1, k, spec.observation.dim, spec.action.dim, goal_dim(&spec));
+            let mut c = ContextBuffer::new(1, k, spec.observation.dim, spec.action.dim, goal_dim(&spec)).with_normalization(self.norm.clone())?;
             c.reset(0, &self.obs, &project_goal(&spec, &goal, &self.obs), 1.0);
-            c
+            Ok::<_, String>(c)
         });
+        let failed = match ctx.transpose() {
+            Ok(c) => {
+                self.ctx = c;
+                None
+            }
+            Err(e) => {
+                self.ctx = None;
+                Some(e)
+            }
+        };
         self.after_step();
+        if let Some(e) = failed {
+            self.fail("reset", e);
+        }
     }
 
     /// The action for the current context: the model's, or a seeded random one.
@@ -418,6 +475,8 @@ impl Rollout {
                 let fields = c.fields(&m.description().context)?;
                 m.act(&fields, 1).map_err(|e| e.to_string())?
             }
+            // Only when building the context failed (see `reset`): never act at random for it.
+            (Some(_), None) => return Err("the model has no context (reset the episode after fixing the error above)".into()),
             _ => (0..spec.action.dim).map(|_| (self.rng.normal() as f32 * 0.5).clamp(-1.0, 1.0)).collect(),
         };
         Ok(a.iter().enumerate().map(|(i, &v)| if v.is_finite() { v.clamp(spec.action.low(i), spec.action.high(i)) } else { 0.0 }).collect())
@@ -489,7 +548,11 @@ impl Rollout {
         if let Err(e) = env.set_state(&s.state) {
             return self.fail("step back", e);
         }
-        self.ctx = s.ctx;
+        // The snapshot's context may predate the statistics now in use (weights arrived since).
+        self.ctx = match s.ctx.map(|c| self.with_norm(c)).transpose() {
+            Ok(c) => c,
+            Err(e) => return self.fail("step back", e),
+        };
         self.obs = s.obs;
         self.view.t = s.t;
         self.view.ret = s.ret;
@@ -515,7 +578,9 @@ impl Rollout {
             self.view.predicted_action = a;
         }
         match m.predict(&fields) {
-            Ok(preds) => {
+            Ok(mut preds) => {
+                // State-valued outputs back in raw units (what the env draws).
+                c.raw_predictions(&mut preds);
                 for (name, t) in preds {
                     match (name.as_str(), &t.data) {
                         ("future_states", TensorData::F32(v)) if t.shape.len() == 3 => {
@@ -668,6 +733,8 @@ impl Rollout {
         match ModelInstance::create(f, &h.config).and_then(|mut m| m.load(&bytes).map(|()| m)) {
             Ok(m) => {
                 self.describe_model(&m, &f.id);
+                // `read` checked the statistics against the config and dims.
+                self.set_norm(h.normalization.map(Arc::new));
                 self.view.weights = format!("{} (step {})", path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(), h.training_step);
                 self.events.log(Level::Info, format!("checkpoint {} loaded: {} trained {} steps", path.display(), h.plugin_id, h.training_step));
                 self.model = Some(m);
@@ -682,6 +749,13 @@ impl Rollout {
             return self.fail("save checkpoint", "load an env and a model first");
         };
         let desc = m.description().clone();
+        let id = self.view.model_id.clone().unwrap_or_default();
+        if StateNormalization::from_config(&id, &desc.config) == Ok(StateNormalization::MeanStd) && self.norm.is_none() {
+            return self.fail(
+                "save checkpoint",
+                format!("{id} normalises its states (state_normalization = \"mean_std\") but has no statistics yet: train it (t) or load a checkpoint first"),
+            );
+        }
         let header = crate::checkpoint::CheckpointHeader {
             format: crate::checkpoint::FORMAT.into(),
             plugin_id: self.view.model_id.clone().unwrap_or_default(),
@@ -691,7 +765,7 @@ impl Rollout {
             observation_dim: spec.observation.dim,
             action_dim: spec.action.dim,
             goal_dim: goal_dim(&spec),
-            normalization: None,
+            normalization: self.norm.as_deref().cloned(),
             training_step: 0,
             phase: None,
             dataset_hash: None,
@@ -721,7 +795,7 @@ pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Work
     let handle = std::thread::Builder::new()
         .name("augur-rollout".into())
         .spawn(move || {
-            let mut r = Rollout { env: None, model: None, ctx: None, obs: vec![], view: RolloutView { speed: 10.0, ..Default::default() }, trail: vec![], history: vec![], rng: Rng::new(7), events };
+            let mut r = Rollout::new(events);
             let mut peer: Option<Arc<StepClock>> = None;
             let mut next_play = Instant::now();
             loop {
@@ -746,7 +820,7 @@ pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Work
                         match c {
                             RolloutCmd::LoadEnv(f) => r.load_env(f),
                             RolloutCmd::LoadModel(f) => r.load_model(f),
-                            RolloutCmd::Weights(b, label) => r.weights(b, label),
+                            RolloutCmd::Weights(b, label, norm) => r.weights(b, label, norm),
                             RolloutCmd::Step(n) => {
                                 r.view.playing = false;
                                 for _ in 0..n {
@@ -932,15 +1006,21 @@ fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &
     let gd = goal_dim(&spec);
     let started = Instant::now();
     let mut rate_mark = (Instant::now(), 0u64);
+    // The state normalisation statistics of the dataset when the model's config asks for them
+    // (the first phase's sampler computes them; later phases, the rollout worker, evaluation
+    // and checkpoints all use the same ones).
+    let mut norm: Option<Arc<Normalization>> = None;
     for (pi, phase) in v.phases.clone().iter().enumerate() {
         v.phase = pi;
-        let mut cfg = SamplerConfig { batch_size: job.batch_size, seed: 9 + pi as u64, ..Default::default() };
+        let mut cfg = SamplerConfig { batch_size: job.batch_size, seed: 9 + pi as u64, normalization: norm.clone(), ..Default::default() };
         cfg.apply_model_config(&desc.config);
         cfg.batch_size = job.batch_size;
         if gd != spec.observation.dim {
             cfg.projection = crate::data::goal::GoalProjection::Indices(spec.position_indices.clone());
         }
-        let mut sampler = Sampler::for_model(ds.clone(), cfg, &desc, phase, Box::new(RandomRatio { ratio: TRAIN_MASK_RATIO })).map_err(|e| e.to_string())?.prefetch(2);
+        let sampler = Sampler::for_model(ds.clone(), cfg, &desc, phase, Box::new(RandomRatio { ratio: TRAIN_MASK_RATIO })).map_err(|e| e.to_string())?;
+        norm = sampler.normalization().cloned();
+        let mut sampler = sampler.prefetch(2);
         let last_phase = pi + 1 == v.phases.len();
         for phase_step in 1..=job.steps_per_phase {
             while ctl.pause.load(Ordering::Relaxed) && !ctl.stop.load(Ordering::Relaxed) {
@@ -977,22 +1057,22 @@ fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &
                 && let Some(tx) = rollout
                 && let Ok(b) = model.save()
             {
-                let _ = tx.try_send(RolloutCmd::Weights(b, format!("training step {}", v.step)));
+                let _ = tx.try_send(RolloutCmd::Weights(b, format!("training step {}", v.step), norm.clone()));
             }
             view.put(v.clone());
             // Periodic evaluations of the policy (only the last phase trains what acts).
             if last_phase && eval_every(job.steps_per_phase).is_some_and(|n| phase_step % n == 0) && phase_step < job.steps_per_phase {
-                run_eval(job, &mut model, &spec, &ds, v, view, events, ctl);
+                run_eval(job, &mut model, &spec, &ds, norm.clone(), v, view, events, ctl);
             }
         }
     }
     if let Some(tx) = rollout
         && let Ok(b) = model.save()
     {
-        let _ = tx.try_send(RolloutCmd::Weights(b, format!("trained {} steps", v.step)));
+        let _ = tx.try_send(RolloutCmd::Weights(b, format!("trained {} steps", v.step), norm.clone()));
     }
     v.eta_s = Some(0.0);
-    run_eval(job, &mut model, &spec, &ds, v, view, events, ctl);
+    run_eval(job, &mut model, &spec, &ds, norm, v, view, events, ctl);
     if ctl.stop.load(Ordering::Relaxed) {
         v.state = TrainState::Stopped;
         return Ok(());
@@ -1007,13 +1087,23 @@ fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &
 /// fixed seeds, so scores of one run are comparable) and records the score in the view. A
 /// failure is logged, not fatal: training results stand without an evaluation.
 #[allow(clippy::too_many_arguments)] // the training loop's state, passed through
-fn run_eval(job: &TrainJob, model: &mut ModelInstance, spec: &EnvSpec, ds: &Dataset, v: &mut TrainView, view: &Mailbox<TrainView>, events: &EventSink, ctl: &TrainControl) {
+fn run_eval(
+    job: &TrainJob,
+    model: &mut ModelInstance,
+    spec: &EnvSpec,
+    ds: &Dataset,
+    norm: Option<Arc<Normalization>>,
+    v: &mut TrainView,
+    view: &Mailbox<TrainView>,
+    events: &EventSink,
+    ctl: &TrainControl,
+) {
     if ctl.stop.load(Ordering::Relaxed) {
         return;
     }
     v.evaluating = true;
     view.put(v.clone());
-    let result = evaluate_model(job, model, spec, ds, &ctl.stop);
+    let result = evaluate_model(job, model, spec, ds, norm, &ctl.stop);
     v.evaluating = false;
     match result {
         Ok(r) => {
@@ -1029,7 +1119,9 @@ fn run_eval(job: &TrainJob, model: &mut ModelInstance, spec: &EnvSpec, ds: &Data
     view.put(v.clone());
 }
 
-fn evaluate_model(job: &TrainJob, model: &mut ModelInstance, spec: &EnvSpec, ds: &Dataset, stop: &AtomicBool) -> Result<crate::rollout::EvalReport, String> {
+/// `norm`: the statistics the model was trained with (its sampler's), so the evaluation
+/// contexts are normalised exactly as the training batches were.
+fn evaluate_model(job: &TrainJob, model: &mut ModelInstance, spec: &EnvSpec, ds: &Dataset, norm: Option<Arc<Normalization>>, stop: &AtomicBool) -> Result<crate::rollout::EvalReport, String> {
     use crate::rollout::{EvalOptions, GoalProjection};
     let n = EVAL_ENVS.min(EVAL_EPISODES);
     let mut envs = (0..n).map(|_| EnvInstance::create(&job.env, &json!({})).map_err(|e| e.to_string())).collect::<Result<Vec<_>, _>>()?;
@@ -1040,7 +1132,7 @@ fn evaluate_model(job: &TrainJob, model: &mut ModelInstance, spec: &EnvSpec, ds:
     } else {
         GoalProjection::Template { template: ds.observation(0).to_vec(), indices: spec.position_indices.clone() }
     };
-    let opts = EvalOptions { episodes: EVAL_EPISODES, seed: EVAL_SEED, goal, ..Default::default() };
+    let opts = EvalOptions { episodes: EVAL_EPISODES, seed: EVAL_SEED, goal, normalization: norm, ..Default::default() };
     crate::rollout::evaluate_cancellable(model, &mut envs, &opts, |_, _| true, stop)
 }
 
@@ -1054,4 +1146,99 @@ pub fn push_thinned(curve: &mut Vec<(f64, f64)>, p: (f64, f64)) {
         });
     }
     curve.push(p);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::goal::GoalProjection;
+    use crate::plugin_host::Registry;
+
+    fn stats(mean: [f32; 4], std: [f32; 4]) -> Arc<Normalization> {
+        let mut n = Normalization { observation_mean: mean.to_vec(), observation_std: std.to_vec(), goal_mean: vec![], goal_std: vec![] };
+        n.set_goal_projection(&GoalProjection::Indices(vec![0, 1]), 4).unwrap();
+        Arc::new(n)
+    }
+
+    /// The positions of PCDT's `future_states` for `ctx`, denormalised with `norm` or not.
+    fn path(m: &mut ModelInstance, ctx: &ContextBuffer, spec: &EnvSpec, norm: Option<&Normalization>) -> Vec<[f32; 3]> {
+        let mut preds = m.predict(&ctx.fields(&m.description().context.clone()).unwrap()).unwrap();
+        if let Some(n) = norm {
+            crate::rollout::denormalize_predictions(n, &mut preds);
+        }
+        let (_, t) = preds.iter().find(|(n, _)| n == "future_states").expect("PCDT predicts future states");
+        let TensorData::F32(v) = &t.data else { panic!("f32 future states") };
+        v.chunks(spec.observation.dim).filter_map(|s| position(spec, s)).collect()
+    }
+
+    /// A `mean_std` model in the rollout worker: contexts carry the statistics that came with
+    /// the weights (also after a step back to a context built before them), the predicted path
+    /// is drawn in raw units, and a saved checkpoint carries the statistics and loads back.
+    #[test]
+    fn rollout_worker_normalises_contexts_draws_raw_predictions_and_checkpoints_the_statistics() {
+        let reg = Registry::discover(&[]).unwrap();
+        let (Ok(env_f), Ok(pcdt)) = (reg.env("c-pointmass-v0"), reg.model("pcdt")) else {
+            panic!("build the plugins first (make build)");
+        };
+        let (events, _rx) = EventSink::channel(256);
+        let mut r = Rollout::new(events);
+        r.load_env(env_f.clone());
+        let spec = r.spec().unwrap().clone();
+        let mut cfg = model_config("pcdt", &spec);
+        cfg["state_normalization"] = json!("mean_std");
+        let mut m = ModelInstance::create(pcdt, &cfg).unwrap();
+        let bytes = m.save().unwrap();
+        r.describe_model(&m, "pcdt");
+        r.model = Some(m);
+        r.reset(Some(3));
+        assert_eq!(r.view.state_normalization, Some(StateNormalization::MeanStd));
+        assert!(r.ctx.as_ref().unwrap().normalization().is_none(), "no statistics before the weights");
+        // Weights without statistics are refused for a mean_std model.
+        r.weights(bytes.clone(), "bad".into(), None);
+        assert!(r.view.error.as_deref().is_some_and(|e| e.contains("no statistics were given")), "{:?}", r.view.error);
+        assert_ne!(r.view.weights, "bad");
+
+        let a = stats([0.3, -0.2, 0.0, 0.0], [2.0, 3.0, 1.0, 1.0]);
+        r.weights(bytes.clone(), "trained".into(), Some(a.clone()));
+        assert_eq!(r.ctx.as_ref().unwrap().normalization(), Some(&a));
+        assert_eq!(r.view.normalization.as_ref(), Some(&a));
+        // The drawn path is the model's prediction on the normalised context, in raw units.
+        let mut probe = ModelInstance::create(pcdt, &cfg).unwrap();
+        probe.load(&bytes).unwrap();
+        let ctx = r.ctx.clone().unwrap();
+        let raw_units = path(&mut probe, &ctx, &spec, Some(&a));
+        let model_units = path(&mut probe, &ctx, &spec, None);
+        assert_eq!(r.view.predicted_path.len(), 8);
+        assert_eq!(r.view.predicted_path, raw_units);
+        assert_ne!(raw_units, model_units);
+
+        // New statistics mid-episode; stepping back restores a context built before them, which
+        // must still be shown to the model with the current ones.
+        r.step();
+        let b = stats([0.1, 0.1, 0.0, 0.0], [0.5, 0.5, 1.0, 1.0]);
+        r.weights(bytes.clone(), "more".into(), Some(b.clone()));
+        r.step();
+        r.step_back();
+        r.step_back();
+        assert_eq!(r.view.t, 0);
+        assert_eq!(r.ctx.as_ref().unwrap().normalization(), Some(&b));
+
+        // Checkpoint round trip through the worker.
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("pcdt.augur");
+        r.save_checkpoint(&file);
+        let (h, _) = crate::checkpoint::read(&file).unwrap();
+        assert_eq!(h.normalization.as_ref(), Some(&*b));
+        let (events, _rx2) = EventSink::channel(256);
+        let mut r2 = Rollout::new(events);
+        r2.load_env(env_f.clone());
+        r2.load_checkpoint(&file, &[pcdt.clone()]);
+        assert_eq!(r2.view.error, None);
+        assert_eq!(r2.ctx.as_ref().unwrap().normalization(), Some(&b));
+        assert_eq!(r2.view.normalization.as_ref(), Some(&b));
+        // A fresh model drops the statistics (it has seen no data).
+        r2.load_model(pcdt.clone());
+        assert_eq!(r2.view.normalization, None);
+        assert!(r2.ctx.as_ref().unwrap().normalization().is_none());
+    }
 }
