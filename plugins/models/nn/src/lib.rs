@@ -25,6 +25,7 @@ pub mod optim;
 pub mod pos;
 pub mod transformer;
 
+pub use fused::matmul_backend;
 pub use attention::{MultiHeadAttention, causal_mask, key_padding_mask, MASK_VALUE};
 pub use init::seeded_var_builder;
 pub use layers::{Ctx, Dropout, LayerNorm, linear, linear_params};

@@ -190,5 +190,6 @@ fn main() {
         out["act_latency_ms"] = json!(t * 1e3);
         out["act_latency_ms_range"] = json!([lo * 1e3, hi * 1e3]);
     }
+    out["matmul"] = json!(augur_nn::matmul_backend());
     println!("{out}");
 }

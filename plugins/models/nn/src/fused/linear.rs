@@ -4,7 +4,8 @@
 //! reshape back, and its backward pass accumulates a full-size gradient (a zeroed allocation plus
 //! an add) into every one of them. Here the forward is one gemm that starts from the bias rows,
 //! and the backward is two gemms and a column sum, straight from the input tensors. The matmuls
-//! go through the same `gemm` crate candle uses, with candle's thread count.
+//! go through OpenBLAS when it is available ([`super::blas`]), else the `gemm` crate candle uses,
+//! with candle's thread count either way.
 
 use super::{Out, par_rows, slice};
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor};
@@ -27,6 +28,14 @@ impl<'a> Operand<'a> {
     fn transposed(data: &'a [f32], cols: usize) -> Self {
         Self { data, rs: 1, cs: cols }
     }
+    /// The same operand in CBLAS terms (row-major storage, maybe transposed).
+    fn as_blas(self) -> super::blas::Mat<'a> {
+        if self.cs == 1 {
+            super::blas::Mat { data: self.data, ld: self.rs, transposed: false }
+        } else {
+            super::blas::Mat { data: self.data, ld: self.cs, transposed: true }
+        }
+    }
 }
 
 /// `dst[m×n] (+)= lhs[m×k] · rhs[k×n]`, `dst` row-major. With `accumulate` the product is added to
@@ -36,6 +45,11 @@ impl<'a> Operand<'a> {
 /// `dst` must point to `m·n` writable floats (initialised when `accumulate`), and the operands
 /// must cover their `m×k` / `k×n` index ranges.
 unsafe fn gemm_into(m: usize, n: usize, k: usize, dst: *mut f32, accumulate: bool, lhs: Operand, rhs: Operand) {
+    if let Some(blas) = super::blas::get() {
+        // SAFETY: as for this function.
+        unsafe { blas.sgemm(m, n, k, dst, accumulate, lhs.as_blas(), rhs.as_blas()) };
+        return;
+    }
     let threads = candle_core::utils::get_num_threads();
     let par = if threads > 1 { gemm::Parallelism::Rayon(threads) } else { gemm::Parallelism::None };
     unsafe {

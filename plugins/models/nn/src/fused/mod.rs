@@ -12,7 +12,9 @@
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Result, Shape, Tensor};
 use std::ops::Range;
 
+mod blas;
 mod dropout;
+pub use blas::backend as matmul_backend;
 mod heads;
 mod linear;
 mod math;
@@ -195,6 +197,22 @@ fn gelu_grad(v: f32) -> f32 {
     0.5 + 0.398942 * math::exp(-0.5 * v * v) * v + 0.5 * math::erf(v * std::f32::consts::FRAC_1_SQRT_2)
 }
 
+math::simd_kernel! {
+    fn gelu_slice(dst: &mut [f32], x: &[f32]) {
+        for (d, &v) in dst.iter_mut().zip(x) {
+            *d = gelu(v);
+        }
+    }
+}
+
+math::simd_kernel! {
+    fn gelu_grad_slice(dst: &mut [f32], x: &[f32], g: &[f32]) {
+        for ((d, &v), &gv) in dst.iter_mut().zip(x).zip(g) {
+            *d = gv * gelu_grad(v);
+        }
+    }
+}
+
 const ELEM_CHUNK: usize = 4096;
 
 impl CustomOp1 for GeluOp {
@@ -209,9 +227,7 @@ impl CustomOp1 for GeluOp {
         par_rows(x.len().div_ceil(ELEM_CHUNK), ELEM_CHUNK, |c| {
             let r = c.start * ELEM_CHUNK..(c.end * ELEM_CHUNK).min(x.len());
             let dst = unsafe { o.slice(r.clone()) };
-            for (d, &v) in dst.iter_mut().zip(&x[r]) {
-                *d = gelu(v);
-            }
+            gelu_slice(dst, &x[r]);
         });
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
@@ -235,9 +251,7 @@ impl CustomOp2 for GeluBwd {
         par_rows(x.len().div_ceil(ELEM_CHUNK), ELEM_CHUNK, |c| {
             let r = c.start * ELEM_CHUNK..(c.end * ELEM_CHUNK).min(x.len());
             let dst = unsafe { o.slice(r.clone()) };
-            for ((d, &v), &gv) in dst.iter_mut().zip(&x[r.clone()]).zip(&g[r]) {
-                *d = gv * gelu_grad(v);
-            }
+            gelu_grad_slice(dst, &x[r.clone()], &g[r]);
         });
         Ok((CpuStorage::F32(out), l1.shape().clone()))
     }
