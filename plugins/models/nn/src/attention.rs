@@ -65,8 +65,9 @@ impl MultiHeadAttention {
         let v = split(crate::fused::linear(&self.v, x)?)?;
         let scale = 1.0 / (hd as f64).sqrt();
         let p = if crate::fused::usable(&q) {
-            // Scale, mask and softmax in one pass (and one pass back); `k.t()` is read in place.
-            crate::fused::scaled_masked_softmax(&q.matmul(&k.t()?)?, mask, scale)?
+            // q kᵀ without a transposed copy, then scale, mask and softmax in one pass (and one
+            // pass back).
+            crate::fused::scaled_masked_softmax(&crate::fused::batched_matmul(&q, &k, true)?, mask, scale)?
         } else {
             let mut scores = (q.matmul(&k.t()?.contiguous()?)? * scale)?;
             if let Some(m) = mask {
@@ -75,7 +76,7 @@ impl MultiHeadAttention {
             candle_nn::ops::softmax(&scores, D::Minus1)?
         };
         let p = self.attn_drop.forward(&p, ctx)?;
-        let y = crate::fused::merge_heads(&p.matmul(&v)?)?;
+        let y = crate::fused::merge_heads(&crate::fused::batched_matmul(&p, &v, false)?)?;
         crate::fused::linear(&self.out, &y)
     }
 }

@@ -87,7 +87,7 @@ impl Blas {
     /// # Safety
     /// `c` must cover `m` rows of `ldc` floats (initialised when `accumulate`); `a`/`b` start at
     /// their first element and cover their matrices.
-    unsafe fn call(&self, m: usize, n: usize, k: usize, c: *mut f32, ldc: usize, accumulate: bool, a: (*const f32, Mat), b: (*const f32, Mat)) {
+    pub(super) unsafe fn call(&self, m: usize, n: usize, k: usize, c: *mut f32, ldc: usize, accumulate: bool, a: (*const f32, Mat), b: (*const f32, Mat)) {
         let t = |x: &Mat| if x.transposed { TRANS } else { NO_TRANS };
         unsafe {
             (self.sgemm)(

@@ -13,11 +13,13 @@ use candle_core::{CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Re
 use std::ops::Range;
 
 mod blas;
+mod bmm;
 mod dropout;
 pub use blas::backend as matmul_backend;
 mod heads;
 mod linear;
 mod math;
+pub(crate) use bmm::batched_matmul;
 pub(crate) use dropout::{dropout_add, dropout_mul};
 pub(crate) use heads::{merge_heads, split_heads};
 pub(crate) use linear::linear;
@@ -469,6 +471,26 @@ mod tests {
             check(&[3, 7, 32], |x| split_heads(x, heads).unwrap(), composed_split);
             let composed_merge = |x: &Tensor| x.transpose(1, 2).unwrap().contiguous().unwrap().reshape((3, 7, 32)).unwrap();
             check(&[3, heads, 7, 32 / heads], |x| merge_heads(x).unwrap(), composed_merge);
+        }
+    }
+
+    #[test]
+    fn batched_matmul_matches_candle_with_gradients() {
+        let dev = Device::Cpu;
+        for transpose_b in [false, true] {
+            let a = Var::from_tensor(&Tensor::randn(0f32, 1.0, (3, 2, 9, 16), &dev).unwrap()).unwrap();
+            let bshape = if transpose_b { (3, 2, 9, 16) } else { (3, 2, 16, 9) };
+            let b = Var::from_tensor(&Tensor::randn(0f32, 1.0, bshape, &dev).unwrap()).unwrap();
+            let yf = batched_matmul(a.as_tensor(), b.as_tensor(), transpose_b).unwrap();
+            let yc = if transpose_b { a.as_tensor().matmul(&b.as_tensor().t().unwrap()).unwrap() } else { a.as_tensor().matmul(b.as_tensor()).unwrap() };
+            assert_eq!(yf.dims(), yc.dims());
+            close(&yf, &yc, 1e-5);
+            let w = Tensor::randn(0f32, 1.0, yf.shape(), &dev).unwrap();
+            let gf = (yf * &w).unwrap().sum_all().unwrap().backward().unwrap();
+            let gc = (yc * &w).unwrap().sum_all().unwrap().backward().unwrap();
+            for v in [&a, &b] {
+                close(gf.get(v.as_tensor()).unwrap(), gc.get(v.as_tensor()).unwrap(), 1e-4);
+            }
         }
     }
 
