@@ -1,6 +1,6 @@
 // Sawyer reach: PCDT vs DT_G vs DT_R (paper §V, "Sawyer"): success rate and final distance.
 //
-//   augur run scripts/sawyer_quick.rhai          quick CPU settings (about 1.5 minutes in a release build,
+//   augur run scripts/sawyer_quick.rhai          quick CPU settings (about 40 s in a release build,
 //                                                5-10 minutes in a debug build, on 2 cores)
 //
 // Set `full = true` below for the paper's settings (hidden 256, batch 1024, 80 epochs per
@@ -23,9 +23,18 @@ let steps = if full { 0 } else if smoke { 2 } else { 400 };   // per phase; full
 let episodes = if full { 100 } else if smoke { 2 } else { 50 };
 let seeds = if full { 5 } else if smoke { 1 } else { 3 };
 
+// DT_R and DT_G normalise states by the dataset mean/std, as the original DT does (pcdt.md §8).
+// PCDT's paper default is raw states (§7); the comparison row gives PCDT the same mean/std
+// inputs, so the three differ only in how they are conditioned, and the "raw states" row keeps
+// the paper-default PCDT in the table too.
+let pcdt_cfg = #{ k: 3, L: 8, hidden: hidden, encoder_layers: 2, decoder_layers: 1, ae_heads: 2,
+                  policy_layers: if full { 5 } else { 2 }, policy_dropout: 0.05, state_normalization: "mean_std" };
+let pcdt_raw_cfg = pcdt_cfg;
+pcdt_raw_cfg.state_normalization = "none";
+
 let methods = [
-    #{ name: "PCDT", id: "pcdt", cfg: #{ k: 3, L: 8, hidden: hidden, encoder_layers: 2, decoder_layers: 1, ae_heads: 2,
-                                          policy_layers: if full { 5 } else { 2 }, policy_dropout: 0.05 } },
+    #{ name: "PCDT", id: "pcdt", cfg: pcdt_cfg },
+    #{ name: "PCDT (raw states)", id: "pcdt", cfg: pcdt_raw_cfg, tag: "-raw" },
     #{ name: "DT_G", id: "dt-goal", cfg: #{ k: 3, hidden: hidden, layers: if full { 3 } else { 2 }, heads: 1, dropout: 0.1, warmup_steps: if full { 10000 } else { 50 } } },
     #{ name: "DT_R", id: "dt-return", cfg: #{ k: 3, hidden: hidden, layers: if full { 3 } else { 2 }, heads: 1, dropout: 0.1, warmup_steps: if full { 10000 } else { 50 } },
        target_return: 15.0 },
@@ -38,7 +47,7 @@ for m in methods {
         continue;
     }
     let net = model(m.id, m.cfg);
-    let opts = #{ batch: batch, lr: lr, seed: 0, name: `sawyer-${m.id}` };
+    let opts = #{ batch: batch, lr: lr, seed: 0, name: `sawyer-${m.id}${if "tag" in m { m.tag } else { "" }}` };
     // PCDT trains two phases of `steps`; the single-phase DTs get the same total number of updates.
     if full { opts.epochs = 80; } else { opts.steps = if m.id == "pcdt" { steps } else { 2 * steps }; }
     train(net, ds, opts);

@@ -188,10 +188,10 @@ fn table1_runs_every_method_on_both_small_datasets() {
 #[test]
 fn sawyer_quick_compares_the_three_methods() {
     let (t, printed) = smoke_run("sawyer_quick.rhai");
-    assert_eq!(count(&t, "evaluate"), 3, "{}", t.s.summary_table());
+    assert_eq!(count(&t, "evaluate"), 4, "{}", t.s.summary_table());
     let rows = table_rows(&printed, "method");
     let names: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
-    assert_eq!(names, ["PCDT", "DT_G", "DT_R"], "{printed}");
+    assert_eq!(names, ["PCDT", "PCDT (raw states)", "DT_G", "DT_R"], "{printed}");
     assert!(rows.iter().all(|r| r[1].contains('±') && r[2].contains('±')), "{printed}");
 }
 
