@@ -124,7 +124,7 @@ fn main() {
         std::thread::sleep(Duration::from_millis(10));
     }
     report("key-to-screen (step), 2 training jobs", &mut lat);
-    println!("(the app's loop polls worker mailboxes on a 16 ms frame tick, so add up to 16 ms to a worker-mediated key in the shipped loop; keys handled on the UI thread draw at once)");
+    println!("(the app's loop polls worker mailboxes every {} ms (tui::MAILBOX_POLL), so add up to that to a worker-mediated key in the shipped loop; keys handled on the UI thread draw at once)", augur::tui::MAILBOX_POLL.as_millis());
     other.control.stop.store(true, std::sync::atomic::Ordering::Relaxed);
     app.shutdown();
     let _ = other.handle.join();

@@ -25,8 +25,11 @@ use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::time::{Duration, Instant};
 use theme::Theme;
 
-/// Frame tick: at most one redraw per 16 ms, only when something changed.
+/// Frame tick: at most one redraw per 16 ms for worker updates, only when something changed.
 pub const FRAME: Duration = Duration::from_millis(16);
+/// How often the UI thread looks at worker mailboxes between inputs: a worker's answer to a key
+/// (a rollout step, say) reaches the screen within this, not within a whole frame.
+pub const MAILBOX_POLL: Duration = Duration::from_millis(4);
 
 #[derive(Clone, Debug, Default)]
 pub struct Options {
@@ -149,10 +152,12 @@ fn event_loop<B: Backend>(terminal: &mut Terminal<B>, app: &mut App) -> anyhow::
 where
     B::Error: Send + Sync + 'static,
 {
-    let mut last_draw = Instant::now() - FRAME;
+    // Only draws for worker updates count against the frame budget, so a worker's answer to a
+    // key is not held back by the draw the key itself caused.
+    let mut last_update_draw = Instant::now() - FRAME;
     loop {
-        let wait = FRAME.saturating_sub(last_draw.elapsed());
-        if event::poll(wait)? {
+        let mut had_input = false;
+        if event::poll(MAILBOX_POLL)? {
             // Handle every pending input before drawing once.
             loop {
                 app.handle_event(event::read()?);
@@ -160,6 +165,7 @@ where
                     break;
                 }
             }
+            had_input = true;
         }
         match SIGNAL.load(Ordering::SeqCst) {
             0 => {}
@@ -174,9 +180,12 @@ where
             break;
         }
         app.pump();
-        if app.dirty {
+        // Input draws at once; a stream of worker updates coalesces to one frame per tick.
+        if app.dirty && (had_input || last_update_draw.elapsed() >= FRAME) {
             terminal.draw(|f| app.draw(f))?;
-            last_draw = Instant::now();
+            if !had_input {
+                last_update_draw = Instant::now();
+            }
         }
     }
     Ok(())
