@@ -83,7 +83,18 @@ impl Dropout {
             (Device::Cpu, Some(rng)) => {
                 let keep = 1.0 - self.p as f64;
                 let scale = (1.0 / keep) as f32;
-                let mask: Vec<f32> = (0..x.elem_count()).map(|_| if rng.next_f64() < keep { scale } else { 0.0 }).collect();
+                // Two 32-bit draws per 64-bit output of the RNG: P(keep) = ⌊keep·2³²⌋/2³².
+                let threshold = (keep * 4_294_967_296.0) as u64;
+                let n = x.elem_count();
+                let mut mask = Vec::with_capacity(n);
+                while mask.len() < n {
+                    let r = rng.next_u64();
+                    for half in [r & 0xFFFF_FFFF, r >> 32] {
+                        if mask.len() < n {
+                            mask.push(if half < threshold { scale } else { 0.0 });
+                        }
+                    }
+                }
                 Ok(Mask::Cpu(Tensor::from_vec(mask, x.shape(), x.device())?))
             }
             (Device::Cpu, None) => candle_core::bail!("dropout in training mode needs a Ctx with an RNG"),
@@ -150,4 +161,25 @@ pub fn linear(in_dim: usize, out_dim: usize, vb: VarBuilder) -> Result<Linear> {
 /// Parameter count of [`linear`]`(in_dim, out_dim)`.
 pub fn linear_params(in_dim: usize, out_dim: usize) -> usize {
     in_dim * out_dim + out_dim
+}
+
+#[cfg(test)]
+mod dropout_tests {
+    use super::*;
+
+    #[test]
+    fn dropout_drops_p_of_the_values_and_keeps_the_mean() {
+        let x = Tensor::ones((400, 250), candle_core::DType::F32, &Device::Cpu).unwrap();
+        let mut rng = Rng::new(3);
+        let y = Dropout::new(0.25).forward(&x, &mut Ctx::train(&mut rng)).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let zeros = y.iter().filter(|&&v| v == 0.0).count() as f64 / y.len() as f64;
+        let mean = y.iter().map(|&v| v as f64).sum::<f64>() / y.len() as f64;
+        assert!((zeros - 0.25).abs() < 0.005, "dropped fraction {zeros}");
+        assert!((mean - 1.0).abs() < 0.01, "mean {mean}");
+        assert!(y.iter().all(|&v| v == 0.0 || (v - 4.0 / 3.0).abs() < 1e-6));
+        // The residual form adds the same kind of masked values.
+        let mut rng = Rng::new(3);
+        let r = Dropout::new(0.25).forward_add(&x, &x, &mut Ctx::train(&mut rng)).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert!(r.iter().zip(&y).all(|(a, b)| (a - 1.0 - b).abs() < 1e-6), "forward_add = residual + forward with the same RNG");
+    }
 }

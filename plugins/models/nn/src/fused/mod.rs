@@ -69,15 +69,69 @@ struct LayerNormOp {
     eps: f32,
 }
 
-/// Row statistics exactly as the composed version computes them: mean, centred values, biased
-/// variance, `1/sqrt(var + eps)`.
-#[inline]
+/// `Σ v(i)` for `i < n` with 16 independent partial sums (so the compiler can keep them in one
+/// vector register), added up in a fixed order: deterministic, and independent of the thread
+/// count; it differs from a left-to-right sum only by rounding.
+#[inline(always)]
+fn lane_sum(n: usize, v: impl Fn(usize) -> f32) -> f32 {
+    let mut acc = [0f32; 16];
+    let full = n / 16 * 16;
+    for c in (0..full).step_by(16) {
+        for (l, a) in acc.iter_mut().enumerate() {
+            *a += v(c + l);
+        }
+    }
+    let mut tail = 0f32;
+    for i in full..n {
+        tail += v(i);
+    }
+    acc.iter().sum::<f32>() + tail
+}
+
+/// Row statistics as the composed version defines them: mean, biased variance of the centred
+/// values, and `sqrt(var + eps)`.
+#[inline(always)]
 fn ln_stats(row: &[f32], eps: f32) -> (f32, f32) {
     // `mean_keepdim` multiplies the sum by 1/n (as an f32 affine).
     let inv_n = (1.0 / row.len() as f64) as f32;
-    let mean = row.iter().sum::<f32>() * inv_n;
-    let var = row.iter().map(|&v| (v - mean) * (v - mean)).sum::<f32>() * inv_n;
+    let mean = lane_sum(row.len(), |i| row[i]) * inv_n;
+    let var = lane_sum(row.len(), |i| (row[i] - mean) * (row[i] - mean)) * inv_n;
     (mean, (var + eps).sqrt())
+}
+
+math::simd_kernel! {
+    /// LayerNorm of each `w.len()`-wide row of `x` into `dst`.
+    fn ln_forward_rows(dst: &mut [f32], x: &[f32], w: &[f32], b: &[f32], eps: f32) {
+        let n = w.len();
+        for (src, dst) in x.chunks_exact(n).zip(dst.chunks_exact_mut(n)) {
+            let (mean, sd) = ln_stats(src, eps);
+            for j in 0..n {
+                dst[j] = (src[j] - mean) / sd * w[j] + b[j];
+            }
+        }
+    }
+}
+
+math::simd_kernel! {
+    /// LayerNorm backward for a block of rows: writes `dx`, adds into `dw`/`db`; `xhat` is scratch.
+    fn ln_backward_rows(dx: &mut [f32], dw: &mut [f32], db: &mut [f32], xhat: &mut [f32], x: &[f32], g: &[f32], w: &[f32], eps: f32) {
+        let n = w.len();
+        for ((src, gr), dxr) in x.chunks_exact(n).zip(g.chunks_exact(n)).zip(dx.chunks_exact_mut(n)) {
+            let (mean, sd) = ln_stats(src, eps);
+            let rstd = 1.0 / sd;
+            for j in 0..n {
+                xhat[j] = (src[j] - mean) * rstd;
+                dw[j] += gr[j] * xhat[j];
+                db[j] += gr[j];
+            }
+            let s_dy = lane_sum(n, |j| gr[j] * w[j]);
+            let s_dyx = lane_sum(n, |j| gr[j] * w[j] * xhat[j]);
+            let (m_dy, m_dyx) = (s_dy / n as f32, s_dyx / n as f32);
+            for j in 0..n {
+                dxr[j] = rstd * (gr[j] * w[j] - m_dy - xhat[j] * m_dyx);
+            }
+        }
+    }
 }
 
 impl CustomOp3 for LayerNormOp {
@@ -94,12 +148,7 @@ impl CustomOp3 for LayerNormOp {
         let eps = self.eps;
         par_rows(rows, n, |r| {
             let dst = unsafe { o.slice(r.start * n..r.end * n) };
-            for (src, dst) in x[r.start * n..r.end * n].chunks_exact(n).zip(dst.chunks_exact_mut(n)) {
-                let (mean, sd) = ln_stats(src, eps);
-                for j in 0..n {
-                    dst[j] = (src[j] - mean) / sd * w[j] + b[j];
-                }
-            }
+            ln_forward_rows(dst, &x[r.start * n..r.end * n], w, b, eps);
         });
         Ok((CpuStorage::F32(out), l1.shape().clone()))
     }
@@ -146,24 +195,8 @@ impl CustomOp3 for LayerNormBwd {
                 let acc = unsafe { p.slice(blk * 2 * n..(blk + 1) * 2 * n) };
                 let (dw, db) = acc.split_at_mut(n);
                 let mut xhat = vec![0f32; n];
-                for ((src, gr), dxr) in x[r.start * n..r.end * n].chunks_exact(n).zip(g[r.start * n..r.end * n].chunks_exact(n)).zip(dx.chunks_exact_mut(n)) {
-                    let (mean, sd) = ln_stats(src, self.eps);
-                    let rstd = 1.0 / sd;
-                    let (mut s_dy, mut s_dyx) = (0f32, 0f32);
-                    for j in 0..n {
-                        let xh = (src[j] - mean) * rstd;
-                        xhat[j] = xh;
-                        let dy = gr[j] * w[j];
-                        s_dy += dy;
-                        s_dyx += dy * xh;
-                        dw[j] += gr[j] * xh;
-                        db[j] += gr[j];
-                    }
-                    let (m_dy, m_dyx) = (s_dy / n as f32, s_dyx / n as f32);
-                    for j in 0..n {
-                        dxr[j] = rstd * (gr[j] * w[j] - m_dy - xhat[j] * m_dyx);
-                    }
-                }
+                let span = r.start * n..r.end * n;
+                ln_backward_rows(dx, dw, db, &mut xhat, &x[span.clone()], &g[span], w, self.eps);
             }
         });
         let (dw, db) = out[rows * n..].split_at_mut(n);
