@@ -4,10 +4,13 @@
 //! identical transform, predictions mapped back; and goal indices chosen by the caller
 //! (`next_batch_with_goals`, the path rhai goal functions take).
 
+mod support;
+
+use support::batch::{bools, f32s};
 use augur::data::goal::{GoalProjection, GoalStrategy};
 use augur::data::mask::KeepAll;
 use augur::data::normalize::Normalization;
-use augur::data::sampler::{Batch, GoalIndexFn, Sampler, SamplerConfig, all_fields};
+use augur::data::sampler::{GoalIndexFn, Sampler, SamplerConfig, all_fields};
 use augur::data::{Dataset, DatasetBuilder, SegmentOptions};
 use augur::rollout::ContextBuffer;
 use augur_plugin::spec::{Dim, FieldSpec, ModelDescription, PhaseSpec};
@@ -31,19 +34,6 @@ fn crafted() -> Arc<Dataset> {
     Arc::new(b.finish(&SegmentOptions::default()))
 }
 
-fn f32s<'a>(b: &'a Batch, name: &str) -> &'a [f32] {
-    match &b.iter().find(|(n, _)| n == name).unwrap_or_else(|| panic!("no {name}")).1.data {
-        TensorData::F32(v) => v,
-        _ => panic!("{name} not f32"),
-    }
-}
-
-fn bools<'a>(b: &'a Batch, name: &str) -> &'a [u8] {
-    match &b.iter().find(|(n, _)| n == name).unwrap().1.data {
-        TensorData::Bool(v) => v,
-        _ => panic!("{name} not bool"),
-    }
-}
 
 /// A model description that asks for every field the sampler fills.
 fn desc(normalization: &str) -> ModelDescription {

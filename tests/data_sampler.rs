@@ -3,10 +3,13 @@
 
 use augur::data::goal::{GoalProjection, GoalStrategy};
 use augur::data::mask::{KeepLast, MaskGenerator, Mixture, RandomRatio, ReleasedTwoLevel, Span};
+mod support;
+
+use support::batch::{bools, f32s, i64s, shape};
 use augur::data::sampler::{Batch, Sampler, SamplerConfig, WindowPolicy, all_fields};
 use augur::data::{Dataset, DatasetBuilder, Rng, SegmentOptions};
 use augur_plugin::spec::{Dim, FieldSpec, ModelDescription, PhaseSpec};
-use augur_plugin::{TensorData, fields};
+use augur_plugin::fields;
 use std::sync::Arc;
 
 const LENS: [usize; 3] = [3, 12, 30];
@@ -26,27 +29,6 @@ fn crafted() -> Arc<Dataset> {
     Arc::new(b.finish(&SegmentOptions::default()))
 }
 
-fn f32s<'a>(b: &'a Batch, name: &str) -> &'a [f32] {
-    match &b.iter().find(|(n, _)| n == name).unwrap_or_else(|| panic!("no {name}")).1.data {
-        TensorData::F32(v) => v,
-        _ => panic!("{name} not f32"),
-    }
-}
-fn bools<'a>(b: &'a Batch, name: &str) -> &'a [u8] {
-    match &b.iter().find(|(n, _)| n == name).unwrap().1.data {
-        TensorData::Bool(v) => v,
-        _ => panic!("{name} not bool"),
-    }
-}
-fn i64s<'a>(b: &'a Batch, name: &str) -> &'a [i64] {
-    match &b.iter().find(|(n, _)| n == name).unwrap().1.data {
-        TensorData::I64(v) => v,
-        _ => panic!("{name} not i64"),
-    }
-}
-fn shape(b: &Batch, name: &str) -> Vec<i64> {
-    b.iter().find(|(n, _)| n == name).unwrap().1.shape.clone()
-}
 
 fn cfg(k: usize, l: usize, goal: GoalStrategy) -> SamplerConfig {
     SamplerConfig { batch_size: 64, k, future_len: l, lookahead: 4, goal, projection: GoalProjection::Identity, seed: 11, ..SamplerConfig::default() }

@@ -5,52 +5,20 @@
 
 mod support;
 
-use augur::plugin_host::Registry;
-use augur::scripting::{OutputKind, Session, SessionOptions};
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
 
-struct T {
-    s: Session,
-    out: Arc<Mutex<Vec<String>>>,
-    dir: tempfile::TempDir,
-}
-
-impl T {
-    fn printed(&self) -> String {
-        self.out.lock().unwrap().join("\n")
-    }
-}
+type T = support::script::ScriptSession;
 
 fn session() -> T {
-    let dir = tempfile::tempdir().unwrap();
-    let out = Arc::new(Mutex::new(Vec::new()));
-    let o = out.clone();
-    let opts = SessionOptions {
-        runs_dir: dir.path().join("runs"),
-        datasets_dir: support::repo_root().join("datasets"),
-        mask_pool: 64,
-        output: Arc::new(move |k, s| {
-            if k == OutputKind::Print {
-                o.lock().unwrap().push(s.to_string())
-            }
-        }),
-        progress: Some(Arc::new(|_| {})),
-        ..Default::default()
-    };
-    let plugins: Vec<PathBuf> = [
+    let plugins = [
         "libaugur_env_antmaze.so",
         "libaugur_env_kitchen.so",
         "libaugur_env_sawyer.so",
         "libaugur_env_mujoco_pointmass.so",
         "libaugur_model_pcdt.so",
         "libaugur_model_baselines.so",
-    ]
-    .iter()
-    .map(|f| support::built_plugin(f))
-    .collect();
-    let reg = Registry::from_files(&plugins).unwrap();
-    T { s: Session::with_registry(reg, opts), out, dir }
+    ];
+    support::script::script_session(&plugins, None, Some(support::repo_root().join("datasets")))
 }
 
 fn script(name: &str) -> PathBuf {

@@ -5,65 +5,21 @@
 
 mod support;
 
-use augur::data::d4rl::{self, WriteOptions};
-use augur::data::{DatasetBuilder, SegmentOptions};
-use augur::plugin_host::{EnvInstance, Registry};
-use augur::scripting::{OutputKind, Session, SessionOptions};
-use serde_json::json;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 
 const TINY_PCDT: &str = r#"#{ k: 3, L: 4, hidden: 16, encoder_layers: 1, decoder_layers: 1, ae_heads: 2, policy_layers: 1, ae_dropout: 0.0, policy_dropout: 0.0 }"#;
 const EPISODES: u64 = 6;
 const STEPS: usize = 20;
 
-struct T {
-    s: Session,
-    out: Arc<Mutex<Vec<String>>>,
-    dir: tempfile::TempDir,
-}
+type T = support::script::ScriptSession;
 
 fn session_with(max_ops: u64) -> T {
-    let dir = tempfile::tempdir().unwrap();
-    let out = Arc::new(Mutex::new(Vec::new()));
-    let o = out.clone();
-    let opts = SessionOptions {
-        runs_dir: dir.path().join("runs"),
-        datasets_dir: dir.path().join("datasets"),
-        max_operations: max_ops,
-        mask_pool: 64,
-        output: Arc::new(move |k, s| {
-            if k == OutputKind::Print {
-                o.lock().unwrap().push(s.to_string())
-            }
-        }),
-        progress: Some(Arc::new(|_| {})),
-        ..Default::default()
-    };
-    let reg = Registry::from_files(&[support::built_plugin("libaugur_env_mujoco_pointmass.so"), support::built_plugin("libaugur_model_pcdt.so")]).unwrap();
-    T { s: Session::with_registry(reg, opts), out, dir }
+    support::script::script_session(&["libaugur_env_mujoco_pointmass.so", "libaugur_model_pcdt.so"], Some(max_ops), None)
 }
 
 /// Goal-reaching episodes of exactly `STEPS` steps in the point-mass env, named after the env.
 fn pointmass_dataset(dir: &Path) -> PathBuf {
-    let reg = Registry::from_files(&[support::built_plugin("libaugur_env_mujoco_pointmass.so")]).unwrap();
-    let mut env = EnvInstance::create(reg.env("mujoco-pointmass-v0").unwrap(), &json!({})).unwrap();
-    let mut b = DatasetBuilder::new(4, 2);
-    for ep in 0..EPISODES {
-        let (mut obs, _) = env.reset(ep, &json!(null)).unwrap();
-        let goal = env.goal().unwrap();
-        for step in 0..STEPS {
-            let a: Vec<f32> = (0..2).map(|i| (3.0 * (goal[i] - obs[i]) - obs[2 + i]).clamp(-1.0, 1.0)).collect();
-            let t = env.step(&a).unwrap();
-            b.push(&obs, &a, t.reward, false, step + 1 == STEPS, &[]);
-            obs = t.observation;
-        }
-        b.end_episode();
-    }
-    let ds = b.finish(&SegmentOptions::default());
-    let path = dir.join("mujoco-pointmass-v0.hdf5");
-    d4rl::write(&path, &ds, &WriteOptions::default()).unwrap();
-    path
+    support::script::pointmass_dataset(dir, EPISODES, STEPS, true)
 }
 
 fn setup(t: &mut T) {

@@ -7,13 +7,11 @@
 mod support;
 
 use augur::checkpoint;
-use augur::data::d4rl::{self, WriteOptions};
 use augur::data::goal::GoalProjection;
 use augur::data::normalize::Normalization;
-use augur::data::{DatasetBuilder, LoadOptions, SegmentOptions};
-use augur::plugin_host::{EnvInstance, Registry};
+use augur::data::LoadOptions;
+use augur::plugin_host::Registry;
 use augur::scripting::{Session, SessionOptions};
-use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -38,26 +36,9 @@ fn session(dir: &Path) -> Session {
     Session::with_registry(reg, opts)
 }
 
-/// Point-mass episodes offset far from the origin in x so the statistics are not ~(0, 1).
+/// Six 20-step point-mass episodes, each ending in a timeout.
 fn dataset(dir: &Path) -> PathBuf {
-    let reg = Registry::from_files(&[support::built_plugin("libaugur_env_mujoco_pointmass.so")]).unwrap();
-    let mut env = EnvInstance::create(reg.env("mujoco-pointmass-v0").unwrap(), &json!({})).unwrap();
-    let mut b = DatasetBuilder::new(4, 2);
-    for ep in 0..6 {
-        let (mut obs, _) = env.reset(ep, &json!(null)).unwrap();
-        let goal = env.goal().unwrap();
-        for step in 0..20 {
-            let a: Vec<f32> = (0..2).map(|i| (3.0 * (goal[i] - obs[i]) - obs[2 + i]).clamp(-1.0, 1.0)).collect();
-            let t = env.step(&a).unwrap();
-            b.push(&obs, &a, t.reward, false, step == 19, &[]);
-            obs = t.observation;
-        }
-        b.end_episode();
-    }
-    let ds = b.finish(&SegmentOptions::default());
-    let path = dir.join("mujoco-pointmass-v0.hdf5");
-    d4rl::write(&path, &ds, &WriteOptions::default()).unwrap();
-    path
+    support::script::pointmass_dataset(dir, 6, 20, true)
 }
 
 fn floats(v: &rhai::Dynamic) -> Vec<f32> {
