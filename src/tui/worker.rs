@@ -88,18 +88,22 @@ impl EventSink {
 }
 
 /// The model config the workbench uses for a fresh model on an env: the dims, plus small,
-/// fast hyperparameters for PCDT (k and L from the paper's Sawyer setting).
+/// fast hyperparameters for PCDT (k and L from the paper's Sawyer setting) and the DTs (the
+/// same 3-step context; a 20-step warm-up instead of DT's 10,000, since workbench training runs
+/// a few hundred steps).
 pub fn model_config(model_id: &str, spec: &EnvSpec) -> Value {
     let goal_dim = goal_dim(spec);
     let mut c = json!({
         "observation_dim": spec.observation.dim, "action_dim": spec.action.dim, "goal_dim": goal_dim, "seed": 1,
     });
-    if model_id == "pcdt" {
-        let extra = json!({"k": 3, "L": 8, "hidden": 32, "encoder_layers": 1, "decoder_layers": 1, "ae_heads": 2,
-            "policy_layers": 1, "ae_dropout": 0.0, "policy_dropout": 0.0, "ae_lr": 3e-3, "policy_lr": 3e-3});
-        for (k, v) in extra.as_object().unwrap() {
-            c[k] = v.clone();
-        }
+    let extra = match model_id {
+        "pcdt" => json!({"k": 3, "L": 8, "hidden": 32, "encoder_layers": 1, "decoder_layers": 1, "ae_heads": 2,
+            "policy_layers": 1, "ae_dropout": 0.0, "policy_dropout": 0.0, "ae_lr": 3e-3, "policy_lr": 3e-3}),
+        "dt-return" | "dt-goal" => json!({"k": 3, "hidden": 32, "layers": 1, "heads": 1, "dropout": 0.0, "lr": 3e-3, "warmup_steps": 20}),
+        _ => json!({}),
+    };
+    for (k, v) in extra.as_object().unwrap() {
+        c[k] = v.clone();
     }
     c
 }
