@@ -40,35 +40,7 @@ pub mod dt;
 pub mod gcbc;
 pub mod wt;
 
-/// The plugin's own caching allocator (as in the PCDT plugin): glibc's malloc serves large
-/// training temporaries from fresh `mmap`ed pages, so much of a step went to page faults. A
-/// cdylib has its own Rust global allocator, so this stays inside the plugin (the ABI copies
-/// everything that crosses it and each side frees its own memory). `local_dynamic_tls`:
-/// mimalloc's thread-locals must work in a `dlopen`ed library. [`tune_allocator`] (called by
-/// the factories) keeps freed memory instead of purging it back to the OS; the environment
-/// variable `MIMALLOC_PURGE_DELAY` overrides that.
-#[cfg(feature = "mimalloc")]
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
-/// `mi_option_purge_delay` in mimalloc v2's option enum (the crate exports no constant for it).
-#[cfg(feature = "mimalloc")]
-const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
-
-/// Sets the plugin allocator's purge delay to -1 (never purge) unless the environment set it.
-#[cfg(feature = "mimalloc")]
-fn tune_allocator() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        // SAFETY: plain option getters/setters of the statically linked mimalloc. 10 ms is
-        // v2's default for this option: a guard against a renumbered enum in another version.
-        unsafe {
-            if libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY) == 10 {
-                libmimalloc_sys::mi_option_set_default(MI_OPTION_PURGE_DELAY, -1);
-            }
-        }
-    });
-}
+// The caching allocator (and its tuning) is `augur_nn::alloc`, shared with the PCDT plugin.
 
 pub use common::Warmup;
 pub use dt::{DT_GOAL_ID, DT_RETURN_ID, DecisionTransformer, DtConditioning, DtConfig};
@@ -79,20 +51,17 @@ use augur_plugin::serde_json::Value;
 use augur_plugin::{Model, ModelRegistration, Result};
 
 fn create_dt(id: &str, config: &Value) -> Result<Box<dyn Model>> {
-    #[cfg(feature = "mimalloc")]
-    tune_allocator();
+    augur_nn::alloc::tune_allocator();
     Ok(Box::new(dt::build(id, config)?))
 }
 
 fn create_wt(_id: &str, config: &Value) -> Result<Box<dyn Model>> {
-    #[cfg(feature = "mimalloc")]
-    tune_allocator();
+    augur_nn::alloc::tune_allocator();
     Ok(Box::new(wt::build(config)?))
 }
 
 fn create_gcbc(id: &str, config: &Value) -> Result<Box<dyn Model>> {
-    #[cfg(feature = "mimalloc")]
-    tune_allocator();
+    augur_nn::alloc::tune_allocator();
     Ok(Box::new(gcbc::build(id, config)?))
 }
 

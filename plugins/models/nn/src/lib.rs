@@ -11,11 +11,13 @@
 //! - [`attention`]: multi-head self-attention with additive masks (causal, key-padding).
 //! - [`transformer`]: pre-/post-LN blocks with a GELU MLP and a stack with optional final LN.
 //! - [`optim`]: Adam/AdamW with global-norm clipping and state that saves as tensors.
+//! - [`alloc`]: the model plugins' caching allocator (feature `mimalloc`).
 //! - [`model`]: the [`Net`] trait and [`CandleModel`], which turns a `Net` into an
 //!   [`augur_plugin::Model`] (device, batch → tensors, safetensors checkpoints).
 //!
 //! See `API.md` next to this crate's `Cargo.toml` for a short guide.
 
+pub mod alloc;
 pub mod attention;
 mod fused;
 pub mod init;

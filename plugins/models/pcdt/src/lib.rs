@@ -47,47 +47,13 @@
 //! (§6.1, §6.3), the decoder head is Linear(hidden → obs) at the mask positions (§6.3), and the
 //! reconstruction/prediction loss is normalised per valid element (§6.4).
 //!
-//! Not implemented here (host or later work): mask/goal sampling (host), optional Gaussian-NLL
-//! action head, learned timestep embedding (`use_pe_as_timestep`), state normalisation.
+//! Not implemented here (host or later work): mask/goal sampling and state normalisation (the
+//! host, per `state_normalization`), optional Gaussian-NLL action head, learned timestep
+//! embedding (`use_pe_as_timestep`).
 
 pub mod config;
 pub mod net;
 
-/// The plugin's own caching allocator. Training churns through many large temporaries per step;
-/// glibc's malloc serves each from fresh `mmap`ed pages and returns them on free, so much of a
-/// step went to page faults. A cdylib has its own Rust global allocator, so this stays inside
-/// the plugin (the ABI copies everything that crosses it and each side frees its own memory).
-/// `local_dynamic_tls`: mimalloc's thread-locals must work in a `dlopen`ed library.
-///
-/// [`tune_allocator`] (called by [`build`]) also turns off mimalloc's purging of freed memory
-/// back to the OS, which otherwise still refaults most large temporaries: the heap keeps its peak
-/// size. The host can override it with the environment variable `MIMALLOC_PURGE_DELAY`.
-#[cfg(feature = "mimalloc")]
-#[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
-/// `mi_option_purge_delay` in mimalloc v2's option enum (the crate exports no constant for it).
-#[cfg(feature = "mimalloc")]
-const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
-
-/// Sets the plugin allocator's purge delay to -1 (never purge) unless the environment set it.
-/// Idempotent and cheap; only affects this plugin's private mimalloc instance.
-#[cfg(feature = "mimalloc")]
-fn tune_allocator() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        // SAFETY: plain option getters/setters of the statically linked mimalloc. 10 ms is
-        // v2's default for this option: a guard against a renumbered enum in another version.
-        unsafe {
-            if libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY) == 10 {
-                libmimalloc_sys::mi_option_set_default(MI_OPTION_PURGE_DELAY, -1);
-            }
-        }
-    });
-}
-
-#[cfg(not(feature = "mimalloc"))]
-fn tune_allocator() {}
 
 pub use config::{Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, PolicyLoss};
 
@@ -339,7 +305,7 @@ impl Net for Pcdt {
 
 /// Builds the model (also usable from Rust, e.g. tests and `augur model info`).
 pub fn build(config: &Value) -> Result<CandleModel<Pcdt>> {
-    tune_allocator();
+    augur_nn::alloc::tune_allocator();
     let c = PcdtConfig::from_json(MODEL_ID, config)?;
     let device = augur_nn::device_from_name(&c.device)?;
     let seed = c.seed;
