@@ -50,50 +50,22 @@ impl DtConditioning {
     }
 }
 
-fn d_device() -> String {
-    "cpu".into()
-}
-fn d_k() -> usize {
-    20
-}
-fn d_hidden() -> usize {
-    128
-}
-fn d_layers() -> usize {
-    3
-}
-fn d_heads() -> usize {
-    1
-}
-fn d_relu() -> Activation {
-    Activation::Relu
-}
-fn d_dropout() -> f32 {
-    0.1
-}
-fn d_max_t() -> usize {
-    1000
-}
-fn d_one() -> f64 {
-    1.0
-}
-fn d_true() -> bool {
-    true
-}
-fn d_lr() -> f64 {
-    1e-4
-}
-fn d_wd() -> f64 {
-    1e-4
-}
-fn d_adamw() -> OptimKind {
-    OptimKind::AdamW
-}
-fn d_warmup() -> u64 {
-    10_000
-}
-fn d_clip() -> Option<f64> {
-    Some(0.25)
+augur_nn::serde_defaults! {
+    d_device: String = "cpu".into();
+    d_k: usize = 20;
+    d_hidden: usize = 128;
+    d_layers: usize = 3;
+    d_heads: usize = 1;
+    d_relu: Activation = Activation::Relu;
+    d_dropout: f32 = 0.1;
+    d_max_t: usize = 1000;
+    d_one: f64 = 1.0;
+    d_true: bool = true;
+    d_lr: f64 = 1e-4;
+    d_wd: f64 = 1e-4;
+    d_adamw: OptimKind = OptimKind::AdamW;
+    d_warmup: u64 = 10_000;
+    d_clip: Option<f64> = Some(0.25);
 }
 
 /// DT_R / DT_G config; defaults are the original DT's gym settings (pcdt.md §8).

@@ -21,20 +21,12 @@ pub const GCBC_ID: &str = "gcbc";
 pub const BC_ID: &str = "bc";
 pub const PHASE_POLICY: &str = "policy";
 
-fn d_device() -> String {
-    "cpu".into()
-}
-fn d_k() -> usize {
-    1
-}
-fn d_hidden() -> Vec<usize> {
-    vec![1024, 1024]
-}
-fn d_lr() -> f64 {
-    1e-3
-}
-fn d_adam() -> OptimKind {
-    OptimKind::Adam
+augur_nn::serde_defaults! {
+    d_device: String = "cpu".into();
+    d_k: usize = 1;
+    d_hidden: Vec<usize> = vec![1024, 1024];
+    d_lr: f64 = 1e-3;
+    d_adam: OptimKind = OptimKind::Adam;
 }
 
 /// GCBC / BC config; defaults are RvS-G's AntMaze settings (pcdt.md §8).

@@ -28,44 +28,20 @@ pub const WT_ID: &str = "wt";
 pub const PHASE_WAYPOINT: &str = "waypoint";
 pub const PHASE_POLICY: &str = "policy";
 
-fn d_device() -> String {
-    "cpu".into()
-}
-fn d_k() -> usize {
-    20
-}
-fn d_lookahead() -> usize {
-    30
-}
-fn d_wp_hidden() -> Vec<usize> {
-    vec![1024; 4]
-}
-fn d_lr() -> f64 {
-    1e-3
-}
-fn d_hidden() -> usize {
-    128
-}
-fn d_layers() -> usize {
-    2
-}
-fn d_heads() -> usize {
-    16
-}
-fn d_gelu() -> Activation {
-    Activation::Gelu
-}
-fn d_dropout() -> f32 {
-    0.15
-}
-fn d_head_hidden() -> usize {
-    512
-}
-fn d_head_mlp() -> Vec<usize> {
-    vec![1024]
-}
-fn d_adam() -> OptimKind {
-    OptimKind::Adam
+augur_nn::serde_defaults! {
+    d_device: String = "cpu".into();
+    d_k: usize = 20;
+    d_lookahead: usize = 30;
+    d_wp_hidden: Vec<usize> = vec![1024; 4];
+    d_lr: f64 = 1e-3;
+    d_hidden: usize = 128;
+    d_layers: usize = 2;
+    d_heads: usize = 16;
+    d_gelu: Activation = Activation::Gelu;
+    d_dropout: f32 = 0.15;
+    d_head_hidden: usize = 512;
+    d_head_mlp: Vec<usize> = vec![1024];
+    d_adam: OptimKind = OptimKind::Adam;
 }
 
 /// WT config; defaults are the released code's (pcdt.md §8).

@@ -43,3 +43,14 @@ pub use candle_nn;
 pub fn cerr(what: &str) -> impl FnOnce(candle_core::Error) -> augur_plugin::Error + '_ {
     move |e| augur_plugin::Error::failed(format!("{what}: {e}"))
 }
+
+/// Defines the functions `#[serde(default = "…")]` needs, one line per default, so a config's
+/// defaults read as a table: `augur_nn::serde_defaults! { d_k: usize = 20; d_lr: f64 = 1e-4; }`.
+#[macro_export]
+macro_rules! serde_defaults {
+    ($($name:ident: $t:ty = $v:expr;)*) => {
+        $(fn $name() -> $t {
+            $v
+        })*
+    };
+}

@@ -15,20 +15,12 @@ pub enum OptimKind {
     AdamW,
 }
 
-fn d_lr() -> f64 {
-    1e-4
-}
-fn d_b1() -> f64 {
-    0.9
-}
-fn d_b2() -> f64 {
-    0.999
-}
-fn d_eps() -> f64 {
-    1e-8
-}
-fn d_kind() -> OptimKind {
-    OptimKind::Adam
+crate::serde_defaults! {
+    d_lr: f64 = 1e-4;
+    d_b1: f64 = 0.9;
+    d_b2: f64 = 0.999;
+    d_eps: f64 = 1e-8;
+    d_kind: OptimKind = OptimKind::Adam;
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -16,20 +16,12 @@ pub enum NormPlacement {
     Post,
 }
 
-fn d_heads() -> usize {
-    1
-}
-fn d_layers() -> usize {
-    1
-}
-fn d_dropout() -> f32 {
-    0.1
-}
-fn d_norm() -> NormPlacement {
-    NormPlacement::Pre
-}
-fn d_eps() -> f64 {
-    1e-5
+crate::serde_defaults! {
+    d_heads: usize = 1;
+    d_layers: usize = 1;
+    d_dropout: f32 = 0.1;
+    d_norm: NormPlacement = NormPlacement::Pre;
+    d_eps: f64 = 1e-5;
 }
 
 /// Hyperparameters of a [`Transformer`] stack.

@@ -60,65 +60,27 @@ pub enum PolicyLoss {
     Last,
 }
 
-fn d_device() -> String {
-    "cpu".into()
-}
-fn d_k() -> usize {
-    10
-}
-fn d_l() -> usize {
-    100
-}
-fn d_hidden() -> usize {
-    256
-}
-fn d_enc_layers() -> usize {
-    2
-}
-fn d_one() -> usize {
-    1
-}
-fn d_heads() -> usize {
-    4
-}
-fn d_dropout() -> f32 {
-    0.1
-}
-fn d_lr() -> f64 {
-    1e-4
-}
-fn d_clip() -> Option<f64> {
-    Some(1.0)
-}
-fn d_policy_layers() -> usize {
-    4
-}
-fn d_true() -> bool {
-    true
-}
-fn d_half() -> f64 {
-    0.5
-}
-fn d_masked() -> MaskedTokens {
-    MaskedTokens::Drop
-}
-fn d_layout() -> EncoderLayout {
-    EncoderLayout::Blocks
-}
-fn d_cond() -> Conditioning {
-    Conditioning::Codes
-}
-fn d_latent() -> LatentEncoding {
-    LatentEncoding::Window
-}
-fn d_loss() -> PolicyLoss {
-    PolicyLoss::All
-}
-fn d_post() -> augur_nn::NormPlacement {
-    augur_nn::NormPlacement::Post
-}
-fn d_adam() -> OptimKind {
-    OptimKind::Adam
+augur_nn::serde_defaults! {
+    d_device: String = "cpu".into();
+    d_k: usize = 10;
+    d_l: usize = 100;
+    d_hidden: usize = 256;
+    d_enc_layers: usize = 2;
+    d_one: usize = 1;
+    d_heads: usize = 4;
+    d_dropout: f32 = 0.1;
+    d_lr: f64 = 1e-4;
+    d_clip: Option<f64> = Some(1.0);
+    d_policy_layers: usize = 4;
+    d_true: bool = true;
+    d_half: f64 = 0.5;
+    d_masked: MaskedTokens = MaskedTokens::Drop;
+    d_layout: EncoderLayout = EncoderLayout::Blocks;
+    d_cond: Conditioning = Conditioning::Codes;
+    d_latent: LatentEncoding = LatentEncoding::Window;
+    d_loss: PolicyLoss = PolicyLoss::All;
+    d_post: augur_nn::NormPlacement = augur_nn::NormPlacement::Post;
+    d_adam: OptimKind = OptimKind::Adam;
 }
 
 /// The state normalisation PCDT asks the host for (config key `state_normalization`): the host
