@@ -59,6 +59,22 @@ impl Activation {
     }
 }
 
+/// The training phase of the single-phase models (and WT's second phase).
+pub const PHASE_POLICY: &str = "policy";
+
+/// The one optimiser of a single-phase model: phase `policy`, every `policy.*` variable.
+pub fn policy_optimizer(config: augur_nn::OptimConfig) -> Vec<augur_nn::PhaseOptimizer> {
+    vec![augur_nn::PhaseOptimizer { phase: PHASE_POLICY.into(), var_prefixes: vec!["policy.".into()], config }]
+}
+
+/// Refuses any phase but `policy` (single-phase models).
+pub fn expect_policy_phase(phase: &str) -> Result<()> {
+    if phase != PHASE_POLICY {
+        return Err(augur_plugin::Error::invalid(format!("unknown phase '{phase}'")));
+    }
+    Ok(())
+}
+
 pub fn sym(s: &str) -> Dim {
     Dim::Symbol(s.into())
 }

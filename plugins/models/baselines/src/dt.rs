@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 
 pub const DT_RETURN_ID: &str = "dt-return";
 pub const DT_GOAL_ID: &str = "dt-goal";
-pub const PHASE_POLICY: &str = "policy";
+pub use crate::common::PHASE_POLICY;
 
 /// What the first token of each timestep carries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -315,13 +315,11 @@ impl Net for DecisionTransformer {
     }
 
     fn optimizers(&self) -> Vec<PhaseOptimizer> {
-        vec![PhaseOptimizer { phase: PHASE_POLICY.into(), var_prefixes: vec!["policy.".into()], config: self.config.optim() }]
+        crate::common::policy_optimizer(self.config.optim())
     }
 
     fn loss(&self, phase: &str, x: &Inputs, ctx: &mut Ctx) -> Result<Loss> {
-        if phase != PHASE_POLICY {
-            return Err(Error::invalid(format!("unknown phase '{phase}'")));
-        }
+        crate::common::expect_policy_phase(phase)?;
         let c = &self.config;
         let (pred, valid, b) = self.forward(x, ctx)?;
         let target = x.f32(fields::ACTIONS, &[b, c.k, c.action_dim])?;

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 pub const GCBC_ID: &str = "gcbc";
 pub const BC_ID: &str = "bc";
-pub const PHASE_POLICY: &str = "policy";
+pub use crate::common::PHASE_POLICY;
 
 augur_nn::serde_defaults! {
     d_device: String = "cpu".into();
@@ -155,13 +155,11 @@ impl Net for Gcbc {
     }
 
     fn optimizers(&self) -> Vec<PhaseOptimizer> {
-        vec![PhaseOptimizer { phase: PHASE_POLICY.into(), var_prefixes: vec!["policy.".into()], config: self.config.optim() }]
+        crate::common::policy_optimizer(self.config.optim())
     }
 
     fn loss(&self, phase: &str, x: &Inputs, ctx: &mut Ctx) -> Result<Loss> {
-        if phase != PHASE_POLICY {
-            return Err(Error::invalid(format!("unknown phase '{phase}'")));
-        }
+        crate::common::expect_policy_phase(phase)?;
         let c = &self.config;
         let (h, valid, b) = self.features(x, ctx)?;
         let target = x.f32(fields::ACTIONS, &[b, c.k, c.action_dim])?;

@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 
 pub const WT_ID: &str = "wt";
 pub const PHASE_WAYPOINT: &str = "waypoint";
-pub const PHASE_POLICY: &str = "policy";
+pub use crate::common::PHASE_POLICY;
 
 augur_nn::serde_defaults! {
     d_device: String = "cpu".into();

@@ -37,7 +37,7 @@ pub struct MultiHeadAttention {
 
 impl MultiHeadAttention {
     pub fn new(hidden: usize, heads: usize, attn_dropout: f32, vb: VarBuilder) -> Result<Self> {
-        if heads == 0 || hidden % heads != 0 {
+        if heads == 0 || !hidden.is_multiple_of(heads) {
             candle_core::bail!("hidden size {hidden} is not divisible by {heads} heads");
         }
         Ok(Self {

@@ -210,11 +210,11 @@ impl PcdtConfig {
                 return Err(format!("'{name}' must be positive"));
             }
         }
-        if self.hidden % self.ae_heads.max(1) != 0 || self.ae_heads == 0 {
+        if !self.hidden.is_multiple_of(self.ae_heads.max(1)) || self.ae_heads == 0 {
             return Err(format!("hidden {} is not divisible by ae_heads {}", self.hidden, self.ae_heads));
         }
         let ph = self.policy_hidden();
-        if self.policy_heads == 0 || ph % self.policy_heads != 0 {
+        if self.policy_heads == 0 || !ph.is_multiple_of(self.policy_heads) {
             return Err(format!("policy_hidden {ph} is not divisible by policy_heads {}", self.policy_heads));
         }
         if self.conditioning == Conditioning::Codes && !self.latent_projection && ph != self.hidden {

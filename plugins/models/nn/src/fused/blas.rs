@@ -87,6 +87,7 @@ impl Blas {
     /// # Safety
     /// `c` must cover `m` rows of `ldc` floats (initialised when `accumulate`); `a`/`b` start at
     /// their first element and cover their matrices.
+    #[allow(clippy::too_many_arguments)] // the CBLAS call's own arguments
     pub(super) unsafe fn call(&self, m: usize, n: usize, k: usize, c: *mut f32, ldc: usize, accumulate: bool, a: (*const f32, Mat), b: (*const f32, Mat)) {
         let t = |x: &Mat| if x.transposed { TRANS } else { NO_TRANS };
         unsafe {
@@ -115,6 +116,7 @@ impl Blas {
     /// # Safety
     /// `c` must point to `m·n` floats (initialised when `accumulate`); `a`, `b` must cover their
     /// matrices.
+    #[allow(clippy::too_many_arguments)]
     pub(super) unsafe fn sgemm(&self, m: usize, n: usize, k: usize, c: *mut f32, accumulate: bool, a: Mat, b: Mat) {
         let parts = candle_core::utils::get_num_threads().max(1);
         let (ap, bp) = (a.data.as_ptr(), b.data.as_ptr());

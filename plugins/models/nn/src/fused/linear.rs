@@ -97,7 +97,7 @@ fn check_dims(x: usize, w: &Layout, b: usize) -> Result<(usize, usize, usize)> {
         [o, i] => (*o, *i),
         d => candle_core::bail!("fused linear: weight must be [out, in], got {d:?}"),
     };
-    if inp == 0 || x % inp != 0 || b != out {
+    if inp == 0 || !x.is_multiple_of(inp) || b != out {
         candle_core::bail!("fused linear: {x} inputs are not rows of {inp}, or bias {b} ≠ {out} outputs");
     }
     Ok((x / inp, inp, out))
