@@ -44,6 +44,10 @@ pub struct CheckpointHeader {
     pub phase: Option<String>,
     #[serde(default)]
     pub dataset_hash: Option<String>,
+    /// The state mask pattern it was trained with, as its description reads (e.g. `random 0.3`);
+    /// `None` when unknown or when no phase reads a keep mask.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mask: Option<String>,
 }
 
 #[derive(Debug)]
@@ -227,6 +231,7 @@ mod tests {
             training_step: 42,
             phase: Some("policy".into()),
             dataset_hash: Some("abc".into()),
+            mask: Some("random 0.3".into()),
         }
     }
 

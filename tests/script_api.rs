@@ -170,6 +170,9 @@ fn resume_continues_the_step_count_and_nan_stops_cleanly() {
     assert_eq!(steps, [5, 6, 7]);
     let (h, _) = augur::checkpoint::read(&run.join("checkpoints/last.augur")).unwrap();
     assert_eq!(h.training_step, 7);
+    // PCDT reads a keep mask: the checkpoint records the pattern it was trained with.
+    let mask = h.mask.expect("the checkpoint records the training mask");
+    assert!(!mask.is_empty() && mask != "-", "{mask}");
 
     // lr = 1e30: the first update blows the weights up, a later loss is not finite.
     let err = t.s.eval_line("let m3 = model(\"pcdt\", #{ k: 3, L: 4, hidden: 16, encoder_layers: 1, ae_heads: 2, policy_layers: 1, ae_grad_clip: () }); train(m3, ds, #{ phase: \"autoencoder\", steps: 20, batch: 8, lr: 1e30, checkpoint_every: 1, quiet: true })").unwrap_err();

@@ -79,6 +79,7 @@ fn collect_sample_train_checkpoint_reload_and_evaluate_pcdt() {
         training_step: 122,
         phase: Some("policy".into()),
         dataset_hash: None,
+        mask: None,
     };
     let path = dir.path().join("pcdt.augur");
     checkpoint::write(&path, &model.save().unwrap(), &header).unwrap();

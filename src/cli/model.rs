@@ -133,6 +133,7 @@ fn checkpoint_info(file: &std::path::Path, as_json: bool) -> Result<ExitCode> {
     println!("model '{}' {}, trained {} steps{}", h.plugin_id, h.plugin_version, h.training_step, h.phase.as_deref().map(|p| format!(" (last phase {p})")).unwrap_or_default());
     println!("env {}: observation {}, action {}, goal {}", if h.env_id.is_empty() { "?" } else { &h.env_id }, h.observation_dim, h.action_dim, h.goal_dim);
     println!("dataset hash: {}", h.dataset_hash.as_deref().unwrap_or("-"));
+    println!("mask: {}", h.mask.as_deref().unwrap_or("-"));
     println!("config: {}", serde_json::to_string(&h.config)?);
     let mode = StateNormalization::from_config(&h.plugin_id, &h.config).map_err(|e| anyhow!(e))?;
     println!("{}", normalization_line(mode));

@@ -151,6 +151,8 @@ pub struct ModelObj {
     /// State statistics of the data it was trained on (models with `state_normalization:
     /// "mean_std"`), from its first training or its checkpoint.
     pub normalization: Option<Arc<Normalization>>,
+    /// The mask pattern of its last training (`Mask::describe`), or its checkpoint's.
+    pub mask: Option<String>,
 }
 
 #[derive(Clone)]
@@ -383,6 +385,7 @@ fn header_for(m: &ModelObj) -> CheckpointHeader {
         training_step: m.step,
         phase: m.phase.clone(),
         dataset_hash: m.dataset_hash.clone(),
+        mask: m.mask.clone(),
     }
 }
 
@@ -658,6 +661,7 @@ fn new_model(host: &Host, id: &str, cfg: Map) -> RR<Model> {
         last_run: None,
         dataset_hash: None,
         normalization: None,
+        mask: None,
     }))))
 }
 
@@ -689,6 +693,7 @@ fn register_model(engine: &mut Engine, host: Rc<Host>) {
             dataset_hash: header.dataset_hash.clone(),
             // checkpoint::read has checked them against the config and the dims.
             normalization: header.normalization.clone().map(Arc::new),
+            mask: header.mask.clone(),
         }))))
     });
     engine.register_fn("save", |m: &mut Model, path: &str| -> RR<()> {
@@ -957,6 +962,7 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
         Some(m) => masks::mask_from(m)?,
         None => Mask(Rc::new(MaskSpec::Released(None))),
     };
+    let mask_text = mask.0.describe();
     let pool = opts.get("mask_pool").map(|p| want_u64("mask_pool", p)).transpose()?.map(|p| p as usize).unwrap_or(host.mask_pool);
     // Build once now (validates script masks with clear errors), then per phase.
     let mut generators = Vec::new();
@@ -1002,6 +1008,8 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
     let start_step = mo.step;
     let mut header = header_for(&mo);
     header.normalization = normalization.as_deref().cloned();
+    let run_mask = desc.phases_read(augur_plugin::fields::KEEP).then(|| mask_text.clone());
+    header.mask = run_mask.clone();
     let run_json = json!({
         "kind": "train",
         "augur_version": env!("CARGO_PKG_VERSION"),
@@ -1016,7 +1024,7 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
         "sampler_seed": sampler.seed,
         "k": sampler.k,
         "L": sampler.future_len,
-        "mask": mask.0.describe(),
+        "mask": mask_text,
         "goal_sampler": goal_sampler.as_ref().map(GoalSampler::describe).unwrap_or_else(|| GoalSampler::Builtin(sampler.goal.clone()).describe()),
         "state_normalization": norm_mode.name(),
         "normalization": normalization.as_deref(),
@@ -1051,6 +1059,7 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
         if mo.normalization.is_none() {
             mo.normalization = outcome.normalization.clone();
         }
+        mo.mask = run_mask;
     }
     mo.last_run = Some(run.path.clone());
     let metrics: serde_json::Map<String, Value> = outcome.final_metrics.iter().map(|(k, v)| (k.clone(), json!(v))).collect();

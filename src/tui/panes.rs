@@ -524,8 +524,9 @@ pub fn status_bar(f: &mut Frame, app: &App, r: Rect) {
         (a, Some(b)) if a != b => format!("{}/{}", a.clone().unwrap_or_else(dash), b.clone().unwrap_or_else(dash)),
         (a, _) => a.clone().unwrap_or_else(dash),
     };
-    // The mask is known for training started here (the sampler's pattern); else unknown.
-    let mask = if t.mask.is_empty() { dash() } else { t.mask.clone() };
+    // The mask of training started here (the sampler's pattern), else the one the rollout's
+    // weights record (a checkpoint's header), else unknown.
+    let mask = if !t.mask.is_empty() { t.mask.clone() } else { v.mask.clone().unwrap_or_else(dash) };
     let run = match t.state {
         TrainState::Idle => "idle".to_string(),
         s => format!("{s:?} {}/{}", t.step, t.total).to_lowercase(),

@@ -262,6 +262,9 @@ pub struct RolloutView {
     /// The statistics the rollout context normalises states and goals with (the training
     /// sampler's, or a checkpoint's); `None` for raw states or a `mean_std` model not trained yet.
     pub normalization: Option<Arc<Normalization>>,
+    /// The mask pattern the weights were trained with: the TUI's own training mask for weights
+    /// from a training job, the header's for a checkpoint; `None` when unknown (untrained).
+    pub mask: Option<String>,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -367,6 +370,7 @@ impl Rollout {
                 self.describe_model(&m, &f.id);
                 // A fresh model has seen no data: no statistics until the trainer sends some.
                 self.set_norm(None);
+                self.view.mask = None;
                 self.view.weights = "untrained".into();
                 self.events.log(Level::Info, format!("model {} created (k {}, L {})", f.id, self.view.k, self.view.horizon));
                 self.model = Some(m);
@@ -394,9 +398,11 @@ impl Rollout {
         if let Err(e) = crate::rollout::check_normalization(&desc.id, &desc.config, norm.as_deref()) {
             return self.fail("load weights", e);
         }
+        let mask = mask_label(desc);
         match m.load(&bytes) {
             Ok(()) => {
                 self.view.weights = label;
+                self.view.mask = Some(mask);
                 // The episode goes on: the context keeps raw states, only what the model is
                 // shown changes.
                 self.set_norm(norm);
@@ -739,6 +745,7 @@ impl Rollout {
                 self.describe_model(&m, &f.id);
                 // `read` checked the statistics against the config and dims.
                 self.set_norm(h.normalization.map(Arc::new));
+                self.view.mask = h.mask.clone();
                 self.view.weights = format!("{} (step {})", path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(), h.training_step);
                 self.events.log(Level::Info, format!("checkpoint {} loaded: {} trained {} steps", path.display(), h.plugin_id, h.training_step));
                 self.model = Some(m);
@@ -773,6 +780,7 @@ impl Rollout {
             training_step: 0,
             phase: None,
             dataset_hash: None,
+            mask: self.view.mask.clone(),
         };
         match m.save().map_err(|e| e.to_string()).and_then(|b| crate::checkpoint::write(path, &b, &header).map_err(|e| e.to_string())) {
             Ok(()) => self.events.log(Level::Info, format!("checkpoint written to {}", path.display())),
@@ -900,8 +908,7 @@ const EVAL_SEED: u64 = 50_000;
 
 /// The mask label for the status bar: the pattern when a phase reads `keep`, else "none".
 pub fn mask_label(desc: &augur_plugin::spec::ModelDescription) -> String {
-    let reads_keep = desc.phases.iter().any(|p| p.fields.iter().any(|f| f.name == augur_plugin::fields::KEEP));
-    if reads_keep { format!("rand {TRAIN_MASK_RATIO}") } else { "none".into() }
+    if desc.phases_read(augur_plugin::fields::KEEP) { format!("rand {TRAIN_MASK_RATIO}") } else { "none".into() }
 }
 
 /// The training pane's data. Curves are thinned to at most `MAX_POINTS` per phase.

@@ -169,6 +169,11 @@ pub struct ModelDescription {
 }
 
 impl ModelDescription {
+    /// Whether any training phase reads the batch field `name` (e.g. [`crate::fields::KEEP`]).
+    pub fn phases_read(&self, name: &str) -> bool {
+        self.phases.iter().any(|p| p.fields.iter().any(|f| f.name == name))
+    }
+
     pub fn parse(json: &str) -> Result<Self, String> {
         let d: Self = serde_json::from_str(json).map_err(|e| format!("description JSON: {e}"))?;
         if d.phases.is_empty() {
