@@ -91,6 +91,10 @@ fn main() {
     println!("abi_overhead: mujoco-pointmass-v0, {ROUNDS} rounds x {STEPS_PER_ROUND} steps");
     println!("  direct Rust call : {:8.0} ns/step (median)", per_step(md));
     println!("  through the ABI  : {:8.0} ns/step (median)", per_step(ma));
-    println!("  ratio ABI/direct : {mr:.4} (median of per-round ratios; min {:.4}, max {:.4})", ratios[0], ratios[ratios.len() - 1]);
+    println!(
+        "  ratio ABI/direct : {mr:.4} (median of per-round ratios; min {:.4}, max {:.4})",
+        ratios[0],
+        ratios[ratios.len() - 1]
+    );
     println!("  target < 1.05    : {}", if mr < 1.05 { "met" } else { "NOT met" });
 }

@@ -37,7 +37,11 @@ fn main() {
     let ds = b.finish(&SegmentOptions::antmaze());
     d4rl::write(&path, &ds, &WriteOptions::default()).expect("write");
     let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-    println!("wrote {n} transitions ({:.1} MB gzip) with augur's writer in {:.2} s", size as f64 / 1e6, t0.elapsed().as_secs_f64());
+    println!(
+        "wrote {n} transitions ({:.1} MB gzip) with augur's writer in {:.2} s",
+        size as f64 / 1e6,
+        t0.elapsed().as_secs_f64()
+    );
     drop(ds);
 
     let reps = 3;
@@ -49,7 +53,11 @@ fn main() {
         assert_eq!(back.len(), n);
     }
     rust.sort_by(f64::total_cmp);
-    println!("augur reader (observations, actions, rewards, terminals, timeouts, infos/goal; finite check; segmentation): best {:.3} s, median {:.3} s", rust[0], rust[reps / 2]);
+    println!(
+        "augur reader (observations, actions, rewards, terminals, timeouts, infos/goal; finite check; segmentation): best {:.3} s, median {:.3} s",
+        rust[0],
+        rust[reps / 2]
+    );
 
     let script = r#"
 import sys, time, h5py
@@ -63,12 +71,16 @@ for _ in range(int(sys.argv[2])):
 best.sort()
 print(best[0], best[len(best) // 2])
 "#;
-    let has_h5py = Command::new("python3").args(["-c", "import h5py"]).output().map(|o| o.status.success()).unwrap_or(false);
+    let has_h5py =
+        Command::new("python3").args(["-c", "import h5py"]).output().map(|o| o.status.success()).unwrap_or(false);
     if !has_h5py {
         println!("h5py is not installed (python3 -c 'import h5py' failed): reporting the Rust time only");
         return;
     }
-    let out = Command::new("python3").args(["-c", script, path.to_str().expect("utf-8 path"), &reps.to_string()]).output().expect("python3");
+    let out = Command::new("python3")
+        .args(["-c", script, path.to_str().expect("utf-8 path"), &reps.to_string()])
+        .output()
+        .expect("python3");
     let text = String::from_utf8_lossy(&out.stdout);
     let v: Vec<f64> = text.split_whitespace().filter_map(|s| s.parse().ok()).collect();
     if v.len() != 2 {
@@ -76,5 +88,9 @@ print(best[0], best[len(best) // 2])
         return;
     }
     println!("h5py (same keys, in-process read time, import excluded): best {:.3} s, median {:.3} s", v[0], v[1]);
-    println!("ratio h5py / augur (best): {:.2}x  ({})", v[0] / rust[0], if rust[0] < v[0] { "augur is faster" } else { "augur is SLOWER" });
+    println!(
+        "ratio h5py / augur (best): {:.2}x  ({})",
+        v[0] / rust[0],
+        if rust[0] < v[0] { "augur is faster" } else { "augur is SLOWER" }
+    );
 }

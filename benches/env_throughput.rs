@@ -94,13 +94,31 @@ fn batched(envs: &mut [EnvInstance]) -> f64 {
 
 fn main() {
     let cases = [
-        Case { id: "antmaze-large-play-v2", file: "libaugur_env_antmaze.so", frame_skip: augur_env_antmaze::FRAME_SKIP, model: augur_env_antmaze::load_model },
-        Case { id: "kitchen-mixed-v0", file: "libaugur_env_kitchen.so", frame_skip: augur_env_kitchen::FRAME_SKIP, model: augur_env_kitchen::load_model },
-        Case { id: "sawyer-reach-v0", file: "libaugur_env_sawyer.so", frame_skip: augur_env_sawyer::FRAME_SKIP, model: augur_env_sawyer::load_model },
+        Case {
+            id: "antmaze-large-play-v2",
+            file: "libaugur_env_antmaze.so",
+            frame_skip: augur_env_antmaze::FRAME_SKIP,
+            model: augur_env_antmaze::load_model,
+        },
+        Case {
+            id: "kitchen-mixed-v0",
+            file: "libaugur_env_kitchen.so",
+            frame_skip: augur_env_kitchen::FRAME_SKIP,
+            model: augur_env_kitchen::load_model,
+        },
+        Case {
+            id: "sawyer-reach-v0",
+            file: "libaugur_env_sawyer.so",
+            frame_skip: augur_env_sawyer::FRAME_SKIP,
+            model: augur_env_sawyer::load_model,
+        },
     ];
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("env_throughput: {:.1} s per figure, batch N = {BATCH}, {cores} cores", WINDOW.as_secs_f64());
-    println!("{:<24} {:>14} {:>16} {:>16} {:>12} {:>12}", "env", "raw mj_step/s", "raw env-equiv/s", "plugin single/s", "single/raw", "batched/s");
+    println!(
+        "{:<24} {:>14} {:>16} {:>16} {:>12} {:>12}",
+        "env", "raw mj_step/s", "raw env-equiv/s", "plugin single/s", "single/raw", "batched/s"
+    );
     for case in &cases {
         let path = plugin_dir().join(case.file);
         assert!(path.is_file(), "{} is missing: build the release workspace first", path.display());
@@ -110,9 +128,18 @@ fn main() {
         let raw_env = raw / case.frame_skip as f64;
         let mut env = EnvInstance::create(factory, &json!({})).unwrap();
         let one = single(&mut env);
-        let mut envs: Vec<EnvInstance> = (0..BATCH).map(|_| EnvInstance::create(factory, &json!({})).unwrap()).collect();
+        let mut envs: Vec<EnvInstance> =
+            (0..BATCH).map(|_| EnvInstance::create(factory, &json!({})).unwrap()).collect();
         let many = batched(&mut envs);
-        println!("{:<24} {:>14.0} {:>16.0} {:>16.0} {:>12.3} {:>12.0}", case.id, raw, raw_env, one, one / raw_env, many);
+        println!(
+            "{:<24} {:>14.0} {:>16.0} {:>16.0} {:>12.3} {:>12.0}",
+            case.id,
+            raw,
+            raw_env,
+            one,
+            one / raw_env,
+            many
+        );
     }
     println!("raw env-equiv = raw mj_step/s ÷ frame skip; single/raw = plugin single-instance steps/s over that;");
     println!("batched/s = env steps/s summed over the {BATCH} instances (step_batch splits them over the cores).");

@@ -21,7 +21,12 @@ fn main() {
     }
     let ds = Arc::new(b.finish(&SegmentOptions::antmaze()));
     let s = |x: &str| Dim::Symbol(x.into());
-    let boolf = |name: &str, shape: Vec<Dim>| FieldSpec { name: name.into(), dtype: "bool".into(), shape, description: String::new() };
+    let boolf = |name: &str, shape: Vec<Dim>| FieldSpec {
+        name: name.into(),
+        dtype: "bool".into(),
+        shape,
+        description: String::new(),
+    };
     // What PCDT's stage-1 + stage-2 batches need.
     let specs = vec![
         FieldSpec::f32(fields::STATES, &[s("B"), s("k"), s("observation_dim")], ""),
@@ -31,10 +36,16 @@ fn main() {
         FieldSpec::f32(fields::GOALS, &[s("B"), s("goal_dim")], ""),
         FieldSpec::f32(fields::FUTURE_STATES, &[s("B"), s("L"), s("observation_dim")], ""),
         boolf(fields::FUTURE_VALID, vec![s("B"), s("L")]),
-        FieldSpec { name: fields::TIMESTEPS.into(), dtype: "i64".into(), shape: vec![s("B"), s("k")], description: String::new() },
+        FieldSpec {
+            name: fields::TIMESTEPS.into(),
+            dtype: "i64".into(),
+            shape: vec![s("B"), s("k")],
+            description: String::new(),
+        },
     ];
     let cfg = SamplerConfig { batch_size: 256, k: 10, future_len: 100, seed: 3, ..SamplerConfig::default() };
-    let make = || Sampler::with_mask(ds.clone(), cfg.clone(), &specs, Box::new(ReleasedTwoLevel::default())).expect("sampler");
+    let make =
+        || Sampler::with_mask(ds.clone(), cfg.clone(), &specs, Box::new(ReleasedTwoLevel::default())).expect("sampler");
 
     let mut sampler = make();
     for _ in 0..20 {
@@ -58,5 +69,8 @@ fn main() {
     }
     let pre = iters as f64 / t.elapsed().as_secs_f64();
     println!("prefetch: {:.0} batches/s, {:.0} samples/s (consumer does nothing; depth 8)", pre, pre * 256.0);
-    println!("one batch = {:.2} MB of tensors", (256 * (10 * 29 + 10 * 8 + 29 + 100 * 29) * 4 + 256 * (10 + 10 + 100) + 256 * 10 * 8) as f64 / 1e6);
+    println!(
+        "one batch = {:.2} MB of tensors",
+        (256 * (10 * 29 + 10 * 8 + 29 + 100 * 29) * 4 + 256 * (10 + 10 + 100) + 256 * 10 * 8) as f64 / 1e6
+    );
 }

@@ -22,7 +22,14 @@ fn pct(v: &mut [f64], p: f64) -> f64 {
 
 fn report(name: &str, v: &mut [f64]) {
     let mean = v.iter().sum::<f64>() / v.len() as f64;
-    println!("{name:<46} n {:>4}  mean {:>7.3} ms  p50 {:>7.3} ms  p99 {:>7.3} ms  max {:>7.3} ms", v.len(), mean, pct(v, 0.5), pct(v, 0.99), pct(v, 1.0));
+    println!(
+        "{name:<46} n {:>4}  mean {:>7.3} ms  p50 {:>7.3} ms  p99 {:>7.3} ms  max {:>7.3} ms",
+        v.len(),
+        mean,
+        pct(v, 0.5),
+        pct(v, 0.99),
+        pct(v, 1.0)
+    );
 }
 
 fn key(app: &mut App, c: char) {
@@ -35,7 +42,16 @@ fn main() {
         eprintln!("tui_render: the Sawyer env and PCDT plugins are not built (make build-release); skipped");
         return;
     };
-    let cfg = AppConfig { registry: Arc::new(reg), theme: Theme::dark(), keymap: Keymap::default(), mouse: true, backend: default_backend(), history_path: None, workers: true, train_steps: 1_000_000 };
+    let cfg = AppConfig {
+        registry: Arc::new(reg),
+        theme: Theme::dark(),
+        keymap: Keymap::default(),
+        mouse: true,
+        backend: default_backend(),
+        history_path: None,
+        workers: true,
+        train_steps: 1_000_000,
+    };
     let mut app = App::new(cfg);
     let mut term = Terminal::new(TestBackend::new(200, 50)).unwrap();
     let settle = |app: &mut App, term: &mut Terminal<TestBackend>, secs: u64, f: &dyn Fn(&App) -> bool| {
@@ -65,7 +81,10 @@ fn main() {
         key(&mut app, 's');
     }
     settle(&mut app, &mut term, 10, &|a| a.rollout.t >= 10);
-    println!("training: {:.1} it/s (job 1) with a second job running; rollout t = {}", app.train.steps_per_sec, app.rollout.t);
+    println!(
+        "training: {:.1} it/s (job 1) with a second job running; rollout t = {}",
+        app.train.steps_per_sec, app.rollout.t
+    );
 
     // 1. Frame render time, full layout 200×50, training curves streaming in.
     let mut times = vec![];
@@ -83,7 +102,11 @@ fn main() {
     report("frame render 200x50, TestBackend", &mut times);
     // The same through crossterm's escape-sequence encoder into a sink (a real terminal's cost
     // minus the tty write).
-    let mut ct = Terminal::with_options(CrosstermBackend::new(std::io::sink()), TerminalOptions { viewport: Viewport::Fixed(Rect::new(0, 0, 200, 50)) }).unwrap();
+    let mut ct = Terminal::with_options(
+        CrosstermBackend::new(std::io::sink()),
+        TerminalOptions { viewport: Viewport::Fixed(Rect::new(0, 0, 200, 50)) },
+    )
+    .unwrap();
     let mut times = vec![];
     for _ in 0..400 {
         app.pump();
@@ -124,7 +147,10 @@ fn main() {
         std::thread::sleep(Duration::from_millis(10));
     }
     report("key-to-screen (step), 2 training jobs", &mut lat);
-    println!("(the app's loop polls worker mailboxes every {} ms (tui::MAILBOX_POLL), so add up to that to a worker-mediated key in the shipped loop; keys handled on the UI thread draw at once)", augur::tui::MAILBOX_POLL.as_millis());
+    println!(
+        "(the app's loop polls worker mailboxes every {} ms (tui::MAILBOX_POLL), so add up to that to a worker-mediated key in the shipped loop; keys handled on the UI thread draw at once)",
+        augur::tui::MAILBOX_POLL.as_millis()
+    );
     other.control.stop.store(true, std::sync::atomic::Ordering::Relaxed);
     app.shutdown();
     let _ = other.handle.join();

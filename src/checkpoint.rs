@@ -52,9 +52,15 @@ pub struct CheckpointHeader {
 
 #[derive(Debug)]
 pub enum CheckpointError {
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     /// The bytes are not a usable checkpoint; `reason` says what is wrong.
-    Invalid { path: PathBuf, reason: String },
+    Invalid {
+        path: PathBuf,
+        reason: String,
+    },
 }
 
 impl fmt::Display for CheckpointError {
@@ -83,7 +89,8 @@ fn parse_layout(bytes: &[u8]) -> Result<Layout, String> {
         return Err(format!("header length {n} does not fit in {} bytes (truncated file?)", bytes.len()));
     }
     let data_start = 8 + n as usize;
-    let header: Map<String, Value> = serde_json::from_slice(&bytes[8..data_start]).map_err(|e| format!("header is not a JSON object: {e}"))?;
+    let header: Map<String, Value> =
+        serde_json::from_slice(&bytes[8..data_start]).map_err(|e| format!("header is not a JSON object: {e}"))?;
     let data_len = bytes.len() - data_start;
     for (name, entry) in &header {
         if name == "__metadata__" {
@@ -96,7 +103,10 @@ fn parse_layout(bytes: &[u8]) -> Result<Layout, String> {
             .and_then(|a| Some((a[0].as_u64()?, a[1].as_u64()?)))
             .ok_or_else(|| format!("tensor '{name}' has no valid data_offsets"))?;
         if offsets.0 > offsets.1 || offsets.1 as usize > data_len {
-            return Err(format!("tensor '{name}' spans bytes {}..{} but the data section has {data_len} (truncated file?)", offsets.0, offsets.1));
+            return Err(format!(
+                "tensor '{name}' spans bytes {}..{} but the data section has {data_len} (truncated file?)",
+                offsets.0, offsets.1
+            ));
         }
     }
     Ok(Layout { header, data_start })
@@ -125,12 +135,10 @@ pub fn wrap(model_bytes: &[u8], header: &CheckpointHeader) -> Result<Vec<u8>, St
 /// Reads augur's header out of checkpoint bytes (which stay a valid safetensors stream).
 pub fn parse_header(bytes: &[u8]) -> Result<CheckpointHeader, String> {
     let layout = parse_layout(bytes)?;
-    let text = layout
-        .header
-        .get("__metadata__")
-        .and_then(|m| m.get(METADATA_KEY))
-        .and_then(Value::as_str)
-        .ok_or_else(|| format!("no '{METADATA_KEY}' metadata (a plain safetensors file, not an augur checkpoint?)"))?;
+    let text =
+        layout.header.get("__metadata__").and_then(|m| m.get(METADATA_KEY)).and_then(Value::as_str).ok_or_else(
+            || format!("no '{METADATA_KEY}' metadata (a plain safetensors file, not an augur checkpoint?)"),
+        )?;
     let h: CheckpointHeader = serde_json::from_str(text).map_err(|e| format!("'{METADATA_KEY}' metadata: {e}"))?;
     if h.format != FORMAT {
         return Err(format!("format '{}', this augur reads '{FORMAT}'", h.format));
@@ -314,7 +322,9 @@ mod tests {
         // Statistics for a model that says "none".
         let mut h = header();
         h.normalization = Some(stats());
-        assert!(write(&path, &plugin_stream(), &h).unwrap_err().to_string().contains("says state_normalization = \"none\""));
+        assert!(
+            write(&path, &plugin_stream(), &h).unwrap_err().to_string().contains("says state_normalization = \"none\"")
+        );
         // An unknown mode.
         let mut h = normalising();
         h.config["state_normalization"] = serde_json::json!("minmax");
@@ -330,11 +340,17 @@ mod tests {
         assert_eq!(back.config, serde_json::json!({"k": 3, "state_normalization": "none"}));
         // With statistics but no key the file is inconsistent, not legacy: refused.
         h.normalization = Some(stats());
-        assert!(parse_header(&wrap(&plugin_stream(), &h).unwrap()).unwrap_err().contains("state_normalization = \"none\""));
+        assert!(
+            parse_header(&wrap(&plugin_stream(), &h).unwrap()).unwrap_err().contains("state_normalization = \"none\"")
+        );
     }
 
     fn tempfile_dir(tag: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("augur-ckpt-{tag}-{}-{:?}", std::process::id(), std::thread::current().id()));
+        let d = std::env::temp_dir().join(format!(
+            "augur-ckpt-{tag}-{}-{:?}",
+            std::process::id(),
+            std::thread::current().id()
+        ));
         std::fs::create_dir_all(&d).unwrap();
         d
     }

@@ -67,7 +67,12 @@ fn check_goal_segments(ds: &Dataset) -> Vec<(usize, Option<usize>)> {
             }
             if r + 1 < e.end {
                 let changed = goal.row(r + 1) != goal.row(r);
-                assert_eq!(changed, ds.terminals[r] != 0, "episode {i}, row {}: a new goal exactly after each reach", r + 1);
+                assert_eq!(
+                    changed,
+                    ds.terminals[r] != 0,
+                    "episode {i}, row {}: a new goal exactly after each reach",
+                    r + 1
+                );
             }
         }
         out.push((reaches, first));
@@ -95,8 +100,14 @@ fn umaze_episodes_run_1000_steps_retarget_after_each_reach_and_replay() {
         let g0 = info_row(ds, "goal", e.start);
         assert_eq!(info_row(ds, "reset_goal", e.start), g0);
         assert_eq!(cell_of(&g0), (3, 1), "episode {i}: goal {g0:?}");
-        assert!(ds.observation(e.start)[0].abs() < 0.11 && ds.observation(e.start)[1].abs() < 0.11, "starts at the R cell centre ± reset noise");
-        assert!(e.clone().all(|r| info_row(ds, "episode_kind", r) == vec![0.0] && info_row(ds, "obs_noise", r) == vec![0.0]));
+        assert!(
+            ds.observation(e.start)[0].abs() < 0.11 && ds.observation(e.start)[1].abs() < 0.11,
+            "starts at the R cell centre ± reset noise"
+        );
+        assert!(
+            e.clone()
+                .all(|r| info_row(ds, "episode_kind", r) == vec![0.0] && info_row(ds, "obs_noise", r) == vec![0.0])
+        );
         // Every goal of the episode lies in a free cell (umaze has only one goal cell).
         assert!(e.clone().all(|r| cell_of(&info_row(ds, "goal", r)) == (3, 1)));
     }
@@ -154,7 +165,13 @@ fn variants_come_from_the_env_id_and_diverse_starts_and_goals_vary() {
     assert_eq!(collect::collector_for("antmaze-large-play-v2", Some("diverse")).unwrap().variant(), "diverse");
     let e = collect::collector_for("antmaze-umaze-v2", Some("paper")).err().unwrap().to_string();
     assert_eq!(e, "unknown variant 'paper' for antmaze-umaze-v2 (known: fixed, play, diverse)");
-    assert!(collect::collector_for("antmaze-huge-v9", None).err().unwrap().to_string().contains("unknown env id 'antmaze-huge-v9'"));
+    assert!(
+        collect::collector_for("antmaze-huge-v9", None)
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("unknown env id 'antmaze-huge-v9'")
+    );
 
     let id = "antmaze-medium-diverse-v2";
     let config = json!({"max_steps": 150});
@@ -215,7 +232,18 @@ fn shipped_antmaze_umaze_small_loads_and_replays() {
     assert_eq!(ds.episodes.len(), EPISODES);
     assert!(ds.episodes.iter().all(|e| e.len() == 1000));
     assert_eq!(ds.stored_dtypes["terminals"], "bool");
-    for key in ["observations", "actions", "rewards", "terminals", "timeouts", "next_observations", "infos/goal", "infos/episode_seed", "infos/reset_start_cell", "infos/reset_goal"] {
+    for key in [
+        "observations",
+        "actions",
+        "rewards",
+        "terminals",
+        "timeouts",
+        "next_observations",
+        "infos/goal",
+        "infos/episode_seed",
+        "infos/reset_start_cell",
+        "infos/reset_goal",
+    ] {
         assert!(ds.keys.iter().any(|k| k.key == key), "missing {key}");
     }
     let reaches = check_goal_segments(&ds);
@@ -228,6 +256,9 @@ fn shipped_antmaze_umaze_small_loads_and_replays() {
     assert!(report.max_observation_error <= 1e-5, "{report:?}");
     // `augur collect antmaze-umaze-v2 --episodes 30 --seed 0`: its first episodes are these.
     let fresh = run(&mut env, UMAZE, None, Amount::Episodes(2), 0);
-    assert!(fresh.dataset.observations == ds.observations[..2000 * 29] && fresh.dataset.actions == ds.actions[..2000 * 8], "regenerating gives other data: the env or the demonstrator changed? regenerate with the command in datasets/README.md");
+    assert!(
+        fresh.dataset.observations == ds.observations[..2000 * 29] && fresh.dataset.actions == ds.actions[..2000 * 8],
+        "regenerating gives other data: the env or the demonstrator changed? regenerate with the command in datasets/README.md"
+    );
     assert_eq!(fresh.dataset.info("goal").unwrap().data, ds.info("goal").unwrap().data[..2000 * 2]);
 }

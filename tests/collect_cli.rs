@@ -27,9 +27,15 @@ fn s(p: &Path) -> &str {
 fn collect_writes_a_file_that_loads_and_verifies_and_a_tampered_copy_fails() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("sawyer.hdf5");
-    let (code, out, err) = augur_run(&["collect", "sawyer-reach-v0", "--out", s(&file), "--episodes", "6", "--seed", "3", "--verify"]);
+    let (code, out, err) =
+        augur_run(&["collect", "sawyer-reach-v0", "--out", s(&file), "--episodes", "6", "--seed", "3", "--verify"]);
     assert_eq!(code, 0, "{out}\n{err}");
-    assert!(out.contains("collected 6 episodes, 120 transitions in sawyer-reach-v0 (variant paper, seed 3, observation noise σ 0)"), "{out}");
+    assert!(
+        out.contains(
+            "collected 6 episodes, 120 transitions in sawyer-reach-v0 (variant paper, seed 3, observation noise σ 0)"
+        ),
+        "{out}"
+    );
     assert!(out.lines().any(|l| l.trim_start().starts_with("play") && l.contains("5 episodes")), "{out}");
     assert!(out.lines().any(|l| l.trim_start().starts_with("completed") && l.contains("1 episodes")), "{out}");
     assert!(out.contains(&format!("wrote {}", file.display())), "{out}");
@@ -39,13 +45,27 @@ fn collect_writes_a_file_that_loads_and_verifies_and_a_tampered_copy_fails() {
     // `dataset info` reads it.
     let (code, out, _) = augur_run(&["dataset", "info", s(&file), "--env", "sawyer-reach-v0"]);
     assert_eq!(code, 0);
-    assert!(out.contains("episodes      6") && out.contains("min 20  mean 20.0  max 20") && out.contains("dims match"), "{out}");
+    assert!(
+        out.contains("episodes      6") && out.contains("min 20  mean 20.0  max 20") && out.contains("dims match"),
+        "{out}"
+    );
 
     // Existing files are kept unless --force.
     let (code, _, err) = augur_run(&["collect", "sawyer-reach-v0", "--out", s(&file), "--episodes", "1"]);
     assert_eq!(code, 2);
     assert!(err.contains("already exists (pass --force to overwrite it)"), "{err}");
-    let (code, out, err) = augur_run(&["collect", "sawyer-reach-v0", "--out", s(&file), "--steps", "30", "--seed", "3", "--force", "--quiet"]);
+    let (code, out, err) = augur_run(&[
+        "collect",
+        "sawyer-reach-v0",
+        "--out",
+        s(&file),
+        "--steps",
+        "30",
+        "--seed",
+        "3",
+        "--force",
+        "--quiet",
+    ]);
     assert_eq!(code, 0, "{err}");
     assert!(err.is_empty(), "--quiet: {err}");
     assert!(out.contains("collected 2 episodes, 30 transitions"), "{out}");
@@ -59,7 +79,8 @@ fn collect_writes_a_file_that_loads_and_verifies_and_a_tampered_copy_fails() {
     assert_eq!(code, 1, "{out}\n{err}");
     assert!(out.starts_with("FAIL ") && out.contains("episode 1, step 4, row 24: observation[2] is"), "{out}");
     // A looser tolerance accepts it.
-    let (code, out, _) = augur_run(&["dataset", "verify", s(&bad), "--env", "sawyer-reach-v0", "--tolerance", "0.01", "-q"]);
+    let (code, out, _) =
+        augur_run(&["dataset", "verify", s(&bad), "--env", "sawyer-reach-v0", "--tolerance", "0.01", "-q"]);
     assert_eq!(code, 0, "{out}");
     assert!(out.contains("replayed 2 episodes (30 steps)"), "{out}");
 }
@@ -71,11 +92,20 @@ fn collect_errors_are_clear() {
     let o = s(&out);
     let missing_dir = dir.path().join("no/such/folder/x.hdf5");
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (vec!["collect", "cartpole-v1", "--out", o], "no collector for 'cartpole-v1' (collectors exist for: sawyer-reach*"),
-        (vec!["collect", "sawyer-reach-v0", "--out", o, "--variant", "diverse"], "unknown variant 'diverse' for sawyer-reach-v0 (known: paper, play, completed)"),
+        (
+            vec!["collect", "cartpole-v1", "--out", o],
+            "no collector for 'cartpole-v1' (collectors exist for: sawyer-reach*",
+        ),
+        (
+            vec!["collect", "sawyer-reach-v0", "--out", o, "--variant", "diverse"],
+            "unknown variant 'diverse' for sawyer-reach-v0 (known: paper, play, completed)",
+        ),
         (vec!["collect", "sawyer-reach-v0", "--out", o, "--episodes", "0"], "--episodes must be at least 1"),
         (vec!["collect", "sawyer-reach-v0", "--out", o, "--steps", "0"], "--steps must be at least 1"),
-        (vec!["collect", "sawyer-reach-v0", "--out", o, "--obs-noise=-1"], "--obs-noise must be a finite σ ≥ 0, got -1"),
+        (
+            vec!["collect", "sawyer-reach-v0", "--out", o, "--obs-noise=-1"],
+            "--obs-noise must be a finite σ ≥ 0, got -1",
+        ),
         (vec!["collect", "sawyer-reach-v0", "--out", s(&missing_dir)], "does not exist"),
         (vec!["collect", "sawyer-reach-v0", "--out", s(dir.path())], "it is a directory"),
         (vec!["collect", "sawyer-reach-v0", "--out", o, "--episodes", "2", "--steps", "5"], "cannot be used with"),

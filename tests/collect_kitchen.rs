@@ -12,7 +12,13 @@ fn run(id: &str, variant: Option<&str>, episodes: usize, seed: u64) -> (Collecti
     let reg = Registry::from_files(&[built_plugin("libaugur_env_kitchen.so")]).unwrap();
     let mut c = collect::collector_for(id, variant).unwrap();
     let mut env = EnvInstance::create(reg.env(id).unwrap(), &c.env_config()).unwrap();
-    let col = collect::collect(&mut env, c.as_mut(), &CollectOptions { amount: Amount::Episodes(episodes), seed, obs_noise: None }, &mut |_| {}).unwrap();
+    let col = collect::collect(
+        &mut env,
+        c.as_mut(),
+        &CollectOptions { amount: Amount::Episodes(episodes), seed, obs_noise: None },
+        &mut |_| {},
+    )
+    .unwrap();
     (col, env)
 }
 
@@ -27,7 +33,8 @@ fn complete_episodes_do_the_target_tasks_deterministically_and_replay_exactly() 
     let total: f64 = ds.rewards.iter().sum();
     assert!(total >= 4.0, "2 complete-set episodes completed only {total} target tasks");
     assert!(ds.episodes.iter().all(|e| e.len() <= 450));
-    let report = replay::verify(ds, &mut env, &VerifyOptions::default(), &mut |_, _| {}).unwrap_or_else(|e| panic!("replay: {e}"));
+    let report = replay::verify(ds, &mut env, &VerifyOptions::default(), &mut |_, _| {})
+        .unwrap_or_else(|e| panic!("replay: {e}"));
     assert_eq!(report.episodes, 2);
     let (again, _) = run("kitchen-complete-v0", None, 2, 3);
     assert_eq!(again.dataset.observations, ds.observations);
@@ -66,7 +73,8 @@ fn the_shipped_kitchen_file_loads_and_its_first_episodes_replay() {
     let reg = Registry::from_files(&[built_plugin("libaugur_env_kitchen.so")]).unwrap();
     let config = collect::collector_for("kitchen-mixed-v0", None).unwrap().env_config();
     let mut env = EnvInstance::create(reg.env("kitchen-mixed-v0").unwrap(), &config).unwrap();
-    let report = replay::verify(&ds, &mut env, &VerifyOptions::default(), &mut |_, _| {}).unwrap_or_else(|e| panic!("replay: {e}"));
+    let report = replay::verify(&ds, &mut env, &VerifyOptions::default(), &mut |_, _| {})
+        .unwrap_or_else(|e| panic!("replay: {e}"));
     assert_eq!(report.episodes, 3);
     assert_eq!(report.max_observation_error, 0.0);
 }

@@ -73,23 +73,41 @@ fn full_protocol_collects_110_play_and_10_completed_trajectories() {
             // Play: start and goal are noisy landmarks, different ones, inside the workspace.
             assert_eq!(start_given, 1.0);
             let start = info_at(ds, "reset_start", e.start);
-            assert!(in_box(&start, sawyer::WORKSPACE_LOW, sawyer::WORKSPACE_HIGH) && in_box(&goal, sawyer::WORKSPACE_LOW, sawyer::WORKSPACE_HIGH));
-            let near = |p: &[f32]| (0..sawyer::LANDMARKS.len()).min_by(|&a, &b| dist(p, &sawyer::LANDMARKS[a]).total_cmp(&dist(p, &sawyer::LANDMARKS[b]))).unwrap();
+            assert!(
+                in_box(&start, sawyer::WORKSPACE_LOW, sawyer::WORKSPACE_HIGH)
+                    && in_box(&goal, sawyer::WORKSPACE_LOW, sawyer::WORKSPACE_HIGH)
+            );
+            let near = |p: &[f32]| {
+                (0..sawyer::LANDMARKS.len())
+                    .min_by(|&a, &b| dist(p, &sawyer::LANDMARKS[a]).total_cmp(&dist(p, &sawyer::LANDMARKS[b])))
+                    .unwrap()
+            };
             let (s, g) = (near(&start), near(&goal));
-            assert!(dist(&start, &sawyer::LANDMARKS[s]) < 0.1 && dist(&goal, &sawyer::LANDMARKS[g]) < 0.1, "episode {i}: {start:?} → {goal:?}");
+            assert!(
+                dist(&start, &sawyer::LANDMARKS[s]) < 0.1 && dist(&goal, &sawyer::LANDMARKS[g]) < 0.1,
+                "episode {i}: {start:?} → {goal:?}"
+            );
             assert_ne!(s, g, "episode {i}: start and goal landmarks differ");
             // The reset put the end effector at the requested start (within the env's settling error).
-            assert!(dist(ds.observation(e.start), &start.iter().map(|&v| v as f64).collect::<Vec<_>>()) < 0.006, "episode {i}");
+            assert!(
+                dist(ds.observation(e.start), &start.iter().map(|&v| v as f64).collect::<Vec<_>>()) < 0.006,
+                "episode {i}"
+            );
         } else {
             // Completed: from the robot's initial position (no start option) to the evaluation region.
             assert_eq!(start_given, 0.0);
             assert!(in_box(&goal, sawyer::GOAL_LOW, sawyer::GOAL_HIGH), "episode {i}: goal {goal:?}");
-            assert_eq!(ds.observation(e.start), ds.observation(ds.episodes[110].start), "every completed episode starts at the same initial state");
+            assert_eq!(
+                ds.observation(e.start),
+                ds.observation(ds.episodes[110].start),
+                "every completed episode starts at the same initial state"
+            );
         }
         assert_eq!(&ds.observation(e.start)[3..], &[0.0; 3], "at rest after the reset");
     }
     // Starts and goals vary (the noise), and play goals avoid the initial position.
-    let goals: std::collections::BTreeSet<Vec<u32>> = ds.episodes.iter().map(|e| info_at(ds, "goal", e.start).iter().map(|v| v.to_bits()).collect()).collect();
+    let goals: std::collections::BTreeSet<Vec<u32>> =
+        ds.episodes.iter().map(|e| info_at(ds, "goal", e.start).iter().map(|v| v.to_bits()).collect()).collect();
     assert_eq!(goals.len(), 120);
 
     let by_kind = col.by_kind();
@@ -103,7 +121,10 @@ fn full_protocol_collects_110_play_and_10_completed_trajectories() {
         completed.episodes,
         100.0 * completed.success_rate()
     );
-    assert_eq!((play.kind.as_str(), play.episodes, completed.kind.as_str(), completed.episodes), ("play", 110, "completed", 10));
+    assert_eq!(
+        (play.kind.as_str(), play.episodes, completed.kind.as_str(), completed.episodes),
+        ("play", 110, "completed", 10)
+    );
     assert!(completed.successes >= 9, "completed success {}/10", completed.successes);
     assert!(play.successes >= 100, "play success {}/110", play.successes);
     // Success is what the rewards say.
@@ -119,7 +140,11 @@ fn full_protocol_collects_110_play_and_10_completed_trajectories() {
     let path = dir.path().join("sawyer-reach-v0.hdf5");
     collect::write(&path, &col).unwrap();
     let shipped = repo_root().join("datasets/sawyer-reach-v0.hdf5");
-    assert!(std::fs::read(&path).unwrap() == std::fs::read(&shipped).unwrap(), "regenerating {} gives different bytes: the env changed? regenerate it with the command in datasets/README.md", shipped.display());
+    assert!(
+        std::fs::read(&path).unwrap() == std::fs::read(&shipped).unwrap(),
+        "regenerating {} gives different bytes: the env changed? regenerate it with the command in datasets/README.md",
+        shipped.display()
+    );
     assert!(report.checked_next_observations);
     assert!(report.max_observation_error <= 1e-5, "{report:?}");
 }
@@ -157,7 +182,10 @@ fn steps_cut_the_last_episode_and_variants_pick_the_kind() {
     assert_eq!(ds.len(), 50);
     let want: Vec<Range<usize>> = vec![0..20, 20..40, 40..50];
     assert_eq!(ds.episodes, want);
-    assert_eq!(ds.timeouts.iter().enumerate().filter(|(_, t)| **t != 0).map(|(i, _)| i).collect::<Vec<_>>(), vec![19, 39, 49]);
+    assert_eq!(
+        ds.timeouts.iter().enumerate().filter(|(_, t)| **t != 0).map(|(i, _)| i).collect::<Vec<_>>(),
+        vec![19, 39, 49]
+    );
     // ceil(50 / 20) = 3 planned episodes: round(3/12) = 0 completed.
     assert!(col.episodes.iter().all(|e| e.kind == sawyer::PLAY));
     verify(ds).unwrap();
@@ -192,7 +220,9 @@ fn written_files_reload_and_replay_and_tampering_is_caught_at_its_episode_and_st
     let mut bad = ds.clone();
     bad.observations[65 * 6 + 1] += 1e-3;
     match verify(&bad).unwrap_err() {
-        ReplayError::Mismatch { episode, step, row, what, .. } => assert_eq!((episode, step, row, what.as_str()), (3, 5, 65, "observation[1]")),
+        ReplayError::Mismatch { episode, step, row, what, .. } => {
+            assert_eq!((episode, step, row, what.as_str()), (3, 5, 65, "observation[1]"))
+        }
         e => panic!("{e}"),
     }
     let msg = verify(&bad).unwrap_err().to_string();
@@ -232,7 +262,8 @@ fn observation_noise_is_recorded_and_refused_by_the_replay_check() {
     let clean = run(&mut env, Some("play"), Amount::Episodes(2), 9, Some(0.0));
     let noisy = run(&mut env, Some("play"), Amount::Episodes(2), 9, Some(0.01));
     assert!(noisy.dataset.info("obs_noise").unwrap().data.iter().all(|&s| s == 0.01));
-    let diff: Vec<f32> = noisy.dataset.observations.iter().zip(&clean.dataset.observations).map(|(a, b)| a - b).collect();
+    let diff: Vec<f32> =
+        noisy.dataset.observations.iter().zip(&clean.dataset.observations).map(|(a, b)| a - b).collect();
     // The reset observations (rows 0 and 20) are the same env observation plus noise; later
     // ones differ more, since the policy acted on the noisy observations.
     let first: Vec<f32> = [&diff[..6], &diff[120..126]].concat();

@@ -4,8 +4,8 @@
 mod support;
 
 use augur::collect::replay::{self, VerifyOptions};
-use augur::data::{LoadOptions, load};
 use augur::data::stats::DatasetStats;
+use augur::data::{LoadOptions, load};
 use augur::plugin_host::{EnvInstance, Registry};
 use serde_json::json;
 use support::*;
@@ -22,7 +22,17 @@ fn shipped_sawyer_dataset_loads_has_120_episodes_of_20_steps_and_replays() {
     assert_eq!(kinds.iter().filter(|&&k| k == 0.0).count(), 110);
     assert_eq!(kinds.iter().filter(|&&k| k == 1.0).count(), 10);
     assert!(kinds[110..].iter().all(|&k| k == 1.0));
-    for key in ["observations", "actions", "rewards", "terminals", "timeouts", "next_observations", "infos/goal", "infos/episode_seed", "infos/reset_start"] {
+    for key in [
+        "observations",
+        "actions",
+        "rewards",
+        "terminals",
+        "timeouts",
+        "next_observations",
+        "infos/goal",
+        "infos/episode_seed",
+        "infos/reset_start",
+    ] {
         assert!(ds.keys.iter().any(|k| k.key == key), "missing {key}");
     }
     assert_eq!(ds.stored_dtypes["terminals"], "bool");

@@ -24,7 +24,8 @@ fn d4rl_round_trip_gzip_enum_bools_f64_rewards() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("rt.hdf5");
     let ds = sample_dataset(23);
-    let opts = WriteOptions { gzip: Some(4), chunk_rows: 7, rewards: RewardDtype::F64, bool_terminals: true, timeouts: true };
+    let opts =
+        WriteOptions { gzip: Some(4), chunk_rows: 7, rewards: RewardDtype::F64, bool_terminals: true, timeouts: true };
     d4rl::write(&path, &ds, &opts).unwrap();
     let back = load(&path, &LoadOptions::default()).unwrap();
     assert_eq!(back.observation_dim, 3);
@@ -54,7 +55,13 @@ fn d4rl_kitchen_layout_float_terminals_no_timeouts() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("kitchen.hdf5");
     let ds = sample_dataset(10);
-    let opts = WriteOptions { gzip: None, rewards: RewardDtype::F32, bool_terminals: false, timeouts: false, ..WriteOptions::default() };
+    let opts = WriteOptions {
+        gzip: None,
+        rewards: RewardDtype::F32,
+        bool_terminals: false,
+        timeouts: false,
+        ..WriteOptions::default()
+    };
     d4rl::write(&path, &ds, &opts).unwrap();
     let back = load(&path, &LoadOptions::default()).unwrap();
     assert_eq!(back.stored_dtypes["terminals"], "f32");
@@ -118,13 +125,21 @@ fn segmentation_on_crafted_jumps() {
     let d4rl = segment::segment(&obs, 3, &terminals, &timeouts, None, &SegmentOptions::default());
     assert_eq!(d4rl, vec![0..3, 3..12, 12..14]);
     // Jump over all dims with a threshold: dim 2 jumps by 7 every step → every row its own episode.
-    let every = SegmentOptions { timeouts: false, terminals: false, jump: Some(augur::data::JumpRule { threshold: 6.0, dims: vec![] }) };
+    let every = SegmentOptions {
+        timeouts: false,
+        terminals: false,
+        jump: Some(augur::data::JumpRule { threshold: 6.0, dims: vec![] }),
+    };
     assert_eq!(segment::segment(&obs, 3, &terminals, &timeouts, None, &every).len(), n);
     // With next_observations: an end where obs[i+1] differs from next_obs[i].
     let mut next = obs[3..].to_vec();
     next.extend_from_slice(&[0.0, 0.0, 0.0]);
     next[6 * 3] += 1.0; // row 6's next differs from row 7
-    let rule = SegmentOptions { timeouts: false, terminals: false, jump: Some(augur::data::JumpRule { threshold: 1e-6, dims: vec![] }) };
+    let rule = SegmentOptions {
+        timeouts: false,
+        terminals: false,
+        jump: Some(augur::data::JumpRule { threshold: 1e-6, dims: vec![] }),
+    };
     assert_eq!(segment::segment(&obs, 3, &terminals, &timeouts, Some(&next), &rule), vec![0..7, 7..14]);
     // Presets by env id.
     assert_eq!(SegmentOptions::for_env("antmaze-large-play-v2"), SegmentOptions::antmaze());
@@ -151,11 +166,14 @@ fn antmaze_load_options_ignore_terminals() {
 #[test]
 fn crosscheck_files_read_back() {
     let tmp = tempfile::tempdir().unwrap();
-    let dir = std::env::var_os("AUGUR_H5PY_CROSSCHECK_DIR").map(std::path::PathBuf::from).unwrap_or_else(|| tmp.path().to_path_buf());
+    let dir = std::env::var_os("AUGUR_H5PY_CROSSCHECK_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| tmp.path().to_path_buf());
     std::fs::create_dir_all(&dir).unwrap();
     let ds = sample_dataset(23);
     let d4 = dir.join("d4rl.hdf5");
-    d4rl::write(&d4, &ds, &WriteOptions { rewards: RewardDtype::F64, chunk_rows: 7, ..WriteOptions::default() }).unwrap();
+    d4rl::write(&d4, &ds, &WriteOptions { rewards: RewardDtype::F64, chunk_rows: 7, ..WriteOptions::default() })
+        .unwrap();
     let mut eps = Vec::new();
     for e in ds.episodes.iter() {
         let t = e.len();
@@ -168,7 +186,11 @@ fn crosscheck_files_read_back() {
             rewards: ds.rewards[e.clone()].to_vec(),
             terminations: ds.terminals[e.clone()].iter().map(|&x| x != 0).collect(),
             truncations: ds.timeouts[e.clone()].iter().map(|&x| x != 0).collect(),
-            infos: vec![("goal".into(), 2, { let mut g = ds.infos["goal"].data[e.start * 2..e.end * 2].to_vec(); g.extend_from_slice(&[0.0, 0.0]); g })],
+            infos: vec![("goal".into(), 2, {
+                let mut g = ds.infos["goal"].data[e.start * 2..e.end * 2].to_vec();
+                g.extend_from_slice(&[0.0, 0.0]);
+                g
+            })],
         });
         assert!(t > 0);
     }

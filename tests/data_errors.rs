@@ -86,14 +86,21 @@ fn wrong_shapes_and_dtypes() {
     base(&mut fb, 5, "observations");
     fb.create_dataset("observations").with_f32_data(&[0.0; 5]);
     fb.write(&path).unwrap();
-    assert_eq!(err(&path), format!("{}: key 'observations': wrong shape: [5], expected [N, observation_dim]", path.display()));
+    assert_eq!(
+        err(&path),
+        format!("{}: key 'observations': wrong shape: [5], expected [N, observation_dim]", path.display())
+    );
 
     let path = dir.path().join("string-rewards.hdf5");
     let mut fb = FileBuilder::new();
     base(&mut fb, 2, "rewards");
     fb.create_dataset("rewards").with_ascii_strings(&["a", "b"]).unwrap();
     fb.write(&path).unwrap();
-    assert!(err(&path).starts_with(&format!("{}: key 'rewards': unsupported dtype: string", path.display())), "{}", err(&path));
+    assert!(
+        err(&path).starts_with(&format!("{}: key 'rewards': unsupported dtype: string", path.display())),
+        "{}",
+        err(&path)
+    );
 }
 
 #[test]
@@ -119,7 +126,9 @@ fn wrong_dims_for_the_chosen_env() {
     let p = path.display();
     assert_eq!(
         ds.check_env(&spec(27, 8, 2)).unwrap_err().to_string(),
-        format!("{p}: key 'observations': wrong shape: observation dim is 29, but env 'antmaze-umaze-v2' has observation dim 27")
+        format!(
+            "{p}: key 'observations': wrong shape: observation dim is 29, but env 'antmaze-umaze-v2' has observation dim 27"
+        )
     );
     assert_eq!(
         ds.check_env(&spec(29, 9, 2)).unwrap_err().to_string(),
@@ -142,14 +151,23 @@ fn nan_and_inf_name_the_first_bad_index() {
     obs[9] = f32::INFINITY;
     fb.create_dataset("observations").with_f32_data(&obs).with_shape(&[5, 2]);
     fb.write(&path).unwrap();
-    assert_eq!(err(&path), format!("{}: key 'observations': non-finite value NaN at element 7 (row 3); first bad index shown", path.display()));
+    assert_eq!(
+        err(&path),
+        format!(
+            "{}: key 'observations': non-finite value NaN at element 7 (row 3); first bad index shown",
+            path.display()
+        )
+    );
 
     let path = dir.path().join("inf.hdf5");
     let mut fb = FileBuilder::new();
     base(&mut fb, 5, "rewards");
     fb.create_dataset("rewards").with_f64_data(&[0.0, 0.0, f64::NEG_INFINITY, 0.0, f64::NAN]);
     fb.write(&path).unwrap();
-    assert_eq!(err(&path), format!("{}: key 'rewards': non-finite value -inf at element 2 (row 2); first bad index shown", path.display()));
+    assert_eq!(
+        err(&path),
+        format!("{}: key 'rewards': non-finite value -inf at element 2 (row 2); first bad index shown", path.display())
+    );
     // The check can be turned off.
     let ds = load(&path, &LoadOptions { check_finite: false, ..LoadOptions::default() }).unwrap();
     assert!(ds.rewards[4].is_nan());
@@ -160,10 +178,22 @@ fn not_hdf5_missing_and_empty_files() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("notes.hdf5");
     std::fs::write(&path, "this is a text file, long enough to have a header\n".repeat(20)).unwrap();
-    assert_eq!(err(&path), format!("{}: not a readable HDF5 file (truncated or corrupt?): no HDF5 signature (this is not an HDF5 file)", path.display()));
+    assert_eq!(
+        err(&path),
+        format!(
+            "{}: not a readable HDF5 file (truncated or corrupt?): no HDF5 signature (this is not an HDF5 file)",
+            path.display()
+        )
+    );
     let path = dir.path().join("empty.hdf5");
     std::fs::write(&path, b"").unwrap();
-    assert_eq!(err(&path), format!("{}: not a readable HDF5 file (truncated or corrupt?): only 0 bytes, no HDF5 signature", path.display()));
+    assert_eq!(
+        err(&path),
+        format!(
+            "{}: not a readable HDF5 file (truncated or corrupt?): only 0 bytes, no HDF5 signature",
+            path.display()
+        )
+    );
     let path = dir.path().join("absent.hdf5");
     assert!(err(&path).starts_with(&format!("{}: cannot read: ", path.display())));
 }
@@ -217,7 +247,13 @@ fn minari_bad_inputs() {
     let root = dir.path().join("short-obs");
     minari::write(&root, &[ep(3, 4), ep(3, 3)], &serde_json::json!({})).unwrap();
     let h5 = root.join("data/main_data.hdf5");
-    assert_eq!(err(&root), format!("{}: key 'episode_1/observations': has 3 rows, but 'actions (+1 for observations)' has 4", h5.display()));
+    assert_eq!(
+        err(&root),
+        format!(
+            "{}: key 'episode_1/observations': has 3 rows, but 'actions (+1 for observations)' has 4",
+            h5.display()
+        )
+    );
 
     let root = dir.path().join("no-episodes");
     minari::write(&root, &[], &serde_json::json!({})).unwrap();

@@ -59,7 +59,11 @@ fn minari_dict_observations_flatten_like_d4rl_antmaze() {
         let ag: Vec<f32> = (0..=t).flat_map(|i| [e as f32, i as f32]).collect();
         let dg: Vec<f32> = (0..=t).flat_map(|_| [9.0, e as f32]).collect();
         eps.push(EpisodeData {
-            observations: vec![("observation".into(), 3, obs), ("achieved_goal".into(), 2, ag), ("desired_goal".into(), 2, dg)],
+            observations: vec![
+                ("observation".into(), 3, obs),
+                ("achieved_goal".into(), 2, ag),
+                ("desired_goal".into(), 2, dg),
+            ],
             action_dim: 2,
             actions: vec![e as f32; t * 2],
             rewards: vec![0.0; t],

@@ -6,7 +6,6 @@
 
 mod support;
 
-use support::batch::{bools, f32s};
 use augur::data::goal::{GoalProjection, GoalStrategy};
 use augur::data::mask::KeepAll;
 use augur::data::normalize::Normalization;
@@ -17,6 +16,7 @@ use augur_plugin::spec::{Dim, FieldSpec, ModelDescription, PhaseSpec};
 use augur_plugin::{Tensor, TensorData, fields};
 use serde_json::json;
 use std::sync::Arc;
+use support::batch::{bools, f32s};
 
 const LENS: [usize; 3] = [4, 9, 15];
 
@@ -27,13 +27,19 @@ fn crafted() -> Arc<Dataset> {
     let mut i = 0;
     for (e, &len) in LENS.iter().enumerate() {
         for t in 0..len {
-            b.push(&[i as f32, 10.0 * e as f32, -3.0 + 0.5 * t as f32, 7.0], &[0.1 * t as f32], 0.0, false, t + 1 == len, &[]);
+            b.push(
+                &[i as f32, 10.0 * e as f32, -3.0 + 0.5 * t as f32, 7.0],
+                &[0.1 * t as f32],
+                0.0,
+                false,
+                t + 1 == len,
+                &[],
+            );
             i += 1;
         }
     }
     Arc::new(b.finish(&SegmentOptions::default()))
 }
-
 
 /// A model description that asks for every field the sampler fills.
 fn desc(normalization: &str) -> ModelDescription {
@@ -41,7 +47,10 @@ fn desc(normalization: &str) -> ModelDescription {
     ModelDescription {
         id: "toy".into(),
         phases: vec![PhaseSpec { name: "train".into(), fields: fs.clone() }],
-        context: fs.into_iter().filter(|f| [fields::STATES, fields::GOALS, fields::VALID].contains(&f.name.as_str())).collect(),
+        context: fs
+            .into_iter()
+            .filter(|f| [fields::STATES, fields::GOALS, fields::VALID].contains(&f.name.as_str()))
+            .collect(),
         predictions: vec![],
         observation_dim: 4,
         action_dim: 1,
@@ -93,7 +102,12 @@ fn a_normalising_models_batches_are_normalised_and_padding_stays_zero() {
                 let is_real = valid.is_empty() || valid[row] == 1;
                 for j in 0..d {
                     let want = if is_real { (rr[j] - mean[j]) / std[j] } else { 0.0 };
-                    assert!((zz[j] - want).abs() < 1e-5, "{name} row {row} dim {j}: {} vs {want} (raw {})", zz[j], rr[j]);
+                    assert!(
+                        (zz[j] - want).abs() < 1e-5,
+                        "{name} row {row} dim {j}: {} vs {want} (raw {})",
+                        zz[j],
+                        rr[j]
+                    );
                 }
             }
         };
@@ -116,19 +130,28 @@ fn statistics_must_match_the_model_and_the_data() {
     let mut c = cfg(GoalProjection::Identity);
     let stats = Normalization::from_dataset(&ds, &GoalProjection::Identity).unwrap();
     c.normalization = Some(Arc::new(stats.clone()));
-    let e = Sampler::for_model(ds.clone(), c.clone(), &desc("none"), "train", Box::new(KeepAll)).err().unwrap().to_string();
+    let e =
+        Sampler::for_model(ds.clone(), c.clone(), &desc("none"), "train", Box::new(KeepAll)).err().unwrap().to_string();
     assert!(e.contains("'toy'") && e.contains("\"none\""), "{e}");
     let mut short = stats.clone();
     short.observation_mean.pop();
     c.normalization = Some(Arc::new(short));
     let e = Sampler::for_model(ds.clone(), c, &desc("mean_std"), "train", Box::new(KeepAll)).err().unwrap().to_string();
     assert!(e.contains("observation_mean has 3 entries") && e.contains("observation dim is 4"), "{e}");
-    let e = Sampler::for_model(ds, cfg(GoalProjection::Identity), &desc("zscore"), "train", Box::new(KeepAll)).err().unwrap().to_string();
+    let e = Sampler::for_model(ds, cfg(GoalProjection::Identity), &desc("zscore"), "train", Box::new(KeepAll))
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("state_normalization") && e.contains("\"mean_std\""), "{e}");
 }
 
 fn spec(name: &str, rank: usize) -> FieldSpec {
-    FieldSpec { name: name.into(), dtype: "f32".into(), shape: vec![Dim::Symbol("B".into()); rank], description: String::new() }
+    FieldSpec {
+        name: name.into(),
+        dtype: "f32".into(),
+        shape: vec![Dim::Symbol("B".into()); rank],
+        description: String::new(),
+    }
 }
 
 /// Evaluation sees the same transform as training: the newest state of a rollout context equals
@@ -140,7 +163,8 @@ fn rollout_contexts_apply_the_training_transform_and_predictions_come_back_raw()
     let proj = GoalProjection::Indices(vec![0, 2]);
     let n = Arc::new(Normalization::from_dataset(&ds, &proj).unwrap());
     let mut ctx = ContextBuffer::new(2, 3, 4, 1, 2).with_normalization(Some(n.clone())).unwrap();
-    let (s0, s1, g) = (ds.observation(5).to_vec(), ds.observation(6).to_vec(), [ds.observation(12)[0], ds.observation(12)[2]]);
+    let (s0, s1, g) =
+        (ds.observation(5).to_vec(), ds.observation(6).to_vec(), [ds.observation(12)[0], ds.observation(12)[2]]);
     ctx.reset(0, &s0, &g, 1.0);
     ctx.reset(1, &s1, &g, 1.0);
     ctx.record_step(0, &[0.2], 0.0, &s1);
@@ -148,7 +172,9 @@ fn rollout_contexts_apply_the_training_transform_and_predictions_come_back_raw()
     let f = ctx.fields(&[spec(fields::STATES, 3), spec(fields::GOALS, 2)]).unwrap();
     let states = f[0].1.as_f32().unwrap();
     let goals = f[1].1.as_f32().unwrap();
-    let norm = |x: &[f32], m: &[f32], s: &[f32]| -> Vec<f32> { x.iter().zip(m).zip(s).map(|((x, m), s)| (x - m) / s).collect() };
+    let norm = |x: &[f32], m: &[f32], s: &[f32]| -> Vec<f32> {
+        x.iter().zip(m).zip(s).map(|((x, m), s)| (x - m) / s).collect()
+    };
     // env 0: [pad, s0, s1]; env 1: [pad, pad, s1].
     assert_eq!(&states[0..4], &[0.0; 4]);
     assert_eq!(&states[4..8], norm(&s0, &n.observation_mean, &n.observation_std).as_slice());
@@ -161,7 +187,9 @@ fn rollout_contexts_apply_the_training_transform_and_predictions_come_back_raw()
     let (raw_rows, z_rows) = (&ds.observations, f32s(&b, fields::STATES));
     let mut matched = 0;
     for z in z_rows.chunks(4).filter(|r| r.iter().any(|x| *x != 0.0)) {
-        let row = (0..ds.len()).find(|&i| norm(&raw_rows[i * 4..i * 4 + 4], &n.observation_mean, &n.observation_std) == z).expect("every batch row is a normalised dataset row");
+        let row = (0..ds.len())
+            .find(|&i| norm(&raw_rows[i * 4..i * 4 + 4], &n.observation_mean, &n.observation_std) == z)
+            .expect("every batch row is a normalised dataset row");
         if row == 6 {
             assert_eq!(z, &states[8..12]);
         }
@@ -181,7 +209,9 @@ fn rollout_contexts_apply_the_training_transform_and_predictions_come_back_raw()
     assert!((wp[0] - g[0]).abs() < 1e-4 && (wp[1] - g[1]).abs() < 1e-4, "{wp:?}");
     assert_eq!(preds[2].1.as_f32().unwrap(), &[0.7], "actions are not states");
     // Statistics of other dims are refused by the buffer.
-    assert!(ContextBuffer::new(1, 3, 5, 1, 2).with_normalization(Some(n)).err().unwrap().contains("observation dim is 5"));
+    assert!(
+        ContextBuffer::new(1, 3, 5, 1, 2).with_normalization(Some(n)).err().unwrap().contains("observation dim is 5")
+    );
 }
 
 /// Goal indices from the caller, recorded, are exactly the goals in the batch.
@@ -208,7 +238,10 @@ impl GoalIndexFn for OutOfRange {
 #[test]
 fn caller_chosen_goal_indices_are_the_goals_in_the_batch() {
     let ds = crafted();
-    let specs: Vec<FieldSpec> = all_fields().into_iter().filter(|f| [fields::GOALS, fields::STATES, fields::VALID].contains(&f.name.as_str())).collect();
+    let specs: Vec<FieldSpec> = all_fields()
+        .into_iter()
+        .filter(|f| [fields::GOALS, fields::STATES, fields::VALID].contains(&f.name.as_str()))
+        .collect();
     let c = SamplerConfig { batch_size: 40, k: 2, future_len: 0, seed: 3, ..SamplerConfig::default() };
     let mut s = Sampler::new(ds.clone(), c, &specs).unwrap();
     let mut f = Midpoint { seen: vec![] };

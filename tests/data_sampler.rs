@@ -5,12 +5,12 @@ use augur::data::goal::{GoalProjection, GoalStrategy};
 use augur::data::mask::{KeepLast, MaskGenerator, Mixture, RandomRatio, ReleasedTwoLevel, Span};
 mod support;
 
-use support::batch::{bools, f32s, i64s, shape};
 use augur::data::sampler::{Batch, Sampler, SamplerConfig, WindowPolicy, all_fields};
 use augur::data::{Dataset, DatasetBuilder, Rng, SegmentOptions};
-use augur_plugin::spec::{Dim, FieldSpec, ModelDescription, PhaseSpec};
 use augur_plugin::fields;
+use augur_plugin::spec::{Dim, FieldSpec, ModelDescription, PhaseSpec};
 use std::sync::Arc;
+use support::batch::{bools, f32s, i64s, shape};
 
 const LENS: [usize; 3] = [3, 12, 30];
 
@@ -22,16 +22,31 @@ fn crafted() -> Arc<Dataset> {
     for (e, &len) in LENS.iter().enumerate() {
         for t in 0..len {
             let x = i as f32;
-            b.push(&[x, e as f32, t as f32, 0.5 * x], &[-x], if t + 2 >= len { 1.0 } else { 0.0 }, false, t + 1 == len, &[]);
+            b.push(
+                &[x, e as f32, t as f32, 0.5 * x],
+                &[-x],
+                if t + 2 >= len { 1.0 } else { 0.0 },
+                false,
+                t + 1 == len,
+                &[],
+            );
             i += 1;
         }
     }
     Arc::new(b.finish(&SegmentOptions::default()))
 }
 
-
 fn cfg(k: usize, l: usize, goal: GoalStrategy) -> SamplerConfig {
-    SamplerConfig { batch_size: 64, k, future_len: l, lookahead: 4, goal, projection: GoalProjection::Identity, seed: 11, ..SamplerConfig::default() }
+    SamplerConfig {
+        batch_size: 64,
+        k,
+        future_len: l,
+        lookahead: 4,
+        goal,
+        projection: GoalProjection::Identity,
+        seed: 11,
+        ..SamplerConfig::default()
+    }
 }
 
 fn episode_of(row: usize) -> (usize, usize, usize) {
@@ -116,7 +131,11 @@ fn windows_padding_future_lookahead_rtg_timesteps() {
 
 fn goals_and_t(strategy: GoalStrategy, window: WindowPolicy, n: usize) -> Vec<(usize, usize)> {
     let fields = vec![
-        FieldSpec::f32(fields::STATES, &[Dim::Symbol("B".into()), Dim::Symbol("k".into()), Dim::Symbol("observation_dim".into())], ""),
+        FieldSpec::f32(
+            fields::STATES,
+            &[Dim::Symbol("B".into()), Dim::Symbol("k".into()), Dim::Symbol("observation_dim".into())],
+            "",
+        ),
         FieldSpec::f32(fields::GOALS, &[Dim::Symbol("B".into()), Dim::Symbol("goal_dim".into())], ""),
     ];
     let mut c = cfg(3, 2, strategy);
@@ -177,7 +196,8 @@ fn goal_strategies() {
 #[test]
 fn fixed_goal_projections_and_future_until_goal() {
     let ds = crafted();
-    let spec = |n: &str, s: &[&str]| FieldSpec::f32(n, &s.iter().map(|x| Dim::Symbol((*x).into())).collect::<Vec<_>>(), "");
+    let spec =
+        |n: &str, s: &[&str]| FieldSpec::f32(n, &s.iter().map(|x| Dim::Symbol((*x).into())).collect::<Vec<_>>(), "");
     let goal = spec(fields::GOALS, &["B", "goal_dim"]);
     // Fixed vector: goal_dim comes from the vector.
     let mut c = cfg(2, 3, GoalStrategy::Fixed(vec![7.0, 8.0, 9.0]));
@@ -188,14 +208,18 @@ fn fixed_goal_projections_and_future_until_goal() {
     // Index subset (AntMaze xy → dims 0, 1) and masked (Kitchen-style: first `dim` dims, others 0).
     let mut c = cfg(2, 3, GoalStrategy::Final);
     c.projection = GoalProjection::Indices(vec![3, 0]);
-    let b = Sampler::new(ds.clone(), c.clone(), &[goal.clone(), spec(fields::STATES, &["B", "k", "observation_dim"])]).unwrap().next_batch();
+    let b = Sampler::new(ds.clone(), c.clone(), &[goal.clone(), spec(fields::STATES, &["B", "k", "observation_dim"])])
+        .unwrap()
+        .next_batch();
     let (g, st) = (f32s(&b, fields::GOALS), f32s(&b, fields::STATES));
     for i in 0..64 {
         let last = episode_of(st[(i * 2 + 1) * 4] as usize).2 as f32;
         assert_eq!(&g[i * 2..i * 2 + 2], &[0.5 * last, last]);
     }
     c.projection = GoalProjection::Masked { dim: 3, keep: vec![0, 2] };
-    let b = Sampler::new(ds.clone(), c.clone(), &[goal.clone(), spec(fields::STATES, &["B", "k", "observation_dim"])]).unwrap().next_batch();
+    let b = Sampler::new(ds.clone(), c.clone(), &[goal.clone(), spec(fields::STATES, &["B", "k", "observation_dim"])])
+        .unwrap()
+        .next_batch();
     let (g, st) = (f32s(&b, fields::GOALS), f32s(&b, fields::STATES));
     for i in 0..64 {
         let last = episode_of(st[(i * 2 + 1) * 4] as usize).2;
@@ -214,7 +238,17 @@ fn fixed_goal_projections_and_future_until_goal() {
     // Future targets stop before the goal (released code).
     let mut c = cfg(2, 8, GoalStrategy::ReleasedCode).released_code();
     c.future_len = 8;
-    let fields = [spec(fields::STATES, &["B", "k", "observation_dim"]), goal, spec(fields::FUTURE_STATES, &["B", "L", "observation_dim"]), FieldSpec { name: fields::FUTURE_VALID.into(), dtype: "bool".into(), shape: vec![Dim::Symbol("B".into()), Dim::Symbol("L".into())], description: String::new() }];
+    let fields = [
+        spec(fields::STATES, &["B", "k", "observation_dim"]),
+        goal,
+        spec(fields::FUTURE_STATES, &["B", "L", "observation_dim"]),
+        FieldSpec {
+            name: fields::FUTURE_VALID.into(),
+            dtype: "bool".into(),
+            shape: vec![Dim::Symbol("B".into()), Dim::Symbol("L".into())],
+            description: String::new(),
+        },
+    ];
     let b = Sampler::new(ds, c, &fields).unwrap().next_batch();
     let (st, g, fv) = (f32s(&b, fields::STATES), f32s(&b, fields::GOALS), bools(&b, fields::FUTURE_VALID));
     for i in 0..64 {
@@ -229,7 +263,10 @@ fn mask_generators() {
     let mut rng = Rng::new(3);
     let valid = [false, false, true, true, true, true, true, true, true, true];
     // keep-last-n
-    assert_eq!(KeepLast { n: 3 }.sample(10, &valid, &mut rng), [false, false, false, false, false, false, false, true, true, true]);
+    assert_eq!(
+        KeepLast { n: 3 }.sample(10, &valid, &mut rng),
+        [false, false, false, false, false, false, false, true, true, true]
+    );
     assert_eq!(KeepLast { n: 30 }.sample(10, &valid, &mut rng), valid);
     // random ratio: round(0.5 × 8) = 4 masked of the valid ones
     for _ in 0..50 {
@@ -321,7 +358,12 @@ fn field_spec_resolution_and_errors() {
             name: "policy".into(),
             fields: vec![
                 FieldSpec::f32(fields::STATES, &[sym("B"), sym("k"), Dim::Fixed(4)], ""),
-                FieldSpec { name: fields::TIMESTEPS.into(), dtype: "i64".into(), shape: vec![sym("B"), sym("k")], description: String::new() },
+                FieldSpec {
+                    name: fields::TIMESTEPS.into(),
+                    dtype: "i64".into(),
+                    shape: vec![sym("B"), sym("k")],
+                    description: String::new(),
+                },
             ],
         }],
         context: vec![],
@@ -330,26 +372,51 @@ fn field_spec_resolution_and_errors() {
         action_dim: 1,
         config: serde_json::json!({"k": 7, "L": 3, "batch_size": 5, "observation_dim": 4}),
     };
-    let mut s = Sampler::for_model(ds.clone(), SamplerConfig::default(), &desc, "policy", Box::new(augur::data::mask::KeepAll)).unwrap();
+    let mut s =
+        Sampler::for_model(ds.clone(), SamplerConfig::default(), &desc, "policy", Box::new(augur::data::mask::KeepAll))
+            .unwrap();
     let b = s.next_batch();
     assert_eq!(b.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>(), vec![fields::STATES, fields::TIMESTEPS]);
     assert_eq!(shape(&b, fields::STATES), vec![5, 7, 4]);
-    let e = Sampler::for_model(ds.clone(), SamplerConfig::default(), &desc, "autoencoder", Box::new(augur::data::mask::KeepAll)).err().unwrap();
+    let e = Sampler::for_model(
+        ds.clone(),
+        SamplerConfig::default(),
+        &desc,
+        "autoencoder",
+        Box::new(augur::data::mask::KeepAll),
+    )
+    .err()
+    .unwrap();
     assert_eq!(e.to_string(), "<memory>: model 'toy' has no phase 'autoencoder' (it has [\"policy\"])");
     let mut bad = desc.clone();
     bad.config["observation_dim"] = serde_json::json!(29);
-    let e = Sampler::for_model(ds.clone(), SamplerConfig::default(), &bad, "policy", Box::new(augur::data::mask::KeepAll)).err().unwrap();
-    assert_eq!(e.to_string(), "<memory>: key 'observation_dim': model 'toy' was created with observation_dim 29, the data gives 4");
+    let e =
+        Sampler::for_model(ds.clone(), SamplerConfig::default(), &bad, "policy", Box::new(augur::data::mask::KeepAll))
+            .err()
+            .unwrap();
+    assert_eq!(
+        e.to_string(),
+        "<memory>: key 'observation_dim': model 'toy' was created with observation_dim 29, the data gives 4"
+    );
 
     let c = cfg(3, 2, GoalStrategy::UniformFuture);
     let err = |f: FieldSpec| Sampler::new(ds.clone(), c.clone(), &[f]).err().unwrap().to_string();
-    assert_eq!(err(FieldSpec::f32("rewards", &[sym("B")], "")), format!("<memory>: key 'rewards': the sampler cannot fill field 'rewards' (it fills {:?})", fields::ALL));
+    assert_eq!(
+        err(FieldSpec::f32("rewards", &[sym("B")], "")),
+        format!("<memory>: key 'rewards': the sampler cannot fill field 'rewards' (it fills {:?})", fields::ALL)
+    );
     assert_eq!(
         err(FieldSpec::f32(fields::STATES, &[sym("B"), sym("k"), Dim::Fixed(29)], "")),
         "<memory>: key 'states': field 'states' has shape [Symbol(\"B\"), Symbol(\"k\"), Fixed(29)] = [64, 3, 29], the sampler produces [\"B\", \"k\", \"observation_dim\"] = [64, 3, 4]"
     );
-    assert_eq!(err(FieldSpec::f32(fields::VALID, &[sym("B"), sym("k")], "")), "<memory>: key 'valid': field 'valid' is bool, the spec asks for f32");
-    assert_eq!(err(FieldSpec::f32(fields::STATES, &[sym("B"), sym("T"), sym("observation_dim")], "")), "<memory>: key 'states': unknown shape symbol 'T' in field 'states'");
+    assert_eq!(
+        err(FieldSpec::f32(fields::VALID, &[sym("B"), sym("k")], "")),
+        "<memory>: key 'valid': field 'valid' is bool, the spec asks for f32"
+    );
+    assert_eq!(
+        err(FieldSpec::f32(fields::STATES, &[sym("B"), sym("T"), sym("observation_dim")], "")),
+        "<memory>: key 'states': unknown shape symbol 'T' in field 'states'"
+    );
     // Episodes too short for full windows.
     let mut c = cfg(40, 2, GoalStrategy::ReleasedCode);
     c.window = WindowPolicy::FullHistory;

@@ -56,7 +56,11 @@ fn write_episodes(dir: &Path, with_paths: bool) {
     let eps = serde_json::json!([ep(0, true, &good), ep(1, false, &bad), ep(2, true, &good)]);
     std::fs::create_dir_all(dir.join("eval")).unwrap();
     std::fs::write(dir.join("eval/episodes.json"), serde_json::to_string_pretty(&eps).unwrap()).unwrap();
-    std::fs::write(dir.join("run.json"), serde_json::to_string_pretty(&serde_json::json!({"name": "t", "env_spec": env_spec()})).unwrap()).unwrap();
+    std::fs::write(
+        dir.join("run.json"),
+        serde_json::to_string_pretty(&serde_json::json!({"name": "t", "env_spec": env_spec()})).unwrap(),
+    )
+    .unwrap();
 }
 
 fn decode(path: &Path) -> (u32, u32, HashSet<Rgb>) {
@@ -119,7 +123,10 @@ fn default_out_dir_and_missing_optional_parts_are_noted() {
     write_episodes(run.path(), true);
     std::fs::write(
         run.path().join("run.json"),
-        serde_json::to_string(&serde_json::json!({"kind": "evaluate", "env": {"id": "antmaze-umaze-v2", "spec": env_spec()}})).unwrap(),
+        serde_json::to_string(
+            &serde_json::json!({"kind": "evaluate", "env": {"id": "antmaze-umaze-v2", "spec": env_spec()}}),
+        )
+        .unwrap(),
     )
     .unwrap();
     let eps = serde_json::json!([{"seed_group": 0, "episode": 0, "seed": 3, "success": false, "return": 0.0, "length": 3,
@@ -164,11 +171,18 @@ fn errors_name_the_run_dir_the_file_and_the_line() {
 
     let run = tempfile::tempdir().unwrap();
     let csv = run.path().join("metrics.csv");
-    std::fs::write(&csv, "step,wall_time,tag,value\n1,0.5,policy/loss,0.9\n\n2,0.6,policy/loss,0.8\nx,0.7,policy/loss,0.7\n").unwrap();
+    std::fs::write(
+        &csv,
+        "step,wall_time,tag,value\n1,0.5,policy/loss,0.9\n\n2,0.6,policy/loss,0.8\nx,0.7,policy/loss,0.7\n",
+    )
+    .unwrap();
     let out = augur().arg("plot").arg(run.path()).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains(&format!("{} line 5", csv.display())) && err.contains("step \"x\" is not an integer"), "{err}");
+    assert!(
+        err.contains(&format!("{} line 5", csv.display())) && err.contains("step \"x\" is not an integer"),
+        "{err}"
+    );
 
     std::fs::write(&csv, "step,wall_time,tag,value\n1,0.5,policy/loss\n").unwrap();
     let e = plot_run(run.path(), &PlotOptions::default()).unwrap_err();

@@ -15,12 +15,24 @@ fn plugins_lists_the_c_example_and_the_rust_mujoco_env() {
     let out = augur().env("AUGUR_PLUGIN_PATH", dir.path()).arg("plugins").output().unwrap();
     assert!(out.status.success(), "{out:?}");
     let text = stdout_of(&out);
-    for needle in ["c-pointmass-v0", "mujoco-pointmass-v0", "obs 4 act 2 goal 2", "libaugur_c_pointmass.so", "libaugur_env_mujoco_pointmass.so"] {
+    for needle in [
+        "c-pointmass-v0",
+        "mujoco-pointmass-v0",
+        "obs 4 act 2 goal 2",
+        "libaugur_c_pointmass.so",
+        "libaugur_env_mujoco_pointmass.so",
+    ] {
         assert!(text.contains(needle), "missing {needle:?} in:\n{text}");
     }
     let json_out = augur().env("AUGUR_PLUGIN_PATH", dir.path()).args(["plugins", "--json"]).output().unwrap();
     let v: serde_json::Value = serde_json::from_slice(&json_out.stdout).unwrap();
-    assert!(v["factories"].as_array().unwrap().iter().any(|f| f["id"] == "c-pointmass-v0" && f["spaces"]["action_dim"] == 2));
+    assert!(
+        v["factories"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|f| f["id"] == "c-pointmass-v0" && f["spaces"]["action_dim"] == 2)
+    );
 }
 
 #[test]
@@ -32,7 +44,11 @@ fn validate_passes_on_the_c_example_and_the_mujoco_env() {
         let text = stdout_of(&out);
         assert!(out.status.success(), "{}:\n{text}\n{}", file.display(), String::from_utf8_lossy(&out.stderr));
         assert!(text.contains("0 failed") && !text.contains("FAIL"), "{text}");
-        for check in ["same seed gives the same trajectory", "wrong-sized action is rejected", "state save/restore replays exactly"] {
+        for check in [
+            "same seed gives the same trajectory",
+            "wrong-sized action is rejected",
+            "state save/restore replays exactly",
+        ] {
             assert!(text.lines().any(|l| l.contains("PASS") && l.contains(check)), "{check}:\n{text}");
         }
     }
@@ -43,9 +59,16 @@ fn validate_reports_a_panicking_env_as_failed_and_still_checks_the_rest() {
     let out = augur().args(["plugins", "validate"]).arg(built_plugin("libfixture_plugins.so")).output().unwrap();
     let text = stdout_of(&out);
     assert_eq!(out.status.code(), Some(1), "{text}");
-    assert!(text.lines().any(|l| l.contains("fixture-panic-on-step") && l.contains("FAIL") && l.contains("deliberate panic")), "{text}");
+    assert!(
+        text.lines()
+            .any(|l| l.contains("fixture-panic-on-step") && l.contains("FAIL") && l.contains("deliberate panic")),
+        "{text}"
+    );
     // The model in the same file is checked and passes.
-    assert!(text.lines().any(|l| l.contains("fixture-linear") && l.contains("PASS") && l.contains("save → load")), "{text}");
+    assert!(
+        text.lines().any(|l| l.contains("fixture-linear") && l.contains("PASS") && l.contains("save → load")),
+        "{text}"
+    );
     assert!(!text.lines().any(|l| l.contains("fixture-linear") && l.contains("FAIL")), "{text}");
 }
 
@@ -55,8 +78,13 @@ fn model_info_prints_pcdt_parameter_counts_at_the_paper_config() {
     let text = stdout_of(&out);
     assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
     // Paper config (hidden 256, k 10, L 100, 4 policy layers) at AntMaze dims 29/8/29.
-    for (component, count) in [("encoder", "1,597,952"), ("decoder", "797,981"), ("policy", "3,171,592"), ("total", "5,567,525")] {
-        assert!(text.lines().any(|l| l.starts_with(component) && l.trim_end().ends_with(count)), "{component} {count}:\n{text}");
+    for (component, count) in
+        [("encoder", "1,597,952"), ("decoder", "797,981"), ("policy", "3,171,592"), ("total", "5,567,525")]
+    {
+        assert!(
+            text.lines().any(|l| l.starts_with(component) && l.trim_end().ends_with(count)),
+            "{component} {count}:\n{text}"
+        );
     }
     assert!(text.contains("train 'autoencoder'") && text.contains("future_states"), "{text}");
     let bad = augur().args(["model", "info", "no-such-model"]).output().unwrap();

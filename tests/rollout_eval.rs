@@ -52,7 +52,9 @@ fn a_trained_policy_reaches_goals_and_evaluation_is_deterministic() {
     .unwrap();
     assert_eq!(report.episodes.len(), 20);
     assert_eq!(calls, 20);
-    assert!(report.episodes.iter().enumerate().all(|(i, e)| e.episode == i && e.seed == 100 + i as u64 && e.length <= 100));
+    assert!(
+        report.episodes.iter().enumerate().all(|(i, e)| e.episode == i && e.seed == 100 + i as u64 && e.length <= 100)
+    );
     assert!(report.success_rate >= 0.8, "success rate {}: {:?}", report.success_rate, report.episodes);
     assert!((report.mean_score - 100.0 * report.success_rate).abs() < 1e-9);
     // Paths and distances are recorded per episode (the point mass's position is obs[0..2]).

@@ -47,11 +47,22 @@ print(`mean ${ev.mean} std ${ev.std} n ${ev.episodes.len()}`);
     )
     .unwrap();
     let runs = dir.path().join("runs");
-    let out = augur().arg("run").arg(&script).arg("--runs-dir").arg(&runs).arg("--datasets-dir").arg(&ds_dir).output().unwrap();
+    let out = augur()
+        .arg("run")
+        .arg(&script)
+        .arg("--runs-dir")
+        .arg(&runs)
+        .arg("--datasets-dir")
+        .arg(&ds_dir)
+        .output()
+        .unwrap();
     let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success(), "{stdout}\n{stderr}");
     assert!(stdout.contains("n 4"), "{stdout}");
-    assert!(stderr.contains("runs:") && stderr.contains("train") && stderr.contains("evaluate"), "summary table missing:\n{stderr}");
+    assert!(
+        stderr.contains("runs:") && stderr.contains("train") && stderr.contains("evaluate"),
+        "summary table missing:\n{stderr}"
+    );
     assert!(stderr.contains("100%"), "no progress lines:\n{stderr}");
 
     let mut dirs: Vec<_> = std::fs::read_dir(&runs).unwrap().map(|e| e.unwrap().path()).collect();
@@ -60,17 +71,27 @@ print(`mean ${ev.mean} std ${ev.std} n ${ev.episodes.len()}`);
     let train = dirs.iter().find(|d| d.file_name().unwrap().to_string_lossy().contains("_tiny_")).unwrap();
     let name = train.file_name().unwrap().to_string_lossy().into_owned();
     assert!(name.len() > 16 && name.as_bytes()[8] == b'-', "{name}");
-    for f in ["run.json", "exp.rhai", "metrics.csv", "checkpoints/last.augur", "checkpoints/best.augur", "summary.json"] {
+    for f in ["run.json", "exp.rhai", "metrics.csv", "checkpoints/last.augur", "checkpoints/best.augur", "summary.json"]
+    {
         assert!(train.join(f).is_file(), "{f} missing in {}", train.display());
     }
-    assert!(std::fs::read_dir(train).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().starts_with("events.out.tfevents.")));
+    assert!(
+        std::fs::read_dir(train).unwrap().any(|e| e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .starts_with("events.out.tfevents."))
+    );
     let run: Value = serde_json::from_str(&std::fs::read_to_string(train.join("run.json")).unwrap()).unwrap();
     assert_eq!(run["model"]["plugin_id"], "pcdt");
     assert_eq!(run["env_id"], "mujoco-pointmass-v0");
     assert!(run["dataset"]["hash"].as_str().unwrap().starts_with("fnv1a64:"));
     let csv = std::fs::read_to_string(train.join("metrics.csv")).unwrap();
     assert!(csv.starts_with("step,wall_time,tag,value\n"));
-    assert!(csv.contains(",autoencoder/loss,") && csv.contains(",policy/loss,") && csv.contains(",eval/score,"), "{csv}");
+    assert!(
+        csv.contains(",autoencoder/loss,") && csv.contains(",policy/loss,") && csv.contains(",eval/score,"),
+        "{csv}"
+    );
     let summary: Value = serde_json::from_str(&std::fs::read_to_string(train.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "completed");
     assert_eq!(summary["step"], 12);

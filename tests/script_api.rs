@@ -10,7 +10,11 @@ const TINY_PCDT: &str = r#"#{ k: 3, L: 4, hidden: 16, encoder_layers: 1, decoder
 type T = support::script::ScriptSession;
 
 fn session_with(max_ops: u64) -> T {
-    support::script::script_session(&["libaugur_env_mujoco_pointmass.so", "libaugur_model_pcdt.so"], Some(max_ops), None)
+    support::script::script_session(
+        &["libaugur_env_mujoco_pointmass.so", "libaugur_model_pcdt.so"],
+        Some(max_ops),
+        None,
+    )
 }
 
 fn session() -> T {
@@ -24,7 +28,10 @@ fn pointmass_dataset(dir: &Path) -> PathBuf {
 
 fn setup_lines(t: &T) -> String {
     let ds = pointmass_dataset(t.dir.path());
-    format!("let ds = dataset(\"{}\");\nlet e = env(\"mujoco-pointmass-v0\");\nlet m = model(\"pcdt\", {TINY_PCDT});\n", ds.display())
+    format!(
+        "let ds = dataset(\"{}\");\nlet e = env(\"mujoco-pointmass-v0\");\nlet m = model(\"pcdt\", {TINY_PCDT});\n",
+        ds.display()
+    )
 }
 
 #[test]
@@ -84,25 +91,37 @@ fn mask_previews_match_the_pattern_and_bad_closures_are_rejected() {
     }
     t.out.lock().unwrap().clear();
     // A user closure: keep every other position, newest kept.
-    let _ = t.s.eval_line("preview_mask(|k, rng| { let m = []; for i in 0..k { m.push((k - 1 - i) % 2 == 0); } m }, 5, 2)").unwrap();
+    let _ =
+        t.s.eval_line("preview_mask(|k, rng| { let m = []; for i in 0..k { m.push((k - 1 - i) % 2 == 0); } m }, 5, 2)")
+            .unwrap();
     assert_eq!(*t.out.lock().unwrap(), vec!["#.#.#", "#.#.#"]);
     let err = t.s.eval_line("preview_mask(|k, rng| [true, false], 3, 2)").unwrap_err();
     assert!(err.message.contains("returned an array of 2 values, but k = 3"), "{err}");
     let err = t.s.eval_line("preview_mask(|k, rng| 5, 3, 1)").unwrap_err();
     assert!(err.message.contains("must return an array of k = 3 bools"), "{err}");
     // Mixtures take [weight, mask] pairs.
-    let rows = t.s.eval_line("preview_mask(mask_mix([[1.0, mask_keep_last(1)], [0.0, mask_all()]]), 3, 4)").unwrap().into_array().unwrap();
+    let rows =
+        t.s.eval_line("preview_mask(mask_mix([[1.0, mask_keep_last(1)], [0.0, mask_all()]]), 3, 4)")
+            .unwrap()
+            .into_array()
+            .unwrap();
     assert!(rows.iter().all(|r| r.clone().into_string().unwrap() == "..#"));
 }
 
 #[test]
 fn scripted_goals_reach_the_env() {
     let mut t = session();
-    let g = t.s.eval_line("let e = env(\"mujoco-pointmass-v0\"); e.reset(3, goal_xy(0.5, -0.25)); e.goal()").unwrap().into_array().unwrap();
+    let g =
+        t.s.eval_line("let e = env(\"mujoco-pointmass-v0\"); e.reset(3, goal_xy(0.5, -0.25)); e.goal()")
+            .unwrap()
+            .into_array()
+            .unwrap();
     let g: Vec<f64> = g.iter().map(|v| v.as_float().unwrap()).collect();
     assert!((g[0] - 0.5).abs() < 1e-6 && (g[1] + 0.25).abs() < 1e-6, "{g:?}");
     // Through a rollout of an (untrained) model, the goal reaches the env and the context.
-    let src = format!("let m = model(\"pcdt\", {TINY_PCDT}); let r = rollout(m, e, #{{ goal: goal_xy(-0.4, 0.3), seed: 1 }}); r.step(); [r.state().goal, e.goal(), r.predictions().future_states.len()]");
+    let src = format!(
+        "let m = model(\"pcdt\", {TINY_PCDT}); let r = rollout(m, e, #{{ goal: goal_xy(-0.4, 0.3), seed: 1 }}); r.step(); [r.state().goal, e.goal(), r.predictions().future_states.len()]"
+    );
     let v = t.s.eval_line(&src).unwrap().into_array().unwrap();
     for i in 0..2 {
         let g: Vec<f64> = v[i].clone().into_array().unwrap().iter().map(|x| x.as_float().unwrap()).collect();
@@ -119,9 +138,21 @@ fn horizons_are_settable_before_training_and_refused_after() {
     let _ = t.s.eval_line("m.k = 2; m.L = 3;").unwrap();
     assert_eq!(t.s.eval_line("m.k").unwrap().as_int().unwrap(), 2);
     let _ = t.s.eval_line("train(m, ds, #{ steps: 3, batch: 8, quiet: true })").unwrap();
-    assert_eq!(t.s.eval_line("[m.k, m.L, m.step]").unwrap().into_array().unwrap().iter().map(|x| x.as_int().unwrap()).collect::<Vec<_>>(), [2, 3, 6]);
+    assert_eq!(
+        t.s.eval_line("[m.k, m.L, m.step]")
+            .unwrap()
+            .into_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_int().unwrap())
+            .collect::<Vec<_>>(),
+        [2, 3, 6]
+    );
     let err = t.s.eval_line("m.k = 5;").unwrap_err();
-    assert!(err.message.contains("cannot change 'k'") && err.message.contains("trained for 6 steps with k = 2, L = 3"), "{err}");
+    assert!(
+        err.message.contains("cannot change 'k'") && err.message.contains("trained for 6 steps with k = 2, L = 3"),
+        "{err}"
+    );
     let err = t.s.eval_line("m.L = 50;").unwrap_err();
     assert!(err.message.contains("cannot change 'L'"), "{err}");
     // A custom mask of the wrong length is refused before training starts.
@@ -135,13 +166,21 @@ fn typos_in_fields_and_options_list_the_valid_names() {
     let setup = setup_lines(&t);
     let _ = t.s.run_source("setup.rhai", &setup).unwrap();
     let err = t.s.eval_line("m.kk").unwrap_err();
-    assert!(err.message.contains("no field 'kk'") && err.message.contains("did you mean 'k'") && err.message.contains("valid fields: id, version, k, L"), "{err}");
+    assert!(
+        err.message.contains("no field 'kk'")
+            && err.message.contains("did you mean 'k'")
+            && err.message.contains("valid fields: id, version, k, L"),
+        "{err}"
+    );
     let err = t.s.eval_line("e.obs_dimm").unwrap_err();
     assert!(err.message.contains("did you mean 'obs_dim'") && err.message.contains("action_dim"), "{err}");
     let err = t.s.eval_line("ds.transitons").unwrap_err();
     assert!(err.message.contains("did you mean 'transitions'"), "{err}");
     let err = t.s.eval_line("train(m, ds, #{ stesp: 3 })").unwrap_err();
-    assert!(err.message.contains("unknown train option 'stesp'") && err.message.contains("did you mean 'steps'"), "{err}");
+    assert!(
+        err.message.contains("unknown train option 'stesp'") && err.message.contains("did you mean 'steps'"),
+        "{err}"
+    );
     let err = t.s.eval_line("m.hiden = 8;").unwrap_err();
     assert!(err.message.contains("did you mean 'hidden'"), "{err}");
     let err = t.s.eval_line("model(\"pcdt\", #{ hiddn: 8 })").unwrap_err();
@@ -166,7 +205,12 @@ fn resume_continues_the_step_count_and_nan_stops_cleanly() {
     assert_eq!(v[0].as_int().unwrap(), 7);
     let run = PathBuf::from(v[1].clone().into_string().unwrap());
     let csv = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
-    let steps: Vec<u64> = csv.lines().skip(1).filter(|l| l.contains("autoencoder/loss")).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+    let steps: Vec<u64> = csv
+        .lines()
+        .skip(1)
+        .filter(|l| l.contains("autoencoder/loss"))
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
     assert_eq!(steps, [5, 6, 7]);
     let (h, _) = augur::checkpoint::read(&run.join("checkpoints/last.augur")).unwrap();
     assert_eq!(h.training_step, 7);
@@ -180,8 +224,12 @@ fn resume_continues_the_step_count_and_nan_stops_cleanly() {
     let step: u64 = err.message.split("stopped at step ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
     assert!(step >= 2, "{err}");
     let runs: Vec<PathBuf> = std::fs::read_dir(t.dir.path().join("runs")).unwrap().map(|e| e.unwrap().path()).collect();
-    let diverged = runs.iter().find(|r| std::fs::read_to_string(r.join("summary.json")).is_ok_and(|s| s.contains("\"diverged\""))).expect("a diverged run");
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(diverged.join("summary.json")).unwrap()).unwrap();
+    let diverged = runs
+        .iter()
+        .find(|r| std::fs::read_to_string(r.join("summary.json")).is_ok_and(|s| s.contains("\"diverged\"")))
+        .expect("a diverged run");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(diverged.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "diverged");
     assert_eq!(summary["diverged"]["step"], step);
     let (h, _) = augur::checkpoint::read(&diverged.join("checkpoints/last.augur")).unwrap();

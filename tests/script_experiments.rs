@@ -47,7 +47,10 @@ fn count(t: &T, kind: &str) -> usize {
 /// The rows of the last table whose header starts with `first_col` (cells split on 2+ spaces).
 fn table_rows(printed: &str, first_col: &str) -> Vec<Vec<String>> {
     let lines: Vec<&str> = printed.lines().collect();
-    let start = lines.iter().rposition(|l| l.split_whitespace().next() == Some(first_col)).unwrap_or_else(|| panic!("no table with column {first_col}:\n{printed}"));
+    let start = lines
+        .iter()
+        .rposition(|l| l.split_whitespace().next() == Some(first_col))
+        .unwrap_or_else(|| panic!("no table with column {first_col}:\n{printed}"));
     lines[start + 2..]
         .iter()
         .take_while(|l| !l.trim().is_empty() && !l.starts_with("paper") && !l.starts_with("The paper"))
@@ -63,7 +66,15 @@ fn every_shipped_script_compiles() {
         .filter(|n| n.ends_with(".rhai"))
         .collect();
     names.sort();
-    for want in ["ablation_dropout.rhai", "ablation_future_length.rhai", "ablation_layers.rhai", "masks.rhai", "sawyer_quick.rhai", "table1.rhai", "tutorial.rhai"] {
+    for want in [
+        "ablation_dropout.rhai",
+        "ablation_future_length.rhai",
+        "ablation_layers.rhai",
+        "masks.rhai",
+        "sawyer_quick.rhai",
+        "table1.rhai",
+        "tutorial.rhai",
+    ] {
         assert!(names.iter().any(|n| n == want), "scripts/{want} is missing: {names:?}");
     }
     for name in &names {
@@ -115,10 +126,15 @@ fn the_layers_ablation_runs_end_to_end() {
     assert!(printed.contains("The paper's Table II"), "{printed}");
     let paper = table_rows(&printed, "N");
     assert_eq!(paper.len(), 7, "{printed}");
-    assert_eq!(paper[3], ["4", "74.8±6.2", "72.4±6.5", "70.1±5.1"], "N = 4 row (large-play, medium-diverse, kitchen-mixed)");
+    assert_eq!(
+        paper[3],
+        ["4", "74.8±6.2", "72.4±6.5", "70.1±5.1"],
+        "N = 4 row (large-play, medium-diverse, kitchen-mixed)"
+    );
     // The model really has N layers: the last train run's config.
     let last_train = t.s.runs().iter().rfind(|r| r.kind == "train").unwrap().dir.clone();
-    let run: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(last_train.join("run.json")).unwrap()).unwrap();
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(last_train.join("run.json")).unwrap()).unwrap();
     assert_eq!(run["model"]["config"]["policy_layers"], 7, "{run}");
 }
 
@@ -132,7 +148,8 @@ fn the_dropout_ablation_runs_end_to_end() {
     let ps: Vec<&str> = ours.iter().map(|r| r[0].as_str()).collect();
     assert_eq!(ps, ["0.00", "0.05", "0.10", "0.15", "0.20", "0.25"], "{printed}");
     let last_train = t.s.runs().iter().rfind(|r| r.kind == "train").unwrap().dir.clone();
-    let run: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(last_train.join("run.json")).unwrap()).unwrap();
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(last_train.join("run.json")).unwrap()).unwrap();
     let p = run["model"]["config"]["policy_dropout"].as_f64().unwrap();
     assert!((p - 0.25).abs() < 1e-6, "{run}");
 }
@@ -146,7 +163,11 @@ fn table1_runs_every_method_on_both_small_datasets() {
     assert!(!printed.contains("skipping"), "{printed}");
     let rows = table_rows(&printed, "dataset");
     let names: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
-    assert_eq!(names, ["antmaze-umaze-v2", "antmaze average", "kitchen-mixed-v0", "kitchen average", "overall average"], "{printed}");
+    assert_eq!(
+        names,
+        ["antmaze-umaze-v2", "antmaze average", "kitchen-mixed-v0", "kitchen average", "overall average"],
+        "{printed}"
+    );
     // Ours beside the paper's numbers, one column per method (PCDT, DT_R, DT_G, WT, GCBC, BC).
     assert_eq!(rows[0].len(), 7, "{:?}", rows[0]);
     assert!(rows[0][1].ends_with("(70.8±3.9)") && rows[2][1].ends_with("(75.6±4.7)"), "{printed}");
@@ -176,15 +197,32 @@ fn collect_writes_a_dataset_that_scripts_can_train_on() {
     assert_eq!(v[1].as_int().unwrap(), 60, "3 Sawyer episodes of 20 steps");
     assert_eq!(v[2].clone().into_string().unwrap(), "sawyer-reach-v0");
     // The file is the same as a fresh load of it, and the same seed writes the same bytes.
-    assert_eq!(t.s.eval_line(&format!("dataset(\"{}\", #{{ env: \"sawyer-reach-v0\" }}).transitions", out.display())).unwrap().as_int().unwrap(), 60);
+    assert_eq!(
+        t.s.eval_line(&format!("dataset(\"{}\", #{{ env: \"sawyer-reach-v0\" }}).transitions", out.display()))
+            .unwrap()
+            .as_int()
+            .unwrap(),
+        60
+    );
     let first = std::fs::read(&out).unwrap();
-    let err = t.s.eval_line(&format!("collect(\"sawyer-reach-v0\", #{{ episodes: 3, seed: 1, out: \"{}\" }})", out.display())).unwrap_err();
+    let err = t
+        .s
+        .eval_line(&format!("collect(\"sawyer-reach-v0\", #{{ episodes: 3, seed: 1, out: \"{}\" }})", out.display()))
+        .unwrap_err();
     assert!(err.message.contains("already exists") && err.message.contains("force: true"), "{err}");
-    let _ = t.s.eval_line(&format!("collect(\"sawyer-reach-v0\", #{{ episodes: 3, seed: 1, out: \"{}\", force: true, quiet: true }})", out.display())).unwrap();
+    let _ =
+        t.s.eval_line(&format!(
+            "collect(\"sawyer-reach-v0\", #{{ episodes: 3, seed: 1, out: \"{}\", force: true, quiet: true }})",
+            out.display()
+        ))
+        .unwrap();
     assert_eq!(std::fs::read(&out).unwrap(), first);
     // Options are typo-checked; episodes and steps exclude each other.
     let err = t.s.eval_line("collect(\"sawyer-reach-v0\", #{ episode: 3, out: \"x.hdf5\" })").unwrap_err();
-    assert!(err.message.contains("unknown collect option 'episode'") && err.message.contains("did you mean 'episodes'"), "{err}");
+    assert!(
+        err.message.contains("unknown collect option 'episode'") && err.message.contains("did you mean 'episodes'"),
+        "{err}"
+    );
     let err = t.s.eval_line("collect(\"sawyer-reach-v0\", #{ episodes: 3, steps: 10, out: \"x.hdf5\" })").unwrap_err();
     assert!(err.message.contains("either episodes or steps"), "{err}");
     let err = t.s.eval_line("collect(\"sawyer-reach-v0\", #{ episodes: 3 })").unwrap_err();

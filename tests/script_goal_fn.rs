@@ -14,7 +14,11 @@ const STEPS: usize = 20;
 type T = support::script::ScriptSession;
 
 fn session_with(max_ops: u64) -> T {
-    support::script::script_session(&["libaugur_env_mujoco_pointmass.so", "libaugur_model_pcdt.so"], Some(max_ops), None)
+    support::script::script_session(
+        &["libaugur_env_mujoco_pointmass.so", "libaugur_model_pcdt.so"],
+        Some(max_ops),
+        None,
+    )
 }
 
 /// Goal-reaching episodes of exactly `STEPS` steps in the point-mass env, named after the env.
@@ -24,7 +28,9 @@ fn pointmass_dataset(dir: &Path) -> PathBuf {
 
 fn setup(t: &mut T) {
     let ds = pointmass_dataset(t.dir.path());
-    let _ = t.s.eval_line(&format!("let ds = dataset(\"{}\"); let m = model(\"pcdt\", {TINY_PCDT});", ds.display())).unwrap();
+    let _ =
+        t.s.eval_line(&format!("let ds = dataset(\"{}\"); let m = model(\"pcdt\", {TINY_PCDT});", ds.display()))
+            .unwrap();
 }
 
 fn ints(v: &rhai::Dynamic, key: &str) -> Vec<i64> {
@@ -50,7 +56,8 @@ fn training_calls_the_goal_function_once_per_window_and_uses_its_index() {
     assert_eq!(v[3].clone().into_string().unwrap(), "goal_fn(closure)");
     // The run records which sampler it used.
     let run = t.s.eval_line("m.last_run").unwrap().into_string().unwrap();
-    let run_json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(&run).join("run.json")).unwrap()).unwrap();
+    let run_json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(Path::new(&run).join("run.json")).unwrap()).unwrap();
     assert_eq!(run_json["goal_sampler"], "goal_fn(closure)");
 
     // The same path, observed: preview_goals draws windows with the real sampler and returns the
@@ -74,7 +81,10 @@ fn training_calls_the_goal_function_once_per_window_and_uses_its_index() {
             .iter()
             .map(|r| {
                 let m = r.clone().cast::<rhai::Map>();
-                (m["episode"].as_int().unwrap(), m["goal_state"].clone().into_array().unwrap().iter().map(|x| x.as_float().unwrap()).collect())
+                (
+                    m["episode"].as_int().unwrap(),
+                    m["goal_state"].clone().into_array().unwrap().iter().map(|x| x.as_float().unwrap()).collect(),
+                )
             })
             .collect()
     };
@@ -96,8 +106,15 @@ fn training_calls_the_goal_function_once_per_window_and_uses_its_index() {
 fn wrong_types_out_of_range_indices_and_bad_signatures_are_refused() {
     let mut t = session_with(5_000_000);
     setup(&mut t);
-    let err = t.s.eval_line("train(m, ds, #{ steps: 2, batch: 4, goal: goal_fn(|t, len, rng| \"far\"), quiet: true })").unwrap_err();
-    assert!(err.message.contains("the goal closure returned a string (far)") && err.message.contains("integer goal index") && err.message.contains("t..=len − 1"), "{err}");
+    let err =
+        t.s.eval_line("train(m, ds, #{ steps: 2, batch: 4, goal: goal_fn(|t, len, rng| \"far\"), quiet: true })")
+            .unwrap_err();
+    assert!(
+        err.message.contains("the goal closure returned a string (far)")
+            && err.message.contains("integer goal index")
+            && err.message.contains("t..=len − 1"),
+        "{err}"
+    );
     // The error names the range for the window it happened in.
     assert!(err.message.contains("..=19"), "{err}");
     // A named function is named; a float gets a hint.
@@ -105,8 +122,13 @@ fn wrong_types_out_of_range_indices_and_bad_signatures_are_refused() {
     let err = t.s.eval_line("preview_goals(goal_fn(Fn(\"my_goal\")), ds, 4)").unwrap_err();
     assert!(err.message.contains("goal function 'my_goal' returned") && err.message.contains(".to_int()"), "{err}");
     // Past the end, and before t.
-    let err = t.s.eval_line("train(m, ds, #{ steps: 1, batch: 4, goal: goal_fn(|t, len, rng| len), quiet: true })").unwrap_err();
-    assert!(err.message.contains("returned 20") && err.message.contains("must be in") && err.message.contains("..=19"), "{err}");
+    let err =
+        t.s.eval_line("train(m, ds, #{ steps: 1, batch: 4, goal: goal_fn(|t, len, rng| len), quiet: true })")
+            .unwrap_err();
+    assert!(
+        err.message.contains("returned 20") && err.message.contains("must be in") && err.message.contains("..=19"),
+        "{err}"
+    );
     let err = t.s.eval_line("preview_goals(goal_fn(|t, len, rng| t - 1), ds, 4)").unwrap_err();
     assert!(err.message.contains("the goal index must be in"), "{err}");
     // Wrong arity.

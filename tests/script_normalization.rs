@@ -7,9 +7,9 @@
 mod support;
 
 use augur::checkpoint;
+use augur::data::LoadOptions;
 use augur::data::goal::GoalProjection;
 use augur::data::normalize::Normalization;
-use augur::data::LoadOptions;
 use augur::plugin_host::Registry;
 use augur::scripting::{Session, SessionOptions};
 use std::path::{Path, PathBuf};
@@ -85,12 +85,20 @@ fn dt_goal_trains_evaluates_saves_and_loads_with_the_dataset_statistics() {
     let (h, bytes) = checkpoint::read(&ck).unwrap();
     assert_eq!(h.normalization.as_ref(), Some(&want));
     assert_eq!(h.config["state_normalization"], "mean_std");
-    let v = s.eval_line(&format!("let l = load(\"{}\"); [l.normalization.std, evaluate(l, e, #{{ episodes: 1, quiet: true }}).mean]", ck.display())).unwrap().into_array().unwrap();
+    let v = s
+        .eval_line(&format!(
+            "let l = load(\"{}\"); [l.normalization.std, evaluate(l, e, #{{ episodes: 1, quiet: true }}).mean]",
+            ck.display()
+        ))
+        .unwrap()
+        .into_array()
+        .unwrap();
     assert_eq!(floats(&v[0]), want.observation_std);
     // The training run and the evaluation record the statistics.
     let runs: Vec<PathBuf> = std::fs::read_dir(dir.path().join("runs")).unwrap().map(|e| e.unwrap().path()).collect();
     let train_run = runs.iter().find(|p| p.file_name().unwrap().to_string_lossy().contains("train-dt-goal")).unwrap();
-    let rj: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(train_run.join("run.json")).unwrap()).unwrap();
+    let rj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(train_run.join("run.json")).unwrap()).unwrap();
     assert_eq!(rj["state_normalization"], "mean_std");
     assert_eq!(rj["normalization"]["observation_std"].as_array().unwrap().len(), 4);
     let (last, _) = checkpoint::read(&train_run.join("checkpoints/last.augur")).unwrap();
@@ -101,9 +109,18 @@ fn dt_goal_trains_evaluates_saves_and_loads_with_the_dataset_statistics() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{text} {}", String::from_utf8_lossy(&out.stderr));
     assert!(text.contains("model 'dt-goal'") && text.contains("state normalisation: mean_std"), "{text}");
-    assert!(text.contains("obs[3]") && text.contains("goal[1]") && text.contains(&format!("{:.6}", want.observation_mean[0])), "{text}");
+    assert!(
+        text.contains("obs[3]")
+            && text.contains("goal[1]")
+            && text.contains(&format!("{:.6}", want.observation_mean[0])),
+        "{text}"
+    );
     let out = support::augur().args(["model", "info", "gcbc"]).output().unwrap();
-    assert!(String::from_utf8_lossy(&out.stdout).contains("state normalisation: none"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("state normalisation: none"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 
     // A checkpoint whose statistics were stripped or cut is refused at load, saying why.
     let mut stripped = h.clone();
@@ -149,7 +166,10 @@ fn raw_state_models_have_no_statistics_and_pcdt_can_opt_in() {
 
     // An untrained normalising model cannot act (it has no statistics), with a clear message.
     let err = s.eval_line("evaluate(model(\"dt-goal\", #{ k: 4, hidden: 32, layers: 1, heads: 2 }), e, #{ episodes: 1, quiet: true })").unwrap_err();
-    assert!(err.message.contains("dt-goal") && err.message.contains("mean_std") && err.message.contains("train it"), "{err}");
+    assert!(
+        err.message.contains("dt-goal") && err.message.contains("mean_std") && err.message.contains("train it"),
+        "{err}"
+    );
     let err = s.eval_line("model(\"gcbc\", #{ state_normalization: \"zscore\" })").unwrap_err();
     assert!(err.message.contains("zscore"), "{err}");
 }

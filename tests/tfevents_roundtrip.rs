@@ -1,7 +1,9 @@
 //! TensorBoard event files: CRC-32C, the record encoding byte for byte, round trips, and the
 //! reader's handling of corrupt and truncated files.
 
-use augur::runs::tfevents::{EventWriter, FILE_PREFIX, FILE_VERSION, crc32c, event_files, masked_crc32c, read_events, read_scalars};
+use augur::runs::tfevents::{
+    EventWriter, FILE_PREFIX, FILE_VERSION, crc32c, event_files, masked_crc32c, read_events, read_scalars,
+};
 use std::path::Path;
 
 #[test]
@@ -28,7 +30,10 @@ fn frames(path: &Path) -> Vec<Vec<u8>> {
     let mut pos = 0;
     while pos < bytes.len() {
         let len = u64::from_le_bytes(bytes[pos..pos + 8].try_into().unwrap()) as usize;
-        assert_eq!(u32::from_le_bytes(bytes[pos + 8..pos + 12].try_into().unwrap()), masked_crc32c(&bytes[pos..pos + 8]));
+        assert_eq!(
+            u32::from_le_bytes(bytes[pos + 8..pos + 12].try_into().unwrap()),
+            masked_crc32c(&bytes[pos..pos + 8])
+        );
         let data = bytes[pos + 12..pos + 12 + len].to_vec();
         assert_eq!(u32::from_le_bytes(bytes[pos + 12 + len..pos + 16 + len].try_into().unwrap()), masked_crc32c(&data));
         out.push(data);

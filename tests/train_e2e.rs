@@ -30,7 +30,9 @@ fn collect_sample_train_checkpoint_reload_and_evaluate_pcdt() {
         let (mut obs, _) = env.reset(ep, &json!(null)).unwrap();
         let goal = env.goal().unwrap();
         for _ in 0..30 {
-            let a: Vec<f32> = (0..2).map(|i| (3.0 * (goal[i] - obs[i]) - obs[2 + i] + 0.2 * rng.normal() as f32).clamp(-1.0, 1.0)).collect();
+            let a: Vec<f32> = (0..2)
+                .map(|i| (3.0 * (goal[i] - obs[i]) - obs[2 + i] + 0.2 * rng.normal() as f32).clamp(-1.0, 1.0))
+                .collect();
             let t = env.step(&a).unwrap();
             builder.push(&obs, &a, t.reward, t.terminated, false, &[]);
             obs = t.observation;
@@ -56,7 +58,9 @@ fn collect_sample_train_checkpoint_reload_and_evaluate_pcdt() {
     let loss = |m: &[(String, f64)]| m.iter().find(|(k, _)| k == "loss").unwrap().1;
     for (phase, steps) in [("autoencoder", 60), ("policy", 60)] {
         let cfg = SamplerConfig { batch_size: 32, seed: 9, ..Default::default() };
-        let mut sampler = Sampler::for_model(ds.clone(), cfg, &desc, phase, Box::new(RandomRatio { ratio: 0.3 })).unwrap().prefetch(2);
+        let mut sampler = Sampler::for_model(ds.clone(), cfg, &desc, phase, Box::new(RandomRatio { ratio: 0.3 }))
+            .unwrap()
+            .prefetch(2);
         let first = loss(&model.train_step(phase, &sampler.next_batch().unwrap()).unwrap());
         let mut last = first;
         for _ in 0..steps {

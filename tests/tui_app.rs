@@ -34,7 +34,12 @@ impl ScriptBackend for Fake {
             return Ok("stepping".into());
         }
         if let Some(col) = src.find('!') {
-            return Err(ScriptFailure { line: 1, column: col + 1, message: "unexpected '!'".into(), snippet: src.into() });
+            return Err(ScriptFailure {
+                line: 1,
+                column: col + 1,
+                message: "unexpected '!'".into(),
+                snippet: src.into(),
+            });
         }
         Ok(format!("=> {}", src.replace('\n', " ")))
     }
@@ -52,7 +57,11 @@ fn cfg(registry: Registry, fake: bool) -> AppConfig {
         theme: Theme::dark(),
         keymap: Keymap::default(),
         mouse: true,
-        backend: if fake { Box::new(|ctx| Box::new(Fake { ctx }) as Box<dyn ScriptBackend>) } else { default_backend() },
+        backend: if fake {
+            Box::new(|ctx| Box::new(Fake { ctx }) as Box<dyn ScriptBackend>)
+        } else {
+            default_backend()
+        },
         history_path: None,
         workers: true,
         train_steps: 30,
@@ -96,12 +105,18 @@ fn repl_evaluates_on_the_script_thread_with_errors_completion_history_and_interr
     typ(&mut app, "2)");
     assert_eq!(app.repl.lines, ["f(1,", "2)"]);
     key(&mut app, KeyCode::Enter);
-    assert!(wait(&mut app, &mut term, 5, |a| a.repl.output.iter().any(|(k, s)| *k == ReplKind::Value && s == "=> f(1, 2)")));
+    assert!(wait(&mut app, &mut term, 5, |a| a
+        .repl
+        .output
+        .iter()
+        .any(|(k, s)| *k == ReplKind::Value && s == "=> f(1, 2)")));
     // Errors show the caret at the column.
     typ(&mut app, "abc!def");
     key(&mut app, KeyCode::Enter);
     assert!(wait(&mut app, &mut term, 5, |a| a.repl.output.iter().any(|(_, s)| s == "     ^")));
-    assert!(app.repl.output.iter().any(|(k, s)| *k == ReplKind::Error && s.contains("1:4") && s.contains("unexpected")));
+    assert!(
+        app.repl.output.iter().any(|(k, s)| *k == ReplKind::Error && s.contains("1:4") && s.contains("unexpected"))
+    );
     // Print goes to the REPL and the log.
     typ(&mut app, "print hello");
     key(&mut app, KeyCode::Enter);
@@ -130,7 +145,8 @@ fn repl_evaluates_on_the_script_thread_with_errors_completion_history_and_interr
     key(&mut app, KeyCode::Enter);
     assert!(wait(&mut app, &mut term, 5, |a| a.repl.running.is_some()));
     app.handle_key(KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL));
-    assert!(wait(&mut app, &mut term, 5, |a| a.repl.running.is_none() && a.repl.output.iter().any(|(_, s)| s.contains("interrupted"))));
+    assert!(wait(&mut app, &mut term, 5, |a| a.repl.running.is_none()
+        && a.repl.output.iter().any(|(_, s)| s.contains("interrupted"))));
     assert!(!app.quit);
     // Esc leaves the REPL; q then quits (nothing running).
     key(&mut app, KeyCode::Esc);
@@ -142,7 +158,10 @@ fn repl_evaluates_on_the_script_thread_with_errors_completion_history_and_interr
 #[test]
 fn sawyer_and_pcdt_through_picker_keys_step_back_goal_and_training() {
     let reg = Registry::discover(&[]).unwrap();
-    assert!(reg.find_env("sawyer-reach-v0").is_some() && reg.find_model("pcdt").is_some(), "build the plugins first (make build)");
+    assert!(
+        reg.find_env("sawyer-reach-v0").is_some() && reg.find_model("pcdt").is_some(),
+        "build the plugins first (make build)"
+    );
     let mut app = App::new(cfg(reg, false));
     let mut term = Terminal::new(TestBackend::new(160, 45)).unwrap();
     wait(&mut app, &mut term, 1, |_| false);
@@ -150,7 +169,8 @@ fn sawyer_and_pcdt_through_picker_keys_step_back_goal_and_training() {
     key(&mut app, KeyCode::Char('e'));
     key(&mut app, KeyCode::Char('s'));
     key(&mut app, KeyCode::Enter);
-    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.env_id.as_deref() == Some("sawyer-reach-v0") && !a.rollout.text.is_empty()));
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.env_id.as_deref() == Some("sawyer-reach-v0")
+        && !a.rollout.text.is_empty()));
     key(&mut app, KeyCode::Char('m'));
     key(&mut app, KeyCode::Char('p'));
     key(&mut app, KeyCode::Enter);
@@ -184,7 +204,11 @@ fn sawyer_and_pcdt_through_picker_keys_step_back_goal_and_training() {
     assert!(wait(&mut app, &mut term, 20, |a| a.rollout.seed == seed + 1 && a.rollout.t == 0));
     // Train: curves stream in, the rollout model receives the weights.
     key(&mut app, KeyCode::Char('t'));
-    assert!(wait(&mut app, &mut term, 120, |a| a.train.state == TrainState::Done), "training state {:?}", app.train.state);
+    assert!(
+        wait(&mut app, &mut term, 120, |a| a.train.state == TrainState::Done),
+        "training state {:?}",
+        app.train.state
+    );
     assert_eq!(app.train.phases, ["autoencoder", "policy"]);
     assert!(app.train.curves.iter().all(|c| !c.is_empty()));
     assert!(wait(&mut app, &mut term, 20, |a| a.rollout.weights.starts_with("trained")), "{}", app.rollout.weights);
@@ -204,7 +228,12 @@ fn sawyer_and_pcdt_through_picker_keys_step_back_goal_and_training() {
 }
 
 fn click(app: &mut App, column: u16, row: u16) {
-    app.handle_event(Event::Mouse(MouseEvent { kind: MouseEventKind::Down(MouseButton::Left), column, row, modifiers: KeyModifiers::NONE }));
+    app.handle_event(Event::Mouse(MouseEvent {
+        kind: MouseEventKind::Down(MouseButton::Left),
+        column,
+        row,
+        modifiers: KeyModifiers::NONE,
+    }));
 }
 
 /// The screen position of picture cell (c, r) of `side`, as the last frame laid it out.
@@ -221,7 +250,9 @@ fn char_at(text: &str, c: u16, r: u16) -> Option<char> {
 
 /// A blank arena cell of the picture at least 4 columns from the goal and the agent.
 fn blank_cell(text: &str) -> (u16, u16) {
-    let find = |ch: char| text.lines().enumerate().find_map(|(r, l)| l.chars().position(|x| x == ch).map(|c| (c as i32, r as i32)));
+    let find = |ch: char| {
+        text.lines().enumerate().find_map(|(r, l)| l.chars().position(|x| x == ch).map(|c| (c as i32, r as i32)))
+    };
     let (g, a) = (find('G').unwrap_or((-9, -9)), find('@').unwrap_or((-9, -9)));
     for (r, l) in text.lines().enumerate().skip(1) {
         for (c, ch) in l.chars().enumerate().skip(1) {
@@ -247,7 +278,12 @@ fn clicking_the_arena_sets_the_goal_there_and_the_mouse_opt_out_is_respected() {
     let (x, y) = screen_pos(&app, Side::A, c, r);
     click(&mut app, x, y);
     // The env draws the new goal exactly in the clicked cell.
-    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.goal != before && char_at(&a.rollout.text, c, r) == Some('G')), "goal {:?}; picture:\n{}", app.rollout.goal, app.rollout.text);
+    assert!(
+        wait(&mut app, &mut term, 20, |a| a.rollout.goal != before && char_at(&a.rollout.text, c, r) == Some('G')),
+        "goal {:?}; picture:\n{}",
+        app.rollout.goal,
+        app.rollout.text
+    );
     assert!(app.rollout.goal_set_by_user);
     let screen = format!("{}", term.backend());
     assert_eq!(screen.lines().nth(y as usize).and_then(|l| l.chars().nth(x as usize + 1)), Some('G'), "{screen}");
@@ -270,7 +306,10 @@ fn clicking_the_arena_sets_the_goal_there_and_the_mouse_opt_out_is_respected() {
 #[test]
 fn two_models_side_by_side_on_the_same_seed_in_lockstep() {
     let reg = Registry::discover(&[]).unwrap();
-    assert!(reg.find_env("c-pointmass-v0").is_some() && reg.find_model("gcbc").is_some(), "build the plugins first (make build)");
+    assert!(
+        reg.find_env("c-pointmass-v0").is_some() && reg.find_model("gcbc").is_some(),
+        "build the plugins first (make build)"
+    );
     let mut app = App::new(cfg(reg, true));
     let mut term = Terminal::new(TestBackend::new(120, 36)).unwrap();
     // Comparing needs an env; an unknown model or file is an error that names both readings.
@@ -285,16 +324,35 @@ fn two_models_side_by_side_on_the_same_seed_in_lockstep() {
     assert!(wait(&mut app, &mut term, 20, |a| a.rollout.t == 1));
     // `compare gcbc` from the REPL's command path: B gets its own env and worker, both reset.
     app.workbench(WorkbenchCmd::Compare("gcbc".into()));
-    let same = |a: &App| a.compare.as_ref().is_some_and(|b| b.model_id.as_deref() == Some("gcbc") && b.t == a.rollout.t && b.seed == a.rollout.seed && b.goal == a.rollout.goal && !b.text.is_empty());
-    assert!(wait(&mut app, &mut term, 20, |a| same(a) && a.rollout.t == 0), "{:?}", app.compare.as_ref().map(|b| (b.t, b.seed)));
+    let same = |a: &App| {
+        a.compare.as_ref().is_some_and(|b| {
+            b.model_id.as_deref() == Some("gcbc")
+                && b.t == a.rollout.t
+                && b.seed == a.rollout.seed
+                && b.goal == a.rollout.goal
+                && !b.text.is_empty()
+        })
+    };
+    assert!(
+        wait(&mut app, &mut term, 20, |a| same(a) && a.rollout.t == 0),
+        "{:?}",
+        app.compare.as_ref().map(|b| (b.t, b.seed))
+    );
     let screen = format!("{}", term.backend());
-    assert!(screen.contains("A pcdt") && screen.contains("B gcbc · untrained") && screen.contains("model pcdt vs gcbc"), "{screen}");
+    assert!(
+        screen.contains("A pcdt") && screen.contains("B gcbc · untrained") && screen.contains("model pcdt vs gcbc"),
+        "{screen}"
+    );
     // Step, step back and reset drive both sides.
     for _ in 0..3 {
         key(&mut app, KeyCode::Char('s'));
     }
     assert!(wait(&mut app, &mut term, 20, |a| same(a) && a.rollout.t == 3));
-    assert_ne!(app.rollout.executed_action, app.compare.as_ref().unwrap().executed_action, "two different policies act");
+    assert_ne!(
+        app.rollout.executed_action,
+        app.compare.as_ref().unwrap().executed_action,
+        "two different policies act"
+    );
     key(&mut app, KeyCode::Char('b'));
     assert!(wait(&mut app, &mut term, 20, |a| same(a) && a.rollout.t == 2));
     let seed = app.rollout.seed;
@@ -327,7 +385,8 @@ fn two_models_side_by_side_on_the_same_seed_in_lockstep() {
     let (x, y) = screen_pos(&app, Side::B, c, r);
     assert_eq!(app.rollout_cell_at(x, y), Some((Side::B, c, r)));
     click(&mut app, x, y);
-    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.goal != goal && a.compare.as_ref().is_some_and(|b| b.goal == a.rollout.goal && char_at(&b.text, c, r) == Some('G'))));
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.goal != goal
+        && a.compare.as_ref().is_some_and(|b| b.goal == a.rollout.goal && char_at(&b.text, c, r) == Some('G'))));
     // Leaving comparison mode: one rollout again, on the whole pane.
     app.workbench(WorkbenchCmd::CompareOff);
     assert!(!app.comparing());
@@ -340,11 +399,13 @@ fn two_models_side_by_side_on_the_same_seed_in_lockstep() {
     assert!(matches!(app.modal, Some(augur::tui::app::Modal::Picker { kind: augur::tui::app::PickKind::Compare, .. })));
     key(&mut app, KeyCode::Char('g'));
     key(&mut app, KeyCode::Enter);
-    assert!(wait(&mut app, &mut term, 20, |a| a.compare.as_ref().is_some_and(|b| b.model_id.as_deref() == Some("gcbc") && b.t == 0)));
+    assert!(wait(&mut app, &mut term, 20, |a| a
+        .compare
+        .as_ref()
+        .is_some_and(|b| b.model_id.as_deref() == Some("gcbc") && b.t == 0)));
     key(&mut app, KeyCode::Char('c'));
     assert!(!app.comparing());
 }
-
 
 #[test]
 fn clicking_sawyers_top_view_sets_x_and_y_and_keeps_z() {
@@ -359,14 +420,24 @@ fn clicking_sawyers_top_view_sets_x_and_y_and_keeps_z() {
     let before = app.rollout.goal.clone();
     let (x, y) = screen_pos(&app, Side::A, 25, 12);
     click(&mut app, x, y);
-    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.goal != before && char_at(&a.rollout.text, 25, 12) == Some('G')), "goal {:?}:\n{}", app.rollout.goal, app.rollout.text);
+    assert!(
+        wait(&mut app, &mut term, 20, |a| a.rollout.goal != before && char_at(&a.rollout.text, 25, 12) == Some('G')),
+        "goal {:?}:\n{}",
+        app.rollout.goal,
+        app.rollout.text
+    );
     let top = app.rollout.goal.clone();
     assert_eq!(top[2], before[2], "the top view does not show z, so z stays");
     assert!(top[0] != before[0] && top[1] != before[1], "{before:?} -> {top:?}");
     // Now the side view: y and z move, x stays.
     let (x, y) = screen_pos(&app, Side::A, 45, 5);
     click(&mut app, x, y);
-    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.goal != top && char_at(&a.rollout.text, 45, 5) == Some('G')), "goal {:?}:\n{}", app.rollout.goal, app.rollout.text);
+    assert!(
+        wait(&mut app, &mut term, 20, |a| a.rollout.goal != top && char_at(&a.rollout.text, 45, 5) == Some('G')),
+        "goal {:?}:\n{}",
+        app.rollout.goal,
+        app.rollout.text
+    );
     assert_eq!(app.rollout.goal[0], top[0], "the side view does not show x, so x stays");
     // A click on the frame's margin (outside the goal box) is refused with a message.
     let goal = app.rollout.goal.clone();
@@ -394,7 +465,10 @@ fn dt_goal_trained_in_the_tui_rolls_out_evaluates_and_saves_on_the_samplers_norm
     use serde_json::json;
 
     let reg = Registry::discover(&[]).unwrap();
-    assert!(reg.find_env("c-pointmass-v0").is_some() && reg.find_model("dt-goal").is_some(), "build the plugins first (make build)");
+    assert!(
+        reg.find_env("c-pointmass-v0").is_some() && reg.find_model("dt-goal").is_some(),
+        "build the plugins first (make build)"
+    );
     let env_f = reg.env("c-pointmass-v0").unwrap().clone();
     let model_f = reg.model("dt-goal").unwrap().clone();
     let dir = tempfile::tempdir().unwrap();
@@ -417,7 +491,10 @@ fn dt_goal_trained_in_the_tui_rolls_out_evaluates_and_saves_on_the_samplers_norm
         key(app, KeyCode::Enter);
     };
     save(&mut app);
-    assert!(wait(&mut app, &mut term, 20, |a| a.log.iter().any(|(_, m)| m.contains("save checkpoint") && m.contains("no statistics yet"))));
+    assert!(wait(&mut app, &mut term, 20, |a| a
+        .log
+        .iter()
+        .any(|(_, m)| m.contains("save checkpoint") && m.contains("no statistics yet"))));
     assert!(!ckpt.exists());
 
     // What the sampler computes: the mean/std of the TUI's demo data (40 episodes, seed 1000),
@@ -425,14 +502,29 @@ fn dt_goal_trained_in_the_tui_rolls_out_evaluates_and_saves_on_the_samplers_norm
     let mut env = EnvInstance::create(&env_f, &json!({})).unwrap();
     let ds = worker::collect_demos(&mut env, 40, 1000).unwrap();
     let expected = Normalization::from_dataset(&ds, &GoalProjection::Indices(vec![0, 1])).unwrap();
-    assert!(expected.observation_std.iter().any(|&s| (s - 1.0).abs() > 0.05), "the statistics must matter: {}", expected.summary());
+    assert!(
+        expected.observation_std.iter().any(|&s| (s - 1.0).abs() > 0.05),
+        "the statistics must matter: {}",
+        expected.summary()
+    );
 
     key(&mut app, KeyCode::Char('t'));
-    assert!(wait(&mut app, &mut term, 300, |a| a.train.state == TrainState::Done), "training state {:?}; log {:?}", app.train.state, app.log);
+    assert!(
+        wait(&mut app, &mut term, 300, |a| a.train.state == TrainState::Done),
+        "training state {:?}; log {:?}",
+        app.train.state,
+        app.log
+    );
     // The end-of-training evaluation ran on the same statistics (without them it is refused).
     let e = app.train.last_eval.unwrap_or_else(|| panic!("an evaluation after training; log {:?}", app.log));
     assert_eq!((e.episodes, e.step), (10, app.train.total));
-    let errors = |a: &App| a.log.iter().filter(|(l, m)| *l == worker::Level::Error && !m.contains("no statistics yet")).map(|x| x.1.clone()).collect::<Vec<_>>();
+    let errors = |a: &App| {
+        a.log
+            .iter()
+            .filter(|(l, m)| *l == worker::Level::Error && !m.contains("no statistics yet"))
+            .map(|x| x.1.clone())
+            .collect::<Vec<_>>()
+    };
     assert_eq!(errors(&app), Vec::<String>::new());
     // The rollout worker got the weights with the sampler's statistics.
     assert!(wait(&mut app, &mut term, 20, |a| a.rollout.weights.starts_with("trained")), "{}", app.rollout.weights);
@@ -441,7 +533,11 @@ fn dt_goal_trained_in_the_tui_rolls_out_evaluates_and_saves_on_the_samplers_norm
 
     // Saved from the TUI, the checkpoint carries the statistics.
     save(&mut app);
-    assert!(wait(&mut app, &mut term, 20, |a| a.log.iter().any(|(_, m)| m.contains("checkpoint written"))), "{:?}", app.log);
+    assert!(
+        wait(&mut app, &mut term, 20, |a| a.log.iter().any(|(_, m)| m.contains("checkpoint written"))),
+        "{:?}",
+        app.log
+    );
     let (h, bytes) = checkpoint::read(&ckpt).unwrap();
     assert_eq!(h.normalization.as_ref(), Some(&expected));
 
@@ -463,19 +559,35 @@ fn dt_goal_trained_in_the_tui_rolls_out_evaluates_and_saves_on_the_samplers_norm
     let normalised = act_on(&mut model, Some(Arc::new(expected.clone())));
     let raw = act_on(&mut model, None);
     assert!(!close(&normalised, &raw, 1e-4), "normalisation changes the action: {normalised:?} vs {raw:?}");
-    assert!(close(&app.rollout.predicted_action, &normalised, 1e-4), "rollout {:?}, normalised {normalised:?}, raw {raw:?}", app.rollout.predicted_action);
+    assert!(
+        close(&app.rollout.predicted_action, &normalised, 1e-4),
+        "rollout {:?}, normalised {normalised:?}, raw {raw:?}",
+        app.rollout.predicted_action
+    );
 
     // Compare with the checkpoint: side B loads its statistics and, on the same seed and
     // goal, acts exactly as A.
     app.workbench(WorkbenchCmd::Compare(ckpt.display().to_string()));
-    let b_ready = |a: &App| a.compare.as_ref().is_some_and(|b| b.weights.starts_with("dt.augur") && b.t == 0 && b.seed == a.rollout.seed && !b.predicted_action.is_empty());
+    let b_ready = |a: &App| {
+        a.compare.as_ref().is_some_and(|b| {
+            b.weights.starts_with("dt.augur") && b.t == 0 && b.seed == a.rollout.seed && !b.predicted_action.is_empty()
+        })
+    };
     assert!(wait(&mut app, &mut term, 30, b_ready), "{:?}", app.compare);
     let b = app.compare.clone().unwrap();
     assert_eq!(b.normalization.as_deref(), Some(&expected));
-    assert!(close(&b.predicted_action, &app.rollout.predicted_action, 1e-5), "B {:?} vs A {:?}", b.predicted_action, app.rollout.predicted_action);
+    assert!(
+        close(&b.predicted_action, &app.rollout.predicted_action, 1e-5),
+        "B {:?} vs A {:?}",
+        b.predicted_action,
+        app.rollout.predicted_action
+    );
     // A fresh dt-goal beside it has no statistics (it is untrained), whatever A has.
     app.workbench(WorkbenchCmd::Compare("dt-goal".into()));
-    assert!(wait(&mut app, &mut term, 30, |a| a.compare.as_ref().is_some_and(|b| b.weights == "untrained" && b.model_id.as_deref() == Some("dt-goal"))));
+    assert!(wait(&mut app, &mut term, 30, |a| a
+        .compare
+        .as_ref()
+        .is_some_and(|b| b.weights == "untrained" && b.model_id.as_deref() == Some("dt-goal"))));
     assert_eq!(app.compare.as_ref().unwrap().normalization, None);
     assert_eq!(app.rollout.normalization.as_deref(), Some(&expected));
 }

@@ -65,7 +65,8 @@ pub fn rollout_view() -> RolloutView {
 }
 
 pub fn train_view() -> TrainView {
-    let curve = |a: f64, n: usize, off: f64| (0..n).map(|i| (off + i as f64, a / (1.0 + i as f64 * 0.1))).collect::<Vec<_>>();
+    let curve =
+        |a: f64, n: usize, off: f64| (0..n).map(|i| (off + i as f64, a / (1.0 + i as f64 * 0.1))).collect::<Vec<_>>();
     TrainView {
         run: "pcdt@sawyer-reach-v0".into(),
         phases: vec!["autoencoder".into(), "policy".into()],
@@ -174,7 +175,10 @@ fn picker_modal() {
     let mut a = full_app();
     a.modal = Some(Modal::Picker {
         kind: augur::tui::app::PickKind::Env,
-        items: vec![("c-pointmass-v0".into(), "a point mass".into()), ("sawyer-reach-v0".into(), "Sawyer reach".into())],
+        items: vec![
+            ("c-pointmass-v0".into(), "a point mass".into()),
+            ("sawyer-reach-v0".into(), "Sawyer reach".into()),
+        ],
         selected: 1,
     });
     insta::assert_snapshot!(render(&mut a, 90, 24));
@@ -279,7 +283,10 @@ fn comparison_draws_at_every_size_without_panicking() {
 fn training_pane_shows_the_last_and_best_eval_score() {
     let mut a = full_app();
     a.set_train_view(evaluated_train_view());
-    a.past_runs.push(TrainView { best_eval: Some(EvalScore { score: 40.0, success_rate: 0.4, episodes: 10, step: 200 }), ..train_view() });
+    a.past_runs.push(TrainView {
+        best_eval: Some(EvalScore { score: 40.0, success_rate: 0.4, episodes: 10, step: 200 }),
+        ..train_view()
+    });
     a.focus = Pane::Training;
     a.zoomed = true;
     let s = render(&mut a, 100, 20);
@@ -329,7 +336,11 @@ fn a_screen_cell_maps_to_the_picture_cell_drawn_there() {
                 let Some((side, c, r)) = a.rollout_cell_at(x, y) else { continue };
                 let picture = if side == Side::A { PICTURE } else { PICTURE_B };
                 if let Some(want) = picture.lines().nth(r as usize).and_then(|l| l.chars().nth(c as usize)) {
-                    assert_eq!(screen_char(&screen, x, y), Some(want), "({x}, {y}) -> {side:?} ({c}, {r}), comparing {comparing}");
+                    assert_eq!(
+                        screen_char(&screen, x, y),
+                        Some(want),
+                        "({x}, {y}) -> {side:?} ({c}, {r}), comparing {comparing}"
+                    );
                     seen += 1;
                 }
             }
@@ -338,7 +349,9 @@ fn a_screen_cell_maps_to_the_picture_cell_drawn_there() {
         // clips them; a worker renders at the half's size) is reachable by the mouse.
         let pane = a.rects.iter().find(|(p, _)| *p == Pane::Rollout).unwrap().1;
         let areas = augur::tui::panes::rollout_text_areas(pane, if comparing { 2 } else { 1 });
-        let drawn = |p: &str, r: ratatui::layout::Rect| p.lines().take(r.height as usize).map(|l| l.chars().count().min(r.width as usize)).sum::<usize>();
+        let drawn = |p: &str, r: ratatui::layout::Rect| {
+            p.lines().take(r.height as usize).map(|l| l.chars().count().min(r.width as usize)).sum::<usize>()
+        };
         let want: usize = [PICTURE, PICTURE_B].iter().zip(&areas).map(|(p, r)| drawn(p, *r)).sum();
         assert_eq!(seen, want, "every drawn picture cell is reachable by the mouse");
     }

@@ -107,7 +107,9 @@ fn tmux_sawyer_pcdt_step_overlay_and_quit() {
 
     // A second model side by side: both sides reset on one seed, then step together.
     s.keys(&[":", "compare gcbc", "Enter"]);
-    s.wait_for("the comparison", 30, |t| t.contains("B gcbc · untrained") && t.contains("model pcdt vs gcbc") && t.matches("t 0/20").count() == 2);
+    s.wait_for("the comparison", 30, |t| {
+        t.contains("B gcbc · untrained") && t.contains("model pcdt vs gcbc") && t.matches("t 0/20").count() == 2
+    });
     s.keys(&["step 2", "Enter"]);
     s.wait_for("both sides stepping", 30, |t| t.matches("t 2/20").count() == 2 && t.matches("step 2/20").count() == 2);
     s.keys(&["compare off", "Enter"]);

@@ -65,7 +65,16 @@ impl Reporter {
     }
 
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn update(&mut self, done: usize, total: usize, unit: &str, extra: &str, fraction: f64, elapsed: Duration, eta: Option<Duration>) {
+    pub(super) fn update(
+        &mut self,
+        done: usize,
+        total: usize,
+        unit: &str,
+        extra: &str,
+        fraction: f64,
+        elapsed: Duration,
+        eta: Option<Duration>,
+    ) {
         if self.quiet {
             return;
         }
@@ -171,7 +180,14 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
     println!("demonstrator: {}", collector.describe());
     for k in collection.by_kind() {
         if k.episodes > 0 {
-            println!("  {:<10} {:>6} episodes   success {}/{} ({:.1}%)", k.kind, k.episodes, k.successes, k.episodes, 100.0 * k.success_rate());
+            println!(
+                "  {:<10} {:>6} episodes   success {}/{} ({:.1}%)",
+                k.kind,
+                k.episodes,
+                k.successes,
+                k.episodes,
+                100.0 * k.success_rate()
+            );
         }
     }
     println!("wrote {} ({})", args.out.display(), file_size(&args.out));
@@ -184,7 +200,13 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
 
 /// `augur dataset verify FILE --env ID`: replays the file in a fresh env. Exit 0 when it
 /// matches, 1 with the first mismatch (naming the episode and step) otherwise.
-pub(super) fn verify_file(explicit: &[PathBuf], file: &Path, env_id: &str, tolerance: f64, quiet: bool) -> Result<ExitCode> {
+pub(super) fn verify_file(
+    explicit: &[PathBuf],
+    file: &Path,
+    env_id: &str,
+    tolerance: f64,
+    quiet: bool,
+) -> Result<ExitCode> {
     if !(tolerance.is_finite() && tolerance >= 0.0) {
         bail!("--tolerance must be a finite number ≥ 0, got {tolerance}");
     }

@@ -55,12 +55,23 @@ enum DatasetAction {
 
 pub fn run(explicit: &[PathBuf], args: DatasetArgs) -> Result<ExitCode> {
     match args.action {
-        DatasetAction::Info { file, env, json, split_terminals, jump } => info(explicit, &file, env.as_deref(), json, split_terminals, jump),
-        DatasetAction::Verify { file, env, tolerance, quiet } => super::collect::verify_file(explicit, &file, &env, tolerance, quiet),
+        DatasetAction::Info { file, env, json, split_terminals, jump } => {
+            info(explicit, &file, env.as_deref(), json, split_terminals, jump)
+        }
+        DatasetAction::Verify { file, env, tolerance, quiet } => {
+            super::collect::verify_file(explicit, &file, &env, tolerance, quiet)
+        }
     }
 }
 
-fn info(explicit: &[PathBuf], file: &Path, env: Option<&str>, as_json: bool, split_terminals: Option<bool>, jump: Option<f32>) -> Result<ExitCode> {
+fn info(
+    explicit: &[PathBuf],
+    file: &Path,
+    env: Option<&str>,
+    as_json: bool,
+    split_terminals: Option<bool>,
+    jump: Option<f32>,
+) -> Result<ExitCode> {
     let mut opts = match env {
         Some(id) => LoadOptions::for_env(id),
         None => {
@@ -97,10 +108,20 @@ fn info(explicit: &[PathBuf], file: &Path, env: Option<&str>, as_json: bool, spl
     let rows: Vec<Vec<String>> = stats
         .keys
         .iter()
-        .map(|k| vec![k.key.clone(), format!("{:?}", k.shape), k.dtype.clone(), k.chunks.as_ref().map(|c| format!("{c:?}")).unwrap_or_else(|| "-".into())])
+        .map(|k| {
+            vec![
+                k.key.clone(),
+                format!("{:?}", k.shape),
+                k.dtype.clone(),
+                k.chunks.as_ref().map(|c| format!("{c:?}")).unwrap_or_else(|| "-".into()),
+            ]
+        })
         .collect();
     print!("{}", table::render(&["key", "shape", "dtype", "chunks"], &rows));
-    println!("transitions   {}  (observation dim {}, action dim {})", stats.transitions, stats.observation_dim, stats.action_dim);
+    println!(
+        "transitions   {}  (observation dim {}, action dim {})",
+        stats.transitions, stats.observation_dim, stats.action_dim
+    );
     let seg = &opts.segment;
     println!(
         "episodes      {}  (split on: timeouts {}, terminals {}, jump {})",
@@ -116,7 +137,13 @@ fn info(explicit: &[PathBuf], file: &Path, env: Option<&str>, as_json: bool, spl
         println!("return        min {:.3}  mean {:.3}  max {:.3}", r.min, r.mean, r.max);
     }
     println!("terminals     {}   timeouts {}", stats.terminals, stats.timeouts);
-    println!("success       {} of {} episodes ({:.1}%, from {})", stats.successful_episodes, stats.episodes, 100.0 * stats.success_rate, stats.success_from);
+    println!(
+        "success       {} of {} episodes ({:.1}%, from {})",
+        stats.successful_episodes,
+        stats.episodes,
+        100.0 * stats.success_rate,
+        stats.success_from
+    );
     if let Some(id) = env_check {
         println!("env check     dims match env '{id}'");
     }

@@ -60,10 +60,14 @@ fn dims_from_env(reg: &Registry, env_id: &str) -> Result<(usize, usize, usize)> 
 }
 
 fn shape(f: &FieldSpec) -> String {
-    let dims: Vec<String> = f.shape.iter().map(|d| match d {
-        Dim::Fixed(n) => n.to_string(),
-        Dim::Symbol(s) => s.clone(),
-    }).collect();
+    let dims: Vec<String> = f
+        .shape
+        .iter()
+        .map(|d| match d {
+            Dim::Fixed(n) => n.to_string(),
+            Dim::Symbol(s) => s.clone(),
+        })
+        .collect();
     format!("{} [{}]", f.dtype, dims.join(", "))
 }
 
@@ -85,7 +89,10 @@ fn info(explicit: &[std::path::PathBuf], id: &str, env: Option<&str>, extra: &st
         return Ok(ExitCode::SUCCESS);
     }
     println!("model '{}' {}  ({})", factory.id, factory.version, factory.path.display());
-    println!("dims: observation {obs}, action {act}, goal {goal}{}", env.map(|e| format!(" (from {e})")).unwrap_or_default());
+    println!(
+        "dims: observation {obs}, action {act}, goal {goal}{}",
+        env.map(|e| format!(" (from {e})")).unwrap_or_default()
+    );
     let mut rows = Vec::new();
     for p in &d.phases {
         for f in &p.fields {
@@ -130,18 +137,39 @@ fn checkpoint_info(file: &std::path::Path, as_json: bool) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     println!("checkpoint {} ({} bytes, {})", file.display(), bytes.len(), h.format);
-    println!("model '{}' {}, trained {} steps{}", h.plugin_id, h.plugin_version, h.training_step, h.phase.as_deref().map(|p| format!(" (last phase {p})")).unwrap_or_default());
-    println!("env {}: observation {}, action {}, goal {}", if h.env_id.is_empty() { "?" } else { &h.env_id }, h.observation_dim, h.action_dim, h.goal_dim);
+    println!(
+        "model '{}' {}, trained {} steps{}",
+        h.plugin_id,
+        h.plugin_version,
+        h.training_step,
+        h.phase.as_deref().map(|p| format!(" (last phase {p})")).unwrap_or_default()
+    );
+    println!(
+        "env {}: observation {}, action {}, goal {}",
+        if h.env_id.is_empty() { "?" } else { &h.env_id },
+        h.observation_dim,
+        h.action_dim,
+        h.goal_dim
+    );
     println!("dataset hash: {}", h.dataset_hash.as_deref().unwrap_or("-"));
     println!("mask: {}", h.mask.as_deref().unwrap_or("-"));
     println!("config: {}", serde_json::to_string(&h.config)?);
     let mode = StateNormalization::from_config(&h.plugin_id, &h.config).map_err(|e| anyhow!(e))?;
     println!("{}", normalization_line(mode));
     if let Some(n) = &h.normalization {
-        let rows: Vec<Vec<String>> = (0..n.observation_mean.len())
-            .map(|i| vec![format!("obs[{i}]"), format!("{:.6}", n.observation_mean[i]), format!("{:.6}", n.observation_std[i])])
-            .chain((0..n.goal_mean.len()).map(|i| vec![format!("goal[{i}]"), format!("{:.6}", n.goal_mean[i]), format!("{:.6}", n.goal_std[i])]))
-            .collect();
+        let rows: Vec<Vec<String>> =
+            (0..n.observation_mean.len())
+                .map(|i| {
+                    vec![
+                        format!("obs[{i}]"),
+                        format!("{:.6}", n.observation_mean[i]),
+                        format!("{:.6}", n.observation_std[i]),
+                    ]
+                })
+                .chain((0..n.goal_mean.len()).map(|i| {
+                    vec![format!("goal[{i}]"), format!("{:.6}", n.goal_mean[i]), format!("{:.6}", n.goal_std[i])]
+                }))
+                .collect();
         println!();
         print!("{}", table::render(&["DIM", "MEAN", "STD"], &rows));
     }

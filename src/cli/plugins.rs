@@ -97,7 +97,12 @@ fn search_summary() -> String {
 
 fn validate(file: &Path, only: Option<&str>, in_process: bool, timeout: Duration, as_json: bool) -> Result<ExitCode> {
     let plugin = load_plugin(file)?;
-    let mut ids: Vec<(&str, &str)> = plugin.envs.iter().map(|f| ("env", f.id.as_str())).chain(plugin.models.iter().map(|f| ("model", f.id.as_str()))).collect();
+    let mut ids: Vec<(&str, &str)> = plugin
+        .envs
+        .iter()
+        .map(|f| ("env", f.id.as_str()))
+        .chain(plugin.models.iter().map(|f| ("model", f.id.as_str())))
+        .collect();
     if let Some(only) = only {
         ids.retain(|(_, id)| *id == only);
         if ids.is_empty() {
@@ -153,7 +158,10 @@ fn validate_in_child(file: &Path, kind: &str, id: &str, timeout: Duration) -> Re
     let crashed = |why: String| FactoryReport {
         kind: kind.into(),
         id: id.into(),
-        checks: vec![crate::plugin_host::validate::Check { name: "checks run to completion".into(), outcome: Outcome::Fail(why) }],
+        checks: vec![crate::plugin_host::validate::Check {
+            name: "checks run to completion".into(),
+            outcome: Outcome::Fail(why),
+        }],
     };
     let stderr_tail = || {
         let s = String::from_utf8_lossy(&output.stderr);

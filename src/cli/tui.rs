@@ -21,6 +21,12 @@ pub struct TuiArgs {
 }
 
 pub fn run(plugins: &[PathBuf], args: TuiArgs) -> anyhow::Result<ExitCode> {
-    crate::tui::run(crate::tui::Options { theme: args.theme, keys: args.keys, no_mouse: args.no_mouse, plugins: plugins.to_vec(), train_steps: args.train_steps })?;
+    crate::tui::run(crate::tui::Options {
+        theme: args.theme,
+        keys: args.keys,
+        no_mouse: args.no_mouse,
+        plugins: plugins.to_vec(),
+        train_steps: args.train_steps,
+    })?;
     Ok(ExitCode::SUCCESS)
 }

@@ -59,9 +59,17 @@ pub struct AntMazeCollector {
 }
 
 pub fn create(env_id: &str, variant: &str) -> Result<Box<dyn Collector>> {
-    let maze: Maze = augur_env_antmaze::builtin_maze(env_id).map_err(|e| anyhow!("no AntMaze collector for '{env_id}': {e}"))?;
-    let variant = Variant::parse(variant).ok_or_else(|| anyhow!("unknown variant '{variant}' for {env_id} (known: {})", VARIANTS.join(", ")))?;
-    Ok(Box::new(AntMazeCollector { env_id: env_id.to_string(), variant, demo: Demonstrator::new(&maze, variant), pending: None, checked: false }))
+    let maze: Maze =
+        augur_env_antmaze::builtin_maze(env_id).map_err(|e| anyhow!("no AntMaze collector for '{env_id}': {e}"))?;
+    let variant = Variant::parse(variant)
+        .ok_or_else(|| anyhow!("unknown variant '{variant}' for {env_id} (known: {})", VARIANTS.join(", ")))?;
+    Ok(Box::new(AntMazeCollector {
+        env_id: env_id.to_string(),
+        variant,
+        demo: Demonstrator::new(&maze, variant),
+        pending: None,
+        checked: false,
+    }))
 }
 
 impl AntMazeCollector {
@@ -69,11 +77,21 @@ impl AntMazeCollector {
     fn check_spec(&self, spec: &augur_plugin::spec::EnvSpec) -> Result<()> {
         let (od, ad, gd) = (augur_env_antmaze::OBS_DIM, augur_env_antmaze::ACT_DIM, augur_env_antmaze::GOAL_DIM);
         if spec.observation.dim != od || spec.action.dim != ad || spec.goal.dim != gd {
-            bail!("the {} spec has obs/action/goal dims {}/{}/{}, the AntMaze collector expects {od}/{ad}/{gd}", spec.id, spec.observation.dim, spec.action.dim, spec.goal.dim);
+            bail!(
+                "the {} spec has obs/action/goal dims {}/{}/{}, the AntMaze collector expects {od}/{ad}/{gd}",
+                spec.id,
+                spec.observation.dim,
+                spec.action.dim,
+                spec.goal.dim
+            );
         }
         let want = json!(self.demo.maze().to_strings());
         if spec.extra["maze"] != want {
-            bail!("the {} env's maze {} is not the built-in one the collector plans in ({want}); collect with the env's default maze", spec.id, spec.extra["maze"]);
+            bail!(
+                "the {} env's maze {} is not the built-in one the collector plans in ({want}); collect with the env's default maze",
+                spec.id,
+                spec.extra["maze"]
+            );
         }
         Ok(())
     }
@@ -131,9 +149,20 @@ impl Collector for AntMazeCollector {
         Ok(())
     }
 
-    fn act(&mut self, _env: &mut EnvInstance, obs: &[f32], _step: usize, rng: &mut Rng, action: &mut [f32]) -> Result<()> {
+    fn act(
+        &mut self,
+        _env: &mut EnvInstance,
+        obs: &[f32],
+        _step: usize,
+        rng: &mut Rng,
+        action: &mut [f32],
+    ) -> Result<()> {
         if obs.len() != augur_env_antmaze::OBS_DIM || action.len() != augur_env_antmaze::ACT_DIM {
-            bail!("the AntMaze collector needs a 29-D observation and an 8-D action (got {} and {})", obs.len(), action.len());
+            bail!(
+                "the AntMaze collector needs a 29-D observation and an 8-D action (got {} and {})",
+                obs.len(),
+                action.len()
+            );
         }
         if let Some(goal) = self.pending.take() {
             self.demo.begin_episode(obs, goal, rng);

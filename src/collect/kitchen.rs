@@ -114,19 +114,44 @@ pub struct KitchenCollector {
 }
 
 pub fn create(env_id: &str, variant: &str) -> Result<Box<dyn Collector>> {
-    let target = TaskSet::for_id(env_id).map_err(|e| anyhow!("no Kitchen collector for '{env_id}': {e}"))?.iter().collect();
-    let variant = VARIANTS.iter().copied().find(|v| *v == variant).ok_or_else(|| anyhow!("unknown variant '{variant}' for {env_id} (known: {})", VARIANTS.join(", ")))?;
-    Ok(Box::new(KitchenCollector { env_id: env_id.to_string(), variant, target, demo: None, sequence: Vec::new(), started: false, checked: false }))
+    let target =
+        TaskSet::for_id(env_id).map_err(|e| anyhow!("no Kitchen collector for '{env_id}': {e}"))?.iter().collect();
+    let variant = VARIANTS
+        .iter()
+        .copied()
+        .find(|v| *v == variant)
+        .ok_or_else(|| anyhow!("unknown variant '{variant}' for {env_id} (known: {})", VARIANTS.join(", ")))?;
+    Ok(Box::new(KitchenCollector {
+        env_id: env_id.to_string(),
+        variant,
+        target,
+        demo: None,
+        sequence: Vec::new(),
+        started: false,
+        checked: false,
+    }))
 }
 
 impl KitchenCollector {
     fn check_spec(&self, spec: &augur_plugin::spec::EnvSpec) -> Result<()> {
         if spec.observation.dim != OBS_DIM || spec.action.dim != ACT_DIM || spec.goal.dim != GOAL_DIM {
-            bail!("the {} spec has obs/action/goal dims {}/{}/{}, the Kitchen collector expects {OBS_DIM}/{ACT_DIM}/{GOAL_DIM}", spec.id, spec.observation.dim, spec.action.dim, spec.goal.dim);
+            bail!(
+                "the {} spec has obs/action/goal dims {}/{}/{}, the Kitchen collector expects {OBS_DIM}/{ACT_DIM}/{GOAL_DIM}",
+                spec.id,
+                spec.observation.dim,
+                spec.action.dim,
+                spec.goal.dim
+            );
         }
-        let tasks: Option<Vec<usize>> = spec.extra["tasks"].as_array().map(|a| a.iter().filter_map(Value::as_str).map(element).collect());
+        let tasks: Option<Vec<usize>> =
+            spec.extra["tasks"].as_array().map(|a| a.iter().filter_map(Value::as_str).map(element).collect());
         if tasks.as_deref() != Some(self.target.as_slice()) {
-            bail!("the {} env's tasks are {}, the collector's target set is {:?}; collect with the env's default tasks", spec.id, spec.extra["tasks"], self.target.iter().map(|&i| ELEMENTS[i].name).collect::<Vec<_>>());
+            bail!(
+                "the {} env's tasks are {}, the collector's target set is {:?}; collect with the env's default tasks",
+                spec.id,
+                spec.extra["tasks"],
+                self.target.iter().map(|&i| ELEMENTS[i].name).collect::<Vec<_>>()
+            );
         }
         Ok(())
     }
@@ -144,7 +169,8 @@ impl Collector for KitchenCollector {
             "scripted Cartesian demonstrator (damped least squares, waypoint scripts per subtask), action noise N(0, {ACTION_NOISE}²); {TASKS_PER_EPISODE} subtasks per episode ({}), up to {MAX_STEPS} steps",
             match self.variant {
                 "complete" => "the target tasks in D4RL's order",
-                "partial" => "every 4th episode the target tasks in a random order, the others random non-target sequences",
+                "partial" =>
+                    "every 4th episode the target tasks in a random order, the others random non-target sequences",
                 _ => "random sequences, never the whole target set",
             }
         )
@@ -168,7 +194,10 @@ impl Collector for KitchenCollector {
             self.checked = true;
         }
         if self.demo.is_none() {
-            self.demo = Some(Demonstrator::new(&json!({ "action_noise": ACTION_NOISE })).map_err(|e| anyhow!("building the Kitchen demonstrator: {e}"))?);
+            self.demo = Some(
+                Demonstrator::new(&json!({ "action_noise": ACTION_NOISE }))
+                    .map_err(|e| anyhow!("building the Kitchen demonstrator: {e}"))?,
+            );
         }
         let kind = kind_of(self.variant, ctx.index);
         self.sequence = match (kind, self.variant) {
@@ -184,9 +213,20 @@ impl Collector for KitchenCollector {
         Ok(EpisodePlan { kind, options: Vec::new() })
     }
 
-    fn act(&mut self, _env: &mut EnvInstance, obs: &[f32], _step: usize, rng: &mut Rng, action: &mut [f32]) -> Result<()> {
+    fn act(
+        &mut self,
+        _env: &mut EnvInstance,
+        obs: &[f32],
+        _step: usize,
+        rng: &mut Rng,
+        action: &mut [f32],
+    ) -> Result<()> {
         if obs.len() != OBS_DIM || action.len() != ACT_DIM {
-            bail!("the Kitchen collector needs a {OBS_DIM}-D observation and a {ACT_DIM}-D action (got {} and {})", obs.len(), action.len());
+            bail!(
+                "the Kitchen collector needs a {OBS_DIM}-D observation and a {ACT_DIM}-D action (got {} and {})",
+                obs.len(),
+                action.len()
+            );
         }
         let demo = self.demo.as_mut().ok_or_else(|| anyhow!("the Kitchen demonstrator is not built"))?;
         if !self.started {

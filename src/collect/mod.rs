@@ -72,7 +72,9 @@ pub fn option_value(values: &[f32]) -> Value {
     Value::Array(
         values
             .iter()
-            .map(|&v| if v.fract() == 0.0 && v.abs() < EPISODE_SEED_LIMIT as f32 { json!(v as i64) } else { json!(v as f64) })
+            .map(|&v| {
+                if v.fract() == 0.0 && v.abs() < EPISODE_SEED_LIMIT as f32 { json!(v as i64) } else { json!(v as f64) }
+            })
             .collect(),
     )
 }
@@ -141,7 +143,8 @@ pub trait Collector {
     }
     /// Writes the action for observation `obs` at step `step` (0-based) into `action`.
     /// The framework clips it to the action box and records the clipped action.
-    fn act(&mut self, env: &mut EnvInstance, obs: &[f32], step: usize, rng: &mut Rng, action: &mut [f32]) -> Result<()>;
+    fn act(&mut self, env: &mut EnvInstance, obs: &[f32], step: usize, rng: &mut Rng, action: &mut [f32])
+    -> Result<()>;
     /// Fills the extra arrays of [`extra_infos`](Self::extra_infos) for the step about to be
     /// taken (one slice per key, in order).
     fn record(&mut self, env: &mut EnvInstance, out: &mut [Vec<f32>]) -> Result<()> {
@@ -215,7 +218,8 @@ pub const COLLECTORS: &[CollectorEntry] = &[
 /// The collector for `env_id` (variant `None` = its default), or an error saying why not.
 pub fn collector_for(env_id: &str, variant: Option<&str>) -> Result<Box<dyn Collector>> {
     let Some(entry) = COLLECTORS.iter().find(|c| env_id.starts_with(c.prefix)) else {
-        let known: Vec<String> = COLLECTORS.iter().filter(|c| c.create.is_some()).map(|c| format!("{}*", c.prefix)).collect();
+        let known: Vec<String> =
+            COLLECTORS.iter().filter(|c| c.create.is_some()).map(|c| format!("{}*", c.prefix)).collect();
         bail!("no collector for '{env_id}' (collectors exist for: {})", known.join(", "));
     };
     let Some(create) = entry.create else {
@@ -324,7 +328,11 @@ impl Collection {
             .enumerate()
             .map(|(k, name)| {
                 let eps = self.episodes.iter().filter(|e| e.kind == k);
-                KindSummary { kind: name.clone(), episodes: eps.clone().count(), successes: eps.filter(|e| e.success).count() }
+                KindSummary {
+                    kind: name.clone(),
+                    episodes: eps.clone().count(),
+                    successes: eps.filter(|e| e.success).count(),
+                }
             })
             .collect()
     }
@@ -336,7 +344,12 @@ fn env_err(e: impl std::fmt::Display) -> anyhow::Error {
 
 /// Runs `collector` in `env` and returns the recorded dataset. `progress` is called after
 /// every episode.
-pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &CollectOptions, progress: &mut dyn FnMut(&Progress)) -> Result<Collection> {
+pub fn collect(
+    env: &mut EnvInstance,
+    collector: &mut dyn Collector,
+    opts: &CollectOptions,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Collection> {
     let spec = env.spec().clone();
     if spec.id != collector.env_id() {
         bail!("the collector drives '{}' but the env is '{}'", collector.env_id(), spec.id);
@@ -369,7 +382,11 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
     let mut transitions = 0usize;
     let mut index = 0usize;
     let noisy = |obs: &[f32], rng: &mut Rng| -> Vec<f32> {
-        if obs_noise == 0.0 { obs.to_vec() } else { obs.iter().map(|&o| o + (obs_noise * rng.normal()) as f32).collect() }
+        if obs_noise == 0.0 {
+            obs.to_vec()
+        } else {
+            obs.iter().map(|&o| o + (obs_noise * rng.normal()) as f32).collect()
+        }
     };
 
     loop {
@@ -393,7 +410,11 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
                 bail!("episode {index}: reset option '{key}' is not among the collector's declared options");
             };
             if values.len() != option_keys[slot].1 {
-                bail!("episode {index}: reset option '{key}' has {} values, declared {}", values.len(), option_keys[slot].1);
+                bail!(
+                    "episode {index}: reset option '{key}' has {} values, declared {}",
+                    values.len(),
+                    option_keys[slot].1
+                );
             }
             let rounded: Vec<f32> = values.iter().map(|&v| v as f32).collect();
             if rounded.iter().any(|v| !v.is_finite()) {
@@ -404,7 +425,10 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
         }
         let options = Value::Object(options);
         let eseed = episode_seed(opts.seed, index);
-        let (obs0, info) = env.reset(eseed, &options).map_err(env_err).with_context(|| format!("episode {index}: reset with seed {eseed} and options {options}"))?;
+        let (obs0, info) = env
+            .reset(eseed, &options)
+            .map_err(env_err)
+            .with_context(|| format!("episode {index}: reset with seed {eseed} and options {options}"))?;
         let mut goal = env.goal().map_err(env_err)?;
         if goal.len() != gd {
             bail!("episode {index}: the env's goal has {} values, its spec says {gd}", goal.len());
@@ -430,7 +454,9 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
         let mut final_distance = None;
         loop {
             action.iter_mut().for_each(|a| *a = 0.0);
-            collector.act(env, &seen, length, &mut rng, &mut action).with_context(|| format!("episode {index}, step {length}: choosing the action"))?;
+            collector
+                .act(env, &seen, length, &mut rng, &mut action)
+                .with_context(|| format!("episode {index}, step {length}: choosing the action"))?;
             for (i, a) in action.iter_mut().enumerate() {
                 if !a.is_finite() {
                     bail!("episode {index}, step {length}: the demonstrator produced action[{i}] = {a}");
@@ -442,7 +468,9 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
                     *a = a.min(*h);
                 }
             }
-            collector.record(env, &mut extra_rows).with_context(|| format!("episode {index}, step {length}: recording extras"))?;
+            collector
+                .record(env, &mut extra_rows)
+                .with_context(|| format!("episode {index}, step {length}: recording extras"))?;
             let tr = env.step(&action).map_err(env_err).with_context(|| format!("episode {index}, step {length}"))?;
             length += 1;
             transitions += 1;
@@ -472,8 +500,13 @@ pub fn collect(env: &mut EnvInstance, collector: &mut dyn Collector, opts: &Coll
             if ends {
                 break;
             }
-            if let Some(g) = collector.after_step(env, &seen, &mut rng).with_context(|| format!("episode {index}, step {length}: retargeting"))? {
-                env.set_goal(&g).map_err(env_err).with_context(|| format!("episode {index}, step {length}: set_goal({g:?})"))?;
+            if let Some(g) = collector
+                .after_step(env, &seen, &mut rng)
+                .with_context(|| format!("episode {index}, step {length}: retargeting"))?
+            {
+                env.set_goal(&g)
+                    .map_err(env_err)
+                    .with_context(|| format!("episode {index}, step {length}: set_goal({g:?})"))?;
                 goal = env.goal().map_err(env_err)?;
             }
         }

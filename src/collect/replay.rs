@@ -58,7 +58,9 @@ impl std::fmt::Display for ReplayError {
         match self {
             Self::Missing { key, why } => write!(f, "the file has no '{key}': {why}"),
             Self::Layout(m) => f.write_str(m),
-            Self::Env { episode, step, message } => write!(f, "episode {episode}, step {step}: the env failed: {message}"),
+            Self::Env { episode, step, message } => {
+                write!(f, "episode {episode}, step {step}: the env failed: {message}")
+            }
             Self::Mismatch { episode, step, row, what, recorded, replayed, tolerance } => {
                 let at = if *step == 0 { "step 0 (reset)".to_string() } else { format!("step {step}") };
                 write!(
@@ -116,7 +118,12 @@ fn episodes(ds: &Dataset, index: &Array) -> Vec<Range<usize>> {
 
 /// Replays every episode of `ds` in `env` (a fresh instance of the env the file was collected
 /// in, with the collector's config). `progress(done, total)` is called after each episode.
-pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progress: &mut dyn FnMut(usize, usize)) -> Result<ReplayReport, ReplayError> {
+pub fn verify(
+    ds: &Dataset,
+    env: &mut EnvInstance,
+    opts: &VerifyOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<ReplayReport, ReplayError> {
     let spec = env.spec().clone();
     ds.check_env(&spec).map_err(|e| ReplayError::Layout(e.to_string()))?;
     if ds.is_empty() {
@@ -138,12 +145,27 @@ pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progres
     let mut obs = vec![0.0f32; od];
     let total = eps.len();
 
-    let compare = |episode: usize, step: usize, row: usize, what: &str, recorded: &[f32], replayed: &[f32], max_err: &mut f64| -> Result<(), ReplayError> {
+    let compare = |episode: usize,
+                   step: usize,
+                   row: usize,
+                   what: &str,
+                   recorded: &[f32],
+                   replayed: &[f32],
+                   max_err: &mut f64|
+     -> Result<(), ReplayError> {
         for (d, (&a, &b)) in recorded.iter().zip(replayed).enumerate() {
             let err = (a as f64 - b as f64).abs();
             // NaN fails too.
             if err.is_nan() || err > tol {
-                return Err(ReplayError::Mismatch { episode, step, row, what: format!("{what}[{d}]"), recorded: a as f64, replayed: b as f64, tolerance: tol });
+                return Err(ReplayError::Mismatch {
+                    episode,
+                    step,
+                    row,
+                    what: format!("{what}[{d}]"),
+                    recorded: a as f64,
+                    replayed: b as f64,
+                    tolerance: tol,
+                });
             }
             *max_err = max_err.max(err);
         }
@@ -159,11 +181,17 @@ pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progres
         }
         for r in range.clone() {
             if seeds.data[r] != seed {
-                return Err(ReplayError::Layout(format!("episode {ep_no}: infos/episode_seed changes within the episode (row {r})")));
+                return Err(ReplayError::Layout(format!(
+                    "episode {ep_no}: infos/episode_seed changes within the episode (row {r})"
+                )));
             }
         }
         let options = options_at(ds, first);
-        env.reset_into(seed as u64, &options, &mut obs).map_err(|m| ReplayError::Env { episode: ep_no, step: 0, message: m.to_string() })?;
+        env.reset_into(seed as u64, &options, &mut obs).map_err(|m| ReplayError::Env {
+            episode: ep_no,
+            step: 0,
+            message: m.to_string(),
+        })?;
         let g = env.goal().map_err(|m| ReplayError::Env { episode: ep_no, step: 0, message: m.to_string() })?;
         compare(ep_no, 0, first, "goal", goal.row(first), &g, &mut 0.0)?;
         compare(ep_no, 0, first, "observation", ds.observation(first), &obs, &mut max_err)?;
@@ -172,10 +200,18 @@ pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progres
             let step = t + 1;
             if goal.row(row) != current_goal.as_slice() {
                 // The collector retargeted the env here (`Collector::after_step`).
-                env.set_goal(goal.row(row)).map_err(|m| ReplayError::Env { episode: ep_no, step, message: format!("set_goal: {m}") })?;
+                env.set_goal(goal.row(row)).map_err(|m| ReplayError::Env {
+                    episode: ep_no,
+                    step,
+                    message: format!("set_goal: {m}"),
+                })?;
                 current_goal = goal.row(row).to_vec();
             }
-            let s = env.step_into(ds.action(row), &mut obs).map_err(|m| ReplayError::Env { episode: ep_no, step, message: m.to_string() })?;
+            let s = env.step_into(ds.action(row), &mut obs).map_err(|m| ReplayError::Env {
+                episode: ep_no,
+                step,
+                message: m.to_string(),
+            })?;
             let last = row + 1 == range.end;
             if let Some(n) = next {
                 compare(ep_no, step, row, "next_observation", n.row(row), &obs, &mut max_err)?;
@@ -184,7 +220,15 @@ pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progres
                 compare(ep_no, step, row + 1, "observation", ds.observation(row + 1), &obs, &mut max_err)?;
             }
             if (s.reward as f32) as f64 != ds.rewards[row] {
-                return Err(ReplayError::Mismatch { episode: ep_no, step, row, what: "reward".into(), recorded: ds.rewards[row], replayed: s.reward, tolerance: 0.0 });
+                return Err(ReplayError::Mismatch {
+                    episode: ep_no,
+                    step,
+                    row,
+                    what: "reward".into(),
+                    recorded: ds.rewards[row],
+                    replayed: s.reward,
+                    tolerance: 0.0,
+                });
             }
             if s.terminated != (ds.terminals[row] != 0) {
                 return Err(ReplayError::Mismatch {
@@ -209,10 +253,23 @@ pub fn verify(ds: &Dataset, env: &mut EnvInstance, opts: &VerifyOptions, progres
                 });
             }
             if s.truncated && ds.timeouts[row] == 0 {
-                return Err(ReplayError::Mismatch { episode: ep_no, step, row, what: "timeout".into(), recorded: 0.0, replayed: 1.0, tolerance: 0.0 });
+                return Err(ReplayError::Mismatch {
+                    episode: ep_no,
+                    step,
+                    row,
+                    what: "timeout".into(),
+                    recorded: 0.0,
+                    replayed: 1.0,
+                    tolerance: 0.0,
+                });
             }
         }
         progress(e + 1, total);
     }
-    Ok(ReplayReport { episodes: eps.len(), transitions: ds.len(), max_observation_error: max_err, checked_next_observations: next.is_some() })
+    Ok(ReplayReport {
+        episodes: eps.len(),
+        transitions: ds.len(),
+        max_observation_error: max_err,
+        checked_next_observations: next.is_some(),
+    })
 }

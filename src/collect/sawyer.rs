@@ -110,11 +110,20 @@ pub fn check_spec(spec: &augur_plugin::spec::EnvSpec) -> Result<()> {
     ];
     for (name, have, want) in facts {
         if have.as_deref() != Some(want.as_slice()) {
-            bail!("the {} spec's {name} is {have:?}, but the collector was written for {want:?} (update src/collect/sawyer.rs)", spec.id);
+            bail!(
+                "the {} spec's {name} is {have:?}, but the collector was written for {want:?} (update src/collect/sawyer.rs)",
+                spec.id
+            );
         }
     }
     if spec.observation.dim != 6 || spec.action.dim != 3 || spec.goal.dim != 3 {
-        bail!("the {} spec has obs/action/goal dims {}/{}/{}, the collector expects 6/3/3", spec.id, spec.observation.dim, spec.action.dim, spec.goal.dim);
+        bail!(
+            "the {} spec has obs/action/goal dims {}/{}/{}, the collector expects 6/3/3",
+            spec.id,
+            spec.observation.dim,
+            spec.action.dim,
+            spec.goal.dim
+        );
     }
     Ok(())
 }
@@ -129,7 +138,11 @@ pub fn create(env_id: &str, variant: &str) -> Result<Box<dyn Collector>> {
     if env_id != ENV_ID {
         bail!("no collector for '{env_id}' (the Sawyer collector drives {ENV_ID})");
     }
-    let variant = VARIANTS.iter().copied().find(|v| *v == variant).ok_or_else(|| anyhow!("unknown variant '{variant}' for {ENV_ID} (known: {})", VARIANTS.join(", ")))?;
+    let variant = VARIANTS
+        .iter()
+        .copied()
+        .find(|v| *v == variant)
+        .ok_or_else(|| anyhow!("unknown variant '{variant}' for {ENV_ID} (known: {})", VARIANTS.join(", ")))?;
     Ok(Box::new(SawyerCollector { variant, goal: [0.0; 3], checked: false }))
 }
 
@@ -187,9 +200,20 @@ impl Collector for SawyerCollector {
         Ok(())
     }
 
-    fn act(&mut self, _env: &mut EnvInstance, obs: &[f32], _step: usize, rng: &mut Rng, action: &mut [f32]) -> Result<()> {
+    fn act(
+        &mut self,
+        _env: &mut EnvInstance,
+        obs: &[f32],
+        _step: usize,
+        rng: &mut Rng,
+        action: &mut [f32],
+    ) -> Result<()> {
         if obs.len() < 3 || action.len() != 3 {
-            bail!("the Sawyer collector needs a ≥3-D observation and a 3-D action (got {} and {})", obs.len(), action.len());
+            bail!(
+                "the Sawyer collector needs a ≥3-D observation and a 3-D action (got {} and {})",
+                obs.len(),
+                action.len()
+            );
         }
         for k in 0..3 {
             let p = GAIN * (self.goal[k] - obs[k] as f64) / ACTION_SCALE;

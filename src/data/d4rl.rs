@@ -17,7 +17,11 @@ fn rows_of(path: &Path, key: &str, shape: &[usize]) -> Result<usize> {
 
 fn check_rows(path: &Path, key: &str, found: usize, expected: usize) -> Result<()> {
     if found != expected {
-        return Err(DataError::new(path, Some(key), DataErrorKind::LengthMismatch { expected, found, against: "observations".into() }));
+        return Err(DataError::new(
+            path,
+            Some(key),
+            DataErrorKind::LengthMismatch { expected, found, against: "observations".into() },
+        ));
     }
     Ok(())
 }
@@ -41,7 +45,11 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
     let obs_ds = h5::require(&file, path, "observations")?;
     let obs_shape = h5::shape(&obs_ds);
     if obs_shape.len() != 2 || obs_shape[1] == 0 {
-        return Err(DataError::shape(path, Some("observations"), format!("{obs_shape:?}, expected [N, observation_dim]")));
+        return Err(DataError::shape(
+            path,
+            Some("observations"),
+            format!("{obs_shape:?}, expected [N, observation_dim]"),
+        ));
     }
     let (n, obs_dim) = (obs_shape[0], obs_shape[1]);
     let act_ds = h5::require(&file, path, "actions")?;
@@ -84,7 +92,14 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
             for (key, name) in &side {
                 let Some(ds) = h5::dataset(&file, path, key)? else { continue };
                 let shape = h5::shape(&ds);
-                if h5::dtype_name(ds.dtype()) == "string" || !matches!(ds.dtype(), hdf5_reader::Datatype::FloatingPoint { .. } | hdf5_reader::Datatype::FixedPoint { .. } | hdf5_reader::Datatype::Enum { .. }) {
+                if h5::dtype_name(ds.dtype()) == "string"
+                    || !matches!(
+                        ds.dtype(),
+                        hdf5_reader::Datatype::FloatingPoint { .. }
+                            | hdf5_reader::Datatype::FixedPoint { .. }
+                            | hdf5_reader::Datatype::Enum { .. }
+                    )
+                {
                     continue; // non-numeric infos are listed in `keys` but not loaded
                 }
                 check_rows(path, key, rows_of(path, key, &shape)?, n)?;
@@ -93,21 +108,28 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
             }
             Ok((actions, rewards, terminals, timeouts, infos))
         })();
-        (obs.join().unwrap_or_else(|_| Err(DataError::format(path, Some("observations"), "reader thread failed"))), rest)
+        (
+            obs.join().unwrap_or_else(|_| Err(DataError::format(path, Some("observations"), "reader thread failed"))),
+            rest,
+        )
     });
     let observations = observations?;
     let (actions, rewards, terminals, timeouts, infos) = rest?;
     for (k, ds) in [("observations", &obs_ds), ("actions", &act_ds), ("rewards", &rew_ds), ("terminals", &term_ds)] {
         dtypes.insert(k.to_string(), h5::dtype_name(ds.dtype()));
     }
-    dtypes.insert("timeouts".into(), tout_ds.as_ref().map(|t| h5::dtype_name(t.dtype())).unwrap_or_else(|| "absent".into()));
+    dtypes.insert(
+        "timeouts".into(),
+        tout_ds.as_ref().map(|t| h5::dtype_name(t.dtype())).unwrap_or_else(|| "absent".into()),
+    );
 
     if opts.check_finite {
         h5::check_finite32(&observations, obs_dim, path, "observations")?;
         h5::check_finite32(&actions, act_shape[1], path, "actions")?;
         h5::check_finite64(&rewards, path, "rewards")?;
         for (name, a) in &infos {
-            let key = if name == "infos" || name == "next_observations" { name.clone() } else { format!("infos/{name}") };
+            let key =
+                if name == "infos" || name == "next_observations" { name.clone() } else { format!("infos/{name}") };
             h5::check_finite32(&a.data, a.row_len(), path, &key)?;
         }
     }
@@ -161,11 +183,7 @@ impl Default for WriteOptions {
 }
 
 fn bool_type() -> hdf5_pure::Datatype {
-    EnumTypeBuilder::with_base(make_i8_type())
-        .value("FALSE", 0)
-        .value("TRUE", 1)
-        .build()
-        .expect("0 and 1 fit an i8")
+    EnumTypeBuilder::with_base(make_i8_type()).value("FALSE", 0).value("TRUE", 1).build().expect("0 and 1 fit an i8")
 }
 
 fn layout(b: &mut hdf5_pure::DatasetBuilder, shape: &[u64], opts: &WriteOptions) {

@@ -46,7 +46,9 @@ impl GoalStrategy {
 
     pub fn check(&self) -> Result<(), String> {
         match self {
-            GoalStrategy::Geometric { p } if !(*p > 0.0 && *p <= 1.0) => Err(format!("geometric goal p must be in (0, 1], got {p}")),
+            GoalStrategy::Geometric { p } if !(*p > 0.0 && *p <= 1.0) => {
+                Err(format!("geometric goal p must be in (0, 1], got {p}"))
+            }
             _ => Ok(()),
         }
     }

@@ -35,7 +35,8 @@ pub fn open(path: &Path) -> Result<Hdf5File> {
             }
             // Let the decoder look for a user-block offset signature; if it fails, say "not HDF5".
             return guard(path, None, || {
-                Hdf5File::open(path).map_err(|_| DataError::format(path, None, "no HDF5 signature (this is not an HDF5 file)"))
+                Hdf5File::open(path)
+                    .map_err(|_| DataError::format(path, None, "no HDF5 signature (this is not an HDF5 file)"))
             });
         }
     }
@@ -141,7 +142,9 @@ fn decode<T>(bytes: &[u8], num: Num, conv_f: impl Fn(f64) -> T, conv_i: impl Fn(
         a
     }
     match num {
-        Num::F { size: 4, le } => bytes.chunks_exact(4).map(|c| conv_f(f32::from_le_bytes(arr::<4>(c, le)) as f64)).collect(),
+        Num::F { size: 4, le } => {
+            bytes.chunks_exact(4).map(|c| conv_f(f32::from_le_bytes(arr::<4>(c, le)) as f64)).collect()
+        }
         Num::F { le, .. } => bytes.chunks_exact(8).map(|c| conv_f(f64::from_le_bytes(arr::<8>(c, le)))).collect(),
         Num::I { size, signed, le } => {
             let s = size as usize;
@@ -169,7 +172,9 @@ fn raw(ds: &H5Dataset, path: &Path, key: &str) -> Result<Vec<u8>> {
 }
 
 fn num_of(ds: &H5Dataset, path: &Path, key: &str) -> Result<Num> {
-    numeric(ds.dtype()).ok_or_else(|| DataError::dtype(path, key, format!("{} (expected a float, integer or boolean)", dtype_name(ds.dtype()))))
+    numeric(ds.dtype()).ok_or_else(|| {
+        DataError::dtype(path, key, format!("{} (expected a float, integer or boolean)", dtype_name(ds.dtype())))
+    })
 }
 
 /// Reads a numeric dataset as f32 (f64 values are rounded; integers and bools converted).
@@ -252,7 +257,11 @@ pub fn check_finite32(values: &[f32], row_len: usize, path: &Path, key: &str) ->
 
 pub fn check_finite64(values: &[f64], path: &Path, key: &str) -> Result<()> {
     if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-        return Err(DataError::new(path, Some(key), super::error::DataErrorKind::NonFinite { index: i, row: i, value: values[i] }));
+        return Err(DataError::new(
+            path,
+            Some(key),
+            super::error::DataErrorKind::NonFinite { index: i, row: i, value: values[i] },
+        ));
     }
     Ok(())
 }

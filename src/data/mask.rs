@@ -161,7 +161,10 @@ pub struct Mixture {
 
 impl Mixture {
     pub fn new(parts: Vec<(f64, Box<dyn MaskGenerator>)>) -> Self {
-        assert!(!parts.is_empty() && parts.iter().all(|(w, _)| *w >= 0.0) && parts.iter().any(|(w, _)| *w > 0.0), "mixture weights");
+        assert!(
+            !parts.is_empty() && parts.iter().all(|(w, _)| *w >= 0.0) && parts.iter().any(|(w, _)| *w > 0.0),
+            "mixture weights"
+        );
         let weights = parts.iter().map(|(w, _)| *w).collect();
         Self { parts, weights }
     }

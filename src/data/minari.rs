@@ -57,7 +57,8 @@ impl Ctx<'_> {
         let key = format!("{group}/{name}");
         let (groups, dsets) = self.names(group)?;
         if dsets.iter().any(|d| d == name) {
-            let d = h5::guard(self.path, Some(&key), || self.file.dataset(&key).map_err(h5::fe(self.path, Some(&key))))?;
+            let d =
+                h5::guard(self.path, Some(&key), || self.file.dataset(&key).map_err(h5::fe(self.path, Some(&key))))?;
             return Ok(Some(Member::Data(d)));
         }
         Ok(groups.iter().any(|d| d == name).then_some(Member::Group))
@@ -77,7 +78,15 @@ impl Ctx<'_> {
         let shape = h5::shape(d);
         let found = shape.first().copied().unwrap_or(0);
         if found != rows {
-            return Err(DataError::new(self.path, Some(key), DataErrorKind::LengthMismatch { expected: rows, found, against: "actions (+1 for observations)".into() }));
+            return Err(DataError::new(
+                self.path,
+                Some(key),
+                DataErrorKind::LengthMismatch {
+                    expected: rows,
+                    found,
+                    against: "actions (+1 for observations)".into(),
+                },
+            ));
         }
         Ok((shape, h5::read_f32(d, self.path, key)?))
     }
@@ -98,7 +107,8 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
     let metadata = match &meta_path {
         Some(m) => {
             let text = std::fs::read_to_string(m).map_err(|e| DataError::io(m, e))?;
-            serde_json::from_str(&text).map_err(|e| DataError::format(m, None, format!("metadata.json is not JSON: {e}")))?
+            serde_json::from_str(&text)
+                .map_err(|e| DataError::format(m, None, format!("metadata.json is not JSON: {e}")))?
         }
         None => serde_json::Value::Null,
     };
@@ -106,7 +116,8 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
     let file = h5::open(p)?;
     let ctx = Ctx { path: p, file: &file };
     let (groups, _) = ctx.names("")?;
-    let mut names: Vec<(u64, String)> = groups.iter().filter_map(|g| episode_number(g).map(|k| (k, g.clone()))).collect();
+    let mut names: Vec<(u64, String)> =
+        groups.iter().filter_map(|g| episode_number(g).map(|k| (k, g.clone()))).collect();
     names.sort();
     if names.is_empty() {
         return Err(DataError::missing(p, "episode_0"));
@@ -116,7 +127,8 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
 
     let mut obs_dim = None;
     let mut act_dim = None;
-    let (mut observations, mut actions, mut rewards, mut terminals, mut timeouts) = (vec![], vec![], vec![], vec![], vec![]);
+    let (mut observations, mut actions, mut rewards, mut terminals, mut timeouts) =
+        (vec![], vec![], vec![], vec![], vec![]);
     let mut infos: BTreeMap<String, Array> = BTreeMap::new();
     let mut episodes = Vec::new();
     let mut dtypes = BTreeMap::new();
@@ -126,12 +138,20 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
         let act = ctx.require_data(g, "actions")?;
         let ashape = h5::shape(&act);
         if ashape.len() < 2 {
-            return Err(DataError::shape(p, Some(&format!("{gname}/actions")), format!("{ashape:?}, expected [T, action_dim]")));
+            return Err(DataError::shape(
+                p,
+                Some(&format!("{gname}/actions")),
+                format!("{ashape:?}, expected [T, action_dim]"),
+            ));
         }
         let t = ashape[0];
         let aw = width(&ashape);
         if *act_dim.get_or_insert(aw) != aw {
-            return Err(DataError::shape(p, Some(&format!("{gname}/actions")), format!("action dim {aw}, earlier episodes have {}", act_dim.unwrap())));
+            return Err(DataError::shape(
+                p,
+                Some(&format!("{gname}/actions")),
+                format!("action dim {aw}, earlier episodes have {}", act_dim.unwrap()),
+            ));
         }
         actions.extend(h5::read_f32(&act, p, &format!("{gname}/actions"))?);
         dtypes.entry("actions".to_string()).or_insert_with(|| h5::dtype_name(act.dtype()));
@@ -180,7 +200,11 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
             return Err(DataError::shape(p, Some(&okey), "observations have no columns"));
         }
         if *obs_dim.get_or_insert(ow) != ow {
-            return Err(DataError::shape(p, Some(&okey), format!("observation dim {ow}, earlier episodes have {}", obs_dim.unwrap())));
+            return Err(DataError::shape(
+                p,
+                Some(&okey),
+                format!("observation dim {ow}, earlier episodes have {}", obs_dim.unwrap()),
+            ));
         }
         for row in 0..t {
             for (s, d) in &parts {
@@ -193,7 +217,15 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
         let r = ctx.require_data(g, "rewards")?;
         let rkey = format!("{gname}/rewards");
         if h5::shape(&r).first().copied() != Some(t) {
-            return Err(DataError::new(p, Some(&rkey), DataErrorKind::LengthMismatch { expected: t, found: h5::shape(&r).first().copied().unwrap_or(0), against: "actions".into() }));
+            return Err(DataError::new(
+                p,
+                Some(&rkey),
+                DataErrorKind::LengthMismatch {
+                    expected: t,
+                    found: h5::shape(&r).first().copied().unwrap_or(0),
+                    against: "actions".into(),
+                },
+            ));
         }
         rewards.extend(h5::read_f64(&r, p, &rkey)?);
         dtypes.entry("rewards".to_string()).or_insert_with(|| h5::dtype_name(r.dtype()));
@@ -202,7 +234,11 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
             let d = ctx.require_data(g, name)?;
             let found = h5::shape(&d).first().copied().unwrap_or(0);
             if found != t {
-                return Err(DataError::new(p, Some(&key), DataErrorKind::LengthMismatch { expected: t, found, against: "actions".into() }));
+                return Err(DataError::new(
+                    p,
+                    Some(&key),
+                    DataErrorKind::LengthMismatch { expected: t, found, against: "actions".into() },
+                ));
             }
             dst.extend(h5::read_flags(&d, p, &key)?);
             dtypes.entry(name.to_string()).or_insert_with(|| h5::dtype_name(d.dtype()));
@@ -215,7 +251,12 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
             for m in members {
                 let key = format!("{ikey}/{m}");
                 let d = ctx.require_data(&ikey, &m)?;
-                if !matches!(d.dtype(), hdf5_reader::Datatype::FloatingPoint { .. } | hdf5_reader::Datatype::FixedPoint { .. } | hdf5_reader::Datatype::Enum { .. }) {
+                if !matches!(
+                    d.dtype(),
+                    hdf5_reader::Datatype::FloatingPoint { .. }
+                        | hdf5_reader::Datatype::FixedPoint { .. }
+                        | hdf5_reader::Datatype::Enum { .. }
+                ) {
                     continue;
                 }
                 let shape = h5::shape(&d);
@@ -233,7 +274,11 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
                 Array { shape: s, data: Vec::new() }
             });
             if a.row_len() != w || a.shape[0] != start {
-                return Err(DataError::shape(p, Some(&format!("{gname}/infos/{name}")), "differs in width or presence from earlier episodes"));
+                return Err(DataError::shape(
+                    p,
+                    Some(&format!("{gname}/infos/{name}")),
+                    "differs in width or presence from earlier episodes",
+                ));
             }
             take_rows(&mut a.data, &data, w, t);
             a.shape[0] += t;
@@ -244,7 +289,11 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
     }
     let n = rewards.len();
     if let Some((k, a)) = infos.iter().find(|(_, a)| a.shape[0] != n) {
-        return Err(DataError::new(p, Some(&format!("infos/{k}")), DataErrorKind::LengthMismatch { expected: n, found: a.shape[0], against: "rewards".into() }));
+        return Err(DataError::new(
+            p,
+            Some(&format!("infos/{k}")),
+            DataErrorKind::LengthMismatch { expected: n, found: a.shape[0], against: "rewards".into() },
+        ));
     }
     let obs_dim = obs_dim.unwrap_or(0);
     let act_dim = act_dim.unwrap_or(0);
@@ -293,7 +342,8 @@ pub fn write(dir: &Path, episodes: &[EpisodeData], metadata: &serde_json::Value)
     let data_dir = dir.join("data");
     std::fs::create_dir_all(&data_dir).map_err(|e| DataError::io(&data_dir, e))?;
     let h5path = data_dir.join("main_data.hdf5");
-    let bool_t = || EnumTypeBuilder::with_base(make_i8_type()).value("FALSE", 0).value("TRUE", 1).build().expect("fits");
+    let bool_t =
+        || EnumTypeBuilder::with_base(make_i8_type()).value("FALSE", 0).value("TRUE", 1).build().expect("fits");
     let mut fb = FileBuilder::new();
     for (i, ep) in episodes.iter().enumerate() {
         let t = ep.rewards.len() as u64;
@@ -302,12 +352,16 @@ pub fn write(dir: &Path, episodes: &[EpisodeData], metadata: &serde_json::Value)
         g.set_attr("total_steps", AttrValue::I64(t as i64));
         match ep.observations.as_slice() {
             [(name, w, data)] if name.is_empty() => {
-                g.create_dataset("observations").with_f32_data(data).with_shape(&[(data.len() / (*w).max(1)) as u64, *w as u64]);
+                g.create_dataset("observations")
+                    .with_f32_data(data)
+                    .with_shape(&[(data.len() / (*w).max(1)) as u64, *w as u64]);
             }
             parts => {
                 let mut og = g.create_group("observations");
                 for (name, w, data) in parts {
-                    og.create_dataset(name).with_f32_data(data).with_shape(&[(data.len() / (*w).max(1)) as u64, *w as u64]);
+                    og.create_dataset(name)
+                        .with_f32_data(data)
+                        .with_shape(&[(data.len() / (*w).max(1)) as u64, *w as u64]);
                 }
                 g.add_group(og.finish());
             }

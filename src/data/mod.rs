@@ -139,8 +139,13 @@ impl Dataset {
 
     /// Re-splits the episodes (flat datasets).
     pub fn resegment(&mut self, opts: &SegmentOptions) {
-        let next = self.infos.get("next_observations").filter(|a| a.row_len() == self.observation_dim).map(|a| a.data.as_slice());
-        self.episodes = segment::segment(&self.observations, self.observation_dim, &self.terminals, &self.timeouts, next, opts);
+        let next = self
+            .infos
+            .get("next_observations")
+            .filter(|a| a.row_len() == self.observation_dim)
+            .map(|a| a.data.as_slice());
+        self.episodes =
+            segment::segment(&self.observations, self.observation_dim, &self.terminals, &self.timeouts, next, opts);
     }
 
     /// Checks the dims against an env's spec: observations, actions, and `infos/goal` if present.
@@ -176,7 +181,11 @@ impl Dataset {
                 return Err(DataError::new(
                     f,
                     Some(key),
-                    DataErrorKind::LengthMismatch { expected: n, found: if per == 0 { 0 } else { len / per }, against: "rewards".into() },
+                    DataErrorKind::LengthMismatch {
+                        expected: n,
+                        found: if per == 0 { 0 } else { len / per },
+                        against: "rewards".into(),
+                    },
                 ));
             }
             Ok(())
@@ -190,7 +199,11 @@ impl Dataset {
                 return Err(DataError::new(
                     f,
                     Some(&format!("infos/{k}")),
-                    DataErrorKind::LengthMismatch { expected: n, found: a.shape.first().copied().unwrap_or(0), against: "rewards".into() },
+                    DataErrorKind::LengthMismatch {
+                        expected: n,
+                        found: a.shape.first().copied().unwrap_or(0),
+                        against: "rewards".into(),
+                    },
                 ));
             }
         }
@@ -240,7 +253,15 @@ impl DatasetBuilder {
     }
 
     /// Appends one transition. `infos` rows must keep the same keys and widths for every push.
-    pub fn push(&mut self, obs: &[f32], action: &[f32], reward: f64, terminal: bool, timeout: bool, infos: &[(&str, &[f32])]) {
+    pub fn push(
+        &mut self,
+        obs: &[f32],
+        action: &[f32],
+        reward: f64,
+        terminal: bool,
+        timeout: bool,
+        infos: &[(&str, &[f32])],
+    ) {
         assert_eq!(obs.len(), self.ds.observation_dim, "observation width");
         assert_eq!(action.len(), self.ds.action_dim, "action width");
         let n = self.ds.rewards.len();
@@ -250,7 +271,11 @@ impl DatasetBuilder {
         self.ds.terminals.push(terminal as u8);
         self.ds.timeouts.push(timeout as u8);
         for (k, v) in infos {
-            let a = self.ds.infos.entry((*k).to_string()).or_insert_with(|| Array { shape: vec![0, v.len()], data: Vec::new() });
+            let a = self
+                .ds
+                .infos
+                .entry((*k).to_string())
+                .or_insert_with(|| Array { shape: vec![0, v.len()], data: Vec::new() });
             assert_eq!(a.shape[0], n, "info '{k}' must be pushed with every transition");
             assert_eq!(a.row_len(), v.len(), "info '{k}' width");
             a.data.extend_from_slice(v);
@@ -274,7 +299,14 @@ impl DatasetBuilder {
 
     /// Segments with `opts` and the explicit `end_episode` marks.
     pub fn finish(mut self, opts: &SegmentOptions) -> Dataset {
-        let base = segment::segment(&self.ds.observations, self.ds.observation_dim, &self.ds.terminals, &self.ds.timeouts, None, opts);
+        let base = segment::segment(
+            &self.ds.observations,
+            self.ds.observation_dim,
+            &self.ds.terminals,
+            &self.ds.timeouts,
+            None,
+            opts,
+        );
         let mut cuts: Vec<usize> = base.iter().map(|r| r.end).chain(self.ends.iter().copied()).collect();
         cuts.sort_unstable();
         cuts.dedup();

@@ -58,7 +58,9 @@ impl StateNormalization {
             None | Some(Value::Null) => Ok(Self::None),
             Some(Value::String(s)) if s == "none" => Ok(Self::None),
             Some(Value::String(s)) if s == "mean_std" => Ok(Self::MeanStd),
-            Some(other) => Err(format!("model '{model_id}': {CONFIG_KEY} is {other}; it must be \"none\" or \"mean_std\"")),
+            Some(other) => {
+                Err(format!("model '{model_id}': {CONFIG_KEY} is {other}; it must be \"none\" or \"mean_std\""))
+            }
         }
     }
 }
@@ -107,7 +109,10 @@ impl Normalization {
     pub fn from_dataset(ds: &Dataset, projection: &GoalProjection) -> Result<Self, String> {
         let (n, d) = (ds.len(), ds.observation_dim);
         if n == 0 || d == 0 {
-            return Err(format!("{}: cannot compute state normalisation statistics of an empty dataset", ds.source.display()));
+            return Err(format!(
+                "{}: cannot compute state normalisation statistics of an empty dataset",
+                ds.source.display()
+            ));
         }
         let mut sum = vec![0f64; d];
         for row in ds.observations.chunks_exact(d) {
@@ -124,8 +129,17 @@ impl Normalization {
                 *q += c * c;
             }
         }
-        let std: Vec<f32> = sq.iter().map(|q| (q / n as f64).sqrt()).map(|s| if s < MIN_STD || !s.is_finite() { 1.0 } else { s as f32 }).collect();
-        let mut out = Self { observation_mean: mean.iter().map(|&m| m as f32).collect(), observation_std: std, goal_mean: vec![], goal_std: vec![] };
+        let std: Vec<f32> = sq
+            .iter()
+            .map(|q| (q / n as f64).sqrt())
+            .map(|s| if s < MIN_STD || !s.is_finite() { 1.0 } else { s as f32 })
+            .collect();
+        let mut out = Self {
+            observation_mean: mean.iter().map(|&m| m as f32).collect(),
+            observation_std: std,
+            goal_mean: vec![],
+            goal_std: vec![],
+        };
         out.set_goal_projection(projection, d)?;
         Ok(out)
     }
@@ -165,7 +179,9 @@ impl Normalization {
     pub fn check(&mut self, observation_dim: usize, goal_dim: usize) -> Result<(), String> {
         if self.goal_mean.is_empty() && self.goal_std.is_empty() && goal_dim > 0 {
             if goal_dim != observation_dim {
-                return Err(format!("there are no goal statistics, and the {goal_dim}-dim goal is not the {observation_dim}-dim state"));
+                return Err(format!(
+                    "there are no goal statistics, and the {goal_dim}-dim goal is not the {observation_dim}-dim state"
+                ));
             }
             self.goal_mean = self.observation_mean.clone();
             self.goal_std = self.observation_std.clone();
@@ -177,7 +193,11 @@ impl Normalization {
             ("goal_std", &self.goal_std, goal_dim),
         ] {
             if v.len() != want {
-                return Err(format!("{name} has {} entries, the model's {} dim is {want}", v.len(), if name.starts_with("goal") { "goal" } else { "observation" }));
+                return Err(format!(
+                    "{name} has {} entries, the model's {} dim is {want}",
+                    v.len(),
+                    if name.starts_with("goal") { "goal" } else { "observation" }
+                ));
             }
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
                 return Err(format!("{name}[{i}] is {}, not a finite number", v[i]));
@@ -213,7 +233,11 @@ impl Normalization {
     pub fn summary(&self) -> String {
         let show = |v: &[f32]| {
             let head: Vec<String> = v.iter().take(4).map(|x| format!("{x:.4}")).collect();
-            format!("[{}{}]", head.join(", "), if v.len() > 4 { format!(", … {} dims", v.len()) } else { String::new() })
+            format!(
+                "[{}{}]",
+                head.join(", "),
+                if v.len() > 4 { format!(", … {} dims", v.len()) } else { String::new() }
+            )
         };
         format!(
             "mean {} std {} (goal: {} dims)",
@@ -288,7 +312,11 @@ mod tests {
         old.goal_std.clear();
         assert!(old.clone().check(3, 3).is_ok());
         assert!(old.check(3, 2).unwrap_err().contains("no goal statistics"));
-        assert!(StateNormalization::from_config("x", &serde_json::json!({"state_normalization": "zscore"})).unwrap_err().contains("\"none\" or \"mean_std\""));
+        assert!(
+            StateNormalization::from_config("x", &serde_json::json!({"state_normalization": "zscore"}))
+                .unwrap_err()
+                .contains("\"none\" or \"mean_std\"")
+        );
         assert_eq!(StateNormalization::from_config("x", &serde_json::json!({})).unwrap(), StateNormalization::None);
     }
 }

@@ -15,12 +15,12 @@
 //! goal function, on the script's thread) for each window's goal index instead of
 //! [`SamplerConfig::goal`]; everything else is drawn exactly as in [`Sampler::next_batch`].
 
+use super::Dataset;
 use super::error::{DataError, Result};
 use super::goal::{GoalProjection, GoalStrategy};
 use super::mask::{KeepAll, MaskGenerator};
 use super::normalize::{self, Normalization, StateNormalization};
 use super::rng::Rng;
-use super::Dataset;
 use augur_plugin::fields;
 use augur_plugin::spec::{Dim, FieldSpec, ModelDescription};
 use augur_plugin::{Tensor, TensorData};
@@ -221,7 +221,12 @@ pub fn all_fields() -> Vec<FieldSpec> {
         .iter()
         .map(|&n| {
             let (dtype, shape) = natural(kind_of(n).expect("known"));
-            FieldSpec { name: n.into(), dtype: dtype.into(), shape: shape.iter().map(|s| Dim::Symbol((*s).into())).collect(), description: String::new() }
+            FieldSpec {
+                name: n.into(),
+                dtype: dtype.into(),
+                shape: shape.iter().map(|s| Dim::Symbol((*s).into())).collect(),
+                description: String::new(),
+            }
         })
         .collect()
 }
@@ -239,20 +244,31 @@ impl Sampler {
     /// Normalisation follows the model's `state_normalization`: `mean_std` uses
     /// `cfg.normalization` or, when that is `None`, statistics of `ds` through `cfg.projection`;
     /// `none` with statistics given is an error (they would be silently ignored otherwise).
-    pub fn for_model(ds: Arc<Dataset>, mut cfg: SamplerConfig, desc: &ModelDescription, phase: &str, mask: Box<dyn MaskGenerator>) -> Result<Self> {
+    pub fn for_model(
+        ds: Arc<Dataset>,
+        mut cfg: SamplerConfig,
+        desc: &ModelDescription,
+        phase: &str,
+        mask: Box<dyn MaskGenerator>,
+    ) -> Result<Self> {
         cfg.apply_model_config(&desc.config);
         let file = ds.source.clone();
-        let mode = StateNormalization::from_config(&desc.id, &desc.config).map_err(|m| DataError::config(&file, Some(normalize::CONFIG_KEY), m))?;
+        let mode = StateNormalization::from_config(&desc.id, &desc.config)
+            .map_err(|m| DataError::config(&file, Some(normalize::CONFIG_KEY), m))?;
         match (mode, &cfg.normalization) {
             (StateNormalization::MeanStd, None) => {
-                let n = Normalization::from_dataset(&ds, &cfg.projection).map_err(|m| DataError::config(&file, None, m))?;
+                let n =
+                    Normalization::from_dataset(&ds, &cfg.projection).map_err(|m| DataError::config(&file, None, m))?;
                 cfg.normalization = Some(Arc::new(n));
             }
             (StateNormalization::None, Some(_)) => {
                 return Err(DataError::config(
                     &file,
                     Some(normalize::CONFIG_KEY),
-                    format!("model '{}' has state_normalization = \"none\", but normalisation statistics were given to its sampler", desc.id),
+                    format!(
+                        "model '{}' has state_normalization = \"none\", but normalisation statistics were given to its sampler",
+                        desc.id
+                    ),
                 ));
             }
             _ => {}
@@ -262,21 +278,35 @@ impl Sampler {
             DataError::config(&file, None, format!("model '{}' has no phase '{phase}' (it has {have:?})", desc.id))
         })?;
         let goal_dim = cfg.projection.dim(ds.observation_dim);
-        for (key, want) in [("observation_dim", ds.observation_dim), ("action_dim", ds.action_dim), ("goal_dim", goal_dim)] {
+        for (key, want) in
+            [("observation_dim", ds.observation_dim), ("action_dim", ds.action_dim), ("goal_dim", goal_dim)]
+        {
             if let Some(v) = desc.config.get(key).and_then(|v| v.as_u64()) {
                 if v as usize != want {
-                    return Err(DataError::config(&file, Some(key), format!("model '{}' was created with {key} {v}, the data gives {want}", desc.id)));
+                    return Err(DataError::config(
+                        &file,
+                        Some(key),
+                        format!("model '{}' was created with {key} {v}, the data gives {want}", desc.id),
+                    ));
                 }
             }
         }
         Self::with_mask(ds, cfg, &p.fields, mask)
     }
 
-    pub fn with_mask(ds: Arc<Dataset>, mut cfg: SamplerConfig, specs: &[FieldSpec], mask: Box<dyn MaskGenerator>) -> Result<Self> {
+    pub fn with_mask(
+        ds: Arc<Dataset>,
+        mut cfg: SamplerConfig,
+        specs: &[FieldSpec],
+        mask: Box<dyn MaskGenerator>,
+    ) -> Result<Self> {
         let file = ds.source.clone();
         let bad = |key: Option<&str>, m: String| DataError::config(&file, key, m);
         if cfg.batch_size == 0 || cfg.k == 0 {
-            return Err(bad(None, format!("batch size and k must be positive (got B = {}, k = {})", cfg.batch_size, cfg.k)));
+            return Err(bad(
+                None,
+                format!("batch size and k must be positive (got B = {}, k = {})", cfg.batch_size, cfg.k),
+            ));
         }
         cfg.goal.check().map_err(|m| bad(None, m))?;
         cfg.projection.check(ds.observation_dim).map_err(|m| bad(None, m))?;
@@ -286,7 +316,8 @@ impl Sampler {
         };
         if let Some(n) = &cfg.normalization {
             let mut n = (**n).clone();
-            n.check(ds.observation_dim, goal_dim).map_err(|m| bad(Some(normalize::CONFIG_KEY), format!("normalisation statistics: {m}")))?;
+            n.check(ds.observation_dim, goal_dim)
+                .map_err(|m| bad(Some(normalize::CONFIG_KEY), format!("normalisation statistics: {m}")))?;
             cfg.normalization = Some(Arc::new(n));
         }
         let sym = Symbols {
@@ -301,7 +332,9 @@ impl Sampler {
         let mut plans = Vec::new();
         for s in specs {
             let key = Some(s.name.as_str());
-            let kind = kind_of(&s.name).ok_or_else(|| bad(key, format!("the sampler cannot fill field '{}' (it fills {:?})", s.name, fields::ALL)))?;
+            let kind = kind_of(&s.name).ok_or_else(|| {
+                bad(key, format!("the sampler cannot fill field '{}' (it fills {:?})", s.name, fields::ALL))
+            })?;
             let (dtype, nat) = natural(kind);
             if s.dtype != dtype {
                 return Err(bad(key, format!("field '{}' is {dtype}, the spec asks for {}", s.name, s.dtype)));
@@ -310,12 +343,21 @@ impl Sampler {
             for d in &s.shape {
                 shape.push(match d {
                     Dim::Fixed(v) => *v,
-                    Dim::Symbol(sy) => sym.get(sy).ok_or_else(|| bad(key, format!("unknown shape symbol '{sy}' in field '{}'", s.name)))? as i64,
+                    Dim::Symbol(sy) => sym
+                        .get(sy)
+                        .ok_or_else(|| bad(key, format!("unknown shape symbol '{sy}' in field '{}'", s.name)))?
+                        as i64,
                 });
             }
             let want: Vec<i64> = nat.iter().map(|sy| sym.get(sy).expect("known") as i64).collect();
             if shape != want {
-                return Err(bad(key, format!("field '{}' has shape {:?} = {shape:?}, the sampler produces {nat:?} = {want:?}", s.name, s.shape)));
+                return Err(bad(
+                    key,
+                    format!(
+                        "field '{}' has shape {:?} = {shape:?}, the sampler produces {nat:?} = {want:?}",
+                        s.name, s.shape
+                    ),
+                ));
             }
             plans.push(Plan { name: s.name.clone(), kind, shape });
         }
@@ -329,7 +371,11 @@ impl Sampler {
             let (lo, count) = match cfg.window {
                 WindowPolicy::AnyStep => (0, len),
                 WindowPolicy::FullHistory => {
-                    if len >= cfg.k + 1 { (cfg.k - 1, len - cfg.k) } else { (0, 0) }
+                    if len >= cfg.k + 1 {
+                        (cfg.k - 1, len - cfg.k)
+                    } else {
+                        (0, 0)
+                    }
                 }
             };
             if count > 0 {
@@ -339,7 +385,10 @@ impl Sampler {
             }
         }
         if total == 0 {
-            return Err(bad(None, format!("no episode is long enough to sample from (k = {}, window policy {:?})", cfg.k, cfg.window)));
+            return Err(bad(
+                None,
+                format!("no episode is long enough to sample from (k = {}, window policy {:?})", cfg.k, cfg.window),
+            ));
         }
 
         // Returns-to-go: undiscounted suffix sums within each episode.
@@ -402,7 +451,10 @@ impl Sampler {
 
     /// Fills one batch; `pick(strategy, rng, episode, t, len)` gives the goal step (relative to
     /// the episode) of each window, `None` for fixed goals.
-    fn fill<E>(&mut self, mut pick: impl FnMut(&GoalStrategy, &mut Rng, usize, usize, usize) -> std::result::Result<Option<usize>, E>) -> std::result::Result<Batch, E> {
+    fn fill<E>(
+        &mut self,
+        mut pick: impl FnMut(&GoalStrategy, &mut Rng, usize, usize, usize) -> std::result::Result<Option<usize>, E>,
+    ) -> std::result::Result<Batch, E> {
         let Symbols { b, k, l, lookahead, observation_dim: od, action_dim: ad, goal_dim: gd } = self.sym.clone();
         let want = |kind: Kind| self.plans.iter().any(|p| p.kind == kind);
         let (w_states, w_actions, w_goals, w_future, w_fvalid, w_look, w_rtg, w_ts, w_keep) = (

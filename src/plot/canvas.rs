@@ -186,7 +186,12 @@ impl Canvas {
                 }
             }
         };
-        let clip_f = (area.x0 as f64 - w as f64, area.y0 as f64 - w as f64, area.x1 as f64 + w as f64, area.y1 as f64 + w as f64);
+        let clip_f = (
+            area.x0 as f64 - w as f64,
+            area.y0 as f64 - w as f64,
+            area.x1 as f64 + w as f64,
+            area.y1 as f64 + w as f64,
+        );
         let mut prev: Option<(f64, f64)> = None;
         for p in &finite {
             match (prev, *p) {
@@ -253,7 +258,12 @@ impl Canvas {
         match m {
             Marker::Dot => self.fill_circle(cx, cy, h, c, 1.0),
             Marker::Square => {
-                let r = Rect::new(clamp_i32((cx - h).round()), clamp_i32((cy - h).round()), clamp_i32((cx + h).round()), clamp_i32((cy + h).round()));
+                let r = Rect::new(
+                    clamp_i32((cx - h).round()),
+                    clamp_i32((cy - h).round()),
+                    clamp_i32((cx + h).round()),
+                    clamp_i32((cy + h).round()),
+                );
                 self.fill_rect(r, c)
             }
             Marker::Cross => {
@@ -280,7 +290,10 @@ impl Canvas {
             for (row, bits) in glyph(ch).iter().enumerate() {
                 for col in 0..GLYPH_W as i32 {
                     if bits >> (GLYPH_W as i32 - 1 - col) & 1 == 1 {
-                        self.fill_rect(Rect::new(gx + col * s, y + row as i32 * s, gx + (col + 1) * s, y + (row as i32 + 1) * s), c);
+                        self.fill_rect(
+                            Rect::new(gx + col * s, y + row as i32 * s, gx + (col + 1) * s, y + (row as i32 + 1) * s),
+                            c,
+                        );
                     }
                 }
             }
@@ -363,7 +376,11 @@ fn clamp_i32(v: f64) -> i32 {
 }
 
 /// Liang–Barsky clipping of segment a→b to the box (x0, y0, x1, y1).
-fn clip_segment(a: (f64, f64), b: (f64, f64), (x0, y0, x1, y1): (f64, f64, f64, f64)) -> Option<((f64, f64), (f64, f64))> {
+fn clip_segment(
+    a: (f64, f64),
+    b: (f64, f64),
+    (x0, y0, x1, y1): (f64, f64, f64, f64),
+) -> Option<((f64, f64), (f64, f64))> {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let (mut t0, mut t1) = (0.0f64, 1.0f64);
     for (p, q) in [(-dx, a.0 - x0), (dx, x1 - a.0), (-dy, a.1 - y0), (dy, y1 - a.1)] {

@@ -145,7 +145,11 @@ impl LineChart {
         let left = area.x0 + 8 + if self.y_label.is_empty() { 0 } else { text_height(1) as i32 + 8 } + ylab_w + 6;
         let top = area.y0 + if self.title.is_empty() { 12 } else { 12 + text_height(2) as i32 + 10 };
         let right = area.x1 - 14 - if legend_w > 0 { legend_w + 12 } else { 0 };
-        let bottom = area.y1 - 10 - if self.x_label.is_empty() { 0 } else { text_height(1) as i32 + 8 } - text_height(1) as i32 - 8;
+        let bottom = area.y1
+            - 10
+            - if self.x_label.is_empty() { 0 } else { text_height(1) as i32 + 8 }
+            - text_height(1) as i32
+            - 8;
         let plot = Rect::new(left, top, right.max(left + 10), bottom.max(top + 10));
         let layout = ChartLayout { plot, legend: None, x_range, y_range, log_y: self.log_y };
 
@@ -156,7 +160,8 @@ impl LineChart {
         }
         // Grid and ticks.
         let xpix = |t: f64| plot.x0 as f64 + (t - x_range.0) / (x_range.1 - x_range.0) * (plot.width() - 1) as f64;
-        let ypix = |t: f64| plot.y1 as f64 - 1.0 - (t - y_range.0) / (y_range.1 - y_range.0) * (plot.height() - 1) as f64;
+        let ypix =
+            |t: f64| plot.y1 as f64 - 1.0 - (t - y_range.0) / (y_range.1 - y_range.0) * (plot.height() - 1) as f64;
         c.set_clip(area);
         for (t, label) in x_ticks.iter().zip(&x_labels) {
             let px = xpix(*t).round() as i32;
@@ -202,7 +207,12 @@ impl LineChart {
         let mut layout = layout;
         if !legend_items.is_empty() {
             let row_h = 14;
-            let box_r = Rect::new(plot.x1 + 12, plot.y0, plot.x1 + 12 + legend_w, plot.y0 + 8 + row_h * legend_items.len() as i32);
+            let box_r = Rect::new(
+                plot.x1 + 12,
+                plot.y0,
+                plot.x1 + 12 + legend_w,
+                plot.y0 + 8 + row_h * legend_items.len() as i32,
+            );
             c.fill_rect(box_r, BACKGROUND);
             c.stroke_rect(box_r, GRID);
             for (k, s) in legend_items.iter().enumerate() {
@@ -251,7 +261,8 @@ impl LineChart {
             (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
         }
         if let Some((a, b)) = self.y_range {
-            let (a, b) = if self.log_y { (a.max(f64::MIN_POSITIVE).log10(), b.max(f64::MIN_POSITIVE).log10()) } else { (a, b) };
+            let (a, b) =
+                if self.log_y { (a.max(f64::MIN_POSITIVE).log10(), b.max(f64::MIN_POSITIVE).log10()) } else { (a, b) };
             if a.is_finite() && b.is_finite() && b > a {
                 (y0, y1) = (a, b);
             }

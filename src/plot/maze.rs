@@ -134,7 +134,14 @@ impl MazeView {
 /// Successful episodes are blue, failed ones vermilion, drawn translucent so that many overlap
 /// visibly; each path starts with a black dot, each goal is a green star inside a ring of radius
 /// `goal_radius` metres (the success threshold) when given.
-pub fn draw_maze(c: &mut Canvas, area: Rect, maze: &MazeGrid, trajectories: &[Trajectory], goal_radius: Option<f64>, title: &str) -> MazeView {
+pub fn draw_maze(
+    c: &mut Canvas,
+    area: Rect,
+    maze: &MazeGrid,
+    trajectories: &[Trajectory],
+    goal_radius: Option<f64>,
+    title: &str,
+) -> MazeView {
     let title_h = if title.is_empty() { 0 } else { text_height(2) as i32 + 16 };
     let legend_h = text_height(1) as i32 + 12;
     let inner = Rect::new(area.x0 + 10, area.y0 + 10 + title_h, area.x1 - 10, area.y1 - 10 - legend_h);

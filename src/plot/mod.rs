@@ -56,7 +56,6 @@ pub mod font;
 pub mod maze;
 pub mod run;
 
-
 pub use canvas::{Canvas, Marker, Rect, Rgb};
 pub use chart::{ChartLayout, LineChart, Series};
 pub use maze::{MazeGrid, MazeView, Trajectory, draw_maze};

@@ -106,7 +106,11 @@ pub fn load_metrics_csv(path: &Path) -> Result<Vec<Scalar>, PlotError> {
         let at = Some(n + 1);
         let f = split_csv(line.trim_end_matches('\r')).map_err(|e| PlotError::new(path, at, e))?;
         if f.len() != cols.len() {
-            return Err(PlotError::new(path, at, format!("expected {} fields, found {}: {:?}", cols.len(), f.len(), line)));
+            return Err(PlotError::new(
+                path,
+                at,
+                format!("expected {} fields, found {}: {:?}", cols.len(), f.len(), line),
+            ));
         }
         let step_s = f[is].trim();
         let step = step_s
@@ -115,8 +119,9 @@ pub fn load_metrics_csv(path: &Path) -> Result<Vec<Scalar>, PlotError> {
             .or_else(|| step_s.parse::<f64>().ok().filter(|s| s.fract() == 0.0 && s.is_finite()).map(|s| s as i64))
             .ok_or_else(|| PlotError::new(path, at, format!("step {step_s:?} is not an integer")))?;
         let value_s = f[iv].trim();
-        let value =
-            value_s.parse::<f64>().map_err(|_| PlotError::new(path, at, format!("value {value_s:?} is not a number")))?;
+        let value = value_s
+            .parse::<f64>()
+            .map_err(|_| PlotError::new(path, at, format!("value {value_s:?} is not a number")))?;
         let tag = f[it].trim().to_string();
         if tag.is_empty() {
             return Err(PlotError::new(path, at, "empty tag"));
@@ -157,12 +162,19 @@ fn xy(v: &Value) -> Option<(f64, f64)> {
 /// optionally an `env_spec`). Returns the episodes and that `env_spec`, if any.
 pub fn load_episodes(path: &Path) -> Result<(Vec<Episode>, Option<Value>), PlotError> {
     let text = std::fs::read_to_string(path).map_err(|e| PlotError::new(path, None, format!("cannot read: {e}")))?;
-    let v: Value = serde_json::from_str(&text).map_err(|e| PlotError::new(path, Some(e.line()), format!("invalid JSON: {e}")))?;
+    let v: Value =
+        serde_json::from_str(&text).map_err(|e| PlotError::new(path, Some(e.line()), format!("invalid JSON: {e}")))?;
     let (list, spec) = match &v {
         Value::Array(a) => (a.clone(), None),
         Value::Object(o) => match o.get("episodes").and_then(Value::as_array) {
             Some(a) => (a.clone(), o.get("env_spec").cloned()),
-            None => return Err(PlotError::new(path, None, "expected an array of episodes or an object with an \"episodes\" array")),
+            None => {
+                return Err(PlotError::new(
+                    path,
+                    None,
+                    "expected an array of episodes or an object with an \"episodes\" array",
+                ));
+            }
         },
         _ => return Err(PlotError::new(path, None, "expected an array of episodes")),
     };
@@ -176,13 +188,19 @@ pub fn load_episodes(path: &Path) -> Result<(Vec<Episode>, Option<Value>), PlotE
             Some(Value::Array(a)) => a
                 .iter()
                 .enumerate()
-                .map(|(t, p)| xy(p).ok_or_else(|| PlotError::new(path, None, format!("episode {k}: path[{t}] is not [x, y]"))))
+                .map(|(t, p)| {
+                    xy(p).ok_or_else(|| PlotError::new(path, None, format!("episode {k}: path[{t}] is not [x, y]")))
+                })
                 .collect::<Result<_, _>>()?,
-            Some(_) => return Err(PlotError::new(path, None, format!("episode {k}: \"path\" is not an array of [x, y]"))),
+            Some(_) => {
+                return Err(PlotError::new(path, None, format!("episode {k}: \"path\" is not an array of [x, y]")));
+            }
         };
         let goal = match o.get("goal") {
             None | Some(Value::Null) => None,
-            Some(g) => Some(xy(g).ok_or_else(|| PlotError::new(path, None, format!("episode {k}: \"goal\" is not [x, y, ...]")))?),
+            Some(g) => Some(
+                xy(g).ok_or_else(|| PlotError::new(path, None, format!("episode {k}: \"goal\" is not [x, y, ...]")))?,
+            ),
         };
         eps.push(Episode {
             index: o.get("episode").and_then(Value::as_u64).map(|i| i as usize).unwrap_or(k),
@@ -294,14 +312,19 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
         (None, None)
     };
     if scalars.is_none() && episodes.is_none() {
-        return Err(PlotError::new(run_dir, None, "nothing to plot: no metrics.csv, no event files and no eval/episodes.json"));
+        return Err(PlotError::new(
+            run_dir,
+            None,
+            "nothing to plot: no metrics.csv, no event files and no eval/episodes.json",
+        ));
     }
     if spec.is_none() {
         let rj = run_dir.join("run.json");
         if rj.exists() {
-            let text = std::fs::read_to_string(&rj).map_err(|e| PlotError::new(&rj, None, format!("cannot read: {e}")))?;
-            let v: Value =
-                serde_json::from_str(&text).map_err(|e| PlotError::new(&rj, Some(e.line()), format!("invalid JSON: {e}")))?;
+            let text =
+                std::fs::read_to_string(&rj).map_err(|e| PlotError::new(&rj, None, format!("cannot read: {e}")))?;
+            let v: Value = serde_json::from_str(&text)
+                .map_err(|e| PlotError::new(&rj, Some(e.line()), format!("invalid JSON: {e}")))?;
             spec = find_env_spec(&v);
         }
     }
@@ -320,7 +343,9 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
     if let Some(scalars) = &scalars {
         let losses = group(scalars, is_loss_tag);
         if losses.is_empty() {
-            report.notes.push("no loss tags (a tag whose last part contains \"loss\"): loss_curves.png not written".into());
+            report
+                .notes
+                .push("no loss tags (a tag whose last part contains \"loss\"): loss_curves.png not written".into());
         } else {
             let mut chart = LineChart::new(
                 if opts.log_y { "Training losses (log scale)" } else { "Training losses" },
@@ -362,19 +387,24 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
     {
         let pts: Vec<(f64, f64)> = eps.iter().filter_map(|e| e.score.map(|s| (e.index as f64, s))).collect();
         let mean = pts.iter().map(|p| p.1).sum::<f64>() / pts.len() as f64;
-        let mut chart = LineChart::new(format!("Evaluation: mean score {mean:.1} over {} episodes", pts.len()), "episode", "score");
+        let mut chart =
+            LineChart::new(format!("Evaluation: mean score {mean:.1} over {} episodes", pts.len()), "episode", "score");
         let s = chart.add("score per episode (eval/episodes.json)", pts);
         s.marker = Some(Marker::Dot);
         s.width = 1;
         eval_chart = Some(chart);
-        report.notes.push("no eval/ tags in the metrics: eval_scores.png shows the per-episode scores of eval/episodes.json".into());
+        report.notes.push(
+            "no eval/ tags in the metrics: eval_scores.png shows the per-episode scores of eval/episodes.json".into(),
+        );
     }
     match eval_chart {
         Some(chart) => {
             ensure_out()?;
             save(&chart.render().0, "eval_scores.png", &mut report)?;
         }
-        None => report.notes.push("no evaluation scores (eval/ tags or episode scores): eval_scores.png not written".into()),
+        None => {
+            report.notes.push("no evaluation scores (eval/ tags or episode scores): eval_scores.png not written".into())
+        }
     }
 
     // trajectories.png
@@ -382,7 +412,9 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
         let maze = spec.as_ref().and_then(|s| s.get("extra")).and_then(|x| x.get("maze"));
         let with_paths = eps.iter().filter(|e| !e.path.is_empty()).count();
         match maze {
-            None => report.notes.push("no env_spec.extra.maze (in eval/episodes.json or run.json): trajectories.png not written".into()),
+            None => report.notes.push(
+                "no env_spec.extra.maze (in eval/episodes.json or run.json): trajectories.png not written".into(),
+            ),
             Some(_) if with_paths == 0 => {
                 report.notes.push("eval/episodes.json has no per-step \"path\": trajectories.png not written".into())
             }
@@ -393,13 +425,16 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                     .unwrap_or_default();
                 let spec = spec.as_ref().unwrap();
                 let cell = spec["extra"].get("cell_size").and_then(Value::as_f64).unwrap_or(4.0);
-                let grid =
-                    MazeGrid::parse(&rows, cell).map_err(|e| PlotError::new(run_dir, None, format!("env_spec.extra.maze: {e}")))?;
+                let grid = MazeGrid::parse(&rows, cell)
+                    .map_err(|e| PlotError::new(run_dir, None, format!("env_spec.extra.maze: {e}")))?;
                 if let Some(last) = eps.iter().filter_map(|e| e.step).max() {
                     let before = eps.len();
                     eps.retain(|e| e.step.is_none_or(|s| s == last));
                     if eps.len() < before {
-                        report.notes.push(format!("trajectories.png shows the {} episodes of the last evaluation (step {last})", eps.len()));
+                        report.notes.push(format!(
+                            "trajectories.png shows the {} episodes of the last evaluation (step {last})",
+                            eps.len()
+                        ));
                     }
                 }
                 let threshold = spec.get("success").and_then(|s| s.get("threshold")).and_then(Value::as_f64);
@@ -408,7 +443,11 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                 ensure_out()?;
                 save(&c, "trajectories.png", &mut report)?;
                 if with_paths < eps.len() {
-                    report.notes.push(format!("{} of {} episodes have no path and are not drawn", eps.len() - with_paths, eps.len()));
+                    report.notes.push(format!(
+                        "{} of {} episodes have no path and are not drawn",
+                        eps.len() - with_paths,
+                        eps.len()
+                    ));
                 }
             }
         }
@@ -428,8 +467,11 @@ pub fn distance_curve(e: &Episode) -> Option<Vec<f64>> {
 pub fn trajectories_figure(grid: &MazeGrid, eps: &[Episode], goal_radius: Option<f64>, env_id: &str) -> Canvas {
     let (w, h) = (1400u32, 660u32);
     let mut c = Canvas::new(w, h, BACKGROUND);
-    let trajs: Vec<Trajectory> =
-        eps.iter().filter(|e| !e.path.is_empty()).map(|e| Trajectory { path: e.path.clone(), goal: e.goal, success: e.success }).collect();
+    let trajs: Vec<Trajectory> = eps
+        .iter()
+        .filter(|e| !e.path.is_empty())
+        .map(|e| Trajectory { path: e.path.clone(), goal: e.goal, success: e.success })
+        .collect();
     let n_ok = trajs.iter().filter(|t| t.success).count();
     let title = format!("{env_id}: {} episodes, {n_ok} reached the goal", trajs.len());
     draw_maze(&mut c, Rect::new(0, 0, w as i32 / 2, h as i32), grid, &trajs, goal_radius, &title);
@@ -463,7 +505,10 @@ pub fn trajectories_figure(grid: &MazeGrid, eps: &[Episode], goal_radius: Option
         chart.title = "Distance to goal (no goals in eval/episodes.json)".into();
     }
     if let Some(r) = goal_radius.filter(|r| *r > 0.0) {
-        chart.series.push(Series::new(format!("threshold {r} m"), vec![(0.0, r), ((longest.max(2) - 1) as f64, r)], PALETTE[2]).with_width(1));
+        chart.series.push(
+            Series::new(format!("threshold {r} m"), vec![(0.0, r), ((longest.max(2) - 1) as f64, r)], PALETTE[2])
+                .with_width(1),
+        );
     }
     let top = curves.iter().flat_map(|(_, d)| d.iter().copied()).filter(|v| v.is_finite()).fold(0.0f64, f64::max);
     if top > 0.0 {

@@ -31,7 +31,11 @@ impl CallError {
 }
 
 /// Runs one ABI call with a fresh error writer and turns its status into a `Result`.
-pub(crate) fn checked(target: &str, function: &'static str, call: impl FnOnce(*const AugurWriter) -> AugurStatus) -> Result<(), CallError> {
+pub(crate) fn checked(
+    target: &str,
+    function: &'static str,
+    call: impl FnOnce(*const AugurWriter) -> AugurStatus,
+) -> Result<(), CallError> {
     let mut error = VecWriter::new();
     let abi = error.as_abi();
     let status = call(&abi);

@@ -65,8 +65,15 @@ impl EnvInstance {
         let config = serde_json::to_string(config).expect("a JSON value serialises");
         let mut inst: AugurInstance = core::ptr::null_mut();
         let mut vt: *const AugurEnvVtable = core::ptr::null();
-        checked(&target, "create", |err| unsafe { (f.create)(f, AugurStr::from_str(&config), &mut inst, &mut vt, err) })?;
-        let bad = |message: String| CallError { target: target.clone(), function: "create", status: AugurStatus::ERROR, message };
+        checked(&target, "create", |err| unsafe {
+            (f.create)(f, AugurStr::from_str(&config), &mut inst, &mut vt, err)
+        })?;
+        let bad = |message: String| CallError {
+            target: target.clone(),
+            function: "create",
+            status: AugurStatus::ERROR,
+            message,
+        };
         if inst.is_null() || vt.is_null() {
             return Err(bad("create returned OK but a null instance or vtable".into()));
         }
@@ -79,7 +86,12 @@ impl EnvInstance {
         let spec_result = checked(&target, "spec", |err| unsafe { (vt.spec)(inst, &out.as_abi(), err) });
         let spec = spec_result.and_then(|()| {
             let text = String::from_utf8_lossy(&out.buf);
-            EnvSpec::parse(&text).map_err(|e| CallError { target: target.clone(), function: "spec", status: AugurStatus::ERROR, message: e })
+            EnvSpec::parse(&text).map_err(|e| CallError {
+                target: target.clone(),
+                function: "spec",
+                status: AugurStatus::ERROR,
+                message: e,
+            })
         });
         match spec {
             Ok(spec) => Ok(Self { inst, vt, spec, target, health: Health::default(), info: VecWriter::new() }),
@@ -109,7 +121,11 @@ impl EnvInstance {
     }
 
     fn expect_len(&self, function: &'static str, what: &str, got: usize, want: usize) -> Result<(), CallError> {
-        if got == want { Ok(()) } else { Err(self.invalid(function, format!("{what} has {got} values, the spec says {want}"))) }
+        if got == want {
+            Ok(())
+        } else {
+            Err(self.invalid(function, format!("{what} has {got} values, the spec says {want}")))
+        }
     }
 
     /// Starts an episode; `options` is a JSON object or null.
@@ -162,10 +178,20 @@ impl EnvInstance {
 
     /// Steps all `envs` at once through the plugin's batched entry point. All must come from
     /// the same factory; `actions` and `obs` are concatenated per instance.
-    pub fn step_batch(envs: &mut [EnvInstance], actions: &[f32], obs: &mut [f32], results: &mut [StepOutcome]) -> Result<(), CallError> {
+    pub fn step_batch(
+        envs: &mut [EnvInstance],
+        actions: &[f32],
+        obs: &mut [f32],
+        results: &mut [StepOutcome],
+    ) -> Result<(), CallError> {
         let Some(first) = envs.first() else { return Ok(()) };
         let (vt, target) = (first.vt, first.target.clone());
-        let invalid = |m: String| CallError { target: target.clone(), function: "step_batch", status: AugurStatus::INVALID_ARGUMENT, message: m };
+        let invalid = |m: String| CallError {
+            target: target.clone(),
+            function: "step_batch",
+            status: AugurStatus::INVALID_ARGUMENT,
+            message: m,
+        };
         if envs.iter().any(|e| !std::ptr::eq(e.vt, vt)) {
             return Err(invalid("all instances of a batch must come from the same factory".into()));
         }
@@ -187,7 +213,14 @@ impl EnvInstance {
         let insts: Vec<AugurInstance> = envs.iter().map(|e| e.inst).collect();
         let mut raw = vec![AugurStepResult::default(); n];
         let r = checked(&target, "step_batch", |err| unsafe {
-            (vt.step_batch)(insts.as_ptr(), n, AugurF32View::from_slice(actions), AugurF32Mut::from_slice(obs), raw.as_mut_ptr(), err)
+            (vt.step_batch)(
+                insts.as_ptr(),
+                n,
+                AugurF32View::from_slice(actions),
+                AugurF32Mut::from_slice(obs),
+                raw.as_mut_ptr(),
+                err,
+            )
         });
         if let Err(e) = r {
             // Which instance panicked is not known from the status alone; retire them all.
@@ -208,7 +241,9 @@ impl EnvInstance {
         self.expect_len("set_goal", "goal", goal.len(), self.spec.goal.dim)?;
         self.health.check(&self.target, "set_goal")?;
         let (inst, vt) = (self.inst, self.vt);
-        let r = checked(&self.target, "set_goal", |err| unsafe { (vt.set_goal)(inst, AugurF32View::from_slice(goal), err) });
+        let r = checked(&self.target, "set_goal", |err| unsafe {
+            (vt.set_goal)(inst, AugurF32View::from_slice(goal), err)
+        });
         self.health.observe(r)
     }
 
@@ -216,7 +251,9 @@ impl EnvInstance {
         self.health.check(&self.target, "get_goal")?;
         let mut goal = vec![0.0; self.spec.goal.dim];
         let (inst, vt) = (self.inst, self.vt);
-        let r = checked(&self.target, "get_goal", |err| unsafe { (vt.get_goal)(inst, AugurF32Mut::from_slice(&mut goal), err) });
+        let r = checked(&self.target, "get_goal", |err| unsafe {
+            (vt.get_goal)(inst, AugurF32Mut::from_slice(&mut goal), err)
+        });
         self.health.observe(r)?;
         Ok(goal)
     }
@@ -234,7 +271,9 @@ impl EnvInstance {
     pub fn set_state(&mut self, state: &[u8]) -> Result<(), CallError> {
         self.health.check(&self.target, "set_state")?;
         let (inst, vt) = (self.inst, self.vt);
-        let r = checked(&self.target, "set_state", |err| unsafe { (vt.set_state)(inst, AugurBytes::from_slice(state), err) });
+        let r = checked(&self.target, "set_state", |err| unsafe {
+            (vt.set_state)(inst, AugurBytes::from_slice(state), err)
+        });
         self.health.observe(r)
     }
 

@@ -30,7 +30,11 @@ impl fmt::Display for LoadError {
                 path.display()
             ),
             Self::EntryFailed { path } => {
-                write!(f, "{}: `{AUGUR_ENTRY_SYMBOL}` returned no descriptor (the plugin failed to initialise)", path.display())
+                write!(
+                    f,
+                    "{}: `{AUGUR_ENTRY_SYMBOL}` returned no descriptor (the plugin failed to initialise)",
+                    path.display()
+                )
             }
             Self::AbiMajorMismatch { path, plugin, host } => write!(
                 f,
@@ -102,13 +106,17 @@ impl<T> FactoryPtr<T> {
 }
 
 /// The size of the v1.0 descriptor: plugins of any 1.x minor have at least these fields.
-const DESCRIPTOR_V1_0_SIZE: usize = core::mem::offset_of!(AugurPluginDescriptor, model_factory_count) + core::mem::size_of::<usize>();
+const DESCRIPTOR_V1_0_SIZE: usize =
+    core::mem::offset_of!(AugurPluginDescriptor, model_factory_count) + core::mem::size_of::<usize>();
 const ENV_FACTORY_V1_0_SIZE: usize = core::mem::size_of::<AugurEnvFactory>();
 const MODEL_FACTORY_V1_0_SIZE: usize = core::mem::size_of::<AugurModelFactory>();
 
 fn read_str(path: &Path, what: &str, s: AugurStr) -> Result<String, LoadError> {
     if s.ptr.is_null() && s.len > 0 {
-        return Err(LoadError::Malformed { path: path.into(), reason: format!("{what} is a null pointer with length {}", s.len) });
+        return Err(LoadError::Malformed {
+            path: path.into(),
+            reason: format!("{what} is a null pointer with length {}", s.len),
+        });
     }
     String::from_utf8(unsafe { s.as_bytes() }.to_vec())
         .map_err(|_| LoadError::Malformed { path: path.into(), reason: format!("{what} is not UTF-8") })
@@ -128,10 +136,16 @@ unsafe fn factory_table<T>(
         return Ok(vec![]);
     }
     if base.is_null() {
-        return Err(LoadError::Malformed { path: path.into(), reason: format!("{count} {kind} factories but a null table") });
+        return Err(LoadError::Malformed {
+            path: path.into(),
+            reason: format!("{count} {kind} factories but a null table"),
+        });
     }
     if count > 10_000 {
-        return Err(LoadError::Malformed { path: path.into(), reason: format!("implausible {kind} factory count {count}") });
+        return Err(LoadError::Malformed {
+            path: path.into(),
+            reason: format!("implausible {kind} factory count {count}"),
+        });
     }
     let stride = size_of(unsafe { &*base }) as usize;
     if stride < min_size {
@@ -179,7 +193,9 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
     let shared_path = Arc::new(path.to_path_buf());
 
     let mut envs = Vec::new();
-    for raw in unsafe { factory_table(path, "env", d.env_factories, d.env_factory_count, ENV_FACTORY_V1_0_SIZE, |f| f.struct_size)? } {
+    for raw in unsafe {
+        factory_table(path, "env", d.env_factories, d.env_factory_count, ENV_FACTORY_V1_0_SIZE, |f| f.struct_size)?
+    } {
         let f = unsafe { &*raw };
         envs.push(EnvFactory {
             id: read_str(path, "env factory id", f.id)?,
@@ -190,7 +206,11 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
         });
     }
     let mut models = Vec::new();
-    for raw in unsafe { factory_table(path, "model", d.model_factories, d.model_factory_count, MODEL_FACTORY_V1_0_SIZE, |f| f.struct_size)? } {
+    for raw in unsafe {
+        factory_table(path, "model", d.model_factories, d.model_factory_count, MODEL_FACTORY_V1_0_SIZE, |f| {
+            f.struct_size
+        })?
+    } {
         let f = unsafe { &*raw };
         models.push(ModelFactory {
             id: read_str(path, "model factory id", f.id)?,

@@ -35,8 +35,15 @@ impl ModelInstance {
         let config = serde_json::to_string(config).expect("a JSON value serialises");
         let mut inst: AugurInstance = core::ptr::null_mut();
         let mut vt: *const AugurModelVtable = core::ptr::null();
-        checked(&target, "create", |err| unsafe { (f.create)(f, AugurStr::from_str(&config), &mut inst, &mut vt, err) })?;
-        let bad = |message: String| CallError { target: target.clone(), function: "create", status: AugurStatus::ERROR, message };
+        checked(&target, "create", |err| unsafe {
+            (f.create)(f, AugurStr::from_str(&config), &mut inst, &mut vt, err)
+        })?;
+        let bad = |message: String| CallError {
+            target: target.clone(),
+            function: "create",
+            status: AugurStatus::ERROR,
+            message,
+        };
         if inst.is_null() || vt.is_null() {
             return Err(bad("create returned OK but a null instance or vtable".into()));
         }
@@ -45,10 +52,15 @@ impl ModelInstance {
             return Err(bad(format!("model vtable struct_size {} is below the ABI 1.0 size", vt.struct_size)));
         }
         let mut out = VecWriter::new();
-        let described = checked(&target, "describe", |err| unsafe { (vt.describe)(inst, &out.as_abi(), err) }).and_then(|()| {
-            ModelDescription::parse(&String::from_utf8_lossy(&out.buf))
-                .map_err(|e| CallError { target: target.clone(), function: "describe", status: AugurStatus::ERROR, message: e })
-        });
+        let described = checked(&target, "describe", |err| unsafe { (vt.describe)(inst, &out.as_abi(), err) })
+            .and_then(|()| {
+                ModelDescription::parse(&String::from_utf8_lossy(&out.buf)).map_err(|e| CallError {
+                    target: target.clone(),
+                    function: "describe",
+                    status: AugurStatus::ERROR,
+                    message: e,
+                })
+            });
         match described {
             Ok(description) => Ok(Self { inst, vt, description, target, health: Health::default() }),
             Err(e) => {
@@ -102,10 +114,17 @@ impl ModelInstance {
         let views = named_views(context);
         let mut sink = TensorCollector::default();
         let (inst, vt, abi) = (self.inst, self.vt, sink.as_abi());
-        let r = checked(&self.target, "predict", |err| unsafe { (vt.predict)(inst, views.as_ptr(), views.len(), &abi, err) });
+        let r = checked(&self.target, "predict", |err| unsafe {
+            (vt.predict)(inst, views.as_ptr(), views.len(), &abi, err)
+        });
         self.health.observe(r)?;
         if let Some(e) = sink.errors.first() {
-            return Err(CallError { target: self.target.clone(), function: "predict", status: AugurStatus::ERROR, message: e.clone() });
+            return Err(CallError {
+                target: self.target.clone(),
+                function: "predict",
+                status: AugurStatus::ERROR,
+                message: e.clone(),
+            });
         }
         Ok(sink.tensors)
     }

@@ -9,7 +9,11 @@ use std::path::{Path, PathBuf};
 pub enum RegistryProblem {
     Load(LoadError),
     /// A factory id offered by two files: the first one found wins.
-    DuplicateId { id: String, kept: PathBuf, ignored: PathBuf },
+    DuplicateId {
+        id: String,
+        kept: PathBuf,
+        ignored: PathBuf,
+    },
 }
 
 impl std::fmt::Display for RegistryProblem {
@@ -67,7 +71,9 @@ impl Registry {
     /// Adds a plugin, dropping factories whose id is already taken (with a problem recorded).
     pub fn add(&mut self, mut plugin: PluginLibrary) {
         let mut problems = Vec::new();
-        let taken = |id: &str, reg: &Registry| reg.find_env(id).map(|f| f.path.to_path_buf()).or_else(|| reg.find_model(id).map(|f| f.path.to_path_buf()));
+        let taken = |id: &str, reg: &Registry| {
+            reg.find_env(id).map(|f| f.path.to_path_buf()).or_else(|| reg.find_model(id).map(|f| f.path.to_path_buf()))
+        };
         plugin.envs.retain(|f| match taken(&f.id, self) {
             Some(kept) => {
                 problems.push(RegistryProblem::DuplicateId { id: f.id.clone(), kept, ignored: plugin.path.clone() });
@@ -106,14 +112,20 @@ impl Registry {
     pub fn env(&self, id: &str) -> Result<&EnvFactory, String> {
         self.find_env(id).ok_or_else(|| {
             let ids: Vec<&str> = self.envs().map(|f| f.id.as_str()).collect();
-            format!("no env plugin provides '{id}' (known envs: {})", if ids.is_empty() { "none".into() } else { ids.join(", ") })
+            format!(
+                "no env plugin provides '{id}' (known envs: {})",
+                if ids.is_empty() { "none".into() } else { ids.join(", ") }
+            )
         })
     }
 
     pub fn model(&self, id: &str) -> Result<&ModelFactory, String> {
         self.find_model(id).ok_or_else(|| {
             let ids: Vec<&str> = self.models().map(|f| f.id.as_str()).collect();
-            format!("no model plugin provides '{id}' (known models: {})", if ids.is_empty() { "none".into() } else { ids.join(", ") })
+            format!(
+                "no model plugin provides '{id}' (known models: {})",
+                if ids.is_empty() { "none".into() } else { ids.join(", ") }
+            )
         })
     }
 }

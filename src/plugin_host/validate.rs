@@ -86,7 +86,11 @@ fn action_sequence(env: &EnvInstance, seed: u64, n: usize) -> Vec<Vec<f32>> {
 }
 
 /// Resets with `seed` and plays `actions`, returning every observation and step outcome.
-fn trajectory(env: &mut EnvInstance, seed: u64, actions: &[Vec<f32>]) -> Result<(Vec<Vec<f32>>, Vec<StepOutcome>), String> {
+fn trajectory(
+    env: &mut EnvInstance,
+    seed: u64,
+    actions: &[Vec<f32>],
+) -> Result<(Vec<Vec<f32>>, Vec<StepOutcome>), String> {
     let (first, _) = env.reset(seed, &Value::Null).map_err(|e| e.to_string())?;
     let mut obs = vec![first];
     let mut outs = Vec::new();
@@ -125,7 +129,10 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
             let s = e.spec();
             r.record(
                 "create + spec",
-                Ok(format!("obs {}, action {}, goal {}, max_steps {}, dt {}", s.observation.dim, s.action.dim, s.goal.dim, s.max_steps, s.dt)),
+                Ok(format!(
+                    "obs {}, action {}, goal {}, max_steps {}, dt {}",
+                    s.observation.dim, s.action.dim, s.goal.dim, s.max_steps, s.dt
+                )),
             );
             e
         }
@@ -143,15 +150,24 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
         "reset fills a finite observation",
         reset.and_then(|info| {
             all_finite(&obs)?;
-            if info.is_object() { Ok(format!("{} values", obs.len())) } else { Err(format!("info is not a JSON object: {info}")) }
+            if info.is_object() {
+                Ok(format!("{} values", obs.len()))
+            } else {
+                Err(format!("info is not a JSON object: {info}"))
+            }
         }),
     );
     if reset_ok {
-        let out_of_space: Vec<usize> =
-            (0..obs.len()).filter(|&i| obs[i] < spec.observation.low(i) - 1e-4 || obs[i] > spec.observation.high(i) + 1e-4).collect();
+        let out_of_space: Vec<usize> = (0..obs.len())
+            .filter(|&i| obs[i] < spec.observation.low(i) - 1e-4 || obs[i] > spec.observation.high(i) + 1e-4)
+            .collect();
         r.record(
             "observation inside its space",
-            if out_of_space.is_empty() { Ok(String::new()) } else { Err(format!("dims {out_of_space:?} are outside the declared bounds")) },
+            if out_of_space.is_empty() {
+                Ok(String::new())
+            } else {
+                Err(format!("dims {out_of_space:?} are outside the declared bounds"))
+            },
         );
     }
 
@@ -210,7 +226,9 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
                 let a = vec![0.0f32; len];
                 match unsafe { env.step_unchecked(&a, &mut o) } {
                     Ok(_) => return Err(format!("an action of {len} values (want {}) was accepted", spec.action.dim)),
-                    Err(e) if e.is_panic() => return Err(format!("an action of {len} values crashed the instance: {e}")),
+                    Err(e) if e.is_panic() => {
+                        return Err(format!("an action of {len} values crashed the instance: {e}"));
+                    }
                     Err(_) => {}
                 }
             }
@@ -229,9 +247,10 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
                     if lo.is_finite() && hi.is_finite() { lo + 0.25 * (hi - lo) } else { 0.25 }
                 })
                 .collect();
-            env.set_goal(&g).and_then(|()| env.goal()).map_err(|e| e.to_string()).and_then(|got| {
-                if got == g { Ok(format!("{g:?}")) } else { Err(format!("set {g:?}, got {got:?}")) }
-            })
+            env.set_goal(&g)
+                .and_then(|()| env.goal())
+                .map_err(|e| e.to_string())
+                .and_then(|got| if got == g { Ok(format!("{g:?}")) } else { Err(format!("set {g:?}, got {got:?}")) })
         });
     } else {
         r.skip("goal set/get round-trips", "goal dim is 0");
@@ -337,7 +356,9 @@ fn resolve_dim(d: &Dim, batch: usize, desc: &ModelDescription) -> Result<usize, 
             "B" | "batch" => Ok(batch),
             "observation_dim" | "obs" => Ok(desc.observation_dim),
             "action_dim" | "act" => Ok(desc.action_dim),
-            "goal_dim" | "goal" => Ok(desc.config.get("goal_dim").and_then(Value::as_u64).unwrap_or(MODEL_GOAL as u64) as usize),
+            "goal_dim" | "goal" => {
+                Ok(desc.config.get("goal_dim").and_then(Value::as_u64).unwrap_or(MODEL_GOAL as u64) as usize)
+            }
             other => desc
                 .config
                 .get(other)
@@ -348,12 +369,22 @@ fn resolve_dim(d: &Dim, batch: usize, desc: &ModelDescription) -> Result<usize, 
     }
 }
 
-fn synthetic_fields(fields: &[FieldSpec], batch: usize, desc: &ModelDescription, seed: u64) -> Result<Vec<(String, Tensor)>, String> {
+fn synthetic_fields(
+    fields: &[FieldSpec],
+    batch: usize,
+    desc: &ModelDescription,
+    seed: u64,
+) -> Result<Vec<(String, Tensor)>, String> {
     let mut rng = Rng::new(seed);
     fields
         .iter()
         .map(|f| {
-            let shape: Vec<usize> = f.shape.iter().map(|d| resolve_dim(d, batch, desc)).collect::<Result<_, _>>().map_err(|e| format!("field '{}': {e}", f.name))?;
+            let shape: Vec<usize> = f
+                .shape
+                .iter()
+                .map(|d| resolve_dim(d, batch, desc))
+                .collect::<Result<_, _>>()
+                .map_err(|e| format!("field '{}': {e}", f.name))?;
             let n: usize = shape.iter().product();
             let data = match f.dtype.as_str() {
                 "f32" => TensorData::F32((0..n).map(|_| (0.5 * rng.normal()) as f32).collect()),

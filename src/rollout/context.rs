@@ -190,7 +190,11 @@ impl ContextBuffer {
                     fields::GOALS => (vec![n, self.goal_dim as i64], TensorData::F32(self.model_goals())),
                     fields::RETURNS_TO_GO => (vec![n, k], TensorData::F32(self.rtg.clone())),
                     fields::TIMESTEPS => (vec![n, k], TensorData::I64(self.timesteps.clone())),
-                    other => return Err(format!("the model asks for context field '{other}', which a rollout cannot provide")),
+                    other => {
+                        return Err(format!(
+                            "the model asks for context field '{other}', which a rollout cannot provide"
+                        ));
+                    }
                 };
                 check_shape(spec, &shape)?;
                 Ok((spec.name.clone(), Tensor { shape, data }))
@@ -205,7 +209,9 @@ pub fn denormalize_predictions(norm: &Normalization, preds: &mut [(String, Tenso
         let last = t.shape.last().copied().unwrap_or(0).max(0) as usize;
         let TensorData::F32(v) = &mut t.data else { continue };
         match name.as_str() {
-            predictions::FUTURE_STATES | predictions::RECONSTRUCTION if last == norm.observation_dim() => norm.denormalize_states(v),
+            predictions::FUTURE_STATES | predictions::RECONSTRUCTION if last == norm.observation_dim() => {
+                norm.denormalize_states(v)
+            }
             predictions::WAYPOINT if last == norm.goal_dim() && last > 0 => norm.denormalize_goals(v),
             _ => {}
         }
@@ -215,13 +221,21 @@ pub fn denormalize_predictions(norm: &Normalization, preds: &mut [(String, Tenso
 /// Checks fixed dims of `spec` against `shape` (symbols are trusted: the host resolved them).
 fn check_shape(spec: &FieldSpec, shape: &[i64]) -> Result<(), String> {
     if spec.shape.len() != shape.len() {
-        return Err(format!("context field '{}': the model wants {} dims, the rollout has {:?}", spec.name, spec.shape.len(), shape));
+        return Err(format!(
+            "context field '{}': the model wants {} dims, the rollout has {:?}",
+            spec.name,
+            spec.shape.len(),
+            shape
+        ));
     }
     for (d, &got) in spec.shape.iter().zip(shape) {
         if let Dim::Fixed(want) = d
             && *want != got
         {
-            return Err(format!("context field '{}': the model wants shape {:?}, the rollout has {shape:?}", spec.name, spec.shape));
+            return Err(format!(
+                "context field '{}': the model wants shape {:?}, the rollout has {shape:?}",
+                spec.name, spec.shape
+            ));
         }
     }
     Ok(())
@@ -232,7 +246,12 @@ mod tests {
     use super::*;
 
     fn spec(name: &str, rank: usize) -> FieldSpec {
-        FieldSpec { name: name.into(), dtype: "f32".into(), shape: vec![Dim::Symbol("B".into()); rank], description: String::new() }
+        FieldSpec {
+            name: name.into(),
+            dtype: "f32".into(),
+            shape: vec![Dim::Symbol("B".into()); rank],
+            description: String::new(),
+        }
     }
 
     #[test]

@@ -56,7 +56,14 @@ pub struct EvalOptions {
 
 impl Default for EvalOptions {
     fn default() -> Self {
-        Self { episodes: 10, seed: 0, reset_options: Value::Null, goal: GoalProjection::EnvGoal, target_return: 1.0, normalization: None }
+        Self {
+            episodes: 10,
+            seed: 0,
+            reset_options: Value::Null,
+            goal: GoalProjection::EnvGoal,
+            target_return: 1.0,
+            normalization: None,
+        }
     }
 }
 
@@ -67,9 +74,9 @@ pub fn check_normalization(model_id: &str, config: &Value, norm: Option<&Normali
         (StateNormalization::MeanStd, None) => Err(format!(
             "model '{model_id}' normalises its states (state_normalization = \"mean_std\") but no statistics were given: pass the dataset mean/std it was trained with (a checkpoint's header carries them)"
         )),
-        (StateNormalization::None, Some(_)) => {
-            Err(format!("model '{model_id}' has state_normalization = \"none\" but normalisation statistics were given; they would be applied to a model that expects raw states"))
-        }
+        (StateNormalization::None, Some(_)) => Err(format!(
+            "model '{model_id}' has state_normalization = \"none\" but normalisation statistics were given; they would be applied to a model that expects raw states"
+        )),
         _ => Ok(()),
     }
 }
@@ -193,7 +200,12 @@ pub fn evaluate_cancellable(
     let call = |e: CallError| e.to_string();
     let position = |obs: &[f32]| -> Vec<f32> { spec.position_indices.iter().map(|&j| obs[j]).collect() };
 
-    let start = |i: usize, env: &mut EnvInstance, ctx: &mut ContextBuffer, run: &mut Running, next: &mut usize| -> Result<(), String> {
+    let start = |i: usize,
+                 env: &mut EnvInstance,
+                 ctx: &mut ContextBuffer,
+                 run: &mut Running,
+                 next: &mut usize|
+     -> Result<(), String> {
         if *next >= opts.episodes {
             run.active = false;
             return Ok(());
@@ -203,11 +215,23 @@ pub fn evaluate_cancellable(
         let env_goal = env.goal().map_err(call)?;
         let goal = opts.goal.project(&env_goal);
         if goal.len() != goal_dim {
-            return Err(format!("the goal has {} dims, the model wants {goal_dim} (pick a goal projection)", goal.len()));
+            return Err(format!(
+                "the goal has {} dims, the model wants {goal_dim} (pick a goal projection)",
+                goal.len()
+            ));
         }
         ctx.reset(i, &obs, &goal, opts.target_return);
         let d = distance(&spec, &obs, &env_goal);
-        *run = Running { episode: *next, seed, active: true, path: vec![position(&obs)], goal: env_goal, min_d: d, last_d: d, ..Default::default() };
+        *run = Running {
+            episode: *next,
+            seed,
+            active: true,
+            path: vec![position(&obs)],
+            goal: env_goal,
+            min_d: d,
+            last_d: d,
+            ..Default::default()
+        };
         *next += 1;
         Ok(())
     };
@@ -227,7 +251,8 @@ pub fn evaluate_cancellable(
             EnvInstance::step_batch(envs, &actions, &mut obs, &mut outcomes).map_err(call)?;
         } else {
             for i in (0..n).filter(|&i| run[i].active) {
-                outcomes[i] = envs[i].step_into(&actions[i * ad..(i + 1) * ad], &mut obs[i * od..(i + 1) * od]).map_err(call)?;
+                outcomes[i] =
+                    envs[i].step_into(&actions[i * ad..(i + 1) * ad], &mut obs[i * od..(i + 1) * od]).map_err(call)?;
             }
         }
         for i in 0..n {

@@ -5,4 +5,6 @@ pub mod context;
 pub mod evaluate;
 
 pub use context::{ContextBuffer, denormalize_predictions};
-pub use evaluate::{EpisodeResult, EvalOptions, EvalReport, GoalProjection, check_normalization, evaluate, evaluate_cancellable};
+pub use evaluate::{
+    EpisodeResult, EvalOptions, EvalReport, GoalProjection, check_normalization, evaluate, evaluate_cancellable,
+};

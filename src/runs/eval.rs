@@ -60,7 +60,8 @@ pub fn evaluate_seeds(
 ) -> Result<SeedsReport, String> {
     let started = Instant::now();
     let total = (base.episodes * seeds.len()) as u64;
-    let label = format!("evaluate {} on {}", model.description().id, envs.first().map_or("?", |e| e.spec().id.as_str()));
+    let label =
+        format!("evaluate {} on {}", model.description().id, envs.first().map_or("?", |e| e.spec().id.as_str()));
     let mut episodes = Vec::new();
     let mut per_seed = Vec::new();
     let mut env_id = String::new();
@@ -73,7 +74,14 @@ pub fn evaluate_seeds(
             &opts,
             |done, _| {
                 let done = offset + done as u64;
-                progress(&Progress { label: label.clone(), done, total, elapsed: started.elapsed(), metrics: vec![], finished: done == total });
+                progress(&Progress {
+                    label: label.clone(),
+                    done,
+                    total,
+                    elapsed: started.elapsed(),
+                    metrics: vec![],
+                    finished: done == total,
+                });
                 true
             },
             cancel,

@@ -99,7 +99,8 @@ fn short_id() -> String {
 
 /// Keeps `[A-Za-z0-9._-]`, maps everything else to `-`.
 pub fn sanitize(name: &str) -> String {
-    let s: String = name.chars().map(|c| if c.is_ascii_alphanumeric() || "._-".contains(c) { c } else { '-' }).collect();
+    let s: String =
+        name.chars().map(|c| if c.is_ascii_alphanumeric() || "._-".contains(c) { c } else { '-' }).collect();
     if s.is_empty() { "run".into() } else { s }
 }
 
@@ -141,7 +142,8 @@ impl RunDir {
 
     /// One scalar: a `metrics.csv` row and a TensorBoard event.
     pub fn scalar(&mut self, step: u64, tag: &str, value: f64) -> io::Result<()> {
-        let tag_csv = if tag.contains([',', '"']) { format!("\"{}\"", tag.replace('"', "\"\"")) } else { tag.to_string() };
+        let tag_csv =
+            if tag.contains([',', '"']) { format!("\"{}\"", tag.replace('"', "\"\"")) } else { tag.to_string() };
         writeln!(self.metrics, "{step},{:.3},{tag_csv},{value}", unix_now())?;
         if let Some(ev) = &mut self.events {
             ev.scalar(tag, step as i64, value as f32)?;

@@ -57,7 +57,12 @@ pub enum TrainStatus {
     Completed,
     Cancelled,
     /// A non-finite metric at `step`.
-    Diverged { step: u64, phase: String, metric: String, value: f64 },
+    Diverged {
+        step: u64,
+        phase: String,
+        metric: String,
+        value: f64,
+    },
 }
 
 #[derive(Clone, Debug)]
@@ -115,7 +120,10 @@ pub fn train(
     let normalization = match StateNormalization::from_config(&desc.id, &desc.config)? {
         StateNormalization::None => {
             if sampler.normalization.is_some() || header.normalization.is_some() {
-                return Err(format!("model '{}' has state_normalization = \"none\" but normalisation statistics were given", desc.id));
+                return Err(format!(
+                    "model '{}' has state_normalization = \"none\" but normalisation statistics were given",
+                    desc.id
+                ));
             }
             None
         }
@@ -157,7 +165,15 @@ pub fn train(
             if cancel.load(Ordering::Relaxed) {
                 save(model, "last", step, phase, run)?;
                 run.flush().map_err(&io)?;
-                return Ok(TrainOutcome { status: TrainStatus::Cancelled, step, final_metrics, best, last_checkpoint: Some(step), wall_s: started.elapsed().as_secs_f64(), normalization: normalization.clone() });
+                return Ok(TrainOutcome {
+                    status: TrainStatus::Cancelled,
+                    step,
+                    final_metrics,
+                    best,
+                    last_checkpoint: Some(step),
+                    wall_s: started.elapsed().as_secs_f64(),
+                    normalization: normalization.clone(),
+                });
             }
             let batch = match &mut source {
                 Source::Inline(s) => match goal_fn.as_deref_mut() {
@@ -169,11 +185,20 @@ pub fn train(
             let metrics = match model.train_step(phase, &batch) {
                 Ok(m) => m,
                 // Plugins may refuse a non-finite loss themselves ("loss is NaN; no update made").
-                Err(e) if ["NaN", "not finite", "non-finite", "infinite", " inf"].iter().any(|w| e.message.contains(w)) => {
+                Err(e)
+                    if ["NaN", "not finite", "non-finite", "infinite", " inf"]
+                        .iter()
+                        .any(|w| e.message.contains(w)) =>
+                {
                     run.flush().map_err(&io)?;
                     let value = if e.message.contains("NaN") { f64::NAN } else { f64::INFINITY };
                     return Ok(TrainOutcome {
-                        status: TrainStatus::Diverged { step: step + 1, phase: phase.into(), metric: "loss".into(), value },
+                        status: TrainStatus::Diverged {
+                            step: step + 1,
+                            phase: phase.into(),
+                            metric: "loss".into(),
+                            value,
+                        },
                         step,
                         final_metrics,
                         best,
@@ -188,7 +213,12 @@ pub fn train(
             if let Some((name, value)) = metrics.iter().find(|(n, v)| (!any_loss || is_loss(n)) && !v.is_finite()) {
                 run.flush().map_err(&io)?;
                 return Ok(TrainOutcome {
-                    status: TrainStatus::Diverged { step: step + 1, phase: phase.into(), metric: name.clone(), value: *value },
+                    status: TrainStatus::Diverged {
+                        step: step + 1,
+                        phase: phase.into(),
+                        metric: name.clone(),
+                        value: *value,
+                    },
                     step,
                     final_metrics,
                     best,
@@ -264,5 +294,13 @@ pub fn train(
         }
     }
     run.flush().map_err(&io)?;
-    Ok(TrainOutcome { status: TrainStatus::Completed, step, final_metrics, best, last_checkpoint, wall_s: started.elapsed().as_secs_f64(), normalization })
+    Ok(TrainOutcome {
+        status: TrainStatus::Completed,
+        step,
+        final_metrics,
+        best,
+        last_checkpoint,
+        wall_s: started.elapsed().as_secs_f64(),
+        normalization,
+    })
 }

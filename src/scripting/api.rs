@@ -85,9 +85,13 @@ impl Host {
     }
 
     fn open_run(&self, name: &str) -> RR<RunDir> {
-        let run = RunDir::create(&self.runs_root, name).map_err(|e| format!("cannot create a run directory in {}: {e}", self.runs_root.display()))?;
+        let run = RunDir::create(&self.runs_root, name)
+            .map_err(|e| format!("cannot create a run directory in {}: {e}", self.runs_root.display()))?;
         if let Some((file, src)) = &*self.script.borrow() {
-            let file = Path::new(file).file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_else(|| "script.rhai".into());
+            let file = Path::new(file)
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "script.rhai".into());
             let file = if file.ends_with(".rhai") { file } else { format!("{file}.rhai") };
             run.copy_script(&file, src).map_err(|e| e.to_string())?;
         }
@@ -224,20 +228,86 @@ pub struct Rollout(pub Rc<RefCell<RolloutObj>>);
 // ---------------------------------------------------------------------------------------------
 // Fields for typo detection and completion.
 
-pub const ENV_FIELDS: &[&str] = &["id", "obs_dim", "action_dim", "goal_dim", "max_steps", "dt", "success", "position_indices", "extra", "spec", "obs", "config", "t", "return", "info", "version"];
+pub const ENV_FIELDS: &[&str] = &[
+    "id",
+    "obs_dim",
+    "action_dim",
+    "goal_dim",
+    "max_steps",
+    "dt",
+    "success",
+    "position_indices",
+    "extra",
+    "spec",
+    "obs",
+    "config",
+    "t",
+    "return",
+    "info",
+    "version",
+];
 pub const ENV_METHODS: &[&str] = &["reset", "step", "render", "goal", "set_goal"];
 pub const DS_FIELDS: &[&str] = &["path", "name", "transitions", "episodes", "obs_dim", "action_dim", "env", "hash"];
-pub const MODEL_FIELDS: &[&str] = &["id", "version", "k", "L", "step", "trained", "created", "phase", "phases", "config", "env", "last_run", "normalization"];
+pub const MODEL_FIELDS: &[&str] = &[
+    "id",
+    "version",
+    "k",
+    "L",
+    "step",
+    "trained",
+    "created",
+    "phase",
+    "phases",
+    "config",
+    "env",
+    "last_run",
+    "normalization",
+];
 pub const ROLLOUT_FIELDS: &[&str] = &["t", "done", "success", "return", "goal", "seed"];
 pub const ROLLOUT_METHODS: &[&str] = &["step", "run", "predictions", "state"];
 pub const RNG_METHODS: &[&str] = &["float", "below", "chance", "range"];
 
 /// Every global function the API registers (for completion and `help()`).
 pub const FUNCTIONS: &[&str] = &[
-    "env", "dataset", "model", "load", "save", "train", "evaluate", "rollout", "sweep", "grid", "mask_all", "mask_random", "mask_keep_last",
-    "mask_span", "mask_released", "mask_mix", "mask_fn", "preview_mask", "goal_xy", "goal_xyz", "goal_cell", "goal_tasks", "goal_vec",
-    "goal_uniform_future", "goal_geometric", "goal_final", "goal_released", "goal_fn", "preview_goals", "table", "fmt", "has_model", "has_env", "models", "envs", "help",
-    "to_map", "runs_dir", "collect",
+    "env",
+    "dataset",
+    "model",
+    "load",
+    "save",
+    "train",
+    "evaluate",
+    "rollout",
+    "sweep",
+    "grid",
+    "mask_all",
+    "mask_random",
+    "mask_keep_last",
+    "mask_span",
+    "mask_released",
+    "mask_mix",
+    "mask_fn",
+    "preview_mask",
+    "goal_xy",
+    "goal_xyz",
+    "goal_cell",
+    "goal_tasks",
+    "goal_vec",
+    "goal_uniform_future",
+    "goal_geometric",
+    "goal_final",
+    "goal_released",
+    "goal_fn",
+    "preview_goals",
+    "table",
+    "fmt",
+    "has_model",
+    "has_env",
+    "models",
+    "envs",
+    "help",
+    "to_map",
+    "runs_dir",
+    "collect",
 ];
 
 fn pcdt_alias(id: &str, key: &str) -> Vec<String> {
@@ -317,12 +387,24 @@ fn eval_projection(spec: &EnvSpec, model_goal_dim: usize, template: Option<&[f32
         let template = template.filter(|t| t.len() == od).map(<[f32]>::to_vec).unwrap_or_else(|| vec![0.0; od]);
         return Ok(EvalProjection::Template { template, indices: spec.position_indices[..spec.goal.dim].to_vec() });
     }
-    Err(format!("the model's goal has {model_goal_dim} dims, env '{}' gives a {}-dim goal and no projection fits", spec.id, spec.goal.dim))
+    Err(format!(
+        "the model's goal has {model_goal_dim} dims, env '{}' gives a {}-dim goal and no projection fits",
+        spec.id, spec.goal.dim
+    ))
 }
 
 /// Creates the plugin instance once the dims are known (or checks them).
 #[allow(clippy::too_many_arguments)]
-fn ensure_model(host: &Host, m: &mut ModelObj, od: usize, ad: usize, gd: usize, env_id: Option<&str>, seed: Option<u64>, lr: Option<f64>) -> RR<()> {
+fn ensure_model(
+    host: &Host,
+    m: &mut ModelObj,
+    od: usize,
+    ad: usize,
+    gd: usize,
+    env_id: Option<&str>,
+    seed: Option<u64>,
+    lr: Option<f64>,
+) -> RR<()> {
     if let Some(inst) = &m.inst {
         let d = inst.description();
         let g = d.config.get("goal_dim").and_then(Value::as_u64).map(|g| g as usize);
@@ -338,7 +420,11 @@ fn ensure_model(host: &Host, m: &mut ModelObj, od: usize, ad: usize, gd: usize, 
         if let Some(lr) = lr {
             let have = m.value("lr").and_then(|v| v.as_f64());
             if have.is_some_and(|h| (h - lr).abs() > 1e-15 * lr.abs().max(1.0)) {
-                return fail(format!("lr is fixed once model '{}' exists (it has lr = {}); pass lr in model(...) or in its first train()", m.id, have.unwrap()));
+                return fail(format!(
+                    "lr is fixed once model '{}' exists (it has lr = {}); pass lr in model(...) or in its first train()",
+                    m.id,
+                    have.unwrap()
+                ));
             }
         }
         return Ok(());
@@ -442,7 +528,10 @@ fn goal_from(d: &Dynamic) -> RR<Goal> {
     if d.is_array() {
         return Ok(Goal::Vector(floats("goal", d)?));
     }
-    fail(format!("expected a goal (goal_xy, goal_xyz, goal_cell, goal_tasks, goal_vec or an array), got {}", d.type_name()))
+    fail(format!(
+        "expected a goal (goal_xy, goal_xyz, goal_cell, goal_tasks, goal_vec or an array), got {}",
+        d.type_name()
+    ))
 }
 
 fn write_json_or(run: &RunDir, rel: &str, v: &Value) -> RR<()> {
@@ -486,7 +575,16 @@ fn register_env(engine: &mut Engine, host: Rc<Host>) {
         let mut inst = EnvInstance::create(f, &config).map_err(|e| e.to_string())?;
         let (obs, info) = inst.reset(0, &Value::Null).map_err(|e| e.to_string())?;
         h.specs.borrow_mut().insert(id.into(), inst.spec().clone());
-        Ok(Env(Rc::new(RefCell::new(EnvObj { id: id.into(), config, version: f.version.clone(), inst, obs, info, t: 0, ret: 0.0 }))))
+        Ok(Env(Rc::new(RefCell::new(EnvObj {
+            id: id.into(),
+            config,
+            version: f.version.clone(),
+            inst,
+            obs,
+            info,
+            t: 0,
+            ret: 0.0,
+        }))))
     };
     let mk = Rc::new(make);
     let m1 = mk.clone();
@@ -518,12 +616,21 @@ fn register_env(engine: &mut Engine, host: Rc<Host>) {
         o.ret += t.reward;
         o.info = t.info.clone();
         let mut r = Record::new("Step");
-        r.set("obs", float_array(&t.observation)).set("reward", t.reward).set("terminated", t.terminated).set("truncated", t.truncated).set("info", from_json(&t.info));
+        r.set("obs", float_array(&t.observation))
+            .set("reward", t.reward)
+            .set("terminated", t.terminated)
+            .set("truncated", t.truncated)
+            .set("info", from_json(&t.info));
         Ok(r)
     });
-    engine.register_fn("render", |e: &mut Env| -> RR<String> { e.0.borrow_mut().inst.render_text(80, 24, &[]).map_err(|e| e.to_string().into()) });
+    engine.register_fn("render", |e: &mut Env| -> RR<String> {
+        e.0.borrow_mut().inst.render_text(80, 24, &[]).map_err(|e| e.to_string().into())
+    });
     engine.register_fn("render", |e: &mut Env, cols: i64, rows: i64| -> RR<String> {
-        e.0.borrow_mut().inst.render_text(cols.clamp(1, 1000) as u32, rows.clamp(1, 1000) as u32, &[]).map_err(|e| e.to_string().into())
+        e.0.borrow_mut()
+            .inst
+            .render_text(cols.clamp(1, 1000) as u32, rows.clamp(1, 1000) as u32, &[])
+            .map_err(|e| e.to_string().into())
     });
     engine.register_fn("goal", |e: &mut Env| -> RR<Array> {
         let g = e.0.borrow_mut().inst.goal().map_err(|e| e.to_string())?;
@@ -534,7 +641,13 @@ fn register_env(engine: &mut Engine, host: Rc<Host>) {
             Goal::Xy(x, y) => vec![x as f32, y as f32],
             Goal::Xyz(x, y, z) => vec![x as f32, y as f32, z as f32],
             Goal::Vector(v) => v,
-            other => return fail(format!("set_goal takes a goal vector; {} is a reset option: use env.reset(seed, {})", other.describe(), other.describe())),
+            other => {
+                return fail(format!(
+                    "set_goal takes a goal vector; {} is a reset option: use env.reset(seed, {})",
+                    other.describe(),
+                    other.describe()
+                ));
+            }
         };
         e.0.borrow_mut().inst.set_goal(&v).map_err(|e| e.to_string().into())
     });
@@ -550,7 +663,9 @@ fn register_env(engine: &mut Engine, host: Rc<Host>) {
             "max_steps" => (s.max_steps as i64).into(),
             "dt" => s.dt.into(),
             "success" => from_json(&serde_json::to_value(&s.success).unwrap_or(Value::Null)),
-            "position_indices" => Dynamic::from_array(s.position_indices.iter().map(|&i| Dynamic::from_int(i as i64)).collect()),
+            "position_indices" => {
+                Dynamic::from_array(s.position_indices.iter().map(|&i| Dynamic::from_int(i as i64)).collect())
+            }
             "extra" => from_json(&s.extra),
             "spec" => from_json(&env_spec_json(s)),
             "obs" => float_array(&o.obs),
@@ -564,7 +679,10 @@ fn register_env(engine: &mut Engine, host: Rc<Host>) {
     engine.register_fn("to_string", |e: &mut Env| {
         let o = e.0.borrow();
         let s = o.inst.spec();
-        format!("Env({}: obs {} act {} goal {}, max {} steps)", o.id, s.observation.dim, s.action.dim, s.goal.dim, s.max_steps)
+        format!(
+            "Env({}: obs {} act {} goal {}, max {} steps)",
+            o.id, s.observation.dim, s.action.dim, s.goal.dim, s.max_steps
+        )
     });
     engine.register_fn("to_debug", |e: &mut Env| format!("Env({})", e.0.borrow().id));
 }
@@ -576,17 +694,29 @@ fn register_dataset(engine: &mut Engine, host: Rc<Host>) {
         let shipped = [h.datasets_dir.join(format!("{name}.hdf5")), h.datasets_dir.join(name)];
         let path = if direct.exists() {
             direct
-        } else if !name.contains('/') && let Some(p) = shipped.iter().find(|p| p.exists()) {
+        } else if !name.contains('/')
+            && let Some(p) = shipped.iter().find(|p| p.exists())
+        {
             p.clone()
         } else {
-            return fail(format!("no dataset '{name}': not a file, and not a shipped dataset ({} or {})", shipped[0].display(), shipped[1].display()));
+            return fail(format!(
+                "no dataset '{name}': not a file, and not a shipped dataset ({} or {})",
+                shipped[0].display(),
+                shipped[1].display()
+            ));
         };
         let stem = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let stem = stem.strip_suffix(".hdf5").unwrap_or(&stem).to_string();
         let env_id = env.or_else(|| h.registry.find_env(&stem).map(|_| stem.clone()));
         let opts = env_id.as_deref().map(LoadOptions::for_env).unwrap_or_default();
         let ds = crate::data::load(&path, &opts).map_err(|e| e.to_string())?;
-        Ok(Ds(Rc::new(DsObj { ds: Arc::new(ds), path, name: stem, env_id: RefCell::new(env_id), hash: RefCell::new(None) })))
+        Ok(Ds(Rc::new(DsObj {
+            ds: Arc::new(ds),
+            path,
+            name: stem,
+            env_id: RefCell::new(env_id),
+            hash: RefCell::new(None),
+        })))
     };
     let load = Rc::new(load);
     let l1 = load.clone();
@@ -621,7 +751,14 @@ fn register_dataset(engine: &mut Engine, host: Rc<Host>) {
         }
     });
     engine.register_fn("to_string", |d: &mut Ds| {
-        format!("Dataset({}: {} transitions, {} episodes, obs {} act {})", d.0.name, d.0.ds.len(), d.0.ds.episodes.len(), d.0.ds.observation_dim, d.0.ds.action_dim)
+        format!(
+            "Dataset({}: {} transitions, {} episodes, obs {} act {})",
+            d.0.name,
+            d.0.ds.len(),
+            d.0.ds.episodes.len(),
+            d.0.ds.observation_dim,
+            d.0.ds.action_dim
+        )
     });
     engine.register_fn("to_debug", |d: &mut Ds| format!("Dataset({})", d.0.name));
 }
@@ -645,7 +782,8 @@ fn new_model(host: &Host, id: &str, cfg: Map) -> RR<Model> {
     for key in ["observation_dim", "action_dim", "goal_dim"] {
         probe.insert(key.into(), json!(1));
     }
-    let inst = ModelInstance::create(factory, &Value::Object(probe)).map_err(|e| format!("model(\"{id}\", ...): {}", e.message))?;
+    let inst = ModelInstance::create(factory, &Value::Object(probe))
+        .map_err(|e| format!("model(\"{id}\", ...): {}", e.message))?;
     let known = inst.description().config.as_object().map(|o| o.keys().cloned().collect()).unwrap_or_default();
     Ok(Model(Rc::new(RefCell::new(ModelObj {
         id: id.into(),
@@ -719,7 +857,9 @@ fn register_model(engine: &mut Engine, host: Rc<Host>) {
             "created" => o.inst.is_some().into(),
             "phase" => o.phase.clone().map(Dynamic::from).unwrap_or(Dynamic::UNIT),
             "phases" => match &o.inst {
-                Some(i) => Dynamic::from_array(i.description().phases.iter().map(|p| Dynamic::from(p.name.clone())).collect()),
+                Some(i) => {
+                    Dynamic::from_array(i.description().phases.iter().map(|p| Dynamic::from(p.name.clone())).collect())
+                }
                 None => Dynamic::from_array(vec![]),
             },
             "config" => from_json(o.resolved().unwrap_or(&Value::Object(o.user.clone()))),
@@ -739,7 +879,9 @@ fn register_model(engine: &mut Engine, host: Rc<Host>) {
             other => {
                 if let Some(v) = o.value(other) {
                     from_json(&v)
-                } else if o.known.iter().any(|k| k == other) || (o.id == "pcdt" && matches!(other, "layers" | "dropout" | "lr")) {
+                } else if o.known.iter().any(|k| k == other)
+                    || (o.id == "pcdt" && matches!(other, "layers" | "dropout" | "lr"))
+                {
                     Dynamic::UNIT
                 } else {
                     let mut valid: Vec<&str> = MODEL_FIELDS.to_vec();
@@ -797,7 +939,9 @@ fn register_masks_goals(engine: &mut Engine, host: Rc<Host>) {
     engine.register_fn("mask_span", move |a: i64, b: i64| mk(MaskSpec::Span(a.max(0) as usize, b.max(0) as usize)));
     engine.register_fn("mask_released", move || mk(MaskSpec::Released(None)));
     engine.register_fn("mask_released", move |r: Array, hp: Array, rp: Array| -> RR<Mask> {
-        let f = |what: &str, a: Array| -> RR<Vec<f64>> { Ok(floats(what, &Dynamic::from_array(a))?.into_iter().map(f64::from).collect()) };
+        let f = |what: &str, a: Array| -> RR<Vec<f64>> {
+            Ok(floats(what, &Dynamic::from_array(a))?.into_iter().map(f64::from).collect())
+        };
         mk(MaskSpec::Released(Some((f("ratios", r)?, f("history_probs", hp)?, f("random_probs", rp)?))))
     });
     engine.register_fn("mask_mix", masks::mix_from);
@@ -839,7 +983,9 @@ fn register_masks_goals(engine: &mut Engine, host: Rc<Host>) {
         }
         Ok(Goal::Tasks(tasks))
     });
-    engine.register_fn("goal_vec", |v: Array| -> RR<Goal> { Ok(Goal::Vector(floats("goal_vec", &Dynamic::from_array(v))?)) });
+    engine.register_fn("goal_vec", |v: Array| -> RR<Goal> {
+        Ok(Goal::Vector(floats("goal_vec", &Dynamic::from_array(v))?))
+    });
     engine.register_fn("to_string", |g: &mut Goal| g.describe());
     engine.register_fn("to_debug", |g: &mut Goal| g.describe());
     engine.register_fn("goal_uniform_future", || GoalSampler::Builtin(GoalStrategy::UniformFuture));
@@ -859,7 +1005,13 @@ fn register_masks_goals(engine: &mut Engine, host: Rc<Host>) {
         let rows = goals::preview(&ctx, &g, d.0.ds.clone(), n.clamp(0, 100_000) as usize, 0)?;
         for r in &rows {
             let get = |k: &str| r.get(k).and_then(|v| v.as_int().ok()).unwrap_or(-1);
-            h.say(&format!("episode {:>4}  t {:>5} / len {:<5} -> goal {}", get("episode"), get("t"), get("len"), get("goal")));
+            h.say(&format!(
+                "episode {:>4}  t {:>5} / len {:<5} -> goal {}",
+                get("episode"),
+                get("t"),
+                get("len"),
+                get("goal")
+            ));
         }
         Ok(rows.into_iter().map(Dynamic::from_map).collect())
     });
@@ -867,12 +1019,31 @@ fn register_masks_goals(engine: &mut Engine, host: Rc<Host>) {
     engine.register_fn("state", |tr: &mut Trajectory, i: i64| tr.state(i));
     engine.register_fn("action", |tr: &mut Trajectory, i: i64| tr.action(i));
     engine.register_fn("reward", |tr: &mut Trajectory, i: i64| tr.reward(i));
-    engine.register_fn("to_string", |tr: &mut Trajectory| format!("Trajectory(episode {}, {} steps)", tr.episode, tr.len));
+    engine.register_fn("to_string", |tr: &mut Trajectory| {
+        format!("Trajectory(episode {}, {} steps)", tr.episode, tr.len)
+    });
 }
 
 const TRAIN_OPTS: &[&str] = &[
-    "phase", "steps", "epochs", "batch", "lr", "seed", "mask", "goal", "goal_dims", "env", "name", "checkpoint_every", "eval_env", "eval_every",
-    "eval_episodes", "window", "released", "quiet", "mask_pool",
+    "phase",
+    "steps",
+    "epochs",
+    "batch",
+    "lr",
+    "seed",
+    "mask",
+    "goal",
+    "goal_dims",
+    "env",
+    "name",
+    "checkpoint_every",
+    "eval_env",
+    "eval_every",
+    "eval_episodes",
+    "window",
+    "released",
+    "quiet",
+    "mask_pool",
 ];
 const EVAL_OPTS: &[&str] = &["episodes", "seeds", "seed", "goal", "target_return", "parallel", "name", "quiet"];
 
@@ -906,7 +1077,9 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
     let desc = mo.inst.as_ref().unwrap().description().clone();
     let all: Vec<String> = desc.phases.iter().map(|p| p.name.clone()).collect();
     let phases: Vec<String> = match opts.get("phase") {
-        Some(p) if p.is_array() => p.clone().into_array().unwrap().iter().map(|x| want_str("phase", x)).collect::<RR<_>>()?,
+        Some(p) if p.is_array() => {
+            p.clone().into_array().unwrap().iter().map(|x| want_str("phase", x)).collect::<RR<_>>()?
+        }
         Some(p) => vec![want_str("phase", p)?],
         None => match &mo.phase {
             Some(last) if all.contains(last) => all.iter().skip_while(|p| *p != last).cloned().collect(),
@@ -915,7 +1088,12 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
     };
     for p in &phases {
         if !all.contains(p) {
-            return fail(format!("model '{}' has no phase '{p}'{}; its phases: {}", mo.id, suggest(p, &all.iter().map(String::as_str).collect::<Vec<_>>()), all.join(", ")));
+            return fail(format!(
+                "model '{}' has no phase '{p}'{}; its phases: {}",
+                mo.id,
+                suggest(p, &all.iter().map(String::as_str).collect::<Vec<_>>()),
+                all.join(", ")
+            ));
         }
     }
     let batch = opts.get("batch").map(|b| want_u64("batch", b)).transpose()?.unwrap_or(256).max(1) as usize;
@@ -925,7 +1103,12 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
         (None, Some(e)) => (want_f64("epochs", e)? * data.len() as f64 / batch as f64).ceil().max(1.0) as u64,
         (None, None) => return fail("train needs steps or epochs, e.g. train(m, ds, #{ steps: 200 })"),
     };
-    let mut sampler = SamplerConfig { batch_size: batch, seed: seed.unwrap_or(0).wrapping_add(mo.step), projection, ..Default::default() };
+    let mut sampler = SamplerConfig {
+        batch_size: batch,
+        seed: seed.unwrap_or(0).wrapping_add(mo.step),
+        projection,
+        ..Default::default()
+    };
     if opt_bool(&opts, "released")? {
         sampler = sampler.released_code();
     }
@@ -963,7 +1146,12 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
         None => Mask(Rc::new(MaskSpec::Released(None))),
     };
     let mask_text = mask.0.describe();
-    let pool = opts.get("mask_pool").map(|p| want_u64("mask_pool", p)).transpose()?.map(|p| p as usize).unwrap_or(host.mask_pool);
+    let pool = opts
+        .get("mask_pool")
+        .map(|p| want_u64("mask_pool", p))
+        .transpose()?
+        .map(|p| p as usize)
+        .unwrap_or(host.mask_pool);
     // Build once now (validates script masks with clear errors), then per phase.
     let mut generators = Vec::new();
     for i in 0..phases.len() {
@@ -972,7 +1160,11 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
     generators.reverse();
     let mut next_mask = move || generators.pop().expect("one generator per phase");
     let quiet = opt_bool(&opts, "quiet")?;
-    let checkpoint_every = opts.get("checkpoint_every").map(|c| want_u64("checkpoint_every", c)).transpose()?.unwrap_or((steps / 10).max(1));
+    let checkpoint_every = opts
+        .get("checkpoint_every")
+        .map(|c| want_u64("checkpoint_every", c))
+        .transpose()?
+        .unwrap_or((steps / 10).max(1));
 
     // Evaluation during training.
     let mut eval_envs: Vec<EnvInstance> = Vec::new();
@@ -982,7 +1174,8 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
             let env = e.clone().try_cast::<Env>().ok_or("eval_env must be an env(...)")?;
             let eo = env.0.borrow();
             let f = host.registry.env(&eo.id)?;
-            let n = opts.get("eval_episodes").map(|c| want_u64("eval_episodes", c)).transpose()?.unwrap_or(10).max(1) as usize;
+            let n = opts.get("eval_episodes").map(|c| want_u64("eval_episodes", c)).transpose()?.unwrap_or(10).max(1)
+                as usize;
             for _ in 0..n.min(8) {
                 eval_envs.push(EnvInstance::create(f, &eo.config).map_err(|e| e.to_string())?);
             }
@@ -1062,7 +1255,8 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
         mo.mask = run_mask;
     }
     mo.last_run = Some(run.path.clone());
-    let metrics: serde_json::Map<String, Value> = outcome.final_metrics.iter().map(|(k, v)| (k.clone(), json!(v))).collect();
+    let metrics: serde_json::Map<String, Value> =
+        outcome.final_metrics.iter().map(|(k, v)| (k.clone(), json!(v))).collect();
     let mut summary = json!({
         "kind": "train",
         "status": outcome.status.name(),
@@ -1087,16 +1281,31 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
         outcome.status.name(),
         loss.map(|l| format!(", loss {}", fmt_float(l))).unwrap_or_default()
     );
-    host.runs.borrow_mut().push(RunRow { kind: "train".into(), dir: run.path.clone(), model: mo.id.clone(), detail: detail.clone(), wall_s: outcome.wall_s });
+    host.runs.borrow_mut().push(RunRow {
+        kind: "train".into(),
+        dir: run.path.clone(),
+        model: mo.id.clone(),
+        detail: detail.clone(),
+        wall_s: outcome.wall_s,
+    });
     match &outcome.status {
         TrainStatus::Diverged { step, phase, metric, value } => {
             let last = match outcome.last_checkpoint {
                 Some(s) => format!("the last good checkpoint is {} (step {s})", run.checkpoint("last").display()),
                 None => "no checkpoint was written before it".into(),
             };
-            return fail(format!("training of '{}' stopped at step {step} (phase {phase}): {metric} is {value}; {last}", mo.id));
+            return fail(format!(
+                "training of '{}' stopped at step {step} (phase {phase}): {metric} is {value}; {last}",
+                mo.id
+            ));
         }
-        TrainStatus::Cancelled => return fail(format!("training cancelled at step {}; {} holds it", outcome.step, run.checkpoint("last").display())),
+        TrainStatus::Cancelled => {
+            return fail(format!(
+                "training cancelled at step {}; {} holds it",
+                outcome.step,
+                run.checkpoint("last").display()
+            ));
+        }
         TrainStatus::Completed => {}
     }
     if !quiet {
@@ -1119,7 +1328,9 @@ fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: 
 
 fn register_train(engine: &mut Engine, host: Rc<Host>) {
     let h = host.clone();
-    engine.register_fn("train", move |ctx: NativeCallContext, m: Model, d: Ds, opts: Map| do_train(&h, &ctx, &m, &d, opts));
+    engine.register_fn("train", move |ctx: NativeCallContext, m: Model, d: Ds, opts: Map| {
+        do_train(&h, &ctx, &m, &d, opts)
+    });
 }
 
 fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Record> {
@@ -1133,18 +1344,37 @@ fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Record> {
     let mut mo = model.0.borrow_mut();
     let od = spec.observation.dim;
     let default_gd = train_projection(Some(&spec), od).dim(od);
-    let want_gd = mo.inst.as_ref().and_then(|i| i.description().config.get("goal_dim").and_then(Value::as_u64)).map(|g| g as usize).unwrap_or(default_gd);
+    let want_gd = mo
+        .inst
+        .as_ref()
+        .and_then(|i| i.description().config.get("goal_dim").and_then(Value::as_u64))
+        .map(|g| g as usize)
+        .unwrap_or(default_gd);
     ensure_model(host, &mut mo, od, spec.action.dim, want_gd, Some(&env_id), None, None)?;
-    let gd = mo.inst.as_ref().unwrap().description().config.get("goal_dim").and_then(Value::as_u64).unwrap_or(default_gd as u64) as usize;
+    let gd = mo
+        .inst
+        .as_ref()
+        .unwrap()
+        .description()
+        .config
+        .get("goal_dim")
+        .and_then(Value::as_u64)
+        .unwrap_or(default_gd as u64) as usize;
     needs_stats(&mo, "evaluate")?;
-    let mut base = EvalOptions { episodes, goal: eval_projection(&spec, gd, mo.template.as_deref())?, normalization: mo.normalization.clone(), ..Default::default() };
+    let mut base = EvalOptions {
+        episodes,
+        goal: eval_projection(&spec, gd, mo.template.as_deref())?,
+        normalization: mo.normalization.clone(),
+        ..Default::default()
+    };
     if let Some(g) = opts.get("goal") {
         base.reset_options = goal_from(g)?.reset_options();
     }
     if let Some(t) = opts.get("target_return") {
         base.target_return = want_f64("target_return", t)? as f32;
     }
-    let parallel = opts.get("parallel").map(|p| want_u64("parallel", p)).transpose()?.unwrap_or(10).clamp(1, 256) as usize;
+    let parallel =
+        opts.get("parallel").map(|p| want_u64("parallel", p)).transpose()?.unwrap_or(10).clamp(1, 256) as usize;
     let f = host.registry.env(&env_id)?;
     let mut envs = Vec::new();
     for _ in 0..parallel.min(episodes) {
@@ -1175,7 +1405,8 @@ fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Record> {
     let step = mo.step;
     let id = mo.id.clone();
     let inst = mo.inst.as_mut().unwrap();
-    let report = runs::eval::evaluate_seeds(inst, &mut envs, &base, &seeds, &mut |p| host.report(quiet, p), &host.cancel)?;
+    let report =
+        runs::eval::evaluate_seeds(inst, &mut envs, &base, &seeds, &mut |p| host.report(quiet, p), &host.cancel)?;
     drop(mo);
     let io = |e: std::io::Error| -> Box<rhai::EvalAltResult> { e.to_string().into() };
     run.scalar(step, "eval/score", report.mean_score).map_err(io)?;
@@ -1210,7 +1441,13 @@ fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Record> {
         report.final_distance.map(|d| format!(", final distance {}", fmt_float(d))).unwrap_or_default(),
         seeds.len()
     );
-    host.runs.borrow_mut().push(RunRow { kind: "evaluate".into(), dir: run.path.clone(), model: id.clone(), detail: detail.clone(), wall_s: report.wall_s });
+    host.runs.borrow_mut().push(RunRow {
+        kind: "evaluate".into(),
+        dir: run.path.clone(),
+        model: id.clone(),
+        detail: detail.clone(),
+        wall_s: report.wall_s,
+    });
     if !quiet {
         host.say(&format!("evaluate {id} on {env_id}: {detail} in {:.1} s -> {}", report.wall_s, run.path.display()));
     }
@@ -1258,10 +1495,16 @@ fn new_rollout(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Rollout> 
     let od = spec.observation.dim;
     let mut mo = model.0.borrow_mut();
     let default_gd = train_projection(Some(&spec), od).dim(od);
-    let gd = mo.inst.as_ref().and_then(|i| i.description().config.get("goal_dim").and_then(Value::as_u64)).map(|g| g as usize).unwrap_or(default_gd);
+    let gd = mo
+        .inst
+        .as_ref()
+        .and_then(|i| i.description().config.get("goal_dim").and_then(Value::as_u64))
+        .map(|g| g as usize)
+        .unwrap_or(default_gd);
     ensure_model(host, &mut mo, od, spec.action.dim, gd, Some(&spec.id), None, None)?;
     let proj = eval_projection(&spec, gd, mo.template.as_deref())?;
-    let k = mo.inst.as_ref().unwrap().description().config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
+    let k =
+        mo.inst.as_ref().unwrap().description().config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
     needs_stats(&mo, "roll out")?;
     let desc = mo.inst.as_ref().unwrap().description();
     check_normalization(&mo.id, &desc.config, mo.normalization.as_deref())?;
@@ -1277,17 +1520,32 @@ fn new_rollout(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Rollout> 
     let mut ctx = ContextBuffer::new(1, k, od, spec.action.dim, gd).with_normalization(norm)?;
     ctx.reset(0, &obs, &proj.project(&env_goal), target);
     drop(e);
-    Ok(Rollout(Rc::new(RefCell::new(RolloutObj { model: model.clone(), env: env.clone(), ctx, t: 0, ret: 0.0, done: false, success: false, env_goal, last_action: None, seed }))))
+    Ok(Rollout(Rc::new(RefCell::new(RolloutObj {
+        model: model.clone(),
+        env: env.clone(),
+        ctx,
+        t: 0,
+        ret: 0.0,
+        done: false,
+        success: false,
+        env_goal,
+        last_action: None,
+        seed,
+    }))))
 }
 
 fn distance(spec: &EnvSpec, obs: &[f32], goal: &[f32]) -> Option<f64> {
     let ix = &spec.position_indices;
-    (!ix.is_empty() && ix.len() == goal.len()).then(|| ix.iter().zip(goal).map(|(&i, &g)| ((obs[i] - g) as f64).powi(2)).sum::<f64>().sqrt())
+    (!ix.is_empty() && ix.len() == goal.len())
+        .then(|| ix.iter().zip(goal).map(|(&i, &g)| ((obs[i] - g) as f64).powi(2)).sum::<f64>().sqrt())
 }
 
 fn rollout_step(r: &mut RolloutObj) -> RR<Record> {
     if r.done {
-        return fail(format!("the rollout is over (after {} steps); start a new one with rollout(model, env, ...)", r.t));
+        return fail(format!(
+            "the rollout is over (after {} steps); start a new one with rollout(model, env, ...)",
+            r.t
+        ));
     }
     let mut mo = r.model.0.borrow_mut();
     let inst = mo.inst.as_mut().ok_or("the rollout's model was reset (its config changed)")?;
@@ -1305,7 +1563,8 @@ fn rollout_step(r: &mut RolloutObj) -> RR<Record> {
     r.ctx.record_step(0, &action, t.reward, &t.observation);
     r.t += 1;
     r.ret += t.reward;
-    r.success |= (t.reward > 0.0 && spec.success.kind == "goal_distance") || (spec.success.kind != "goal_distance" && t.terminated);
+    r.success |= (t.reward > 0.0 && spec.success.kind == "goal_distance")
+        || (spec.success.kind != "goal_distance" && t.terminated);
     r.done = t.terminated || t.truncated || r.t >= spec.max_steps;
     r.last_action = Some(action.clone());
     let mut rec = Record::new("Step");
@@ -1316,7 +1575,10 @@ fn rollout_step(r: &mut RolloutObj) -> RR<Record> {
         .set("terminated", t.terminated)
         .set("truncated", t.truncated)
         .set("done", r.done)
-        .set("distance", distance(&spec, &t.observation, &r.env_goal).map(Dynamic::from_float).unwrap_or(Dynamic::UNIT));
+        .set(
+            "distance",
+            distance(&spec, &t.observation, &r.env_goal).map(Dynamic::from_float).unwrap_or(Dynamic::UNIT),
+        );
     Ok(rec)
 }
 
@@ -1404,7 +1666,11 @@ const COLLECT_OPTS: &[&str] = &["episodes", "steps", "seed", "variant", "out", "
 fn do_collect(host: &Host, env_id: &str, opts: Map) -> RR<Ds> {
     use crate::collect::{self, Amount, CollectOptions};
     check_keys("collect", &opts, COLLECT_OPTS)?;
-    let out = PathBuf::from(want_str("out", opts.get("out").ok_or("collect needs an output file, e.g. collect(\"sawyer-reach-v0\", #{ out: \"sawyer.hdf5\" })")?)?);
+    let out = PathBuf::from(want_str(
+        "out",
+        opts.get("out")
+            .ok_or("collect needs an output file, e.g. collect(\"sawyer-reach-v0\", #{ out: \"sawyer.hdf5\" })")?,
+    )?);
     let count = |key: &str| -> RR<Option<usize>> {
         match opts.get(key).map(|v| want_u64(key, v)).transpose()? {
             Some(0) => fail(format!("collect: '{key}' must be at least 1")),
@@ -1433,10 +1699,21 @@ fn do_collect(host: &Host, env_id: &str, opts: Map) -> RR<Ds> {
             Some(n) => (p.transitions as u64, n as u64),
             None => (p.episodes as u64, p.planned_episodes as u64),
         };
-        host.report(quiet, &Progress { label: label.clone(), done, total, elapsed: p.elapsed, metrics: vec![], finished: done >= total });
+        host.report(
+            quiet,
+            &Progress {
+                label: label.clone(),
+                done,
+                total,
+                elapsed: p.elapsed,
+                metrics: vec![],
+                finished: done >= total,
+            },
+        );
     };
     let options = CollectOptions { amount, seed, obs_noise: None };
-    let collection = collect::collect(&mut env, collector.as_mut(), &options, &mut on_progress).map_err(|e| e.to_string())?;
+    let collection =
+        collect::collect(&mut env, collector.as_mut(), &options, &mut on_progress).map_err(|e| e.to_string())?;
     if host.cancelled() {
         return fail("collect cancelled");
     }
@@ -1454,7 +1731,13 @@ fn do_collect(host: &Host, env_id: &str, opts: Map) -> RR<Ds> {
     let ds = crate::data::load(&out, &LoadOptions::for_env(env_id)).map_err(|e| e.to_string())?;
     let name = out.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let name = name.strip_suffix(".hdf5").unwrap_or(&name).to_string();
-    Ok(Ds(Rc::new(DsObj { ds: Arc::new(ds), path: out, name, env_id: RefCell::new(Some(env_id.to_string())), hash: RefCell::new(None) })))
+    Ok(Ds(Rc::new(DsObj {
+        ds: Arc::new(ds),
+        path: out,
+        name,
+        env_id: RefCell::new(Some(env_id.to_string())),
+        hash: RefCell::new(None),
+    })))
 }
 
 fn register_collect(engine: &mut Engine, host: Rc<Host>) {
@@ -1501,7 +1784,9 @@ fn table_of(rows: &Array, columns: &[String]) -> RR<String> {
             let map = if let Some(r) = row.clone().try_cast::<Record>() {
                 r.map
             } else {
-                row.clone().try_cast::<Map>().ok_or_else(|| -> Box<rhai::EvalAltResult> { format!("table: row {i} must be a map or a result, got {}", row.type_name()).into() })?
+                row.clone().try_cast::<Map>().ok_or_else(|| -> Box<rhai::EvalAltResult> {
+                    format!("table: row {i} must be a map or a result, got {}", row.type_name()).into()
+                })?
             };
             Ok(columns.iter().map(|c| map.get(c.as_str()).map(show).unwrap_or_else(|| "-".into())).collect())
         })
@@ -1512,7 +1797,15 @@ fn table_of(rows: &Array, columns: &[String]) -> RR<String> {
             width[i] = width[i].max(c.chars().count());
         }
     }
-    let line = |cs: &[String]| cs.iter().enumerate().map(|(i, c)| format!("{c:<w$}", w = width[i])).collect::<Vec<_>>().join("  ").trim_end().to_string();
+    let line = |cs: &[String]| {
+        cs.iter()
+            .enumerate()
+            .map(|(i, c)| format!("{c:<w$}", w = width[i]))
+            .collect::<Vec<_>>()
+            .join("  ")
+            .trim_end()
+            .to_string()
+    };
     let mut out = line(columns);
     out.push('\n');
     out.push_str(&width.iter().map(|w| "-".repeat(*w)).collect::<Vec<_>>().join("  "));
@@ -1534,7 +1827,9 @@ fn register_misc(engine: &mut Engine, host: Rc<Host>) {
         }
     });
     engine.register_fn("to_map", |r: &mut Record| r.map.clone());
-    engine.register_fn("keys", |r: &mut Record| -> Array { r.map.keys().map(|k| Dynamic::from(k.to_string())).collect() });
+    engine.register_fn("keys", |r: &mut Record| -> Array {
+        r.map.keys().map(|k| Dynamic::from(k.to_string())).collect()
+    });
     engine.register_fn("to_string", |r: &mut Record| record_string(r));
     engine.register_fn("to_debug", |r: &mut Record| record_string(r));
 
@@ -1567,7 +1862,8 @@ fn register_misc(engine: &mut Engine, host: Rc<Host>) {
     let h = host.clone();
     engine.register_fn("has_env", move |id: &str| h.registry.find_env(id).is_some());
     let h = host.clone();
-    engine.register_fn("models", move || -> Array { h.registry.models().map(|f| Dynamic::from(f.id.clone())).collect() });
+    engine
+        .register_fn("models", move || -> Array { h.registry.models().map(|f| Dynamic::from(f.id.clone())).collect() });
     let h = host.clone();
     engine.register_fn("envs", move || -> Array { h.registry.envs().map(|f| Dynamic::from(f.id.clone())).collect() });
     let h = host.clone();

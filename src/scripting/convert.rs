@@ -27,10 +27,8 @@ fn edit_distance(a: &str, b: &str) -> usize {
 
 /// `" (did you mean 'k'?)"` when a valid name is close, else empty.
 pub fn suggest(name: &str, valid: &[&str]) -> String {
-    let best = valid
-        .iter()
-        .map(|v| (edit_distance(&name.to_lowercase(), &v.to_lowercase()), *v))
-        .min_by_key(|(d, _)| *d);
+    let best =
+        valid.iter().map(|v| (edit_distance(&name.to_lowercase(), &v.to_lowercase()), *v)).min_by_key(|(d, _)| *d);
     match best {
         Some((d, v)) if d <= 2.max(name.len() / 3) => format!(" (did you mean '{v}'?)"),
         _ => String::new(),
@@ -46,18 +44,18 @@ pub fn unknown_field(type_name: &str, name: &str, valid: &[&str]) -> Box<EvalAlt
 pub fn check_keys(what: &str, map: &Map, valid: &[&str]) -> RR<()> {
     for k in map.keys() {
         if !valid.contains(&k.as_str()) {
-            return fail(format!("unknown {what} option '{k}'{}; valid options: {}", suggest(k, valid), valid.join(", ")));
+            return fail(format!(
+                "unknown {what} option '{k}'{}; valid options: {}",
+                suggest(k, valid),
+                valid.join(", ")
+            ));
         }
     }
     Ok(())
 }
 
 pub fn num(d: &Dynamic) -> Option<f64> {
-    if let Ok(i) = d.as_int() {
-        Some(i as f64)
-    } else {
-        d.as_float().ok()
-    }
+    if let Ok(i) = d.as_int() { Some(i as f64) } else { d.as_float().ok() }
 }
 
 pub fn want_f64(what: &str, d: &Dynamic) -> RR<f64> {
@@ -77,10 +75,17 @@ pub fn want_str(what: &str, d: &Dynamic) -> RR<String> {
 }
 
 pub fn floats(what: &str, d: &Dynamic) -> RR<Vec<f32>> {
-    let arr = d.clone().into_array().map_err(|t| -> Box<EvalAltResult> { format!("{what} must be an array of numbers, got {t}").into() })?;
+    let arr = d
+        .clone()
+        .into_array()
+        .map_err(|t| -> Box<EvalAltResult> { format!("{what} must be an array of numbers, got {t}").into() })?;
     arr.iter()
         .enumerate()
-        .map(|(i, x)| num(x).map(|v| v as f32).ok_or_else(|| format!("{what}[{i}] must be a number, got {}", x.type_name()).into()))
+        .map(|(i, x)| {
+            num(x)
+                .map(|v| v as f32)
+                .ok_or_else(|| format!("{what}[{i}] must be a number, got {}", x.type_name()).into())
+        })
         .collect()
 }
 

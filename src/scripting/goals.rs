@@ -45,7 +45,9 @@ impl GoalSampler {
             GoalSampler::Builtin(GoalStrategy::Final) => "goal_final()".into(),
             GoalSampler::Builtin(GoalStrategy::ReleasedCode) => "goal_released()".into(),
             GoalSampler::Builtin(other) => format!("{other:?}"),
-            GoalSampler::Script(f) => format!("goal_fn({})", if f.fn_name().starts_with("anon$") { "closure" } else { f.fn_name() }),
+            GoalSampler::Script(f) => {
+                format!("goal_fn({})", if f.fn_name().starts_with("anon$") { "closure" } else { f.fn_name() })
+            }
         }
     }
 }
@@ -144,13 +146,16 @@ impl<'a, 'c> ScriptGoal<'a, 'c> {
             Some(_) => self.f.call_within_context(self.ctx, (ti, li, self.rng.clone()))?,
             None => match self.f.call_within_context::<Dynamic>(self.ctx, (ti, li, self.rng.clone())) {
                 Err(e) if is_not_found_for(&e, self.f.fn_name()) => {
-                    let out = self.f.call_within_context::<Dynamic>(self.ctx, (ti, li, self.rng.clone(), traj())).map_err(|e| -> Box<EvalAltResult> {
-                        if is_not_found_for(&e, self.f.fn_name()) {
-                            format!("{} must take (t, len, rng) or (t, len, rng, traj)", self.shown()).into()
-                        } else {
-                            e
-                        }
-                    })?;
+                    let out = self
+                        .f
+                        .call_within_context::<Dynamic>(self.ctx, (ti, li, self.rng.clone(), traj()))
+                        .map_err(|e| -> Box<EvalAltResult> {
+                            if is_not_found_for(&e, self.f.fn_name()) {
+                                format!("{} must take (t, len, rng) or (t, len, rng, traj)", self.shown()).into()
+                            } else {
+                                e
+                            }
+                        })?;
                     self.arity = Some(4);
                     out
                 }
@@ -190,7 +195,9 @@ impl<'a, 'c> ScriptGoal<'a, 'c> {
     /// (position and kind intact, e.g. the operation limit), marked as coming from the goal
     /// function.
     pub fn take_error(&mut self) -> Option<Box<EvalAltResult>> {
-        self.error.take().map(|e| Box::new(EvalAltResult::ErrorInFunctionCall("goal_fn".into(), String::new(), e, Position::NONE)))
+        self.error
+            .take()
+            .map(|e| Box::new(EvalAltResult::ErrorInFunctionCall("goal_fn".into(), String::new(), e, Position::NONE)))
     }
 }
 

@@ -38,7 +38,10 @@ impl MaskSpec {
             MaskSpec::Span(a, b) => format!("mask_span({a}, {b})"),
             MaskSpec::Released(None) => "mask_released()".into(),
             MaskSpec::Released(Some(_)) => "mask_released(ratios, history_probs, random_probs)".into(),
-            MaskSpec::Mix(parts) => format!("mask_mix([{}])", parts.iter().map(|(w, m)| format!("[{w}, {}]", m.describe())).collect::<Vec<_>>().join(", ")),
+            MaskSpec::Mix(parts) => format!(
+                "mask_mix([{}])",
+                parts.iter().map(|(w, m)| format!("[{w}, {}]", m.describe())).collect::<Vec<_>>().join(", ")
+            ),
             MaskSpec::Script(f) => format!("mask_fn({})", f.fn_name()),
         }
     }
@@ -48,10 +51,13 @@ impl MaskSpec {
 pub fn call_script_mask(ctx: &NativeCallContext, f: &FnPtr, k: usize, rng: &ScriptRng) -> RR<Vec<bool>> {
     let out: Dynamic = f.call_within_context(ctx, (k as i64, rng.clone()))?;
     let name = f.fn_name();
-    let shown = if name.starts_with("anon$") { "the mask closure".to_string() } else { format!("mask function '{name}'") };
+    let shown =
+        if name.starts_with("anon$") { "the mask closure".to_string() } else { format!("mask function '{name}'") };
     let arr = match out.clone().into_array() {
         Ok(a) => a,
-        Err(t) => return fail(format!("{shown} returned a {t}; it must return an array of k = {k} bools (true = keep)")),
+        Err(t) => {
+            return fail(format!("{shown} returned a {t}; it must return an array of k = {k} bools (true = keep)"));
+        }
     };
     if arr.len() != k {
         return fail(format!(
@@ -96,7 +102,9 @@ impl MaskSpec {
     /// Checks parameters at construction.
     pub fn check(&self) -> RR<()> {
         match self {
-            MaskSpec::Random(r) if !(0.0..=1.0).contains(r) => fail(format!("mask_random: the ratio must be in [0, 1], got {r}")),
+            MaskSpec::Random(r) if !(0.0..=1.0).contains(r) => {
+                fail(format!("mask_random: the ratio must be in [0, 1], got {r}"))
+            }
             MaskSpec::Span(a, b) if a > b => fail(format!("mask_span: min length {a} is above max length {b}")),
             MaskSpec::Released(Some((r, h, p))) => {
                 if r.is_empty() || r.iter().any(|x| !(0.0..1.0).contains(x)) {
@@ -107,7 +115,9 @@ impl MaskSpec {
             }
             MaskSpec::Mix(parts) => {
                 if parts.is_empty() || parts.iter().any(|(w, _)| !(*w >= 0.0)) || parts.iter().all(|(w, _)| *w == 0.0) {
-                    return fail("mask_mix needs [weight, mask] pairs with non-negative weights, at least one positive");
+                    return fail(
+                        "mask_mix needs [weight, mask] pairs with non-negative weights, at least one positive",
+                    );
                 }
                 Ok(())
             }
@@ -151,7 +161,10 @@ pub fn mask_from(d: &Dynamic) -> RR<Mask> {
     if let Some(f) = d.clone().try_cast::<FnPtr>() {
         return Ok(Mask(Rc::new(MaskSpec::Script(f))));
     }
-    fail(format!("expected a mask (mask_random(..), mask_keep_last(..), ..., or a closure |k, rng| -> array of bool), got {}", d.type_name()))
+    fail(format!(
+        "expected a mask (mask_random(..), mask_keep_last(..), ..., or a closure |k, rng| -> array of bool), got {}",
+        d.type_name()
+    ))
 }
 
 /// `[[w, m], ...]` → a mixture.
@@ -177,7 +190,9 @@ pub fn preview(ctx: &NativeCallContext, m: &Mask, k: usize, n: usize, seed: u64)
     }
     if let MaskSpec::Script(f) = &*m.0 {
         let rng = ScriptRng(Rc::new(RefCell::new(Rng::new(seed))));
-        return (0..n).map(|_| Ok(call_script_mask(ctx, f, k, &rng)?.iter().map(|&b| if b { '#' } else { '.' }).collect())).collect();
+        return (0..n)
+            .map(|_| Ok(call_script_mask(ctx, f, k, &rng)?.iter().map(|&b| if b { '#' } else { '.' }).collect()))
+            .collect();
     }
     let mut g = m.0.build(ctx, k, n.max(1), seed)?;
     let mut rng = Rng::new(seed);

@@ -90,7 +90,9 @@ impl Default for SessionOptions {
         Self {
             plugins: Vec::new(),
             runs_dir: PathBuf::from(crate::runs::DEFAULT_ROOT),
-            datasets_dir: std::env::var_os("AUGUR_DATASETS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("datasets")),
+            datasets_dir: std::env::var_os("AUGUR_DATASETS")
+                .map(PathBuf::from)
+                .unwrap_or_else(|| PathBuf::from("datasets")),
             max_operations: 50_000_000,
             mask_pool: 4096,
             output: Arc::new(|kind, s| match kind {
@@ -129,7 +131,8 @@ impl fmt::Display for ScriptError {
             write!(f, "\n{pad} |\n{num} | {snippet}")?;
             if let Some(c) = self.column {
                 // Keep tabs so the caret lines up under the same characters.
-                let lead: String = snippet.chars().take(c.saturating_sub(1)).map(|ch| if ch == '\t' { '\t' } else { ' ' }).collect();
+                let lead: String =
+                    snippet.chars().take(c.saturating_sub(1)).map(|ch| if ch == '\t' { '\t' } else { ' ' }).collect();
                 write!(f, "\n{pad} | {lead}^")?;
             }
         }
@@ -211,9 +214,19 @@ impl Session {
             out(OutputKind::Debug, &format!("[{at}] {s}"))
         });
         let cancel = opts.cancel.clone();
-        engine.on_progress(move |_ops| if cancel.load(Ordering::Relaxed) { Some(Dynamic::from("cancelled")) } else { None });
+        engine.on_progress(
+            move |_ops| if cancel.load(Ordering::Relaxed) { Some(Dynamic::from("cancelled")) } else { None },
+        );
         api::register(&mut engine, host.clone());
-        Self { engine, scope: Scope::new(), ast: AST::empty(), host, sources: HashMap::new(), repl_lines: 0, cancel: opts.cancel }
+        Self {
+            engine,
+            scope: Scope::new(),
+            ast: AST::empty(),
+            host,
+            sources: HashMap::new(),
+            repl_lines: 0,
+            cancel: opts.cancel,
+        }
     }
 
     /// The flag that interrupts a running script (the same `Arc` as `SessionOptions::cancel`).
@@ -244,7 +257,13 @@ impl Session {
     /// Runs a script file in this session (its variables and functions stay, as in the REPL).
     pub fn run_file(&mut self, path: &Path) -> Result<Dynamic, ScriptError> {
         let name = path.display().to_string();
-        let src = std::fs::read_to_string(path).map_err(|e| ScriptError { source_name: name.clone(), line: None, column: None, message: format!("cannot read the script: {e}"), snippet: None })?;
+        let src = std::fs::read_to_string(path).map_err(|e| ScriptError {
+            source_name: name.clone(),
+            line: None,
+            column: None,
+            message: format!("cannot read the script: {e}"),
+            snippet: None,
+        })?;
         *self.host.script.borrow_mut() = Some((name.clone(), src.clone()));
         self.eval_source(&name, &src)
     }
@@ -258,7 +277,10 @@ impl Session {
     fn eval_source(&mut self, name: &str, src: &str) -> Result<Dynamic, ScriptError> {
         self.cancel.store(false, Ordering::Relaxed);
         self.sources.insert(name.to_string(), src.to_string());
-        let mut ast = self.engine.compile_with_scope(&self.scope, src).map_err(|e| self.error(name, &EvalAltResult::ErrorParsing(*e.0, e.1)))?;
+        let mut ast = self
+            .engine
+            .compile_with_scope(&self.scope, src)
+            .map_err(|e| self.error(name, &EvalAltResult::ErrorParsing(*e.0, e.1)))?;
         ast.set_source(name);
         self.ast += ast;
         let r = self.engine.eval_ast_with_scope::<Dynamic>(&mut self.scope, &self.ast);
@@ -290,15 +312,21 @@ impl Session {
         let mut message = match e {
             EvalAltResult::ErrorRuntime(v, _) => v.to_string(),
             EvalAltResult::ErrorTerminated(_, _) => "script cancelled".to_string(),
-            EvalAltResult::ErrorTooManyOperations(_) => "the script ran past its operation limit (an endless loop?) and was stopped".to_string(),
+            EvalAltResult::ErrorTooManyOperations(_) => {
+                "the script ran past its operation limit (an endless loop?) and was stopped".to_string()
+            }
             EvalAltResult::ErrorParsing(p, _) => format!("syntax error: {p}"),
             other => strip_position(&other.to_string()),
         };
         if !chain.is_empty() {
-            message.push_str(&format!(" (in {})", chain.iter().map(|c| format!("{c}()")).collect::<Vec<_>>().join(" <- ")));
+            message.push_str(&format!(
+                " (in {})",
+                chain.iter().map(|c| format!("{c}()")).collect::<Vec<_>>().join(" <- ")
+            ));
         }
         let (line, column) = position(pos);
-        let snippet = line.and_then(|l| self.sources.get(&source).and_then(|s| s.lines().nth(l - 1)).map(str::to_string));
+        let snippet =
+            line.and_then(|l| self.sources.get(&source).and_then(|s| s.lines().nth(l - 1)).map(str::to_string));
         ScriptError { source_name: source, line, column, message, snippet }
     }
 
@@ -308,7 +336,9 @@ impl Session {
         let mut out: Vec<String> = Vec::new();
         if let Some((var, part)) = prefix.rsplit_once('.') {
             let members: Vec<String> = match self.scope.get(var) {
-                Some(v) if v.is::<api::Env>() => [api::ENV_FIELDS, api::ENV_METHODS].concat().iter().map(|s| s.to_string()).collect(),
+                Some(v) if v.is::<api::Env>() => {
+                    [api::ENV_FIELDS, api::ENV_METHODS].concat().iter().map(|s| s.to_string()).collect()
+                }
                 Some(v) if v.is::<api::Ds>() => api::DS_FIELDS.iter().map(|s| s.to_string()).collect(),
                 Some(v) if v.is::<api::Model>() => {
                     let m = v.clone().cast::<api::Model>();
@@ -316,9 +346,12 @@ impl Session {
                     f.extend(m.0.borrow().known.iter().filter(|k| !api::MODEL_FIELDS.contains(&k.as_str())).cloned());
                     f
                 }
-                Some(v) if v.is::<api::Rollout>() => [api::ROLLOUT_FIELDS, api::ROLLOUT_METHODS].concat().iter().map(|s| s.to_string()).collect(),
+                Some(v) if v.is::<api::Rollout>() => {
+                    [api::ROLLOUT_FIELDS, api::ROLLOUT_METHODS].concat().iter().map(|s| s.to_string()).collect()
+                }
                 Some(v) if v.is::<api::Record>() => {
-                    let mut f: Vec<String> = v.clone().cast::<api::Record>().map.keys().map(|k| k.to_string()).collect();
+                    let mut f: Vec<String> =
+                        v.clone().cast::<api::Record>().map.keys().map(|k| k.to_string()).collect();
                     f.push("to_map".into());
                     f
                 }
@@ -328,7 +361,10 @@ impl Session {
             };
             out.extend(members.into_iter().filter(|m| m.starts_with(part)).map(|m| format!("{var}.{m}")));
         } else {
-            const KEYWORDS: &[&str] = &["let", "const", "fn", "if", "else", "for", "in", "while", "loop", "break", "continue", "return", "throw", "try", "catch", "true", "false", "print", "debug"];
+            const KEYWORDS: &[&str] = &[
+                "let", "const", "fn", "if", "else", "for", "in", "while", "loop", "break", "continue", "return",
+                "throw", "try", "catch", "true", "false", "print", "debug",
+            ];
             let names = api::FUNCTIONS.iter().chain(KEYWORDS).map(|s| s.to_string());
             let vars = self.scope.iter_raw().map(|(n, _, _)| n.to_string());
             let fns = self.ast.iter_functions().map(|f| f.name.to_string());
@@ -352,7 +388,15 @@ impl Session {
         }
         let rows: Vec<[String; 5]> = runs
             .iter()
-            .map(|r| [r.kind.clone(), r.model.clone(), r.detail.clone(), format!("{:.1}", r.wall_s), r.dir.display().to_string()])
+            .map(|r| {
+                [
+                    r.kind.clone(),
+                    r.model.clone(),
+                    r.detail.clone(),
+                    format!("{:.1}", r.wall_s),
+                    r.dir.display().to_string(),
+                ]
+            })
             .collect();
         let header = ["kind", "model", "result", "time_s", "run"];
         let mut w: Vec<usize> = header.iter().map(|h| h.len()).collect();
@@ -361,7 +405,16 @@ impl Session {
                 w[i] = w[i].max(c.chars().count());
             }
         }
-        let line = |cells: Vec<&str>| cells.iter().enumerate().map(|(i, c)| format!("{c:<w$}", w = w[i])).collect::<Vec<_>>().join("  ").trim_end().to_string();
+        let line = |cells: Vec<&str>| {
+            cells
+                .iter()
+                .enumerate()
+                .map(|(i, c)| format!("{c:<w$}", w = w[i]))
+                .collect::<Vec<_>>()
+                .join("  ")
+                .trim_end()
+                .to_string()
+        };
         let mut out = line(header.to_vec());
         for r in &rows {
             out.push('\n');

@@ -6,10 +6,14 @@ use super::keys::{Action, Keymap};
 use super::panes;
 use super::script::{BackendFactory, ScriptEvent, ScriptFailure, ScriptReq, ScriptWorker, WorkbenchCmd};
 use super::theme::Theme;
-use super::worker::{self, EventSink, Level, Mailbox, RolloutCmd, RolloutView, TrainHandle, TrainJob, TrainState, TrainView, Worker};
+use super::worker::{
+    self, EventSink, Level, Mailbox, RolloutCmd, RolloutView, TrainHandle, TrainJob, TrainState, TrainView, Worker,
+};
 use crate::plugin_host::Registry;
 use ratatui::Frame;
-use ratatui::crossterm::event::{Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers, MouseButton, MouseEvent, MouseEventKind};
+use ratatui::crossterm::event::{
+    Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers, MouseButton, MouseEvent, MouseEventKind,
+};
 use ratatui::layout::{Constraint, Direction, Layout, Rect};
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -113,7 +117,8 @@ impl Repl {
     /// The identifier (with dots) ending at the cursor.
     pub fn word_before_cursor(&self) -> String {
         let l = &self.lines[self.row][..self.byte_col()];
-        let start = l.rfind(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.' || c == ':')).map(|i| i + 1).unwrap_or(0);
+        let start =
+            l.rfind(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.' || c == ':')).map(|i| i + 1).unwrap_or(0);
         l[start..].to_string()
     }
 }
@@ -232,7 +237,10 @@ impl App {
             dropped_seen: 0,
         };
         let (ne, nm) = (app.registry.envs().count(), app.registry.models().count());
-        app.push_log(Level::Info, format!("augur workbench: {ne} envs, {nm} models. e: pick env, m: pick model, s: step, t: train, ?: keys"));
+        app.push_log(
+            Level::Info,
+            format!("augur workbench: {ne} envs, {nm} models. e: pick env, m: pick model, s: step, t: train, ?: keys"),
+        );
         for p in app.registry.problems.clone() {
             app.push_log(Level::Warn, p.to_string());
         }
@@ -274,7 +282,8 @@ impl App {
     }
 
     pub fn training_active(&self) -> bool {
-        matches!(self.train.state, TrainState::Preparing | TrainState::Running | TrainState::Paused) && self.train_job.as_ref().is_some_and(|j| !j.handle.is_finished())
+        matches!(self.train.state, TrainState::Preparing | TrainState::Running | TrainState::Paused)
+            && self.train_job.as_ref().is_some_and(|j| !j.handle.is_finished())
     }
 
     fn script_busy(&self) -> bool {
@@ -412,7 +421,9 @@ impl App {
                 self.repl.completions = vec![];
             }
             _ => {
-                let common = items.iter().skip(1).fold(items[0].clone(), |acc, s| acc.chars().zip(s.chars()).take_while(|(a, b)| a == b).map(|(a, _)| a).collect());
+                let common = items.iter().skip(1).fold(items[0].clone(), |acc, s| {
+                    acc.chars().zip(s.chars()).take_while(|(a, b)| a == b).map(|(a, _)| a).collect()
+                });
                 if common.len() > prefix.len() && common.starts_with(prefix) {
                     let add: String = common.chars().skip(prefix.chars().count()).collect();
                     self.insert_str(&add);
@@ -445,7 +456,10 @@ impl App {
     /// and rollout worker, then resets both sides with A's seed and goal.
     pub fn start_compare(&mut self, what: &str) {
         let Some(env_id) = self.rollout.env_id.clone().or_else(|| self.env_id.clone()) else {
-            return self.push_log(Level::Warn, "compare: load an env (e) and a model (m) first; the second model runs beside the first");
+            return self.push_log(
+                Level::Warn,
+                "compare: load an env (e) and a model (m) first; the second model runs beside the first",
+            );
         };
         let env = match self.registry.env(&env_id) {
             Ok(f) => f.clone(),
@@ -453,10 +467,18 @@ impl App {
         };
         let load = match self.registry.model(what) {
             Ok(m) => RolloutCmd::LoadModel(m.clone()),
-            Err(_) if std::path::Path::new(what).is_file() => RolloutCmd::LoadCheckpoint(PathBuf::from(what), self.registry.models().cloned().collect()),
+            Err(_) if std::path::Path::new(what).is_file() => {
+                RolloutCmd::LoadCheckpoint(PathBuf::from(what), self.registry.models().cloned().collect())
+            }
             Err(_) => {
                 let ids: Vec<String> = self.registry.models().map(|m| m.id.clone()).collect();
-                return self.push_log(Level::Error, format!("compare: '{what}' is neither a model id ({}) nor a checkpoint file", if ids.is_empty() { "none loaded".into() } else { ids.join(", ") }));
+                return self.push_log(
+                    Level::Error,
+                    format!(
+                        "compare: '{what}' is neither a model id ({}) nor a checkpoint file",
+                        if ids.is_empty() { "none loaded".into() } else { ids.join(", ") }
+                    ),
+                );
             }
         };
         if !self.workers {
@@ -468,7 +490,10 @@ impl App {
             self.compare_worker = Some(worker::spawn_rollout(self.compare_box.clone(), self.events.with_prefix("B: ")));
             self.sent_size_b = (0, 0);
         }
-        let (a_clock, b_clock) = (self.rollout_worker.as_ref().map(|w| w.clock.clone()), self.compare_worker.as_ref().map(|w| w.clock.clone()));
+        let (a_clock, b_clock) = (
+            self.rollout_worker.as_ref().map(|w| w.clock.clone()),
+            self.compare_worker.as_ref().map(|w| w.clock.clone()),
+        );
         self.send_to(Side::B, RolloutCmd::LoadEnv(env));
         self.send_to(Side::B, load);
         self.send_to(Side::B, RolloutCmd::Speed(self.rollout.speed));
@@ -480,8 +505,22 @@ impl App {
             self.send_all(RolloutCmd::SetGoal(Some(self.rollout.goal.clone())));
         }
         self.send_to(Side::B, RolloutCmd::SetCursor(self.rollout.cursor.clone()));
-        self.compare = Some(RolloutView { model_id: Some(what.to_string()), env_id: Some(env_id), speed: self.rollout.speed, weights: "loading".into(), ..Default::default() });
-        self.push_log(Level::Info, format!("comparing A {} with B {what} on seed {} (`compare off` or {} leaves)", self.rollout.model_id.as_deref().unwrap_or("random actions"), self.rollout.seed, self.keymap.hint(Action::Compare)));
+        self.compare = Some(RolloutView {
+            model_id: Some(what.to_string()),
+            env_id: Some(env_id),
+            speed: self.rollout.speed,
+            weights: "loading".into(),
+            ..Default::default()
+        });
+        self.push_log(
+            Level::Info,
+            format!(
+                "comparing A {} with B {what} on seed {} (`compare off` or {} leaves)",
+                self.rollout.model_id.as_deref().unwrap_or("random actions"),
+                self.rollout.seed,
+                self.keymap.hint(Action::Compare)
+            ),
+        );
     }
 
     pub fn stop_compare(&mut self) {
@@ -548,7 +587,9 @@ impl App {
             self.push_log(Level::Warn, "pick an env (e) and a model (m) before training");
             return;
         };
-        let (Ok(env), Ok(model)) = (self.registry.env(&env).cloned(), self.registry.model(&model).cloned()) else { return };
+        let (Ok(env), Ok(model)) = (self.registry.env(&env).cloned(), self.registry.model(&model).cloned()) else {
+            return;
+        };
         if !self.train.phases.is_empty() {
             let mut old = std::mem::take(&mut self.train);
             old.state = if old.state == TrainState::Running { TrainState::Stopped } else { old.state };
@@ -557,7 +598,8 @@ impl App {
                 self.past_runs.remove(0);
             }
         }
-        let job = TrainJob { env, model, steps_per_phase: self.train_steps, dataset: None, episodes: 40, batch_size: 32 };
+        let job =
+            TrainJob { env, model, steps_per_phase: self.train_steps, dataset: None, episodes: 40, batch_size: 32 };
         let tx = self.rollout_worker.as_ref().map(|w| w.tx.clone());
         self.train_job = Some(worker::spawn_training(job, self.train_box.clone(), self.events.clone(), tx));
         self.push_log(Level::Info, format!("training started ({} steps per phase)", self.train_steps));
@@ -689,11 +731,24 @@ impl App {
             }
             Action::PickModel => {
                 let items: Vec<_> = self.registry.models().map(|f| (f.id.clone(), f.description.clone())).collect();
-                let selected = self.model_id.as_ref().and_then(|id| items.iter().position(|(i, _)| i == id)).unwrap_or(0);
+                let selected =
+                    self.model_id.as_ref().and_then(|id| items.iter().position(|(i, _)| i == id)).unwrap_or(0);
                 self.modal = Some(Modal::Picker { kind: PickKind::Model, items, selected });
             }
-            Action::LoadCheckpoint => self.modal = Some(Modal::Prompt { title: "load checkpoint".into(), input: String::new(), purpose: PromptPurpose::LoadCheckpoint }),
-            Action::SaveCheckpoint => self.modal = Some(Modal::Prompt { title: "save checkpoint to".into(), input: "model.augur".into(), purpose: PromptPurpose::SaveCheckpoint }),
+            Action::LoadCheckpoint => {
+                self.modal = Some(Modal::Prompt {
+                    title: "load checkpoint".into(),
+                    input: String::new(),
+                    purpose: PromptPurpose::LoadCheckpoint,
+                })
+            }
+            Action::SaveCheckpoint => {
+                self.modal = Some(Modal::Prompt {
+                    title: "save checkpoint to".into(),
+                    input: "model.augur".into(),
+                    purpose: PromptPurpose::SaveCheckpoint,
+                })
+            }
             Action::Train => self.start_training(),
             Action::StopTrain => {
                 if !self.stop_training() {
@@ -731,7 +786,13 @@ impl App {
     fn cursor(&mut self, d: [i32; 3]) {
         match self.focus {
             Pane::Log => {
-                self.log_scroll = if d[1] > 0 { self.log_scroll.saturating_add(1) } else if d[1] < 0 { self.log_scroll.saturating_sub(1) } else { self.log_scroll };
+                self.log_scroll = if d[1] > 0 {
+                    self.log_scroll.saturating_add(1)
+                } else if d[1] < 0 {
+                    self.log_scroll.saturating_sub(1)
+                } else {
+                    self.log_scroll
+                };
             }
             _ => self.send_all(RolloutCmd::MoveCursor(d)),
         }
@@ -771,7 +832,14 @@ impl App {
                         return None;
                     }
                     KeyCode::Char(c) if c.is_alphanumeric() => {
-                        if let Some(i) = items.iter().enumerate().skip(selected + 1).chain(items.iter().enumerate()).find(|(_, (id, _))| id.starts_with(c)).map(|(i, _)| i) {
+                        if let Some(i) = items
+                            .iter()
+                            .enumerate()
+                            .skip(selected + 1)
+                            .chain(items.iter().enumerate())
+                            .find(|(_, (id, _))| id.starts_with(c))
+                            .map(|(i, _)| i)
+                        {
                             selected = i;
                         }
                     }

@@ -53,7 +53,12 @@ fn miss_of(cells: &[(usize, usize)], target: (usize, usize)) -> f64 {
 /// cursor at `p` occupies (one per view it shows in). Coordinate scans keep an axis at its
 /// current value on ties, so axes the clicked view does not show (Sawyer's x in the side
 /// view) stay where they were. `None` when the cursor never shows.
-pub fn find_goal_at(target: (usize, usize), base: &[f32], bounds: &[(f32, f32)], mut cursor_cells: impl FnMut(&[f32]) -> Vec<(usize, usize)>) -> Option<GoalPick> {
+pub fn find_goal_at(
+    target: (usize, usize),
+    base: &[f32],
+    bounds: &[(f32, f32)],
+    mut cursor_cells: impl FnMut(&[f32]) -> Vec<(usize, usize)>,
+) -> Option<GoalPick> {
     let mut best = base.to_vec();
     let mut best_miss = miss_of(&cursor_cells(&best), target);
     for _round in 0..2 {
@@ -67,7 +72,8 @@ pub fn find_goal_at(target: (usize, usize), base: &[f32], bounds: &[(f32, f32)],
             best_miss = scan_axis(&mut best, best_miss, axis, &coarse, target, &mut cursor_cells);
             let step = span / COARSE as f32;
             let centre = best[axis];
-            let fine: Vec<f32> = (0..=FINE).map(|i| (centre - step + 2.0 * step * i as f32 / FINE as f32).clamp(lo, hi)).collect();
+            let fine: Vec<f32> =
+                (0..=FINE).map(|i| (centre - step + 2.0 * step * i as f32 / FINE as f32).clamp(lo, hi)).collect();
             best_miss = scan_axis(&mut best, best_miss, axis, &fine, target, &mut cursor_cells);
         }
     }
@@ -75,7 +81,14 @@ pub fn find_goal_at(target: (usize, usize), base: &[f32], bounds: &[(f32, f32)],
 }
 
 /// Tries each value for one axis; keeps a strictly better one (so ties keep the current value).
-fn scan_axis(best: &mut [f32], best_miss: f64, axis: usize, values: &[f32], target: (usize, usize), cursor_cells: &mut impl FnMut(&[f32]) -> Vec<(usize, usize)>) -> f64 {
+fn scan_axis(
+    best: &mut [f32],
+    best_miss: f64,
+    axis: usize,
+    values: &[f32],
+    target: (usize, usize),
+    cursor_cells: &mut impl FnMut(&[f32]) -> Vec<(usize, usize)>,
+) -> f64 {
     let mut miss = best_miss;
     let mut trial = best.to_vec();
     for &v in values {
@@ -95,7 +108,8 @@ pub fn search_bounds(low: &[f32], high: &[f32], base: &[f32]) -> Vec<(f32, f32)>
     base.iter()
         .enumerate()
         .map(|(i, &b)| {
-            let (lo, hi) = (low.get(i).copied().unwrap_or(f32::NEG_INFINITY), high.get(i).copied().unwrap_or(f32::INFINITY));
+            let (lo, hi) =
+                (low.get(i).copied().unwrap_or(f32::NEG_INFINITY), high.get(i).copied().unwrap_or(f32::INFINITY));
             (if lo.is_finite() { lo } else { b - 5.0 }, if hi.is_finite() { hi } else { b + 5.0 })
         })
         .collect()
@@ -163,6 +177,9 @@ mod tests {
 
     #[test]
     fn unbounded_axes_search_around_the_current_point() {
-        assert_eq!(search_bounds(&[0.0, f32::NEG_INFINITY], &[1.0, f32::INFINITY], &[0.5, 2.0]), vec![(0.0, 1.0), (-3.0, 7.0)]);
+        assert_eq!(
+            search_bounds(&[0.0, f32::NEG_INFINITY], &[1.0, f32::INFINITY], &[0.5, 2.0]),
+            vec![(0.0, 1.0), (-3.0, 7.0)]
+        );
     }
 }

@@ -120,7 +120,9 @@ impl Key {
             "home" => KeyCode::Home,
             "end" => KeyCode::End,
             "delete" | "del" => KeyCode::Delete,
-            f if f.len() >= 2 && f.starts_with('f') && f[1..].parse::<u8>().is_ok() => KeyCode::F(f[1..].parse().unwrap()),
+            f if f.len() >= 2 && f.starts_with('f') && f[1..].parse::<u8>().is_ok() => {
+                KeyCode::F(f[1..].parse().unwrap())
+            }
             _ => {
                 let mut chars = rest.chars();
                 match (chars.next(), chars.next()) {
@@ -184,7 +186,11 @@ impl Keymap {
     /// First key label for `a` (for hints), or "—".
     pub fn hint(&self, a: Action) -> String {
         let keys = self.keys_for(a);
-        keys.iter().find(|k| matches!(k.code, KeyCode::Char(_))).or(keys.first()).map(|k| k.label()).unwrap_or_else(|| "—".into())
+        keys.iter()
+            .find(|k| matches!(k.code, KeyCode::Char(_)))
+            .or(keys.first())
+            .map(|k| k.label())
+            .unwrap_or_else(|| "—".into())
     }
 
     /// Applies a `[keys]` table: each named action gets exactly the listed keys (its defaults
@@ -200,7 +206,10 @@ impl Keymap {
             let a = Action::from_name(&name).ok_or_else(|| format!("keys: unknown action '{name}'"))?;
             let specs: Vec<String> = match val {
                 toml::Value::String(s) => vec![s],
-                toml::Value::Array(xs) => xs.into_iter().map(|x| x.as_str().map(String::from).ok_or_else(|| format!("keys: {name}: keys must be strings"))).collect::<Result<_, _>>()?,
+                toml::Value::Array(xs) => xs
+                    .into_iter()
+                    .map(|x| x.as_str().map(String::from).ok_or_else(|| format!("keys: {name}: keys must be strings")))
+                    .collect::<Result<_, _>>()?,
                 _ => return Err(format!("keys: {name}: want a key or a list of keys")),
             };
             self.map.retain(|_, x| *x != a);

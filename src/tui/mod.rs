@@ -16,7 +16,9 @@ use app::{App, AppConfig};
 use keys::Keymap;
 use ratatui::Terminal;
 use ratatui::backend::{Backend, CrosstermBackend};
-use ratatui::crossterm::event::{self, DisableBracketedPaste, DisableMouseCapture, EnableBracketedPaste, EnableMouseCapture};
+use ratatui::crossterm::event::{
+    self, DisableBracketedPaste, DisableMouseCapture, EnableBracketedPaste, EnableMouseCapture,
+};
 use ratatui::crossterm::execute;
 use ratatui::crossterm::terminal::{EnterAlternateScreen, LeaveAlternateScreen, disable_raw_mode, enable_raw_mode};
 use std::io;
@@ -41,11 +43,19 @@ pub struct Options {
 }
 
 fn config_dir() -> Option<PathBuf> {
-    std::env::var_os("XDG_CONFIG_HOME").map(PathBuf::from).filter(|p| p.is_absolute()).or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config"))).map(|d| d.join("augur"))
+    std::env::var_os("XDG_CONFIG_HOME")
+        .map(PathBuf::from)
+        .filter(|p| p.is_absolute())
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))
+        .map(|d| d.join("augur"))
 }
 
 fn state_dir() -> Option<PathBuf> {
-    std::env::var_os("XDG_STATE_HOME").map(PathBuf::from).filter(|p| p.is_absolute()).or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/state"))).map(|d| d.join("augur"))
+    std::env::var_os("XDG_STATE_HOME")
+        .map(PathBuf::from)
+        .filter(|p| p.is_absolute())
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/state")))
+        .map(|d| d.join("augur"))
 }
 
 /// `tui.toml` in the config folder: `theme = "light"`, `mouse = false`, `keys = "file"`,
@@ -61,23 +71,32 @@ struct FileConfig {
 /// Builds the app config from flags, the config file and the environment.
 pub fn resolve(opts: &Options, registry: crate::plugin_host::Registry) -> Result<AppConfig, String> {
     let file: FileConfig = match config_dir().map(|d| d.join("tui.toml")).filter(|p| p.is_file()) {
-        Some(p) => toml::from_str(&std::fs::read_to_string(&p).map_err(|e| e.to_string())?).map_err(|e| format!("{}: {e}", p.display()))?,
+        Some(p) => toml::from_str(&std::fs::read_to_string(&p).map_err(|e| e.to_string())?)
+            .map_err(|e| format!("{}: {e}", p.display()))?,
         None => FileConfig::default(),
     };
     let no_color = theme::no_color_env();
-    let theme_name = opts.theme.clone().or(std::env::var("AUGUR_THEME").ok()).or(file.theme).unwrap_or_else(|| "dark".into());
+    let theme_name =
+        opts.theme.clone().or(std::env::var("AUGUR_THEME").ok()).or(file.theme).unwrap_or_else(|| "dark".into());
     let theme = Theme::load(&theme_name, no_color)?;
     let mut keymap = Keymap::default();
     match &file.keys {
-        Some(toml::Value::Table(t)) => keymap.apply_toml(&toml::to_string(&toml::Value::Table(t.clone())).unwrap_or_default())?,
-        Some(toml::Value::String(p)) if opts.keys.is_none() => keymap.apply_toml(&std::fs::read_to_string(p).map_err(|e| format!("{p}: {e}"))?)?,
+        Some(toml::Value::Table(t)) => {
+            keymap.apply_toml(&toml::to_string(&toml::Value::Table(t.clone())).unwrap_or_default())?
+        }
+        Some(toml::Value::String(p)) if opts.keys.is_none() => {
+            keymap.apply_toml(&std::fs::read_to_string(p).map_err(|e| format!("{p}: {e}"))?)?
+        }
         _ => {}
     }
     let keys_file = opts.keys.clone().or_else(|| config_dir().map(|d| d.join("keys.toml")).filter(|p| p.is_file()));
     if let Some(p) = keys_file {
-        keymap.apply_toml(&std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?).map_err(|e| format!("{}: {e}", p.display()))?;
+        keymap
+            .apply_toml(&std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?)
+            .map_err(|e| format!("{}: {e}", p.display()))?;
     }
-    let history_path = std::env::var_os("AUGUR_HISTORY").map(PathBuf::from).or_else(|| state_dir().map(|d| d.join("repl_history")));
+    let history_path =
+        std::env::var_os("AUGUR_HISTORY").map(PathBuf::from).or_else(|| state_dir().map(|d| d.join("repl_history")));
     Ok(AppConfig {
         registry: std::sync::Arc::new(registry),
         theme,

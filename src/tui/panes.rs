@@ -24,7 +24,13 @@ pub fn layout(i: usize, area: Rect) -> Vec<(Pane, Rect)> {
             let top = split(Direction::Horizontal, rows[0], &[Percentage(58), Percentage(42)]);
             let right = split(Direction::Vertical, top[1], &[Percentage(50), Percentage(50)]);
             let bottom = split(Direction::Horizontal, rows[1], &[Percentage(55), Percentage(45)]);
-            vec![(Pane::Rollout, top[0]), (Pane::Predictions, right[0]), (Pane::Training, right[1]), (Pane::Repl, bottom[0]), (Pane::Log, bottom[1])]
+            vec![
+                (Pane::Rollout, top[0]),
+                (Pane::Predictions, right[0]),
+                (Pane::Training, right[1]),
+                (Pane::Repl, bottom[0]),
+                (Pane::Log, bottom[1]),
+            ]
         }
         // Training-centred: curves wide on top.
         1 => {
@@ -32,20 +38,38 @@ pub fn layout(i: usize, area: Rect) -> Vec<(Pane, Rect)> {
             let top = split(Direction::Horizontal, rows[0], &[Percentage(65), Percentage(35)]);
             let bottom = split(Direction::Horizontal, rows[1], &[Percentage(50), Percentage(50)]);
             let right = split(Direction::Vertical, bottom[1], &[Percentage(50), Percentage(50)]);
-            vec![(Pane::Training, top[0]), (Pane::Log, top[1]), (Pane::Rollout, bottom[0]), (Pane::Predictions, right[0]), (Pane::Repl, right[1])]
+            vec![
+                (Pane::Training, top[0]),
+                (Pane::Log, top[1]),
+                (Pane::Rollout, bottom[0]),
+                (Pane::Predictions, right[0]),
+                (Pane::Repl, right[1]),
+            ]
         }
         // REPL-centred: a tall REPL on the left.
         _ => {
             let cols = split(Direction::Horizontal, area, &[Percentage(45), Percentage(55)]);
             let left = split(Direction::Vertical, cols[0], &[Percentage(70), Percentage(30)]);
             let right = split(Direction::Vertical, cols[1], &[Percentage(55), Percentage(25), Percentage(20)]);
-            vec![(Pane::Repl, left[0]), (Pane::Log, left[1]), (Pane::Rollout, right[0]), (Pane::Predictions, right[1]), (Pane::Training, right[2])]
+            vec![
+                (Pane::Repl, left[0]),
+                (Pane::Log, left[1]),
+                (Pane::Rollout, right[0]),
+                (Pane::Predictions, right[1]),
+                (Pane::Training, right[2]),
+            ]
         }
     }
 }
 
 pub fn too_small(f: &mut Frame, area: Rect, theme: &Theme) {
-    let msg = format!("terminal too small: {}×{} (need {}×{})", area.width, area.height, super::app::MIN_W, super::app::MIN_H);
+    let msg = format!(
+        "terminal too small: {}×{} (need {}×{})",
+        area.width,
+        area.height,
+        super::app::MIN_W,
+        super::app::MIN_H
+    );
     let y = area.height / 2;
     let r = Rect { x: area.x, y: area.y + y, width: area.width, height: 1.min(area.height) };
     f.render_widget(Paragraph::new(msg).style(theme.warn).wrap(Wrap { trim: true }), r);
@@ -112,7 +136,12 @@ fn rollout(f: &mut Frame, app: &App, r: Rect) {
     if v.env_id.is_none() {
         let hint = vec![
             Line::styled("no env loaded", th.dim),
-            Line::from(vec![Span::styled(app.keymap.hint(Action::PickEnv), th.accent), Span::raw(" pick an env, "), Span::styled(app.keymap.hint(Action::PickModel), th.accent), Span::raw(" a model")]),
+            Line::from(vec![
+                Span::styled(app.keymap.hint(Action::PickEnv), th.accent),
+                Span::raw(" pick an env, "),
+                Span::styled(app.keymap.hint(Action::PickModel), th.accent),
+                Span::raw(" a model"),
+            ]),
         ];
         f.render_widget(Paragraph::new(hint), inner);
         return;
@@ -126,7 +155,10 @@ fn rollout(f: &mut Frame, app: &App, r: Rect) {
             f.render_widget(Paragraph::new(side_title(*side, view, th)), Rect { height: 1.min(col.height), ..*col });
             header = below(*col, 1);
         }
-        f.render_widget(Paragraph::new(rollout_header(view, th, comparing)), Rect { height: 1.min(header.height), ..header });
+        f.render_widget(
+            Paragraph::new(rollout_header(view, th, comparing)),
+            Rect { height: 1.min(header.height), ..header },
+        );
         rollout_picture(f, view, th, *pic);
     }
     if comparing && let [left, _] = columns.as_slice() {
@@ -148,7 +180,11 @@ fn side_title<'a>(side: Side, v: &RolloutView, th: &Theme) -> Line<'a> {
         Side::B => ("B ", th.phase(1)),
     };
     let weights = if v.weights.is_empty() { String::new() } else { format!(" · {}", v.weights) };
-    Line::from(vec![Span::styled(letter, st.add_modifier(Modifier::BOLD)), Span::styled(model_label(v), th.title), Span::styled(weights, th.dim)])
+    Line::from(vec![
+        Span::styled(letter, st.add_modifier(Modifier::BOLD)),
+        Span::styled(model_label(v), th.title),
+        Span::styled(weights, th.dim),
+    ])
 }
 
 /// Step counter, reward, return, success, seed and play state of one rollout. `compact` (a
@@ -158,9 +194,19 @@ fn rollout_header<'a>(v: &RolloutView, th: &Theme, compact: bool) -> Line<'a> {
     let t = Span::styled(format!("t {}/{}", v.t, v.max_steps), th.accent.add_modifier(Modifier::BOLD));
     let success = if v.success { Span::styled("✓ success", th.ok) } else { Span::styled("· no success", th.dim) };
     let mut head = if compact {
-        vec![t, Span::raw(" "), success, Span::raw(format!("  r {:+.2} R {:.2}  seed {}  {}", v.reward, v.ret, v.seed, play))]
+        vec![
+            t,
+            Span::raw(" "),
+            success,
+            Span::raw(format!("  r {:+.2} R {:.2}  seed {}  {}", v.reward, v.ret, v.seed, play)),
+        ]
     } else {
-        vec![t, Span::raw(format!("  r {:+.2}  R {:.2}  ", v.reward, v.ret)), success, Span::raw(format!("  seed {}  {}", v.seed, play))]
+        vec![
+            t,
+            Span::raw(format!("  r {:+.2}  R {:.2}  ", v.reward, v.ret)),
+            success,
+            Span::raw(format!("  seed {}  {}", v.seed, play)),
+        ]
     };
     if let Some(c) = &v.cursor {
         head.push(Span::styled(format!("  cursor {}", super::worker::fmt_vec(c)), th.cursor));
@@ -264,12 +310,19 @@ fn predictions_body(f: &mut Frame, v: &RolloutView, th: &Theme, inner: Rect) {
     if dims == 0 {
         lines.push(Line::styled("no actions yet", th.dim));
     } else {
-        lines.push(Line::from(vec![Span::styled("pred ", th.predicted), Span::raw("vs "), Span::styled("exec", th.trail), Span::styled(" (−1 … +1)", th.dim)]));
+        lines.push(Line::from(vec![
+            Span::styled("pred ", th.predicted),
+            Span::raw("vs "),
+            Span::styled("exec", th.trail),
+            Span::styled(" (−1 … +1)", th.dim),
+        ]));
     }
     for i in 0..dims {
         let name = v.action_names.get(i).cloned().unwrap_or_else(|| format!("a{i}"));
         let name: String = format!("{name:<w$}", w = label_w).chars().take(label_w).collect();
-        for (j, (vals, st)) in [(&v.predicted_action, th.predicted), (&v.executed_action, th.trail)].into_iter().enumerate() {
+        for (j, (vals, st)) in
+            [(&v.predicted_action, th.predicted), (&v.executed_action, th.trail)].into_iter().enumerate()
+        {
             let x = vals.get(i).copied().unwrap_or(0.0);
             let (l, rr) = bar(x, half);
             lines.push(Line::from(vec![
@@ -282,25 +335,43 @@ fn predictions_body(f: &mut Frame, v: &RolloutView, th: &Theme, inner: Rect) {
         }
     }
     if let Some(z) = v.z_stats {
-        lines.push(Line::styled(format!("z: mean {:+.2} std {:.2} min {:+.2} max {:+.2} |z| {:.1}", z.mean, z.std, z.min, z.max, z.norm), th.text));
+        lines.push(Line::styled(
+            format!("z: mean {:+.2} std {:.2} min {:+.2} max {:+.2} |z| {:.1}", z.mean, z.std, z.min, z.max, z.norm),
+            th.text,
+        ));
     }
     if !v.predicted_path.is_empty() {
-        lines.push(Line::styled(format!("predicted path: {} states (L = {})", v.predicted_path.len(), v.horizon), th.predicted));
+        lines.push(Line::styled(
+            format!("predicted path: {} states (L = {})", v.predicted_path.len(), v.horizon),
+            th.predicted,
+        ));
     }
     if let Some(l) = normalization_line(v, th) {
         lines.push(l);
     }
     if !v.tasks.is_empty() {
-        let spans: Vec<Span> = v.tasks.iter().map(|(t, d)| Span::styled(format!("{}{} ", if *d { "✓" } else { "·" }, t), if *d { th.ok } else { th.dim })).collect();
+        let spans: Vec<Span> = v
+            .tasks
+            .iter()
+            .map(|(t, d)| {
+                Span::styled(format!("{}{} ", if *d { "✓" } else { "·" }, t), if *d { th.ok } else { th.dim })
+            })
+            .collect();
         lines.push(Line::from(spans));
     }
-    let spark_h: u16 = if inner.height as usize > lines.len() + 2 && !v.distances.is_empty() { 3.min(inner.height - lines.len() as u16) } else { 0 };
+    let spark_h: u16 = if inner.height as usize > lines.len() + 2 && !v.distances.is_empty() {
+        3.min(inner.height - lines.len() as u16)
+    } else {
+        0
+    };
     let text_h = inner.height.saturating_sub(spark_h);
     f.render_widget(Paragraph::new(lines), Rect { height: text_h, ..inner });
     if spark_h > 0 {
         let sr = Rect { y: inner.y + text_h, height: spark_h, ..inner };
         let title = format!("dist {:.3}", v.distance.unwrap_or(0.0));
-        let [lab, sp] = ratatui::layout::Layout::horizontal([Constraint::Length(title.len() as u16 + 1), Constraint::Min(1)]).areas(sr);
+        let [lab, sp] =
+            ratatui::layout::Layout::horizontal([Constraint::Length(title.len() as u16 + 1), Constraint::Min(1)])
+                .areas(sr);
         f.render_widget(Paragraph::new(Span::styled(title, th.goal)), lab);
         let w = sp.width as usize;
         let data: Vec<u64> = v.distances.iter().rev().take(w).rev().map(|d| (d * 1000.0).round() as u64).collect();
@@ -322,14 +393,24 @@ fn normalization_line<'a>(v: &RolloutView, th: &Theme) -> Option<Line<'a>> {
 
 fn fmt_eta(s: f64) -> String {
     let s = s.max(0.0).round() as u64;
-    if s >= 3600 { format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60) } else { format!("{}:{:02}", s / 60, s % 60) }
+    if s >= 3600 {
+        format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
+    } else {
+        format!("{}:{:02}", s / 60, s % 60)
+    }
 }
 
 /// The run's evaluations: the last score (mean normalised score × 100 over the episodes, with
 /// the success rate), the best when it was an earlier one, and earlier runs' best scores.
 pub fn eval_text(t: &TrainView, past: &[TrainView]) -> String {
     let mut s = match (t.last_eval, t.evaluating) {
-        (Some(e), _) => format!("eval {:.1} @{} ({}/{} success)", e.score, e.step, (e.success_rate * e.episodes as f64).round(), e.episodes),
+        (Some(e), _) => format!(
+            "eval {:.1} @{} ({}/{} success)",
+            e.score,
+            e.step,
+            (e.success_rate * e.episodes as f64).round(),
+            e.episodes
+        ),
         (None, true) => "eval running…".into(),
         (None, false) => "eval —".into(),
     };
@@ -358,7 +439,11 @@ fn training(f: &mut Frame, app: &App, r: Rect) {
         return;
     }
     if t.phases.is_empty() && t.state == TrainState::Idle {
-        let l = Line::from(vec![Span::styled("no training job; ", th.dim), Span::styled(app.keymap.hint(Action::Train), th.accent), Span::raw(" trains the picked model")]);
+        let l = Line::from(vec![
+            Span::styled("no training job; ", th.dim),
+            Span::styled(app.keymap.hint(Action::Train), th.accent),
+            Span::raw(" trains the picked model"),
+        ]);
         f.render_widget(Paragraph::new(l), inner);
         return;
     }
@@ -385,7 +470,10 @@ fn training(f: &mut Frame, app: &App, r: Rect) {
     let stats = Paragraph::new(Span::styled(stats, th.text)).wrap(Wrap { trim: true });
     f.render_widget(stats, Rect { height: stats_h.min(inner.height), ..inner });
     let eval_row = below(inner, stats_h);
-    f.render_widget(Paragraph::new(Span::styled(eval_text(t, &app.past_runs), eval_style)), Rect { height: 1.min(eval_row.height), ..eval_row });
+    f.render_widget(
+        Paragraph::new(Span::styled(eval_text(t, &app.past_runs), eval_style)),
+        Rect { height: 1.min(eval_row.height), ..eval_row },
+    );
     let stats_h = stats_h + 1;
     let cr = Rect { y: inner.y + stats_h.min(inner.height), height: inner.height.saturating_sub(stats_h), ..inner };
     if cr.height < 3 || cr.width < 10 {
@@ -393,7 +481,8 @@ fn training(f: &mut Frame, app: &App, r: Rect) {
     }
     let mut sets: Vec<Dataset> = vec![];
     let (mut xmax, mut ymin, mut ymax) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
-    let names: Vec<String> = app.past_runs.iter().flat_map(|p| p.phases.iter().map(move |ph| format!("{} {}", p.run, ph))).collect();
+    let names: Vec<String> =
+        app.past_runs.iter().flat_map(|p| p.phases.iter().map(move |ph| format!("{} {}", p.run, ph))).collect();
     let mut k = 0;
     for p in &app.past_runs {
         for c in &p.curves {
@@ -402,7 +491,14 @@ fn training(f: &mut Frame, app: &App, r: Rect) {
                 ymin = ymin.min(y);
                 ymax = ymax.max(y);
             }
-            sets.push(Dataset::default().name(names[k].clone()).marker(Marker::Dot).graph_type(GraphType::Line).style(th.dim).data(c));
+            sets.push(
+                Dataset::default()
+                    .name(names[k].clone())
+                    .marker(Marker::Dot)
+                    .graph_type(GraphType::Line)
+                    .style(th.dim)
+                    .data(c),
+            );
             k += 1;
         }
     }
@@ -412,7 +508,14 @@ fn training(f: &mut Frame, app: &App, r: Rect) {
             ymin = ymin.min(y);
             ymax = ymax.max(y);
         }
-        sets.push(Dataset::default().name(t.phases.get(i).cloned().unwrap_or_default()).marker(Marker::Braille).graph_type(GraphType::Line).style(th.phase(i)).data(c));
+        sets.push(
+            Dataset::default()
+                .name(t.phases.get(i).cloned().unwrap_or_default())
+                .marker(Marker::Braille)
+                .graph_type(GraphType::Line)
+                .style(th.phase(i))
+                .data(c),
+        );
     }
     if !ymin.is_finite() {
         ymin = 0.0;
@@ -422,8 +525,18 @@ fn training(f: &mut Frame, app: &App, r: Rect) {
         ymax = ymin + 1.0;
     }
     let chart = Chart::new(sets)
-        .x_axis(Axis::default().style(th.dim).bounds([0.0, xmax]).labels(vec![Span::raw("0"), Span::raw(format!("{xmax:.0}"))]))
-        .y_axis(Axis::default().style(th.dim).bounds([ymin, ymax]).labels(vec![Span::raw(format!("{ymin:.3}")), Span::raw(format!("{ymax:.3}"))]))
+        .x_axis(
+            Axis::default()
+                .style(th.dim)
+                .bounds([0.0, xmax])
+                .labels(vec![Span::raw("0"), Span::raw(format!("{xmax:.0}"))]),
+        )
+        .y_axis(
+            Axis::default()
+                .style(th.dim)
+                .bounds([ymin, ymax])
+                .labels(vec![Span::raw(format!("{ymin:.3}")), Span::raw(format!("{ymax:.3}"))]),
+        )
         .hidden_legend_constraints((Constraint::Percentage(50), Constraint::Percentage(50)));
     f.render_widget(chart, cr);
 }
@@ -484,7 +597,10 @@ fn repl(f: &mut Frame, app: &App, r: Rect) {
         .collect();
     f.render_widget(Paragraph::new(out), Rect { height: out_h, ..inner });
     if comp_h > 0 {
-        f.render_widget(Paragraph::new(Span::styled(rp.completions.join("  "), th.accent)), Rect { y: inner.y + out_h, height: 1, ..inner });
+        f.render_widget(
+            Paragraph::new(Span::styled(rp.completions.join("  "), th.accent)),
+            Rect { y: inner.y + out_h, height: 1, ..inner },
+        );
     }
     let ir = Rect { y: inner.y + out_h + comp_h, height: input_h, ..inner };
     let first = (rp.row + 1).saturating_sub(input_h as usize);
@@ -501,7 +617,12 @@ fn repl(f: &mut Frame, app: &App, r: Rect) {
                 let (a, b): (String, String) = (l.chars().take(rp.col).collect(), l.chars().skip(rp.col).collect());
                 let mut bc = b.chars();
                 let cur = bc.next().map(|c| c.to_string()).unwrap_or_else(|| " ".into());
-                Line::from(vec![prompt, Span::raw(a), Span::styled(cur, Style::default().add_modifier(Modifier::REVERSED)), Span::raw(bc.collect::<String>())])
+                Line::from(vec![
+                    prompt,
+                    Span::raw(a),
+                    Span::styled(cur, Style::default().add_modifier(Modifier::REVERSED)),
+                    Span::raw(bc.collect::<String>()),
+                ])
             } else {
                 Line::from(vec![prompt, Span::raw(l.clone())])
             }
@@ -509,7 +630,13 @@ fn repl(f: &mut Frame, app: &App, r: Rect) {
         .collect();
     let mut lines = lines;
     if !focused && rp.lines.len() == 1 && rp.lines[0].is_empty() && !lines.is_empty() {
-        lines[0] = Line::from(vec![Span::styled("» ", th.accent), Span::styled(format!("{} to type (env ID, model ID, step N, train N, ...)", app.keymap.hint(Action::FocusRepl)), th.dim)]);
+        lines[0] = Line::from(vec![
+            Span::styled("» ", th.accent),
+            Span::styled(
+                format!("{} to type (env ID, model ID, step N, train N, ...)", app.keymap.hint(Action::FocusRepl)),
+                th.dim,
+            ),
+        ]);
     }
     f.render_widget(Paragraph::new(lines), ir);
 }
@@ -567,7 +694,9 @@ fn centered(area: Rect, w: u16, h: u16) -> Rect {
 
 pub fn modal(f: &mut Frame, app: &App, m: &Modal, area: Rect) {
     let th = &app.theme;
-    let frame = |title: String| Block::default().borders(Borders::ALL).border_style(th.border_focused).title(Span::styled(title, th.title));
+    let frame = |title: String| {
+        Block::default().borders(Borders::ALL).border_style(th.border_focused).title(Span::styled(title, th.title))
+    };
     match m {
         Modal::Picker { kind, items, selected } => {
             let title = match kind {
@@ -589,7 +718,11 @@ pub fn modal(f: &mut Frame, app: &App, m: &Modal, area: Rect) {
                 .take(h)
                 .map(|(i, (id, d))| {
                     let s = format!("{} {:<26} {}", if i == *selected { "›" } else { " " }, id, d);
-                    if i == *selected { Line::styled(s, th.accent.add_modifier(Modifier::REVERSED)) } else { Line::styled(s, th.text) }
+                    if i == *selected {
+                        Line::styled(s, th.accent.add_modifier(Modifier::REVERSED))
+                    } else {
+                        Line::styled(s, th.text)
+                    }
                 })
                 .collect();
             f.render_widget(Paragraph::new(lines), inner);
@@ -600,7 +733,13 @@ pub fn modal(f: &mut Frame, app: &App, m: &Modal, area: Rect) {
             let b = frame(format!(" {title} (Enter, Esc) "));
             let inner = b.inner(r);
             f.render_widget(b, r);
-            f.render_widget(Paragraph::new(Line::from(vec![Span::raw(input.clone()), Span::styled(" ", Style::default().add_modifier(Modifier::REVERSED))])), inner);
+            f.render_widget(
+                Paragraph::new(Line::from(vec![
+                    Span::raw(input.clone()),
+                    Span::styled(" ", Style::default().add_modifier(Modifier::REVERSED)),
+                ])),
+                inner,
+            );
         }
         Modal::ConfirmQuit(what) => {
             let r = centered(area, 50, 4);
@@ -608,14 +747,24 @@ pub fn modal(f: &mut Frame, app: &App, m: &Modal, area: Rect) {
             let b = frame(" quit? ".into());
             let inner = b.inner(r);
             f.render_widget(b, r);
-            f.render_widget(Paragraph::new(Text::from(vec![Line::styled(format!("{what}."), th.warn), Line::raw("quit anyway? y / n")])), inner);
+            f.render_widget(
+                Paragraph::new(Text::from(vec![
+                    Line::styled(format!("{what}."), th.warn),
+                    Line::raw("quit anyway? y / n"),
+                ])),
+                inner,
+            );
         }
         Modal::Help => {
             let lines: Vec<Line> = Action::ALL
                 .iter()
                 .map(|a| {
                     let keys: Vec<String> = app.keymap.keys_for(*a).iter().map(|k| k.label()).collect();
-                    Line::from(vec![Span::styled(format!("{:<14}", keys.join(" ")), th.accent), Span::raw(format!("{:<16}", a.name())), Span::styled(a.help(), th.dim)])
+                    Line::from(vec![
+                        Span::styled(format!("{:<14}", keys.join(" ")), th.accent),
+                        Span::raw(format!("{:<16}", a.name())),
+                        Span::styled(a.help(), th.dim),
+                    ])
                 })
                 .collect();
             let r = centered(area, 76, lines.len() as u16 + 2);

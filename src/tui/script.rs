@@ -111,7 +111,11 @@ impl ScriptWorker {
         let handle = std::thread::Builder::new()
             .name("augur-script".into())
             .spawn(move || {
-                let ctx = BackendCtx { print: PrintSink { tx: ev_tx.clone() }, cancel: c2.clone(), workbench: Workbench { tx: ev_tx.clone() } };
+                let ctx = BackendCtx {
+                    print: PrintSink { tx: ev_tx.clone() },
+                    cancel: c2.clone(),
+                    workbench: Workbench { tx: ev_tx.clone() },
+                };
                 let mut backend = make(ctx);
                 let _ = ev_tx.send(ScriptEvent::Ready(backend.name()));
                 while let Ok(req) = req_rx.recv() {
@@ -125,7 +129,15 @@ impl ScriptWorker {
                             let ev = match r {
                                 Ok(Ok(v)) => ScriptEvent::Value(id, v),
                                 Ok(Err(e)) => ScriptEvent::Error(id, e),
-                                Err(_) => ScriptEvent::Error(id, ScriptFailure { line: 1, column: 1, message: "the script engine panicked".into(), snippet: String::new() }),
+                                Err(_) => ScriptEvent::Error(
+                                    id,
+                                    ScriptFailure {
+                                        line: 1,
+                                        column: 1,
+                                        message: "the script engine panicked".into(),
+                                        snippet: String::new(),
+                                    },
+                                ),
                             };
                             let _ = ev_tx.send(ev);
                         }
@@ -160,14 +172,22 @@ pub fn parse_command(src: &str) -> Option<Result<WorkbenchCmd, String>> {
     let num = |i: usize| rest.get(i).map(|s| s.parse::<f64>().map_err(|_| format!("'{s}' is not a number")));
     let r = match head {
         "env" => rest.first().map(|s| WorkbenchCmd::Env(s.to_string())).ok_or_else(|| "usage: env ID".to_string()),
-        "model" => rest.first().map(|s| WorkbenchCmd::Model(s.to_string())).ok_or_else(|| "usage: model ID".to_string()),
+        "model" => {
+            rest.first().map(|s| WorkbenchCmd::Model(s.to_string())).ok_or_else(|| "usage: model ID".to_string())
+        }
         "step" => num(0).transpose().map(|n| WorkbenchCmd::Step(n.unwrap_or(1.0).max(1.0) as u32)),
         "reset" => num(0).transpose().map(|n| WorkbenchCmd::Reset(n.map(|x| x as u64))),
         "play" => Ok(WorkbenchCmd::Play(true)),
         "pause" => Ok(WorkbenchCmd::Play(false)),
-        "goal" => rest.iter().map(|s| s.parse::<f32>().map_err(|_| format!("'{s}' is not a number"))).collect::<Result<Vec<_>, _>>().map(WorkbenchCmd::Goal),
+        "goal" => rest
+            .iter()
+            .map(|s| s.parse::<f32>().map_err(|_| format!("'{s}' is not a number")))
+            .collect::<Result<Vec<_>, _>>()
+            .map(WorkbenchCmd::Goal),
         "train" => num(0).transpose().map(|n| WorkbenchCmd::Train(n.unwrap_or(200.0) as u64)),
-        "load" => rest.first().map(|s| WorkbenchCmd::Checkpoint(s.to_string())).ok_or_else(|| "usage: load FILE".to_string()),
+        "load" => {
+            rest.first().map(|s| WorkbenchCmd::Checkpoint(s.to_string())).ok_or_else(|| "usage: load FILE".to_string())
+        }
         "compare" => match rest.as_slice() {
             ["off"] => Ok(WorkbenchCmd::CompareOff),
             [what] => Ok(WorkbenchCmd::Compare(what.to_string())),
@@ -178,7 +198,8 @@ pub fn parse_command(src: &str) -> Option<Result<WorkbenchCmd, String>> {
     Some(r)
 }
 
-pub const COMMAND_WORDS: [&str; 10] = ["env", "model", "step", "reset", "play", "pause", "goal", "train", "load", "compare"];
+pub const COMMAND_WORDS: [&str; 10] =
+    ["env", "model", "step", "reset", "play", "pause", "goal", "train", "load", "compare"];
 
 /// A backend with only the workbench commands (used when no script engine is built in, and
 /// as the front of every backend).
@@ -195,13 +216,18 @@ impl<B: ScriptBackend> ScriptBackend for CommandBackend<B> {
                 self.workbench.send(c);
                 Ok(format!("ok: {s}"))
             }
-            Some(Err(message)) => Err(ScriptFailure { line: 1, column: 1, message, snippet: src.lines().next().unwrap_or("").into() }),
+            Some(Err(message)) => {
+                Err(ScriptFailure { line: 1, column: 1, message, snippet: src.lines().next().unwrap_or("").into() })
+            }
             None => match self.inner.as_mut() {
                 Some(b) => b.eval(src),
                 None => Err(ScriptFailure {
                     line: 1,
                     column: 1,
-                    message: format!("unknown command (the script engine is not built in); commands: {}", COMMAND_WORDS.join(", ")),
+                    message: format!(
+                        "unknown command (the script engine is not built in); commands: {}",
+                        COMMAND_WORDS.join(", ")
+                    ),
                     snippet: src.lines().next().unwrap_or("").into(),
                 }),
             },
@@ -209,7 +235,11 @@ impl<B: ScriptBackend> ScriptBackend for CommandBackend<B> {
     }
 
     fn completions(&mut self, prefix: &str) -> Vec<String> {
-        let mut v: Vec<String> = COMMAND_WORDS.iter().filter(|w| w.starts_with(prefix) && !prefix.is_empty()).map(|s| s.to_string()).collect();
+        let mut v: Vec<String> = COMMAND_WORDS
+            .iter()
+            .filter(|w| w.starts_with(prefix) && !prefix.is_empty())
+            .map(|s| s.to_string())
+            .collect();
         if let Some(b) = self.inner.as_mut() {
             v.extend(b.completions(prefix));
         }
@@ -279,7 +309,8 @@ pub fn default_backend_with(plugins: Vec<std::path::PathBuf>) -> BackendFactory 
             ..Default::default()
         };
         match crate::scripting::Session::new(opts) {
-            Ok(session) => Box::new(CommandBackend { inner: Some(RhaiBackend { session }), workbench: ctx.workbench }) as Box<dyn ScriptBackend>,
+            Ok(session) => Box::new(CommandBackend { inner: Some(RhaiBackend { session }), workbench: ctx.workbench })
+                as Box<dyn ScriptBackend>,
             Err(e) => {
                 ctx.print.print(&format!("the script engine failed to start: {e}; workbench commands only"));
                 Box::new(CommandBackend::<NoEngine> { inner: None, workbench: ctx.workbench })
@@ -294,7 +325,9 @@ pub fn default_backend() -> BackendFactory {
 
 /// Only the workbench commands (no engine), for tests and benchmarks.
 pub fn commands_only() -> BackendFactory {
-    Box::new(|ctx: BackendCtx| Box::new(CommandBackend::<NoEngine> { inner: None, workbench: ctx.workbench }) as Box<dyn ScriptBackend>)
+    Box::new(|ctx: BackendCtx| {
+        Box::new(CommandBackend::<NoEngine> { inner: None, workbench: ctx.workbench }) as Box<dyn ScriptBackend>
+    })
 }
 
 #[cfg(test)]
@@ -304,7 +337,10 @@ mod tests {
     #[test]
     fn compare_takes_a_model_id_a_checkpoint_path_or_off() {
         assert_eq!(parse_command("compare dt-goal"), Some(Ok(WorkbenchCmd::Compare("dt-goal".into()))));
-        assert_eq!(parse_command("compare runs/a/model.augur"), Some(Ok(WorkbenchCmd::Compare("runs/a/model.augur".into()))));
+        assert_eq!(
+            parse_command("compare runs/a/model.augur"),
+            Some(Ok(WorkbenchCmd::Compare("runs/a/model.augur".into())))
+        );
         assert_eq!(parse_command("compare off"), Some(Ok(WorkbenchCmd::CompareOff)));
         assert!(matches!(parse_command("compare"), Some(Err(e)) if e.starts_with("usage: compare")));
         assert!(matches!(parse_command("compare a b"), Some(Err(_))));

@@ -99,7 +99,9 @@ pub fn model_config(model_id: &str, spec: &EnvSpec) -> Value {
     let extra = match model_id {
         "pcdt" => json!({"k": 3, "L": 8, "hidden": 32, "encoder_layers": 1, "decoder_layers": 1, "ae_heads": 2,
             "policy_layers": 1, "ae_dropout": 0.0, "policy_dropout": 0.0, "ae_lr": 3e-3, "policy_lr": 3e-3}),
-        "dt-return" | "dt-goal" => json!({"k": 3, "hidden": 32, "layers": 1, "heads": 1, "dropout": 0.0, "lr": 3e-3, "warmup_steps": 20}),
+        "dt-return" | "dt-goal" => {
+            json!({"k": 3, "hidden": 32, "layers": 1, "heads": 1, "dropout": 0.0, "lr": 3e-3, "warmup_steps": 20})
+        }
         _ => json!({}),
     };
     for (k, v) in extra.as_object().unwrap() {
@@ -111,7 +113,11 @@ pub fn model_config(model_id: &str, spec: &EnvSpec) -> Value {
 /// The model's goal: the env goal when it is a position (its dims match `position_indices`),
 /// else a full state.
 pub fn goal_dim(spec: &EnvSpec) -> usize {
-    if !spec.position_indices.is_empty() && spec.position_indices.len() == spec.goal.dim { spec.goal.dim } else { spec.observation.dim }
+    if !spec.position_indices.is_empty() && spec.position_indices.len() == spec.goal.dim {
+        spec.goal.dim
+    } else {
+        spec.observation.dim
+    }
 }
 
 fn project_goal(spec: &EnvSpec, env_goal: &[f32], obs: &[f32]) -> Vec<f32> {
@@ -320,7 +326,18 @@ const MAX_HISTORY: usize = 2000;
 
 impl Rollout {
     fn new(events: EventSink) -> Self {
-        Self { env: None, model: None, norm: None, ctx: None, obs: vec![], view: RolloutView { speed: 10.0, ..Default::default() }, trail: vec![], history: vec![], rng: Rng::new(7), events }
+        Self {
+            env: None,
+            model: None,
+            norm: None,
+            ctx: None,
+            obs: vec![],
+            view: RolloutView { speed: 10.0, ..Default::default() },
+            trail: vec![],
+            history: vec![],
+            rng: Rng::new(7),
+            events,
+        }
     }
 
     fn spec(&self) -> Option<&EnvSpec> {
@@ -338,10 +355,21 @@ impl Rollout {
         match EnvInstance::create(&f, &json!({})) {
             Ok(env) => {
                 let spec = env.spec().clone();
-                self.events.log(Level::Info, format!("env {} loaded (obs {}, act {}, goal {}, max {})", spec.id, spec.observation.dim, spec.action.dim, spec.goal.dim, spec.max_steps));
+                self.events.log(
+                    Level::Info,
+                    format!(
+                        "env {} loaded (obs {}, act {}, goal {}, max {})",
+                        spec.id, spec.observation.dim, spec.action.dim, spec.goal.dim, spec.max_steps
+                    ),
+                );
                 self.view.env_id = Some(spec.id.clone());
                 self.view.max_steps = spec.max_steps;
-                self.view.action_names = spec.extra.get("action").and_then(Value::as_array).map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect()).unwrap_or_default();
+                self.view.action_names = spec
+                    .extra
+                    .get("action")
+                    .and_then(Value::as_array)
+                    .map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect())
+                    .unwrap_or_default();
                 self.env = Some(env);
                 if let Some(m) = &self.model
                     && m.description().action_dim != spec.action.dim
@@ -372,7 +400,8 @@ impl Rollout {
                 self.set_norm(None);
                 self.view.mask = None;
                 self.view.weights = "untrained".into();
-                self.events.log(Level::Info, format!("model {} created (k {}, L {})", f.id, self.view.k, self.view.horizon));
+                self.events
+                    .log(Level::Info, format!("model {} created (k {}, L {})", f.id, self.view.k, self.view.horizon));
                 self.model = Some(m);
                 self.reset(Some(self.view.seed));
             }
@@ -457,7 +486,8 @@ impl Rollout {
         self.trail.extend(position(&spec, &self.obs));
         let ctx = self.model.as_ref().map(|m| {
             let k = m.description().config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
-            let mut c = ContextBuffer::new(1, k, spec.observation.dim, spec.action.dim, goal_dim(&spec)).with_normalization(self.norm.clone())?;
+            let mut c = ContextBuffer::new(1, k, spec.observation.dim, spec.action.dim, goal_dim(&spec))
+                .with_normalization(self.norm.clone())?;
             c.reset(0, &self.obs, &project_goal(&spec, &goal, &self.obs), 1.0);
             Ok::<_, String>(c)
         });
@@ -486,10 +516,15 @@ impl Rollout {
                 m.act(&fields, 1).map_err(|e| e.to_string())?
             }
             // Only when building the context failed (see `reset`): never act at random for it.
-            (Some(_), None) => return Err("the model has no context (reset the episode after fixing the error above)".into()),
+            (Some(_), None) => {
+                return Err("the model has no context (reset the episode after fixing the error above)".into());
+            }
             _ => (0..spec.action.dim).map(|_| (self.rng.normal() as f32 * 0.5).clamp(-1.0, 1.0)).collect(),
         };
-        Ok(a.iter().enumerate().map(|(i, &v)| if v.is_finite() { v.clamp(spec.action.low(i), spec.action.high(i)) } else { 0.0 }).collect())
+        Ok(a.iter()
+            .enumerate()
+            .map(|(i, &v)| if v.is_finite() { v.clamp(spec.action.low(i), spec.action.high(i)) } else { 0.0 })
+            .collect())
     }
 
     fn step(&mut self) {
@@ -529,12 +564,17 @@ impl Rollout {
         self.view.t += 1;
         self.view.reward = tr.reward;
         self.view.ret += tr.reward;
-        self.view.success |= tr.info.get("success").and_then(Value::as_bool).unwrap_or(spec.success.kind == "goal_distance" && tr.reward > 0.0);
+        self.view.success |= tr
+            .info
+            .get("success")
+            .and_then(Value::as_bool)
+            .unwrap_or(spec.success.kind == "goal_distance" && tr.reward > 0.0);
         self.view.done = tr.terminated || tr.truncated || self.view.t >= spec.max_steps;
         if let Some(tasks) = tr.info.get("tasks_completed").and_then(Value::as_array) {
             let done: Vec<String> = tasks.iter().filter_map(|x| x.as_str().map(String::from)).collect();
             let all = spec.extra.get("tasks").and_then(Value::as_array).cloned().unwrap_or_default();
-            self.view.tasks = all.iter().filter_map(|x| x.as_str()).map(|t| (t.to_string(), done.iter().any(|d| d == t))).collect();
+            self.view.tasks =
+                all.iter().filter_map(|x| x.as_str()).map(|t| (t.to_string(), done.iter().any(|d| d == t))).collect();
         }
         if let Some(c) = self.ctx.as_mut() {
             c.record_step(0, &a, tr.reward, &tr.observation);
@@ -544,7 +584,10 @@ impl Rollout {
         self.trail.extend(position(&spec, &self.obs));
         if self.view.done {
             self.view.playing = false;
-            self.events.log(Level::Info, format!("episode done at t={} return {:.2} success {}", self.view.t, self.view.ret, self.view.success));
+            self.events.log(
+                Level::Info,
+                format!("episode done at t={} return {:.2} success {}", self.view.t, self.view.ret, self.view.success),
+            );
         }
         self.after_step();
     }
@@ -596,9 +639,14 @@ impl Rollout {
                         ("future_states", TensorData::F32(v)) if t.shape.len() == 3 => {
                             let od = t.shape[2] as usize;
                             let l = t.shape[1] as usize;
-                            self.view.predicted_path = (0..l).filter_map(|j| v.get(j * od..(j + 1) * od)).filter_map(|s| if s.len() == spec.observation.dim { position(&spec, s) } else { None }).collect();
+                            self.view.predicted_path = (0..l)
+                                .filter_map(|j| v.get(j * od..(j + 1) * od))
+                                .filter_map(|s| if s.len() == spec.observation.dim { position(&spec, s) } else { None })
+                                .collect();
                         }
-                        ("action", TensorData::F32(v)) => self.view.predicted_action = v.iter().take(spec.action.dim).copied().collect(),
+                        ("action", TensorData::F32(v)) => {
+                            self.view.predicted_action = v.iter().take(spec.action.dim).copied().collect()
+                        }
                         ("latents", TensorData::F32(v)) => self.view.z_stats = ZStats::of(v),
                         _ => {}
                     }
@@ -613,7 +661,11 @@ impl Rollout {
         let pos = position(&spec, &self.obs);
         self.view.distance = pos.map(|p| {
             let g = &self.view.goal;
-            (0..g.len().min(spec.position_indices.len())).map(|i| (p[i] - g[i]) as f64).map(|d| d * d).sum::<f64>().sqrt()
+            (0..g.len().min(spec.position_indices.len()))
+                .map(|i| (p[i] - g[i]) as f64)
+                .map(|d| d * d)
+                .sum::<f64>()
+                .sqrt()
         });
         if let Some(d) = self.view.distance {
             self.view.distances.push(d);
@@ -625,7 +677,12 @@ impl Rollout {
     }
 
     fn overlay(&self) -> Vec<AugurOverlayPoint> {
-        let pt = |p: &[f32], kind| AugurOverlayPoint { x: p[0], y: p.get(1).copied().unwrap_or(0.0), z: p.get(2).copied().unwrap_or(0.0), kind };
+        let pt = |p: &[f32], kind| AugurOverlayPoint {
+            x: p[0],
+            y: p.get(1).copied().unwrap_or(0.0),
+            z: p.get(2).copied().unwrap_or(0.0),
+            kind,
+        };
         let mut o: Vec<AugurOverlayPoint> = self.trail.iter().map(|p| pt(p, AugurOverlayKind::TRAIL)).collect();
         o.extend(self.view.predicted_path.iter().map(|p| pt(p, AugurOverlayKind::PREDICTED)));
         if (2..=3).contains(&self.view.goal.len()) {
@@ -681,7 +738,10 @@ impl Rollout {
         let spec = env.spec().clone();
         let gd = spec.goal.dim;
         if !(2..=3).contains(&gd) || !spec.render_text {
-            return self.events.log(Level::Warn, format!("clicking a goal needs a drawn env with a 2-D or 3-D goal; {} has {gd}", spec.id));
+            return self.events.log(
+                Level::Warn,
+                format!("clicking a goal needs a drawn env with a 2-D or 3-D goal; {} has {gd}", spec.id),
+            );
         }
         let base = self.view.cursor.clone().unwrap_or_else(|| self.view.goal.clone());
         if base.len() != gd || w == 0 || h == 0 {
@@ -695,8 +755,15 @@ impl Rollout {
         let high: Vec<f32> = (0..gd).map(|i| spec.goal.high(i)).collect();
         let bounds = super::goal_pick::search_bounds(&low, &high, &base);
         let probe = |p: &[f32]| {
-            let pt = AugurOverlayPoint { x: p[0], y: p[1], z: p.get(2).copied().unwrap_or(0.0), kind: AugurOverlayKind::CURSOR };
-            env.render_text(w as u32, h as u32, &[pt]).map(|t| super::goal_pick::changed_cells(&plain, &t)).unwrap_or_default()
+            let pt = AugurOverlayPoint {
+                x: p[0],
+                y: p[1],
+                z: p.get(2).copied().unwrap_or(0.0),
+                kind: AugurOverlayKind::CURSOR,
+            };
+            env.render_text(w as u32, h as u32, &[pt])
+                .map(|t| super::goal_pick::changed_cells(&plain, &t))
+                .unwrap_or_default()
         };
         match super::goal_pick::find_goal_at((col as usize, row as usize), &base, &bounds, probe) {
             Some(p) if p.miss <= super::goal_pick::MAX_MISS => self.events.send(Event::GoalPicked(p.goal)),
@@ -746,8 +813,15 @@ impl Rollout {
                 // `read` checked the statistics against the config and dims.
                 self.set_norm(h.normalization.map(Arc::new));
                 self.view.mask = h.mask.clone();
-                self.view.weights = format!("{} (step {})", path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(), h.training_step);
-                self.events.log(Level::Info, format!("checkpoint {} loaded: {} trained {} steps", path.display(), h.plugin_id, h.training_step));
+                self.view.weights = format!(
+                    "{} (step {})",
+                    path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+                    h.training_step
+                );
+                self.events.log(
+                    Level::Info,
+                    format!("checkpoint {} loaded: {} trained {} steps", path.display(), h.plugin_id, h.training_step),
+                );
                 self.model = Some(m);
                 self.reset(Some(self.view.seed));
             }
@@ -761,7 +835,8 @@ impl Rollout {
         };
         let desc = m.description().clone();
         let id = self.view.model_id.clone().unwrap_or_default();
-        if StateNormalization::from_config(&id, &desc.config) == Ok(StateNormalization::MeanStd) && self.norm.is_none() {
+        if StateNormalization::from_config(&id, &desc.config) == Ok(StateNormalization::MeanStd) && self.norm.is_none()
+        {
             return self.fail(
                 "save checkpoint",
                 format!("{id} normalises its states (state_normalization = \"mean_std\") but has no statistics yet: train it (t) or load a checkpoint first"),
@@ -782,7 +857,11 @@ impl Rollout {
             dataset_hash: None,
             mask: self.view.mask.clone(),
         };
-        match m.save().map_err(|e| e.to_string()).and_then(|b| crate::checkpoint::write(path, &b, &header).map_err(|e| e.to_string())) {
+        match m
+            .save()
+            .map_err(|e| e.to_string())
+            .and_then(|b| crate::checkpoint::write(path, &b, &header).map_err(|e| e.to_string()))
+        {
             Ok(()) => self.events.log(Level::Info, format!("checkpoint written to {}", path.display())),
             Err(e) => self.fail("save checkpoint", e),
         }
@@ -811,7 +890,11 @@ pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Work
             let mut peer: Option<Arc<StepClock>> = None;
             let mut next_play = Instant::now();
             loop {
-                let timeout = if r.view.playing { next_play.saturating_duration_since(Instant::now()) } else { Duration::from_secs(3600) };
+                let timeout = if r.view.playing {
+                    next_play.saturating_duration_since(Instant::now())
+                } else {
+                    Duration::from_secs(3600)
+                };
                 let cmd = match rx.recv_timeout(timeout) {
                     Ok(c) => Some(c),
                     Err(RecvTimeoutError::Timeout) => None,
@@ -819,7 +902,10 @@ pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Work
                 };
                 match cmd {
                     // A comparison's side that is a step ahead waits for the other one.
-                    None if peer.as_ref().is_some_and(|p| p.running.load(Ordering::Acquire) && p.t.load(Ordering::Acquire) < r.view.t) => {
+                    None if peer.as_ref().is_some_and(|p| {
+                        p.running.load(Ordering::Acquire) && p.t.load(Ordering::Acquire) < r.view.t
+                    }) =>
+                    {
                         next_play = Instant::now() + Duration::from_millis(2);
                         continue;
                     }
@@ -973,13 +1059,22 @@ pub struct TrainHandle {
 
 /// Starts a training job: collect or load data, train every phase, stream metrics to `view`,
 /// and send weights to the rollout worker every 25 steps and at the end.
-pub fn spawn_training(job: TrainJob, view: Arc<Mailbox<TrainView>>, events: EventSink, rollout: Option<SyncSender<RolloutCmd>>) -> TrainHandle {
+pub fn spawn_training(
+    job: TrainJob,
+    view: Arc<Mailbox<TrainView>>,
+    events: EventSink,
+    rollout: Option<SyncSender<RolloutCmd>>,
+) -> TrainHandle {
     let control = Arc::new(TrainControl::default());
     let ctl = control.clone();
     let handle = std::thread::Builder::new()
         .name("augur-train".into())
         .spawn(move || {
-            let mut v = TrainView { run: format!("{}@{}", job.model.id, job.env.id), state: TrainState::Preparing, ..Default::default() };
+            let mut v = TrainView {
+                run: format!("{}@{}", job.model.id, job.env.id),
+                state: TrainState::Preparing,
+                ..Default::default()
+            };
             view.put(v.clone());
             let r = train(&job, &mut v, &view, &events, rollout.as_ref(), &ctl);
             if let Err(e) = r {
@@ -992,7 +1087,14 @@ pub fn spawn_training(job: TrainJob, view: Arc<Mailbox<TrainView>>, events: Even
     TrainHandle { control, handle }
 }
 
-fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &EventSink, rollout: Option<&SyncSender<RolloutCmd>>, ctl: &TrainControl) -> Result<(), String> {
+fn train(
+    job: &TrainJob,
+    v: &mut TrainView,
+    view: &Mailbox<TrainView>,
+    events: &EventSink,
+    rollout: Option<&SyncSender<RolloutCmd>>,
+    ctl: &TrainControl,
+) -> Result<(), String> {
     let mut env = EnvInstance::create(&job.env, &json!({})).map_err(|e| e.to_string())?;
     let spec = env.spec().clone();
     let ds = match &job.dataset {
@@ -1005,7 +1107,10 @@ fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &
             collect_demos(&mut env, job.episodes, 1000)?
         }
     };
-    events.log(Level::Info, format!("training on {} ({} transitions, {} episodes)", v.dataset, ds.len(), ds.episodes.len()));
+    events.log(
+        Level::Info,
+        format!("training on {} ({} transitions, {} episodes)", v.dataset, ds.len(), ds.episodes.len()),
+    );
     let ds = Arc::new(ds);
     let mut model = create_model(&job.model, &spec)?;
     let desc = model.description().clone();
@@ -1023,13 +1128,20 @@ fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &
     let mut norm: Option<Arc<Normalization>> = None;
     for (pi, phase) in v.phases.clone().iter().enumerate() {
         v.phase = pi;
-        let mut cfg = SamplerConfig { batch_size: job.batch_size, seed: 9 + pi as u64, normalization: norm.clone(), ..Default::default() };
+        let mut cfg = SamplerConfig {
+            batch_size: job.batch_size,
+            seed: 9 + pi as u64,
+            normalization: norm.clone(),
+            ..Default::default()
+        };
         cfg.apply_model_config(&desc.config);
         cfg.batch_size = job.batch_size;
         if gd != spec.observation.dim {
             cfg.projection = crate::data::goal::GoalProjection::Indices(spec.position_indices.clone());
         }
-        let sampler = Sampler::for_model(ds.clone(), cfg, &desc, phase, Box::new(RandomRatio { ratio: TRAIN_MASK_RATIO })).map_err(|e| e.to_string())?;
+        let sampler =
+            Sampler::for_model(ds.clone(), cfg, &desc, phase, Box::new(RandomRatio { ratio: TRAIN_MASK_RATIO }))
+                .map_err(|e| e.to_string())?;
         norm = sampler.normalization().cloned();
         let mut sampler = sampler.prefetch(2);
         let last_phase = pi + 1 == v.phases.len();
@@ -1072,7 +1184,10 @@ fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &
             }
             view.put(v.clone());
             // Periodic evaluations of the policy (only the last phase trains what acts).
-            if last_phase && eval_every(job.steps_per_phase).is_some_and(|n| phase_step % n == 0) && phase_step < job.steps_per_phase {
+            if last_phase
+                && eval_every(job.steps_per_phase).is_some_and(|n| phase_step % n == 0)
+                && phase_step < job.steps_per_phase
+            {
                 run_eval(job, &mut model, &spec, &ds, norm.clone(), v, view, events, ctl);
             }
         }
@@ -1089,8 +1204,14 @@ fn train(job: &TrainJob, v: &mut TrainView, view: &Mailbox<TrainView>, events: &
         return Ok(());
     }
     v.state = TrainState::Done;
-    let eval = v.last_eval.map(|e| format!(", eval {:.1} ({:.0}% success)", e.score, 100.0 * e.success_rate)).unwrap_or_default();
-    events.log(Level::Info, format!("training {} done: {} steps, last loss {:.4}{eval}", v.run, v.step, v.last_loss.unwrap_or(f64::NAN)));
+    let eval = v
+        .last_eval
+        .map(|e| format!(", eval {:.1} ({:.0}% success)", e.score, 100.0 * e.success_rate))
+        .unwrap_or_default();
+    events.log(
+        Level::Info,
+        format!("training {} done: {} steps, last loss {:.4}{eval}", v.run, v.step, v.last_loss.unwrap_or(f64::NAN)),
+    );
     Ok(())
 }
 
@@ -1118,13 +1239,20 @@ fn run_eval(
     v.evaluating = false;
     match result {
         Ok(r) => {
-            let e = EvalScore { score: r.mean_score, success_rate: r.success_rate, episodes: r.episodes.len(), step: v.step };
+            let e = EvalScore {
+                score: r.mean_score,
+                success_rate: r.success_rate,
+                episodes: r.episodes.len(),
+                step: v.step,
+            };
             if v.best_eval.is_none_or(|b| e.score > b.score) {
                 v.best_eval = Some(e);
             }
             v.last_eval = Some(e);
         }
-        Err(e) if ctl.stop.load(Ordering::Relaxed) => events.log(Level::Warn, format!("evaluation of {} stopped: {e}", v.run)),
+        Err(e) if ctl.stop.load(Ordering::Relaxed) => {
+            events.log(Level::Warn, format!("evaluation of {} stopped: {e}", v.run))
+        }
         Err(e) => events.log(Level::Error, format!("evaluation of {}: {e}", v.run)),
     }
     view.put(v.clone());
@@ -1132,10 +1260,19 @@ fn run_eval(
 
 /// `norm`: the statistics the model was trained with (its sampler's), so the evaluation
 /// contexts are normalised exactly as the training batches were.
-fn evaluate_model(job: &TrainJob, model: &mut ModelInstance, spec: &EnvSpec, ds: &Dataset, norm: Option<Arc<Normalization>>, stop: &AtomicBool) -> Result<crate::rollout::EvalReport, String> {
+fn evaluate_model(
+    job: &TrainJob,
+    model: &mut ModelInstance,
+    spec: &EnvSpec,
+    ds: &Dataset,
+    norm: Option<Arc<Normalization>>,
+    stop: &AtomicBool,
+) -> Result<crate::rollout::EvalReport, String> {
     use crate::rollout::{EvalOptions, GoalProjection};
     let n = EVAL_ENVS.min(EVAL_EPISODES);
-    let mut envs = (0..n).map(|_| EnvInstance::create(&job.env, &json!({})).map_err(|e| e.to_string())).collect::<Result<Vec<_>, _>>()?;
+    let mut envs = (0..n)
+        .map(|_| EnvInstance::create(&job.env, &json!({})).map_err(|e| e.to_string()))
+        .collect::<Result<Vec<_>, _>>()?;
     // The model's goal is what the workbench trained it on (see `goal_dim`): the env goal, or
     // a dataset state with the goal written at the position indices.
     let goal = if goal_dim(spec) == spec.goal.dim || ds.is_empty() {
@@ -1143,7 +1280,8 @@ fn evaluate_model(job: &TrainJob, model: &mut ModelInstance, spec: &EnvSpec, ds:
     } else {
         GoalProjection::Template { template: ds.observation(0).to_vec(), indices: spec.position_indices.clone() }
     };
-    let opts = EvalOptions { episodes: EVAL_EPISODES, seed: EVAL_SEED, goal, normalization: norm, ..Default::default() };
+    let opts =
+        EvalOptions { episodes: EVAL_EPISODES, seed: EVAL_SEED, goal, normalization: norm, ..Default::default() };
     crate::rollout::evaluate_cancellable(model, &mut envs, &opts, |_, _| true, stop)
 }
 
@@ -1166,7 +1304,12 @@ mod tests {
     use crate::plugin_host::Registry;
 
     fn stats(mean: [f32; 4], std: [f32; 4]) -> Arc<Normalization> {
-        let mut n = Normalization { observation_mean: mean.to_vec(), observation_std: std.to_vec(), goal_mean: vec![], goal_std: vec![] };
+        let mut n = Normalization {
+            observation_mean: mean.to_vec(),
+            observation_std: std.to_vec(),
+            goal_mean: vec![],
+            goal_std: vec![],
+        };
         n.set_goal_projection(&GoalProjection::Indices(vec![0, 1]), 4).unwrap();
         Arc::new(n)
     }

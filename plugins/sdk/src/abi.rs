@@ -230,7 +230,8 @@ pub struct AugurEnvVtable {
     /// [instance] Frees the instance. Allowed once, also after a panic.
     pub destroy: unsafe extern "C" fn(env: AugurInstance),
     /// [instance] Writes the spec JSON (see `spec::EnvSpec`) to `out`.
-    pub spec: unsafe extern "C" fn(env: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus,
+    pub spec:
+        unsafe extern "C" fn(env: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus,
     /// [instance] Starts an episode: seeds the env's RNG, writes the first observation to
     /// `obs_out` (length = observation dim) and an info JSON object to `info`. `options` is a
     /// JSON object, or empty for none.
@@ -266,14 +267,18 @@ pub struct AugurEnvVtable {
         error: *const AugurWriter,
     ) -> AugurStatus,
     /// [instance] Sets the goal the episode is judged against (length = goal dim).
-    pub set_goal: unsafe extern "C" fn(env: AugurInstance, goal: AugurF32View, error: *const AugurWriter) -> AugurStatus,
+    pub set_goal:
+        unsafe extern "C" fn(env: AugurInstance, goal: AugurF32View, error: *const AugurWriter) -> AugurStatus,
     /// [instance] Writes the current goal to `goal_out` (length = goal dim).
-    pub get_goal: unsafe extern "C" fn(env: AugurInstance, goal_out: AugurF32Mut, error: *const AugurWriter) -> AugurStatus,
+    pub get_goal:
+        unsafe extern "C" fn(env: AugurInstance, goal_out: AugurF32Mut, error: *const AugurWriter) -> AugurStatus,
     /// [instance] Writes the full state (simulator, goal, step count, RNG) as opaque bytes, such
     /// that `set_state` of those bytes makes later steps bit-identical.
-    pub get_state: unsafe extern "C" fn(env: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus,
+    pub get_state:
+        unsafe extern "C" fn(env: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus,
     /// [instance] Restores bytes from `get_state` of an instance of the same factory and config.
-    pub set_state: unsafe extern "C" fn(env: AugurInstance, state: AugurBytes, error: *const AugurWriter) -> AugurStatus,
+    pub set_state:
+        unsafe extern "C" fn(env: AugurInstance, state: AugurBytes, error: *const AugurWriter) -> AugurStatus,
     /// [instance] Writes a text picture of at most `rows` lines of at most `cols` characters
     /// (UTF-8, lines separated by '\n'), drawing `overlay` points over the scene.
     pub render_text: unsafe extern "C" fn(
@@ -296,7 +301,8 @@ pub struct AugurModelVtable {
     pub destroy: unsafe extern "C" fn(model: AugurInstance),
     /// [instance] Writes the description JSON (see `spec::ModelDescription`): training phases,
     /// the batch fields each needs, the context fields `act`/`predict` need.
-    pub describe: unsafe extern "C" fn(model: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus,
+    pub describe:
+        unsafe extern "C" fn(model: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus,
     /// [instance] One optimisation step of `phase` on the batch `fields[0..count]`; reports
     /// scalar metrics (at least `"loss"`) to `metrics`.
     pub train_step: unsafe extern "C" fn(
@@ -325,9 +331,11 @@ pub struct AugurModelVtable {
         error: *const AugurWriter,
     ) -> AugurStatus,
     /// [instance] Writes weights and training state as a byte stream.
-    pub save: unsafe extern "C" fn(model: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus,
+    pub save:
+        unsafe extern "C" fn(model: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus,
     /// [instance] Reads a stream written by `save` of a model of the same factory and config.
-    pub load: unsafe extern "C" fn(model: AugurInstance, input: *const AugurReader, error: *const AugurWriter) -> AugurStatus,
+    pub load:
+        unsafe extern "C" fn(model: AugurInstance, input: *const AugurReader, error: *const AugurWriter) -> AugurStatus,
 }
 
 /// Creates an env of `factory` (the entry's own struct, so one function can serve many ids).

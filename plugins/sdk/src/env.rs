@@ -52,7 +52,11 @@ pub struct EnvRegistration {
 }
 
 impl EnvRegistration {
-    pub const fn new(id: &'static str, description: &'static str, create: fn(&str, &Value) -> Result<Box<dyn Env>>) -> Self {
+    pub const fn new(
+        id: &'static str,
+        description: &'static str,
+        create: fn(&str, &Value) -> Result<Box<dyn Env>>,
+    ) -> Self {
         Self { id, version: "", description, create }
     }
 }
@@ -116,15 +120,19 @@ pub(crate) static VTABLE: AugurEnvVtable = AugurEnvVtable {
 unsafe extern "C" fn destroy(env: AugurInstance) {
     if !env.is_null() {
         // Dropping may run plugin code that panics; never let it unwind into the host.
-        let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(unsafe { Box::from_raw(env as *mut EnvCell) })));
+        let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            drop(unsafe { Box::from_raw(env as *mut EnvCell) })
+        }));
     }
 }
 
 unsafe extern "C" fn spec(env: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus {
-    unsafe { guarded(env, error, |c: &mut EnvCell| {
+    unsafe {
+        guarded(env, error, |c: &mut EnvCell| {
             write_to(out, c.spec_json.as_bytes());
             Ok(())
-        }) }
+        })
+    }
 }
 
 unsafe extern "C" fn reset(
@@ -167,7 +175,8 @@ unsafe extern "C" fn step(
         guarded(env, error, |c: &mut EnvCell| {
             let result = result.as_mut().ok_or_else(|| Error::invalid("null result pointer"))?;
             let s = step_one(c, action.as_slice(), obs_out.as_mut_slice())?;
-            *result = AugurStepResult { reward: s.reward, terminated: s.terminated as u8, truncated: s.truncated as u8 };
+            *result =
+                AugurStepResult { reward: s.reward, terminated: s.terminated as u8, truncated: s.truncated as u8 };
             if let Some(v) = s.info {
                 write_to(info, serde_json::to_string(&v)?.as_bytes());
             }
@@ -206,7 +215,14 @@ unsafe extern "C" fn step_batch(
     let (a_need, o_need) = dims.iter().fold((0, 0), |(a, o), (ad, od)| (a + ad, o + od));
     if a_need != actions.len() || o_need != obs.len() {
         unsafe {
-            write_error(error, &format!("batch of {count}: need {a_need} action values and an observation buffer of {o_need}; got {} and {}", actions.len(), obs.len()))
+            write_error(
+                error,
+                &format!(
+                    "batch of {count}: need {a_need} action values and an observation buffer of {o_need}; got {} and {}",
+                    actions.len(),
+                    obs.len()
+                ),
+            )
         };
         return AugurStatus::INVALID_ARGUMENT;
     }
@@ -227,14 +243,26 @@ unsafe extern "C" fn step_batch(
         let (o, or) = std::mem::take(&mut o_rest).split_at_mut(on);
         let (r, rr) = std::mem::take(&mut r_rest).split_at_mut(hi - lo);
         (a_rest, o_rest, r_rest) = (ar, or, rr);
-        jobs.push(BatchJob { first: lo, envs: SendPtrs(&envs[lo..hi]), dims: &dims[lo..hi], actions: a, obs: o, results: r });
+        jobs.push(BatchJob {
+            first: lo,
+            envs: SendPtrs(&envs[lo..hi]),
+            dims: &dims[lo..hi],
+            actions: a,
+            obs: o,
+            results: r,
+        });
     }
     let failures: Vec<(AugurStatus, String)> = if threads == 1 {
         jobs.into_iter().filter_map(BatchJob::run).collect()
     } else {
         std::thread::scope(|s| {
             let handles: Vec<_> = jobs.into_iter().map(|j| s.spawn(move || j.run())).collect();
-            handles.into_iter().filter_map(|h| h.join().unwrap_or_else(|_| Some((AugurStatus::PANIC, "a batch worker panicked".into())))).collect()
+            handles
+                .into_iter()
+                .filter_map(|h| {
+                    h.join().unwrap_or_else(|_| Some((AugurStatus::PANIC, "a batch worker panicked".into())))
+                })
+                .collect()
         })
     };
     match failures.into_iter().next() {
@@ -274,7 +302,11 @@ impl BatchJob<'_> {
                 guarded(env, &message.as_abi(), |c: &mut EnvCell| {
                     let s = step_one(c, &self.actions[a_off..a_off + ad], &mut self.obs[o_off..o_off + od])
                         .map_err(|e| e.prefixed(&format!("instance {i}")))?;
-                    self.results[k] = AugurStepResult { reward: s.reward, terminated: s.terminated as u8, truncated: s.truncated as u8 };
+                    self.results[k] = AugurStepResult {
+                        reward: s.reward,
+                        terminated: s.terminated as u8,
+                        truncated: s.truncated as u8,
+                    };
                     Ok(())
                 })
             };

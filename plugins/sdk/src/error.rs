@@ -61,9 +61,5 @@ impl<E: std::error::Error> From<E> for Error {
 
 /// Checks that a slice argument has the expected length.
 pub fn expect_len(what: &str, got: usize, want: usize) -> Result<()> {
-    if got == want {
-        Ok(())
-    } else {
-        Err(Error::invalid(format!("{what} has {got} values, expected {want}")))
-    }
+    if got == want { Ok(()) } else { Err(Error::invalid(format!("{what} has {got} values, expected {want}"))) }
 }

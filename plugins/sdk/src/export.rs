@@ -29,7 +29,11 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 
 /// Runs `f` on the instance behind `inst`: refuses poisoned instances, catches panics (poisoning
 /// the instance), and turns errors into a status plus a message.
-pub(crate) unsafe fn guarded<C: Poison>(inst: AugurInstance, error: *const AugurWriter, f: impl FnOnce(&mut C) -> Result<()>) -> AugurStatus {
+pub(crate) unsafe fn guarded<C: Poison>(
+    inst: AugurInstance,
+    error: *const AugurWriter,
+    f: impl FnOnce(&mut C) -> Result<()>,
+) -> AugurStatus {
     let Some(cell) = (unsafe { (inst as *mut C).as_mut() }) else {
         unsafe { write_error(error, "null instance") };
         return AugurStatus::INVALID_ARGUMENT;
@@ -74,7 +78,8 @@ pub(crate) fn parse_json_arg(what: &str, s: AugurStr) -> Result<serde_json::Valu
     if bytes.iter().all(|b| b.is_ascii_whitespace()) {
         return Ok(serde_json::Value::Object(Default::default()));
     }
-    let v: serde_json::Value = serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("{what} is not valid JSON: {e}")))?;
+    let v: serde_json::Value =
+        serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("{what} is not valid JSON: {e}")))?;
     if !v.is_object() {
         return Err(Error::invalid(format!("{what} must be a JSON object")));
     }
@@ -91,7 +96,12 @@ unsafe impl Send for Plugin {}
 unsafe impl Sync for Plugin {}
 
 impl Plugin {
-    pub fn new(name: &'static str, version: &'static str, envs: Vec<EnvRegistration>, models: Vec<ModelRegistration>) -> Self {
+    pub fn new(
+        name: &'static str,
+        version: &'static str,
+        envs: Vec<EnvRegistration>,
+        models: Vec<ModelRegistration>,
+    ) -> Self {
         let or_plugin = |v: &'static str| if v.is_empty() { version } else { v };
         let env_factories: Vec<AugurEnvFactory> = envs
             .into_iter()

@@ -38,7 +38,8 @@ pub const RETURNS_TO_GO: &str = "returns_to_go";
 pub const TIMESTEPS: &str = "timesteps";
 
 /// Every field name the host knows how to fill.
-pub const ALL: &[&str] = &[STATES, VALID, KEEP, ACTIONS, GOALS, FUTURE_STATES, FUTURE_VALID, LOOKAHEAD_STATES, RETURNS_TO_GO, TIMESTEPS];
+pub const ALL: &[&str] =
+    &[STATES, VALID, KEEP, ACTIONS, GOALS, FUTURE_STATES, FUTURE_VALID, LOOKAHEAD_STATES, RETURNS_TO_GO, TIMESTEPS];
 
 /// Names of `predict` outputs the TUI knows how to draw.
 pub mod predictions {

@@ -9,19 +9,19 @@
 
 pub mod abi;
 pub mod buffers;
-pub mod fields;
-mod error;
 mod env;
+mod error;
 mod export;
+pub mod fields;
 mod model;
 mod rng;
 pub mod spec;
-pub mod testing;
 mod tensor;
+pub mod testing;
 
 pub use env::{Env, EnvRegistration, Step};
 pub use error::{Error, Result, expect_len};
-pub use export::{Plugin, __entry_impl};
+pub use export::{__entry_impl, Plugin};
 pub use model::{Model, ModelRegistration};
 pub use rng::Rng;
 pub use spec::{BoxSpace, Dim, EnvSpec, FieldSpec, ModelDescription, PhaseSpec, SuccessMetric};

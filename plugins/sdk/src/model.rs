@@ -35,7 +35,11 @@ pub struct ModelRegistration {
 }
 
 impl ModelRegistration {
-    pub const fn new(id: &'static str, description: &'static str, create: fn(&str, &Value) -> Result<Box<dyn Model>>) -> Self {
+    pub const fn new(
+        id: &'static str,
+        description: &'static str,
+        create: fn(&str, &Value) -> Result<Box<dyn Model>>,
+    ) -> Self {
         Self { id, version: "", description, create }
     }
 }
@@ -93,15 +97,19 @@ pub(crate) static VTABLE: AugurModelVtable = AugurModelVtable {
 
 unsafe extern "C" fn destroy(model: AugurInstance) {
     if !model.is_null() {
-        let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| drop(unsafe { Box::from_raw(model as *mut ModelCell) })));
+        let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            drop(unsafe { Box::from_raw(model as *mut ModelCell) })
+        }));
     }
 }
 
 unsafe extern "C" fn describe(model: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus {
-    unsafe { guarded(model, error, |c: &mut ModelCell| {
+    unsafe {
+        guarded(model, error, |c: &mut ModelCell| {
             write_to(out, c.description_json.as_bytes());
             Ok(())
-        }) }
+        })
+    }
 }
 
 unsafe extern "C" fn train_step(

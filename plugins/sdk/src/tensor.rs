@@ -55,13 +55,7 @@ impl Tensor {
     /// The ABI view; valid while `self` lives and is not mutated.
     pub fn as_abi(&self) -> AugurTensor {
         let (data, byte_len) = self.bytes();
-        AugurTensor {
-            dtype: self.dtype(),
-            ndim: self.shape.len() as u32,
-            shape: self.shape.as_ptr(),
-            data,
-            byte_len,
-        }
+        AugurTensor { dtype: self.dtype(), ndim: self.shape.len() as u32, shape: self.shape.as_ptr(), data, byte_len }
     }
 
     pub fn view(&self) -> TensorRef<'_> {
@@ -98,10 +92,7 @@ impl<'a> TensorRef<'a> {
     /// # Safety
     /// The view's pointers must be valid for `'a` and for the sizes it states.
     pub unsafe fn from_abi(t: &AugurTensor) -> Result<Self> {
-        let size = t
-            .dtype
-            .size_of()
-            .ok_or_else(|| Error::invalid(format!("unknown dtype code {}", t.dtype.0)))?;
+        let size = t.dtype.size_of().ok_or_else(|| Error::invalid(format!("unknown dtype code {}", t.dtype.0)))?;
         let shape: &[i64] = if t.ndim == 0 {
             &[]
         } else if t.shape.is_null() {
@@ -193,7 +184,8 @@ impl<'a> Batch<'a> {
         for f in raw {
             let name = std::str::from_utf8(unsafe { f.name.as_bytes() })
                 .map_err(|_| Error::invalid("a field name is not UTF-8"))?;
-            let t = unsafe { TensorRef::from_abi(&f.tensor) }.map_err(|e| Error::invalid(format!("field '{name}': {e}")))?;
+            let t = unsafe { TensorRef::from_abi(&f.tensor) }
+                .map_err(|e| Error::invalid(format!("field '{name}': {e}")))?;
             out.push((name, t));
         }
         Ok(Self { fields: out })
@@ -211,7 +203,10 @@ impl<'a> Batch<'a> {
         let t = self.get(name)?;
         let ok = t.shape.len() == shape.len() && t.shape.iter().zip(shape).all(|(&g, &w)| w < 0 || g == w);
         if !ok {
-            return Err(Error::invalid(format!("field '{name}' has shape {:?}, expected {shape:?} (-1 = any)", t.shape)));
+            return Err(Error::invalid(format!(
+                "field '{name}' has shape {:?}, expected {shape:?} (-1 = any)",
+                t.shape
+            )));
         }
         t.as_f32().map_err(|e| Error::invalid(format!("field '{name}': {e}")))
     }
@@ -219,8 +214,5 @@ impl<'a> Batch<'a> {
 
 /// Builds ABI views of named owned tensors; keep `names` and `tensors` alive while in use.
 pub fn named_views(items: &[(String, Tensor)]) -> Vec<AugurNamedTensor> {
-    items
-        .iter()
-        .map(|(n, t)| AugurNamedTensor { name: AugurStr::from_str(n), tensor: t.as_abi() })
-        .collect()
+    items.iter().map(|(n, t)| AugurNamedTensor { name: AugurStr::from_str(n), tensor: t.as_abi() }).collect()
 }

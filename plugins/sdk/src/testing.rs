@@ -48,7 +48,8 @@ impl EnvClient {
         let mut out = VecWriter::new();
         let w = out.as_abi();
         call(|e| unsafe { (vt.spec)(inst, &w, e) })?;
-        let spec = EnvSpec::parse(&out.into_string_lossy()).map_err(|m| Failure { status: AugurStatus::ERROR, message: m })?;
+        let spec =
+            EnvSpec::parse(&out.into_string_lossy()).map_err(|m| Failure { status: AugurStatus::ERROR, message: m })?;
         Ok(Self { inst, vt, spec })
     }
 
@@ -58,7 +59,9 @@ impl EnvClient {
         let mut info = VecWriter::new();
         let iw = info.as_abi();
         let (inst, vt) = (self.inst, self.vt);
-        call(|e| unsafe { (vt.reset)(inst, seed, AugurStr::from_str(options), AugurF32Mut::from_slice(&mut obs), &iw, e) })?;
+        call(|e| unsafe {
+            (vt.reset)(inst, seed, AugurStr::from_str(options), AugurF32Mut::from_slice(&mut obs), &iw, e)
+        })?;
         Ok((obs, info.into_string_lossy()))
     }
 
@@ -69,7 +72,9 @@ impl EnvClient {
         let mut info = VecWriter::new();
         let iw = info.as_abi();
         let (inst, vt) = (self.inst, self.vt);
-        call(|e| unsafe { (vt.step)(inst, AugurF32View::from_slice(action), AugurF32Mut::from_slice(&mut obs), &mut res, &iw, e) })?;
+        call(|e| unsafe {
+            (vt.step)(inst, AugurF32View::from_slice(action), AugurF32Mut::from_slice(&mut obs), &mut res, &iw, e)
+        })?;
         Ok((obs, res, info.into_string_lossy()))
     }
 
@@ -103,7 +108,16 @@ impl EnvClient {
         let insts: Vec<AugurInstance> = envs.iter().map(|e| e.inst).collect();
         let vt = envs.first().map(|e| e.vt);
         if let Some(vt) = vt {
-            call(|e| unsafe { (vt.step_batch)(insts.as_ptr(), n, AugurF32View::from_slice(actions), AugurF32Mut::from_slice(&mut obs), res.as_mut_ptr(), e) })?;
+            call(|e| unsafe {
+                (vt.step_batch)(
+                    insts.as_ptr(),
+                    n,
+                    AugurF32View::from_slice(actions),
+                    AugurF32Mut::from_slice(&mut obs),
+                    res.as_mut_ptr(),
+                    e,
+                )
+            })?;
         }
         Ok((obs, res))
     }

@@ -71,7 +71,16 @@ fn make(n: usize) -> Envs {
             assert_eq!(s, AugurStatus::OK);
             let vt = unsafe { &*vt };
             let mut o = [0.0f32];
-            let s = unsafe { (vt.reset)(inst, i as u64, AugurStr::EMPTY, AugurF32Mut::from_slice(&mut o), std::ptr::null(), std::ptr::null()) };
+            let s = unsafe {
+                (vt.reset)(
+                    inst,
+                    i as u64,
+                    AugurStr::EMPTY,
+                    AugurF32Mut::from_slice(&mut o),
+                    std::ptr::null(),
+                    std::ptr::null(),
+                )
+            };
             assert_eq!(s, AugurStatus::OK);
             inst
         })
@@ -85,7 +94,14 @@ fn batch(e: &Envs, actions: &[f32]) -> (AugurStatus, Vec<f32>, String) {
     let mut res = vec![AugurStepResult::default(); n];
     let mut err = VecWriter::new();
     let s = unsafe {
-        (e.vt.step_batch)(e.insts.as_ptr(), n, AugurF32View::from_slice(actions), AugurF32Mut::from_slice(&mut obs), res.as_mut_ptr(), &err.as_abi())
+        (e.vt.step_batch)(
+            e.insts.as_ptr(),
+            n,
+            AugurF32View::from_slice(actions),
+            AugurF32Mut::from_slice(&mut obs),
+            res.as_mut_ptr(),
+            &err.as_abi(),
+        )
     };
     for (o, r) in obs.iter().zip(&res) {
         if s == AugurStatus::OK {
@@ -131,12 +147,28 @@ fn a_panic_in_a_batch_poisons_that_instance_only() {
     let mut o = [0.0f32];
     let mut r = AugurStepResult::default();
     let step = |i: usize, o: &mut [f32], r: &mut AugurStepResult| unsafe {
-        (e.vt.step)(e.insts[i], AugurF32View::from_slice(&[0.0]), AugurF32Mut::from_slice(o), r, std::ptr::null(), std::ptr::null())
+        (e.vt.step)(
+            e.insts[i],
+            AugurF32View::from_slice(&[0.0]),
+            AugurF32Mut::from_slice(o),
+            r,
+            std::ptr::null(),
+            std::ptr::null(),
+        )
     };
     assert_eq!(step(20, &mut o, &mut r), AugurStatus::POISONED);
     assert_eq!(step(3, &mut o, &mut r), AugurStatus::OK);
     // A wrong-sized action through the single-step thunk is an argument error.
-    let s = unsafe { (e.vt.step)(e.insts[3], AugurF32View::from_slice(&[0.0, 1.0]), AugurF32Mut::from_slice(&mut o), &mut r, std::ptr::null(), std::ptr::null()) };
+    let s = unsafe {
+        (e.vt.step)(
+            e.insts[3],
+            AugurF32View::from_slice(&[0.0, 1.0]),
+            AugurF32Mut::from_slice(&mut o),
+            &mut r,
+            std::ptr::null(),
+            std::ptr::null(),
+        )
+    };
     assert_eq!(s, AugurStatus::INVALID_ARGUMENT);
     for &i in &e.insts {
         unsafe { (e.vt.destroy)(i) };

@@ -20,7 +20,8 @@ struct TempDir(PathBuf);
 
 impl TempDir {
     fn new(tag: &str) -> Self {
-        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+        let nanos =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
         let dir = std::env::temp_dir().join(format!("augur-{tag}-{}-{nanos}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
         Self(dir)
@@ -47,7 +48,9 @@ fn compiler(var: &str, default: &str) -> Command {
 /// Runs a compiler command; panics with its output on failure (warnings fail under -Werror).
 fn run_compiler(mut cmd: Command, what: &str) {
     let shown = format!("{cmd:?}");
-    let out = cmd.output().unwrap_or_else(|e| panic!("{what}: cannot run the C compiler ({shown}): {e}; set CC to a C compiler"));
+    let out = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("{what}: cannot run the C compiler ({shown}): {e}; set CC to a C compiler"));
     assert!(
         out.status.success(),
         "{what} failed ({}):\n{shown}\n--- stdout ---\n{}\n--- stderr ---\n{}",
@@ -180,7 +183,9 @@ fn c_program() -> String {
     }
     c.push_str("    printf(\"str AUGUR_ENTRY_SYMBOL %s\\n\", AUGUR_ENTRY_SYMBOL);\n");
     // The helper and the literal macro behave.
-    c.push_str("    { AugurStr s = augur_str(\"abc\"); AugurStr n = augur_str(NULL); AugurStr l = AUGUR_STR_LIT(\"hello\");\n");
+    c.push_str(
+        "    { AugurStr s = augur_str(\"abc\"); AugurStr n = augur_str(NULL); AugurStr l = AUGUR_STR_LIT(\"hello\");\n",
+    );
     c.push_str("      P(\"helper augur_str.len\", s.len); P(\"helper augur_str_null.len\", n.len + (n.ptr != NULL)); P(\"helper lit.len\", l.len); }\n");
     c.push_str("    return 0;\n}\n");
     c

@@ -74,9 +74,10 @@ const STATE_VERSION: u32 = 1;
 pub fn default_max_steps(id: &str) -> Result<u32> {
     match id {
         "antmaze-umaze-v2" | "antmaze-umaze-diverse-v2" => Ok(700),
-        "antmaze-medium-play-v2" | "antmaze-medium-diverse-v2" | "antmaze-large-play-v2" | "antmaze-large-diverse-v2" => {
-            Ok(1000)
-        }
+        "antmaze-medium-play-v2"
+        | "antmaze-medium-diverse-v2"
+        | "antmaze-large-play-v2"
+        | "antmaze-large-diverse-v2" => Ok(1000),
         other => Err(Error::invalid(format!("unknown env id '{other}' (this plugin offers {})", ENV_IDS.join(", ")))),
     }
 }
@@ -220,9 +221,11 @@ pub struct AntMazeEnv {
 }
 
 fn static_id(id: &str) -> Result<&'static str> {
-    ENV_IDS.iter().copied().find(|&k| k == id).ok_or_else(|| {
-        Error::invalid(format!("unknown env id '{id}' (this plugin offers {})", ENV_IDS.join(", ")))
-    })
+    ENV_IDS
+        .iter()
+        .copied()
+        .find(|&k| k == id)
+        .ok_or_else(|| Error::invalid(format!("unknown env id '{id}' (this plugin offers {})", ENV_IDS.join(", "))))
 }
 
 /// Reads `[row, col]` naming a free cell of `maze`.
@@ -375,7 +378,11 @@ impl AntMazeEnv {
 
     fn goal_space(&self) -> BoxSpace {
         let [x0, x1, y0, y1] = self.maze.bounds();
-        BoxSpace { dim: GOAL_DIM, low: vec![Some(x0 as f32), Some(y0 as f32)], high: vec![Some(x1 as f32), Some(y1 as f32)] }
+        BoxSpace {
+            dim: GOAL_DIM,
+            low: vec![Some(x0 as f32), Some(y0 as f32)],
+            high: vec![Some(x1 as f32), Some(y1 as f32)],
+        }
     }
 
     fn end_info(&self, d: f64) -> Value {
@@ -387,7 +394,8 @@ impl Env for AntMazeEnv {
     fn spec(&self) -> EnvSpec {
         let goals: Vec<[usize; 2]> = self.maze.goal_cells().iter().map(|&(r, c)| [r, c]).collect();
         let (rr, rc) = self.maze.reset_cell();
-        let mut obs_names: Vec<String> = ["x", "y", "z", "qw", "qx", "qy", "qz"].iter().map(|s| s.to_string()).collect();
+        let mut obs_names: Vec<String> =
+            ["x", "y", "z", "qw", "qx", "qy", "qz"].iter().map(|s| s.to_string()).collect();
         obs_names.extend(model::JOINT_NAMES.iter().map(|j| format!("{j}_angle")));
         obs_names.extend(["vx", "vy", "vz", "wx", "wy", "wz"].iter().map(|s| s.to_string()));
         obs_names.extend(model::JOINT_NAMES.iter().map(|j| format!("{j}_velocity")));
@@ -450,7 +458,9 @@ impl Env for AntMazeEnv {
             Value::Null => {}
             Value::Object(map) => {
                 if let Some(k) = map.keys().find(|k| !matches!(k.as_str(), "goal" | "goal_cell" | "start_cell")) {
-                    return Err(Error::invalid(format!("unknown reset option '{k}' (known: goal, goal_cell, start_cell)")));
+                    return Err(Error::invalid(format!(
+                        "unknown reset option '{k}' (known: goal, goal_cell, start_cell)"
+                    )));
                 }
                 if map.contains_key("goal") && map.contains_key("goal_cell") {
                     return Err(Error::invalid("reset options 'goal' and 'goal_cell' are exclusive"));
@@ -591,7 +601,9 @@ impl Env for AntMazeEnv {
         }
         let spec = r.u32("mujoco state spec")?;
         if spec != MJ_STATE_SPEC {
-            return Err(Error::invalid(format!("antmaze state: MuJoCo components {spec:#x}, expected {MJ_STATE_SPEC:#x}")));
+            return Err(Error::invalid(format!(
+                "antmaze state: MuJoCo components {spec:#x}, expected {MJ_STATE_SPEC:#x}"
+            )));
         }
         let steps = r.u32("steps")?;
         let rng = r.rng("rng")?;

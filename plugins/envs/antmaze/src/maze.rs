@@ -21,9 +21,8 @@ pub const MAX_SIDE: usize = 64;
 /// D4RL `U_MAZE_TEST` (antmaze-umaze-v2, antmaze-umaze-diverse-v2).
 pub const U_MAZE_TEST: [&str; 5] = ["#####", "#R..#", "###.#", "#E..#", "#####"];
 /// D4RL `BIG_MAZE_TEST` (antmaze-medium-*-v2).
-pub const BIG_MAZE_TEST: [&str; 8] = [
-    "########", "#R.##..#", "#..#...#", "##...###", "#..#...#", "#.#..#.#", "#...#.E#", "########",
-];
+pub const BIG_MAZE_TEST: [&str; 8] =
+    ["########", "#R.##..#", "#..#...#", "##...###", "#..#...#", "#.#..#.#", "#...#.E#", "########"];
 /// D4RL `HARDEST_MAZE_TEST` (antmaze-large-*-v2), 9 rows × 12 columns.
 pub const HARDEST_MAZE_TEST: [&str; 9] = [
     "############",
@@ -213,10 +212,7 @@ impl Maze {
     /// The centre of cell (row, col) in the D4RL frame: `(s·(col − col_R), s·(row − row_R))`.
     /// Defined for any indices (also outside the grid).
     pub fn cell_to_xy(&self, row: usize, col: usize) -> [f64; 2] {
-        [
-            self.scale * (col as f64 - self.reset.1 as f64),
-            self.scale * (row as f64 - self.reset.0 as f64),
-        ]
+        [self.scale * (col as f64 - self.reset.1 as f64), self.scale * (row as f64 - self.reset.0 as f64)]
     }
 
     /// The cell whose `s × s` square contains (x, y) (nearest centre), or `None` outside the
@@ -227,7 +223,8 @@ impl Maze {
         }
         let c = (x / self.scale + self.reset.1 as f64 + 0.5).floor();
         let r = (y / self.scale + self.reset.0 as f64 + 0.5).floor();
-        (c >= 0.0 && r >= 0.0 && (c as usize) < self.cols && (r as usize) < self.rows).then_some((r as usize, c as usize))
+        (c >= 0.0 && r >= 0.0 && (c as usize) < self.cols && (r as usize) < self.rows)
+            .then_some((r as usize, c as usize))
     }
 
     /// D4RL's own `_xy_to_rowcol` (maze_env.py): `(int(1 + y/s), int(1 + x/s))` with x and y
@@ -300,12 +297,7 @@ impl Maze {
                 path.reverse();
                 return Some(path);
             }
-            let neighbours = [
-                (r + 1, c),
-                (r.wrapping_sub(1), c),
-                (r, c + 1),
-                (r, c.wrapping_sub(1)),
-            ];
+            let neighbours = [(r + 1, c), (r.wrapping_sub(1), c), (r, c + 1), (r, c.wrapping_sub(1))];
             for n in neighbours {
                 if self.is_free(n.0, n.1) && prev[idx(n)] == usize::MAX {
                     prev[idx(n)] = idx((r, c));

@@ -255,10 +255,12 @@ fn state_round_trip_replays_bit_for_bit() {
     let trail = e.trail();
     let steps = e.steps();
     let run = |e: &mut AntMazeEnv| -> Vec<(Vec<u32>, Step)> {
-        (60..160).map(|t| {
-            let (o, s) = step(e, action(t));
-            (bits(&o), s)
-        }).collect()
+        (60..160)
+            .map(|t| {
+                let (o, s) = step(e, action(t));
+                (bits(&o), s)
+            })
+            .collect()
     };
     let first = run(&mut e);
     assert_ne!(e.trail(), trail);
@@ -309,10 +311,14 @@ fn set_state_rejects_garbage() {
     bad_trail[72..76].copy_from_slice(&999u32.to_le_bytes());
     garbage.push(bad_trail);
     let mut pseudo = 0x1234_5678u32;
-    garbage.push((0..good.len()).map(|_| {
-        pseudo = pseudo.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-        (pseudo >> 24) as u8
-    }).collect());
+    garbage.push(
+        (0..good.len())
+            .map(|_| {
+                pseudo = pseudo.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (pseudo >> 24) as u8
+            })
+            .collect(),
+    );
     for g in &garbage {
         assert!(matches!(e.set_state(g), Err(Error::InvalidArgument(_))), "accepted {} bytes", g.len());
         assert_eq!(e.state().unwrap(), good, "a rejected state leaves the env alone");
@@ -460,7 +466,10 @@ fn bfs_paths_on_the_builtin_mazes() {
     assert_eq!(Maze::medium().goal_cells(), &[(6, 6)]);
     assert_eq!(Maze::large().goal_cells(), &[(7, 9)]);
     // umaze path, hand-checked: along row 1, down column 3, back along row 3.
-    assert_eq!(Maze::umaze().bfs_path((1, 1), (3, 1)).unwrap(), vec![(1, 1), (1, 2), (1, 3), (2, 3), (3, 3), (3, 2), (3, 1)]);
+    assert_eq!(
+        Maze::umaze().bfs_path((1, 1), (3, 1)).unwrap(),
+        vec![(1, 1), (1, 2), (1, 3), (2, 3), (3, 3), (3, 2), (3, 1)]
+    );
     // medium: a dead end to the goal corner, hand-checked.
     assert_eq!(Maze::medium().bfs_distance((5, 1), (6, 6)), Some(10));
     // Unreachable: two pockets.

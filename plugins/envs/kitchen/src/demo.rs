@@ -83,15 +83,8 @@ type V3 = [f64; 3];
 type M3 = [f64; 9];
 
 /// The subtasks the demonstrator can script (the element names of [`ELEMENTS`]).
-pub const SUBTASKS: [&str; 7] = [
-    "bottom burner",
-    "top burner",
-    "light switch",
-    "slide cabinet",
-    "hinge cabinet",
-    "microwave",
-    "kettle",
-];
+pub const SUBTASKS: [&str; 7] =
+    ["bottom burner", "top burner", "light switch", "slide cabinet", "hinge cabinet", "microwave", "kettle"];
 
 /// Finger targets (per finger, metres).
 const OPEN: f64 = 0.04;
@@ -106,12 +99,7 @@ pub fn element_done(obs: &[f32], i: usize) -> bool {
 /// L2 distance of element `i` of an observation from its default goal.
 pub fn element_distance(obs: &[f32], i: usize) -> f64 {
     let e = &ELEMENTS[i];
-    e.indices
-        .iter()
-        .zip(e.goal)
-        .map(|(&k, &g)| (obs[k] as f64 - g).powi(2))
-        .sum::<f64>()
-        .sqrt()
+    e.indices.iter().zip(e.goal).map(|(&k, &g)| (obs[k] as f64 - g).powi(2)).sum::<f64>().sqrt()
 }
 
 /// Demonstrator settings.
@@ -127,11 +115,7 @@ pub struct DemoConfig {
 
 impl Default for DemoConfig {
     fn default() -> Self {
-        Self {
-            action_noise: 0.1,
-            speed: 1.0,
-            subtask_budget: 120,
-        }
+        Self { action_noise: 0.1, speed: 1.0, subtask_budget: 120 }
     }
 }
 
@@ -142,20 +126,14 @@ impl DemoConfig {
             Value::Null => return Ok(c),
             Value::Object(m) => m,
             other => {
-                return Err(Error::invalid(format!(
-                    "demonstrator config must be a JSON object, got {other}"
-                )));
+                return Err(Error::invalid(format!("demonstrator config must be a JSON object, got {other}")));
             }
         };
         for (k, v) in map {
             let num = |min: f64| {
-                v.as_f64()
-                    .filter(|x| x.is_finite() && *x >= min)
-                    .ok_or_else(|| {
-                        Error::invalid(format!(
-                            "demonstrator config '{k}' must be a number ≥ {min}, got {v}"
-                        ))
-                    })
+                v.as_f64().filter(|x| x.is_finite() && *x >= min).ok_or_else(|| {
+                    Error::invalid(format!("demonstrator config '{k}' must be a number ≥ {min}, got {v}"))
+                })
             };
             match k.as_str() {
                 "action_noise" => c.action_noise = num(0.0)?,
@@ -166,14 +144,11 @@ impl DemoConfig {
                     }
                 }
                 "subtask_budget" => {
-                    c.subtask_budget = v
-                        .as_u64()
-                        .filter(|&n| (1..=100_000).contains(&n))
-                        .ok_or_else(|| {
-                            Error::invalid(format!(
-                                "demonstrator config 'subtask_budget' must be a positive integer, got {v}"
-                            ))
-                        })? as u32
+                    c.subtask_budget = v.as_u64().filter(|&n| (1..=100_000).contains(&n)).ok_or_else(|| {
+                        Error::invalid(format!(
+                            "demonstrator config 'subtask_budget' must be a positive integer, got {v}"
+                        ))
+                    })? as u32
                 }
                 "assets_dir" => {
                     if !v.is_string() {
@@ -239,17 +214,7 @@ enum Track {
 
 impl Waypoint {
     fn new(pos: V3, rot: M3, grip: f64) -> Self {
-        Self {
-            pos,
-            rot,
-            grip,
-            tol: 0.02,
-            rot_tol: 0.15,
-            speed: 0.5,
-            min_steps: 0,
-            max_steps: 40,
-            track: Track::Fixed,
-        }
+        Self { pos, rot, grip, tol: 0.02, rot_tol: 0.15, speed: 0.5, min_steps: 0, max_steps: 40, track: Track::Fixed }
     }
     fn track(mut self, t: Track) -> Self {
         self.track = t;
@@ -380,8 +345,7 @@ impl Demonstrator {
             *l = [r[0].max(b[0]).max(cr[0]), r[1].min(b[1]).min(cr[1])];
         }
         let dt = model.ffi().opt.timestep * FRAME_SKIP as f64;
-        let data = MjData::try_new(model)
-            .map_err(|e| Error::failed(format!("allocating MuJoCo data: {e}")))?;
+        let data = MjData::try_new(model).map_err(|e| Error::failed(format!("allocating MuJoCo data: {e}")))?;
         Ok(Self {
             cfg,
             data,
@@ -411,17 +375,9 @@ impl Demonstrator {
     /// Starts an episode that performs `tasks` in this order (element names as [`ELEMENTS`];
     /// `_`/`-` may replace spaces). `obs` is the reset observation. The RNG is not used now
     /// (reserved for randomised scripts); noise is drawn in [`Demonstrator::action`].
-    pub fn begin_episode<S: AsRef<str>>(
-        &mut self,
-        tasks: &[S],
-        obs: &[f32],
-        _rng: &mut Rng,
-    ) -> Result<()> {
+    pub fn begin_episode<S: AsRef<str>>(&mut self, tasks: &[S], obs: &[f32], _rng: &mut Rng) -> Result<()> {
         if obs.len() < 30 {
-            return Err(Error::invalid(format!(
-                "observation has {} values, expected {OBS_DIM}",
-                obs.len()
-            )));
+            return Err(Error::invalid(format!("observation has {} values, expected {OBS_DIM}", obs.len())));
         }
         let set = TaskSet::from_names(tasks)?;
         self.queue = set.iter().collect();
@@ -541,10 +497,7 @@ impl Demonstrator {
     }
 
     fn ee(&self) -> (V3, M3) {
-        (
-            self.data.site_xpos()[self.ee_site],
-            self.data.site_xmat()[self.ee_site],
-        )
+        (self.data.site_xpos()[self.ee_site], self.data.site_xmat()[self.ee_site])
     }
 
     fn site(&self, s: usize) -> V3 {
@@ -555,13 +508,7 @@ impl Demonstrator {
     fn resolve(&self, w: Waypoint, obs: &[f32]) -> (Waypoint, Option<bool>) {
         match w.track {
             Track::Fixed => (w, None),
-            Track::Door {
-                c,
-                psi0,
-                local,
-                ahead,
-                until,
-            } => {
+            Track::Door { c, psi0, local, ahead, until } => {
                 let phi = obs[22] as f64;
                 let ang = psi0 + phi - ahead;
                 let w0 = rot_z_apply(ang, local);
@@ -671,8 +618,7 @@ impl Demonstrator {
                 let [lo, hi] = self.limits[c];
                 let next = q[c] + dq[c] * self.dt;
                 if wt[c] > 0.0
-                    && ((next < lo + LIMIT_MARGIN && dq[c] < 0.0)
-                        || (next > hi - LIMIT_MARGIN && dq[c] > 0.0))
+                    && ((next < lo + LIMIT_MARGIN && dq[c] < 0.0) || (next > hi - LIMIT_MARGIN && dq[c] > 0.0))
                 {
                     wt[c] = 0.0;
                     changed = true;
@@ -686,9 +632,7 @@ impl Demonstrator {
             if wt[c] == 0.0 {
                 let [lo, hi] = self.limits[c];
                 // push gently back inside
-                dq[c] = ((lo + LIMIT_MARGIN - q[c]).max(0.0) + (hi - LIMIT_MARGIN - q[c]).min(0.0))
-                    / self.dt
-                    * 0.5;
+                dq[c] = ((lo + LIMIT_MARGIN - q[c]).max(0.0) + (hi - LIMIT_MARGIN - q[c]).min(0.0)) / self.dt * 0.5;
             }
         }
         // gravity feed-forward: the servo needs target − q = bias / kp at rest
@@ -736,9 +680,7 @@ impl Demonstrator {
         vec![
             Waypoint::new(add(l, [0.07, -0.14, 0.0]), r0, CLOSED).tol(0.03),
             Waypoint::new(add(l, [0.07, 0.0, 0.0]), r0, CLOSED).tol(0.015),
-            Waypoint::new(add(l, [-0.12, 0.0, 0.0]), r0, CLOSED)
-                .speed(0.3)
-                .tol(0.02),
+            Waypoint::new(add(l, [-0.12, 0.0, 0.0]), r0, CLOSED).speed(0.3).tol(0.02),
             Waypoint::new(add(l, [-0.12, -0.14, 0.0]), r0, CLOSED).tol(0.04),
         ]
     }
@@ -749,9 +691,7 @@ impl Demonstrator {
         vec![
             Waypoint::new(add(s, [0.0, -0.14, 0.0]), r0, OPEN).tol(0.03),
             Waypoint::new(add(s, [0.0, 0.0, 0.0]), r0, OPEN).tol(0.015),
-            Waypoint::new(add(s, [0.30, 0.0, 0.0]), r0, OPEN)
-                .speed(0.3)
-                .tol(0.02),
+            Waypoint::new(add(s, [0.30, 0.0, 0.0]), r0, OPEN).speed(0.3).tol(0.02),
             Waypoint::new(add(s, [0.30, -0.14, 0.0]), r0, OPEN).tol(0.04),
         ]
     }
@@ -766,33 +706,15 @@ impl Demonstrator {
                 .tol(0.008)
                 .rot_tol(KNOB_ALIGN_ROT_TOL)
                 .limit(KNOB_ALIGN_STEPS),
-            Waypoint::new(grasp, r0, OPEN)
-                .tol(0.012)
-                .speed(KNOB_INSERT_SPEED)
-                .limit(KNOB_INSERT_STEPS),
+            Waypoint::new(grasp, r0, OPEN).tol(0.012).speed(KNOB_INSERT_SPEED).limit(KNOB_INSERT_STEPS),
             Waypoint::new(grasp, r0, CLOSED).hold(6).tol(0.02),
         ];
         v.push(
-            Waypoint::new(grasp, r0, CLOSED)
-                .track(Track::Knob {
-                    idx,
-                    ahead: KNOB_AHEAD,
-                    until: KNOB_UNTIL,
-                })
-                .limit(40),
+            Waypoint::new(grasp, r0, CLOSED).track(Track::Knob { idx, ahead: KNOB_AHEAD, until: KNOB_UNTIL }).limit(40),
         );
         let rt = mat_mul(&rot_y(-KNOB_UNTIL), &r0);
-        v.push(
-            Waypoint::new(grasp, rt, OPEN)
-                .hold(4)
-                .tol(0.03)
-                .rot_tol(0.3),
-        );
-        v.push(
-            Waypoint::new(add(b, [0.0, -0.15, 0.0]), rt, OPEN)
-                .tol(0.04)
-                .rot_tol(0.5),
-        );
+        v.push(Waypoint::new(grasp, rt, OPEN).hold(4).tol(0.03).rot_tol(0.3));
+        v.push(Waypoint::new(add(b, [0.0, -0.15, 0.0]), rt, OPEN).tol(0.04).rot_tol(0.5));
         v
     }
 
@@ -824,46 +746,19 @@ impl Demonstrator {
         let mut v = vec![];
         if norm(sub(p, h)) > 0.2 {
             // first approach: from well in front
-            v.push(
-                Waypoint::new(h, r, OPEN)
-                    .track(Track::Handle { off: 0.14 })
-                    .tol(0.03),
-            );
+            v.push(Waypoint::new(h, r, OPEN).track(Track::Handle { off: 0.14 }).tol(0.03));
         }
         v.extend([
-            Waypoint::new(h, r, OPEN)
-                .track(Track::Handle { off: MICRO_PRE })
-                .tol(0.02)
-                .limit(25),
+            Waypoint::new(h, r, OPEN).track(Track::Handle { off: MICRO_PRE }).tol(0.02).limit(25),
             // fixed targets: tracking the handle here would chase it while pushing it shut
-            Waypoint::new(grasp, r, OPEN)
-                .tol(0.012)
-                .speed(0.25)
-                .limit(20),
-            Waypoint::new(grasp, r, CLOSED)
-                .hold(MICRO_CLOSE_STEPS)
-                .tol(0.02),
+            Waypoint::new(grasp, r, OPEN).tol(0.012).speed(0.25).limit(20),
+            Waypoint::new(grasp, r, CLOSED).hold(MICRO_CLOSE_STEPS).tol(0.02),
             Waypoint::new(h, r, CLOSED)
-                .track(Track::Door {
-                    c,
-                    psi0,
-                    local,
-                    ahead: MICRO_AHEAD,
-                    until: MICRO_UNTIL,
-                })
+                .track(Track::Door { c, psi0, local, ahead: MICRO_AHEAD, until: MICRO_UNTIL })
                 .speed(MICRO_PULL_SPEED)
                 .limit(40),
-            Waypoint::new(h, r, OPEN)
-                .track(Track::Handle { off: 0.0 })
-                .hold(3)
-                .tol(1.0)
-                .rot_tol(9.0)
-                .limit(3),
-            Waypoint::new(h, r, OPEN)
-                .track(Track::Handle { off: MICRO_PRE })
-                .tol(0.03)
-                .rot_tol(0.5)
-                .limit(15),
+            Waypoint::new(h, r, OPEN).track(Track::Handle { off: 0.0 }).hold(3).tol(1.0).rot_tol(9.0).limit(3),
+            Waypoint::new(h, r, OPEN).track(Track::Handle { off: MICRO_PRE }).tol(0.03).rot_tol(0.5).limit(15),
         ]);
         v
     }
@@ -875,33 +770,16 @@ impl Demonstrator {
         let g = &ELEMENTS[6].goal;
         // handle site sits 0.259 above the kettle body origin
         let hz = k[2] - self.data.qpos()[25];
-        let goal_handle = [
-            g[0] + (k[0] - self.data.qpos()[23]),
-            g[1] + (k[1] - self.data.qpos()[24]),
-            g[2] + hz,
-        ];
+        let goal_handle = [g[0] + (k[0] - self.data.qpos()[23]), g[1] + (k[1] - self.data.qpos()[24]), g[2] + hz];
         let lift = 0.08;
         vec![
-            Waypoint::new(add(k, [0.0, -0.16, 0.02]), rk, OPEN)
-                .tol(0.03)
-                .rot_tol(0.1),
-            Waypoint::new(add(k, [0.0, -0.0, 0.0]), rk, OPEN)
-                .tol(0.012)
-                .rot_tol(0.1),
+            Waypoint::new(add(k, [0.0, -0.16, 0.02]), rk, OPEN).tol(0.03).rot_tol(0.1),
+            Waypoint::new(add(k, [0.0, -0.0, 0.0]), rk, OPEN).tol(0.012).rot_tol(0.1),
             Waypoint::new(k, rk, CLOSED).hold(8).tol(0.02),
-            Waypoint::new(add(k, [0.0, 0.0, lift]), rk, CLOSED)
-                .tol(0.03)
-                .speed(0.25),
-            Waypoint::new(add(goal_handle, [0.0, 0.0, lift]), rk, CLOSED)
-                .tol(0.03)
-                .speed(0.3)
-                .limit(40),
-            Waypoint::new(add(goal_handle, [0.0, 0.0, 0.01]), rk, CLOSED)
-                .tol(0.02)
-                .speed(0.2),
-            Waypoint::new(add(goal_handle, [0.0, 0.0, 0.01]), rk, OPEN)
-                .hold(6)
-                .tol(0.03),
+            Waypoint::new(add(k, [0.0, 0.0, lift]), rk, CLOSED).tol(0.03).speed(0.25),
+            Waypoint::new(add(goal_handle, [0.0, 0.0, lift]), rk, CLOSED).tol(0.03).speed(0.3).limit(40),
+            Waypoint::new(add(goal_handle, [0.0, 0.0, 0.01]), rk, CLOSED).tol(0.02).speed(0.2),
+            Waypoint::new(add(goal_handle, [0.0, 0.0, 0.01]), rk, OPEN).hold(6).tol(0.03),
             Waypoint::new(add(goal_handle, [0.0, -0.16, 0.01]), rk, OPEN).tol(0.04),
         ]
     }
@@ -983,11 +861,7 @@ fn norm(a: V3) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
 }
 fn cross(a: V3, b: V3) -> V3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 fn clip_norm(a: V3, max: f64) -> V3 {
     let n = norm(a);
@@ -1033,9 +907,7 @@ fn forward_rot() -> M3 {
 /// Solves a 6×6 SPD-ish system by Gaussian elimination with partial pivoting.
 fn solve6(mut a: [[f64; 6]; 6], mut b: [f64; 6]) -> [f64; 6] {
     for i in 0..6 {
-        let p = (i..6)
-            .max_by(|&x, &y| a[x][i].abs().total_cmp(&a[y][i].abs()))
-            .unwrap();
+        let p = (i..6).max_by(|&x, &y| a[x][i].abs().total_cmp(&a[y][i].abs())).unwrap();
         a.swap(i, p);
         b.swap(i, p);
         let d = a[i][i];
@@ -1053,11 +925,7 @@ fn solve6(mut a: [[f64; 6]; 6], mut b: [f64; 6]) -> [f64; 6] {
     let mut x = [0.0; 6];
     for i in (0..6).rev() {
         let s: f64 = (i + 1..6).map(|c| a[i][c] * x[c]).sum();
-        x[i] = if a[i][i].abs() < 1e-12 {
-            0.0
-        } else {
-            (b[i] - s) / a[i][i]
-        };
+        x[i] = if a[i][i].abs() < 1e-12 { 0.0 } else { (b[i] - s) / a[i][i] };
     }
     x
 }

@@ -10,13 +10,7 @@ pub(crate) struct Outcome {
     pub done_at: Vec<(&'static str, u32)>,
 }
 
-pub(crate) fn run(
-    env_id: &str,
-    tasks: &[&str],
-    seed: u64,
-    demo_cfg: Value,
-    verbose: bool,
-) -> Outcome {
+pub(crate) fn run(env_id: &str, tasks: &[&str], seed: u64, demo_cfg: Value, verbose: bool) -> Outcome {
     let mut env = KitchenEnv::new(env_id, &json!({})).unwrap();
     let mut demo = Demonstrator::new(&demo_cfg).unwrap();
     let mut rng = Rng::new(seed ^ 0x5eed);
@@ -28,12 +22,7 @@ pub(crate) fn run(
     loop {
         let a = demo.action(&obs, &mut rng);
         if verbose && std::env::var("ACTIONS").is_ok() {
-            println!(
-                "   action {:?}",
-                a.iter()
-                    .map(|v| (v * 100.0).round() / 100.0)
-                    .collect::<Vec<_>>()
-            );
+            println!("   action {:?}", a.iter().map(|v| (v * 100.0).round() / 100.0).collect::<Vec<_>>());
         }
         let s = env.step(&a, &mut obs).unwrap();
         steps += 1;
@@ -44,16 +33,10 @@ pub(crate) fn run(
         }
         if verbose && std::env::var("CONTACTS").is_ok() {
             let m = env.data.model();
-            let door = m
-                .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY, "microdoorroot")
-                .unwrap() as i32;
-            let name =
-                |b: i32| m.id_to_name(mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY, b as usize);
+            let door = m.name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY, "microdoorroot").unwrap() as i32;
+            let name = |b: i32| m.id_to_name(mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY, b as usize);
             for c in env.data.contact() {
-                let b = [
-                    m.geom_bodyid()[c.geom[0] as usize],
-                    m.geom_bodyid()[c.geom[1] as usize],
-                ];
+                let b = [m.geom_bodyid()[c.geom[0] as usize], m.geom_bodyid()[c.geom[1] as usize]];
                 if b.contains(&door) || std::env::var("CONTACTS").unwrap() == "all" {
                     println!(
                         "   contact {:?}/{} {:?}/{} dist {:.4}",
@@ -67,11 +50,7 @@ pub(crate) fn run(
             }
         }
         if verbose {
-            let r = |v: &[f32]| {
-                v.iter()
-                    .map(|v| (v * 1000.0).round() / 1000.0)
-                    .collect::<Vec<_>>()
-            };
+            let r = |v: &[f32]| v.iter().map(|v| (v * 1000.0).round() / 1000.0).collect::<Vec<_>>();
             println!(
                 "{steps:3} {:?} {} q {:?} obj {:?} | {:?} {:?}",
                 demo.current_subtask(),
@@ -86,36 +65,19 @@ pub(crate) fn run(
             break;
         }
     }
-    Outcome {
-        completed: env.completed_tasks(),
-        records: demo.records().to_vec(),
-        steps,
-        done_at,
-    }
+    Outcome { completed: env.completed_tasks(), records: demo.records().to_vec(), steps, done_at }
 }
 
 #[test]
 #[ignore]
 fn probe() {
     let task = std::env::var("TASK").unwrap_or("light switch".into());
-    let n: u64 = std::env::var("N")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1);
-    let noise: f64 = std::env::var("NOISE")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0.1);
+    let n: u64 = std::env::var("N").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+    let noise: f64 = std::env::var("NOISE").ok().and_then(|s| s.parse().ok()).unwrap_or(0.1);
     let tasks: Vec<&str> = task.split(',').collect();
     let mut ok = 0;
     for seed in 0..n {
-        let o = run(
-            "kitchen-complete-v0",
-            &tasks,
-            seed,
-            json!({"action_noise": noise}),
-            n == 1,
-        );
+        let o = run("kitchen-complete-v0", &tasks, seed, json!({"action_noise": noise}), n == 1);
         println!(
             "seed {seed} completed {:?} at {:?} steps {} records {:?}",
             o.completed, o.done_at, o.steps, o.records
@@ -147,29 +109,17 @@ fn probe_door() {
 #[ignore]
 fn probe_seed() {
     let task = std::env::var("TASK").unwrap_or("light switch".into());
-    let seed: u64 = std::env::var("SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
+    let seed: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
     let tasks: Vec<&str> = task.split(',').collect();
     let o = run("kitchen-complete-v0", &tasks, seed, json!({}), true);
-    println!(
-        "seed {seed} completed {:?} at {:?} steps {} records {:?}",
-        o.completed, o.done_at, o.steps, o.records
-    );
+    println!("seed {seed} completed {:?} at {:?} steps {} records {:?}", o.completed, o.done_at, o.steps, o.records);
 }
 
 fn success_count(task: &str, seeds: std::ops::Range<u64>) -> (usize, Vec<u32>) {
     let mut ok = 0;
     let mut steps = vec![];
     for seed in seeds {
-        let o = run(
-            "kitchen-complete-v0",
-            &[task],
-            seed,
-            json!({"action_noise": 0.1}),
-            false,
-        );
+        let o = run("kitchen-complete-v0", &[task], seed, json!({"action_noise": 0.1}), false);
         if o.completed == [task] {
             ok += 1;
             steps.push(o.done_at[0].1);
@@ -193,10 +143,7 @@ fn light_slide_kettle_succeed_from_reset() {
 #[test]
 fn bottom_burner_succeeds_in_80_percent() {
     let (ok, steps) = success_count("bottom burner", 0..10);
-    assert!(
-        ok >= 8,
-        "bottom burner: {ok}/10 successes (steps {steps:?})"
-    );
+    assert!(ok >= 8, "bottom burner: {ok}/10 successes (steps {steps:?})");
 }
 
 /// The bar for the microwave (≥ 70 %): the grasp–pull–release ratchet. Measured 10/10
@@ -217,11 +164,7 @@ fn d4rl_order_episode_completes_several_tasks() {
     for seed in 0..5 {
         let o = run("kitchen-complete-v0", &tasks, seed, json!({}), false);
         assert!(o.steps <= MAX_STEPS);
-        assert!(
-            o.completed.contains(&"microwave"),
-            "seed {seed}: {:?}",
-            o.completed
-        );
+        assert!(o.completed.contains(&"microwave"), "seed {seed}: {:?}", o.completed);
         total += o.completed.len();
         per_seed.push(o.completed.len());
     }
@@ -233,14 +176,8 @@ fn d4rl_order_episode_completes_several_tasks() {
 #[test]
 fn multi_task_episodes_complete_several_tasks() {
     for (id, tasks) in [
-        (
-            "kitchen-complete-v0",
-            ["kettle", "light switch", "slide cabinet", "microwave"],
-        ),
-        (
-            "kitchen-mixed-v0",
-            ["kettle", "bottom burner", "light switch", "microwave"],
-        ),
+        ("kitchen-complete-v0", ["kettle", "light switch", "slide cabinet", "microwave"]),
+        ("kitchen-mixed-v0", ["kettle", "bottom burner", "light switch", "microwave"]),
     ] {
         for seed in 0..2 {
             let o = run(id, &tasks, seed, json!({}), false);
@@ -252,11 +189,7 @@ fn multi_task_episodes_complete_several_tasks() {
                 o.done_at,
                 o.records
             );
-            assert!(
-                o.completed.contains(&"kettle"),
-                "{id} seed {seed}: {:?}",
-                o.completed
-            );
+            assert!(o.completed.contains(&"kettle"), "{id} seed {seed}: {:?}", o.completed);
             // records follow the requested order
             let names: Vec<_> = o.records.iter().map(|r| r.name).collect();
             assert_eq!(names[..], tasks[..names.len()]);
@@ -301,15 +234,9 @@ fn config_and_task_names_are_validated() {
     assert_eq!(d.config().subtask_budget, 50);
     let obs = [0f32; OBS_DIM];
     let mut rng = Rng::new(0);
-    let e = d
-        .begin_episode(&["toaster"], &obs, &mut rng)
-        .unwrap_err()
-        .to_string();
+    let e = d.begin_episode(&["toaster"], &obs, &mut rng).unwrap_err().to_string();
     assert!(e.contains("unknown kitchen task 'toaster'"), "{e}");
-    assert!(
-        d.begin_episode(&["slide_cabinet", "light-switch"], &obs, &mut rng)
-            .is_ok()
-    );
+    assert!(d.begin_episode(&["slide_cabinet", "light-switch"], &obs, &mut rng).is_ok());
     assert_eq!(d.current_subtask(), Some("slide cabinet"));
     assert!(!d.finished());
 }
@@ -326,8 +253,7 @@ fn completed_elements_are_skipped() {
     assert!(element_done(&obs, 3));
     let mut d = Demonstrator::new(&json!({})).unwrap();
     let mut rng = Rng::new(1);
-    d.begin_episode(&["slide cabinet", "light switch"], &obs, &mut rng)
-        .unwrap();
+    d.begin_episode(&["slide cabinet", "light switch"], &obs, &mut rng).unwrap();
     assert_eq!(d.current_subtask(), Some("light switch"));
     assert!(d.records()[0].skipped);
 }
@@ -335,21 +261,14 @@ fn completed_elements_are_skipped() {
 #[test]
 #[ignore]
 fn probe_micro_from() {
-    let ang: f64 = std::env::var("ANG")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(-0.2);
-    let n: u64 = std::env::var("N")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(3);
+    let ang: f64 = std::env::var("ANG").ok().and_then(|s| s.parse().ok()).unwrap_or(-0.2);
+    let n: u64 = std::env::var("N").ok().and_then(|s| s.parse().ok()).unwrap_or(3);
     for seed in 0..n {
         let mut env = KitchenEnv::new("kitchen-complete-v0", &json!({})).unwrap();
         let mut demo = Demonstrator::new(&json!({"action_noise": 0.1})).unwrap();
         let mut rng = Rng::new(seed ^ 0x5eed);
         let mut obs = [0f32; OBS_DIM];
-        env.reset(seed, &json!({"tasks": ["microwave"]}), &mut obs)
-            .unwrap();
+        env.reset(seed, &json!({"tasks": ["microwave"]}), &mut obs).unwrap();
         let mut q = env.qpos().to_vec();
         q[22] = ang;
         env.set_qpos(&q).unwrap();
@@ -369,9 +288,6 @@ fn probe_micro_from() {
                 break;
             }
         }
-        println!(
-            "seed {seed} from {ang}: min door {min:.3} final {:.3} steps {steps}",
-            env.qpos()[22]
-        );
+        println!("seed {seed} from {ang}: min door {min:.3} final {:.3} steps {steps}", env.qpos()[22]);
     }
 }

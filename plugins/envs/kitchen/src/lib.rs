@@ -75,19 +75,13 @@ use augur_mujoco::canvas::{self, Canvas};
 use augur_mujoco::{StateReader, StateWriter};
 use augur_plugin::abi::AugurOverlayPoint;
 use augur_plugin::serde_json::{Value, json};
-use augur_plugin::{
-    BoxSpace, Env, EnvRegistration, EnvSpec, Error, Result, Rng, Step, SuccessMetric, expect_len,
-};
+use augur_plugin::{BoxSpace, Env, EnvRegistration, EnvSpec, Error, Result, Rng, Step, SuccessMetric, expect_len};
 use mujoco_rs::prelude::{MjData, MjModel, MjtState};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 /// The env ids this crate registers.
-pub const ENV_IDS: [&str; 3] = [
-    "kitchen-complete-v0",
-    "kitchen-partial-v0",
-    "kitchen-mixed-v0",
-];
+pub const ENV_IDS: [&str; 3] = ["kitchen-complete-v0", "kitchen-partial-v0", "kitchen-mixed-v0"];
 /// Physics steps per env step (D4RL `frame_skip`).
 pub const FRAME_SKIP: usize = 40;
 /// The model's physics timestep, in seconds.
@@ -183,36 +177,12 @@ pub struct Element {
 
 /// The 7 elements (§2.2; `OBS_ELEMENT_INDICES` / `OBS_ELEMENT_GOALS`).
 pub const ELEMENTS: [Element; 7] = [
-    Element {
-        name: "bottom burner",
-        indices: &[11, 12],
-        goal: &[-0.88, -0.01],
-    },
-    Element {
-        name: "top burner",
-        indices: &[15, 16],
-        goal: &[-0.92, -0.01],
-    },
-    Element {
-        name: "light switch",
-        indices: &[17, 18],
-        goal: &[-0.69, -0.05],
-    },
-    Element {
-        name: "slide cabinet",
-        indices: &[19],
-        goal: &[0.37],
-    },
-    Element {
-        name: "hinge cabinet",
-        indices: &[20, 21],
-        goal: &[0.0, 1.45],
-    },
-    Element {
-        name: "microwave",
-        indices: &[22],
-        goal: &[-0.75],
-    },
+    Element { name: "bottom burner", indices: &[11, 12], goal: &[-0.88, -0.01] },
+    Element { name: "top burner", indices: &[15, 16], goal: &[-0.92, -0.01] },
+    Element { name: "light switch", indices: &[17, 18], goal: &[-0.69, -0.05] },
+    Element { name: "slide cabinet", indices: &[19], goal: &[0.37] },
+    Element { name: "hinge cabinet", indices: &[20, 21], goal: &[0.0, 1.45] },
+    Element { name: "microwave", indices: &[22], goal: &[-0.75] },
     Element {
         name: "kettle",
         indices: &[23, 24, 25, 26, 27, 28, 29],
@@ -230,26 +200,13 @@ const STATE_MAGIC: [u8; 4] = *b"AKIT";
 const STATE_VERSION: u32 = 1;
 
 fn element_index(name: &str) -> Option<usize> {
-    let norm: String = name
-        .trim()
-        .chars()
-        .map(|c| {
-            if c == '_' || c == '-' {
-                ' '
-            } else {
-                c.to_ascii_lowercase()
-            }
-        })
-        .collect();
+    let norm: String =
+        name.trim().chars().map(|c| if c == '_' || c == '-' { ' ' } else { c.to_ascii_lowercase() }).collect();
     ELEMENTS.iter().position(|e| e.name == norm)
 }
 
 fn element_names() -> String {
-    ELEMENTS
-        .iter()
-        .map(|e| format!("'{}'", e.name))
-        .collect::<Vec<_>>()
-        .join(", ")
+    ELEMENTS.iter().map(|e| format!("'{}'", e.name)).collect::<Vec<_>>().join(", ")
 }
 
 /// An ordered, non-empty set of distinct elements (indices into [`ELEMENTS`]).
@@ -262,35 +219,22 @@ pub struct TaskSet {
 impl TaskSet {
     /// From element names; errors name the problem (unknown names list the valid ones).
     pub fn from_names<S: AsRef<str>>(names: &[S]) -> Result<Self> {
-        let mut set = Self {
-            order: [0; 7],
-            len: 0,
-        };
+        let mut set = Self { order: [0; 7], len: 0 };
         for n in names {
             let n = n.as_ref();
-            let i = element_index(n).ok_or_else(|| {
-                Error::invalid(format!(
-                    "unknown kitchen task '{n}' (valid: {})",
-                    element_names()
-                ))
-            })?;
+            let i = element_index(n)
+                .ok_or_else(|| Error::invalid(format!("unknown kitchen task '{n}' (valid: {})", element_names())))?;
             set.push(i)?;
         }
         if set.len == 0 {
-            return Err(Error::invalid(format!(
-                "the task list is empty; pick at least one of {}",
-                element_names()
-            )));
+            return Err(Error::invalid(format!("the task list is empty; pick at least one of {}", element_names())));
         }
         Ok(set)
     }
 
     fn push(&mut self, i: usize) -> Result<()> {
         if self.iter().any(|j| j == i) {
-            return Err(Error::invalid(format!(
-                "task '{}' is listed twice",
-                ELEMENTS[i].name
-            )));
+            return Err(Error::invalid(format!("task '{}' is listed twice", ELEMENTS[i].name)));
         }
         self.order[self.len as usize] = i as u8;
         self.len += 1;
@@ -300,18 +244,12 @@ impl TaskSet {
     /// From a JSON array of names.
     fn from_json(v: &Value, what: &str) -> Result<Self> {
         let arr = v.as_array().ok_or_else(|| {
-            Error::invalid(format!(
-                "{what} must be an array of task names ({}), got {v}",
-                element_names()
-            ))
+            Error::invalid(format!("{what} must be an array of task names ({}), got {v}", element_names()))
         })?;
         let mut names = Vec::with_capacity(arr.len());
         for item in arr {
             names.push(item.as_str().ok_or_else(|| {
-                Error::invalid(format!(
-                    "{what}: {item} is not a task name (valid: {})",
-                    element_names()
-                ))
+                Error::invalid(format!("{what}: {item} is not a task name (valid: {})", element_names()))
             })?);
         }
         Self::from_names(&names).map_err(|e| e.prefixed(what))
@@ -356,10 +294,7 @@ impl TaskSet {
         match id {
             "kitchen-complete-v0" | "kitchen-partial-v0" => Self::from_names(&COMPLETE_TASKS),
             "kitchen-mixed-v0" => Self::from_names(&MIXED_TASKS),
-            other => Err(Error::invalid(format!(
-                "unknown kitchen env '{other}' (offered: {})",
-                ENV_IDS.join(", ")
-            ))),
+            other => Err(Error::invalid(format!("unknown kitchen env '{other}' (offered: {})", ENV_IDS.join(", ")))),
         }
     }
 }
@@ -383,21 +318,16 @@ struct Config {
 }
 
 fn canonical_id(id: &str) -> Result<&'static str> {
-    ENV_IDS.iter().copied().find(|&k| k == id).ok_or_else(|| {
-        Error::invalid(format!(
-            "unknown kitchen env '{id}' (offered: {})",
-            ENV_IDS.join(", ")
-        ))
-    })
+    ENV_IDS
+        .iter()
+        .copied()
+        .find(|&k| k == id)
+        .ok_or_else(|| Error::invalid(format!("unknown kitchen env '{id}' (offered: {})", ENV_IDS.join(", "))))
 }
 
 fn parse_config(id: &str, config: &Value) -> Result<Config> {
-    let mut c = Config {
-        tasks: TaskSet::for_id(id)?,
-        noise: ObsNoise::Full,
-        max_steps: MAX_STEPS,
-        keyframe_reset: false,
-    };
+    let mut c =
+        Config { tasks: TaskSet::for_id(id)?, noise: ObsNoise::Full, max_steps: MAX_STEPS, keyframe_reset: false };
     let Some(map) = augur_mujoco::config::object(config)? else {
         return Ok(c);
     };
@@ -446,8 +376,7 @@ pub fn model_path(config: &Value) -> Result<PathBuf> {
 }
 
 fn load_from(path: &Path) -> Result<MjModel> {
-    MjModel::from_xml(path)
-        .map_err(|e| Error::failed(format!("loading the kitchen model {}: {e}", path.display())))
+    MjModel::from_xml(path).map_err(|e| Error::failed(format!("loading the kitchen model {}: {e}", path.display())))
 }
 
 /// The exact MuJoCo model the env `id` steps (a fresh copy), for raw `mj_step` benchmarks: one
@@ -482,9 +411,7 @@ fn check_layout(m: &MjModel) -> Result<()> {
     }
     for (i, t) in m.actuator_trnid().iter().enumerate() {
         if t[0] != i as i32 || m.jnt_qposadr()[i] != i as i32 {
-            return Err(Error::failed(format!(
-                "kitchen model: actuator {i} does not drive qpos[{i}]"
-            )));
+            return Err(Error::failed(format!("kitchen model: actuator {i} does not drive qpos[{i}]")));
         }
     }
     if f.nkey < 1 {
@@ -521,15 +448,12 @@ impl KitchenEnv {
         let model = shared_model(model_path(config)?)?;
         let dt = model.ffi().opt.timestep * FRAME_SKIP as f64;
         let reset_qpos: [f64; 30] = if config_parsed.keyframe_reset {
-            model.key_qpos()[..30]
-                .try_into()
-                .map_err(|_| Error::failed("kitchen keyframe has the wrong size"))?
+            model.key_qpos()[..30].try_into().map_err(|_| Error::failed("kitchen keyframe has the wrong size"))?
         } else {
             D4RL_INIT_QPOS
         };
         let n = model.state_size(MJ_STATE_SPEC);
-        let data = MjData::try_new(model)
-            .map_err(|e| Error::failed(format!("allocating MuJoCo data: {e}")))?;
+        let data = MjData::try_new(model).map_err(|e| Error::failed(format!("allocating MuJoCo data: {e}")))?;
         let tasks = config_parsed.tasks;
         let mut env = Self {
             id,
@@ -583,11 +507,7 @@ impl KitchenEnv {
 
     /// Names of the active tasks completed so far, in task order.
     pub fn completed_tasks(&self) -> Vec<&'static str> {
-        self.tasks
-            .iter()
-            .filter(|&i| self.completed & (1 << i) != 0)
-            .map(|i| ELEMENTS[i].name)
-            .collect()
+        self.tasks.iter().filter(|&i| self.completed & (1 << i) != 0).map(|i| ELEMENTS[i].name).collect()
     }
 
     /// Completed active tasks (= the episode's return so far).
@@ -640,10 +560,7 @@ impl KitchenEnv {
     fn observe(&mut self) -> Result<()> {
         let q = self.data.qpos();
         if let Some(i) = q.iter().position(|v| !v.is_finite()) {
-            return Err(Error::failed(format!(
-                "the simulation diverged (qpos[{i}] is {})",
-                q[i]
-            )));
+            return Err(Error::failed(format!("the simulation diverged (qpos[{i}] is {})", q[i])));
         }
         self.observed.copy_from_slice(&q[..30]);
         let noisy = match self.config.noise {
@@ -701,11 +618,7 @@ impl KitchenEnv {
 }
 
 fn distance(q: &[f64; 30], goal: &[f64; GOAL_DIM], e: &Element) -> f64 {
-    e.indices
-        .iter()
-        .map(|&k| (q[k] - goal[k]).powi(2))
-        .sum::<f64>()
-        .sqrt()
+    e.indices.iter().map(|&k| (q[k] - goal[k]).powi(2)).sum::<f64>().sqrt()
 }
 
 impl Env for KitchenEnv {
@@ -769,9 +682,7 @@ impl Env for KitchenEnv {
             Value::Null => self.config.tasks,
             Value::Object(map) => {
                 if let Some(key) = map.keys().find(|k| *k != "tasks") {
-                    return Err(Error::invalid(format!(
-                        "unknown reset option '{key}' (known: tasks)"
-                    )));
+                    return Err(Error::invalid(format!("unknown reset option '{key}' (known: tasks)")));
                 }
                 match map.get("tasks") {
                     Some(v) => TaskSet::from_json(v, "reset option 'tasks'")?,
@@ -779,9 +690,7 @@ impl Env for KitchenEnv {
                 }
             }
             other => {
-                return Err(Error::invalid(format!(
-                    "reset options must be a JSON object, got {other}"
-                )));
+                return Err(Error::invalid(format!("reset options must be a JSON object, got {other}")));
             }
         };
         self.data.reset();
@@ -808,8 +717,7 @@ impl Env for KitchenEnv {
         {
             let ctrl = self.data.ctrl_mut();
             for i in 0..N_ROBOT {
-                let v = (action[i].clamp(-1.0, 1.0) as f64 * ACTION_SCALE)
-                    .clamp(-VELOCITY_LIMIT, VELOCITY_LIMIT);
+                let v = (action[i].clamp(-1.0, 1.0) as f64 * ACTION_SCALE).clamp(-VELOCITY_LIMIT, VELOCITY_LIMIT);
                 let [lo, hi] = ROBOT_POS_BOUNDS[i];
                 ctrl[i] = (self.observed[i] + v * dt).clamp(lo, hi);
             }
@@ -833,14 +741,8 @@ impl Env for KitchenEnv {
 
     fn set_goal(&mut self, goal: &[f32]) -> Result<()> {
         expect_len("goal", goal.len(), GOAL_DIM)?;
-        if let Some(i) = goal
-            .iter()
-            .position(|g| !(g.is_finite() && g.abs() <= OBS_BOUND))
-        {
-            return Err(Error::invalid(format!(
-                "goal[{i}] = {} is outside ±{OBS_BOUND}",
-                goal[i]
-            )));
+        if let Some(i) = goal.iter().position(|g| !(g.is_finite() && g.abs() <= OBS_BOUND)) {
+            return Err(Error::invalid(format!("goal[{i}] = {} is outside ±{OBS_BOUND}", goal[i])));
         }
         for (d, &g) in self.goal.iter_mut().zip(goal) {
             *d = g as f64;
@@ -870,12 +772,7 @@ impl Env for KitchenEnv {
         for i in self.tasks.iter() {
             w.u32(i as u32);
         }
-        w.u32(self.completed as u32)
-            .f64s(&self.goal)
-            .f64s(&self.observed)
-            .rng(&self.rng)
-            .u32(MJ_STATE_SPEC)
-            .f64s(&mj);
+        w.u32(self.completed as u32).f64s(&self.goal).f64s(&self.observed).rng(&self.rng).u32(MJ_STATE_SPEC).f64s(&mj);
         Ok(w.finish())
     }
 
@@ -884,35 +781,23 @@ impl Env for KitchenEnv {
         let steps = r.u32("steps")?;
         let ntasks = r.u32("task count")? as usize;
         if !(1..=ELEMENTS.len()).contains(&ntasks) {
-            return Err(Error::invalid(format!(
-                "kitchen state: {ntasks} tasks, expected 1 to {}",
-                ELEMENTS.len()
-            )));
+            return Err(Error::invalid(format!("kitchen state: {ntasks} tasks, expected 1 to {}", ELEMENTS.len())));
         }
-        let mut tasks = TaskSet {
-            order: [0; 7],
-            len: 0,
-        };
+        let mut tasks = TaskSet { order: [0; 7], len: 0 };
         for _ in 0..ntasks {
             let i = r.u32("task")? as usize;
             if i >= ELEMENTS.len() {
-                return Err(Error::invalid(format!(
-                    "kitchen state: task index {i} is out of range"
-                )));
+                return Err(Error::invalid(format!("kitchen state: task index {i} is out of range")));
             }
             tasks.push(i).map_err(|e| e.prefixed("kitchen state"))?;
         }
         let completed = r.u32("completed")?;
         if completed & !(tasks.mask() as u32) != 0 {
-            return Err(Error::invalid(format!(
-                "kitchen state: completed mask {completed:#x} names inactive tasks"
-            )));
+            return Err(Error::invalid(format!("kitchen state: completed mask {completed:#x} names inactive tasks")));
         }
         let goal = r.f64s("goal", GOAL_DIM)?;
         if goal.iter().any(|g| g.abs() > OBS_BOUND as f64) {
-            return Err(Error::invalid(format!(
-                "kitchen state: a goal value is outside ±{OBS_BOUND}"
-            )));
+            return Err(Error::invalid(format!("kitchen state: a goal value is outside ±{OBS_BOUND}")));
         }
         let observed = r.f64s("observed qpos", 30)?;
         let rng = r.rng("rng")?;
@@ -958,29 +843,18 @@ impl Env for KitchenEnv {
         let bar_w = w.saturating_sub(4 + 14 + 7).min(24);
         for i in self.tasks.iter() {
             let done = self.completed & (1 << i) != 0;
-            let tail = if done {
-                "  done".to_string()
-            } else {
-                format!(" d={:.2}", self.element_distance(i).min(99.0))
-            };
+            let tail =
+                if done { "  done".to_string() } else { format!(" d={:.2}", self.element_distance(i).min(99.0)) };
             let bar = canvas::bar(self.progress(i), bar_w);
             let sep = if bar.is_empty() { "" } else { " " };
-            let line = format!(
-                "{} {:<13}{sep}{bar}{tail}",
-                if done { "[x]" } else { "[ ]" },
-                ELEMENTS[i].name
-            );
+            let line = format!("{} {:<13}{sep}{bar}{tail}", if done { "[x]" } else { "[ ]" }, ELEMENTS[i].name);
             cv.text(0, row, &line);
             row += 1;
         }
         let q = self.data.qpos();
         let arm: Vec<String> = q[..7].iter().map(|v| format!("{v:+.2}")).collect();
         cv.text(0, row, &format!("arm  {}", arm.join(" ")));
-        cv.text(
-            0,
-            row + 1,
-            &format!("grip {:.3} {:.3}   threshold {BONUS_THRESH}", q[7], q[8]),
-        );
+        cv.text(0, row + 1, &format!("grip {:.3} {:.3}   threshold {BONUS_THRESH}", q[7], q[8]));
         Ok(cv.render())
     }
 }

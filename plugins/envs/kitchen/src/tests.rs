@@ -61,25 +61,16 @@ fn model_and_spec_match_the_reference() {
     assert_eq!((f.nq, f.nv, f.nu, f.nmocap), (30, 29, 9, 0));
     assert_eq!(f.opt.timestep, TIMESTEP);
     // Position servos with the gains of §2.3: gain kp, bias (0, -kp, 0).
-    let kp = [
-        870.0, 870.0, 870.0, 870.0, 120.0, 120.0, 120.0, 500.0, 500.0,
-    ];
+    let kp = [870.0, 870.0, 870.0, 870.0, 120.0, 120.0, 120.0, 500.0, 500.0];
     for i in 0..9 {
         assert_eq!(m.actuator_gainprm()[i][0], kp[i], "actuator {i}");
-        assert_eq!(
-            &m.actuator_biasprm()[i][..3],
-            &[0.0, -kp[i], 0.0],
-            "actuator {i}"
-        );
+        assert_eq!(&m.actuator_biasprm()[i][..3], &[0.0, -kp[i], 0.0], "actuator {i}");
     }
     for id in ENV_IDS {
         let spec = env(id).spec();
         spec.check().unwrap();
         assert_eq!(spec.id, id);
-        assert_eq!(
-            (spec.observation.dim, spec.action.dim, spec.goal.dim),
-            (60, 9, 30)
-        );
+        assert_eq!((spec.observation.dim, spec.action.dim, spec.goal.dim), (60, 9, 30));
         assert!((spec.dt - 0.08).abs() < 1e-12);
         assert_eq!(spec.max_steps, 280);
         assert!(spec.position_indices.is_empty());
@@ -93,23 +84,14 @@ fn model_and_spec_match_the_reference() {
         let text = augur_plugin::serde_json::to_string(&spec).unwrap();
         assert_eq!(EnvSpec::parse(&text).unwrap(), spec);
     }
-    assert_eq!(
-        env("kitchen-partial-v0").spec().extra["tasks"],
-        json!(COMPLETE_TASKS)
-    );
-    assert_eq!(
-        env("kitchen-mixed-v0").spec().extra["tasks"],
-        json!(MIXED_TASKS)
-    );
+    assert_eq!(env("kitchen-partial-v0").spec().extra["tasks"], json!(COMPLETE_TASKS));
+    assert_eq!(env("kitchen-mixed-v0").spec().extra["tasks"], json!(MIXED_TASKS));
     assert!(KitchenEnv::new("kitchen-v9", &json!({})).is_err());
 
     // load_model gives the same model the env steps.
     let raw = load_model("kitchen-mixed-v0", &json!({})).unwrap();
     assert_eq!(raw.ffi().nq, 30);
-    assert_eq!(
-        raw.state_size(MJ_STATE_SPEC),
-        e.model().state_size(MJ_STATE_SPEC)
-    );
+    assert_eq!(raw.state_size(MJ_STATE_SPEC), e.model().state_size(MJ_STATE_SPEC));
     assert!(load_model("nope", &json!({})).is_err());
 }
 
@@ -121,32 +103,14 @@ fn constants_match_the_vendored_franka_config() {
     let attr = |line: &str, name: &str| -> Vec<f64> {
         let start = line.find(&format!("{name}='")).unwrap() + name.len() + 2;
         let end = start + line[start..].find('\'').unwrap();
-        line[start..end]
-            .split_whitespace()
-            .map(|v| v.parse().unwrap())
-            .collect()
+        line[start..end].split_whitespace().map(|v| v.parse().unwrap()).collect()
     };
     for i in 0..30 {
-        let line = text
-            .lines()
-            .find(|l| l.trim_start().starts_with(&format!("<qpos{i} ")))
-            .unwrap();
-        assert_eq!(
-            attr(line, "pos_noise_amp"),
-            vec![POS_NOISE_AMP[i]],
-            "qpos{i}"
-        );
+        let line = text.lines().find(|l| l.trim_start().starts_with(&format!("<qpos{i} "))).unwrap();
+        assert_eq!(attr(line, "pos_noise_amp"), vec![POS_NOISE_AMP[i]], "qpos{i}");
         if i < 9 {
-            assert_eq!(
-                attr(line, "pos_bound"),
-                ROBOT_POS_BOUNDS[i].to_vec(),
-                "qpos{i}"
-            );
-            assert_eq!(
-                attr(line, "vel_bound"),
-                vec![-VELOCITY_LIMIT, VELOCITY_LIMIT],
-                "qpos{i}"
-            );
+            assert_eq!(attr(line, "pos_bound"), ROBOT_POS_BOUNDS[i].to_vec(), "qpos{i}");
+            assert_eq!(attr(line, "vel_bound"), vec![-VELOCITY_LIMIT, VELOCITY_LIMIT], "qpos{i}");
         }
     }
 }
@@ -165,10 +129,7 @@ fn reset_observation_and_goal_layout() {
     want[18] = -0.05;
     want[19] = 0.37;
     want[22] = -0.75;
-    for (k, v) in [-0.23, 0.75, 1.62, 0.99, 0.0, 0.0, -0.06]
-        .into_iter()
-        .enumerate()
-    {
+    for (k, v) in [-0.23, 0.75, 1.62, 0.99, 0.0, 0.0, -0.06].into_iter().enumerate() {
         want[23 + k] = v;
     }
     assert_eq!(&obs[30..], &want);
@@ -182,27 +143,17 @@ fn reset_observation_and_goal_layout() {
     let mut moved = 0;
     for i in 0..30 {
         let d = (obs[i] as f64 - D4RL_INIT_QPOS[i]).abs();
-        assert!(
-            d <= ROBOT_NOISE_RATIO * POS_NOISE_AMP[i] + 1e-6,
-            "obs[{i}] off by {d}"
-        );
+        assert!(d <= ROBOT_NOISE_RATIO * POS_NOISE_AMP[i] + 1e-6, "obs[{i}] off by {d}");
         moved += (d > 0.0) as usize;
     }
     assert!(moved >= 28, "only {moved} entries carry noise");
     assert_eq!(&obs[30..], &want, "the goal part is noise-free");
-    let robot_only = reset(
-        &mut env_with("kitchen-complete-v0", json!({"obs_noise": "robot"})),
-        3,
-        json!({}),
-    );
+    let robot_only = reset(&mut env_with("kitchen-complete-v0", json!({"obs_noise": "robot"})), 3, json!({}));
     assert!((0..9).all(|i| robot_only[i] != D4RL_INIT_QPOS[i] as f32));
     assert!((9..30).all(|i| robot_only[i] == D4RL_INIT_QPOS[i] as f32));
 
     // The keyframe reset is available too.
-    let mut k = env_with(
-        "kitchen-complete-v0",
-        json!({"obs_noise": false, "init_qpos": "keyframe"}),
-    );
+    let mut k = env_with("kitchen-complete-v0", json!({"obs_noise": false, "init_qpos": "keyframe"}));
     let obs = reset(&mut k, 0, json!({}));
     assert_eq!(obs[0], 0.16);
     assert_eq!(obs[7], 0.0);
@@ -216,11 +167,7 @@ fn each_element_at_its_goal_completes_exactly_that_task_once() {
         reset(&mut e, 10 + i as u64, json!({ "tasks": all }));
         assert_eq!(e.tasks().len(), 7);
         for j in 0..7 {
-            assert!(
-                e.element_distance(j) >= BONUS_THRESH,
-                "{} starts complete",
-                ELEMENTS[j].name
-            );
+            assert!(e.element_distance(j) >= BONUS_THRESH, "{} starts complete", ELEMENTS[j].name);
         }
         let q = at_goal(current_qpos(&e), i);
         e.set_qpos(&q).unwrap();
@@ -234,11 +181,7 @@ fn each_element_at_its_goal_completes_exactly_that_task_once() {
             assert!(!s.terminated);
         }
         assert_eq!(e.completed_tasks(), vec![ELEMENTS[i].name]);
-        assert!(
-            e.element_distance(i) < BONUS_THRESH,
-            "{} stayed at its goal",
-            ELEMENTS[i].name
-        );
+        assert!(e.element_distance(i) < BONUS_THRESH, "{} stayed at its goal", ELEMENTS[i].name);
     }
 }
 
@@ -326,10 +269,7 @@ fn random_actions_stay_finite_and_episodes_truncate_at_280() {
             *v = rng.uniform(-1.0, 1.0) as f32;
         }
         let (o, s) = step(&mut e, a);
-        assert!(
-            o.iter().all(|v| v.is_finite() && v.abs() <= OBS_BOUND),
-            "step {t}: {o:?}"
-        );
+        assert!(o.iter().all(|v| v.is_finite() && v.abs() <= OBS_BOUND), "step {t}: {o:?}");
         assert!(e.qpos().iter().all(|v| v.is_finite()));
         total += s.reward;
         if s.terminated {
@@ -365,11 +305,7 @@ fn zero_action_keeps_the_arm_near_its_start_and_actions_move_it() {
         assert!(d < 0.12, "joint {i} moved {d} under zero action");
     }
     for i in 7..9 {
-        assert!(
-            e.qpos()[i] > -1e-3 && e.qpos()[i] < 0.041,
-            "finger {i} at {}",
-            e.qpos()[i]
-        );
+        assert!(e.qpos()[i] > -1e-3 && e.qpos()[i] < 0.041, "finger {i} at {}", e.qpos()[i]);
     }
     // Full +1 on joint 1 asks for 2 rad/s; the servo (kp 870, damping 100) lags behind a target
     // integrated from the observed pose, so it covers about 0.07 rad per step (0.33 measured).
@@ -419,11 +355,7 @@ fn same_seed_same_trajectory_and_seeds_change_the_noise() {
 #[test]
 fn state_round_trip_replays_bit_for_bit() {
     let mut e = env("kitchen-complete-v0");
-    reset(
-        &mut e,
-        11,
-        json!({"tasks": ["microwave", "hinge cabinet", "kettle"]}),
-    );
+    reset(&mut e, 11, json!({"tasks": ["microwave", "hinge cabinet", "kettle"]}));
     for t in 0..4 {
         step(&mut e, action(t));
     }
@@ -459,10 +391,7 @@ fn state_round_trip_replays_bit_for_bit() {
     reset(&mut other, 999, json!({}));
     step(&mut other, action(0));
     other.set_state(&saved).unwrap();
-    assert_eq!(
-        other.tasks().names(),
-        vec!["microwave", "hinge cabinet", "kettle"]
-    );
+    assert_eq!(other.tasks().names(), vec!["microwave", "hinge cabinet", "kettle"]);
     let mut g = [0.0f32; 30];
     other.goal(&mut g).unwrap();
     assert_eq!(g[20], 0.5);
@@ -475,25 +404,12 @@ fn set_state_rejects_garbage() {
     reset(&mut e, 4, json!({}));
     step(&mut e, action(0));
     let good = e.state().unwrap();
-    let mut garbage: Vec<Vec<u8>> = vec![
-        vec![],
-        vec![0u8; 3],
-        vec![0xAB; good.len()],
-        good[..good.len() - 1].to_vec(),
-    ];
+    let mut garbage: Vec<Vec<u8>> = vec![vec![], vec![0u8; 3], vec![0xAB; good.len()], good[..good.len() - 1].to_vec()];
     let mut longer = good.clone();
     longer.push(0);
     garbage.push(longer);
     // magic, version, task count (offset 12), first task index (16), completed mask (32).
-    for (offset, value) in [
-        (0usize, b'X'),
-        (4, 2),
-        (12, 0),
-        (12, 9),
-        (16, 7),
-        (16, 3),
-        (32, 0x01),
-    ] {
+    for (offset, value) in [(0usize, b'X'), (4, 2), (12, 0), (12, 9), (16, 7), (16, 3), (32, 0x01)] {
         let mut g = good.clone();
         g[offset] = value;
         garbage.push(g);
@@ -516,16 +432,8 @@ fn set_state_rejects_garbage() {
             .collect(),
     );
     for (k, g) in garbage.iter().enumerate() {
-        assert!(
-            matches!(e.set_state(g), Err(Error::InvalidArgument(_))),
-            "garbage {k} ({} bytes) accepted",
-            g.len()
-        );
-        assert_eq!(
-            e.state().unwrap(),
-            good,
-            "a rejected state leaves the env alone"
-        );
+        assert!(matches!(e.set_state(g), Err(Error::InvalidArgument(_))), "garbage {k} ({} bytes) accepted", g.len());
+        assert_eq!(e.state().unwrap(), good, "a rejected state leaves the env alone");
     }
     e.set_state(&good).unwrap();
 }
@@ -557,19 +465,9 @@ fn reset_options_and_config_are_validated() {
         }
         other => panic!("{other:?}"),
     }
-    assert_eq!(
-        e.state().unwrap(),
-        before,
-        "a rejected reset leaves the env alone"
-    );
-    assert!(matches!(
-        e.reset(1, &json!([1]), &mut obs),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.reset(1, &json!({}), &mut [0.0; 59]),
-        Err(Error::InvalidArgument(_))
-    ));
+    assert_eq!(e.state().unwrap(), before, "a rejected reset leaves the env alone");
+    assert!(matches!(e.reset(1, &json!([1]), &mut obs), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.reset(1, &json!({}), &mut [0.0; 59]), Err(Error::InvalidArgument(_))));
 
     // A one-task episode: hinge cabinet only, names may use underscores.
     let obs = reset(&mut e, 1, json!({"tasks": ["hinge_cabinet"]}));
@@ -598,15 +496,9 @@ fn reset_options_and_config_are_validated() {
             Ok(_) => panic!("{config} accepted"),
         }
     }
-    let custom = env_with(
-        "kitchen-mixed-v0",
-        json!({"tasks": ["top burner", "microwave"]}),
-    );
+    let custom = env_with("kitchen-mixed-v0", json!({"tasks": ["top burner", "microwave"]}));
     assert_eq!(custom.tasks().names(), vec!["top burner", "microwave"]);
-    assert_eq!(
-        custom.spec().extra["tasks"],
-        json!(["top burner", "microwave"])
-    );
+    assert_eq!(custom.spec().extra["tasks"], json!(["top burner", "microwave"]));
     assert!(KitchenEnv::new("kitchen-mixed-v0", &json!([1])).is_err());
 }
 
@@ -625,42 +517,21 @@ fn set_goal_moves_the_targets_and_bad_inputs_are_rejected() {
     assert_eq!(e.completed_tasks(), vec!["microwave"]);
 
     let mut obs = [0.0f32; OBS_DIM];
-    assert!(matches!(
-        e.set_goal(&[0.0; 29]),
-        Err(Error::InvalidArgument(_))
-    ));
+    assert!(matches!(e.set_goal(&[0.0; 29]), Err(Error::InvalidArgument(_))));
     let mut bad = g;
     bad[3] = 9.0;
     assert!(matches!(e.set_goal(&bad), Err(Error::InvalidArgument(_))));
     bad[3] = f32::NAN;
     assert!(matches!(e.set_goal(&bad), Err(Error::InvalidArgument(_))));
-    assert!(matches!(
-        e.goal(&mut [0.0; 31]),
-        Err(Error::InvalidArgument(_))
-    ));
+    assert!(matches!(e.goal(&mut [0.0; 31]), Err(Error::InvalidArgument(_))));
     let steps = e.steps();
-    assert!(matches!(
-        e.step(&[0.0; 8], &mut obs),
-        Err(Error::InvalidArgument(_))
-    ));
+    assert!(matches!(e.step(&[0.0; 8], &mut obs), Err(Error::InvalidArgument(_))));
     let mut nan = ZERO;
     nan[4] = f32::INFINITY;
-    assert!(matches!(
-        e.step(&nan, &mut obs),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.step(&ZERO, &mut [0.0; 61]),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.set_qpos(&[f64::NAN; 30]),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.set_qpos(&[0.0; 29]),
-        Err(Error::InvalidArgument(_))
-    ));
+    assert!(matches!(e.step(&nan, &mut obs), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.step(&ZERO, &mut [0.0; 61]), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.set_qpos(&[f64::NAN; 30]), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.set_qpos(&[0.0; 29]), Err(Error::InvalidArgument(_))));
     assert_eq!(e.steps(), steps, "rejected steps do not count");
 }
 
@@ -677,38 +548,19 @@ fn render_text_shows_tasks_and_fits_any_size() {
     lines_fit(&text, 80, 12);
     let lines: Vec<&str> = text.split('\n').collect();
     assert!(
-        lines[0].contains("kitchen-mixed-v0")
-            && lines[0].contains("t 1/280")
-            && lines[0].contains("return 1"),
+        lines[0].contains("kitchen-mixed-v0") && lines[0].contains("t 1/280") && lines[0].contains("return 1"),
         "{text}"
     );
     for name in MIXED_TASKS {
         assert!(text.contains(name), "{name} missing:\n{text}");
     }
     let kettle = lines.iter().find(|l| l.contains("kettle")).unwrap();
-    assert!(
-        kettle.starts_with("[x]") && kettle.contains("done") && kettle.contains("[#"),
-        "{kettle}"
-    );
+    assert!(kettle.starts_with("[x]") && kettle.contains("done") && kettle.contains("[#"), "{kettle}");
     let micro = lines.iter().find(|l| l.contains("microwave")).unwrap();
-    assert!(
-        micro.starts_with("[ ]") && micro.contains("d=0.7"),
-        "{micro}"
-    );
+    assert!(micro.starts_with("[ ]") && micro.contains("d=0.7"), "{micro}");
     assert!(text.contains("arm  +") || text.contains("arm  -"));
     assert!(text.contains("grip "));
-    for (c, r) in [
-        (0, 0),
-        (0, 5),
-        (5, 0),
-        (1, 1),
-        (2, 2),
-        (7, 3),
-        (40, 12),
-        (200, 50),
-        (u32::MAX, 3),
-        (3, u32::MAX),
-    ] {
+    for (c, r) in [(0, 0), (0, 5), (5, 0), (1, 1), (2, 2), (7, 3), (40, 12), (200, 50), (u32::MAX, 3), (3, u32::MAX)] {
         let t = e.render_text(c, r, &[]).unwrap();
         lines_fit(&t, c.min(4096) as usize, r.min(4096) as usize);
         if c == 0 || r == 0 {
@@ -716,12 +568,7 @@ fn render_text_shows_tasks_and_fits_any_size() {
         }
     }
     assert_eq!(e.render_text(1, 1, &[]).unwrap(), "k");
-    let overlay = [AugurOverlayPoint {
-        x: f32::NAN,
-        y: 0.0,
-        z: 0.0,
-        kind: AugurOverlayKind::CURSOR,
-    }];
+    let overlay = [AugurOverlayPoint { x: f32::NAN, y: 0.0, z: 0.0, kind: AugurOverlayKind::CURSOR }];
     lines_fit(&e.render_text(40, 12, &overlay).unwrap(), 40, 12);
 }
 

@@ -144,8 +144,15 @@ impl Canvas {
 
     /// Draws host overlay points (x, y taken as the projection's axes) in a fixed order, so
     /// goals and cursors stay visible over trails and predictions.
-    pub fn overlay(&mut self, proj: &Projection, points: &[AugurOverlayPoint], axes: fn(&AugurOverlayPoint) -> (f64, f64)) {
-        for kind in [AugurOverlayKind::TRAIL, AugurOverlayKind::PREDICTED, AugurOverlayKind::GOAL, AugurOverlayKind::CURSOR] {
+    pub fn overlay(
+        &mut self,
+        proj: &Projection,
+        points: &[AugurOverlayPoint],
+        axes: fn(&AugurOverlayPoint) -> (f64, f64),
+    ) {
+        for kind in
+            [AugurOverlayKind::TRAIL, AugurOverlayKind::PREDICTED, AugurOverlayKind::GOAL, AugurOverlayKind::CURSOR]
+        {
             for p in points.iter().filter(|p| p.kind == kind) {
                 let (x, y) = axes(p);
                 self.plot(proj, x, y, overlay_char(kind));

@@ -23,7 +23,11 @@ pub fn max_steps(value: &Value) -> Result<u32> {
 
 /// `assets_dir`: a string (its use is [`crate::assets::find`]'s business).
 pub fn assets_dir(value: &Value) -> Result<()> {
-    if value.is_string() { Ok(()) } else { Err(Error::invalid(format!("config 'assets_dir' must be a string, got {value}"))) }
+    if value.is_string() {
+        Ok(())
+    } else {
+        Err(Error::invalid(format!("config 'assets_dir' must be a string, got {value}")))
+    }
 }
 
 /// The error for a key the env does not know, listing the ones it does.
@@ -43,6 +47,9 @@ mod tests {
         assert_eq!(max_steps(&json!(7)).unwrap(), 7);
         assert!(max_steps(&json!(0)).unwrap_err().message().contains("'max_steps' must be a positive integer, got 0"));
         assert!(assets_dir(&json!(3)).is_err() && assets_dir(&json!("/x")).is_ok());
-        assert_eq!(unknown_key("mzae", &["maze", "max_steps"]).message(), "unknown config key 'mzae' (known: maze, max_steps)");
+        assert_eq!(
+            unknown_key("mzae", &["maze", "max_steps"]).message(),
+            "unknown config key 'mzae' (known: maze, max_steps)"
+        );
     }
 }

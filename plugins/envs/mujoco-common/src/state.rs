@@ -63,7 +63,10 @@ impl<'a> StateReader<'a> {
     /// Checks the magic and version; `what` names the env in messages.
     pub fn new(bytes: &'a [u8], what: &'static str, magic: [u8; 4], version: u32) -> Result<Self> {
         if bytes.len() < 8 || bytes[..4] != magic {
-            return Err(Error::invalid(format!("{what} state: not a {what} state (bad header, {} bytes)", bytes.len())));
+            return Err(Error::invalid(format!(
+                "{what} state: not a {what} state (bad header, {} bytes)",
+                bytes.len()
+            )));
         }
         let v = u32::from_le_bytes(bytes[4..8].try_into().unwrap());
         if v != version {

@@ -26,9 +26,7 @@
 
 use augur_plugin::abi::{AugurOverlayKind, AugurOverlayPoint};
 use augur_plugin::serde_json::{Value, json};
-use augur_plugin::{
-    BoxSpace, Env, EnvRegistration, EnvSpec, Error, Result, Rng, Step, SuccessMetric,
-};
+use augur_plugin::{BoxSpace, Env, EnvRegistration, EnvSpec, Error, Result, Rng, Step, SuccessMetric};
 use mujoco_rs::prelude::{MjData, MjModel, MjtState};
 use std::sync::{Arc, OnceLock};
 
@@ -94,9 +92,7 @@ fn shared_model() -> Result<Arc<MjModel>> {
     static MODEL: OnceLock<std::result::Result<Arc<MjModel>, String>> = OnceLock::new();
     MODEL
         .get_or_init(|| {
-            MjModel::from_xml_string(MJCF)
-                .map(Arc::new)
-                .map_err(|e| format!("loading the point-mass MJCF: {e}"))
+            MjModel::from_xml_string(MJCF).map(Arc::new).map_err(|e| format!("loading the point-mass MJCF: {e}"))
         })
         .clone()
         .map_err(Error::failed)
@@ -127,16 +123,9 @@ impl PointMassEnv {
         }
         let model = shared_model()?;
         let state_len = model.state_size(MJ_STATE_SPEC);
-        let data = MjData::try_new(model)
-            .map_err(|e| Error::failed(format!("allocating MuJoCo data: {e}")))?;
-        let mut env = Self {
-            data,
-            goal: [0.0; 2],
-            steps: 0,
-            max_steps,
-            rng: Rng::new(0),
-            state_buf: vec![0.0; state_len],
-        };
+        let data = MjData::try_new(model).map_err(|e| Error::failed(format!("allocating MuJoCo data: {e}")))?;
+        let mut env =
+            Self { data, goal: [0.0; 2], steps: 0, max_steps, rng: Rng::new(0), state_buf: vec![0.0; state_len] };
         let mut obs = [0.0f32; OBS_DIM];
         env.reset(0, &Value::Null, &mut obs)?;
         Ok(env)
@@ -189,13 +178,7 @@ impl PointMassEnv {
 }
 
 fn check_len(what: &str, got: usize, want: usize) -> Result<()> {
-    if got == want {
-        Ok(())
-    } else {
-        Err(Error::invalid(format!(
-            "{what} has {got} values, expected {want}"
-        )))
-    }
+    if got == want { Ok(()) } else { Err(Error::invalid(format!("{what} has {got} values, expected {want}"))) }
 }
 
 /// Reads an optional `[x, y]` option with both coordinates finite and within `±limit`.
@@ -203,28 +186,18 @@ fn point_option(options: &Value, key: &str, limit: f64) -> Result<Option<[f64; 2
     let Some(v) = options.get(key) else {
         return Ok(None);
     };
-    let bad = || {
-        Error::invalid(format!(
-            "option '{key}' must be an array of 2 numbers within ±{limit}, got {v}"
-        ))
-    };
+    let bad = || Error::invalid(format!("option '{key}' must be an array of 2 numbers within ±{limit}, got {v}"));
     let arr = v.as_array().filter(|a| a.len() == 2).ok_or_else(bad)?;
     let mut p = [0.0; 2];
     for (out, item) in p.iter_mut().zip(arr) {
-        let x = item
-            .as_f64()
-            .filter(|x| x.is_finite() && x.abs() <= limit)
-            .ok_or_else(bad)?;
+        let x = item.as_f64().filter(|x| x.is_finite() && x.abs() <= limit).ok_or_else(bad)?;
         *out = x;
     }
     Ok(Some(p))
 }
 
 fn sample_point(rng: &mut Rng) -> [f64; 2] {
-    [
-        rng.uniform(-SAMPLE_HALF_SIZE, SAMPLE_HALF_SIZE),
-        rng.uniform(-SAMPLE_HALF_SIZE, SAMPLE_HALF_SIZE),
-    ]
+    [rng.uniform(-SAMPLE_HALF_SIZE, SAMPLE_HALF_SIZE), rng.uniform(-SAMPLE_HALF_SIZE, SAMPLE_HALF_SIZE)]
 }
 
 fn round_goal(p: [f64; 2]) -> [f32; 2] {
@@ -280,14 +253,10 @@ impl Env for PointMassEnv {
         check_len("observation buffer", obs.len(), OBS_DIM)?;
         if let Some(map) = options.as_object() {
             if let Some(key) = map.keys().find(|k| *k != "start" && *k != "goal") {
-                return Err(Error::invalid(format!(
-                    "unknown reset option '{key}' (known: start, goal)"
-                )));
+                return Err(Error::invalid(format!("unknown reset option '{key}' (known: start, goal)")));
             }
         } else if !options.is_null() {
-            return Err(Error::invalid(format!(
-                "reset options must be a JSON object, got {options}"
-            )));
+            return Err(Error::invalid(format!("reset options must be a JSON object, got {options}")));
         }
         let start_opt = point_option(options, "start", START_LIMIT)?;
         let goal_opt = point_option(options, "goal", ARENA_HALF_SIZE)?;
@@ -360,14 +329,8 @@ impl Env for PointMassEnv {
     fn set_goal(&mut self, goal: &[f32]) -> Result<()> {
         check_len("goal", goal.len(), GOAL_DIM)?;
         let limit = ARENA_HALF_SIZE as f32;
-        if let Some(i) = goal
-            .iter()
-            .position(|g| !(g.is_finite() && g.abs() <= limit))
-        {
-            return Err(Error::invalid(format!(
-                "goal[{i}] = {} is outside ±{limit}",
-                goal[i]
-            )));
+        if let Some(i) = goal.iter().position(|g| !(g.is_finite() && g.abs() <= limit)) {
+            return Err(Error::invalid(format!("goal[{i}] = {} is outside ±{limit}", goal[i])));
         }
         self.goal = [goal[0], goal[1]];
         Ok(())
@@ -414,9 +377,7 @@ impl Env for PointMassEnv {
             )));
         }
         if state[0..4] != STATE_MAGIC {
-            return Err(Error::invalid(
-                "state does not start with the point-mass magic 'APMS'",
-            ));
+            return Err(Error::invalid("state does not start with the point-mass magic 'APMS'"));
         }
         if u32_at(4) != STATE_VERSION {
             return Err(Error::invalid(format!(
@@ -432,17 +393,11 @@ impl Env for PointMassEnv {
         }
         let n = self.model().state_size(MJ_STATE_SPEC);
         if u32_at(12) as usize != n {
-            return Err(Error::invalid(format!(
-                "state holds {} MuJoCo values, this model has {n}",
-                u32_at(12)
-            )));
+            return Err(Error::invalid(format!("state holds {} MuJoCo values, this model has {n}", u32_at(12))));
         }
         let want = STATE_HEADER_LEN + 8 * n;
         if state.len() != want {
-            return Err(Error::invalid(format!(
-                "state has {} bytes, expected {want}",
-                state.len()
-            )));
+            return Err(Error::invalid(format!("state has {} bytes, expected {want}", state.len())));
         }
         let steps = u32_at(16);
         let rng = Rng::from_bytes(state[20..52].try_into().unwrap());
@@ -450,26 +405,14 @@ impl Env for PointMassEnv {
             f32::from_le_bytes(state[52..56].try_into().unwrap()),
             f32::from_le_bytes(state[56..60].try_into().unwrap()),
         ];
-        if !goal
-            .iter()
-            .all(|g| g.is_finite() && g.abs() <= ARENA_HALF_SIZE as f32)
-        {
-            return Err(Error::invalid(format!(
-                "state holds an invalid goal {goal:?}"
-            )));
+        if !goal.iter().all(|g| g.is_finite() && g.abs() <= ARENA_HALF_SIZE as f32) {
+            return Err(Error::invalid(format!("state holds an invalid goal {goal:?}")));
         }
         self.state_buf.resize(n, 0.0);
-        for (i, (dst, chunk)) in self
-            .state_buf
-            .iter_mut()
-            .zip(state[STATE_HEADER_LEN..].chunks_exact(8))
-            .enumerate()
-        {
+        for (i, (dst, chunk)) in self.state_buf.iter_mut().zip(state[STATE_HEADER_LEN..].chunks_exact(8)).enumerate() {
             let v = f64::from_le_bytes(chunk.try_into().unwrap());
             if !v.is_finite() {
-                return Err(Error::invalid(format!(
-                    "state holds a non-finite MuJoCo value at index {i}"
-                )));
+                return Err(Error::invalid(format!("state holds a non-finite MuJoCo value at index {i}")));
             }
             *dst = v;
         }
@@ -493,11 +436,7 @@ impl Env for PointMassEnv {
         }
         let mut grid = vec![b' '; cols * rows];
         let bordered = cols >= 3 && rows >= 3;
-        let (x0, y0, w, h) = if bordered {
-            (1, 1, cols - 2, rows - 2)
-        } else {
-            (0, 0, cols, rows)
-        };
+        let (x0, y0, w, h) = if bordered { (1, 1, cols - 2, rows - 2) } else { (0, 0, cols, rows) };
         if bordered {
             for c in 0..cols {
                 grid[c] = b'#';
@@ -541,12 +480,7 @@ impl Env for PointMassEnv {
         draw(&mut grid, self.goal[0] as f64, self.goal[1] as f64, b'G');
         let [ax, ay] = self.position();
         // The soft walls let the sphere's centre sit a hair outside ±1 at most; keep it visible.
-        draw(
-            &mut grid,
-            ax.clamp(-half, half),
-            ay.clamp(-half, half),
-            b'@',
-        );
+        draw(&mut grid, ax.clamp(-half, half), ay.clamp(-half, half), b'@');
         for p in overlay.iter().filter(|p| style(p.kind).0 == 4) {
             draw(&mut grid, p.x as f64, p.y as f64, b'+');
         }
@@ -565,9 +499,7 @@ impl Env for PointMassEnv {
 /// The registration `export_plugin!` uses; also handy for hosts that link the crate.
 pub fn create(id: &str, config: &Value) -> Result<Box<dyn Env>> {
     if id != ENV_ID {
-        return Err(Error::invalid(format!(
-            "this plugin offers '{ENV_ID}', not '{id}'"
-        )));
+        return Err(Error::invalid(format!("this plugin offers '{ENV_ID}', not '{id}'")));
     }
     Ok(Box::new(PointMassEnv::new(config)?))
 }

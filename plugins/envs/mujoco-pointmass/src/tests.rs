@@ -38,18 +38,12 @@ fn model_loads_with_the_intended_layout() {
     assert_eq!(spec.id, ENV_ID);
     assert!((spec.dt - 0.05).abs() < 1e-12);
     assert_eq!(spec.max_steps, 200);
-    assert_eq!(
-        (spec.observation.dim, spec.action.dim, spec.goal.dim),
-        (4, 2, 2)
-    );
+    assert_eq!((spec.observation.dim, spec.action.dim, spec.goal.dim), (4, 2, 2));
     assert_eq!(spec.position_indices, vec![0, 1]);
     assert!(spec.state && spec.render_text);
     assert_eq!(spec.success.kind, "goal_distance");
     assert_eq!(spec.success.threshold, Some(0.1));
-    assert_eq!(
-        (spec.observation.low(0), spec.observation.high(1)),
-        (-1.0, 1.0)
-    );
+    assert_eq!((spec.observation.low(0), spec.observation.high(1)), (-1.0, 1.0));
     assert_eq!(spec.observation.high(2), f32::INFINITY);
     assert_eq!((spec.action.low(1), spec.action.high(0)), (-1.0, 1.0));
     // The spec survives the JSON round trip the ABI does.
@@ -62,16 +56,8 @@ fn config_is_checked() {
     assert!(PointMassEnv::new(&Value::Null).is_ok());
     let e = PointMassEnv::new(&json!({"max_steps": 7})).unwrap();
     assert_eq!(e.spec().max_steps, 7);
-    for bad in [
-        json!({"max_steps": 0}),
-        json!({"max_steps": "x"}),
-        json!({"frame_skip": 3}),
-        json!([1]),
-    ] {
-        assert!(
-            matches!(PointMassEnv::new(&bad), Err(Error::InvalidArgument(_))),
-            "{bad}"
-        );
+    for bad in [json!({"max_steps": 0}), json!({"max_steps": "x"}), json!({"frame_skip": 3}), json!([1])] {
+        assert!(matches!(PointMassEnv::new(&bad), Err(Error::InvalidArgument(_))), "{bad}");
     }
     assert!(create("other-env", &json!({})).is_err());
 }
@@ -79,10 +65,7 @@ fn config_is_checked() {
 #[test]
 fn same_seed_gives_identical_observation_sequences() {
     let (mut a, mut b) = (env(), env());
-    assert_eq!(
-        bits(&reset(&mut a, 42, json!({}))),
-        bits(&reset(&mut b, 42, json!({})))
-    );
+    assert_eq!(bits(&reset(&mut a, 42, json!({}))), bits(&reset(&mut b, 42, json!({}))));
     let (mut ga, mut gb) = ([0.0; 2], [0.0; 2]);
     a.goal(&mut ga).unwrap();
     b.goal(&mut gb).unwrap();
@@ -103,10 +86,7 @@ fn same_seed_gives_identical_observation_sequences() {
     for t in 0..20 {
         again.push(step(&mut a, action(t)).0);
     }
-    assert_eq!(
-        replay.iter().map(bits).collect::<Vec<_>>(),
-        again.iter().map(bits).collect::<Vec<_>>()
-    );
+    assert_eq!(replay.iter().map(bits).collect::<Vec<_>>(), again.iter().map(bits).collect::<Vec<_>>());
 }
 
 #[test]
@@ -124,15 +104,9 @@ fn different_seeds_differ_and_samples_stay_in_range() {
         let o = reset(&mut e, seed, json!({}));
         let mut g = [0.0; 2];
         e.goal(&mut g).unwrap();
-        assert!(
-            o[..2].iter().chain(&g).all(|v| v.abs() <= 0.8),
-            "seed {seed}: {o:?} {g:?}"
-        );
+        assert!(o[..2].iter().chain(&g).all(|v| v.abs() <= 0.8), "seed {seed}: {o:?} {g:?}");
         assert_eq!(&o[2..], &[0.0, 0.0], "starts at rest");
-        assert!(
-            e.distance() >= MIN_START_GOAL_DISTANCE - 1e-6,
-            "seed {seed}"
-        );
+        assert!(e.distance() >= MIN_START_GOAL_DISTANCE - 1e-6, "seed {seed}");
     }
 }
 
@@ -157,32 +131,16 @@ fn pushing_plus_x_increases_x() {
     reset(&mut a, 3, json!({"start": [0.0, 0.0], "goal": [0.9, 0.9]}));
     reset(&mut b, 3, json!({"start": [0.0, 0.0], "goal": [0.9, 0.9]}));
     for _ in 0..5 {
-        assert_eq!(
-            bits(&step(&mut a, [5.0, -7.0]).0),
-            bits(&step(&mut b, [1.0, -1.0]).0)
-        );
+        assert_eq!(bits(&step(&mut a, [5.0, -7.0]).0), bits(&step(&mut b, [1.0, -1.0]).0));
     }
 }
 
 #[test]
 fn walls_hold_the_mass_inside_the_arena() {
-    let dirs = [
-        [1.0, 0.0],
-        [-1.0, 0.0],
-        [0.0, 1.0],
-        [0.0, -1.0],
-        [1.0, 1.0],
-        [-1.0, 1.0],
-        [1.0, -1.0],
-        [-1.0, -1.0],
-    ];
+    let dirs = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0], [1.0, 1.0], [-1.0, 1.0], [1.0, -1.0], [-1.0, -1.0]];
     for dir in dirs {
         let mut e = env();
-        reset(
-            &mut e,
-            0,
-            json!({"start": [0.0, 0.0], "goal": [-0.9 * dir[0] as f64, -0.9 * dir[1] as f64 + 0.01]}),
-        );
+        reset(&mut e, 0, json!({"start": [0.0, 0.0], "goal": [-0.9 * dir[0] as f64, -0.9 * dir[1] as f64 + 0.01]}));
         let mut max_abs = 0.0f32;
         for _ in 0..200 {
             let (o, _) = step(&mut e, dir);
@@ -227,23 +185,13 @@ fn reaching_the_goal_rewards_and_terminates() {
     assert!(info["distance"].as_f64().unwrap() <= 0.1);
 
     // A start already at the goal succeeds on the first step.
-    let info = e
-        .reset(
-            0,
-            &json!({"start": [0.5, 0.5], "goal": [0.52, 0.5]}),
-            &mut [0.0; 4],
-        )
-        .unwrap();
+    let info = e.reset(0, &json!({"start": [0.5, 0.5], "goal": [0.52, 0.5]}), &mut [0.0; 4]).unwrap();
     assert_eq!(info["success"], json!(true));
     let (_, s) = step(&mut e, [0.0, 0.0]);
     assert!(s.terminated && s.reward == 1.0);
 
     // set_goal moves the target mid-episode.
-    reset(
-        &mut e,
-        0,
-        json!({"start": [-0.5, -0.5], "goal": [0.9, 0.9]}),
-    );
+    reset(&mut e, 0, json!({"start": [-0.5, -0.5], "goal": [0.9, 0.9]}));
     e.set_goal(&[-0.5, -0.45]).unwrap();
     let (_, s) = step(&mut e, [0.0, 0.0]);
     assert!(s.terminated);
@@ -288,19 +236,9 @@ fn reset_options_are_validated() {
             other => panic!("{options}: {other:?}"),
         }
     }
-    assert_eq!(
-        e.state().unwrap(),
-        before,
-        "a rejected reset leaves the env alone"
-    );
-    assert!(matches!(
-        e.reset(1, &json!([1, 2]), &mut obs),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.reset(1, &json!({}), &mut [0.0; 3]),
-        Err(Error::InvalidArgument(_))
-    ));
+    assert_eq!(e.state().unwrap(), before, "a rejected reset leaves the env alone");
+    assert!(matches!(e.reset(1, &json!([1, 2]), &mut obs), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.reset(1, &json!({}), &mut [0.0; 3]), Err(Error::InvalidArgument(_))));
     // Fixing only the goal still samples the start from the seed.
     let a = reset(&mut e, 9, json!({"goal": [0.0, 0.0]}));
     let b = reset(&mut e, 9, json!({}));
@@ -311,31 +249,13 @@ fn reset_options_are_validated() {
 fn bad_actions_and_goals_are_rejected() {
     let mut e = env();
     let mut obs = [0.0; 4];
-    assert!(matches!(
-        e.step(&[0.0], &mut obs),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.step(&[f32::NAN, 0.0], &mut obs),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.step(&[0.0, 0.0], &mut [0.0; 5]),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.set_goal(&[0.0, 1.5]),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.set_goal(&[f32::INFINITY, 0.0]),
-        Err(Error::InvalidArgument(_))
-    ));
+    assert!(matches!(e.step(&[0.0], &mut obs), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.step(&[f32::NAN, 0.0], &mut obs), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.step(&[0.0, 0.0], &mut [0.0; 5]), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.set_goal(&[0.0, 1.5]), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.set_goal(&[f32::INFINITY, 0.0]), Err(Error::InvalidArgument(_))));
     assert!(matches!(e.set_goal(&[0.0]), Err(Error::InvalidArgument(_))));
-    assert!(matches!(
-        e.goal(&mut [0.0; 3]),
-        Err(Error::InvalidArgument(_))
-    ));
+    assert!(matches!(e.goal(&mut [0.0; 3]), Err(Error::InvalidArgument(_))));
     assert_eq!(e.steps(), 0, "rejected steps do not count");
 }
 
@@ -348,10 +268,7 @@ fn state_round_trip_replays_bit_for_bit() {
         step(&mut e, if t < 40 { [1.0, 0.3] } else { action(t) });
     }
     let saved = e.state().unwrap();
-    assert_eq!(
-        saved.len(),
-        STATE_HEADER_LEN + 8 * e.model().state_size(MJ_STATE_SPEC)
-    );
+    assert_eq!(saved.len(), STATE_HEADER_LEN + 8 * e.model().state_size(MJ_STATE_SPEC));
     let steps_at_save = e.steps();
     let run = |e: &mut PointMassEnv| -> Vec<([u32; 4], Step)> {
         (60..200)
@@ -386,12 +303,7 @@ fn set_state_rejects_garbage() {
     let mut e = env();
     reset(&mut e, 4, json!({}));
     let good = e.state().unwrap();
-    let mut garbage: Vec<Vec<u8>> = vec![
-        vec![],
-        vec![0u8; 3],
-        vec![0xAB; good.len()],
-        good[..good.len() - 1].to_vec(),
-    ];
+    let mut garbage: Vec<Vec<u8>> = vec![vec![], vec![0u8; 3], vec![0xAB; good.len()], good[..good.len() - 1].to_vec()];
     let mut longer = good.clone();
     longer.push(0);
     garbage.push(longer);
@@ -417,16 +329,8 @@ fn set_state_rejects_garbage() {
             .collect(),
     );
     for g in &garbage {
-        assert!(
-            matches!(e.set_state(g), Err(Error::InvalidArgument(_))),
-            "accepted {} bytes",
-            g.len()
-        );
-        assert_eq!(
-            e.state().unwrap(),
-            good,
-            "a rejected state leaves the env alone"
-        );
+        assert!(matches!(e.set_state(g), Err(Error::InvalidArgument(_))), "accepted {} bytes", g.len());
+        assert_eq!(e.state().unwrap(), good, "a rejected state leaves the env alone");
     }
     e.set_state(&good).unwrap();
 }
@@ -436,11 +340,7 @@ use augur_plugin::testing::assert_fits as lines_fit;
 #[test]
 fn render_text_draws_the_scene_within_bounds() {
     let mut e = env();
-    reset(
-        &mut e,
-        0,
-        json!({"start": [-0.5, -0.5], "goal": [0.5, 0.5]}),
-    );
+    reset(&mut e, 0, json!({"start": [-0.5, -0.5], "goal": [0.5, 0.5]}));
     let text = e.render_text(40, 20, &[]).unwrap();
     lines_fit(&text, 40, 20);
     let lines: Vec<&str> = text.split('\n').collect();
@@ -451,61 +351,18 @@ fn render_text_draws_the_scene_within_bounds() {
     assert!(lines[0].chars().all(|c| c == '#') && lines[19].chars().all(|c| c == '#'));
     assert!(lines.iter().all(|l| l.starts_with('#') && l.ends_with('#')));
     // +y is up, +x is right: the agent (bottom left) and goal (top right).
-    let (ar, ac) = lines
-        .iter()
-        .enumerate()
-        .find_map(|(r, l)| l.find('@').map(|c| (r, c)))
-        .unwrap();
-    let (gr, gc) = lines
-        .iter()
-        .enumerate()
-        .find_map(|(r, l)| l.find('G').map(|c| (r, c)))
-        .unwrap();
+    let (ar, ac) = lines.iter().enumerate().find_map(|(r, l)| l.find('@').map(|c| (r, c))).unwrap();
+    let (gr, gc) = lines.iter().enumerate().find_map(|(r, l)| l.find('G').map(|c| (r, c))).unwrap();
     assert!(ar > gr && ac < gc, "agent at {ar},{ac}, goal at {gr},{gc}");
 
     let overlay = [
-        AugurOverlayPoint {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-            kind: AugurOverlayKind::PREDICTED,
-        },
-        AugurOverlayPoint {
-            x: -0.9,
-            y: 0.9,
-            z: 0.0,
-            kind: AugurOverlayKind::TRAIL,
-        },
-        AugurOverlayPoint {
-            x: 0.9,
-            y: -0.9,
-            z: 0.0,
-            kind: AugurOverlayKind::GOAL,
-        },
-        AugurOverlayPoint {
-            x: 0.3,
-            y: -0.2,
-            z: 0.0,
-            kind: AugurOverlayKind::CURSOR,
-        },
-        AugurOverlayPoint {
-            x: 5.0,
-            y: 0.0,
-            z: 0.0,
-            kind: AugurOverlayKind::CURSOR,
-        },
-        AugurOverlayPoint {
-            x: f32::NAN,
-            y: 0.0,
-            z: 0.0,
-            kind: AugurOverlayKind::TRAIL,
-        },
-        AugurOverlayPoint {
-            x: -0.5,
-            y: -0.5,
-            z: 0.0,
-            kind: AugurOverlayKind::TRAIL,
-        },
+        AugurOverlayPoint { x: 0.0, y: 0.0, z: 0.0, kind: AugurOverlayKind::PREDICTED },
+        AugurOverlayPoint { x: -0.9, y: 0.9, z: 0.0, kind: AugurOverlayKind::TRAIL },
+        AugurOverlayPoint { x: 0.9, y: -0.9, z: 0.0, kind: AugurOverlayKind::GOAL },
+        AugurOverlayPoint { x: 0.3, y: -0.2, z: 0.0, kind: AugurOverlayKind::CURSOR },
+        AugurOverlayPoint { x: 5.0, y: 0.0, z: 0.0, kind: AugurOverlayKind::CURSOR },
+        AugurOverlayPoint { x: f32::NAN, y: 0.0, z: 0.0, kind: AugurOverlayKind::TRAIL },
+        AugurOverlayPoint { x: -0.5, y: -0.5, z: 0.0, kind: AugurOverlayKind::TRAIL },
     ];
     let text = e.render_text(40, 20, &overlay).unwrap();
     lines_fit(&text, 40, 20);
@@ -514,17 +371,7 @@ fn render_text_draws_the_scene_within_bounds() {
     }
 
     // Tiny and degenerate sizes never panic and never overflow.
-    for (c, r) in [
-        (0, 0),
-        (0, 5),
-        (5, 0),
-        (1, 1),
-        (2, 2),
-        (1, 7),
-        (7, 1),
-        (3, 3),
-        (2, 9),
-    ] {
+    for (c, r) in [(0, 0), (0, 5), (5, 0), (1, 1), (2, 2), (1, 7), (7, 1), (3, 3), (2, 9)] {
         let t = e.render_text(c, r, &overlay).unwrap();
         lines_fit(&t, c as usize, r as usize);
         if c == 0 || r == 0 {

@@ -72,9 +72,7 @@ use augur_mujoco::canvas::overlay_char;
 use augur_mujoco::{Canvas, Projection, StateReader, StateWriter};
 use augur_plugin::abi::{AugurOverlayKind, AugurOverlayPoint};
 use augur_plugin::serde_json::{Value, json};
-use augur_plugin::{
-    BoxSpace, Env, EnvRegistration, EnvSpec, Error, Result, Rng, Step, SuccessMetric,
-};
+use augur_plugin::{BoxSpace, Env, EnvRegistration, EnvSpec, Error, Result, Rng, Step, SuccessMetric};
 use mujoco_rs::prelude::{MjData, MjModel, MjSpec, MjtEq, MjtObjBase, MjtState};
 use mujoco_rs::wrappers::mj_editing::SpecObject;
 use std::path::{Path, PathBuf};
@@ -95,12 +93,7 @@ pub const GOAL_THRESHOLD: f64 = 0.05;
 /// metaworld reach-v3's `hand_init`: the mocap position of the initial state.
 pub const HAND_INIT: [f64; 3] = [0.0, 0.6, 0.2];
 /// The mocap orientation (metaworld's `[1, 0, 1, 0]`, normalised): fingers pointing down.
-pub const HAND_QUAT: [f64; 4] = [
-    std::f64::consts::FRAC_1_SQRT_2,
-    0.0,
-    std::f64::consts::FRAC_1_SQRT_2,
-    0.0,
-];
+pub const HAND_QUAT: [f64; 4] = [std::f64::consts::FRAC_1_SQRT_2, 0.0, std::f64::consts::FRAC_1_SQRT_2, 0.0];
 /// The finger actuators' fixed command (metaworld's reset command: gripper open).
 pub const GRIPPER_CTRL: [f64; 2] = [-1.0, 1.0];
 /// The evaluation goal region (metaworld reach-v3 goal_low / goal_high).
@@ -136,12 +129,8 @@ const STATE_VERSION: u32 = 1;
 
 const OBS_DIM: usize = 6;
 /// Overlay kinds `Canvas::overlay` draws; others are drawn as `?` beneath them.
-const KNOWN_KINDS: [AugurOverlayKind; 4] = [
-    AugurOverlayKind::TRAIL,
-    AugurOverlayKind::PREDICTED,
-    AugurOverlayKind::GOAL,
-    AugurOverlayKind::CURSOR,
-];
+const KNOWN_KINDS: [AugurOverlayKind; 4] =
+    [AugurOverlayKind::TRAIL, AugurOverlayKind::PREDICTED, AugurOverlayKind::GOAL, AugurOverlayKind::CURSOR];
 const ACT_DIM: usize = 3;
 const GOAL_DIM: usize = 3;
 
@@ -160,13 +149,7 @@ fn parse_config(config: &Value) -> Result<u32> {
 }
 
 fn check_id(id: &str) -> Result<()> {
-    if id == ENV_ID {
-        Ok(())
-    } else {
-        Err(Error::invalid(format!(
-            "this plugin offers '{ENV_ID}', not '{id}'"
-        )))
-    }
+    if id == ENV_ID { Ok(()) } else { Err(Error::invalid(format!("this plugin offers '{ENV_ID}', not '{id}'"))) }
 }
 
 fn scene_path(config: &Value) -> Result<PathBuf> {
@@ -182,24 +165,13 @@ fn scene_path(config: &Value) -> Result<PathBuf> {
 
 fn compile_scene(path: &Path) -> Result<MjModel> {
     let what = path.display();
-    let mut spec =
-        MjSpec::from_xml(path).map_err(|e| Error::failed(format!("parsing {what}: {e}")))?;
-    let obj = spec
-        .body_mut("obj")
-        .ok_or_else(|| Error::failed(format!("{what} has no body 'obj' to remove")))?;
+    let mut spec = MjSpec::from_xml(path).map_err(|e| Error::failed(format!("parsing {what}: {e}")))?;
+    let obj = spec.body_mut("obj").ok_or_else(|| Error::failed(format!("{what} has no body 'obj' to remove")))?;
     // SAFETY: the body is deleted once and no handle into the spec outlives this statement.
-    unsafe { obj.delete() }
-        .map_err(|e| Error::failed(format!("removing 'obj' from {what}: {e}")))?;
-    let mut model = spec
-        .compile()
-        .map_err(|e| Error::failed(format!("compiling {what}: {e}")))?;
-    let welds: Vec<usize> = model
-        .eq_type()
-        .iter()
-        .enumerate()
-        .filter(|(_, t)| **t == MjtEq::mjEQ_WELD)
-        .map(|(i, _)| i)
-        .collect();
+    unsafe { obj.delete() }.map_err(|e| Error::failed(format!("removing 'obj' from {what}: {e}")))?;
+    let mut model = spec.compile().map_err(|e| Error::failed(format!("compiling {what}: {e}")))?;
+    let welds: Vec<usize> =
+        model.eq_type().iter().enumerate().filter(|(_, t)| **t == MjtEq::mjEQ_WELD).map(|(i, _)| i).collect();
     if welds.len() != 1 || model.ffi().nmocap != 1 {
         return Err(Error::failed(format!(
             "{what}: expected one mocap body and one weld, found {} and {}",
@@ -254,8 +226,8 @@ impl Shared {
                 model.ffi().nu
             )));
         }
-        let mut data = MjData::try_new(model.clone())
-            .map_err(|e| Error::failed(format!("allocating MuJoCo data: {e}")))?;
+        let mut data =
+            MjData::try_new(model.clone()).map_err(|e| Error::failed(format!("allocating MuJoCo data: {e}")))?;
         data.reset();
         data.mocap_pos_mut()[0] = HAND_INIT;
         data.mocap_quat_mut()[0] = HAND_QUAT;
@@ -276,23 +248,10 @@ impl Shared {
         home[0] = 0.0; // mjSTATE_TIME comes first
         let initial_ee = tcp(&data, right_site, left_site);
         let mocap = data.mocap_pos()[0];
-        let ee_offset = [
-            initial_ee[0] - mocap[0],
-            initial_ee[1] - mocap[1],
-            initial_ee[2] - mocap[2],
-        ];
+        let ee_offset = [initial_ee[0] - mocap[0], initial_ee[1] - mocap[1], initial_ee[2] - mocap[2]];
         let mocap_low = [0, 1, 2].map(|k| WORKSPACE_LOW[k] - ee_offset[k] - MOCAP_MARGIN);
         let mocap_high = [0, 1, 2].map(|k| WORKSPACE_HIGH[k] - ee_offset[k] + MOCAP_MARGIN);
-        Ok(Self {
-            model,
-            right_site,
-            left_site,
-            home,
-            initial_ee,
-            ee_offset,
-            mocap_low,
-            mocap_high,
-        })
+        Ok(Self { model, right_site, left_site, home, initial_ee, ee_offset, mocap_low, mocap_high })
     }
 
     /// The compiled model.
@@ -341,9 +300,7 @@ fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// Whether `p` is finite and inside the workspace box (with 1e-6 m of slack, so the box's faces
 /// written as `f32` count as inside).
 fn in_workspace(p: [f64; 3]) -> bool {
-    (0..3).all(|k| {
-        p[k].is_finite() && p[k] >= WORKSPACE_LOW[k] - 1e-6 && p[k] <= WORKSPACE_HIGH[k] + 1e-6
-    })
+    (0..3).all(|k| p[k].is_finite() && p[k] >= WORKSPACE_LOW[k] - 1e-6 && p[k] <= WORKSPACE_HIGH[k] + 1e-6)
 }
 
 fn workspace_words() -> String {
@@ -356,10 +313,7 @@ fn point_option(options: &Value, key: &str) -> Result<Option<[f64; 3]>> {
         return Ok(None);
     };
     let bad = || {
-        Error::invalid(format!(
-            "option '{key}' must be an array of 3 finite numbers {}, got {v}",
-            workspace_words()
-        ))
+        Error::invalid(format!("option '{key}' must be an array of 3 finite numbers {}, got {v}", workspace_words()))
     };
     let arr = v.as_array().filter(|a| a.len() == 3).ok_or_else(bad)?;
     let mut p = [0.0; 3];
@@ -398,8 +352,8 @@ impl SawyerEnv {
         check_id(id)?;
         let max_steps = parse_config(config)?;
         let shared = shared(config)?;
-        let data = MjData::try_new(shared.model.clone())
-            .map_err(|e| Error::failed(format!("allocating MuJoCo data: {e}")))?;
+        let data =
+            MjData::try_new(shared.model.clone()).map_err(|e| Error::failed(format!("allocating MuJoCo data: {e}")))?;
         let n = shared.home.len();
         let mut env = Self {
             shared,
@@ -554,15 +508,11 @@ impl Env for SawyerEnv {
             Value::Null => {}
             Value::Object(map) => {
                 if let Some(key) = map.keys().find(|k| *k != "start" && *k != "goal") {
-                    return Err(Error::invalid(format!(
-                        "unknown reset option '{key}' (known: start, goal)"
-                    )));
+                    return Err(Error::invalid(format!("unknown reset option '{key}' (known: start, goal)")));
                 }
             }
             other => {
-                return Err(Error::invalid(format!(
-                    "reset options must be a JSON object, got {other}"
-                )));
+                return Err(Error::invalid(format!("reset options must be a JSON object, got {other}")));
             }
         }
         let start = point_option(options, "start")?;
@@ -581,9 +531,7 @@ impl Env for SawyerEnv {
         if let Some(p) = start {
             let from = self.data.mocap_pos()[0];
             let off = self.shared.ee_offset;
-            let to = [0, 1, 2].map(|k| {
-                (p[k] - off[k]).clamp(self.shared.mocap_low[k], self.shared.mocap_high[k])
-            });
+            let to = [0, 1, 2].map(|k| (p[k] - off[k]).clamp(self.shared.mocap_low[k], self.shared.mocap_high[k]));
             for i in 1..=START_MOVE_STEPS {
                 let f = i as f64 / START_MOVE_STEPS as f64;
                 self.data.mocap_pos_mut()[0] = [0, 1, 2].map(|k| from[k] + f * (to[k] - from[k]));
@@ -598,8 +546,7 @@ impl Env for SawyerEnv {
                 let ee = self.current_tcp();
                 let m = &mut self.data.mocap_pos_mut()[0];
                 for k in 0..3 {
-                    m[k] = (m[k] + p[k] - ee[k])
-                        .clamp(self.shared.mocap_low[k], self.shared.mocap_high[k]);
+                    m[k] = (m[k] + p[k] - ee[k]).clamp(self.shared.mocap_low[k], self.shared.mocap_high[k]);
                 }
                 for _ in 0..START_CORRECTION_STEPS {
                     self.data.step();
@@ -609,9 +556,7 @@ impl Env for SawyerEnv {
         self.data.forward();
         let ee = self.current_tcp();
         if !ee.iter().all(|v| v.is_finite()) {
-            return Err(Error::failed(
-                "the simulation diverged while settling the start",
-            ));
+            return Err(Error::failed("the simulation diverged while settling the start"));
         }
         self.ee = ee;
         self.ee_prev = ee;
@@ -645,9 +590,7 @@ impl Env for SawyerEnv {
         self.data.kinematics();
         let ee = self.current_tcp();
         if !ee.iter().all(|v| v.is_finite()) {
-            return Err(Error::failed(
-                "the simulation diverged (non-finite end-effector position)",
-            ));
+            return Err(Error::failed("the simulation diverged (non-finite end-effector position)"));
         }
         self.ee_prev = self.ee;
         self.ee = ee;
@@ -661,8 +604,7 @@ impl Env for SawyerEnv {
             reward: if hit { 1.0 } else { 0.0 },
             terminated: false,
             truncated,
-            info: truncated
-                .then(|| json!({ "distance": d, "success": self.reached, "steps": self.steps })),
+            info: truncated.then(|| json!({ "distance": d, "success": self.reached, "steps": self.steps })),
         })
     }
 
@@ -670,10 +612,7 @@ impl Env for SawyerEnv {
         check_len("goal", goal.len(), GOAL_DIM)?;
         let g = [goal[0] as f64, goal[1] as f64, goal[2] as f64];
         if !in_workspace(g) {
-            return Err(Error::invalid(format!(
-                "goal {goal:?} must be finite and {}",
-                workspace_words()
-            )));
+            return Err(Error::invalid(format!("goal {goal:?} must be finite and {}", workspace_words())));
         }
         self.goal = [goal[0], goal[1], goal[2]];
         Ok(())
@@ -724,9 +663,7 @@ impl Env for SawyerEnv {
         let mj = r.f64s("mujoco state", self.shared.home.len())?;
         r.finish()?;
         if !in_workspace([goal[0] as f64, goal[1] as f64, goal[2] as f64]) {
-            return Err(Error::invalid(format!(
-                "sawyer state: goal {goal:?} is outside the workspace"
-            )));
+            return Err(Error::invalid(format!("sawyer state: goal {goal:?} is outside the workspace")));
         }
         self.state_buf.copy_from_slice(&mj);
         self.data
@@ -778,44 +715,25 @@ impl Env for SawyerEnv {
         let views = [(x1 - x0, y1 - y0), (y1 - y0, z1 - z0)];
         // Scale (cells per metre) of a panel's interior; a panel gets a frame when it is at least 5×4.
         let inner = |pc: usize, pr: usize| {
-            if pc >= 5 && pr >= 4 {
-                (pc - 2, pr - 2)
-            } else {
-                (pc, pr)
-            }
+            if pc >= 5 && pr >= 4 { (pc - 2, pr - 2) } else { (pc, pr) }
         };
         let scale = |pc: usize, pr: usize, (vw, vh): (f64, f64)| {
             let (c, r) = inner(pc, pr);
             (c as f64 / vw).min(2.0 * r as f64 / vh)
         };
-        let side = views
-            .map(|v| scale(w / 2, draw_rows, v))
-            .into_iter()
-            .fold(f64::INFINITY, f64::min);
-        let stack = views
-            .map(|v| scale(w, draw_rows / 2, v))
-            .into_iter()
-            .fold(f64::INFINITY, f64::min);
+        let side = views.map(|v| scale(w / 2, draw_rows, v)).into_iter().fold(f64::INFINITY, f64::min);
+        let stack = views.map(|v| scale(w, draw_rows / 2, v)).into_iter().fold(f64::INFINITY, f64::min);
         let panels: [(usize, usize, usize, usize); 2] = if side >= stack {
             [(0, 0, w / 2, draw_rows), (w / 2, 0, w - w / 2, draw_rows)]
         } else {
-            [
-                (0, 0, w, draw_rows / 2),
-                (0, draw_rows / 2, w, draw_rows - draw_rows / 2),
-            ]
+            [(0, 0, w, draw_rows / 2), (0, draw_rows / 2, w, draw_rows - draw_rows / 2)]
         };
         let goal = self.goal.map(f64::from);
         let ee = [0, 1, 2].map(|k| self.ee[k].clamp([x0, y0, z0][k], [x1, y1, z1][k]));
-        let cursors: Vec<AugurOverlayPoint> = overlay
-            .iter()
-            .copied()
-            .filter(|p| p.kind == AugurOverlayKind::CURSOR)
-            .collect();
-        let others: Vec<AugurOverlayPoint> = overlay
-            .iter()
-            .copied()
-            .filter(|p| p.kind != AugurOverlayKind::CURSOR)
-            .collect();
+        let cursors: Vec<AugurOverlayPoint> =
+            overlay.iter().copied().filter(|p| p.kind == AugurOverlayKind::CURSOR).collect();
+        let others: Vec<AugurOverlayPoint> =
+            overlay.iter().copied().filter(|p| p.kind != AugurOverlayKind::CURSOR).collect();
         for (i, &(c0, r0, pc, pr)) in panels.iter().enumerate() {
             let framed = pc >= 5 && pr >= 4;
             let (ic, ir) = inner(pc, pr);
@@ -824,11 +742,7 @@ impl Env for SawyerEnv {
                 cv.frame(c0, r0, pc, pr);
                 cv.text(c0 + 1, r0, if i == 0 { "top x-y" } else { "side y-z" });
             }
-            let (a, b, lo_a, hi_a, lo_b, hi_b) = if i == 0 {
-                (0, 1, x0, x1, y0, y1)
-            } else {
-                (1, 2, y0, y1, z0, z1)
-            };
+            let (a, b, lo_a, hi_a, lo_b, hi_b) = if i == 0 { (0, 1, x0, x1, y0, y1) } else { (1, 2, y0, y1, z0, z1) };
             let proj = Projection::fit(lo_a, hi_a, lo_b, hi_b, ec, er, ic, ir);
             if i == 1 {
                 // The table top, z = 0.
@@ -842,19 +756,11 @@ impl Env for SawyerEnv {
             if GOAL_THRESHOLD / proj.cell_width() >= 2.5 {
                 for k in 0..48 {
                     let th = k as f64 * std::f64::consts::TAU / 48.0;
-                    cv.plot(
-                        &proj,
-                        goal[a] + GOAL_THRESHOLD * th.cos(),
-                        goal[b] + GOAL_THRESHOLD * th.sin(),
-                        'o',
-                    );
+                    cv.plot(&proj, goal[a] + GOAL_THRESHOLD * th.cos(), goal[b] + GOAL_THRESHOLD * th.sin(), 'o');
                 }
             }
-            let axes: fn(&AugurOverlayPoint) -> (f64, f64) = if i == 0 {
-                |p| (p.x as f64, p.y as f64)
-            } else {
-                |p| (p.y as f64, p.z as f64)
-            };
+            let axes: fn(&AugurOverlayPoint) -> (f64, f64) =
+                if i == 0 { |p| (p.x as f64, p.y as f64) } else { |p| (p.y as f64, p.z as f64) };
             for p in others.iter().filter(|p| !KNOWN_KINDS.contains(&p.kind)) {
                 let (u, v) = axes(p);
                 cv.plot(&proj, u, v, overlay_char(p.kind));

@@ -30,11 +30,7 @@ fn goal_of(env: &SawyerEnv) -> [f32; 3] {
 /// A fixed, varied action sequence (deterministic, no RNG involved).
 fn action(t: usize) -> [f32; 3] {
     let t = t as f32;
-    [
-        (0.37 * t).sin() * 1.3,
-        (0.21 * t + 1.0).cos(),
-        (0.53 * t + 2.0).sin() * 0.8,
-    ]
+    [(0.37 * t).sin() * 1.3, (0.21 * t + 1.0).cos(), (0.53 * t + 2.0).sin() * 0.8]
 }
 
 fn bits(o: &[f32; 6]) -> [u32; 6] {
@@ -65,11 +61,7 @@ fn run_p_controller(e: &mut SawyerEnv, k: f64) -> (Option<u32>, f64, Value) {
             assert!(!s.truncated && s.info.is_none(), "step {t}");
         } else {
             assert!(s.truncated);
-            return (
-                first,
-                e.distance(),
-                s.info.expect("info at the end of the episode"),
-            );
+            return (first, e.distance(), s.info.expect("info at the end of the episode"));
         }
     }
     unreachable!()
@@ -91,29 +83,15 @@ fn region_corners() -> Vec<[f64; 3]> {
 fn model_loads_with_the_intended_layout() {
     let e = env();
     let m = e.model().ffi();
-    assert_eq!(
-        (m.nq, m.nv, m.nu, m.nmocap, m.neq),
-        (9, 9, 2, 1, 1),
-        "7 arm joints + 2 fingers; the puck is gone"
-    );
+    assert_eq!((m.nq, m.nv, m.nu, m.nmocap, m.neq), (9, 9, 2, 1, 1), "7 arm joints + 2 fingers; the puck is gone");
     assert_eq!(m.opt.timestep, 0.0025);
-    assert!(
-        e.model()
-            .name_to_id(MjtObjBase::mjOBJ_BODY, "obj")
-            .is_none()
-    );
+    assert!(e.model().name_to_id(MjtObjBase::mjOBJ_BODY, "obj").is_none());
     for body in ["hand", "mocap", "right_l6", "tablelink"] {
-        assert!(
-            e.model().name_to_id(MjtObjBase::mjOBJ_BODY, body).is_some(),
-            "{body}"
-        );
+        assert!(e.model().name_to_id(MjtObjBase::mjOBJ_BODY, body).is_some(), "{body}");
     }
     // The benchmark's model is the same one.
     let raw = load_model(ENV_ID, &json!({})).unwrap();
-    assert_eq!(
-        (raw.ffi().nq, raw.ffi().nbody, raw.ffi().ngeom),
-        (m.nq, m.nbody, m.ngeom)
-    );
+    assert_eq!((raw.ffi().nq, raw.ffi().nbody, raw.ffi().ngeom), (m.nq, m.nbody, m.ngeom));
     assert_eq!(raw.eq_data()[0][..11], e.model().eq_data()[0][..11]);
     assert_eq!(raw.eq_data()[0][..7], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
     assert!(load_model("other", &json!({})).is_err());
@@ -123,10 +101,7 @@ fn model_loads_with_the_intended_layout() {
     assert_eq!(spec.id, ENV_ID);
     assert!((spec.dt - 0.05).abs() < 1e-12);
     assert_eq!(spec.max_steps, 20);
-    assert_eq!(
-        (spec.observation.dim, spec.action.dim, spec.goal.dim),
-        (6, 3, 3)
-    );
+    assert_eq!((spec.observation.dim, spec.action.dim, spec.goal.dim), (6, 3, 3));
     assert_eq!(spec.position_indices, vec![0, 1, 2]);
     assert!(spec.state && spec.render_text);
     assert_eq!(spec.success.kind, "goal_distance");
@@ -134,36 +109,21 @@ fn model_loads_with_the_intended_layout() {
     assert!(spec.success.score.contains("× 100"));
     assert_eq!((spec.action.low(2), spec.action.high(0)), (-1.0, 1.0));
     assert_eq!(spec.observation.high(3), f32::INFINITY);
-    assert!(
-        spec.goal.contains(&GOAL_LOW.map(|v| v as f32))
-            && spec.goal.contains(&GOAL_HIGH.map(|v| v as f32))
-    );
+    assert!(spec.goal.contains(&GOAL_LOW.map(|v| v as f32)) && spec.goal.contains(&GOAL_HIGH.map(|v| v as f32)));
     assert_eq!(spec.extra["action_scale"], json!(ACTION_SCALE));
     assert_eq!(spec.extra["goal_region"]["low"], json!(GOAL_LOW));
     assert_eq!(spec.extra["hand_init"], json!(HAND_INIT));
     // The spec survives the JSON round trip the ABI does (extra's long decimals may lose an ulp).
     let text = augur_plugin::serde_json::to_string(&spec).unwrap();
     let back = EnvSpec::parse(&text).unwrap();
-    assert_eq!(
-        EnvSpec {
-            extra: Value::Null,
-            ..back.clone()
-        },
-        EnvSpec {
-            extra: Value::Null,
-            ..spec.clone()
-        }
-    );
+    assert_eq!(EnvSpec { extra: Value::Null, ..back.clone() }, EnvSpec { extra: Value::Null, ..spec.clone() });
     assert_eq!(back.extra["workspace"], spec.extra["workspace"]);
 
     // The initial end effector sits just below hand_init (finger tips ~4.9 cm under the hand).
     let ee = e.shared().initial_ee();
     assert!(dist3(ee, [0.0, 0.6, 0.151]) < 0.01, "{ee:?}");
     let off = e.shared().ee_offset();
-    assert!(
-        off[0].abs() < 0.01 && off[1].abs() < 0.01 && (off[2] + 0.049).abs() < 0.005,
-        "{off:?}"
-    );
+    assert!(off[0].abs() < 0.01 && off[1].abs() < 0.01 && (off[2] + 0.049).abs() < 0.005, "{off:?}");
 }
 
 #[test]
@@ -177,15 +137,9 @@ fn config_is_checked() {
         json!({"assets_dir": 3}),
         json!([1]),
     ] {
-        assert!(
-            matches!(SawyerEnv::new(ENV_ID, &bad), Err(Error::InvalidArgument(_))),
-            "{bad}"
-        );
+        assert!(matches!(SawyerEnv::new(ENV_ID, &bad), Err(Error::InvalidArgument(_))), "{bad}");
     }
-    assert!(matches!(
-        SawyerEnv::new("sawyer-reach-v9", &json!({})),
-        Err(Error::InvalidArgument(_))
-    ));
+    assert!(matches!(SawyerEnv::new("sawyer-reach-v9", &json!({})), Err(Error::InvalidArgument(_))));
     match SawyerEnv::new(ENV_ID, &json!({"assets_dir": "/nonexistent/augur"})) {
         Err(Error::Failed(msg)) => assert!(msg.contains("metaworld"), "{msg}"),
         Err(e) => panic!("{e:?}"),
@@ -208,10 +162,7 @@ fn reset_starts_at_rest_at_the_initial_position_with_goals_in_the_region() {
         assert_eq!(e.steps(), 0);
         let g = goal_of(&e);
         for k in 0..3 {
-            assert!(
-                g[k] as f64 >= GOAL_LOW[k] && g[k] as f64 <= GOAL_HIGH[k],
-                "seed {seed}: {g:?}"
-            );
+            assert!(g[k] as f64 >= GOAL_LOW[k] && g[k] as f64 <= GOAL_HIGH[k], "seed {seed}: {g:?}");
         }
         goals.push(g);
     }
@@ -220,20 +171,11 @@ fn reset_starts_at_rest_at_the_initial_position_with_goals_in_the_region() {
     assert_eq!(goals.len(), 50, "every seed draws its own goal");
     // The samples spread over the region.
     for k in 0..3 {
-        let (lo, hi) = goals
-            .iter()
-            .fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), g| {
-                (l.min(g[k]), h.max(g[k]))
-            });
-        assert!(
-            hi - lo > 0.6 * (GOAL_HIGH[k] - GOAL_LOW[k]) as f32,
-            "axis {k}: {lo}..{hi}"
-        );
+        let (lo, hi) = goals.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), g| (l.min(g[k]), h.max(g[k])));
+        assert!(hi - lo > 0.6 * (GOAL_HIGH[k] - GOAL_LOW[k]) as f32, "axis {k}: {lo}..{hi}");
     }
     // Fixing the goal keeps the start; the info reports both.
-    let info = e
-        .reset(3, &json!({"goal": [0.05, 0.85, 0.1]}), &mut [0.0; 6])
-        .unwrap();
+    let info = e.reset(3, &json!({"goal": [0.05, 0.85, 0.1]}), &mut [0.0; 6]).unwrap();
     assert_eq!(goal_of(&e), [0.05, 0.85, 0.1]);
     assert_eq!(info["goal"], json!([0.05f32, 0.85f32, 0.1f32]));
     assert_eq!(info["success"], json!(false));
@@ -256,15 +198,10 @@ fn proportional_controller_reaches_every_goal_within_20_steps() {
             reset(&mut e, 100 + i as u64, options);
             let goal = goal_of(&e);
             let (first, final_d, info) = run_p_controller(&mut e, k);
-            let first = first.unwrap_or_else(|| {
-                panic!("goal {goal:?} (k {k}) not reached; final distance {final_d}")
-            });
+            let first = first.unwrap_or_else(|| panic!("goal {goal:?} (k {k}) not reached; final distance {final_d}"));
             worst = worst.max(first);
             assert_eq!(info["success"], json!(true));
-            assert!(
-                final_d < 0.01,
-                "goal {goal:?} (k {k}): settles on the goal, final distance {final_d}"
-            );
+            assert!(final_d < 0.01, "goal {goal:?} (k {k}): settles on the goal, final distance {final_d}");
             assert!((info["distance"].as_f64().unwrap() - final_d).abs() < 1e-12);
         }
     }
@@ -311,11 +248,7 @@ fn start_option_places_the_end_effector() {
     }
     for s in starts {
         let o = reset(&mut e, 2, json!({ "start": s, "goal": [0.0, 0.85, 0.175] }));
-        assert!(
-            dist3(e.ee_position(), s) < 0.006,
-            "start {s:?}: ee at {:?}",
-            e.ee_position()
-        );
+        assert!(dist3(e.ee_position(), s) < 0.006, "start {s:?}: ee at {:?}", e.ee_position());
         assert_eq!(&o[3..], &[0.0; 3]);
         assert!((0..3).all(|k| (o[k] as f64 - e.ee_position()[k]).abs() < 1e-6));
         // From there the proportional controller still reaches the goal.
@@ -340,21 +273,13 @@ fn random_actions_stay_finite_and_inside_the_workspace() {
             for _ in 0..(1 + t % 4) {
                 let (o, s) = step(&mut e, a);
                 assert!(o.iter().all(|v| v.is_finite()), "{o:?}");
-                assert!(
-                    spec.observation.contains(&o),
-                    "episode {episode} step {t}: {o:?}"
-                );
+                assert!(spec.observation.contains(&o), "episode {episode} step {t}: {o:?}");
                 assert!(!s.terminated);
                 let m = e.mocap_position();
-                assert!(
-                    (0..3).all(|k| m[k] >= mlo[k] && m[k] <= mhi[k]),
-                    "mocap {m:?}"
-                );
+                assert!((0..3).all(|k| m[k] >= mlo[k] && m[k] <= mhi[k]), "mocap {m:?}");
                 let p = e.ee_position();
                 for k in 0..3 {
-                    excursion = excursion
-                        .max(WORKSPACE_LOW[k] - p[k])
-                        .max(p[k] - WORKSPACE_HIGH[k]);
+                    excursion = excursion.max(WORKSPACE_LOW[k] - p[k]).max(p[k] - WORKSPACE_HIGH[k]);
                     assert!(
                         p[k] >= WORKSPACE_LOW[k] - 0.04 && p[k] <= WORKSPACE_HIGH[k] + 0.04,
                         "episode {episode} step {t}: ee {p:?} left the workspace"
@@ -366,10 +291,7 @@ fn random_actions_stay_finite_and_inside_the_workspace() {
     }
     // The mocap never leaves its box; the finger tips (4.9 cm below the softly welded hand) swing
     // a little past the workspace under full-speed random motion, about 3 cm at most.
-    assert!(
-        excursion > 0.0 && excursion < 0.04,
-        "largest excursion beyond the workspace box: {excursion} m"
-    );
+    assert!(excursion > 0.0 && excursion < 0.04, "largest excursion beyond the workspace box: {excursion} m");
 }
 
 #[test]
@@ -378,10 +300,7 @@ fn actions_are_clipped_and_move_the_end_effector_their_way() {
     reset(&mut a, 3, json!({}));
     reset(&mut b, 3, json!({}));
     for _ in 0..3 {
-        assert_eq!(
-            bits(&step(&mut a, [5.0, -7.0, 1.5]).0),
-            bits(&step(&mut b, [1.0, -1.0, 1.0]).0)
-        );
+        assert_eq!(bits(&step(&mut a, [5.0, -7.0, 1.5]).0), bits(&step(&mut b, [1.0, -1.0, 1.0]).0));
     }
     // One unit of +y moves the mocap 5 cm and, after the step, the end effector follows.
     let mut e = env();
@@ -391,10 +310,7 @@ fn actions_are_clipped_and_move_the_end_effector_their_way() {
     assert!(o[1] - o0[1] > 0.03, "moved {}", o[1] - o0[1]);
     assert!(o[4] > 0.6, "vy {}", o[4]);
     let (o2, _) = step(&mut e, [0.0, 0.0, 0.0]);
-    assert!(
-        (o2[4] as f64 - (o2[1] - o[1]) as f64 / 0.05).abs() < 1e-3,
-        "velocity is the finite difference"
-    );
+    assert!((o2[4] as f64 - (o2[1] - o[1]) as f64 / 0.05).abs() < 1e-3, "velocity is the finite difference");
 }
 
 #[test]
@@ -409,14 +325,7 @@ fn episodes_truncate_at_20_steps_without_terminating() {
         assert!(!s.terminated, "reaching the goal does not end the episode");
         assert_eq!(s.truncated, t == 20, "step {t}");
         assert_eq!(s.info.is_some(), t == 20);
-        assert_eq!(
-            s.reward,
-            if e.distance() < GOAL_THRESHOLD {
-                1.0
-            } else {
-                0.0
-            }
-        );
+        assert_eq!(s.reward, if e.distance() < GOAL_THRESHOLD { 1.0 } else { 0.0 });
         rewards += s.reward;
         if t == 20 {
             let info = s.info.unwrap();
@@ -424,10 +333,7 @@ fn episodes_truncate_at_20_steps_without_terminating() {
             assert_eq!(info["steps"], json!(20));
         }
     }
-    assert!(
-        rewards >= 10.0,
-        "stays on the goal once there ({rewards} rewarded steps)"
-    );
+    assert!(rewards >= 10.0, "stays on the goal once there ({rewards} rewarded steps)");
     assert_eq!(e.steps(), 20);
 
     // Standing still never succeeds.
@@ -447,8 +353,7 @@ fn set_goal_moves_the_target() {
     let mut e = env();
     reset(&mut e, 0, json!({"goal": [0.1, 0.9, 0.3]}));
     let p = e.ee_position();
-    e.set_goal(&[p[0] as f32, p[1] as f32, (p[2] + 0.02) as f32])
-        .unwrap();
+    e.set_goal(&[p[0] as f32, p[1] as f32, (p[2] + 0.02) as f32]).unwrap();
     let (_, s) = step(&mut e, [0.0; 3]);
     assert_eq!(s.reward, 1.0);
     assert!(e.reached());
@@ -457,10 +362,7 @@ fn set_goal_moves_the_target() {
 #[test]
 fn same_seed_gives_identical_trajectories() {
     let (mut a, mut b) = (env(), env());
-    assert_eq!(
-        bits(&reset(&mut a, 42, json!({}))),
-        bits(&reset(&mut b, 42, json!({})))
-    );
+    assert_eq!(bits(&reset(&mut a, 42, json!({}))), bits(&reset(&mut b, 42, json!({}))));
     assert_eq!(goal_of(&a), goal_of(&b));
     for t in 0..40 {
         let (oa, sa) = step(&mut a, action(t));
@@ -492,13 +394,7 @@ fn state_round_trip_replays_bit_for_bit() {
         step(&mut e, action(t));
     }
     let saved = e.state().unwrap();
-    let (mocap, ee, vel, goal, steps) = (
-        e.mocap_position(),
-        e.ee_position(),
-        e.ee_velocity(),
-        goal_of(&e),
-        e.steps(),
-    );
+    let (mocap, ee, vel, goal, steps) = (e.mocap_position(), e.ee_position(), e.ee_velocity(), goal_of(&e), e.steps());
     let run = |e: &mut SawyerEnv| -> Vec<([u32; 6], Step)> {
         (7..25)
             .map(|t| {
@@ -512,13 +408,7 @@ fn state_round_trip_replays_bit_for_bit() {
     e.set_state(&saved).unwrap();
     assert_eq!(e.state().unwrap(), saved);
     assert_eq!(
-        (
-            e.mocap_position(),
-            e.ee_position(),
-            e.ee_velocity(),
-            goal_of(&e),
-            e.steps()
-        ),
+        (e.mocap_position(), e.ee_position(), e.ee_velocity(), goal_of(&e), e.steps()),
         (mocap, ee, vel, goal, steps)
     );
     assert_eq!(run(&mut e), first);
@@ -529,12 +419,7 @@ fn state_round_trip_replays_bit_for_bit() {
     step(&mut other, [1.0, 1.0, -1.0]);
     other.set_state(&saved).unwrap();
     assert_eq!(
-        (
-            other.mocap_position(),
-            other.ee_position(),
-            other.ee_velocity(),
-            goal_of(&other)
-        ),
+        (other.mocap_position(), other.ee_position(), other.ee_velocity(), goal_of(&other)),
         (mocap, ee, vel, goal)
     );
     assert_eq!(run(&mut other), first);
@@ -560,12 +445,7 @@ fn set_state_rejects_garbage() {
     reset(&mut e, 4, json!({}));
     step(&mut e, [0.3, 0.2, 0.1]);
     let good = e.state().unwrap();
-    let mut garbage: Vec<Vec<u8>> = vec![
-        vec![],
-        vec![0u8; 3],
-        vec![0xAB; good.len()],
-        good[..good.len() - 1].to_vec(),
-    ];
+    let mut garbage: Vec<Vec<u8>> = vec![vec![], vec![0u8; 3], vec![0xAB; good.len()], good[..good.len() - 1].to_vec()];
     let mut longer = good.clone();
     longer.push(0);
     garbage.push(longer);
@@ -584,10 +464,7 @@ fn set_state_rejects_garbage() {
     garbage.push(bad_goal);
     let mut bad_spec = good.clone();
     let spec_at = 8 + 4 + 1 + 32 + (4 + 12) + 2 * (4 + 24);
-    assert_eq!(
-        u32::from_le_bytes(good[spec_at..spec_at + 4].try_into().unwrap()),
-        MJ_STATE_SPEC
-    );
+    assert_eq!(u32::from_le_bytes(good[spec_at..spec_at + 4].try_into().unwrap()), MJ_STATE_SPEC);
     bad_spec[spec_at] ^= 1;
     garbage.push(bad_spec);
     let mut pseudo = 0x1234_5678u32;
@@ -600,16 +477,8 @@ fn set_state_rejects_garbage() {
             .collect(),
     );
     for g in &garbage {
-        assert!(
-            matches!(e.set_state(g), Err(Error::InvalidArgument(_))),
-            "accepted {} bytes",
-            g.len()
-        );
-        assert_eq!(
-            e.state().unwrap(),
-            good,
-            "a rejected state leaves the env alone"
-        );
+        assert!(matches!(e.set_state(g), Err(Error::InvalidArgument(_))), "accepted {} bytes", g.len());
+        assert_eq!(e.state().unwrap(), good, "a rejected state leaves the env alone");
     }
     e.set_state(&good).unwrap();
 }
@@ -644,51 +513,21 @@ fn bad_goals_starts_and_actions_give_clear_errors() {
             other => panic!("{options}: {other:?}"),
         }
     }
-    assert!(matches!(
-        e.reset(1, &json!([1, 2]), &mut obs),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.reset(1, &json!({}), &mut [0.0; 5]),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert_eq!(
-        e.state().unwrap(),
-        before,
-        "a rejected reset leaves the env alone"
-    );
+    assert!(matches!(e.reset(1, &json!([1, 2]), &mut obs), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.reset(1, &json!({}), &mut [0.0; 5]), Err(Error::InvalidArgument(_))));
+    assert_eq!(e.state().unwrap(), before, "a rejected reset leaves the env alone");
 
-    for g in [
-        [0.0, 0.85, 0.5],
-        [f32::NAN, 0.85, 0.2],
-        [0.0, f32::INFINITY, 0.2],
-        [-0.3, 0.85, 0.2],
-    ] {
+    for g in [[0.0, 0.85, 0.5], [f32::NAN, 0.85, 0.2], [0.0, f32::INFINITY, 0.2], [-0.3, 0.85, 0.2]] {
         match e.set_goal(&g) {
             Err(Error::InvalidArgument(msg)) => assert!(msg.contains("workspace"), "{msg}"),
             other => panic!("{g:?}: {other:?}"),
         }
     }
-    assert!(matches!(
-        e.set_goal(&[0.0, 0.8]),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.goal(&mut [0.0; 2]),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.step(&[0.0, 0.0], &mut obs),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.step(&[0.0, f32::NAN, 0.0], &mut obs),
-        Err(Error::InvalidArgument(_))
-    ));
-    assert!(matches!(
-        e.step(&[0.0; 3], &mut [0.0; 7]),
-        Err(Error::InvalidArgument(_))
-    ));
+    assert!(matches!(e.set_goal(&[0.0, 0.8]), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.goal(&mut [0.0; 2]), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.step(&[0.0, 0.0], &mut obs), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.step(&[0.0, f32::NAN, 0.0], &mut obs), Err(Error::InvalidArgument(_))));
+    assert!(matches!(e.step(&[0.0; 3], &mut [0.0; 7]), Err(Error::InvalidArgument(_))));
     assert_eq!(e.state().unwrap(), before, "rejected calls change nothing");
     // Goals at the workspace's faces are fine.
     e.set_goal(&WORKSPACE_LOW.map(|v| v as f32)).unwrap();
@@ -700,12 +539,7 @@ use augur_plugin::testing::assert_fits as lines_fit;
 fn find(text: &str, ch: char) -> Vec<(usize, usize)> {
     text.split('\n')
         .enumerate()
-        .flat_map(|(r, l)| {
-            l.chars()
-                .enumerate()
-                .filter(move |(_, c)| *c == ch)
-                .map(move |(c, _)| (r, c))
-        })
+        .flat_map(|(r, l)| l.chars().enumerate().filter(move |(_, c)| *c == ch).map(move |(c, _)| (r, c)))
         .collect()
 }
 
@@ -719,11 +553,7 @@ fn render_text_draws_both_views_within_bounds() {
     let lines: Vec<&str> = text.split('\n').collect();
     assert_eq!(lines.len(), 30);
     assert!(text.contains("top x-y") && text.contains("side y-z"));
-    assert!(
-        lines[29].starts_with("step 0/20") && lines[29].contains("dist"),
-        "{}",
-        lines[29]
-    );
+    assert!(lines[29].starts_with("step 0/20") && lines[29].contains("dist"), "{}", lines[29]);
     let by_col = |mut v: Vec<(usize, usize)>| {
         v.sort_by_key(|p| p.1);
         v
@@ -733,15 +563,9 @@ fn render_text_draws_both_views_within_bounds() {
     assert_eq!((ats.len(), gs.len()), (2, 2), "\n{text}");
     assert!(ats[0].1 < 50 && ats[1].1 >= 50, "one per panel: {ats:?}");
     for (a, g) in ats.iter().zip(&gs) {
-        assert!(
-            a.0 > g.0,
-            "goal is higher up (+y in the top view, +z in the side view): {a:?} {g:?}\n{text}"
-        );
+        assert!(a.0 > g.0, "goal is higher up (+y in the top view, +z in the side view): {a:?} {g:?}\n{text}");
     }
-    assert!(
-        text.contains('o'),
-        "the goal's radius shows at this size\n{text}"
-    );
+    assert!(text.contains('o'), "the goal's radius shows at this size\n{text}");
     assert!(text.contains('_'), "table top in the side view");
 
     // Tall and narrow: stacked.
@@ -766,34 +590,20 @@ fn render_text_draws_both_views_within_bounds() {
     let text = e.render_text(100, 30, &overlay).unwrap();
     lines_fit(&text, 100, 30);
     for (ch, n) in [('*', 2), ('.', 2), ('g', 2), ('?', 2), ('@', 0), ('G', 0)] {
-        assert_eq!(
-            text.matches(ch).count() - plain.matches(ch).count(),
-            n,
-            "{ch} in\n{text}"
-        );
+        assert_eq!(text.matches(ch).count() - plain.matches(ch).count(), n, "{ch} in\n{text}");
     }
-    assert_eq!(
-        text.matches('+').count(),
-        plain.matches('+').count() + 2,
-        "two cursors\n{text}"
-    );
+    assert_eq!(text.matches('+').count(), plain.matches('+').count() + 2, "two cursors\n{text}");
     // Top view: the trail point (x -0.2) is left of the predicted one (x 0.2) and lower (y 0.5
     // < 0.7). Side view: the trail (y 0.5, z 0.05) is left of and lower than the predicted one
     // (y 0.7, z 0.25).
     let in_panel = |ch: char, right: bool| -> (usize, usize) {
-        let v: Vec<_> = find(&text, ch)
-            .into_iter()
-            .filter(|&(r, c)| r < 29 && (c >= 50) == right)
-            .collect();
+        let v: Vec<_> = find(&text, ch).into_iter().filter(|&(r, c)| r < 29 && (c >= 50) == right).collect();
         assert_eq!(v.len(), 1, "{ch} in panel {right}\n{text}");
         v[0]
     };
     for right in [false, true] {
         let (star, dot) = (in_panel('*', right), in_panel('.', right));
-        assert!(
-            star.1 < dot.1 && star.0 > dot.0,
-            "panel {right}: {star:?} {dot:?}\n{text}"
-        );
+        assert!(star.1 < dot.1 && star.0 > dot.0, "panel {right}: {star:?} {dot:?}\n{text}");
     }
 
     // Every size fits, tiny ones included.
@@ -819,10 +629,7 @@ fn render_text_draws_both_views_within_bounds() {
             assert!(t.is_empty());
         } else {
             let last = t.split('\n').next_back().unwrap();
-            assert!(
-                last.starts_with("step") || "step".starts_with(last),
-                "{c}x{r}: status line {t:?}"
-            );
+            assert!(last.starts_with("step") || "step".starts_with(last), "{c}x{r}: status line {t:?}");
         }
         if c >= 40 && r >= 12 {
             assert_eq!(find(&t, '@').len(), 2, "{c}x{r}:\n{t}");

@@ -80,7 +80,12 @@ pub fn sym(s: &str) -> Dim {
 }
 
 pub fn field(name: &str, dtype: &str, shape: &[&str], description: &str) -> FieldSpec {
-    FieldSpec { name: name.into(), dtype: dtype.into(), shape: shape.iter().map(|s| sym(s)).collect(), description: description.into() }
+    FieldSpec {
+        name: name.into(),
+        dtype: dtype.into(),
+        shape: shape.iter().map(|s| sym(s)).collect(),
+        description: description.into(),
+    }
 }
 
 /// A linear layer with weight ~ N(0, std) and zero bias (GPT-2 / minGPT initialisation).
@@ -150,7 +155,9 @@ impl SelfAttention {
     fn forward(&self, x: &Tensor, mask: Option<&Tensor>, ctx: &mut Ctx) -> candle_core::Result<Tensor> {
         let (b, t, h) = x.dims3()?;
         let hd = h / self.heads;
-        let split = |y: Tensor| -> candle_core::Result<Tensor> { y.reshape((b, t, self.heads, hd))?.transpose(1, 2)?.contiguous() };
+        let split = |y: Tensor| -> candle_core::Result<Tensor> {
+            y.reshape((b, t, self.heads, hd))?.transpose(1, 2)?.contiguous()
+        };
         let q = split(self.q.forward(x)?)?;
         let k = split(self.k.forward(x)?)?;
         let v = split(self.v.forward(x)?)?;
@@ -206,7 +213,8 @@ pub struct Gpt {
 
 impl Gpt {
     pub fn new(c: &GptConfig, vb: VarBuilder) -> candle_core::Result<Self> {
-        let blocks = (0..c.layers).map(|i| GptBlock::new(c, vb.pp("blocks").pp(i))).collect::<candle_core::Result<_>>()?;
+        let blocks =
+            (0..c.layers).map(|i| GptBlock::new(c, vb.pp("blocks").pp(i))).collect::<candle_core::Result<_>>()?;
         Ok(Self { blocks, ln_f: LayerNorm::new(c.hidden, c.ln_eps, vb.pp("ln_f"))? })
     }
 
@@ -237,7 +245,13 @@ pub struct Mlp {
 }
 
 impl Mlp {
-    pub fn new(in_dim: usize, sizes: &[usize], act: Activation, dropout: f32, vb: VarBuilder) -> candle_core::Result<Self> {
+    pub fn new(
+        in_dim: usize,
+        sizes: &[usize],
+        act: Activation,
+        dropout: f32,
+        vb: VarBuilder,
+    ) -> candle_core::Result<Self> {
         let mut layers = vec![];
         let mut d = in_dim;
         for (i, &s) in sizes.iter().enumerate() {
@@ -279,7 +293,10 @@ pub struct DiagGaussian {
 
 impl DiagGaussian {
     pub fn new(in_dim: usize, action_dim: usize, log_std_init: f64, vb: VarBuilder) -> candle_core::Result<Self> {
-        Ok(Self { mean: linear(in_dim, action_dim, vb.pp("mean"))?, log_std: vb.get_with_hints(action_dim, "log_std", Init::Const(log_std_init))? })
+        Ok(Self {
+            mean: linear(in_dim, action_dim, vb.pp("mean"))?,
+            log_std: vb.get_with_hints(action_dim, "log_std", Init::Const(log_std_init))?,
+        })
     }
 
     pub fn params(in_dim: usize, action_dim: usize) -> usize {
@@ -345,7 +362,8 @@ impl<N: Net> Model for Warmup<N> {
             return self.inner.train_step(phase, batch);
         }
         let vars = self.inner.varmap().all_vars();
-        let before: Vec<Tensor> = vars.iter().map(|v| v.as_tensor().copy().map(|t| t.detach())).collect::<candle_core::Result<_>>()?;
+        let before: Vec<Tensor> =
+            vars.iter().map(|v| v.as_tensor().copy().map(|t| t.detach())).collect::<candle_core::Result<_>>()?;
         let mut metrics = self.inner.train_step(phase, batch)?;
         for (v, old) in vars.iter().zip(&before) {
             let next = (old + ((v.as_tensor() - old)? * f)?)?;

@@ -11,8 +11,13 @@
 //! The unused `predict_state` / `predict_return` heads of the original are left out (they take
 //! no part in DT's loss).
 
-use crate::common::{Activation, Gpt, GptConfig, Warmup, attention_mask, check_positive, check_prob, field, masked_mean};
-use augur_nn::{CandleModel, Ctx, Dropout, Inputs, LayerNorm, Loss, Net, OptimConfig, OptimKind, PhaseOptimizer, linear, linear_params};
+use crate::common::{
+    Activation, Gpt, GptConfig, Warmup, attention_mask, check_positive, check_prob, field, masked_mean,
+};
+use augur_nn::{
+    CandleModel, Ctx, Dropout, Inputs, LayerNorm, Loss, Net, OptimConfig, OptimKind, PhaseOptimizer, linear,
+    linear_params,
+};
 use augur_plugin::fields::{self, predictions};
 use augur_plugin::serde_json::{self, Value};
 use augur_plugin::{Error, FieldSpec, ModelDescription, PhaseSpec, Result};
@@ -172,7 +177,13 @@ impl DtConfig {
     }
 
     pub fn optim(&self) -> OptimConfig {
-        OptimConfig { kind: self.optimizer, lr: self.lr, weight_decay: self.weight_decay, grad_clip: self.grad_clip, ..Default::default() }
+        OptimConfig {
+            kind: self.optimizer,
+            lr: self.lr,
+            weight_decay: self.weight_decay,
+            grad_clip: self.grad_clip,
+            ..Default::default()
+        }
     }
 }
 
@@ -209,7 +220,11 @@ impl DecisionTransformer {
     pub fn new(config: DtConfig, conditioning: DtConditioning, vb: VarBuilder) -> Result<Self> {
         let (h, o, a) = (config.hidden, config.observation_dim, config.action_dim);
         // torch defaults for DT's own layers: Embedding ~ N(0, 1), Linear U(±1/√in).
-        let table = vb.pp("embed_timestep").get_with_hints((config.max_timestep, h), "weight", Init::Randn { mean: 0.0, stdev: 1.0 })?;
+        let table = vb.pp("embed_timestep").get_with_hints(
+            (config.max_timestep, h),
+            "weight",
+            Init::Randn { mean: 0.0, stdev: 1.0 },
+        )?;
         let embed_cond = match conditioning {
             DtConditioning::Return => linear(1, h, vb.pp("embed_return"))?,
             DtConditioning::Goal => linear(config.goal_dim, h, vb.pp("embed_goal"))?,
@@ -253,7 +268,15 @@ impl DecisionTransformer {
     }
 
     /// Actions predicted at every s_t token, `[B, k, act]`.
-    pub fn forward_tokens(&self, cond: &Tensor, states: &Tensor, actions: &Tensor, timesteps: &Tensor, valid: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
+    pub fn forward_tokens(
+        &self,
+        cond: &Tensor,
+        states: &Tensor,
+        actions: &Tensor,
+        timesteps: &Tensor,
+        valid: &Tensor,
+        ctx: &mut Ctx,
+    ) -> Result<Tensor> {
         let (b, k, _) = states.dims3()?;
         let h = self.config.hidden;
         let te = self.embed_timestep.forward(timesteps)?;
@@ -284,7 +307,9 @@ impl DecisionTransformer {
 
     fn cond_field(&self) -> FieldSpec {
         match self.conditioning {
-            DtConditioning::Return => field(fields::RETURNS_TO_GO, "f32", &["B", "k"], "returns-to-go R̂ (divided by return_scale)"),
+            DtConditioning::Return => {
+                field(fields::RETURNS_TO_GO, "f32", &["B", "k"], "returns-to-go R̂ (divided by return_scale)")
+            }
             DtConditioning::Goal => field(fields::GOALS, "f32", &["B", "goal_dim"], "goal g, one token per timestep"),
         }
     }
@@ -295,7 +320,12 @@ impl Net for DecisionTransformer {
         let c = &self.config;
         let common = |actions: &str| {
             vec![
-                field(fields::STATES, "f32", &["B", "k", "observation_dim"], "states s_{t-k+1..t} (normalised by the host)"),
+                field(
+                    fields::STATES,
+                    "f32",
+                    &["B", "k", "observation_dim"],
+                    "states s_{t-k+1..t} (normalised by the host)",
+                ),
                 field(fields::ACTIONS, "f32", &["B", "k", "action_dim"], actions),
                 self.cond_field(),
                 field(fields::TIMESTEPS, "i64", &["B", "k"], "episode time index (timestep embedding)"),
@@ -305,7 +335,10 @@ impl Net for DecisionTransformer {
         ModelDescription {
             parameters: Default::default(),
             id: self.conditioning.id().into(),
-            phases: vec![PhaseSpec { name: PHASE_POLICY.into(), fields: common("behaviour actions a_{t-k+1..t} (inputs and MSE targets)") }],
+            phases: vec![PhaseSpec {
+                name: PHASE_POLICY.into(),
+                fields: common("behaviour actions a_{t-k+1..t} (inputs and MSE targets)"),
+            }],
             context: common("previous actions; the last (a_t) is ignored"),
             predictions: vec![field(predictions::ACTION, "f32", &["B", "action_dim"], "the action at step t")],
             observation_dim: c.observation_dim,

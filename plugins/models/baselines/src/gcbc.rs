@@ -83,7 +83,13 @@ impl GcbcConfig {
     }
 
     pub fn optim(&self) -> OptimConfig {
-        OptimConfig { kind: self.optimizer, lr: self.lr, weight_decay: self.weight_decay, grad_clip: self.grad_clip, ..Default::default() }
+        OptimConfig {
+            kind: self.optimizer,
+            lr: self.lr,
+            weight_decay: self.weight_decay,
+            grad_clip: self.grad_clip,
+            ..Default::default()
+        }
     }
 }
 
@@ -119,7 +125,11 @@ impl Gcbc {
         let states = x.f32(fields::STATES, &[b, c.k, c.observation_dim])?;
         let valid = x.mask(fields::VALID, &[b, c.k])?;
         let input = if self.goal_conditioned {
-            let g = x.f32(fields::GOALS, &[b, c.goal_dim])?.unsqueeze(1)?.broadcast_as((b, c.k, c.goal_dim))?.contiguous()?;
+            let g = x
+                .f32(fields::GOALS, &[b, c.goal_dim])?
+                .unsqueeze(1)?
+                .broadcast_as((b, c.k, c.goal_dim))?
+                .contiguous()?;
             Tensor::cat(&[&states, &g], 2)?
         } else {
             states
@@ -165,7 +175,8 @@ impl Net for Gcbc {
         let target = x.f32(fields::ACTIONS, &[b, c.k, c.action_dim])?;
         let (nll, mu) = self.head.nll(&h, &target)?;
         let loss = masked_mean(&nll, &valid, 1)?;
-        let mse = masked_mean(&(mu - &target)?.sqr()?.sum(D::Minus1)?, &valid, c.action_dim)?.to_scalar::<f32>()? as f64;
+        let mse =
+            masked_mean(&(mu - &target)?.sqr()?.sum(D::Minus1)?, &valid, c.action_dim)?.to_scalar::<f32>()? as f64;
         Ok(Loss { loss, metrics: vec![("action_mse".into(), mse)] })
     }
 

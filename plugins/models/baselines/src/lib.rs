@@ -71,7 +71,9 @@ pub fn create(id: &str, config: &Value) -> Result<Box<dyn Model>> {
         DT_RETURN_ID | DT_GOAL_ID => create_dt(id, config),
         WT_ID => create_wt(id, config),
         GCBC_ID | BC_ID => create_gcbc(id, config),
-        other => Err(augur_plugin::Error::invalid(format!("unknown model id '{other}' (this plugin has {:?})", MODEL_IDS))),
+        other => {
+            Err(augur_plugin::Error::invalid(format!("unknown model id '{other}' (this plugin has {:?})", MODEL_IDS)))
+        }
     }
 }
 

@@ -15,8 +15,13 @@
 //! (a defect, pcdt.md §8): off by default, `waypoint_loss_on_padding = true` restores it.
 //! Action tokens (optional in WT, off by default there) are not implemented.
 
-use crate::common::{Activation, DiagGaussian, Gpt, GptConfig, Mlp, attention_mask, check_positive, check_prob, field, masked_mean, normal_linear};
-use augur_nn::{CandleModel, Ctx, Dropout, Inputs, Loss, Net, OptimConfig, OptimKind, PhaseOptimizer, linear, linear_params};
+use crate::common::{
+    Activation, DiagGaussian, Gpt, GptConfig, Mlp, attention_mask, check_positive, check_prob, field, masked_mean,
+    normal_linear,
+};
+use augur_nn::{
+    CandleModel, Ctx, Dropout, Inputs, Loss, Net, OptimConfig, OptimKind, PhaseOptimizer, linear, linear_params,
+};
 use augur_plugin::fields::{self, predictions};
 use augur_plugin::serde_json::{self, Value};
 use augur_plugin::{Error, ModelDescription, PhaseSpec, Result};
@@ -254,7 +259,14 @@ impl WtPolicy {
     }
 
     /// Head features `[B, k, width]` for the Gaussian.
-    pub fn features(&self, states: &Tensor, goals: &Tensor, waypoints: &Tensor, valid: &Tensor, ctx: &mut Ctx) -> candle_core::Result<Tensor> {
+    pub fn features(
+        &self,
+        states: &Tensor,
+        goals: &Tensor,
+        waypoints: &Tensor,
+        valid: &Tensor,
+        ctx: &mut Ctx,
+    ) -> candle_core::Result<Tensor> {
         let (b, k, _) = states.dims3()?;
         let g = goals.dim(1)?;
         let om = goals.unsqueeze(1)?.broadcast_as((b, k, g))?.contiguous()?;
@@ -275,7 +287,11 @@ pub struct WaypointTransformer {
 
 impl WaypointTransformer {
     pub fn new(config: WtConfig, vb: VarBuilder) -> Result<Self> {
-        Ok(Self { waypoint: WaypointNet::new(&config, vb.pp("waypoint"))?, policy: WtPolicy::new(&config, vb.pp("policy"))?, config })
+        Ok(Self {
+            waypoint: WaypointNet::new(&config, vb.pp("waypoint"))?,
+            policy: WtPolicy::new(&config, vb.pp("policy"))?,
+            config,
+        })
     }
 
     fn window(&self, x: &Inputs) -> Result<(usize, Tensor, Tensor, Tensor)> {
@@ -288,7 +304,13 @@ impl WaypointTransformer {
     }
 
     /// Policy features and ŵ (frozen waypoint network, eval mode, stop-gradient).
-    fn policy_features(&self, states: &Tensor, goals: &Tensor, valid: &Tensor, ctx: &mut Ctx) -> Result<(Tensor, Tensor)> {
+    fn policy_features(
+        &self,
+        states: &Tensor,
+        goals: &Tensor,
+        valid: &Tensor,
+        ctx: &mut Ctx,
+    ) -> Result<(Tensor, Tensor)> {
         let w = self.waypoint.forward(states, goals, &mut Ctx::eval())?.detach();
         Ok((self.policy.features(states, goals, &w, valid, ctx)?, w))
     }
@@ -311,7 +333,8 @@ impl WaypointTransformer {
         let (h, _) = self.policy_features(&states, &goals, &valid, ctx)?;
         let (nll, mu) = self.policy.dist.nll(&h, &target)?;
         let loss = masked_mean(&nll, &valid, 1)?;
-        let mse = masked_mean(&(mu - &target)?.sqr()?.sum(D::Minus1)?, &valid, c.action_dim)?.to_scalar::<f32>()? as f64;
+        let mse =
+            masked_mean(&(mu - &target)?.sqr()?.sum(D::Minus1)?, &valid, c.action_dim)?.to_scalar::<f32>()? as f64;
         Ok(Loss { loss, metrics: vec![("action_mse".into(), mse)] })
     }
 
@@ -337,13 +360,21 @@ impl Net for WaypointTransformer {
             field(fields::VALID, "bool", &["B", "k"], "real (not padding) positions"),
         ];
         let mut wp = window.clone();
-        wp.push(field(fields::LOOKAHEAD_STATES, "f32", &["B", "k", "observation_dim"], "s_{i+K} per position (waypoint targets via goal_indices)"));
+        wp.push(field(
+            fields::LOOKAHEAD_STATES,
+            "f32",
+            &["B", "k", "observation_dim"],
+            "s_{i+K} per position (waypoint targets via goal_indices)",
+        ));
         let mut pol = window.clone();
         pol.push(field(fields::ACTIONS, "f32", &["B", "k", "action_dim"], "behaviour actions (NLL targets)"));
         ModelDescription {
             parameters: Default::default(),
             id: WT_ID.into(),
-            phases: vec![PhaseSpec { name: PHASE_WAYPOINT.into(), fields: wp }, PhaseSpec { name: PHASE_POLICY.into(), fields: pol }],
+            phases: vec![
+                PhaseSpec { name: PHASE_WAYPOINT.into(), fields: wp },
+                PhaseSpec { name: PHASE_POLICY.into(), fields: pol },
+            ],
             context: window,
             predictions: vec![
                 field(predictions::ACTION, "f32", &["B", "action_dim"], "the Gaussian's mean at step t"),
@@ -357,14 +388,28 @@ impl Net for WaypointTransformer {
 
     fn optimizers(&self) -> Vec<PhaseOptimizer> {
         let c = &self.config;
-        let adam = |lr, clip| OptimConfig { kind: c.optimizer, lr, weight_decay: c.weight_decay, grad_clip: clip, ..Default::default() };
+        let adam = |lr, clip| OptimConfig {
+            kind: c.optimizer,
+            lr,
+            weight_decay: c.weight_decay,
+            grad_clip: clip,
+            ..Default::default()
+        };
         vec![
             PhaseOptimizer {
                 phase: PHASE_WAYPOINT.into(),
                 var_prefixes: vec!["waypoint.".into()],
-                config: OptimConfig { kind: OptimKind::Adam, weight_decay: 0.0, ..adam(c.waypoint_lr, c.waypoint_grad_clip) },
+                config: OptimConfig {
+                    kind: OptimKind::Adam,
+                    weight_decay: 0.0,
+                    ..adam(c.waypoint_lr, c.waypoint_grad_clip)
+                },
             },
-            PhaseOptimizer { phase: PHASE_POLICY.into(), var_prefixes: vec!["policy.".into()], config: adam(c.lr, c.grad_clip) },
+            PhaseOptimizer {
+                phase: PHASE_POLICY.into(),
+                var_prefixes: vec!["policy.".into()],
+                config: adam(c.lr, c.grad_clip),
+            },
         ]
     }
 

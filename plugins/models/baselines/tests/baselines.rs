@@ -1,6 +1,6 @@
 //! Behaviour tests of the five baselines on tiny configs.
 
-use augur_model_baselines::{create, dt, gcbc, wt, MODEL_IDS};
+use augur_model_baselines::{MODEL_IDS, create, dt, gcbc, wt};
 use augur_nn::Ctx;
 use augur_plugin::serde_json::{Value, json};
 use augur_plugin::{Batch, Model, Tensor, TensorData};
@@ -23,8 +23,12 @@ fn merge(mut base: Value, extra: &Value) -> Value {
 fn tiny(id: &str, extra: Value) -> Value {
     let base = json!({"observation_dim": O, "action_dim": A, "goal_dim": G, "seed": 3});
     let model = match id {
-        "dt-return" | "dt-goal" => json!({"k": K, "hidden": 32, "layers": 2, "heads": 2, "max_timestep": 64, "warmup_steps": 5, "lr": 1e-3}),
-        "wt" => json!({"k": K, "K": LOOK, "waypoint_hidden": [64, 64], "hidden": 32, "layers": 2, "heads": 4, "head_hidden": 32, "head_mlp": [64]}),
+        "dt-return" | "dt-goal" => {
+            json!({"k": K, "hidden": 32, "layers": 2, "heads": 2, "max_timestep": 64, "warmup_steps": 5, "lr": 1e-3})
+        }
+        "wt" => {
+            json!({"k": K, "K": LOOK, "waypoint_hidden": [64, 64], "hidden": 32, "layers": 2, "heads": 4, "head_hidden": 32, "head_mlp": [64]})
+        }
         "gcbc" | "bc" => json!({"hidden": [64, 64]}),
         other => panic!("{other}"),
     };
@@ -182,9 +186,10 @@ fn dt_is_causal_bit_exactly() {
         let actions = candle_core::Tensor::randn(0f32, 1.0, (2, K, A), &dev).unwrap();
         let ts = candle_core::Tensor::new(&[[3u32, 4, 5, 6], [0, 1, 2, 3]], &dev).unwrap();
         let valid = candle_core::Tensor::ones((2, K), DType::F32, &dev).unwrap();
-        let run = |c: &candle_core::Tensor, s: &candle_core::Tensor, a: &candle_core::Tensor, t: &candle_core::Tensor| {
-            m.net.forward_tokens(c, s, a, t, &valid, &mut Ctx::eval()).unwrap().to_vec3::<f32>().unwrap()
-        };
+        let run =
+            |c: &candle_core::Tensor, s: &candle_core::Tensor, a: &candle_core::Tensor, t: &candle_core::Tensor| {
+                m.net.forward_tokens(c, s, a, t, &valid, &mut Ctx::eval()).unwrap().to_vec3::<f32>().unwrap()
+            };
         let base = run(&cond, &states, &actions, &ts);
         for t in 0..K - 1 {
             // Everything after s_t: a_t, and R̂/g, s, a and the timestep at later steps.
@@ -232,7 +237,11 @@ fn wt_policy_is_causal_bit_exactly() {
     let p = &m.net.policy;
     let base = p.features(&states, &goals, &wps, &valid, &mut Ctx::eval()).unwrap().to_vec3::<f32>().unwrap();
     for t in 0..K - 1 {
-        let out = p.features(&bump(&states, t + 1, 1.5), &goals, &bump(&wps, t + 1, -1.0), &valid, &mut Ctx::eval()).unwrap().to_vec3::<f32>().unwrap();
+        let out = p
+            .features(&bump(&states, t + 1, 1.5), &goals, &bump(&wps, t + 1, -1.0), &valid, &mut Ctx::eval())
+            .unwrap()
+            .to_vec3::<f32>()
+            .unwrap();
         for r in 0..2 {
             for i in 0..=t {
                 assert_eq!(base[r][i], out[r][i], "step {i} changed when perturbing after {t}");
@@ -302,7 +311,11 @@ fn save_load_reproduces_actions_and_resumes_training() {
         let mut bytes = vec![];
         m.save(&mut bytes).unwrap();
         let mut fresh = create(id, &cfg).unwrap();
-        assert_ne!(acts(m.as_mut(), &data, 6), acts(fresh.as_mut(), &data, 6), "{id}: a trained model acts like a fresh one");
+        assert_ne!(
+            acts(m.as_mut(), &data, 6),
+            acts(fresh.as_mut(), &data, 6),
+            "{id}: a trained model acts like a fresh one"
+        );
         fresh.load(&mut bytes.as_slice()).unwrap();
         let (a, b) = (acts(m.as_mut(), &data, 6), acts(fresh.as_mut(), &data, 6));
         assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "{id}: actions differ after load");
@@ -327,11 +340,16 @@ fn save_load_reproduces_actions_and_resumes_training() {
 fn dt_warmup_scales_the_first_steps_linearly() {
     let data = toy(8, K);
     let step_delta = |warmup: u64| {
-        let mut m = dt::build("dt-return", &tiny("dt-return", json!({"warmup_steps": warmup, "dropout": 0.0}))).unwrap();
+        let mut m =
+            dt::build("dt-return", &tiny("dt-return", json!({"warmup_steps": warmup, "dropout": 0.0}))).unwrap();
         let before = m.parameters();
         let metrics = m.train_step("policy", &batch(&data)).unwrap();
         let after = m.parameters();
-        let d: Vec<f32> = before.iter().zip(&after).flat_map(|((_, a), (_, b))| a.iter().zip(b).map(|(x, y)| y - x).collect::<Vec<_>>()).collect();
+        let d: Vec<f32> = before
+            .iter()
+            .zip(&after)
+            .flat_map(|((_, a), (_, b))| a.iter().zip(b).map(|(x, y)| y - x).collect::<Vec<_>>())
+            .collect();
         (d, metric(&metrics, "lr"))
     };
     let (full, lr_full) = step_delta(0);
@@ -351,7 +369,13 @@ fn dt_warmup_scales_the_first_steps_linearly() {
 
 #[test]
 fn bad_config_keys_are_rejected_naming_the_valid_ones() {
-    for (id, valid_key) in [("dt-return", "`warmup_steps`"), ("dt-goal", "`max_timestep`"), ("wt", "`goal_indices`"), ("gcbc", "`log_std_init`"), ("bc", "`dropout`")] {
+    for (id, valid_key) in [
+        ("dt-return", "`warmup_steps`"),
+        ("dt-goal", "`max_timestep`"),
+        ("wt", "`goal_indices`"),
+        ("gcbc", "`log_std_init`"),
+        ("bc", "`dropout`"),
+    ] {
         let err = create(id, &tiny(id, json!({"hiden": 3}))).err().unwrap().to_string();
         assert!(err.contains(id) && err.contains("unknown field `hiden`") && err.contains(valid_key), "{id}: {err}");
     }
@@ -379,10 +403,18 @@ fn descriptions_name_their_fields_and_symbols() {
         assert_eq!(d.context.iter().map(|f| f.name.as_str()).collect::<Vec<_>>(), context, "{id}");
         // Every symbol in every shape resolves from the config.
         for f in d.phases.iter().flat_map(|p| p.fields.iter()).chain(&d.context).chain(&d.predictions) {
-            assert!(augur_plugin::fields::ALL.contains(&f.name.as_str()) || d.predictions.iter().any(|p| p.name == f.name), "{id}: {}", f.name);
+            assert!(
+                augur_plugin::fields::ALL.contains(&f.name.as_str()) || d.predictions.iter().any(|p| p.name == f.name),
+                "{id}: {}",
+                f.name
+            );
             for dim in &f.shape {
                 if let augur_plugin::spec::Dim::Symbol(s) = dim {
-                    assert!(s == "B" || d.config.get(s).and_then(Value::as_u64).is_some(), "{id}: symbol {s} of {} not in config", f.name);
+                    assert!(
+                        s == "B" || d.config.get(s).and_then(Value::as_u64).is_some(),
+                        "{id}: symbol {s} of {} not in config",
+                        f.name
+                    );
                 }
             }
         }
@@ -420,7 +452,10 @@ fn parameter_counts_at_defaults() {
     assert_eq!(dt::build("dt-goal", &cfg(29)).unwrap().parameter_counts_by_prefix()["policy"], dt_g);
 
     let wc = wt::WtConfig::from_json("wt", &cfg(2)).unwrap();
-    assert_eq!(wt::parameter_counts(&wc), vec![("waypoint".into(), wt_wp), ("policy".into(), wt_pol), ("total".into(), wt_wp + wt_pol)]);
+    assert_eq!(
+        wt::parameter_counts(&wc),
+        vec![("waypoint".into(), wt_wp), ("policy".into(), wt_pol), ("total".into(), wt_wp + wt_pol)]
+    );
     let built = wt::build(&cfg(2)).unwrap().parameter_counts_by_prefix();
     assert_eq!((built["waypoint"], built["policy"]), (wt_wp, wt_pol));
 
@@ -451,7 +486,9 @@ fn wt_padding_is_seen_by_default_and_hidden_with_padding_mask() {
     let padded = candle_core::Tensor::new(sv, &dev).unwrap();
     for (mask, hidden) in [(false, false), (true, true)] {
         let m = wt::build(&tiny("wt", json!({"padding_mask": mask}))).unwrap();
-        let f = |s: &candle_core::Tensor| m.net.policy.features(s, &goals, &wps, &valid, &mut Ctx::eval()).unwrap().to_vec3::<f32>().unwrap();
+        let f = |s: &candle_core::Tensor| {
+            m.net.policy.features(s, &goals, &wps, &valid, &mut Ctx::eval()).unwrap().to_vec3::<f32>().unwrap()
+        };
         let (a, b) = (f(&states), f(&padded));
         assert_eq!(a[0][1..] == b[0][1..], hidden, "padding_mask {mask}");
     }
@@ -470,7 +507,9 @@ fn wt_padding_is_seen_by_default_and_hidden_with_padding_mask() {
 /// anything else is refused naming the valid values.
 #[test]
 fn state_normalization_defaults_per_model_and_is_configurable() {
-    for (id, default) in [("dt-return", "mean_std"), ("dt-goal", "mean_std"), ("wt", "none"), ("gcbc", "none"), ("bc", "none")] {
+    for (id, default) in
+        [("dt-return", "mean_std"), ("dt-goal", "mean_std"), ("wt", "none"), ("gcbc", "none"), ("bc", "none")]
+    {
         let d = create(id, &tiny(id, json!({}))).unwrap().describe();
         assert_eq!(d.config["state_normalization"], default, "{id}");
         let other = if default == "none" { "mean_std" } else { "none" };

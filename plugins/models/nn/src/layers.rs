@@ -60,7 +60,9 @@ impl Dropout {
     /// `residual + dropout(x)`, as one fused op where it can be.
     pub fn forward_add(&self, residual: &Tensor, x: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
         match self.cpu_mask(x, ctx)? {
-            Mask::Cpu(m) if crate::fused::usable(x) && crate::fused::usable(residual) && residual.shape() == x.shape() => {
+            Mask::Cpu(m)
+                if crate::fused::usable(x) && crate::fused::usable(residual) && residual.shape() == x.shape() =>
+            {
                 crate::fused::dropout_add(residual, x, &m)
             }
             Mask::Identity => residual + x,
@@ -171,7 +173,13 @@ mod dropout_tests {
     fn dropout_drops_p_of_the_values_and_keeps_the_mean() {
         let x = Tensor::ones((400, 250), candle_core::DType::F32, &Device::Cpu).unwrap();
         let mut rng = Rng::new(3);
-        let y = Dropout::new(0.25).forward(&x, &mut Ctx::train(&mut rng)).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let y = Dropout::new(0.25)
+            .forward(&x, &mut Ctx::train(&mut rng))
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         let zeros = y.iter().filter(|&&v| v == 0.0).count() as f64 / y.len() as f64;
         let mean = y.iter().map(|&v| v as f64).sum::<f64>() / y.len() as f64;
         assert!((zeros - 0.25).abs() < 0.005, "dropped fraction {zeros}");
@@ -179,7 +187,16 @@ mod dropout_tests {
         assert!(y.iter().all(|&v| v == 0.0 || (v - 4.0 / 3.0).abs() < 1e-6));
         // The residual form adds the same kind of masked values.
         let mut rng = Rng::new(3);
-        let r = Dropout::new(0.25).forward_add(&x, &x, &mut Ctx::train(&mut rng)).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        assert!(r.iter().zip(&y).all(|(a, b)| (a - 1.0 - b).abs() < 1e-6), "forward_add = residual + forward with the same RNG");
+        let r = Dropout::new(0.25)
+            .forward_add(&x, &x, &mut Ctx::train(&mut rng))
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
+        assert!(
+            r.iter().zip(&y).all(|(a, b)| (a - 1.0 - b).abs() < 1e-6),
+            "forward_add = residual + forward with the same RNG"
+        );
     }
 }

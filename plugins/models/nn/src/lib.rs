@@ -27,8 +27,8 @@ pub mod optim;
 pub mod pos;
 pub mod transformer;
 
+pub use attention::{MASK_VALUE, MultiHeadAttention, causal_mask, key_padding_mask};
 pub use fused::matmul_backend;
-pub use attention::{MultiHeadAttention, causal_mask, key_padding_mask, MASK_VALUE};
 pub use init::seeded_var_builder;
 pub use layers::{Ctx, Dropout, LayerNorm, linear, linear_params};
 pub use model::{CandleModel, Inputs, Loss, Net, PhaseOptimizer, device_from_name, parse_config};

@@ -23,7 +23,12 @@ pub fn device_from_name(name: &str) -> Result<Device> {
     match name {
         "" | "cpu" => Ok(Device::Cpu),
         s if s == "cuda" || s.starts_with("cuda:") => {
-            let ordinal: usize = s.strip_prefix("cuda:").map(|n| n.parse()).transpose().map_err(|_| Error::invalid(format!("bad device '{s}'")))?.unwrap_or(0);
+            let ordinal: usize = s
+                .strip_prefix("cuda:")
+                .map(|n| n.parse())
+                .transpose()
+                .map_err(|_| Error::invalid(format!("bad device '{s}'")))?
+                .unwrap_or(0);
             cuda_device(ordinal)
         }
         other => Err(Error::invalid(format!("unknown device '{other}' (use \"cpu\", \"cuda\" or \"cuda:N\")"))),
@@ -70,7 +75,10 @@ impl<'a> Inputs<'a> {
     /// The leading dimension (batch size / number of contexts) of field `name`.
     pub fn leading_dim(&self, name: &str) -> Result<usize> {
         let t = self.batch.get(name)?;
-        t.shape.first().map(|&d| d as usize).ok_or_else(|| Error::invalid(format!("field '{name}' is a scalar, expected a leading batch dimension")))
+        t.shape
+            .first()
+            .map(|&d| d as usize)
+            .ok_or_else(|| Error::invalid(format!("field '{name}' is a scalar, expected a leading batch dimension")))
     }
 
     /// An f32 field of exactly `shape`.
@@ -87,8 +95,12 @@ impl<'a> Inputs<'a> {
     pub fn mask(&self, name: &str, shape: &[usize]) -> Result<Tensor> {
         let t = self.get(name, shape)?;
         let v: Vec<f32> = match t.dtype {
-            augur_plugin::abi::AugurDType::BOOL => t.as_bool()?.iter().map(|&b| if b != 0 { 1.0 } else { 0.0 }).collect(),
-            augur_plugin::abi::AugurDType::F32 => t.as_f32()?.iter().map(|&b| if b != 0.0 { 1.0 } else { 0.0 }).collect(),
+            augur_plugin::abi::AugurDType::BOOL => {
+                t.as_bool()?.iter().map(|&b| if b != 0 { 1.0 } else { 0.0 }).collect()
+            }
+            augur_plugin::abi::AugurDType::F32 => {
+                t.as_f32()?.iter().map(|&b| if b != 0.0 { 1.0 } else { 0.0 }).collect()
+            }
             other => return Err(Error::invalid(format!("field '{name}' is {}, expected bool", other.name()))),
         };
         Ok(Tensor::from_vec(v, shape, &self.device)?)
@@ -155,28 +167,46 @@ pub struct CandleModel<N: Net> {
 impl<N: Net> CandleModel<N> {
     /// Builds the net on `device` with parameters initialised from `seed` (see
     /// [`seeded_var_builder`]) and one optimiser per phase.
-    pub fn new(id: &str, device: Device, seed: u64, build: impl FnOnce(VarBuilder<'static>) -> Result<N>) -> Result<Self> {
+    pub fn new(
+        id: &str,
+        device: Device,
+        seed: u64,
+        build: impl FnOnce(VarBuilder<'static>) -> Result<N>,
+    ) -> Result<Self> {
         let varmap = VarMap::new();
         let vb = seeded_var_builder(&varmap, seed, DType::F32, &device);
         let net = build(vb)?;
         if !device.is_cpu() {
             let _ = device.set_seed(seed);
         }
-        let vars: BTreeMap<String, candle_core::Var> = varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+        let vars: BTreeMap<String, candle_core::Var> =
+            varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.clone())).collect();
         if let Some(bad) = vars.keys().find(|k| k.starts_with("_augur.") || k.starts_with("optim.")) {
             return Err(Error::failed(format!("parameter name '{bad}' uses a reserved prefix (_augur. / optim.)")));
         }
         let description = net.describe();
         let mut optims = vec![];
         for p in net.optimizers() {
-            let selected: Vec<(String, candle_core::Var)> =
-                vars.iter().filter(|(k, _)| p.var_prefixes.iter().any(|pre| k.starts_with(pre.as_str()))).map(|(k, v)| (k.clone(), v.clone())).collect();
+            let selected: Vec<(String, candle_core::Var)> = vars
+                .iter()
+                .filter(|(k, _)| p.var_prefixes.iter().any(|pre| k.starts_with(pre.as_str())))
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect();
             if selected.is_empty() {
                 return Err(Error::failed(format!("phase '{}' has no parameters under {:?}", p.phase, p.var_prefixes)));
             }
             optims.push((p.phase.clone(), Optimizer::new(p.config.clone(), selected)?));
         }
-        Ok(Self { net, id: id.to_string(), description, varmap, device, optims, step: 0, rng: Rng::new(seed ^ 0x5EED_D80F_0000_0001) })
+        Ok(Self {
+            net,
+            id: id.to_string(),
+            description,
+            varmap,
+            device,
+            optims,
+            step: 0,
+            rng: Rng::new(seed ^ 0x5EED_D80F_0000_0001),
+        })
     }
 
     pub fn device(&self) -> &Device {
@@ -195,8 +225,10 @@ impl<N: Net> CandleModel<N> {
     /// Every parameter as `(name, values)`, sorted by name (for tests and inspection).
     pub fn parameters(&self) -> Vec<(String, Vec<f32>)> {
         let data = self.varmap.data().lock().unwrap();
-        let mut out: Vec<(String, Vec<f32>)> =
-            data.iter().map(|(k, v)| (k.clone(), v.as_tensor().flatten_all().and_then(|t| t.to_vec1::<f32>()).unwrap_or_default())).collect();
+        let mut out: Vec<(String, Vec<f32>)> = data
+            .iter()
+            .map(|(k, v)| (k.clone(), v.as_tensor().flatten_all().and_then(|t| t.to_vec1::<f32>()).unwrap_or_default()))
+            .collect();
         out.sort_by(|a, b| a.0.cmp(&b.0));
         out
     }
@@ -245,22 +277,30 @@ impl<N: Net> CandleModel<N> {
             ("config".to_string(), serde_json::to_string(&self.description.config)?),
         ]
         .into();
-        safetensors::serialize(tensors.iter().map(|(k, t)| (k.as_str(), t)), Some(meta)).map_err(|e| Error::failed(format!("serialising checkpoint: {e}")))
+        safetensors::serialize(tensors.iter().map(|(k, t)| (k.as_str(), t)), Some(meta))
+            .map_err(|e| Error::failed(format!("serialising checkpoint: {e}")))
     }
 
     /// Loads a stream written by [`to_safetensors`](Self::to_safetensors). Everything is checked
     /// before anything is changed: completeness, model id, config, and each tensor's name, dtype
     /// and shape (the error names the offending tensor).
     pub fn load_safetensors(&mut self, bytes: &[u8]) -> Result<()> {
-        let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| Error::invalid(diagnose_broken(bytes, &e.to_string())))?;
-        let (_, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| Error::invalid(format!("checkpoint header: {e}")))?;
+        let st = safetensors::SafeTensors::deserialize(bytes)
+            .map_err(|e| Error::invalid(diagnose_broken(bytes, &e.to_string())))?;
+        let (_, header) = safetensors::SafeTensors::read_metadata(bytes)
+            .map_err(|e| Error::invalid(format!("checkpoint header: {e}")))?;
         let meta = header.metadata().clone().unwrap_or_default();
         if meta.get("format").map(String::as_str) != Some(FORMAT) {
-            return Err(Error::invalid(format!("not an {FORMAT} checkpoint (metadata format = {:?})", meta.get("format"))));
+            return Err(Error::invalid(format!(
+                "not an {FORMAT} checkpoint (metadata format = {:?})",
+                meta.get("format")
+            )));
         }
         match meta.get("model_id") {
             Some(id) if *id == self.id => {}
-            other => return Err(Error::invalid(format!("checkpoint is for model {other:?}, this model is '{}'", self.id))),
+            other => {
+                return Err(Error::invalid(format!("checkpoint is for model {other:?}, this model is '{}'", self.id)));
+            }
         }
         let saved: Value = serde_json::from_str(meta.get("config").map(String::as_str).unwrap_or("null"))
             .map_err(|e| Error::invalid(format!("checkpoint config metadata is not JSON: {e}")))?;
@@ -275,9 +315,15 @@ impl<N: Net> CandleModel<N> {
                 Err(_) => problems.push(format!("tensor '{name}' is missing")),
                 Ok(view) => {
                     if view.shape() != shape.as_slice() {
-                        problems.push(format!("tensor '{name}' has shape {:?} in the checkpoint, the model expects {shape:?}", view.shape()));
+                        problems.push(format!(
+                            "tensor '{name}' has shape {:?} in the checkpoint, the model expects {shape:?}",
+                            view.shape()
+                        ));
                     } else if format!("{:?}", view.dtype()) != format!("{:?}", dtype).to_uppercase() {
-                        problems.push(format!("tensor '{name}' has dtype {:?} in the checkpoint, the model expects {dtype:?}", view.dtype()));
+                        problems.push(format!(
+                            "tensor '{name}' has dtype {:?} in the checkpoint, the model expects {dtype:?}",
+                            view.dtype()
+                        ));
                     }
                 }
             }
@@ -303,8 +349,10 @@ impl<N: Net> CandleModel<N> {
             o.load_state(&format!("optim.{phase}"), &load)?;
         }
         let cpu = Device::Cpu;
-        self.step = st.tensor(STEP_TENSOR).map_err(|e| Error::failed(e.to_string()))?.load(&cpu)?.to_vec1::<i64>()?[0].max(0) as u64;
-        let rng: Vec<u8> = st.tensor(RNG_TENSOR).map_err(|e| Error::failed(e.to_string()))?.load(&cpu)?.to_vec1::<u8>()?;
+        self.step = st.tensor(STEP_TENSOR).map_err(|e| Error::failed(e.to_string()))?.load(&cpu)?.to_vec1::<i64>()?[0]
+            .max(0) as u64;
+        let rng: Vec<u8> =
+            st.tensor(RNG_TENSOR).map_err(|e| Error::failed(e.to_string()))?.load(&cpu)?.to_vec1::<u8>()?;
         self.rng = Rng::from_bytes(&rng.try_into().map_err(|_| Error::invalid("rng state is not 32 bytes"))?);
         Ok(())
     }
@@ -333,7 +381,9 @@ fn diagnose_broken(bytes: &[u8], err: &str) -> String {
         .collect();
     cut.sort();
     match cut.first() {
-        Some((end, name)) => format!("{base}; truncated: tensor '{name}' needs data up to byte {end}, only {have} data bytes are present"),
+        Some((end, name)) => format!(
+            "{base}; truncated: tensor '{name}' needs data up to byte {end}, only {have} data bytes are present"
+        ),
         None => base,
     }
 }
@@ -346,7 +396,13 @@ fn config_differences(saved: &Value, current: &Value) -> Vec<String> {
     keys.dedup();
     keys.into_iter()
         .filter(|k| !RUNTIME_KEYS.contains(&k.as_str()) && a.get(*k) != b.get(*k))
-        .map(|k| format!("'{k}' is {} in the checkpoint, {} here", a.get(k).unwrap_or(&Value::Null), b.get(k).unwrap_or(&Value::Null)))
+        .map(|k| {
+            format!(
+                "'{k}' is {} in the checkpoint, {} here",
+                a.get(k).unwrap_or(&Value::Null),
+                b.get(k).unwrap_or(&Value::Null)
+            )
+        })
         .collect()
 }
 
@@ -375,7 +431,11 @@ impl<N: Net> Model for CandleModel<N> {
         let opt = &mut self.optims[idx].1;
         let stats = opt.step(&grads)?;
         self.step += 1;
-        let mut metrics = vec![("loss".to_string(), loss), ("grad_norm".to_string(), stats.grad_norm), ("lr".to_string(), opt.config.lr)];
+        let mut metrics = vec![
+            ("loss".to_string(), loss),
+            ("grad_norm".to_string(), stats.grad_norm),
+            ("lr".to_string(), opt.config.lr),
+        ];
         metrics.extend(out.metrics);
         Ok(metrics)
     }

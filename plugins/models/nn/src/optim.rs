@@ -45,7 +45,15 @@ pub struct OptimConfig {
 
 impl Default for OptimConfig {
     fn default() -> Self {
-        Self { kind: d_kind(), lr: d_lr(), beta1: d_b1(), beta2: d_b2(), eps: d_eps(), weight_decay: 0.0, grad_clip: None }
+        Self {
+            kind: d_kind(),
+            lr: d_lr(),
+            beta1: d_b1(),
+            beta2: d_b2(),
+            eps: d_eps(),
+            weight_decay: 0.0,
+            grad_clip: None,
+        }
     }
 }
 

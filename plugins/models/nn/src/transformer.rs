@@ -50,7 +50,16 @@ pub struct TransformerConfig {
 
 impl TransformerConfig {
     pub fn new(hidden: usize, heads: usize, layers: usize) -> Self {
-        Self { hidden, heads, layers, ff: None, dropout: d_dropout(), norm: d_norm(), final_norm: false, ln_eps: d_eps() }
+        Self {
+            hidden,
+            heads,
+            layers,
+            ff: None,
+            dropout: d_dropout(),
+            norm: d_norm(),
+            final_norm: false,
+            ln_eps: d_eps(),
+        }
     }
 
     pub fn ff_dim(&self) -> usize {

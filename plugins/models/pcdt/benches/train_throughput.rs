@@ -37,7 +37,8 @@ struct Args {
 }
 
 fn parse_args() -> Args {
-    let mut a = Args { batch: 256, steps: 5, warmup: 2, act_steps: 50, threads: 2, action_tokens: true, phase: "all".into() };
+    let mut a =
+        Args { batch: 256, steps: 5, warmup: 2, act_steps: 50, threads: 2, action_tokens: true, phase: "all".into() };
     let mut it = std::env::args().skip(1);
     while let Some(arg) = it.next() {
         let mut num = |name: &str| -> usize {

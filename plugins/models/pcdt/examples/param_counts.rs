@@ -4,7 +4,8 @@
 //! `cargo run -p augur-model-pcdt --example param_counts -- '{"observation_dim":29,...}'`
 
 fn main() {
-    let arg = std::env::args().nth(1).unwrap_or_else(|| r#"{"observation_dim":29,"action_dim":8,"goal_dim":29}"#.into());
+    let arg =
+        std::env::args().nth(1).unwrap_or_else(|| r#"{"observation_dim":29,"action_dim":8,"goal_dim":29}"#.into());
     let value: augur_plugin::serde_json::Value = augur_plugin::serde_json::from_str(&arg).expect("config must be JSON");
     let cfg = augur_model_pcdt::PcdtConfig::from_json("pcdt", &value).unwrap_or_else(|e| panic!("{e}"));
     for (name, n) in augur_model_pcdt::parameter_counts(&cfg) {

@@ -205,7 +205,13 @@ impl PcdtConfig {
     }
 
     fn check(&self) -> std::result::Result<(), String> {
-        for (name, v) in [("observation_dim", self.observation_dim), ("action_dim", self.action_dim), ("goal_dim", self.goal_dim), ("k", self.k), ("hidden", self.hidden)] {
+        for (name, v) in [
+            ("observation_dim", self.observation_dim),
+            ("action_dim", self.action_dim),
+            ("goal_dim", self.goal_dim),
+            ("k", self.k),
+            ("hidden", self.hidden),
+        ] {
             if v == 0 {
                 return Err(format!("'{name}' must be positive"));
             }
@@ -218,7 +224,10 @@ impl PcdtConfig {
             return Err(format!("policy_hidden {ph} is not divisible by policy_heads {}", self.policy_heads));
         }
         if self.conditioning == Conditioning::Codes && !self.latent_projection && ph != self.hidden {
-            return Err(format!("z has width hidden = {} but the policy has {ph}: set latent_projection = true (the released code feeds z unprojected, pcdt.md §6.7)", self.hidden));
+            return Err(format!(
+                "z has width hidden = {} but the policy has {ph}: set latent_projection = true (the released code feeds z unprojected, pcdt.md §6.7)",
+                self.hidden
+            ));
         }
         for (name, p) in [("ae_dropout", self.ae_dropout), ("policy_dropout", self.policy_dropout)] {
             if !(0.0..1.0).contains(&p) {

@@ -54,7 +54,6 @@
 pub mod config;
 pub mod net;
 
-
 pub use config::{Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, PolicyLoss};
 
 use augur_nn::{CandleModel, Ctx, Inputs, LayerNorm, Loss, Net, PhaseOptimizer, linear_params};
@@ -97,7 +96,12 @@ pub fn parameter_counts(c: &PcdtConfig) -> Vec<(String, usize)> {
     if c.policy_embed_ln {
         policy += LayerNorm::params(ph);
     }
-    vec![("encoder".into(), encoder), ("decoder".into(), decoder), ("policy".into(), policy), ("total".into(), encoder + decoder + policy)]
+    vec![
+        ("encoder".into(), encoder),
+        ("decoder".into(), decoder),
+        ("policy".into(), policy),
+        ("total".into(), encoder + decoder + policy),
+    ]
 }
 
 fn sym(s: &str) -> Dim {
@@ -105,7 +109,12 @@ fn sym(s: &str) -> Dim {
 }
 
 fn field(name: &str, dtype: &str, shape: &[&str], description: &str) -> FieldSpec {
-    FieldSpec { name: name.into(), dtype: dtype.into(), shape: shape.iter().map(|s| sym(s)).collect(), description: description.into() }
+    FieldSpec {
+        name: name.into(),
+        dtype: dtype.into(),
+        shape: shape.iter().map(|s| sym(s)).collect(),
+        description: description.into(),
+    }
 }
 
 impl Pcdt {
@@ -140,7 +149,13 @@ impl Pcdt {
     }
 
     /// The policy's conditioning tokens for a window, from the frozen encoder (stop-gradient).
-    fn condition(&self, states: &Tensor, keep: &Tensor, goals: &Tensor, ctx: &mut Ctx) -> Result<(Tensor, Option<Tensor>)> {
+    fn condition(
+        &self,
+        states: &Tensor,
+        keep: &Tensor,
+        goals: &Tensor,
+        ctx: &mut Ctx,
+    ) -> Result<(Tensor, Option<Tensor>)> {
         let c = &self.config;
         let z = match c.conditioning {
             Conditioning::Goal => None,
@@ -193,7 +208,13 @@ impl Pcdt {
         let w = match self.config.policy_loss {
             PolicyLoss::All => valid,
             PolicyLoss::Last => {
-                let last = Tensor::cat(&[Tensor::zeros((b, k - 1), DType::F32, x.device())?, Tensor::ones((b, 1), DType::F32, x.device())?], 1)?;
+                let last = Tensor::cat(
+                    &[
+                        Tensor::zeros((b, k - 1), DType::F32, x.device())?,
+                        Tensor::ones((b, 1), DType::F32, x.device())?,
+                    ],
+                    1,
+                )?;
                 (valid * last)?
             }
         };
@@ -228,10 +249,20 @@ impl Net for Pcdt {
             ae.push(field(fields::FUTURE_VALID, "bool", &["B", "L"], "real future positions"));
         }
         let mut pol: Vec<FieldSpec> = window.iter().filter(|f| f.name != fields::KEEP).cloned().collect();
-        pol.push(field(fields::ACTIONS, "f32", &["B", "k", "action_dim"], "behaviour actions a_{t-k+1..t} (BC targets)"));
+        pol.push(field(
+            fields::ACTIONS,
+            "f32",
+            &["B", "k", "action_dim"],
+            "behaviour actions a_{t-k+1..t} (BC targets)",
+        ));
         let mut context = window;
         if c.action_tokens {
-            context.push(field(fields::ACTIONS, "f32", &["B", "k", "action_dim"], "previous actions; the last (a_t) is ignored"));
+            context.push(field(
+                fields::ACTIONS,
+                "f32",
+                &["B", "k", "action_dim"],
+                "previous actions; the last (a_t) is ignored",
+            ));
         }
         let mut phases = vec![];
         if c.conditioning == Conditioning::Codes {
@@ -240,9 +271,19 @@ impl Net for Pcdt {
         phases.push(PhaseSpec { name: PHASE_POLICY.into(), fields: pol });
         let mut predictions = vec![];
         if c.future_len > 0 {
-            predictions.push(field(predictions::FUTURE_STATES, "f32", &["B", "L", "observation_dim"], "decoder's predicted future states"));
+            predictions.push(field(
+                predictions::FUTURE_STATES,
+                "f32",
+                &["B", "L", "observation_dim"],
+                "decoder's predicted future states",
+            ));
         }
-        predictions.push(field(predictions::RECONSTRUCTION, "f32", &["B", "k", "observation_dim"], "decoder's reconstructed history"));
+        predictions.push(field(
+            predictions::RECONSTRUCTION,
+            "f32",
+            &["B", "k", "observation_dim"],
+            "decoder's reconstructed history",
+        ));
         predictions.push(field(predictions::LATENTS, "f32", &["B", "k", "hidden"], "codes z"));
         predictions.push(field(predictions::ACTION, "f32", &["B", "action_dim"], "the action at step t"));
         ModelDescription {
@@ -261,10 +302,18 @@ impl Net for Pcdt {
         let c = &self.config;
         let mut out = vec![];
         if c.conditioning == Conditioning::Codes {
-            out.push(PhaseOptimizer { phase: PHASE_AUTOENCODER.into(), var_prefixes: vec!["encoder.".into(), "decoder.".into()], config: c.ae_optim() });
+            out.push(PhaseOptimizer {
+                phase: PHASE_AUTOENCODER.into(),
+                var_prefixes: vec!["encoder.".into(), "decoder.".into()],
+                config: c.ae_optim(),
+            });
         }
         // Only the policy's parameters: the encoder stays frozen in stage 2 (Eq. 2).
-        out.push(PhaseOptimizer { phase: PHASE_POLICY.into(), var_prefixes: vec!["policy.".into()], config: c.policy_optim() });
+        out.push(PhaseOptimizer {
+            phase: PHASE_POLICY.into(),
+            var_prefixes: vec!["policy.".into()],
+            config: c.policy_optim(),
+        });
         out
     }
 

@@ -115,7 +115,12 @@ impl Decoder {
     pub fn decode(&self, z: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
         let (b, k, h) = z.dims3()?;
         let codes = z.broadcast_add(&self.pe_code)?;
-        let m = self.pe_target.broadcast_add(&self.mask_token)?.unsqueeze(0)?.broadcast_as((b, self.targets, h))?.contiguous()?;
+        let m = self
+            .pe_target
+            .broadcast_add(&self.mask_token)?
+            .unsqueeze(0)?
+            .broadcast_as((b, self.targets, h))?
+            .contiguous()?;
         let x = Tensor::cat(&[&codes, &m], 1)?;
         let y = self.tf.forward(&x, None, ctx)?;
         // Contiguous first: candle runs a strided input through a per-sample batched matmul.
@@ -148,7 +153,11 @@ impl Policy {
             } else {
                 None
             },
-            goal_embed: if c.conditioning == Conditioning::Goal { Some(linear(c.goal_dim, ph, vb.pp("goal_embed"))?) } else { None },
+            goal_embed: if c.conditioning == Conditioning::Goal {
+                Some(linear(c.goal_dim, ph, vb.pp("goal_embed"))?)
+            } else {
+                None
+            },
             embed_ln: if c.policy_embed_ln { Some(LayerNorm::new(ph, 1e-5, vb.pp("embed_ln"))?) } else { None },
             tf: Transformer::new(&c.policy_tf(), vb.pp("tf"))?,
             head: linear(ph, c.action_dim, vb.pp("head"))?,
@@ -176,7 +185,14 @@ impl Policy {
 
     /// `cond` [B,k,ph], `states` [B,k,obs], `actions` [B,k,act] (when action tokens are on),
     /// `valid` [B,k] → tanh actions at every s_t token, [B,k,act].
-    pub fn forward(&self, cond: &Tensor, states: &Tensor, actions: Option<&Tensor>, valid: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
+    pub fn forward(
+        &self,
+        cond: &Tensor,
+        states: &Tensor,
+        actions: Option<&Tensor>,
+        valid: &Tensor,
+        ctx: &mut Ctx,
+    ) -> Result<Tensor> {
         let (b, k, _) = states.dims3()?;
         let ph = cond.dim(2)?;
         let mut toks = vec![cond.clone(), self.state_embed.forward(states)?];
@@ -199,7 +215,14 @@ impl Policy {
 }
 
 /// The encoder's codes for the policy, per `latent_encoding`.
-pub fn latents(enc: &Encoder, mode: LatentEncoding, states: &Tensor, keep: &Tensor, goals: &Tensor, ctx: &mut Ctx) -> Result<Tensor> {
+pub fn latents(
+    enc: &Encoder,
+    mode: LatentEncoding,
+    states: &Tensor,
+    keep: &Tensor,
+    goals: &Tensor,
+    ctx: &mut Ctx,
+) -> Result<Tensor> {
     match mode {
         LatentEncoding::Window => enc.encode(states, keep, goals, ctx),
         LatentEncoding::Causal => enc.encode_causal(states, keep, goals, ctx),

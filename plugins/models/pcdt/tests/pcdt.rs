@@ -129,7 +129,8 @@ fn policy_overfits_its_actions() {
 
 #[test]
 fn policy_is_causal_bit_exactly() {
-    for extra in [json!({}), json!({"action_tokens": false}), json!({"policy_norm": "pre", "policy_final_norm": true})] {
+    for extra in [json!({}), json!({"action_tokens": false}), json!({"policy_norm": "pre", "policy_final_norm": true})]
+    {
         let m = build(&tiny(extra.clone())).unwrap();
         let dev = Device::Cpu;
         let cond = candle_core::Tensor::randn(0f32, 1.0, (2, K, H), &dev).unwrap();
@@ -245,7 +246,10 @@ fn policy_step_leaves_the_encoder_bit_identical() {
             if n.starts_with("policy.") {
                 policy_changed |= a != b;
             } else {
-                assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()), "{extra}: {n} changed in a policy step");
+                assert!(
+                    a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "{extra}: {n} changed in a policy step"
+                );
             }
         }
         assert!(policy_changed, "{extra}: the policy did not train");
@@ -321,7 +325,10 @@ fn broken_checkpoints_are_refused_with_the_tensor_named() {
     let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
     let meta = header.metadata().clone();
     let mut tensors = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu).unwrap();
-    tensors.insert("encoder.dummy".into(), candle_core::Tensor::zeros((K + 1, H), candle_core::DType::F32, &Device::Cpu).unwrap());
+    tensors.insert(
+        "encoder.dummy".into(),
+        candle_core::Tensor::zeros((K + 1, H), candle_core::DType::F32, &Device::Cpu).unwrap(),
+    );
     let mut named: Vec<(String, candle_core::Tensor)> = tensors.into_iter().collect();
     named.sort_by(|a, b| a.0.cmp(&b.0));
     let bad = safetensors::serialize(named.iter().map(|(k, t)| (k.as_str(), t)), meta).unwrap();
@@ -350,14 +357,22 @@ fn parameter_counts_match_a_hand_computation_and_the_model() {
     let policy = 160 + 96 + 64 + 2 * block + 66;
     assert_eq!((encoder, decoder, policy), (25856, 12932, 25794));
     let counts = parameter_counts(&cfg);
-    let want = vec![("encoder".to_string(), encoder), ("decoder".into(), decoder), ("policy".into(), policy), ("total".into(), encoder + decoder + policy)];
+    let want = vec![
+        ("encoder".to_string(), encoder),
+        ("decoder".into(), decoder),
+        ("policy".into(), policy),
+        ("total".into(), encoder + decoder + policy),
+    ];
     assert_eq!(counts, want);
     let built = build(&tiny(json!({}))).unwrap().parameter_counts_by_prefix();
     for (name, n) in &counts[..3] {
         assert_eq!(built[name], *n, "{name}");
     }
     // Options change the formula consistently with the built model.
-    for extra in [json!({"action_tokens": false, "policy_hidden": 16, "latent_projection": true, "policy_heads": 2}), json!({"conditioning": "goal"})] {
+    for extra in [
+        json!({"action_tokens": false, "policy_hidden": 16, "latent_projection": true, "policy_heads": 2}),
+        json!({"conditioning": "goal"}),
+    ] {
         let c = PcdtConfig::from_json("pcdt", &tiny(extra.clone())).unwrap();
         let built = build(&tiny(extra.clone())).unwrap().parameter_counts_by_prefix();
         assert_eq!(parameter_counts(&c)[2].1, built["policy"], "{extra}");
@@ -367,7 +382,10 @@ fn parameter_counts_match_a_hand_computation_and_the_model() {
 #[test]
 fn config_is_checked_and_described() {
     let err = build(&tiny(json!({"hiden": 3}))).err().unwrap().to_string();
-    assert!(err.contains("unknown field `hiden`") && err.contains("`hidden`") && err.contains("`masked_tokens`"), "{err}");
+    assert!(
+        err.contains("unknown field `hiden`") && err.contains("`hidden`") && err.contains("`masked_tokens`"),
+        "{err}"
+    );
     let err = build(&tiny(json!({"policy_hidden": 16}))).err().unwrap().to_string();
     assert!(err.contains("latent_projection"), "{err}");
     let m = build(&tiny(json!({}))).unwrap();

@@ -75,7 +75,10 @@ impl Blas {
             // instead, because OpenBLAS's spinning pool next to candle's and rayon's pools
             // oversubscribes a small machine (4× slower policy steps on 2 cores when it ran
             // its own threads).
-            if let Ok(set) = lib.get::<SetThreads>(b"scipy_openblas_set_num_threads\0").or_else(|_| lib.get::<SetThreads>(b"openblas_set_num_threads\0")) {
+            if let Ok(set) = lib
+                .get::<SetThreads>(b"scipy_openblas_set_num_threads\0")
+                .or_else(|_| lib.get::<SetThreads>(b"openblas_set_num_threads\0"))
+            {
                 set(1);
             }
             Ok(Self { sgemm, _lib: lib, path: path.to_string() })
@@ -88,7 +91,17 @@ impl Blas {
     /// `c` must cover `m` rows of `ldc` floats (initialised when `accumulate`); `a`/`b` start at
     /// their first element and cover their matrices.
     #[allow(clippy::too_many_arguments)] // the CBLAS call's own arguments
-    pub(super) unsafe fn call(&self, m: usize, n: usize, k: usize, c: *mut f32, ldc: usize, accumulate: bool, a: (*const f32, Mat), b: (*const f32, Mat)) {
+    pub(super) unsafe fn call(
+        &self,
+        m: usize,
+        n: usize,
+        k: usize,
+        c: *mut f32,
+        ldc: usize,
+        accumulate: bool,
+        a: (*const f32, Mat),
+        b: (*const f32, Mat),
+    ) {
         let t = |x: &Mat| if x.transposed { TRANS } else { NO_TRANS };
         unsafe {
             (self.sgemm)(
@@ -129,20 +142,40 @@ impl Blas {
         let len = if by_rows { m } else { n };
         // One item per part; whichever worker is free takes the next (and a nested call runs
         // inline instead of deadlocking).
-        candle_core::utils::barrier_pool().execute_chunked(parts, |items| for part in items {
-            let (lo, hi) = (len * part / parts, len * (part + 1) / parts);
-            if lo >= hi {
-                continue;
-            }
-            // SAFETY: each participant writes its own rows/columns of c; the offsets stay inside
-            // the operands (row i of a: i·ld, or column i when transposed; likewise for b).
-            unsafe {
-                if by_rows {
-                    let a_off = if a.transposed { lo } else { lo * a.ld };
-                    self.call(hi - lo, n, k, c.get().add(lo * n), n, accumulate, (ap.get().add(a_off), a), (bp.get(), b));
-                } else {
-                    let b_off = if b.transposed { lo * b.ld } else { lo };
-                    self.call(m, hi - lo, k, c.get().add(lo), n, accumulate, (ap.get(), a), (bp.get().add(b_off), b));
+        candle_core::utils::barrier_pool().execute_chunked(parts, |items| {
+            for part in items {
+                let (lo, hi) = (len * part / parts, len * (part + 1) / parts);
+                if lo >= hi {
+                    continue;
+                }
+                // SAFETY: each participant writes its own rows/columns of c; the offsets stay inside
+                // the operands (row i of a: i·ld, or column i when transposed; likewise for b).
+                unsafe {
+                    if by_rows {
+                        let a_off = if a.transposed { lo } else { lo * a.ld };
+                        self.call(
+                            hi - lo,
+                            n,
+                            k,
+                            c.get().add(lo * n),
+                            n,
+                            accumulate,
+                            (ap.get().add(a_off), a),
+                            (bp.get(), b),
+                        );
+                    } else {
+                        let b_off = if b.transposed { lo * b.ld } else { lo };
+                        self.call(
+                            m,
+                            hi - lo,
+                            k,
+                            c.get().add(lo),
+                            n,
+                            accumulate,
+                            (ap.get(), a),
+                            (bp.get().add(b_off), b),
+                        );
+                    }
                 }
             }
         });
@@ -218,7 +251,12 @@ mod tests {
                 let mut acc = vec![1f32; m * n];
                 unsafe { blas.sgemm(m, n, k, acc.as_mut_ptr(), true, ma, mb) };
                 for i in 0..m * n {
-                    assert!((c[i] - want[i]).abs() < 1e-3, "{m}×{n}×{k} at={at} bt={bt} [{i}]: {} vs {}", c[i], want[i]);
+                    assert!(
+                        (c[i] - want[i]).abs() < 1e-3,
+                        "{m}×{n}×{k} at={at} bt={bt} [{i}]: {} vs {}",
+                        c[i],
+                        want[i]
+                    );
                     assert!((acc[i] - 1.0 - want[i]).abs() < 1e-3, "accumulate {m}×{n}×{k} [{i}]");
                 }
             }

@@ -35,7 +35,18 @@ impl OutPtr {
 /// `c` must have room for `m·n` floats; `a`/`b` hold the item's matrices with the given leading
 /// dimensions.
 #[allow(clippy::too_many_arguments)]
-unsafe fn item(m: usize, n: usize, k: usize, c: *mut f32, a: &[f32], lda: usize, ta: bool, b: &[f32], ldb: usize, tb: bool) {
+unsafe fn item(
+    m: usize,
+    n: usize,
+    k: usize,
+    c: *mut f32,
+    a: &[f32],
+    lda: usize,
+    ta: bool,
+    b: &[f32],
+    ldb: usize,
+    tb: bool,
+) {
     if let Some(bl) = blas::get() {
         let ma = blas::Mat { data: a, ld: lda, transposed: ta };
         let mb = blas::Mat { data: b, ld: ldb, transposed: tb };
@@ -45,7 +56,27 @@ unsafe fn item(m: usize, n: usize, k: usize, c: *mut f32, a: &[f32], lda: usize,
     let (a_rs, a_cs) = if ta { (1, lda) } else { (lda, 1) };
     let (b_rs, b_cs) = if tb { (1, ldb) } else { (ldb, 1) };
     unsafe {
-        gemm::gemm(m, n, k, c, 1, n as isize, false, a.as_ptr(), a_cs as isize, a_rs as isize, b.as_ptr(), b_cs as isize, b_rs as isize, 0.0, 1.0, false, false, false, gemm::Parallelism::None)
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c,
+            1,
+            n as isize,
+            false,
+            a.as_ptr(),
+            a_cs as isize,
+            a_rs as isize,
+            b.as_ptr(),
+            b_cs as isize,
+            b_rs as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        )
     }
 }
 
@@ -65,7 +96,11 @@ impl CustomOp2 for BatchedMatmul {
         let (m, k) = if self.ta { (ac, ar) } else { (ar, ac) };
         let (k2, n) = if self.tb { (bc, br) } else { (br, bc) };
         if k != k2 {
-            candle_core::bail!("fused batched matmul: inner sizes differ ({da:?} × {db:?}, transposes {}/{})", self.ta, self.tb);
+            candle_core::bail!(
+                "fused batched matmul: inner sizes differ ({da:?} × {db:?}, transposes {}/{})",
+                self.ta,
+                self.tb
+            );
         }
         let batch: usize = da[..r - 2].iter().product();
         let mut out: Vec<f32> = Vec::with_capacity(batch * m * n);
@@ -74,7 +109,20 @@ impl CustomOp2 for BatchedMatmul {
         let run = |items: std::ops::Range<usize>| {
             for i in items {
                 // SAFETY: item i writes only its own m·n block of `out`.
-                unsafe { item(m, n, k, o.at(i * m * n), &a[i * sa..(i + 1) * sa], ac, self.ta, &b[i * sb..(i + 1) * sb], bc, self.tb) };
+                unsafe {
+                    item(
+                        m,
+                        n,
+                        k,
+                        o.at(i * m * n),
+                        &a[i * sa..(i + 1) * sa],
+                        ac,
+                        self.ta,
+                        &b[i * sb..(i + 1) * sb],
+                        bc,
+                        self.tb,
+                    )
+                };
             }
         };
         if k == 0 {

@@ -45,7 +45,13 @@ impl CustomOp2 for DropoutMul {
         Ok((CpuStorage::F32(elementwise(x.len(), |i| x[i] * m[i])), l1.shape().clone()))
     }
 
-    fn bwd(&self, _x: &Tensor, mask: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        _x: &Tensor,
+        mask: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
         Ok((Some(grad.contiguous()?.apply_op2_no_bwd(mask, &DropoutMul)?), None))
     }
 }
@@ -58,14 +64,29 @@ impl CustomOp3 for DropoutAdd {
         "augur-dropout-add"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         let (r, x, m) = (slice(s1, l1, "dropout add")?, slice(s2, l2, "dropout add")?, slice(s3, l3, "dropout add")?);
         same_len(x.len(), m.len(), "dropout add")?;
         same_len(x.len(), r.len(), "dropout add")?;
         Ok((CpuStorage::F32(elementwise(x.len(), |i| r[i] + x[i] * m[i])), l1.shape().clone()))
     }
 
-    fn bwd(&self, _r: &Tensor, _x: &Tensor, mask: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        _r: &Tensor,
+        _x: &Tensor,
+        mask: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let g = grad.contiguous()?;
         let dx = g.apply_op2_no_bwd(mask, &DropoutMul)?;
         Ok((Some(g), Some(dx), None))

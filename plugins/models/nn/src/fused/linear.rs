@@ -111,7 +111,15 @@ impl CustomOp3 for LinearOp {
         "augur-linear"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         let (x, w, b) = (slice(s1, l1, "linear")?, slice(s2, l2, "linear")?, slice(s3, l3, "linear")?);
         let (rows, inp, out) = check_dims(x.len(), l2, b.len())?;
         // Start from the bias rows, then accumulate x Wᵀ on top.
@@ -130,7 +138,14 @@ impl CustomOp3 for LinearOp {
         Ok((CpuStorage::F32(y), Shape::from(dims)))
     }
 
-    fn bwd(&self, x: &Tensor, w: &Tensor, b: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        b: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let g = grad.contiguous()?;
         let dx = g.apply_op2_no_bwd(w, &InputGrad)?.reshape(x.shape())?;
         let dw = g.apply_op2_no_bwd(x, &WeightGrad { inp: w.dim(1)? })?;
@@ -224,7 +239,14 @@ pub(crate) fn linear(l: &candle_nn::Linear, x: &Tensor) -> Result<Tensor> {
     use candle_core::Module;
     let w = l.weight();
     match l.bias() {
-        Some(b) if super::usable(x) && super::usable(w) && super::usable(b) && x.rank() >= 2 && w.is_contiguous() && b.is_contiguous() => {
+        Some(b)
+            if super::usable(x)
+                && super::usable(w)
+                && super::usable(b)
+                && x.rank() >= 2
+                && w.is_contiguous()
+                && b.is_contiguous() =>
+        {
             x.contiguous()?.apply_op3(w, b, LinearOp)
         }
         _ => l.forward(x),

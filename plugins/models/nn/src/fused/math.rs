@@ -57,7 +57,10 @@ pub(crate) fn exp(x: f32) -> f32 {
     let n_int = (shifted.to_bits() as i32).wrapping_sub(ROUND_MAGIC.to_bits() as i32);
     let r = (x - n * LN2_HI) - n * LN2_LO;
     // Taylor polynomial of e^r on |r| ≤ ln2/2 to degree 7 (truncation < 2e-9 relative).
-    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
     // 2^n from its exponent bits; n ∈ [-126, 127] after the clamp.
     p * f32::from_bits(((n_int + 127) as u32) << 23)
 }
@@ -72,12 +75,18 @@ pub(crate) fn erf(x: f32) -> f32 {
     let poly = -1.265_512_2
         + t * (1.000_023_7
             + t * (0.374_091_96
-                + t * (0.096_784_18 + t * (-0.186_288_06 + t * (0.278_868_07 + t * (-1.135_204 + t * (1.488_515_9 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
+                + t * (0.096_784_18
+                    + t * (-0.186_288_06
+                        + t * (0.278_868_07
+                            + t * (-1.135_204 + t * (1.488_515_9 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
     let erfc = t * exp(-z * z + poly);
     // Near 0, 1 − erfc loses digits in f32; the Maclaurin series of erf is exact enough there
     // (truncation < 2e-8 for |x| < 0.5). Both are computed, so this stays a select.
     let x2 = x * x;
-    let series = x * FRAC_2_SQRT_PI * (1.0 + x2 * (-1.0 / 3.0 + x2 * (1.0 / 10.0 + x2 * (-1.0 / 42.0 + x2 * (1.0 / 216.0 + x2 * (-1.0 / 1320.0))))));
+    let series = x
+        * FRAC_2_SQRT_PI
+        * (1.0
+            + x2 * (-1.0 / 3.0 + x2 * (1.0 / 10.0 + x2 * (-1.0 / 42.0 + x2 * (1.0 / 216.0 + x2 * (-1.0 / 1320.0))))));
     if z < 0.5 { series } else { (1.0 - erfc).copysign(x) }
 }
 

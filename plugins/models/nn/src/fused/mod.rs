@@ -139,7 +139,15 @@ impl CustomOp3 for LayerNormOp {
         "augur-layer-norm"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         let (x, w, b) = (slice(s1, l1, "layer norm")?, slice(s2, l2, "layer norm")?, slice(s3, l3, "layer norm")?);
         let n = w.len();
         let rows = x.len() / n;
@@ -153,7 +161,14 @@ impl CustomOp3 for LayerNormOp {
         Ok((CpuStorage::F32(out), l1.shape().clone()))
     }
 
-    fn bwd(&self, x: &Tensor, w: &Tensor, _b: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        _b: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let n = w.elem_count();
         let g = grad.contiguous()?;
         let packed = x.apply_op3_no_bwd(w, &g, &LayerNormBwd { eps: self.eps })?;
@@ -179,8 +194,17 @@ impl CustomOp3 for LayerNormBwd {
         "augur-layer-norm-bwd"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
-        let (x, w, g) = (slice(s1, l1, "layer norm bwd")?, slice(s2, l2, "layer norm bwd")?, slice(s3, l3, "layer norm bwd")?);
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (x, w, g) =
+            (slice(s1, l1, "layer norm bwd")?, slice(s2, l2, "layer norm bwd")?, slice(s3, l3, "layer norm bwd")?);
         let n = w.len();
         let rows = x.len() / n;
         let blocks = rows.div_ceil(LN_BLOCK);
@@ -404,7 +428,9 @@ impl CustomOp2 for SoftmaxBwd {
         par_rows(rows, t, |r| {
             let dst = unsafe { o.slice(r.start * t..r.end * t) };
             let span = r.start * t..r.end * t;
-            for ((pr, gr), dr) in p[span.clone()].chunks_exact(t).zip(g[span].chunks_exact(t)).zip(dst.chunks_exact_mut(t)) {
+            for ((pr, gr), dr) in
+                p[span.clone()].chunks_exact(t).zip(g[span].chunks_exact(t)).zip(dst.chunks_exact_mut(t))
+            {
                 let dot: f32 = pr.iter().zip(gr).map(|(a, b)| a * b).sum();
                 for j in 0..t {
                     dr[j] = self.scale * pr[j] * (gr[j] - dot);
@@ -432,7 +458,8 @@ mod tests {
     use candle_core::{D, Device, Var};
 
     fn close(a: &Tensor, b: &Tensor, tol: f32) {
-        let (a, b) = (a.flatten_all().unwrap().to_vec1::<f32>().unwrap(), b.flatten_all().unwrap().to_vec1::<f32>().unwrap());
+        let (a, b) =
+            (a.flatten_all().unwrap().to_vec1::<f32>().unwrap(), b.flatten_all().unwrap().to_vec1::<f32>().unwrap());
         assert_eq!(a.len(), b.len());
         for (i, (x, y)) in a.iter().zip(&b).enumerate() {
             assert!((x - y).abs() <= tol * (1.0 + y.abs()), "element {i}: fused {x} vs composed {y}");
@@ -500,9 +527,12 @@ mod tests {
     #[test]
     fn head_split_and_merge_match_reshape_transpose_with_gradients() {
         for heads in [1, 4] {
-            let composed_split = |x: &Tensor| x.reshape((3, 7, heads, 32 / heads)).unwrap().transpose(1, 2).unwrap().contiguous().unwrap();
+            let composed_split = |x: &Tensor| {
+                x.reshape((3, 7, heads, 32 / heads)).unwrap().transpose(1, 2).unwrap().contiguous().unwrap()
+            };
             check(&[3, 7, 32], |x| split_heads(x, heads).unwrap(), composed_split);
-            let composed_merge = |x: &Tensor| x.transpose(1, 2).unwrap().contiguous().unwrap().reshape((3, 7, 32)).unwrap();
+            let composed_merge =
+                |x: &Tensor| x.transpose(1, 2).unwrap().contiguous().unwrap().reshape((3, 7, 32)).unwrap();
             check(&[3, heads, 7, 32 / heads], |x| merge_heads(x).unwrap(), composed_merge);
         }
     }
@@ -515,7 +545,11 @@ mod tests {
             let bshape = if transpose_b { (3, 2, 9, 16) } else { (3, 2, 16, 9) };
             let b = Var::from_tensor(&Tensor::randn(0f32, 1.0, bshape, &dev).unwrap()).unwrap();
             let yf = batched_matmul(a.as_tensor(), b.as_tensor(), transpose_b).unwrap();
-            let yc = if transpose_b { a.as_tensor().matmul(&b.as_tensor().t().unwrap()).unwrap() } else { a.as_tensor().matmul(b.as_tensor()).unwrap() };
+            let yc = if transpose_b {
+                a.as_tensor().matmul(&b.as_tensor().t().unwrap()).unwrap()
+            } else {
+                a.as_tensor().matmul(b.as_tensor()).unwrap()
+            };
             assert_eq!(yf.dims(), yc.dims());
             close(&yf, &yc, 1e-5);
             let w = Tensor::randn(0f32, 1.0, yf.shape(), &dev).unwrap();
@@ -537,7 +571,9 @@ mod tests {
         let dev = Device::Cpu;
         let (b, h, t) = (3, 2, 9);
         let causal = crate::attention::causal_mask(t, &dev).unwrap();
-        let keep = Tensor::new(&[[1f32, 1., 0., 1., 1., 1., 1., 0., 1.], [1.; 9], [0., 1., 1., 1., 1., 1., 1., 1., 1.]], &dev).unwrap();
+        let keep =
+            Tensor::new(&[[1f32, 1., 0., 1., 1., 1., 1., 0., 1.], [1.; 9], [0., 1., 1., 1., 1., 1., 1., 1., 1.]], &dev)
+                .unwrap();
         let pad = crate::attention::key_padding_mask(&keep).unwrap();
         let both = causal.broadcast_add(&pad).unwrap();
         for mask in [None, Some(&causal), Some(&pad), Some(&both)] {
