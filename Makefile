@@ -23,10 +23,15 @@ build-release: vendor
 c-plugins:
 	$(CC) $(C_PLUGIN_FLAGS) plugins/examples/c-pointmass/pointmass.c -o target/$(PROFILE)/libaugur_c_pointmass.so -lm
 
-# The main job: list every plugin, then validate each one found in the build folder.
+# The main job: list every plugin, validate each one found in the build folder, then open the
+# workbench on a ready default (Sawyer reach, a PCDT training on the shipped dataset). Without
+# a terminal on stdout it runs the headless tutorial instead.
 run: build-release
 	./target/release/augur plugins
 	@for f in target/release/libaugur_*.so; do ./target/release/augur plugins validate "$$f" || exit 1; done
+	@if [ -t 1 ]; then ./target/release/augur tui --demo; \
+	else echo "make run: stdout is not a terminal, so the workbench does not open; running the headless tutorial (scripts/tutorial.rhai) instead"; \
+	./target/release/augur run scripts/tutorial.rhai; fi
 
 # The TUI's end-to-end test (tests/tui_tmux.rs) drives the binary inside tmux.
 tmux:

@@ -2,12 +2,13 @@
 //! key-to-screen latency (key → UI → rollout worker → mailbox → drawn frame) while two
 //! training jobs keep both cores busy. `cargo bench --bench tui_render`.
 
+use augur::core::workbench::TrainRequest;
 use augur::plugin_host::Registry;
 use augur::tui::app::{App, AppConfig};
 use augur::tui::keys::Keymap;
 use augur::tui::script::default_backend;
 use augur::tui::theme::Theme;
-use augur::tui::worker::{self, EventSink, Mailbox, TrainJob, TrainState};
+use augur::tui::worker::TrainState;
 use ratatui::backend::{CrosstermBackend, TestBackend};
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 use ratatui::layout::Rect;
@@ -51,6 +52,7 @@ fn main() {
         history_path: None,
         workers: true,
         train_steps: 1_000_000,
+        runs_root: std::env::temp_dir().join("augur-bench-runs"),
     };
     let mut app = App::new(cfg);
     let mut term = Terminal::new(TestBackend::new(200, 50)).unwrap();
@@ -70,12 +72,9 @@ fn main() {
     key(&mut app, 't');
     settle(&mut app, &mut term, 60, &|a| a.train.state == TrainState::Running && a.train.step > 20);
     // Job 2: a second trainer so that both cores are busy.
-    let (sink, _rx) = EventSink::channel(64);
-    let other = worker::spawn_training(
-        TrainJob { env, model, steps_per_phase: 1_000_000, dataset: None, episodes: 40, batch_size: 32 },
-        Arc::new(Mailbox::default()),
-        sink,
-        None,
+    let other = app.core.start_training(
+        TrainRequest { env, model, config: None, steps_per_phase: 1_000_000 },
+        Arc::new(|_, _: &str| {}),
     );
     for _ in 0..20 {
         key(&mut app, 's');
@@ -151,7 +150,7 @@ fn main() {
         "(the app's loop polls worker mailboxes every {} ms (tui::MAILBOX_POLL), so add up to that to a worker-mediated key in the shipped loop; keys handled on the UI thread draw at once)",
         augur::tui::MAILBOX_POLL.as_millis()
     );
-    other.control.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    other.request_cancel();
     app.shutdown();
-    let _ = other.handle.join();
+    other.join();
 }

@@ -13,8 +13,12 @@ print(e);
 print(`goal dims ${e.goal_dim}, episode limit ${e.max_steps} steps`);
 
 // 2. A model. k (history) and L (future) are the paper's knobs; set them now, they are fixed
-//    once the model is trained.
-let m = model("pcdt", #{ k: 3, L: 8, hidden: 32, encoder_layers: 1, decoder_layers: 1, ae_heads: 2, policy_layers: 2 });
+//    once the model is trained. state_normalization: "mean_std" feeds the networks states
+//    scaled by the dataset's mean/std (as DT does). This is what makes a short CPU run learn:
+//    on raw Sawyer states (positions of a few centimetres, the paper's default) the same
+//    budget ends short of the goal (scripts/sawyer_quick.rhai has both rows).
+let m = model("pcdt", #{ k: 3, L: 8, hidden: 32, encoder_layers: 2, decoder_layers: 1, ae_heads: 2, policy_layers: 2,
+                         state_normalization: "mean_std" });
 m.L = 6;                         // fine before training
 print(m);
 
@@ -29,8 +33,10 @@ preview_goals(goal_uniform_future(), ds, 3);
 preview_goals(goal_fn(|t, len, rng| { if rng.chance(0.5) { len - 1 } else { t + rng.below(len - t) } }), ds, 3);
 
 // 4. Train both phases (autoencoder, then policy). Each train() writes a run directory with
-//    metrics.csv, TensorBoard events and last/best checkpoints.
-let r = train(m, ds, #{ steps: 150, batch: 64, lr: 1e-3, seed: 0, mask: mask });
+//    metrics.csv, TensorBoard events and last/best checkpoints. train() is start().wait():
+//    in the workbench, `let j = start(m, ds, #{...})` trains in the background (the Training
+//    pane shows it; j.progress, j.wait(), j.cancel()) and show(m) steps the model in the panes.
+let r = train(m, ds, #{ steps: 300, batch: 64, lr: 1e-3, seed: 0, mask: mask });
 print(`final loss ${fmt(r.loss, 4)}, run in ${r.run_dir}`);
 
 // 5. Roll the policy out towards a goal you pick, one step at a time.

@@ -157,6 +157,27 @@ pub fn parse_header(bytes: &[u8]) -> Result<CheckpointHeader, String> {
 }
 
 impl CheckpointHeader {
+    /// The header of a model as its description says (id, resolved config, dims; the goal dim
+    /// from the config's `goal_dim`), trained for `env_id`; the caller fills in the training
+    /// state (step, phase, statistics, mask, dataset hash). The one place headers are built.
+    pub fn for_model(desc: &augur_plugin::spec::ModelDescription, plugin_version: &str, env_id: &str) -> Self {
+        Self {
+            format: FORMAT.into(),
+            plugin_id: desc.id.clone(),
+            plugin_version: plugin_version.to_string(),
+            config: desc.config.clone(),
+            env_id: env_id.to_string(),
+            observation_dim: desc.observation_dim,
+            action_dim: desc.action_dim,
+            goal_dim: desc.config.get("goal_dim").and_then(serde_json::Value::as_u64).unwrap_or(0) as usize,
+            normalization: None,
+            training_step: 0,
+            phase: None,
+            dataset_hash: None,
+            mask: None,
+        }
+    }
+
     /// The normalisation the config asks for and the statistics stored must agree: `mean_std`
     /// needs statistics of the header's observation / goal dims; `none` must have none. Fills
     /// missing goal statistics of old full-state-goal files (see [`Normalization::check`]).

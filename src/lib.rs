@@ -5,6 +5,8 @@
 //! - [`rollout`]: models acting in envs: rolling contexts, batched evaluation.
 //! - [`checkpoint`]: one-file checkpoints (safetensors + augur's JSON header).
 //! - [`cli`]: the `augur` command line.
+//! - [`core`]: the workbench core under keys, REPL and headless scripts: training jobs and
+//!   their board, the workbench state, what scripts ask of the panes.
 //! - [`collect`]: scripted data collection in the real envs (the `Collector` trait, the Sawyer
 //!   collector) and the replay consistency check of collected files.
 //! - [`data`]: D4RL/Minari dataset readers, the D4RL writer, episode segmentation and the
@@ -18,6 +20,7 @@
 pub mod checkpoint;
 pub mod cli;
 pub mod collect;
+pub mod core;
 pub mod data;
 pub mod plot;
 pub mod plugin_host;

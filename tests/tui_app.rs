@@ -65,6 +65,7 @@ fn cfg(registry: Registry, fake: bool) -> AppConfig {
         history_path: None,
         workers: true,
         train_steps: 30,
+        runs_root: std::env::temp_dir().join("augur-test-runs"),
     }
 }
 

@@ -21,6 +21,7 @@ fn app() -> App {
         history_path: None,
         workers: false,
         train_steps: 100,
+        runs_root: std::env::temp_dir().join("augur-test-runs"),
     };
     App::new(cfg)
 }
@@ -82,8 +83,9 @@ pub fn train_view() -> TrainView {
         best_eval: None,
         evaluating: false,
         state: TrainState::Running,
-        dataset: "demo:40xsawyer-reach-v0".into(),
-        mask: "rand 0.3".into(),
+        dataset: "datasets/sawyer-reach-v0.hdf5".into(),
+        mask: "mask_random(0.3)".into(),
+        ..Default::default()
     }
 }
 

@@ -55,27 +55,116 @@ fn rollout_region(screen: &str) -> String {
     screen.lines().skip(2).take(24).map(|l| l.chars().take(90).collect::<String>()).collect::<Vec<_>>().join("\n")
 }
 
-#[test]
-fn tmux_sawyer_pcdt_step_overlay_and_quit() {
+/// Opens the workbench in a fresh tmux session (150×40, no colour, mouse off, config and
+/// history in `dir`, run directories under `dir/runs`).
+fn open_workbench(dir: &std::path::Path, tag: &str) -> Session {
     if Command::new("tmux").arg("-V").output().is_err() {
         panic!("tmux is not installed (make test installs it)");
     }
-    let dir = tempfile::tempdir().unwrap();
-    let name = format!("augur-tui-{}", std::process::id());
+    let name = format!("augur-tui-{tag}-{}", std::process::id());
     let bin = env!("CARGO_BIN_EXE_augur");
     let mut cmd = format!(
-        "env NO_COLOR=1 TERM=xterm-256color XDG_CONFIG_HOME={d} XDG_STATE_HOME={d} AUGUR_HISTORY={d}/history",
-        d = dir.path().display()
+        // Away from the repository: shipped datasets and plugins are found beside the binary.
+        "cd {d} && env NO_COLOR=1 TERM=xterm-256color XDG_CONFIG_HOME={d} XDG_STATE_HOME={d} AUGUR_HISTORY={d}/history",
+        d = dir.display()
     );
     if let Some(p) = std::env::var_os("AUGUR_PLUGIN_PATH") {
         cmd.push_str(&format!(" AUGUR_PLUGIN_PATH={}", p.to_string_lossy()));
     }
     // `augur` alone opens the workbench (mouse off through the environment).
-    cmd.push_str(&format!(" AUGUR_NO_MOUSE=1 {bin}; sleep 0.2"));
+    cmd.push_str(&format!(" AUGUR_NO_MOUSE=1 {bin} tui --runs-dir {}/runs; sleep 0.2", dir.display()));
     let out = tmux(&["new-session", "-d", "-s", &name, "-x", "150", "-y", "40", &cmd]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let s = Session { name };
     s.wait_for("the workbench", 20, |t| t.contains("Rollout") && t.contains("Training") && t.contains("REPL"));
+    s
+}
+
+fn quit(s: &Session) {
+    s.keys(&["q"]);
+    let end = Instant::now() + Duration::from_secs(10);
+    while s.alive() && Instant::now() < end {
+        if !s.capture().contains("Rollout") {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let t = s.capture();
+    assert!(!t.contains("Rollout") || !s.alive(), "the app did not quit:\n{t}");
+}
+
+/// The mission's loop in the workbench itself: a mask closure, a PCDT with k = 3 and L = 8 and
+/// a goal function scripted in the REPL; `start` trains in the background while the REPL keeps
+/// answering and the Training pane counts this job's steps; `show(m)` puts the model on the
+/// Rollout pane, whose steps (keys) show its predicted future; the status bar names the mask.
+#[test]
+fn tmux_repl_starts_a_job_and_shows_its_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = open_workbench(dir.path(), "core");
+    s.keys(&[":"]);
+    s.keys(&[
+        "let recent = |k, rng| { let m = []; for i in 0..k { m.push(i + 2 >= k || rng.chance(0.5)); } m }",
+        "Enter",
+    ]);
+    s.keys(&[
+        "let m = model(\"pcdt\", #{k: 3, L: 8, hidden: 32, encoder_layers: 1, decoder_layers: 1, policy_layers: 1})",
+        "Enter",
+    ]);
+    s.keys(&["let g = goal_fn(|t, len, rng| t + rng.below(len - t))", "Enter"]);
+    s.keys(&[
+        "let j = start(m, dataset(\"sawyer-reach-v0\"), #{steps: 150, batch: 16, mask: recent, goal: g})",
+        "Enter",
+    ]);
+    // While the job runs the REPL answers at once, and the Training pane shows its steps rising.
+    s.wait_for("the job running", 60, |t| t.contains("train running"));
+    s.keys(&["1 + 1", "Enter"]);
+    // The value prints under its input, in the same column: "> 1 + 1" then "2".
+    let answered = |t: &str| {
+        let lines: Vec<Vec<char>> = t.lines().map(|l| l.chars().collect()).collect();
+        lines.windows(2).any(|w| {
+            let input: String = w[0].iter().collect();
+            input.find("> 1 + 1").is_some_and(|b| {
+                let col = input[..b].chars().count();
+                w[1].get(col) == Some(&'2') && w[1].get(col + 1).is_none_or(|c| c.is_whitespace() || *c == '│')
+            })
+        })
+    };
+    let screen = s.wait_for("the REPL's answer", 20, answered);
+    assert!(screen.contains("train running"), "the job still runs while the REPL answers:\n{screen}");
+    let step = |t: &str| -> Option<u64> {
+        let i = t.find("train running ")?;
+        t[i + 14..].split('/').next()?.trim().parse().ok()
+    };
+    let first = step(&s.capture()).expect("a step count");
+    s.wait_for("the step count rising", 60, |t| step(t).is_some_and(|n| n > first));
+    // show(m): the Rollout pane steps this model; the status bar names its k, L and mask.
+    s.keys(&["show(m)", "Enter"]);
+    s.wait_for("the shown model", 60, |t| {
+        t.contains("t 0/20") && t.contains("k 3 L 8") && t.contains("mask_fn(closure)")
+    });
+    s.keys(&["Escape"]);
+    std::thread::sleep(Duration::from_millis(200));
+    s.keys(&["s", "s", "s", "s", "s"]);
+    let t = s.wait_for("5 steps of m", 60, |t| t.contains("t 5/20"));
+    assert!(t.contains("predicted path: 8 states (L = 8)"), "the Predictions pane shows m's future states:\n{t}");
+    assert!(t.contains("goal goal_fn(closure)"), "the status bar names the goal sampler:\n{t}");
+    // The job leaves a complete run directory.
+    s.keys(&[":", "j.wait().steps", "Enter"]);
+    s.wait_for("the job's result", 240, |t| t.contains("300"));
+    s.keys(&["Escape"]);
+    quit(&s);
+    let runs: Vec<_> = std::fs::read_dir(dir.path().join("runs")).unwrap().flatten().collect();
+    assert_eq!(runs.len(), 1, "one run directory");
+    let run = runs[0].path();
+    for f in ["run.json", "metrics.csv", "summary.json", "checkpoints/last.augur"] {
+        assert!(run.join(f).is_file(), "{f} in {}", run.display());
+    }
+}
+
+#[test]
+fn tmux_sawyer_pcdt_step_overlay_and_quit() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = open_workbench(dir.path(), "keys");
 
     // The env picker: `e`, `s` jumps to sawyer-reach-v0, Enter.
     s.keys(&["e"]);
@@ -117,15 +206,5 @@ fn tmux_sawyer_pcdt_step_overlay_and_quit() {
     s.keys(&["Escape"]);
     std::thread::sleep(Duration::from_millis(200));
 
-    s.keys(&["q"]);
-    let end = Instant::now() + Duration::from_secs(10);
-    while s.alive() && Instant::now() < end {
-        let t = s.capture();
-        if !t.contains("Rollout") {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let t = s.capture();
-    assert!(!t.contains("Rollout") || !s.alive(), "the app did not quit:\n{t}");
+    quit(&s);
 }

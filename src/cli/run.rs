@@ -33,6 +33,8 @@ pub fn run(plugins: &[PathBuf], args: RunArgs) -> anyhow::Result<ExitCode> {
     install_ctrl_c(cancel);
     let mut session = Session::new(opts).map_err(|e| anyhow::anyhow!(e))?;
     let result = session.run_file(&args.script);
+    // Jobs the script started and did not wait for finish before the summary.
+    session.finish_jobs();
     let table = session.summary_table();
     if !table.is_empty() {
         eprintln!("\nruns:\n{table}");

@@ -18,6 +18,13 @@ pub struct TuiArgs {
     /// Training steps per phase for jobs started with `t`.
     #[arg(long, value_name = "N")]
     pub train_steps: Option<u64>,
+    /// Root folder of run directories (every job, from keys or the REPL, writes one).
+    #[arg(long, value_name = "DIR")]
+    pub runs_dir: Option<PathBuf>,
+    /// Open on a ready default: Sawyer reach with its shipped dataset and a small PCDT that
+    /// starts training at once (Space plays the rollout while it learns).
+    #[arg(long)]
+    pub demo: bool,
 }
 
 pub fn run(plugins: &[PathBuf], args: TuiArgs) -> anyhow::Result<ExitCode> {
@@ -27,6 +34,8 @@ pub fn run(plugins: &[PathBuf], args: TuiArgs) -> anyhow::Result<ExitCode> {
         no_mouse: args.no_mouse,
         plugins: plugins.to_vec(),
         train_steps: args.train_steps,
+        runs_dir: args.runs_dir,
+        demo: args.demo,
     })?;
     Ok(ExitCode::SUCCESS)
 }

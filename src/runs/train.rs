@@ -1,4 +1,5 @@
-//! The training loop shared by scripts and the TUI: phases in order, metrics to the run
+//! The one training loop (scripts, REPL jobs and the TUI's `t` all run it, through
+//! [`crate::core::jobs`]): phases in order, metrics to the run
 //! directory, `last`/`best` checkpoints, a NaN/inf guard, cancellation, and resume (the step
 //! count continues from the model's; the optimiser state travels in the plugin's save stream).
 //!
@@ -50,6 +51,27 @@ pub struct TrainSpec<'a> {
     /// Goal indices chosen on this thread (a rhai goal function) instead of
     /// `sampler.goal`; sampling then runs inline (no prefetch thread).
     pub goal_fn: Option<&'a mut dyn GoalIndexFn>,
+    /// Told of every step and evaluation (the workbench's job board).
+    pub observer: Option<&'a mut dyn TrainObserver>,
+}
+
+/// Who watches a run step by step. Every method runs on the training thread, between steps.
+pub trait TrainObserver {
+    /// After each optimiser step, with that step's metrics; may block (a paused job) or save
+    /// the weights (a live view of the model).
+    fn step(
+        &mut self,
+        _model: &mut ModelInstance,
+        _phase_index: usize,
+        _phase: &str,
+        _step: u64,
+        _metrics: &[(String, f64)],
+    ) {
+    }
+    /// An evaluation starts (`true`) or ends.
+    fn evaluating(&mut self, _on: bool) {}
+    /// An evaluation's score and metrics at `step`.
+    fn evaluated(&mut self, _step: u64, _score: f64, _metrics: &[(String, f64)]) {}
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -115,7 +137,7 @@ pub fn train(
     let mut final_metrics: Vec<(String, f64)> = Vec::new();
     let every = spec.checkpoint_every.max(1);
     let n_phases = spec.phases.len();
-    let TrainSpec { phases, mut sampler, mask, mut header, prefetch, mut eval, mut goal_fn, .. } = spec;
+    let TrainSpec { phases, mut sampler, mask, mut header, prefetch, mut eval, mut goal_fn, mut observer, .. } = spec;
     let prefetch = prefetch && goal_fn.is_none();
     let normalization = match StateNormalization::from_config(&desc.id, &desc.config)? {
         StateNormalization::None => {
@@ -228,6 +250,9 @@ pub fn train(
                 });
             }
             step += 1;
+            if let Some(o) = observer.as_deref_mut() {
+                o.step(model, pi, phase, step, &metrics);
+            }
             for (name, v) in &metrics {
                 run.scalar(step, &format!("{phase}/{name}"), *v).map_err(&io)?;
                 match sums.iter_mut().find(|(n, _, _)| n == name) {
@@ -270,7 +295,17 @@ pub fn train(
             }
             if last_phase && let Some(hook) = eval.as_mut() {
                 if done % hook.every.max(1) == 0 || done == plan.steps {
-                    let (score, ms) = (hook.run)(model)?;
+                    if let Some(o) = observer.as_deref_mut() {
+                        o.evaluating(true);
+                    }
+                    let evaluated = (hook.run)(model);
+                    if let Some(o) = observer.as_deref_mut() {
+                        o.evaluating(false);
+                    }
+                    let (score, ms) = evaluated?;
+                    if let Some(o) = observer.as_deref_mut() {
+                        o.evaluated(step, score, &ms);
+                    }
                     for (n, v) in &ms {
                         run.scalar(step, &format!("eval/{n}"), *v).map_err(&io)?;
                     }

@@ -8,28 +8,31 @@
 //! them through [`crate::rollout::ContextBuffer`] (predicted states come back in raw units).
 
 use super::convert::*;
-use super::goals::{self, GoalSampler, ScriptGoal, Trajectory};
+use super::goals::{self, Caller, GoalCall, GoalSampler, GoalServer, RemoteGoal, Trajectory};
 use super::masks::{self, Mask, MaskSpec, ScriptRng};
 use super::{OutputKind, OutputSink};
 use crate::checkpoint::{self, CheckpointHeader};
+use crate::core::WorkbenchCmd;
+use crate::core::command::GoalFnFactory;
+use crate::core::jobs::{Job, JobBoard, ProgressFn};
 use crate::data::goal::{GoalProjection as TrainProjection, GoalStrategy};
 use crate::data::normalize::{Normalization, StateNormalization};
-use crate::data::sampler::{GoalIndexFn, SamplerConfig, WindowPolicy};
+use crate::data::sampler::GoalIndexFn;
 use crate::data::{Dataset, LoadOptions};
 use crate::plugin_host::{EnvInstance, ModelInstance, Registry};
 use crate::rollout::{ContextBuffer, EvalOptions, GoalProjection as EvalProjection, check_normalization};
 use crate::runs::progress::Progress;
-use crate::runs::train::{EvalHook, PhasePlan, TrainSpec, TrainStatus};
 use crate::runs::{self, RunDir};
-use augur_plugin::spec::EnvSpec;
-use rhai::{Array, Dynamic, Engine, FnPtr, ImmutableString, Map, NativeCallContext};
+use augur_plugin::spec::{EnvSpec, ModelDescription};
+use rhai::{Array, Dynamic, Engine, EvalAltResult, FnPtr, ImmutableString, Map, NativeCallContext};
 use serde_json::{Value, json};
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender};
 
 // ---------------------------------------------------------------------------------------------
 // Host state shared by every API function of one session.
@@ -47,9 +50,24 @@ pub struct RunRow {
 pub(crate) struct Host {
     pub registry: Registry,
     pub runs_root: PathBuf,
-    pub datasets_dir: PathBuf,
+    /// Folders searched for shipped datasets, in order ([`crate::core::data_paths`]).
+    pub datasets_dirs: Vec<PathBuf>,
     pub out: OutputSink,
-    pub progress: RefCell<Box<dyn FnMut(&Progress)>>,
+    pub progress: ProgressFn,
+    /// Where this session's jobs go (the workbench's board in the TUI).
+    pub jobs: Arc<JobBoard>,
+    /// Jobs' questions to scripted goal samplers, answered on this thread ([`Host::pump`]).
+    pub goal_tx: SyncSender<GoalCall>,
+    pub goal_rx: Receiver<GoalCall>,
+    pub goal_servers: RefCell<HashMap<u64, GoalServer>>,
+    /// Ids of models (their uid) and goal servers.
+    pub next_id: Cell<u64>,
+    pub wake: Option<Arc<dyn Fn() + Send + Sync>>,
+    pub panes: Option<Arc<dyn Fn(WorkbenchCmd) + Send + Sync>>,
+    /// Finished jobs' results, by job id (what `wait` and `.result` return).
+    pub reaped: RefCell<HashMap<u64, Reaped>>,
+    /// The k of the model last shown, for scripted masks shown after it.
+    pub shown_k: Cell<Option<usize>>,
     pub cancel: Arc<AtomicBool>,
     /// (file name, source) of the script being run, copied into run directories.
     pub script: RefCell<Option<(String, String)>>,
@@ -65,15 +83,53 @@ impl Host {
 
     fn report(&self, quiet: bool, p: &Progress) {
         if !quiet {
-            (self.progress.borrow_mut())(p)
+            (self.progress.lock().unwrap_or_else(|e| e.into_inner()))(p)
         }
+    }
+
+    pub fn new_id(&self) -> u64 {
+        let id = self.next_id.get();
+        self.next_id.set(id + 1);
+        id
+    }
+
+    /// Answers jobs' goal questions: waits up to `wait` for the first, then takes all pending.
+    pub fn pump(&self, caller: &Caller, wait: std::time::Duration) {
+        let mut next = if wait.is_zero() { self.goal_rx.try_recv().ok() } else { self.goal_rx.recv_timeout(wait).ok() };
+        while let Some(call) = next {
+            // Out of the map while it runs: a goal function may call back into the API.
+            let server = self.goal_servers.borrow_mut().remove(&call.server);
+            let answer = match server {
+                Some(mut s) => {
+                    let a = s.answer(caller, &call.ds, call.episode, call.t, call.len);
+                    self.goal_servers.borrow_mut().insert(call.server, s);
+                    a
+                }
+                None => Err("the goal function of this job is gone".to_string()),
+            };
+            let _ = call.reply.send(answer);
+            next = self.goal_rx.try_recv().ok();
+        }
+    }
+
+    /// A goal server for a scripted goal sampler; jobs reach it through the returned factory.
+    pub fn goal_server(&self, f: FnPtr, seed: u64) -> (u64, GoalFnFactory) {
+        let id = self.new_id();
+        self.goal_servers.borrow_mut().insert(id, GoalServer::new(f, seed));
+        let tx = self.goal_tx.clone();
+        let wake = self.wake.clone();
+        let build: GoalFnFactory = Arc::new(move |ds, cancel| {
+            Box::new(RemoteGoal { server: id, ds, tx: tx.clone(), wake: wake.clone(), cancel })
+                as Box<dyn GoalIndexFn + Send>
+        });
+        (id, build)
     }
 
     fn cancelled(&self) -> bool {
         self.cancel.load(Ordering::Relaxed)
     }
 
-    fn spec_of(&self, env_id: &str) -> Result<EnvSpec, String> {
+    pub(crate) fn spec_of(&self, env_id: &str) -> Result<EnvSpec, String> {
         if let Some(s) = self.specs.borrow().get(env_id) {
             return Ok(s.clone());
         }
@@ -128,7 +184,7 @@ pub struct DsObj {
 pub struct Ds(pub Rc<DsObj>);
 
 impl DsObj {
-    fn hash(&self) -> Option<String> {
+    pub(crate) fn hash(&self) -> Option<String> {
         if self.hash.borrow().is_none() && self.path.is_file() {
             *self.hash.borrow_mut() = runs::file_hash(&self.path).ok();
         }
@@ -157,6 +213,30 @@ pub struct ModelObj {
     pub normalization: Option<Arc<Normalization>>,
     /// The mask pattern of its last training (`Mask::describe`), or its checkpoint's.
     pub mask: Option<String>,
+    /// The goal sampler of its last training (`GoalSampler::describe`).
+    pub goal: Option<String>,
+    /// Identity for the panes: a job training this model streams weights to a pane showing it.
+    pub uid: u64,
+    /// The job training it now (its plugin instance is with the job until it is reaped).
+    pub pending: Option<Pending>,
+    /// The instance's description while the instance is away training.
+    pub desc: Option<ModelDescription>,
+}
+
+/// A model's running job and what finishing it needs.
+pub struct Pending {
+    pub job: Arc<Job>,
+    pub quiet: bool,
+    pub goal_server: Option<u64>,
+    pub run_mask: Option<String>,
+    pub goal: String,
+}
+
+/// A finished job's result as the script sees it.
+pub struct Reaped {
+    pub result: Result<Record, String>,
+    /// A goal function's own error, position intact (returned once).
+    pub goal_error: Option<Box<EvalAltResult>>,
 }
 
 #[derive(Clone)]
@@ -200,26 +280,26 @@ pub struct Record {
 }
 
 impl Record {
-    fn new(kind: &str) -> Self {
+    pub(crate) fn new(kind: &str) -> Self {
         Self { kind: kind.into(), map: Map::new() }
     }
-    fn set(&mut self, k: &str, v: impl Into<Dynamic>) -> &mut Self {
+    pub(crate) fn set(&mut self, k: &str, v: impl Into<Dynamic>) -> &mut Self {
         self.map.insert(k.into(), v.into());
         self
     }
 }
 
 pub struct RolloutObj {
-    model: Model,
-    env: Env,
+    pub(crate) model: Model,
+    pub(crate) env: Env,
     ctx: ContextBuffer,
     t: u32,
     ret: f64,
     done: bool,
     success: bool,
-    env_goal: Vec<f32>,
+    pub(crate) env_goal: Vec<f32>,
     last_action: Option<Vec<f32>>,
-    seed: u64,
+    pub(crate) seed: u64,
 }
 
 #[derive(Clone)]
@@ -275,6 +355,9 @@ pub const FUNCTIONS: &[&str] = &[
     "load",
     "save",
     "train",
+    "start",
+    "show",
+    "jobs",
     "evaluate",
     "rollout",
     "sweep",
@@ -347,7 +430,26 @@ fn expand(id: &str, user: &serde_json::Map<String, Value>) -> serde_json::Map<St
 
 impl ModelObj {
     fn resolved(&self) -> Option<&Value> {
-        self.inst.as_ref().map(|m| &m.description().config)
+        self.inst.as_ref().map(|m| &m.description().config).or(self.desc.as_ref().map(|d| &d.config))
+    }
+    /// The plugin's description (from the instance, or the cached one while it trains).
+    pub fn description(&self) -> Option<&ModelDescription> {
+        self.inst.as_ref().map(|m| m.description()).or(self.desc.as_ref())
+    }
+    /// One line for the REPL: `pcdt k=5 L=20 hidden=32, trained 200 steps`.
+    pub fn summary(&self) -> String {
+        let mut parts = vec![self.id.clone()];
+        for key in ["k", "L", "hidden"] {
+            if let Some(v) = self.value(key) {
+                parts.push(format!("{key}={v}"));
+            }
+        }
+        let state = match &self.pending {
+            Some(p) => format!("training in job {} ({} steps so far)", p.job.id, self.step + p.job.view().step),
+            None if self.trained => format!("trained {} steps", self.step),
+            None => "untrained".into(),
+        };
+        format!("{}, {state}", parts.join(" "))
     }
     fn value(&self, key: &str) -> Option<Value> {
         if let Some(c) = self.resolved() {
@@ -364,7 +466,7 @@ impl ModelObj {
     }
 }
 
-fn train_projection(spec: Option<&EnvSpec>, obs_dim: usize) -> TrainProjection {
+pub(crate) fn train_projection(spec: Option<&EnvSpec>, obs_dim: usize) -> TrainProjection {
     let Some(spec) = spec else { return TrainProjection::Identity };
     if spec.id.starts_with("kitchen") && obs_dim >= 30 {
         return TrainProjection::kitchen();
@@ -378,7 +480,11 @@ fn train_projection(spec: Option<&EnvSpec>, obs_dim: usize) -> TrainProjection {
     TrainProjection::Identity
 }
 
-fn eval_projection(spec: &EnvSpec, model_goal_dim: usize, template: Option<&[f32]>) -> Result<EvalProjection, String> {
+pub(crate) fn eval_projection(
+    spec: &EnvSpec,
+    model_goal_dim: usize,
+    template: Option<&[f32]>,
+) -> Result<EvalProjection, String> {
     if model_goal_dim == spec.goal.dim {
         return Ok(EvalProjection::EnvGoal);
     }
@@ -395,7 +501,7 @@ fn eval_projection(spec: &EnvSpec, model_goal_dim: usize, template: Option<&[f32
 
 /// Creates the plugin instance once the dims are known (or checks them).
 #[allow(clippy::too_many_arguments)]
-fn ensure_model(
+pub(crate) fn ensure_model(
     host: &Host,
     m: &mut ModelObj,
     od: usize,
@@ -405,6 +511,7 @@ fn ensure_model(
     seed: Option<u64>,
     lr: Option<f64>,
 ) -> RR<()> {
+    super::jobs::ready(host, m)?;
     if let Some(inst) = &m.inst {
         let d = inst.description();
         let g = d.config.get("goal_dim").and_then(Value::as_u64).map(|g| g as usize);
@@ -450,33 +557,27 @@ fn ensure_model(
     let factory = host.registry.model(&m.id)?;
     let inst = ModelInstance::create(factory, &Value::Object(cfg)).map_err(|e| e.to_string())?;
     m.inst = Some(inst);
+    m.desc = None;
     if m.env_id.is_none() {
         m.env_id = env_id.map(str::to_string);
     }
     Ok(())
 }
 
-fn header_for(m: &ModelObj) -> CheckpointHeader {
-    let d = m.inst.as_ref().expect("created").description();
-    CheckpointHeader {
-        format: checkpoint::FORMAT.into(),
-        plugin_id: m.id.clone(),
-        plugin_version: m.version.clone(),
-        config: d.config.clone(),
-        env_id: m.env_id.clone().unwrap_or_default(),
-        observation_dim: d.observation_dim,
-        action_dim: d.action_dim,
-        goal_dim: d.config.get("goal_dim").and_then(Value::as_u64).unwrap_or(0) as usize,
-        normalization: m.normalization.as_deref().cloned(),
-        training_step: m.step,
-        phase: m.phase.clone(),
-        dataset_hash: m.dataset_hash.clone(),
-        mask: m.mask.clone(),
-    }
+pub(crate) fn header_for(m: &ModelObj) -> RR<CheckpointHeader> {
+    let d = m.description().ok_or_else(|| format!("model '{}' has not been created yet", m.id))?;
+    let mut h = CheckpointHeader::for_model(d, &m.version, m.env_id.as_deref().unwrap_or_default());
+    h.plugin_id = m.id.clone();
+    h.normalization = m.normalization.as_deref().cloned();
+    h.training_step = m.step;
+    h.phase = m.phase.clone();
+    h.dataset_hash = m.dataset_hash.clone();
+    h.mask = m.mask.clone();
+    Ok(h)
 }
 
 /// The model's normalisation mode (from its resolved config, else the user's / `none`).
-fn norm_mode(m: &ModelObj) -> RR<StateNormalization> {
+pub(crate) fn norm_mode(m: &ModelObj) -> RR<StateNormalization> {
     match m.resolved() {
         Some(c) => Ok(StateNormalization::from_config(&m.id, c)?),
         None => Ok(StateNormalization::from_config(&m.id, &Value::Object(m.user.clone()))?),
@@ -484,7 +585,7 @@ fn norm_mode(m: &ModelObj) -> RR<StateNormalization> {
 }
 
 /// A `mean_std` model can only act once it has the statistics of its training data.
-fn needs_stats(m: &ModelObj, what: &str) -> RR<()> {
+pub(crate) fn needs_stats(m: &ModelObj, what: &str) -> RR<()> {
     if norm_mode(m)? == StateNormalization::MeanStd && m.normalization.is_none() {
         return fail(format!(
             "cannot {what} model '{}': it normalises states by its training data's mean/std (state_normalization = \"mean_std\") and has none yet; train it (or load a checkpoint) first, or create it with state_normalization: \"none\"",
@@ -494,7 +595,7 @@ fn needs_stats(m: &ModelObj, what: &str) -> RR<()> {
     Ok(())
 }
 
-fn opt_bool(map: &Map, key: &str) -> RR<bool> {
+pub(crate) fn opt_bool(map: &Map, key: &str) -> RR<bool> {
     match map.get(key) {
         None => Ok(false),
         Some(v) => v.as_bool().map_err(|t| format!("option '{key}' must be a bool, got {t}").into()),
@@ -556,12 +657,14 @@ pub(crate) fn register(engine: &mut Engine, host: Rc<Host>) {
         .register_type_with_name::<Trajectory>("Trajectory")
         .register_type_with_name::<Record>("Record")
         .register_type_with_name::<Rollout>("Rollout")
+        .register_type_with_name::<super::jobs::JobRef>("Job")
         .register_type_with_name::<ScriptRng>("Rng");
     register_env(engine, host.clone());
     register_dataset(engine, host.clone());
     register_model(engine, host.clone());
     register_masks_goals(engine, host.clone());
-    register_train(engine, host.clone());
+    super::jobs::register(engine, host.clone());
+    super::show::register(engine, host.clone());
     register_eval(engine, host.clone());
     register_rollout(engine, host.clone());
     register_collect(engine, host.clone());
@@ -691,18 +794,17 @@ fn register_dataset(engine: &mut Engine, host: Rc<Host>) {
     let h = host.clone();
     let load = move |name: &str, env: Option<String>| -> RR<Ds> {
         let direct = PathBuf::from(name);
-        let shipped = [h.datasets_dir.join(format!("{name}.hdf5")), h.datasets_dir.join(name)];
         let path = if direct.exists() {
             direct
         } else if !name.contains('/')
-            && let Some(p) = shipped.iter().find(|p| p.exists())
+            && let Some(p) = crate::core::data_paths::find_in(&h.datasets_dirs, name)
         {
-            p.clone()
+            p
         } else {
+            let dirs: Vec<String> = h.datasets_dirs.iter().map(|d| d.display().to_string()).collect();
             return fail(format!(
-                "no dataset '{name}': not a file, and not a shipped dataset ({} or {})",
-                shipped[0].display(),
-                shipped[1].display()
+                "no dataset '{name}': not a file, and no {name}.hdf5 or {name}/ in the dataset folders ({}; $AUGUR_DATA_PATH adds more)",
+                dirs.join(", ")
             ));
         };
         let stem = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
@@ -800,6 +902,10 @@ fn new_model(host: &Host, id: &str, cfg: Map) -> RR<Model> {
         dataset_hash: None,
         normalization: None,
         mask: None,
+        goal: None,
+        uid: host.new_id(),
+        pending: None,
+        desc: None,
     }))))
 }
 
@@ -832,15 +938,21 @@ fn register_model(engine: &mut Engine, host: Rc<Host>) {
             // checkpoint::read has checked them against the config and the dims.
             normalization: header.normalization.clone().map(Arc::new),
             mask: header.mask.clone(),
+            goal: None,
+            uid: h.new_id(),
+            pending: None,
+            desc: None,
         }))))
     });
-    engine.register_fn("save", |m: &mut Model, path: &str| -> RR<()> {
+    let h = host.clone();
+    engine.register_fn("save", move |m: &mut Model, path: &str| -> RR<()> {
         let mut o = m.0.borrow_mut();
+        super::jobs::ready(&h, &mut o)?;
         if o.inst.is_none() {
             return fail(format!("model '{}' has not been created yet (train or evaluate it first)", o.id));
         }
         needs_stats(&o, "save")?;
-        let header = header_for(&o);
+        let header = header_for(&o)?;
         let bytes = o.inst.as_mut().unwrap().save().map_err(|e| e.to_string())?;
         checkpoint::write(Path::new(path), &bytes, &header).map_err(|e| e.to_string().into())
     });
@@ -854,12 +966,11 @@ fn register_model(engine: &mut Engine, host: Rc<Host>) {
             "L" => opt(o.value("L")),
             "step" => (o.step as i64).into(),
             "trained" => o.trained.into(),
-            "created" => o.inst.is_some().into(),
+            "created" => o.description().is_some().into(),
+            "training" => o.pending.as_ref().is_some_and(|p| !p.job.is_done()).into(),
             "phase" => o.phase.clone().map(Dynamic::from).unwrap_or(Dynamic::UNIT),
-            "phases" => match &o.inst {
-                Some(i) => {
-                    Dynamic::from_array(i.description().phases.iter().map(|p| Dynamic::from(p.name.clone())).collect())
-                }
+            "phases" => match o.description() {
+                Some(d) => Dynamic::from_array(d.phases.iter().map(|p| Dynamic::from(p.name.clone())).collect()),
                 None => Dynamic::from_array(vec![]),
             },
             "config" => from_json(o.resolved().unwrap_or(&Value::Object(o.user.clone()))),
@@ -915,15 +1026,15 @@ fn register_model(engine: &mut Engine, host: Rc<Host>) {
         if matches!(p, "k" | "L") && !v.as_int().is_ok_and(|n| n > 0 || (p == "L" && n == 0)) {
             return fail(format!("'{p}' must be a positive integer, got {v}"));
         }
+        if let Some(j) = &o.pending {
+            return fail(format!("cannot change '{p}' of model '{}' while job {} trains it", o.id, j.job.id));
+        }
         let value = to_json(&v)?;
         o.inst = None; // recreated with the new config when next needed
         o.user.insert(p.to_string(), value);
         Ok(())
     });
-    engine.register_fn("to_string", |m: &mut Model| {
-        let o = m.0.borrow();
-        format!("Model({}: {}, {} steps{})", o.id, o.k_l(), o.step, if o.trained { ", trained" } else { "" })
-    });
+    engine.register_fn("to_string", |m: &mut Model| format!("Model({})", m.0.borrow().summary()));
     engine.register_fn("to_debug", |m: &mut Model| format!("Model({})", m.0.borrow().id));
 }
 
@@ -1024,314 +1135,7 @@ fn register_masks_goals(engine: &mut Engine, host: Rc<Host>) {
     });
 }
 
-const TRAIN_OPTS: &[&str] = &[
-    "phase",
-    "steps",
-    "epochs",
-    "batch",
-    "lr",
-    "seed",
-    "mask",
-    "goal",
-    "goal_dims",
-    "env",
-    "name",
-    "checkpoint_every",
-    "eval_env",
-    "eval_every",
-    "eval_episodes",
-    "window",
-    "released",
-    "quiet",
-    "mask_pool",
-];
 const EVAL_OPTS: &[&str] = &["episodes", "seeds", "seed", "goal", "target_return", "parallel", "name", "quiet"];
-
-fn do_train(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: Map) -> RR<Record> {
-    check_keys("train", &opts, TRAIN_OPTS)?;
-    let data = ds.0.ds.clone();
-    let (od, ad) = (data.observation_dim, data.action_dim);
-    let env_id = match opts.get("env") {
-        Some(e) if e.is::<Env>() => Some(e.clone().cast::<Env>().0.borrow().id.clone()),
-        Some(e) => Some(want_str("env", e)?),
-        None => ds.0.env_id.borrow().clone().or_else(|| model.0.borrow().env_id.clone()),
-    };
-    let spec = match &env_id {
-        Some(id) => Some(host.spec_of(id)?),
-        None => None,
-    };
-    let projection = match opts.get("goal_dims") {
-        Some(d) => TrainProjection::Indices(floats("goal_dims", d)?.into_iter().map(|x| x as usize).collect()),
-        None => train_projection(spec.as_ref(), od),
-    };
-    projection.check(od)?;
-    let gd = projection.dim(od);
-    let seed = opts.get("seed").map(|s| want_u64("seed", s)).transpose()?;
-    let lr = opts.get("lr").map(|s| want_f64("lr", s)).transpose()?;
-    let mut mo = model.0.borrow_mut();
-    ensure_model(host, &mut mo, od, ad, gd, env_id.as_deref(), seed, lr)?;
-    if mo.template.is_none() && !data.is_empty() {
-        mo.template = Some(data.observation(0).to_vec());
-    }
-    mo.dataset_hash = ds.0.hash();
-    let desc = mo.inst.as_ref().unwrap().description().clone();
-    let all: Vec<String> = desc.phases.iter().map(|p| p.name.clone()).collect();
-    let phases: Vec<String> = match opts.get("phase") {
-        Some(p) if p.is_array() => {
-            p.clone().into_array().unwrap().iter().map(|x| want_str("phase", x)).collect::<RR<_>>()?
-        }
-        Some(p) => vec![want_str("phase", p)?],
-        None => match &mo.phase {
-            Some(last) if all.contains(last) => all.iter().skip_while(|p| *p != last).cloned().collect(),
-            _ => all.clone(),
-        },
-    };
-    for p in &phases {
-        if !all.contains(p) {
-            return fail(format!(
-                "model '{}' has no phase '{p}'{}; its phases: {}",
-                mo.id,
-                suggest(p, &all.iter().map(String::as_str).collect::<Vec<_>>()),
-                all.join(", ")
-            ));
-        }
-    }
-    let batch = opts.get("batch").map(|b| want_u64("batch", b)).transpose()?.unwrap_or(256).max(1) as usize;
-    let steps = match (opts.get("steps"), opts.get("epochs")) {
-        (Some(_), Some(_)) => return fail("give train either steps or epochs, not both"),
-        (Some(s), None) => want_u64("steps", s)?,
-        (None, Some(e)) => (want_f64("epochs", e)? * data.len() as f64 / batch as f64).ceil().max(1.0) as u64,
-        (None, None) => return fail("train needs steps or epochs, e.g. train(m, ds, #{ steps: 200 })"),
-    };
-    let mut sampler = SamplerConfig {
-        batch_size: batch,
-        seed: seed.unwrap_or(0).wrapping_add(mo.step),
-        projection,
-        ..Default::default()
-    };
-    if opt_bool(&opts, "released")? {
-        sampler = sampler.released_code();
-    }
-    let goal_sampler = opts.get("goal").map(goals::sampler_from).transpose()?;
-    if let Some(GoalSampler::Builtin(g)) = &goal_sampler {
-        sampler.goal = g.clone();
-    }
-    if let Some(w) = opts.get("window") {
-        sampler.window = match want_str("window", w)?.as_str() {
-            "any" => WindowPolicy::AnyStep,
-            "full" => WindowPolicy::FullHistory,
-            other => return fail(format!("window must be \"any\" or \"full\", got \"{other}\"")),
-        };
-    }
-    sampler.apply_model_config(&desc.config);
-    sampler.batch_size = batch;
-    // State normalisation (pcdt.md §8: DT normalises states by the dataset mean/std): a model
-    // keeps the statistics of its first training data, so a resume on other data stays
-    // consistent with its weights.
-    let norm_mode = StateNormalization::from_config(&mo.id, &desc.config)?;
-    let normalization = match norm_mode {
-        StateNormalization::None => None,
-        StateNormalization::MeanStd => Some(match &mo.normalization {
-            Some(n) => n.clone(),
-            None => Arc::new(Normalization::from_dataset(&data, &sampler.projection)?),
-        }),
-    };
-    sampler.normalization = normalization.clone();
-    let mut script_goal = match &goal_sampler {
-        Some(GoalSampler::Script(f)) => Some(ScriptGoal::new(ctx, f.clone(), data.clone(), sampler.seed)),
-        _ => None,
-    };
-    let mask = match opts.get("mask") {
-        Some(m) => masks::mask_from(m)?,
-        None => Mask(Rc::new(MaskSpec::Released(None))),
-    };
-    let mask_text = mask.0.describe();
-    let pool = opts
-        .get("mask_pool")
-        .map(|p| want_u64("mask_pool", p))
-        .transpose()?
-        .map(|p| p as usize)
-        .unwrap_or(host.mask_pool);
-    // Build once now (validates script masks with clear errors), then per phase.
-    let mut generators = Vec::new();
-    for i in 0..phases.len() {
-        generators.push(mask.0.build(ctx, sampler.k, pool, seed.unwrap_or(0) + i as u64)?);
-    }
-    generators.reverse();
-    let mut next_mask = move || generators.pop().expect("one generator per phase");
-    let quiet = opt_bool(&opts, "quiet")?;
-    let checkpoint_every = opts
-        .get("checkpoint_every")
-        .map(|c| want_u64("checkpoint_every", c))
-        .transpose()?
-        .unwrap_or((steps / 10).max(1));
-
-    // Evaluation during training.
-    let mut eval_envs: Vec<EnvInstance> = Vec::new();
-    let mut eval_opts = EvalOptions::default();
-    let eval_every = match opts.get("eval_env") {
-        Some(e) => {
-            let env = e.clone().try_cast::<Env>().ok_or("eval_env must be an env(...)")?;
-            let eo = env.0.borrow();
-            let f = host.registry.env(&eo.id)?;
-            let n = opts.get("eval_episodes").map(|c| want_u64("eval_episodes", c)).transpose()?.unwrap_or(10).max(1)
-                as usize;
-            for _ in 0..n.min(8) {
-                eval_envs.push(EnvInstance::create(f, &eo.config).map_err(|e| e.to_string())?);
-            }
-            eval_opts.episodes = n;
-            eval_opts.goal = eval_projection(eo.inst.spec(), gd, mo.template.as_deref())?;
-            eval_opts.normalization = normalization.clone();
-            opts.get("eval_every").map(|c| want_u64("eval_every", c)).transpose()?.unwrap_or((steps / 5).max(1))
-        }
-        None => 0,
-    };
-    let cancel = host.cancel.clone();
-    let mut eval_fn = |m: &mut ModelInstance| -> Result<(f64, Vec<(String, f64)>), String> {
-        let r = runs::eval::evaluate_seeds(m, &mut eval_envs, &eval_opts, &[0], &mut |_| {}, &cancel)?;
-        let mut ms = vec![("score".to_string(), r.mean_score), ("success_rate".into(), r.success_rate)];
-        if let Some(d) = r.final_distance {
-            ms.push(("final_distance".into(), d));
-        }
-        Ok((r.mean_score, ms))
-    };
-
-    let name = opts.get("name").map(|n| want_str("name", n)).transpose()?.unwrap_or_else(|| format!("train-{}", mo.id));
-    let mut run = host.open_run(&name)?;
-    let start_step = mo.step;
-    let mut header = header_for(&mo);
-    header.normalization = normalization.as_deref().cloned();
-    let run_mask = desc.phases_read(augur_plugin::fields::KEEP).then(|| mask_text.clone());
-    header.mask = run_mask.clone();
-    let run_json = json!({
-        "kind": "train",
-        "augur_version": env!("CARGO_PKG_VERSION"),
-        "model": { "plugin_id": mo.id, "plugin_version": mo.version, "config": desc.config },
-        "env_id": env_id,
-        "dataset": { "path": ds.0.path.display().to_string(), "hash": mo.dataset_hash, "transitions": data.len(), "episodes": data.episodes.len() },
-        "phases": phases,
-        "steps_per_phase": steps,
-        "start_step": start_step,
-        "batch": batch,
-        "seed": seed.unwrap_or(0),
-        "sampler_seed": sampler.seed,
-        "k": sampler.k,
-        "L": sampler.future_len,
-        "mask": mask_text,
-        "goal_sampler": goal_sampler.as_ref().map(GoalSampler::describe).unwrap_or_else(|| GoalSampler::Builtin(sampler.goal.clone()).describe()),
-        "state_normalization": norm_mode.name(),
-        "normalization": normalization.as_deref(),
-        "goal_projection": format!("{:?}", sampler.projection),
-        "checkpoint_every": checkpoint_every,
-        "eval_every": eval_every,
-        "resumed_from_step": (start_step > 0).then_some(start_step),
-    });
-    write_json_or(&run, "run.json", &run_json)?;
-    let spec_t = TrainSpec {
-        phases: phases.iter().map(|p| PhasePlan { phase: p.clone(), steps }).collect(),
-        sampler,
-        mask: &mut next_mask,
-        checkpoint_every,
-        start_step,
-        header,
-        prefetch: true,
-        eval: (eval_every > 0).then_some(EvalHook { every: eval_every, run: &mut eval_fn }),
-        goal_fn: script_goal.as_mut().map(|g| g as &mut dyn GoalIndexFn),
-    };
-    let mo = &mut *mo;
-    let inst = mo.inst.as_mut().unwrap();
-    let outcome = match runs::train::train(inst, data, spec_t, &mut run, &mut |p| host.report(quiet, p), &host.cancel) {
-        Ok(o) => o,
-        // A goal function's own error keeps its kind and position (operation limit, type).
-        Err(e) => return Err(script_goal.as_mut().and_then(ScriptGoal::take_error).unwrap_or_else(|| e.into())),
-    };
-    mo.step = outcome.step;
-    if outcome.step > start_step {
-        mo.trained = true;
-        mo.phase = phases.last().cloned();
-        if mo.normalization.is_none() {
-            mo.normalization = outcome.normalization.clone();
-        }
-        mo.mask = run_mask;
-    }
-    mo.last_run = Some(run.path.clone());
-    let metrics: serde_json::Map<String, Value> =
-        outcome.final_metrics.iter().map(|(k, v)| (k.clone(), json!(v))).collect();
-    let mut summary = json!({
-        "kind": "train",
-        "status": outcome.status.name(),
-        "model": mo.id,
-        "start_step": start_step,
-        "step": outcome.step,
-        "final_metrics": metrics,
-        "best": outcome.best.as_ref().map(|(s, v, c)| json!({ "step": s, "value": v, "criterion": c })),
-        "last_checkpoint_step": outcome.last_checkpoint,
-        "wall_s": outcome.wall_s,
-    });
-    if let TrainStatus::Diverged { step, phase, metric, value } = &outcome.status {
-        summary["diverged"] = json!({ "step": step, "phase": phase, "metric": metric, "value": value.to_string() });
-    }
-    write_json_or(&run, "summary.json", &summary)?;
-    let loss = outcome.final_metrics.iter().rev().find(|(k, _)| k.ends_with("/loss")).map(|(_, v)| *v);
-    let detail = format!(
-        "{} steps ({} -> {}), {}{}",
-        outcome.step - start_step,
-        start_step,
-        outcome.step,
-        outcome.status.name(),
-        loss.map(|l| format!(", loss {}", fmt_float(l))).unwrap_or_default()
-    );
-    host.runs.borrow_mut().push(RunRow {
-        kind: "train".into(),
-        dir: run.path.clone(),
-        model: mo.id.clone(),
-        detail: detail.clone(),
-        wall_s: outcome.wall_s,
-    });
-    match &outcome.status {
-        TrainStatus::Diverged { step, phase, metric, value } => {
-            let last = match outcome.last_checkpoint {
-                Some(s) => format!("the last good checkpoint is {} (step {s})", run.checkpoint("last").display()),
-                None => "no checkpoint was written before it".into(),
-            };
-            return fail(format!(
-                "training of '{}' stopped at step {step} (phase {phase}): {metric} is {value}; {last}",
-                mo.id
-            ));
-        }
-        TrainStatus::Cancelled => {
-            return fail(format!(
-                "training cancelled at step {}; {} holds it",
-                outcome.step,
-                run.checkpoint("last").display()
-            ));
-        }
-        TrainStatus::Completed => {}
-    }
-    if !quiet {
-        host.say(&format!("train {}: {detail} in {:.1} s -> {}", mo.id, outcome.wall_s, run.path.display()));
-    }
-    let mut r = Record::new("TrainResult");
-    r.set("run_dir", run.path.display().to_string())
-        .set("status", outcome.status.name().to_string())
-        .set("step", outcome.step as i64)
-        .set("steps", (outcome.step - start_step) as i64)
-        .set("loss", loss.map(Dynamic::from_float).unwrap_or(Dynamic::UNIT))
-        .set("metrics", from_json(&Value::Object(metrics)))
-        .set("best_step", outcome.best.as_ref().map(|b| Dynamic::from_int(b.0 as i64)).unwrap_or(Dynamic::UNIT))
-        .set("best_value", outcome.best.as_ref().map(|b| Dynamic::from_float(b.1)).unwrap_or(Dynamic::UNIT))
-        .set("last_checkpoint", run.checkpoint("last").display().to_string())
-        .set("best_checkpoint", run.checkpoint("best").display().to_string())
-        .set("wall_s", outcome.wall_s);
-    Ok(r)
-}
-
-fn register_train(engine: &mut Engine, host: Rc<Host>) {
-    let h = host.clone();
-    engine.register_fn("train", move |ctx: NativeCallContext, m: Model, d: Ds, opts: Map| {
-        do_train(&h, &ctx, &m, &d, opts)
-    });
-}
 
 fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Record> {
     check_keys("evaluate", &opts, EVAL_OPTS)?;
@@ -1342,6 +1146,7 @@ fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Record> {
     let episodes = opts.get("episodes").map(|e| want_u64("episodes", e)).transpose()?.unwrap_or(10).max(1) as usize;
     let seeds = seeds_from(opts.get("seeds"), opts.get("seed"))?;
     let mut mo = model.0.borrow_mut();
+    super::jobs::ready(host, &mut mo)?;
     let od = spec.observation.dim;
     let default_gd = train_projection(Some(&spec), od).dim(od);
     let want_gd = mo
@@ -1494,6 +1299,7 @@ fn new_rollout(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Rollout> 
     let spec = env.0.borrow().inst.spec().clone();
     let od = spec.observation.dim;
     let mut mo = model.0.borrow_mut();
+    super::jobs::ready(host, &mut mo)?;
     let default_gd = train_projection(Some(&spec), od).dim(od);
     let gd = mo
         .inst
@@ -1548,7 +1354,7 @@ fn rollout_step(r: &mut RolloutObj) -> RR<Record> {
         ));
     }
     let mut mo = r.model.0.borrow_mut();
-    let inst = mo.inst.as_mut().ok_or("the rollout's model was reset (its config changed)")?;
+    let inst = mo.inst.as_mut().ok_or("the rollout's model is training in a job or was reset (its config changed)")?;
     let fields = r.ctx.fields(&inst.description().context)?;
     let action = inst.act(&fields, 1).map_err(|e| e.to_string())?;
     drop(mo);
@@ -1624,7 +1430,8 @@ fn register_rollout(engine: &mut Engine, host: Rc<Host>) {
     engine.register_fn("predictions", |r: &mut Rollout| -> RR<Record> {
         let o = r.0.borrow();
         let mut mo = o.model.0.borrow_mut();
-        let inst = mo.inst.as_mut().ok_or("the rollout's model was reset (its config changed)")?;
+        let inst =
+            mo.inst.as_mut().ok_or("the rollout's model is training in a job or was reset (its config changed)")?;
         let fields = o.ctx.fields(&inst.description().context)?;
         let action = inst.act(&fields, 1).map_err(|e| e.to_string())?;
         let mut preds = inst.predict(&fields).map_err(|e| e.to_string())?;
@@ -1875,5 +1682,40 @@ fn register_misc(engine: &mut Engine, host: Rc<Host>) {
         h.say(&format!("Dataset: {}", DS_FIELDS.join(", ")));
         h.say(&format!("Model: {} (+ the plugin's config keys)", MODEL_FIELDS.join(", ")));
         h.say(&format!("Rollout: {} | methods {}", ROLLOUT_FIELDS.join(", "), ROLLOUT_METHODS.join(", ")));
+        h.say(&format!(
+            "Job: {} | methods {}",
+            super::jobs::JOB_FIELDS.join(", "),
+            super::jobs::JOB_METHODS.join(", ")
+        ));
+        h.say("help(\"train\") lists a function's options with their defaults");
+    });
+    let h = host.clone();
+    engine.register_fn("help", move |name: &str| -> RR<()> {
+        let opts: Vec<(&str, &str)> = match name {
+            "train" | "start" => super::jobs::TRAIN_OPTIONS.to_vec(),
+            "evaluate" => EVAL_OPTS.iter().map(|k| (*k, "")).collect(),
+            "show" => vec![
+                ("show(m)", "step model m in the Rollout pane, watch its predictions"),
+                ("show(ds)", "t (train key) trains on this dataset"),
+                ("show(mask)", "t trains with this mask; draws its patterns"),
+                ("show(goal_sampler)", "t trains with this goal sampler"),
+                ("show(job)", "the Training pane shows this job"),
+                ("show(env(id))", "the panes load this env"),
+                ("show(rollout)", "the Rollout pane takes its model, seed and goal"),
+                ("show(preview_mask(mask, k, n))", "draws these patterns"),
+            ],
+            other if FUNCTIONS.contains(&other) => {
+                h.say(&format!("{other}: no options table; help() lists every function and field"));
+                return Ok(());
+            }
+            other => {
+                return fail(format!("help: no function '{other}'{}", suggest(other, FUNCTIONS)));
+            }
+        };
+        h.say(&format!("{name}(...) options:"));
+        for (k, d) in opts {
+            h.say(&format!("  {k:<18} {d}"));
+        }
+        Ok(())
     });
 }

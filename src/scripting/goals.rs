@@ -8,15 +8,19 @@
 //! goal state in `t..=len − 1`. The answer is checked (an integer, in range) and an error names
 //! the function, the value it returned and the valid range.
 //!
-//! **Where it runs.** rhai closures are not `Send` (this build leaves rhai's `sync` feature off:
+//! **Where it runs.** Training runs in a job thread ([`crate::core::jobs`]); each window's goal
+//! question travels to the script thread ([`RemoteGoal`] → [`GoalServer`]), which answers
+//! between REPL inputs and while a script waits for the job.
+//!
+//! **Why not on the job thread.** rhai closures are not `Send` (this build leaves rhai's `sync` feature off:
 //! with it every API object — envs, models, datasets, rollouts, the host — would have to be
 //! `Send + Sync`, i.e. `Arc<Mutex<…>>` instead of `Rc<RefCell<…>>`, and the TUI's script worker
 //! relies on the engine staying on its thread), so a goal function cannot run on the prefetching
 //! sampler thread. Unlike the mask closures (a pre-sampled pool, [`super::masks`]), a goal
 //! depends on (t, len) of every window, so a pool would not reproduce its distribution: instead
-//! training samples **inline on the script thread** and calls the function once per window
-//! ([`crate::data::sampler::Sampler::next_batch_with_goals`]), exactly as written. Each call runs
-//! under the script's operation limit (an endless loop is stopped) and the cancel flag.
+//! the job samples **inline** (no prefetch) and asks the script thread once per window
+//! ([`crate::data::sampler::Sampler::next_batch_with_goals`]), so the function runs exactly as
+//! written. Each call runs under the script's operation limit (an endless loop is stopped).
 
 use super::convert::{RR, fail, float_array, unknown_field};
 use super::masks::ScriptRng;
@@ -24,10 +28,13 @@ use crate::data::goal::GoalStrategy;
 use crate::data::sampler::{GoalIndexFn, Sampler, SamplerConfig};
 use crate::data::{Dataset, Rng};
 use augur_plugin::fields;
-use rhai::{Dynamic, EvalAltResult, FnPtr, Map, NativeCallContext, Position};
+use rhai::{AST, Dynamic, Engine, EvalAltResult, FnPtr, FuncArgs, Map, NativeCallContext, Position};
 use std::cell::RefCell;
 use std::rc::Rc;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{RecvTimeoutError, SyncSender, sync_channel};
+use std::time::Duration;
 
 /// The script-side `GoalSampler` object.
 #[derive(Clone, Debug)]
@@ -108,13 +115,27 @@ fn is_not_found_for(e: &EvalAltResult, name: &str) -> bool {
     matches!(e, EvalAltResult::ErrorFunctionNotFound(sig, _) if sig.starts_with(name))
 }
 
-/// A rhai goal function as the sampler's [`GoalIndexFn`]; it lives on the script thread for the
-/// duration of one native call (`train`, `preview_goals`).
-pub struct ScriptGoal<'a, 'c> {
-    ctx: &'a NativeCallContext<'c>,
+/// Who runs a script callback: a native function's context (inside a call such as `wait`,
+/// `preview_goals`), or the session's engine and accumulated AST (the REPL idle between inputs).
+pub enum Caller<'a, 'c> {
+    Ctx(&'a NativeCallContext<'c>),
+    Engine(&'a Engine, &'a AST),
+}
+
+impl Caller<'_, '_> {
+    fn call(&self, f: &FnPtr, args: impl FuncArgs) -> Result<Dynamic, Box<EvalAltResult>> {
+        match self {
+            Caller::Ctx(c) => f.call_within_context(c, args),
+            Caller::Engine(e, a) => f.call(e, a, args),
+        }
+    }
+}
+
+/// A rhai goal function with its random stream; lives on the script thread. Training jobs
+/// reach it through [`RemoteGoal`] (the sampler runs on the job's thread, the function here).
+pub struct GoalServer {
     f: FnPtr,
     rng: ScriptRng,
-    ds: Arc<Dataset>,
     /// 3 or 4 parameters, learned at the first call.
     arity: Option<usize>,
     /// The last rhai error (kept whole so the session reports its position and kind).
@@ -122,11 +143,11 @@ pub struct ScriptGoal<'a, 'c> {
     pub calls: u64,
 }
 
-impl<'a, 'c> ScriptGoal<'a, 'c> {
-    pub fn new(ctx: &'a NativeCallContext<'c>, f: FnPtr, ds: Arc<Dataset>, seed: u64) -> Self {
+impl GoalServer {
+    pub fn new(f: FnPtr, seed: u64) -> Self {
         // A stream of its own, so goal draws do not shift the sampler's windows and masks.
         let rng = ScriptRng(Rc::new(RefCell::new(Rng::new(seed ^ 0x676f_616c))));
-        Self { ctx, f, rng, ds, arity: None, error: None, calls: 0 }
+        Self { f, rng, arity: None, error: None, calls: 0 }
     }
 
     fn shown(&self) -> String {
@@ -134,28 +155,27 @@ impl<'a, 'c> ScriptGoal<'a, 'c> {
         if name.starts_with("anon$") { "the goal closure".into() } else { format!("goal function '{name}'") }
     }
 
-    fn call(&mut self, episode: usize, t: usize, len: usize) -> RR<usize> {
+    pub fn call(&mut self, caller: &Caller, ds: &Arc<Dataset>, episode: usize, t: usize, len: usize) -> RR<usize> {
         self.calls += 1;
         let (ti, li) = (t as i64, len as i64);
         let traj = || {
-            let start = self.ds.episodes[episode].start;
-            Trajectory { ds: self.ds.clone(), episode, start, len }
+            let start = ds.episodes[episode].start;
+            Trajectory { ds: ds.clone(), episode, start, len }
         };
         let out: Dynamic = match self.arity {
-            Some(4) => self.f.call_within_context(self.ctx, (ti, li, self.rng.clone(), traj()))?,
-            Some(_) => self.f.call_within_context(self.ctx, (ti, li, self.rng.clone()))?,
-            None => match self.f.call_within_context::<Dynamic>(self.ctx, (ti, li, self.rng.clone())) {
+            Some(4) => caller.call(&self.f, (ti, li, self.rng.clone(), traj()))?,
+            Some(_) => caller.call(&self.f, (ti, li, self.rng.clone()))?,
+            None => match caller.call(&self.f, (ti, li, self.rng.clone())) {
                 Err(e) if is_not_found_for(&e, self.f.fn_name()) => {
-                    let out = self
-                        .f
-                        .call_within_context::<Dynamic>(self.ctx, (ti, li, self.rng.clone(), traj()))
-                        .map_err(|e| -> Box<EvalAltResult> {
+                    let out = caller.call(&self.f, (ti, li, self.rng.clone(), traj())).map_err(
+                        |e| -> Box<EvalAltResult> {
                             if is_not_found_for(&e, self.f.fn_name()) {
                                 format!("{} must take (t, len, rng) or (t, len, rng, traj)", self.shown()).into()
                             } else {
                                 e
                             }
-                        })?;
+                        },
+                    )?;
                     self.arity = Some(4);
                     out
                 }
@@ -191,6 +211,25 @@ impl<'a, 'c> ScriptGoal<'a, 'c> {
         Ok(idx as usize)
     }
 
+    /// Answers one call, keeping a failure's rhai error for [`Self::take_error`].
+    pub fn answer(
+        &mut self,
+        caller: &Caller,
+        ds: &Arc<Dataset>,
+        episode: usize,
+        t: usize,
+        len: usize,
+    ) -> Result<usize, String> {
+        match self.call(caller, ds, episode, t, len) {
+            Ok(i) => Ok(i),
+            Err(e) => {
+                let msg = e.to_string();
+                self.error = Some(e);
+                Err(msg)
+            }
+        }
+    }
+
     /// The error to hand back to the script after a failed batch: the closure's own rhai error
     /// (position and kind intact, e.g. the operation limit), marked as coming from the goal
     /// function.
@@ -201,16 +240,71 @@ impl<'a, 'c> ScriptGoal<'a, 'c> {
     }
 }
 
-impl GoalIndexFn for ScriptGoal<'_, '_> {
+/// One question of a job's sampler to a [`GoalServer`] on the script thread.
+pub struct GoalCall {
+    pub server: u64,
+    pub ds: Arc<Dataset>,
+    pub episode: usize,
+    pub t: usize,
+    pub len: usize,
+    pub reply: SyncSender<Result<usize, String>>,
+}
+
+/// A job's side of a scripted goal sampler: each window's question goes to the script thread,
+/// which answers when it is idle or waiting for a job (`wait`, `train`). The job waits for the
+/// answer (a cancelled job stops waiting).
+pub struct RemoteGoal {
+    pub server: u64,
+    pub ds: Arc<Dataset>,
+    pub tx: SyncSender<GoalCall>,
+    pub wake: Option<Arc<dyn Fn() + Send + Sync>>,
+    pub cancel: Arc<AtomicBool>,
+}
+
+impl GoalIndexFn for RemoteGoal {
     fn goal_index(&mut self, episode: usize, t: usize, len: usize) -> Result<usize, String> {
-        match self.call(episode, t, len) {
-            Ok(i) => Ok(i),
-            Err(e) => {
-                let msg = e.to_string();
-                self.error = Some(e);
-                Err(msg)
+        let (reply, answer) = sync_channel(1);
+        let call = GoalCall { server: self.server, ds: self.ds.clone(), episode, t, len, reply };
+        self.tx.send(call).map_err(|_| "the script engine that runs the goal function has stopped".to_string())?;
+        if let Some(w) = &self.wake {
+            w();
+        }
+        loop {
+            match answer.recv_timeout(Duration::from_millis(50)) {
+                Ok(r) => return r,
+                Err(RecvTimeoutError::Timeout) if self.cancel.load(Ordering::Relaxed) => {
+                    return Err("cancelled while waiting for the goal function".into());
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err("the script engine that runs the goal function has stopped".into());
+                }
             }
         }
+    }
+}
+
+/// A goal function called in place, for the duration of one native call (`preview_goals`).
+pub struct ScriptGoal<'a, 'c> {
+    ctx: &'a NativeCallContext<'c>,
+    server: GoalServer,
+    ds: Arc<Dataset>,
+}
+
+impl<'a, 'c> ScriptGoal<'a, 'c> {
+    pub fn new(ctx: &'a NativeCallContext<'c>, f: FnPtr, ds: Arc<Dataset>, seed: u64) -> Self {
+        Self { ctx, server: GoalServer::new(f, seed), ds }
+    }
+
+    pub fn take_error(&mut self) -> Option<Box<EvalAltResult>> {
+        self.server.take_error()
+    }
+}
+
+impl GoalIndexFn for ScriptGoal<'_, '_> {
+    fn goal_index(&mut self, episode: usize, t: usize, len: usize) -> Result<usize, String> {
+        let caller = Caller::Ctx(self.ctx);
+        self.server.answer(&caller, &self.ds, episode, t, len)
     }
 }
 

@@ -9,6 +9,7 @@ use crate::data::mask::{KeepAll, KeepLast, MaskGenerator, Mixture, RandomRatio, 
 use rhai::{Dynamic, FnPtr, NativeCallContext};
 use std::cell::RefCell;
 use std::rc::Rc;
+use std::sync::Arc;
 
 #[derive(Clone)]
 pub enum MaskSpec {
@@ -78,7 +79,7 @@ pub fn call_script_mask(ctx: &NativeCallContext, f: &FnPtr, k: usize, rng: &Scri
 
 /// Draws uniformly from a pool of masks made by a script closure.
 struct Pool {
-    masks: Vec<Vec<bool>>,
+    masks: Arc<Vec<Vec<bool>>>,
 }
 
 impl MaskGenerator for Pool {
@@ -127,19 +128,24 @@ impl MaskSpec {
 
     /// A native generator; script closures are sampled `pool` times for window length `k`.
     pub fn build(&self, ctx: &NativeCallContext, k: usize, pool: usize, seed: u64) -> RR<Box<dyn MaskGenerator>> {
+        Ok(self.plain(ctx, k, pool, seed)?.build())
+    }
+
+    /// The mask as plain data for a model with history length `k`: a closure is called now to
+    /// fill a pool of `pool` patterns (on this thread, under the script's operation budget).
+    pub fn plain(&self, ctx: &NativeCallContext, k: usize, pool: usize, seed: u64) -> RR<PlainMask> {
         Ok(match self {
-            MaskSpec::All => Box::new(KeepAll),
-            MaskSpec::Random(r) => Box::new(RandomRatio { ratio: *r }),
-            MaskSpec::KeepLast(n) => Box::new(KeepLast { n: *n }),
-            MaskSpec::Span(a, b) => Box::new(Span { min_len: *a, max_len: *b }),
-            MaskSpec::Released(None) => Box::new(ReleasedTwoLevel::default()),
-            MaskSpec::Released(Some((r, h, p))) => Box::new(ReleasedTwoLevel::new(r.clone(), h.clone(), p.clone())),
+            MaskSpec::All => PlainMask::All,
+            MaskSpec::Random(r) => PlainMask::Random(*r),
+            MaskSpec::KeepLast(n) => PlainMask::KeepLast(*n),
+            MaskSpec::Span(a, b) => PlainMask::Span(*a, *b),
+            MaskSpec::Released(r) => PlainMask::Released(r.clone()),
             MaskSpec::Mix(parts) => {
-                let mut built = Vec::new();
+                let mut plain = Vec::new();
                 for (i, (w, m)) in parts.iter().enumerate() {
-                    built.push((*w, m.build(ctx, k, pool, seed.wrapping_add(i as u64 + 1))?));
+                    plain.push((*w, m.plain(ctx, k, pool, seed.wrapping_add(i as u64 + 1))?));
                 }
-                Box::new(Mixture::new(built))
+                PlainMask::Mix(plain)
             }
             MaskSpec::Script(f) => {
                 let rng = ScriptRng(Rc::new(RefCell::new(Rng::new(seed ^ 0x6d61_736b))));
@@ -147,9 +153,55 @@ impl MaskSpec {
                 for _ in 0..pool.max(1) {
                     masks.push(call_script_mask(ctx, f, k, &rng)?);
                 }
-                Box::new(Pool { masks })
+                PlainMask::Pool(k, Arc::new(masks))
             }
         })
+    }
+
+    /// The pattern's name for status bars and run files; a closure shows as `mask_fn(closure)`
+    /// unless it is a named function.
+    pub fn label(&self) -> String {
+        match self {
+            MaskSpec::Script(f) if f.fn_name().starts_with("anon$") => "mask_fn(closure)".into(),
+            _ => self.describe(),
+        }
+    }
+}
+
+/// A mask as plain data (`Send`): what a training job on another thread builds its generators
+/// from. A closure's patterns are a pool sampled beforehand, for one `k`.
+#[derive(Clone)]
+pub enum PlainMask {
+    All,
+    Random(f64),
+    KeepLast(usize),
+    Span(usize, usize),
+    Released(Option<(Vec<f64>, Vec<f64>, Vec<f64>)>),
+    Mix(Vec<(f64, PlainMask)>),
+    Pool(usize, Arc<Vec<Vec<bool>>>),
+}
+
+impl PlainMask {
+    pub fn build(&self) -> Box<dyn MaskGenerator> {
+        match self {
+            PlainMask::All => Box::new(KeepAll),
+            PlainMask::Random(r) => Box::new(RandomRatio { ratio: *r }),
+            PlainMask::KeepLast(n) => Box::new(KeepLast { n: *n }),
+            PlainMask::Span(a, b) => Box::new(Span { min_len: *a, max_len: *b }),
+            PlainMask::Released(None) => Box::new(ReleasedTwoLevel::default()),
+            PlainMask::Released(Some((r, h, p))) => Box::new(ReleasedTwoLevel::new(r.clone(), h.clone(), p.clone())),
+            PlainMask::Mix(parts) => Box::new(Mixture::new(parts.iter().map(|(w, m)| (*w, m.build())).collect())),
+            PlainMask::Pool(_, masks) => Box::new(Pool { masks: masks.clone() }),
+        }
+    }
+
+    /// The k a closure's pool was sampled for (`None`: any k).
+    pub fn pool_k(&self) -> Option<usize> {
+        match self {
+            PlainMask::Pool(k, _) => Some(*k),
+            PlainMask::Mix(parts) => parts.iter().find_map(|(_, m)| m.pool_k()),
+            _ => None,
+        }
     }
 }
 

@@ -40,8 +40,11 @@
 pub mod api;
 pub mod convert;
 pub mod goals;
+pub mod jobs;
 pub mod masks;
+pub mod show;
 
+use crate::core::{JobBoard, WorkbenchCmd};
 use crate::plugin_host::Registry;
 use crate::runs::progress::{Progress, StderrProgress};
 use api::Host;
@@ -83,6 +86,14 @@ pub struct SessionOptions {
     /// `None`: the headless stderr progress line.
     pub progress: Option<ProgressSink>,
     pub cancel: Arc<AtomicBool>,
+    /// The job board `start`/`train` put jobs on (the workbench's, so its panes see them);
+    /// `None`: a board of the session's own.
+    pub jobs: Option<Arc<JobBoard>>,
+    /// Wakes the thread that runs this session when a job needs it (the TUI's script worker);
+    /// headless sessions answer jobs while they wait for them.
+    pub wake: Option<Arc<dyn Fn() + Send + Sync>>,
+    /// Where `show(...)` goes (the workbench panes); `None` in headless runs.
+    pub panes: Option<Arc<dyn Fn(WorkbenchCmd) + Send + Sync>>,
 }
 
 impl Default for SessionOptions {
@@ -101,6 +112,9 @@ impl Default for SessionOptions {
             }),
             progress: None,
             cancel: Arc::new(AtomicBool::new(false)),
+            jobs: None,
+            wake: None,
+            panes: None,
         }
     }
 }
@@ -172,19 +186,32 @@ impl Session {
     }
 
     pub fn with_registry(registry: Registry, opts: SessionOptions) -> Self {
-        let progress: Box<dyn FnMut(&Progress)> = match opts.progress.clone() {
+        let progress: Box<dyn FnMut(&Progress) + Send> = match opts.progress.clone() {
             Some(p) => Box::new(move |x: &Progress| p(x)),
             None => {
                 let mut line = StderrProgress::default();
                 Box::new(move |x: &Progress| line.update(x))
             }
         };
+        let mut datasets_dirs = vec![opts.datasets_dir.clone()];
+        datasets_dirs.extend(crate::core::data_paths::search_dirs());
+        datasets_dirs.dedup();
+        let (goal_tx, goal_rx) = std::sync::mpsc::sync_channel(1024);
         let host = Rc::new(Host {
             registry,
             runs_root: opts.runs_dir.clone(),
-            datasets_dir: opts.datasets_dir.clone(),
+            datasets_dirs,
             out: opts.output.clone(),
-            progress: RefCell::new(progress),
+            progress: Arc::new(std::sync::Mutex::new(progress)),
+            jobs: opts.jobs.clone().unwrap_or_default(),
+            goal_tx,
+            goal_rx,
+            goal_servers: RefCell::new(HashMap::new()),
+            next_id: std::cell::Cell::new(1),
+            wake: opts.wake.clone(),
+            panes: opts.panes.clone(),
+            reaped: RefCell::new(HashMap::new()),
+            shown_k: std::cell::Cell::new(None),
             cancel: opts.cancel.clone(),
             script: RefCell::new(None),
             runs: RefCell::new(Vec::new()),
@@ -237,6 +264,42 @@ impl Session {
     /// The plugin registry the session uses.
     pub fn registry(&self) -> &Registry {
         &self.host.registry
+    }
+
+    /// Answers what running jobs ask of the engine (scripted goal samplers), without waiting.
+    /// The TUI's script worker calls this between inputs.
+    pub fn service_jobs(&mut self) {
+        let caller = goals::Caller::Engine(&self.engine, &self.ast);
+        self.host.pump(&caller, std::time::Duration::ZERO);
+    }
+
+    /// Waits for every job this session started (answering their goal questions), as a
+    /// headless run does before it exits. Ctrl-C (the cancel flag) cancels them.
+    pub fn finish_jobs(&mut self) {
+        loop {
+            let running: Vec<_> = self.host.jobs.jobs().into_iter().filter(|j| !j.is_done()).collect();
+            if running.is_empty() {
+                return;
+            }
+            if self.cancel.load(Ordering::Relaxed) {
+                for j in &running {
+                    j.request_cancel();
+                }
+            }
+            let caller = goals::Caller::Engine(&self.engine, &self.ast);
+            self.host.pump(&caller, std::time::Duration::from_millis(20));
+        }
+    }
+
+    /// A value as the REPL prints it: API objects by their `to_string` (one readable line),
+    /// everything else as rhai prints it.
+    pub fn display(&mut self, v: &Dynamic) -> String {
+        if v.is_unit() || v.is_int() || v.is_float() || v.is_bool() || v.is_string() || v.is_char() {
+            return v.to_string();
+        }
+        let mut scope = Scope::new();
+        scope.push_dynamic("__value", v.clone());
+        self.engine.eval_with_scope::<String>(&mut scope, "to_string(__value)").unwrap_or_else(|_| v.to_string())
     }
 
     /// Evaluates one REPL entry: variables persist in the scope, functions in the accumulated

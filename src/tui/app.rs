@@ -6,9 +6,10 @@ use super::keys::{Action, Keymap};
 use super::panes;
 use super::script::{BackendFactory, ScriptEvent, ScriptFailure, ScriptReq, ScriptWorker, WorkbenchCmd};
 use super::theme::Theme;
-use super::worker::{
-    self, EventSink, Level, Mailbox, RolloutCmd, RolloutView, TrainHandle, TrainJob, TrainState, TrainView, Worker,
-};
+use super::worker::{self, EventSink, Level, Mailbox, RolloutCmd, RolloutView, TrainView, Worker};
+use crate::core::jobs::{JobBoard, LogFn, Severity};
+use crate::core::workbench::{ChosenDataset, TrainRequest};
+use crate::core::{ShownModel, Workbench};
 use crate::plugin_host::Registry;
 use ratatui::Frame;
 use ratatui::crossterm::event::{
@@ -64,10 +65,23 @@ pub enum Side {
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum Modal {
-    Picker { kind: PickKind, items: Vec<(String, String)>, selected: usize },
-    Prompt { title: String, input: String, purpose: PromptPurpose },
+    Picker {
+        kind: PickKind,
+        items: Vec<(String, String)>,
+        selected: usize,
+    },
+    Prompt {
+        title: String,
+        input: String,
+        purpose: PromptPurpose,
+    },
     ConfirmQuit(String),
     Help,
+    /// A mask as the encoder sees it (`show(mask)`): rows of kept (true) / hidden history steps.
+    Mask {
+        label: String,
+        rows: Vec<Vec<bool>>,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -134,6 +148,8 @@ pub struct AppConfig {
     /// Start the workers (false in pure view tests).
     pub workers: bool,
     pub train_steps: u64,
+    /// Where the run directories of key-started jobs go.
+    pub runs_root: PathBuf,
 }
 
 pub struct App {
@@ -152,8 +168,14 @@ pub struct App {
     pub rollout: RolloutView,
     /// The comparison model's rollout (B), when comparing; same env, seed and goal as A.
     pub compare: Option<RolloutView>,
+    /// The selected job's view (the Training pane), and a few other jobs' for comparison.
     pub train: TrainView,
     pub past_runs: Vec<TrainView>,
+    /// The workbench core: job board, dataset / mask / goal sampler keys train with.
+    pub core: Workbench,
+    /// The job the Training pane shows (`None`: the newest).
+    pub selected_job: Option<u64>,
+    board_seen: u64,
     pub env_id: Option<String>,
     pub model_id: Option<String>,
     pub quit: bool,
@@ -161,11 +183,9 @@ pub struct App {
     pub rects: Vec<(Pane, Rect)>,
     pub train_steps: u64,
     rollout_box: Arc<Mailbox<RolloutView>>,
-    train_box: Arc<Mailbox<TrainView>>,
     rollout_worker: Option<Worker<RolloutCmd>>,
     compare_box: Arc<Mailbox<RolloutView>>,
     compare_worker: Option<Worker<RolloutCmd>>,
-    train_job: Option<TrainHandle>,
     workers: bool,
     script: Option<ScriptWorker>,
     events: EventSink,
@@ -186,7 +206,8 @@ impl App {
             .and_then(|p| std::fs::read_to_string(p).ok())
             .map(|s| s.lines().map(|l| l.replace("\\n", "\n")).collect())
             .unwrap_or_default();
-        let script = cfg.workers.then(|| ScriptWorker::spawn(cfg.backend));
+        let board = Arc::new(JobBoard::default());
+        let script = cfg.workers.then(|| ScriptWorker::spawn(cfg.backend, board.clone()));
         let mut app = Self {
             theme: cfg.theme,
             keymap: cfg.keymap,
@@ -216,6 +237,9 @@ impl App {
             compare: None,
             train: TrainView::default(),
             past_runs: vec![],
+            core: Workbench::new(board, cfg.runs_root),
+            selected_job: None,
+            board_seen: 0,
             env_id: None,
             model_id: None,
             quit: false,
@@ -223,11 +247,9 @@ impl App {
             rects: vec![],
             train_steps: cfg.train_steps,
             rollout_box,
-            train_box: Arc::new(Mailbox::default()),
             rollout_worker,
             compare_box: Arc::new(Mailbox::default()),
             compare_worker: None,
-            train_job: None,
             workers: cfg.workers,
             script,
             events,
@@ -282,8 +304,56 @@ impl App {
     }
 
     pub fn training_active(&self) -> bool {
-        matches!(self.train.state, TrainState::Preparing | TrainState::Running | TrainState::Paused)
-            && self.train_job.as_ref().is_some_and(|j| !j.handle.is_finished())
+        self.core.board.active() > 0
+    }
+
+    /// The job the Training pane shows: the selected one, else the newest.
+    pub fn shown_job(&self) -> Option<Arc<crate::core::Job>> {
+        self.selected_job.and_then(|id| self.core.board.get(id)).or_else(|| self.core.board.newest())
+    }
+
+    /// Log lines of jobs, into this app's log.
+    fn job_log(&self) -> LogFn {
+        let events = self.events.clone();
+        Arc::new(move |sev, msg: &str| {
+            let level = match sev {
+                Severity::Info => Level::Info,
+                Severity::Warn => Level::Warn,
+                Severity::Error => Level::Error,
+            };
+            events.log(level, msg)
+        })
+    }
+
+    /// The board's news: the shown job's view, the other jobs' curves, and the weights of any
+    /// job training the model on the Rollout pane.
+    fn pump_jobs(&mut self) {
+        let version = self.core.board.version();
+        if version == self.board_seen {
+            return;
+        }
+        self.board_seen = version;
+        let shown = self.shown_job();
+        if let Some(j) = &shown {
+            let v = j.view();
+            if self.train != v {
+                self.train = v;
+            }
+        }
+        let jobs = self.core.board.jobs();
+        let shown_id = shown.as_ref().map(|j| j.id);
+        let mut past: Vec<TrainView> =
+            jobs.iter().rev().filter(|j| Some(j.id) != shown_id).take(3).map(|j| j.view()).collect();
+        past.reverse();
+        self.past_runs = past;
+        for j in jobs {
+            let follows = j.model_uid == self.rollout.model_uid
+                && self.rollout.model_id.as_deref().is_some_and(|m| j.name.starts_with(&format!("{m}@")));
+            if follows && let Some(w) = j.weights.take() {
+                self.send(RolloutCmd::Weights(Box::new(w)));
+            }
+        }
+        self.dirty = true;
     }
 
     fn script_busy(&self) -> bool {
@@ -342,12 +412,7 @@ impl App {
             self.compare = Some(v);
             self.dirty = true;
         }
-        if let Some(v) = self.train_box.take()
-            && self.train != v
-        {
-            self.train = v;
-            self.dirty = true;
-        }
+        self.pump_jobs();
         while let Ok(e) = self.events_rx.try_recv() {
             match e {
                 worker::Event::Log(l, m) => self.push_log(l, m),
@@ -449,7 +514,62 @@ impl App {
             WorkbenchCmd::Checkpoint(p) => self.load_checkpoint(PathBuf::from(p)),
             WorkbenchCmd::Compare(what) => self.start_compare(&what),
             WorkbenchCmd::CompareOff => self.stop_compare(),
+            WorkbenchCmd::ShowModel(m) => self.show_model(*m),
+            WorkbenchCmd::UseDataset { label, path, data } => {
+                self.push_log(Level::Info, format!("t trains on {label} now"));
+                self.core.dataset = Some(ChosenDataset { label, path, data });
+            }
+            WorkbenchCmd::UseMask(m) => {
+                self.push_log(Level::Info, format!("t trains with {} now", m.label));
+                self.modal = Some(Modal::Mask { label: m.label.clone(), rows: m.preview.clone() });
+                self.core.mask = Some(m);
+            }
+            WorkbenchCmd::UseGoal(g) => {
+                self.push_log(Level::Info, format!("t trains with goal sampler {} now", g.label()));
+                self.core.goal = Some(g);
+            }
+            WorkbenchCmd::PreviewMask { label, rows } => self.modal = Some(Modal::Mask { label, rows }),
+            WorkbenchCmd::SelectJob(id) => {
+                if self.core.board.get(id).is_some() {
+                    self.selected_job = Some(id);
+                    self.board_seen = 0;
+                    self.set_focus(Pane::Training);
+                } else {
+                    self.push_log(Level::Warn, format!("no job {id}"));
+                }
+            }
         }
+    }
+
+    /// `show(m)`: the Rollout pane steps this model (loading the env it was trained for when
+    /// the panes have none), and a job training it streams its weights there.
+    fn show_model(&mut self, m: ShownModel) {
+        let factory = match self.registry.model(&m.plugin_id) {
+            Ok(f) => f.clone(),
+            Err(e) => return self.push_log(Level::Error, format!("show: {e}")),
+        };
+        let have_env = self.rollout.env_id.clone().or_else(|| self.env_id.clone());
+        match (&have_env, &m.env_id) {
+            (None, Some(id)) => self.pick_env(id),
+            (None, None) => {
+                return self.push_log(
+                    Level::Warn,
+                    format!("show: {} was not trained for an env; pick one (e) first", m.label),
+                );
+            }
+            (Some(have), Some(want)) if have != want => {
+                self.push_log(Level::Warn, format!("show: {} was trained for {want}; the panes show {have}", m.label))
+            }
+            _ => {}
+        }
+        self.model_id = Some(m.plugin_id.clone());
+        let mut kept = m.clone();
+        kept.weights = None;
+        self.core.shown = Some(kept);
+        // The job's newest weights come next (the pane takes them on the next pump).
+        self.board_seen = 0;
+        self.send(RolloutCmd::Show(factory, Box::new(m)));
+        self.resync_compare();
     }
 
     /// Loads a second model (a registry id, else a checkpoint file) into its own env instance
@@ -575,12 +695,11 @@ impl App {
     }
 
     fn start_training(&mut self) {
-        if self.training_active() {
-            if let Some(j) = &self.train_job {
-                let p = !j.control.pause.load(Ordering::Relaxed);
-                j.control.pause.store(p, Ordering::Relaxed);
-                self.push_log(Level::Info, if p { "training paused" } else { "training resumed" });
-            }
+        if let Some(j) = self.shown_job()
+            && !j.is_done()
+        {
+            let p = j.toggle_pause();
+            self.push_log(Level::Info, format!("job {} {}", j.id, if p { "paused" } else { "resumed" }));
             return;
         }
         let (Some(env), Some(model)) = (self.env_id.clone(), self.model_id.clone()) else {
@@ -590,27 +709,67 @@ impl App {
         let (Ok(env), Ok(model)) = (self.registry.env(&env).cloned(), self.registry.model(&model).cloned()) else {
             return;
         };
-        if !self.train.phases.is_empty() {
-            let mut old = std::mem::take(&mut self.train);
-            old.state = if old.state == TrainState::Running { TrainState::Stopped } else { old.state };
-            self.past_runs.push(old);
-            if self.past_runs.len() > 3 {
-                self.past_runs.remove(0);
-            }
+        // A scripted model on show is trained as itself (its config); otherwise the preset.
+        let config = self.core.shown.as_ref().filter(|s| s.plugin_id == model.id).map(|s| s.config.clone());
+        if !self.workers {
+            return;
         }
-        let job =
-            TrainJob { env, model, steps_per_phase: self.train_steps, dataset: None, episodes: 40, batch_size: 32 };
-        let tx = self.rollout_worker.as_ref().map(|w| w.tx.clone());
-        self.train_job = Some(worker::spawn_training(job, self.train_box.clone(), self.events.clone(), tx));
-        self.push_log(Level::Info, format!("training started ({} steps per phase)", self.train_steps));
+        if let Some(config) = &config {
+            // The pane takes the job's model (uid 0: the workbench's own), built like the shown one.
+            let shown = ShownModel {
+                uid: 0,
+                plugin_id: model.id.clone(),
+                config: config.clone(),
+                weights: None,
+                normalization: None,
+                step: 0,
+                env_id: Some(env.id.clone()),
+                mask: self.core.mask.as_ref().map(|m| m.label.clone()),
+                goal: self.core.goal.as_ref().map(|g| g.label().to_string()),
+                label: format!("{} (trained by t)", model.id),
+            };
+            self.send(RolloutCmd::Show(model.clone(), Box::new(shown)));
+        }
+        let req = TrainRequest { env, model, config, steps_per_phase: self.train_steps };
+        let job = self.core.start_training(req, self.job_log());
+        self.push_log(
+            Level::Info,
+            format!("job {} {} started ({} steps per phase)", job.id, job.name, self.train_steps),
+        );
+        self.selected_job = Some(job.id);
+        self.board_seen = 0;
     }
 
+    /// The ready default `augur tui --demo` opens on: Sawyer reach, the workbench PCDT, and a
+    /// job training it on the shipped dataset; the pane follows its weights as they improve.
+    pub fn start_demo(&mut self) {
+        const ENV: &str = "sawyer-reach-v0";
+        if self.registry.find_env(ENV).is_none() || self.registry.find_model("pcdt").is_none() {
+            return self
+                .push_log(Level::Warn, "demo: the Sawyer env or the PCDT plugin is not built (make build-release)");
+        }
+        self.pick_env(ENV);
+        self.pick_model("pcdt");
+        self.start_training();
+        self.push_log(
+            Level::Info,
+            format!(
+                "demo: PCDT trains on {ENV}; press {} to play the rollout, {} to step, : for the REPL",
+                self.keymap.hint(Action::PlayPause),
+                self.keymap.hint(Action::Step)
+            ),
+        );
+    }
+
+    /// Stops the shown job (else any running one); false when none runs.
     pub fn stop_training(&mut self) -> bool {
-        if let Some(j) = &self.train_job
-            && !j.handle.is_finished()
-        {
-            j.control.stop.store(true, Ordering::Relaxed);
-            self.push_log(Level::Warn, "stopping training");
+        let running = self
+            .shown_job()
+            .filter(|j| !j.is_done())
+            .or_else(|| self.core.board.jobs().into_iter().rev().find(|j| !j.is_done()));
+        if let Some(j) = running {
+            j.request_cancel();
+            self.push_log(Level::Warn, format!("stopping job {} {}", j.id, j.name));
             return true;
         }
         false
@@ -800,7 +959,7 @@ impl App {
 
     fn modal_key(&mut self, m: Modal, k: KeyEvent) -> Option<Modal> {
         match m {
-            Modal::Help => None,
+            Modal::Help | Modal::Mask { .. } => None,
             Modal::ConfirmQuit(w) => match k.code {
                 KeyCode::Char('y') | KeyCode::Char('Y') | KeyCode::Enter => {
                     self.stop_training();
@@ -1102,12 +1261,14 @@ impl App {
         if let Some(s) = &self.script {
             s.cancel.store(true, Ordering::SeqCst);
         }
-        if let Some(j) = self.train_job.take() {
-            j.control.stop.store(true, Ordering::Relaxed);
-            let deadline = std::time::Instant::now() + std::time::Duration::from_secs(2);
-            while !j.handle.is_finished() && std::time::Instant::now() < deadline {
-                std::thread::sleep(std::time::Duration::from_millis(5));
-            }
+        // Jobs stop at their next step (writing last.augur); wait a little for them.
+        let jobs = self.core.board.jobs();
+        for j in &jobs {
+            j.request_cancel();
+        }
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(3);
+        while jobs.iter().any(|j| !j.is_done()) && std::time::Instant::now() < deadline {
+            std::thread::sleep(std::time::Duration::from_millis(5));
         }
     }
 }

@@ -40,6 +40,9 @@ pub struct Options {
     pub no_mouse: bool,
     pub plugins: Vec<PathBuf>,
     pub train_steps: Option<u64>,
+    pub runs_dir: Option<PathBuf>,
+    /// Start on Sawyer reach with a PCDT training on the shipped dataset.
+    pub demo: bool,
 }
 
 fn config_dir() -> Option<PathBuf> {
@@ -97,15 +100,17 @@ pub fn resolve(opts: &Options, registry: crate::plugin_host::Registry) -> Result
     }
     let history_path =
         std::env::var_os("AUGUR_HISTORY").map(PathBuf::from).or_else(|| state_dir().map(|d| d.join("repl_history")));
+    let runs_root = opts.runs_dir.clone().unwrap_or_else(|| PathBuf::from(crate::runs::DEFAULT_ROOT));
     Ok(AppConfig {
         registry: std::sync::Arc::new(registry),
         theme,
         keymap,
         mouse: !opts.no_mouse && file.mouse.unwrap_or(true) && std::env::var_os("AUGUR_NO_MOUSE").is_none(),
-        backend: script::default_backend_with(opts.plugins.clone()),
+        backend: script::default_backend_with(opts.plugins.clone(), runs_root.clone()),
         history_path,
         workers: true,
         train_steps: opts.train_steps.or(file.train_steps).unwrap_or(200),
+        runs_root,
     })
 }
 
@@ -155,6 +160,9 @@ pub fn run(opts: Options) -> anyhow::Result<()> {
         let mut terminal = Terminal::new(CrosstermBackend::new(io::stdout()))?;
         terminal.clear()?;
         let mut app = App::new(cfg);
+        if opts.demo {
+            app.start_demo();
+        }
         let r = event_loop(&mut terminal, &mut app);
         app.shutdown();
         r

@@ -653,7 +653,20 @@ pub fn status_bar(f: &mut Frame, app: &App, r: Rect) {
     };
     // The mask of training started here (the sampler's pattern), else the one the rollout's
     // weights record (a checkpoint's header), else unknown.
-    let mask = if !t.mask.is_empty() { t.mask.clone() } else { v.mask.clone().unwrap_or_else(dash) };
+    // A scripted model on show (`show(m)`) names its own mask and goal sampler.
+    let mask = match (&v.mask, t.mask.is_empty()) {
+        (Some(m), _) if v.model_uid != 0 => m.clone(),
+        (_, false) => t.mask.clone(),
+        (m, true) => m.clone().unwrap_or_else(dash),
+    };
+    let goal = match &v.goal_sampler {
+        Some(g) if v.model_uid != 0 => Some(g.clone()),
+        _ => (!t.goal.is_empty()).then(|| t.goal.clone()),
+    };
+    let mask = match goal {
+        Some(g) => format!("{mask} │ goal {g}"),
+        None => mask,
+    };
     let run = match t.state {
         TrainState::Idle => "idle".to_string(),
         s => format!("{s:?} {}/{}", t.step, t.total).to_lowercase(),
@@ -774,5 +787,31 @@ pub fn modal(f: &mut Frame, app: &App, m: &Modal, area: Rect) {
             f.render_widget(b, r);
             f.render_widget(Paragraph::new(lines), inner);
         }
+        Modal::Mask { label, rows } => {
+            let lines = mask_lines(rows, th);
+            let width = rows.iter().map(Vec::len).max().unwrap_or(0) as u16 * 2 + 14;
+            let r =
+                centered(area, width.max(label.chars().count() as u16 + 24).min(area.width), lines.len() as u16 + 2);
+            f.render_widget(Clear, r);
+            let b = frame(format!(" {label}: kept █ hidden · (any key closes) "));
+            let inner = b.inner(r);
+            f.render_widget(b, r);
+            f.render_widget(Paragraph::new(lines), inner);
+        }
     }
+}
+
+/// Mask patterns as the encoder sees them: one row per sampled window, oldest history step
+/// first, a block for a kept state and a dot for a hidden one.
+pub fn mask_lines(rows: &[Vec<bool>], th: &Theme) -> Vec<Line<'static>> {
+    rows.iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let mut spans = vec![Span::styled(format!("window {:>2}  ", i + 1), th.dim)];
+            spans.extend(
+                row.iter().map(|&keep| if keep { Span::styled("█ ", th.accent) } else { Span::styled("· ", th.dim) }),
+            );
+            Line::from(spans)
+        })
+        .collect()
 }

@@ -3,6 +3,8 @@
 //! Workbench commands a script asks for (load an env, step, ...) come back to the UI as
 //! [`WorkbenchCmd`]s through a [`Workbench`] handle, so scripts and keys share one code path.
 
+use crate::core::JobBoard;
+pub use crate::core::WorkbenchCmd;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::sync::{Arc, Mutex};
@@ -25,23 +27,9 @@ pub trait ScriptBackend {
     fn completions(&mut self, prefix: &str) -> Vec<String>;
     /// A one-word description for the status bar.
     fn name(&self) -> String;
-}
-
-/// What a script may ask the workbench to do.
-#[derive(Clone, Debug, PartialEq)]
-pub enum WorkbenchCmd {
-    Env(String),
-    Model(String),
-    Step(u32),
-    Reset(Option<u64>),
-    Play(bool),
-    Goal(Vec<f32>),
-    Train(u64),
-    Checkpoint(String),
-    /// A second model beside the first on the same seed: a model id or a checkpoint file.
-    Compare(String),
-    /// Leave comparison mode.
-    CompareOff,
+    /// Answers what background jobs ask of the engine (scripted goal samplers); called when
+    /// woken and after every evaluation.
+    fn service(&mut self) {}
 }
 
 /// A cloneable handle scripts use to reach the workbench.
@@ -68,7 +56,7 @@ impl PrintSink {
     }
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub enum ScriptEvent {
     Started(u64),
     Value(u64, String),
@@ -82,6 +70,8 @@ pub enum ScriptEvent {
 pub enum ScriptReq {
     Eval(u64, String),
     Complete(String),
+    /// A background job waits for the engine (see [`ScriptBackend::service`]).
+    Wake,
 }
 
 /// Everything a backend constructor gets on the script thread.
@@ -89,6 +79,10 @@ pub struct BackendCtx {
     pub print: PrintSink,
     pub cancel: Arc<AtomicBool>,
     pub workbench: Workbench,
+    /// The workbench's jobs: a script's `start` puts its jobs here, where the panes see them.
+    pub jobs: Arc<JobBoard>,
+    /// Wakes the script thread to [`ScriptBackend::service`] a job (never blocks).
+    pub wake: Arc<dyn Fn() + Send + Sync>,
 }
 
 pub type BackendFactory = Box<dyn FnOnce(BackendCtx) -> Box<dyn ScriptBackend> + Send>;
@@ -102,8 +96,13 @@ pub struct ScriptWorker {
 }
 
 impl ScriptWorker {
-    pub fn spawn(make: BackendFactory) -> Self {
+    pub fn spawn(make: BackendFactory, jobs: Arc<JobBoard>) -> Self {
         let (tx, req_rx) = sync_channel::<ScriptReq>(16);
+        let waker = tx.clone();
+        let wake: Arc<dyn Fn() + Send + Sync> = Arc::new(move || {
+            // A full queue wakes the thread anyway: every request is followed by a service.
+            let _ = waker.try_send(ScriptReq::Wake);
+        });
         let (ev_tx, rx) = sync_channel::<ScriptEvent>(1024);
         let cancel = Arc::new(AtomicBool::new(false));
         let busy = Arc::new(Mutex::new(None));
@@ -115,6 +114,8 @@ impl ScriptWorker {
                     print: PrintSink { tx: ev_tx.clone() },
                     cancel: c2.clone(),
                     workbench: Workbench { tx: ev_tx.clone() },
+                    jobs,
+                    wake,
                 };
                 let mut backend = make(ctx);
                 let _ = ev_tx.send(ScriptEvent::Ready(backend.name()));
@@ -145,7 +146,9 @@ impl ScriptWorker {
                             let c = backend.completions(&prefix);
                             let _ = ev_tx.send(ScriptEvent::Completions(prefix, c));
                         }
+                        ScriptReq::Wake => {}
                     }
+                    backend.service();
                 }
             })
             .expect("spawn the script worker");
@@ -206,10 +209,38 @@ pub const COMMAND_WORDS: [&str; 10] =
 pub struct CommandBackend<B> {
     pub inner: Option<B>,
     pub workbench: Workbench,
+    /// Env and model ids: a bare id does what the input hint says (`pcdt` = `model pcdt`).
+    pub env_ids: Vec<String>,
+    pub model_ids: Vec<String>,
+}
+
+impl<B> CommandBackend<B> {
+    /// A bare env or model id as the command it names.
+    fn bare_id(&self, src: &str) -> Option<WorkbenchCmd> {
+        let id = src.trim();
+        if self.model_ids.iter().any(|m| m == id) {
+            Some(WorkbenchCmd::Model(id.to_string()))
+        } else if self.env_ids.iter().any(|e| e == id) {
+            Some(WorkbenchCmd::Env(id.to_string()))
+        } else {
+            None
+        }
+    }
 }
 
 impl<B: ScriptBackend> ScriptBackend for CommandBackend<B> {
+    fn service(&mut self) {
+        if let Some(b) = self.inner.as_mut() {
+            b.service();
+        }
+    }
+
     fn eval(&mut self, src: &str) -> Result<String, ScriptFailure> {
+        if let Some(c) = self.bare_id(src) {
+            let s = format!("{c:?}");
+            self.workbench.send(c);
+            return Ok(format!("ok: {s}"));
+        }
         match parse_command(src.trim()) {
             Some(Ok(c)) => {
                 let s = format!("{c:?}");
@@ -274,11 +305,15 @@ pub struct RhaiBackend {
 }
 
 impl ScriptBackend for RhaiBackend {
+    fn service(&mut self) {
+        self.session.service_jobs();
+    }
+
     fn eval(&mut self, src: &str) -> Result<String, ScriptFailure> {
         match self.session.eval_line(src) {
             Ok(v) if v.is_unit() => Ok(String::new()),
             Ok(v) if v.is_string() => Ok(format!("{v:?}")),
-            Ok(v) => Ok(v.to_string()),
+            Ok(v) => Ok(self.session.display(&v)),
             Err(e) => Err(ScriptFailure {
                 line: e.line.unwrap_or(1),
                 column: e.column.unwrap_or(1),
@@ -297,36 +332,60 @@ impl ScriptBackend for RhaiBackend {
 
 /// The backend the app ships with: the workbench commands in front of the rhai session
 /// (plugins: discovery plus `plugins`). Prints go to the REPL and the log; progress lines are
-/// dropped (the training pane shows the workbench's own jobs).
-pub fn default_backend_with(plugins: Vec<std::path::PathBuf>) -> BackendFactory {
+/// dropped (the Training pane shows every job); `show(...)` reaches the panes; jobs go on the
+/// workbench's board.
+pub fn default_backend_with(plugins: Vec<std::path::PathBuf>, runs_dir: std::path::PathBuf) -> BackendFactory {
     Box::new(move |ctx: BackendCtx| {
         let print = ctx.print.clone();
+        let panes = ctx.workbench.clone();
         let opts = crate::scripting::SessionOptions {
             plugins,
+            runs_dir,
             output: Arc::new(move |_kind, s: &str| print.print(s)),
             progress: Some(Arc::new(|_p: &crate::runs::progress::Progress| {})),
             cancel: ctx.cancel.clone(),
+            jobs: Some(ctx.jobs.clone()),
+            wake: Some(ctx.wake.clone()),
+            panes: Some(Arc::new(move |c| panes.send(c))),
             ..Default::default()
         };
         match crate::scripting::Session::new(opts) {
-            Ok(session) => Box::new(CommandBackend { inner: Some(RhaiBackend { session }), workbench: ctx.workbench })
-                as Box<dyn ScriptBackend>,
+            Ok(session) => {
+                let env_ids = session.registry().envs().map(|f| f.id.clone()).collect();
+                let model_ids = session.registry().models().map(|f| f.id.clone()).collect();
+                Box::new(CommandBackend {
+                    inner: Some(RhaiBackend { session }),
+                    workbench: ctx.workbench,
+                    env_ids,
+                    model_ids,
+                }) as Box<dyn ScriptBackend>
+            }
             Err(e) => {
                 ctx.print.print(&format!("the script engine failed to start: {e}; workbench commands only"));
-                Box::new(CommandBackend::<NoEngine> { inner: None, workbench: ctx.workbench })
+                Box::new(CommandBackend::<NoEngine> {
+                    inner: None,
+                    workbench: ctx.workbench,
+                    env_ids: vec![],
+                    model_ids: vec![],
+                })
             }
         }
     })
 }
 
 pub fn default_backend() -> BackendFactory {
-    default_backend_with(vec![])
+    default_backend_with(vec![], std::path::PathBuf::from(crate::runs::DEFAULT_ROOT))
 }
 
 /// Only the workbench commands (no engine), for tests and benchmarks.
 pub fn commands_only() -> BackendFactory {
     Box::new(|ctx: BackendCtx| {
-        Box::new(CommandBackend::<NoEngine> { inner: None, workbench: ctx.workbench }) as Box<dyn ScriptBackend>
+        Box::new(CommandBackend::<NoEngine> {
+            inner: None,
+            workbench: ctx.workbench,
+            env_ids: vec![],
+            model_ids: vec![],
+        }) as Box<dyn ScriptBackend>
     })
 }
 

@@ -1,12 +1,15 @@
-//! Worker threads. The UI thread never calls into a plugin: the rollout worker owns the env and
-//! the rollout model, the training worker owns its own model instance and sampler, and the
-//! script worker owns the script engine. Commands go in over bounded channels; results come
+//! The rollout worker. The UI thread never calls into a plugin: the rollout worker owns the env
+//! and the rollout model, training jobs ([`crate::core::jobs`]) own theirs, and the script
+//! worker ([`super::script`]) owns the script engine. Commands go in over bounded channels; results come
 //! back as coalesced snapshots in a [`Mailbox`] (the newest one wins) plus bounded log events.
 
-use crate::data::mask::RandomRatio;
+pub use crate::core::Mailbox;
+pub use crate::core::jobs::{EvalScore, JobView as TrainView, MAX_POINTS, TrainState, Weights, push_thinned};
+pub use crate::core::presets::{collect_demos, create_model, goal_dim, model_config};
+
+use crate::core::ShownModel;
+use crate::core::presets::{position, project_goal};
 use crate::data::normalize::{Normalization, StateNormalization};
-use crate::data::sampler::{Sampler, SamplerConfig};
-use crate::data::{Dataset, DatasetBuilder, SegmentOptions};
 use crate::plugin_host::{EnvFactory, EnvInstance, ModelFactory, ModelInstance};
 use crate::rollout::ContextBuffer;
 use augur_plugin::abi::{AugurOverlayKind, AugurOverlayPoint};
@@ -14,34 +17,11 @@ use augur_plugin::spec::EnvSpec;
 use augur_plugin::{Rng, TensorData};
 use serde_json::{Value, json};
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
-use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
-
-/// A single-slot, overwrite-on-put box: how workers hand the UI their latest state without
-/// ever blocking on it or queueing stale frames.
-pub struct Mailbox<T> {
-    slot: Mutex<Option<T>>,
-    pub puts: AtomicU64,
-}
-
-impl<T> Default for Mailbox<T> {
-    fn default() -> Self {
-        Self { slot: Mutex::new(None), puts: AtomicU64::new(0) }
-    }
-}
-
-impl<T> Mailbox<T> {
-    pub fn put(&self, v: T) {
-        *self.slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(v);
-        self.puts.fetch_add(1, Ordering::Relaxed);
-    }
-    pub fn take(&self) -> Option<T> {
-        self.slot.lock().unwrap_or_else(|e| e.into_inner()).take()
-    }
-}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Level {
@@ -87,101 +67,6 @@ impl EventSink {
     }
 }
 
-/// The model config the workbench uses for a fresh model on an env: the dims, plus small,
-/// fast hyperparameters for PCDT (k and L from the paper's Sawyer setting) and the DTs (the
-/// same 3-step context; a 20-step warm-up instead of DT's 10,000, since workbench training runs
-/// a few hundred steps).
-pub fn model_config(model_id: &str, spec: &EnvSpec) -> Value {
-    let goal_dim = goal_dim(spec);
-    let mut c = json!({
-        "observation_dim": spec.observation.dim, "action_dim": spec.action.dim, "goal_dim": goal_dim, "seed": 1,
-    });
-    let extra = match model_id {
-        "pcdt" => json!({"k": 3, "L": 8, "hidden": 32, "encoder_layers": 1, "decoder_layers": 1, "ae_heads": 2,
-            "policy_layers": 1, "ae_dropout": 0.0, "policy_dropout": 0.0, "ae_lr": 3e-3, "policy_lr": 3e-3}),
-        "dt-return" | "dt-goal" => {
-            json!({"k": 3, "hidden": 32, "layers": 1, "heads": 1, "dropout": 0.0, "lr": 3e-3, "warmup_steps": 20})
-        }
-        _ => json!({}),
-    };
-    for (k, v) in extra.as_object().unwrap() {
-        c[k] = v.clone();
-    }
-    c
-}
-
-/// The model's goal: the env goal when it is a position (its dims match `position_indices`),
-/// else a full state.
-pub fn goal_dim(spec: &EnvSpec) -> usize {
-    if !spec.position_indices.is_empty() && spec.position_indices.len() == spec.goal.dim {
-        spec.goal.dim
-    } else {
-        spec.observation.dim
-    }
-}
-
-fn project_goal(spec: &EnvSpec, env_goal: &[f32], obs: &[f32]) -> Vec<f32> {
-    if goal_dim(spec) == env_goal.len() {
-        return env_goal.to_vec();
-    }
-    let mut g = obs.to_vec();
-    for (&i, &v) in spec.position_indices.iter().zip(env_goal) {
-        g[i] = v;
-    }
-    g
-}
-
-fn position(spec: &EnvSpec, obs: &[f32]) -> Option<[f32; 3]> {
-    let p = &spec.position_indices;
-    if p.len() < 2 {
-        return None;
-    }
-    Some([obs[p[0]], obs[p[1]], p.get(2).map(|&i| obs[i]).unwrap_or(0.0)])
-}
-
-/// Creates a model, retrying with only the dims when the plugin rejects the extras.
-pub fn create_model(factory: &ModelFactory, spec: &EnvSpec) -> Result<ModelInstance, String> {
-    let cfg = model_config(&factory.id, spec);
-    match ModelInstance::create(factory, &cfg) {
-        Ok(m) => Ok(m),
-        Err(first) => {
-            let dims = json!({"observation_dim": spec.observation.dim, "action_dim": spec.action.dim, "goal_dim": goal_dim(spec)});
-            ModelInstance::create(factory, &dims).map_err(|_| first.to_string())
-        }
-    }
-}
-
-/// A demonstration dataset for envs whose goal is a position reached by position-delta
-/// actions (Sawyer, point masses): a noisy proportional controller; random actions otherwise.
-pub fn collect_demos(env: &mut EnvInstance, episodes: u64, seed: u64) -> Result<Dataset, String> {
-    let spec = env.spec().clone();
-    let (od, ad) = (spec.observation.dim, spec.action.dim);
-    let mut b = DatasetBuilder::new(od, ad);
-    let mut rng = Rng::new(seed);
-    let p = spec.position_indices.clone();
-    let controllable = p.len() == spec.goal.dim && ad >= p.len();
-    for ep in 0..episodes {
-        let (mut obs, _) = env.reset(seed + ep, &Value::Null).map_err(|e| e.to_string())?;
-        let goal = env.goal().map_err(|e| e.to_string())?;
-        for _ in 0..spec.max_steps.min(200) {
-            let a: Vec<f32> = (0..ad)
-                .map(|i| {
-                    let u = if controllable && i < p.len() { 8.0 * (goal[i] - obs[p[i]]) } else { 0.0 };
-                    (u + 0.3 * rng.normal() as f32).clamp(spec.action.low(i).max(-1.0), spec.action.high(i).min(1.0))
-                })
-                .collect();
-            let t = env.step(&a).map_err(|e| e.to_string())?;
-            b.push(&obs, &a, t.reward, t.terminated, t.truncated, &[]);
-            obs = t.observation;
-            if t.terminated || t.truncated {
-                break;
-            }
-        }
-        b.end_episode();
-    }
-    Ok(b.finish(&SegmentOptions::default()))
-}
-
 // ---------------------------------------------------------------- rollout worker
 
 /// What a rollout worker publishes about its play position, so that two workers playing side
@@ -197,10 +82,12 @@ pub struct StepClock {
 pub enum RolloutCmd {
     LoadEnv(EnvFactory),
     LoadModel(ModelFactory),
-    /// Model weights (from a checkpoint or the trainer), with a label for the status line and
-    /// the state normalisation statistics they were trained with (`None`: raw states; required
-    /// when the model's config says `state_normalization: "mean_std"`).
-    Weights(Vec<u8>, String, Option<Arc<Normalization>>),
+    /// Model weights from a training job, with a label for the status line and the state
+    /// normalisation statistics they were trained with (`None`: raw states; required when the
+    /// model's config says `state_normalization: "mean_std"`).
+    Weights(Box<Weights>),
+    /// A scripted model (`show(m)`), built here from its config and weights.
+    Show(ModelFactory, Box<ShownModel>),
     Step(u32),
     Play(bool),
     TogglePlay,
@@ -271,6 +158,12 @@ pub struct RolloutView {
     /// The mask pattern the weights were trained with: the TUI's own training mask for weights
     /// from a training job, the header's for a checkpoint; `None` when unknown (untrained).
     pub mask: Option<String>,
+    /// The goal sampler it was trained with (scripted models), for the status bar.
+    pub goal_sampler: Option<String>,
+    /// The script model on show (its uid; 0 for the workbench's own models).
+    pub model_uid: u64,
+    /// The model's training step (what a saved checkpoint records).
+    pub training_step: u64,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -393,12 +286,15 @@ impl Rollout {
             self.fail("load model", "pick an env first");
             return;
         };
-        match create_model(&f, &spec) {
+        match create_model(&f, &spec, &model_config(&f.id, &spec)) {
             Ok(m) => {
                 self.describe_model(&m, &f.id);
                 // A fresh model has seen no data: no statistics until the trainer sends some.
                 self.set_norm(None);
                 self.view.mask = None;
+                self.view.goal_sampler = None;
+                self.view.model_uid = 0;
+                self.view.training_step = 0;
                 self.view.weights = "untrained".into();
                 self.events
                     .log(Level::Info, format!("model {} created (k {}, L {})", f.id, self.view.k, self.view.horizon));
@@ -419,19 +315,68 @@ impl Rollout {
         self.view.model_id = Some(id.to_string());
     }
 
-    fn weights(&mut self, bytes: Vec<u8>, label: String, norm: Option<Arc<Normalization>>) {
+    /// A scripted model (`show(m)`): the same plugin and config, its weights when it has some.
+    fn show_model(&mut self, f: ModelFactory, shown: ShownModel) {
+        if self.env.is_none() {
+            return self.fail("show model", "the panes have no env (e picks one)");
+        }
+        let mut m = match ModelInstance::create(&f, &shown.config) {
+            Ok(m) => m,
+            Err(e) => return self.fail("show model", e),
+        };
+        if let Some(spec) = self.spec()
+            && m.description().action_dim != spec.action.dim
+        {
+            let msg = format!(
+                "{} acts in {} dims, {} takes {}",
+                shown.label,
+                m.description().action_dim,
+                spec.id,
+                spec.action.dim
+            );
+            return self.fail("show model", msg);
+        }
+        let desc = m.description().clone();
+        if shown.weights.is_some() || shown.normalization.is_some() {
+            if let Err(e) = crate::rollout::check_normalization(&desc.id, &desc.config, shown.normalization.as_deref())
+            {
+                return self.fail("show model", e);
+            }
+        }
+        if let Some(b) = &shown.weights
+            && let Err(e) = m.load(b)
+        {
+            return self.fail("show model", e);
+        }
+        self.describe_model(&m, &f.id);
+        self.set_norm(if shown.weights.is_some() { shown.normalization.clone() } else { None });
+        self.view.mask = shown.mask.clone();
+        self.view.goal_sampler = shown.goal.clone();
+        self.view.model_uid = shown.uid;
+        self.view.training_step = shown.step;
+        self.view.weights =
+            if shown.weights.is_some() { shown.label.clone() } else { format!("{} (untrained)", shown.label) };
+        self.events.log(Level::Info, format!("showing {}", shown.label));
+        self.model = Some(m);
+        self.reset(Some(self.view.seed));
+    }
+
+    fn weights(&mut self, w: Weights) {
         let Some(m) = self.model.as_mut() else {
             return self.fail("load weights", "no model loaded");
         };
         let desc = m.description();
-        if let Err(e) = crate::rollout::check_normalization(&desc.id, &desc.config, norm.as_deref()) {
+        if let Err(e) = crate::rollout::check_normalization(&desc.id, &desc.config, w.normalization.as_deref()) {
             return self.fail("load weights", e);
         }
-        let mask = mask_label(desc);
+        let Weights { bytes, label, normalization: norm, mask, step } = w;
         match m.load(&bytes) {
             Ok(()) => {
                 self.view.weights = label;
-                self.view.mask = Some(mask);
+                self.view.training_step = step;
+                if mask.is_some() {
+                    self.view.mask = mask;
+                }
                 // The episode goes on: the context keeps raw states, only what the model is
                 // shown changes.
                 self.set_norm(norm);
@@ -842,21 +787,14 @@ impl Rollout {
                 format!("{id} normalises its states (state_normalization = \"mean_std\") but has no statistics yet: train it (t) or load a checkpoint first"),
             );
         }
-        let header = crate::checkpoint::CheckpointHeader {
-            format: crate::checkpoint::FORMAT.into(),
-            plugin_id: self.view.model_id.clone().unwrap_or_default(),
-            plugin_version: String::new(),
-            config: desc.config.clone(),
-            env_id: spec.id.clone(),
-            observation_dim: spec.observation.dim,
-            action_dim: spec.action.dim,
-            goal_dim: goal_dim(&spec),
-            normalization: self.norm.as_deref().cloned(),
-            training_step: 0,
-            phase: None,
-            dataset_hash: None,
-            mask: self.view.mask.clone(),
-        };
+        let mut header = crate::checkpoint::CheckpointHeader::for_model(&desc, "", &spec.id);
+        header.plugin_id = id.clone();
+        if header.goal_dim == 0 {
+            header.goal_dim = goal_dim(&spec);
+        }
+        header.normalization = self.norm.as_deref().cloned();
+        header.training_step = self.view.training_step;
+        header.mask = self.view.mask.clone();
         match m
             .save()
             .map_err(|e| e.to_string())
@@ -918,7 +856,8 @@ pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Work
                         match c {
                             RolloutCmd::LoadEnv(f) => r.load_env(f),
                             RolloutCmd::LoadModel(f) => r.load_model(f),
-                            RolloutCmd::Weights(b, label, norm) => r.weights(b, label, norm),
+                            RolloutCmd::Weights(w) => r.weights(*w),
+                            RolloutCmd::Show(f, m) => r.show_model(f, *m),
                             RolloutCmd::Step(n) => {
                                 r.view.playing = false;
                                 for _ in 0..n {
@@ -963,345 +902,19 @@ pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Work
     Worker { tx, handle: Some(handle), clock: clock_out }
 }
 
-// ---------------------------------------------------------------- training worker
-
-pub struct TrainJob {
-    pub env: EnvFactory,
-    pub model: ModelFactory,
-    pub steps_per_phase: u64,
-    pub dataset: Option<PathBuf>,
-    pub episodes: u64,
-    pub batch_size: usize,
-}
-
-/// Evaluation episodes after training and a few times during the last phase.
-pub const EVAL_EPISODES: usize = 10;
-
-/// Steps of the last phase between evaluations: a quarter of it, for phases of 100 steps or
-/// more (shorter jobs are evaluated at the end only).
-pub fn eval_every(steps_per_phase: u64) -> Option<u64> {
-    (steps_per_phase >= 100).then_some(steps_per_phase / 4)
-}
-
-/// The TUI's training mask: PCDT's paper default, 30% of the valid history states hidden.
+/// The TUI's training mask when the workbench has none scripted: PCDT's paper default, 30% of
+/// the valid history states hidden.
 pub const TRAIN_MASK_RATIO: f64 = 0.3;
-
-/// Evaluation envs stepped together (`rollout::evaluate` batches over them).
-const EVAL_ENVS: usize = 5;
-
-/// Seeds of evaluation episodes start here, away from the demo-collection seeds (1000...).
-const EVAL_SEED: u64 = 50_000;
-
-/// The mask label for the status bar: the pattern when a phase reads `keep`, else "none".
-pub fn mask_label(desc: &augur_plugin::spec::ModelDescription) -> String {
-    if desc.phases_read(augur_plugin::fields::KEEP) { format!("rand {TRAIN_MASK_RATIO}") } else { "none".into() }
-}
-
-/// The training pane's data. Curves are thinned to at most `MAX_POINTS` per phase.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct TrainView {
-    pub run: String,
-    pub phases: Vec<String>,
-    pub curves: Vec<Vec<(f64, f64)>>,
-    pub phase: usize,
-    pub step: u64,
-    pub total: u64,
-    pub steps_per_sec: f64,
-    pub eta_s: Option<f64>,
-    pub lr: Option<f64>,
-    pub last_loss: Option<f64>,
-    /// The newest evaluation of this run, and its best one so far.
-    pub last_eval: Option<EvalScore>,
-    pub best_eval: Option<EvalScore>,
-    /// An evaluation is running now (training waits for it).
-    pub evaluating: bool,
-    pub state: TrainState,
-    pub dataset: String,
-    /// The state mask pattern the sampler applies, e.g. "rand 0.3"; "none" when no phase of
-    /// the model reads a keep mask.
-    pub mask: String,
-}
-
-/// One evaluation of a training run: the mean normalised score (× 100, as `rollout::evaluate`
-/// reports it) over `episodes` episodes, after `step` training steps.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct EvalScore {
-    pub score: f64,
-    pub success_rate: f64,
-    pub episodes: usize,
-    pub step: u64,
-}
-
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum TrainState {
-    #[default]
-    Idle,
-    Preparing,
-    Running,
-    Paused,
-    Done,
-    Stopped,
-    Failed,
-}
-
-pub const MAX_POINTS: usize = 1200;
-
-#[derive(Default)]
-pub struct TrainControl {
-    pub pause: AtomicBool,
-    pub stop: AtomicBool,
-}
-
-pub struct TrainHandle {
-    pub control: Arc<TrainControl>,
-    pub handle: JoinHandle<()>,
-}
-
-/// Starts a training job: collect or load data, train every phase, stream metrics to `view`,
-/// and send weights to the rollout worker every 25 steps and at the end.
-pub fn spawn_training(
-    job: TrainJob,
-    view: Arc<Mailbox<TrainView>>,
-    events: EventSink,
-    rollout: Option<SyncSender<RolloutCmd>>,
-) -> TrainHandle {
-    let control = Arc::new(TrainControl::default());
-    let ctl = control.clone();
-    let handle = std::thread::Builder::new()
-        .name("augur-train".into())
-        .spawn(move || {
-            let mut v = TrainView {
-                run: format!("{}@{}", job.model.id, job.env.id),
-                state: TrainState::Preparing,
-                ..Default::default()
-            };
-            view.put(v.clone());
-            let r = train(&job, &mut v, &view, &events, rollout.as_ref(), &ctl);
-            if let Err(e) = r {
-                events.log(Level::Error, format!("training {}: {e}", v.run));
-                v.state = if ctl.stop.load(Ordering::Relaxed) { TrainState::Stopped } else { TrainState::Failed };
-            }
-            view.put(v);
-        })
-        .expect("spawn the training worker");
-    TrainHandle { control, handle }
-}
-
-fn train(
-    job: &TrainJob,
-    v: &mut TrainView,
-    view: &Mailbox<TrainView>,
-    events: &EventSink,
-    rollout: Option<&SyncSender<RolloutCmd>>,
-    ctl: &TrainControl,
-) -> Result<(), String> {
-    let mut env = EnvInstance::create(&job.env, &json!({})).map_err(|e| e.to_string())?;
-    let spec = env.spec().clone();
-    let ds = match &job.dataset {
-        Some(p) => {
-            v.dataset = p.display().to_string();
-            crate::data::load(p, &crate::data::LoadOptions::for_env(&spec.id)).map_err(|e| e.to_string())?
-        }
-        None => {
-            v.dataset = format!("demo:{}x{}", job.episodes, spec.id);
-            collect_demos(&mut env, job.episodes, 1000)?
-        }
-    };
-    events.log(
-        Level::Info,
-        format!("training on {} ({} transitions, {} episodes)", v.dataset, ds.len(), ds.episodes.len()),
-    );
-    let ds = Arc::new(ds);
-    let mut model = create_model(&job.model, &spec)?;
-    let desc = model.description().clone();
-    v.mask = mask_label(&desc);
-    v.phases = desc.phases.iter().map(|p| p.name.clone()).collect();
-    v.curves = vec![vec![]; v.phases.len()];
-    v.total = job.steps_per_phase * v.phases.len() as u64;
-    v.state = TrainState::Running;
-    let gd = goal_dim(&spec);
-    let started = Instant::now();
-    let mut rate_mark = (Instant::now(), 0u64);
-    // The state normalisation statistics of the dataset when the model's config asks for them
-    // (the first phase's sampler computes them; later phases, the rollout worker, evaluation
-    // and checkpoints all use the same ones).
-    let mut norm: Option<Arc<Normalization>> = None;
-    for (pi, phase) in v.phases.clone().iter().enumerate() {
-        v.phase = pi;
-        let mut cfg = SamplerConfig {
-            batch_size: job.batch_size,
-            seed: 9 + pi as u64,
-            normalization: norm.clone(),
-            ..Default::default()
-        };
-        cfg.apply_model_config(&desc.config);
-        cfg.batch_size = job.batch_size;
-        if gd != spec.observation.dim {
-            cfg.projection = crate::data::goal::GoalProjection::Indices(spec.position_indices.clone());
-        }
-        let sampler =
-            Sampler::for_model(ds.clone(), cfg, &desc, phase, Box::new(RandomRatio { ratio: TRAIN_MASK_RATIO }))
-                .map_err(|e| e.to_string())?;
-        norm = sampler.normalization().cloned();
-        let mut sampler = sampler.prefetch(2);
-        let last_phase = pi + 1 == v.phases.len();
-        for phase_step in 1..=job.steps_per_phase {
-            while ctl.pause.load(Ordering::Relaxed) && !ctl.stop.load(Ordering::Relaxed) {
-                if v.state != TrainState::Paused {
-                    v.state = TrainState::Paused;
-                    view.put(v.clone());
-                }
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            if ctl.stop.load(Ordering::Relaxed) {
-                v.state = TrainState::Stopped;
-                events.log(Level::Warn, format!("training {} stopped at step {}", v.run, v.step));
-                return Ok(());
-            }
-            v.state = TrainState::Running;
-            let batch = sampler.next_batch().ok_or("the sampler stopped")?;
-            let metrics = model.train_step(phase, &batch).map_err(|e| e.to_string())?;
-            v.step += 1;
-            let get = |k: &str| metrics.iter().find(|(n, _)| n == k).map(|x| x.1);
-            if let Some(l) = get("loss").or(metrics.first().map(|x| x.1)) {
-                v.last_loss = Some(l);
-                push_thinned(&mut v.curves[pi], (v.step as f64, l));
-            }
-            v.lr = get("lr").or(v.lr);
-            let dt = rate_mark.0.elapsed().as_secs_f64();
-            if dt > 0.5 {
-                v.steps_per_sec = (v.step - rate_mark.1) as f64 / dt;
-                rate_mark = (Instant::now(), v.step);
-            } else if v.steps_per_sec == 0.0 {
-                v.steps_per_sec = v.step as f64 / started.elapsed().as_secs_f64().max(1e-6);
-            }
-            v.eta_s = (v.steps_per_sec > 0.0).then(|| (v.total - v.step) as f64 / v.steps_per_sec);
-            if v.step.is_multiple_of(25)
-                && let Some(tx) = rollout
-                && let Ok(b) = model.save()
-            {
-                let _ = tx.try_send(RolloutCmd::Weights(b, format!("training step {}", v.step), norm.clone()));
-            }
-            view.put(v.clone());
-            // Periodic evaluations of the policy (only the last phase trains what acts).
-            if last_phase
-                && eval_every(job.steps_per_phase).is_some_and(|n| phase_step % n == 0)
-                && phase_step < job.steps_per_phase
-            {
-                run_eval(job, &mut model, &spec, &ds, norm.clone(), v, view, events, ctl);
-            }
-        }
-    }
-    if let Some(tx) = rollout
-        && let Ok(b) = model.save()
-    {
-        let _ = tx.try_send(RolloutCmd::Weights(b, format!("trained {} steps", v.step), norm.clone()));
-    }
-    v.eta_s = Some(0.0);
-    run_eval(job, &mut model, &spec, &ds, norm, v, view, events, ctl);
-    if ctl.stop.load(Ordering::Relaxed) {
-        v.state = TrainState::Stopped;
-        return Ok(());
-    }
-    v.state = TrainState::Done;
-    let eval = v
-        .last_eval
-        .map(|e| format!(", eval {:.1} ({:.0}% success)", e.score, 100.0 * e.success_rate))
-        .unwrap_or_default();
-    events.log(
-        Level::Info,
-        format!("training {} done: {} steps, last loss {:.4}{eval}", v.run, v.step, v.last_loss.unwrap_or(f64::NAN)),
-    );
-    Ok(())
-}
-
-/// Evaluates the model being trained with the host's batched `rollout::evaluate` (fresh envs,
-/// fixed seeds, so scores of one run are comparable) and records the score in the view. A
-/// failure is logged, not fatal: training results stand without an evaluation.
-#[allow(clippy::too_many_arguments)] // the training loop's state, passed through
-fn run_eval(
-    job: &TrainJob,
-    model: &mut ModelInstance,
-    spec: &EnvSpec,
-    ds: &Dataset,
-    norm: Option<Arc<Normalization>>,
-    v: &mut TrainView,
-    view: &Mailbox<TrainView>,
-    events: &EventSink,
-    ctl: &TrainControl,
-) {
-    if ctl.stop.load(Ordering::Relaxed) {
-        return;
-    }
-    v.evaluating = true;
-    view.put(v.clone());
-    let result = evaluate_model(job, model, spec, ds, norm, &ctl.stop);
-    v.evaluating = false;
-    match result {
-        Ok(r) => {
-            let e = EvalScore {
-                score: r.mean_score,
-                success_rate: r.success_rate,
-                episodes: r.episodes.len(),
-                step: v.step,
-            };
-            if v.best_eval.is_none_or(|b| e.score > b.score) {
-                v.best_eval = Some(e);
-            }
-            v.last_eval = Some(e);
-        }
-        Err(e) if ctl.stop.load(Ordering::Relaxed) => {
-            events.log(Level::Warn, format!("evaluation of {} stopped: {e}", v.run))
-        }
-        Err(e) => events.log(Level::Error, format!("evaluation of {}: {e}", v.run)),
-    }
-    view.put(v.clone());
-}
-
-/// `norm`: the statistics the model was trained with (its sampler's), so the evaluation
-/// contexts are normalised exactly as the training batches were.
-fn evaluate_model(
-    job: &TrainJob,
-    model: &mut ModelInstance,
-    spec: &EnvSpec,
-    ds: &Dataset,
-    norm: Option<Arc<Normalization>>,
-    stop: &AtomicBool,
-) -> Result<crate::rollout::EvalReport, String> {
-    use crate::rollout::{EvalOptions, GoalProjection};
-    let n = EVAL_ENVS.min(EVAL_EPISODES);
-    let mut envs = (0..n)
-        .map(|_| EnvInstance::create(&job.env, &json!({})).map_err(|e| e.to_string()))
-        .collect::<Result<Vec<_>, _>>()?;
-    // The model's goal is what the workbench trained it on (see `goal_dim`): the env goal, or
-    // a dataset state with the goal written at the position indices.
-    let goal = if goal_dim(spec) == spec.goal.dim || ds.is_empty() {
-        GoalProjection::EnvGoal
-    } else {
-        GoalProjection::Template { template: ds.observation(0).to_vec(), indices: spec.position_indices.clone() }
-    };
-    let opts =
-        EvalOptions { episodes: EVAL_EPISODES, seed: EVAL_SEED, goal, normalization: norm, ..Default::default() };
-    crate::rollout::evaluate_cancellable(model, &mut envs, &opts, |_, _| true, stop)
-}
-
-/// Appends, halving the resolution (every other point) when the curve is full.
-pub fn push_thinned(curve: &mut Vec<(f64, f64)>, p: (f64, f64)) {
-    if curve.len() >= MAX_POINTS {
-        let mut i = 0;
-        curve.retain(|_| {
-            i += 1;
-            i % 2 == 1
-        });
-    }
-    curve.push(p);
-}
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::data::goal::GoalProjection;
     use crate::plugin_host::Registry;
+
+    fn w(bytes: &[u8], label: &str, normalization: Option<Arc<Normalization>>) -> Weights {
+        Weights { bytes: bytes.to_vec(), label: label.into(), normalization, mask: None, step: 7 }
+    }
 
     fn stats(mean: [f32; 4], std: [f32; 4]) -> Arc<Normalization> {
         let mut n = Normalization {
@@ -1348,12 +961,12 @@ mod tests {
         assert_eq!(r.view.state_normalization, Some(StateNormalization::MeanStd));
         assert!(r.ctx.as_ref().unwrap().normalization().is_none(), "no statistics before the weights");
         // Weights without statistics are refused for a mean_std model.
-        r.weights(bytes.clone(), "bad".into(), None);
+        r.weights(w(&bytes, "bad", None));
         assert!(r.view.error.as_deref().is_some_and(|e| e.contains("no statistics were given")), "{:?}", r.view.error);
         assert_ne!(r.view.weights, "bad");
 
         let a = stats([0.3, -0.2, 0.0, 0.0], [2.0, 3.0, 1.0, 1.0]);
-        r.weights(bytes.clone(), "trained".into(), Some(a.clone()));
+        r.weights(w(&bytes, "trained", Some(a.clone())));
         assert_eq!(r.ctx.as_ref().unwrap().normalization(), Some(&a));
         assert_eq!(r.view.normalization.as_ref(), Some(&a));
         // The drawn path is the model's prediction on the normalised context, in raw units.
@@ -1370,7 +983,7 @@ mod tests {
         // must still be shown to the model with the current ones.
         r.step();
         let b = stats([0.1, 0.1, 0.0, 0.0], [0.5, 0.5, 1.0, 1.0]);
-        r.weights(bytes.clone(), "more".into(), Some(b.clone()));
+        r.weights(w(&bytes, "more", Some(b.clone())));
         r.step();
         r.step_back();
         r.step_back();
