@@ -122,7 +122,7 @@ pub fn wrap(model_bytes: &[u8], header: &CheckpointHeader) -> Result<Vec<u8>, St
     meta.insert(METADATA_KEY.into(), Value::String(serde_json::to_string(header).expect("header serialises")));
     let mut json = serde_json::to_vec(&Value::Object(layout.header)).expect("header serialises");
     // Keep the data section 8-byte aligned, as safetensors writers do.
-    while (8 + json.len()) % 8 != 0 {
+    while !(8 + json.len()).is_multiple_of(8) {
         json.push(b' ');
     }
     let mut out = Vec::with_capacity(8 + json.len() + model_bytes.len() - layout.data_start);

@@ -181,9 +181,9 @@ fn goal_strategies() {
     for &(t, g) in &pairs {
         let (e, start, last) = episode_of(t);
         assert_ne!(e, 0, "episode 0 (3 steps) is too short for k=3 full windows");
-        assert!(t >= start + 2 && t <= last - 1, "t {t}");
-        if t + 1 <= last - 1 {
-            assert!(g >= t + 1 && g <= last - 1, "t {t} g {g} last {last}");
+        assert!(t >= start + 2 && t < last, "t {t}");
+        if t < last - 1 {
+            assert!(g > t && g < last, "t {t} g {g} last {last}");
             hit_lo |= g == t + 1;
             hit_hi |= g == last - 1;
         } else {

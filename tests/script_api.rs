@@ -123,8 +123,8 @@ fn scripted_goals_reach_the_env() {
         "let m = model(\"pcdt\", {TINY_PCDT}); let r = rollout(m, e, #{{ goal: goal_xy(-0.4, 0.3), seed: 1 }}); r.step(); [r.state().goal, e.goal(), r.predictions().future_states.len()]"
     );
     let v = t.s.eval_line(&src).unwrap().into_array().unwrap();
-    for i in 0..2 {
-        let g: Vec<f64> = v[i].clone().into_array().unwrap().iter().map(|x| x.as_float().unwrap()).collect();
+    for gv in &v[..2] {
+        let g: Vec<f64> = gv.clone().into_array().unwrap().iter().map(|x| x.as_float().unwrap()).collect();
         assert!((g[0] + 0.4).abs() < 1e-6 && (g[1] - 0.3).abs() < 1e-6, "{g:?}");
     }
     assert_eq!(v[2].as_int().unwrap(), 4, "L predicted future states");

@@ -64,7 +64,7 @@ impl Reporter {
         Self { what: what.into(), quiet, tty: std::io::stderr().is_terminal(), last: None, drew: false }
     }
 
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments)] // one progress report's fields, all passed per call
     pub(super) fn update(
         &mut self,
         done: usize,

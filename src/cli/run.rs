@@ -57,12 +57,12 @@ fn install_ctrl_c(flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
         static FLAG: OnceLock<std::sync::Arc<std::sync::atomic::AtomicBool>> = OnceLock::new();
         let _ = FLAG.set(flag);
         extern "C" fn on_sigint(_: i32) {
-            if let Some(f) = FLAG.get() {
-                if f.swap(true, Ordering::SeqCst) {
-                    unsafe {
-                        signal(2, SIG_DFL);
-                        raise(2);
-                    }
+            if let Some(f) = FLAG.get()
+                && f.swap(true, Ordering::SeqCst)
+            {
+                unsafe {
+                    signal(2, SIG_DFL);
+                    raise(2);
                 }
             }
         }

@@ -62,7 +62,7 @@ pub fn default_variant(env_id: &str) -> &'static str {
 pub fn kind_of(variant: &str, index: usize) -> usize {
     match variant {
         "complete" => TARGET,
-        "partial" if index % 4 == 0 => TARGET,
+        "partial" if index.is_multiple_of(4) => TARGET,
         _ => OTHER,
     }
 }

@@ -35,7 +35,7 @@ impl GoalStrategy {
             GoalStrategy::Final => last,
             GoalStrategy::Fixed(_) => return None,
             GoalStrategy::ReleasedCode => {
-                if last >= 1 && t + 1 <= last - 1 {
+                if last >= 1 && t < last - 1 {
                     rng.range_inclusive(t + 1, last - 1)
                 } else {
                     (t + 1).min(last)

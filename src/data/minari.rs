@@ -44,7 +44,7 @@ struct Ctx<'a> {
 }
 
 enum Member {
-    Data(H5Dataset),
+    Data(Box<H5Dataset>),
     Group,
 }
 
@@ -59,7 +59,7 @@ impl Ctx<'_> {
         if dsets.iter().any(|d| d == name) {
             let d =
                 h5::guard(self.path, Some(&key), || self.file.dataset(&key).map_err(h5::fe(self.path, Some(&key))))?;
-            return Ok(Some(Member::Data(d)));
+            return Ok(Some(Member::Data(Box::new(d))));
         }
         Ok(groups.iter().any(|d| d == name).then_some(Member::Group))
     }
@@ -67,7 +67,7 @@ impl Ctx<'_> {
     fn require_data(&self, group: &str, name: &str) -> Result<H5Dataset> {
         let key = format!("{group}/{name}");
         match self.member(group, name)? {
-            Some(Member::Data(d)) => Ok(d),
+            Some(Member::Data(d)) => Ok(*d),
             Some(Member::Group) => Err(DataError::shape(self.path, Some(&key), "is a group, expected a dataset")),
             None => Err(DataError::missing(self.path, &key)),
         }

@@ -163,10 +163,11 @@ impl Dataset {
         if self.action_dim != spec.action.dim {
             return Err(bad("actions", "action", self.action_dim, spec.action.dim));
         }
-        if let Some(g) = self.infos.get("goal") {
-            if spec.goal.dim > 0 && g.row_len() != spec.goal.dim {
-                return Err(bad("infos/goal", "goal", g.row_len(), spec.goal.dim));
-            }
+        if let Some(g) = self.infos.get("goal")
+            && spec.goal.dim > 0
+            && g.row_len() != spec.goal.dim
+        {
+            return Err(bad("infos/goal", "goal", g.row_len(), spec.goal.dim));
         }
         Ok(())
     }
@@ -177,13 +178,13 @@ impl Dataset {
         let n = self.len();
         let f = &self.source;
         let rows = |key: &str, len: usize, per: usize| -> Result<()> {
-            if per == 0 || len % per != 0 || len / per != n {
+            if per == 0 || !len.is_multiple_of(per) || len / per != n {
                 return Err(DataError::new(
                     f,
                     Some(key),
                     DataErrorKind::LengthMismatch {
                         expected: n,
-                        found: if per == 0 { 0 } else { len / per },
+                        found: len.checked_div(per).unwrap_or(0),
                         against: "rewards".into(),
                     },
                 ));

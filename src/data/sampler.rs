@@ -281,14 +281,14 @@ impl Sampler {
         for (key, want) in
             [("observation_dim", ds.observation_dim), ("action_dim", ds.action_dim), ("goal_dim", goal_dim)]
         {
-            if let Some(v) = desc.config.get(key).and_then(|v| v.as_u64()) {
-                if v as usize != want {
-                    return Err(DataError::config(
-                        &file,
-                        Some(key),
-                        format!("model '{}' was created with {key} {v}, the data gives {want}", desc.id),
-                    ));
-                }
+            if let Some(v) = desc.config.get(key).and_then(|v| v.as_u64())
+                && v as usize != want
+            {
+                return Err(DataError::config(
+                    &file,
+                    Some(key),
+                    format!("model '{}' was created with {key} {v}, the data gives {want}", desc.id),
+                ));
             }
         }
         Self::with_mask(ds, cfg, &p.fields, mask)
@@ -371,7 +371,7 @@ impl Sampler {
             let (lo, count) = match cfg.window {
                 WindowPolicy::AnyStep => (0, len),
                 WindowPolicy::FullHistory => {
-                    if len >= cfg.k + 1 {
+                    if len > cfg.k {
                         (cfg.k - 1, len - cfg.k)
                     } else {
                         (0, 0)
@@ -526,10 +526,10 @@ impl Sampler {
             }
             // Future: rows t+1..=t+L up to the episode's end (and before the goal if asked).
             let mut fend = (t + l).min(last);
-            if self.cfg.future_until_goal {
-                if let Some(g) = goal_row {
-                    fend = fend.min(g.saturating_sub(1));
-                }
+            if self.cfg.future_until_goal
+                && let Some(g) = goal_row
+            {
+                fend = fend.min(g.saturating_sub(1));
             }
             let nf = fend.saturating_sub(t);
             if w_future && nf > 0 {

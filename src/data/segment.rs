@@ -54,7 +54,7 @@ pub fn segment(
     next_obs: Option<&[f32]>,
     opts: &SegmentOptions,
 ) -> Vec<Range<usize>> {
-    let n = if obs_dim == 0 { 0 } else { obs.len() / obs_dim };
+    let n = obs.len().checked_div(obs_dim).unwrap_or(0);
     let mut out = Vec::new();
     let mut start = 0;
     let all: Vec<usize>;
@@ -68,16 +68,17 @@ pub fn segment(
     for i in 0..n {
         let mut end = (opts.timeouts && timeouts.get(i).copied().unwrap_or(0) != 0)
             || (opts.terminals && terminals.get(i).copied().unwrap_or(0) != 0);
-        if !end && i + 1 < n {
-            if let Some(j) = &opts.jump {
-                let a = match next_obs {
-                    Some(no) => &no[i * obs_dim..(i + 1) * obs_dim],
-                    None => &obs[i * obs_dim..(i + 1) * obs_dim],
-                };
-                let b = &obs[(i + 1) * obs_dim..(i + 2) * obs_dim];
-                let d2: f32 = dims.iter().filter(|&&d| d < obs_dim).map(|&d| (b[d] - a[d]) * (b[d] - a[d])).sum();
-                end = d2.sqrt() > j.threshold;
-            }
+        if !end
+            && i + 1 < n
+            && let Some(j) = &opts.jump
+        {
+            let a = match next_obs {
+                Some(no) => &no[i * obs_dim..(i + 1) * obs_dim],
+                None => &obs[i * obs_dim..(i + 1) * obs_dim],
+            };
+            let b = &obs[(i + 1) * obs_dim..(i + 2) * obs_dim];
+            let d2: f32 = dims.iter().filter(|&&d| d < obs_dim).map(|&d| (b[d] - a[d]) * (b[d] - a[d])).sum();
+            end = d2.sqrt() > j.threshold;
         }
         if end || i + 1 == n {
             out.push(start..i + 1);

@@ -89,7 +89,7 @@ impl StderrProgress {
                 self.last = Some(Instant::now());
             }
         } else {
-            let quarter = if p.total == 0 { 4 } else { p.done * 4 / p.total };
+            let quarter = (p.done * 4).checked_div(p.total).unwrap_or(4);
             if p.finished || quarter > self.last_quarter {
                 self.last_quarter = quarter;
                 let _ = writeln!(err, "{}", render_line(p));

@@ -27,11 +27,13 @@ pub struct PhasePlan {
     pub steps: u64,
 }
 
-/// Evaluation during training: called every `every` steps of the last phase (and at its end);
-/// returns the score (higher is better) and metrics to log.
+/// An evaluation: the score (higher is better) and metrics to log.
+pub type EvalFn<'a> = dyn FnMut(&mut ModelInstance) -> Result<(f64, Vec<(String, f64)>), String> + 'a;
+
+/// Evaluation during training: called every `every` steps of the last phase (and at its end).
 pub struct EvalHook<'a> {
     pub every: u64,
-    pub run: &'a mut dyn FnMut(&mut ModelInstance) -> Result<(f64, Vec<(String, f64)>), String>,
+    pub run: &'a mut EvalFn<'a>,
 }
 
 pub struct TrainSpec<'a> {
@@ -174,10 +176,10 @@ pub fn train(
         let phase = plan.phase.as_str();
         let s = Sampler::for_model(ds.clone(), sampler.clone(), &desc, phase, mask()).map_err(|e| e.to_string())?;
         enum Source {
-            Inline(Sampler),
+            Inline(Box<Sampler>),
             Background(crate::data::sampler::Prefetcher),
         }
-        let mut source = if prefetch { Source::Background(s.prefetch(2)) } else { Source::Inline(s) };
+        let mut source = if prefetch { Source::Background(s.prefetch(2)) } else { Source::Inline(Box::new(s)) };
         let label = format!("train {}/{phase}", desc.id);
         let phase_start = Instant::now();
         let mut sums: Vec<(String, f64, u32)> = Vec::new();
@@ -282,37 +284,37 @@ pub fn train(
                     }
                 }
                 // Best by loss (lower is better) unless evaluation runs during training.
-                if eval.is_none() {
-                    if let Some((_, loss)) = shown.first() {
-                        if phase_best.is_none_or(|b| *loss < b) {
-                            phase_best = Some(*loss);
-                            save(model, "best", step, phase, run)?;
-                            best = Some((step, *loss, format!("{phase}/{} (lowest interval mean)", shown[0].0)));
-                        }
-                    }
+                if eval.is_none()
+                    && let Some((_, loss)) = shown.first()
+                    && phase_best.is_none_or(|b| *loss < b)
+                {
+                    phase_best = Some(*loss);
+                    save(model, "best", step, phase, run)?;
+                    best = Some((step, *loss, format!("{phase}/{} (lowest interval mean)", shown[0].0)));
                 }
                 run.flush().map_err(&io)?;
             }
-            if last_phase && let Some(hook) = eval.as_mut() {
-                if done % hook.every.max(1) == 0 || done == plan.steps {
-                    if let Some(o) = observer.as_deref_mut() {
-                        o.evaluating(true);
-                    }
-                    let evaluated = (hook.run)(model);
-                    if let Some(o) = observer.as_deref_mut() {
-                        o.evaluating(false);
-                    }
-                    let (score, ms) = evaluated?;
-                    if let Some(o) = observer.as_deref_mut() {
-                        o.evaluated(step, score, &ms);
-                    }
-                    for (n, v) in &ms {
-                        run.scalar(step, &format!("eval/{n}"), *v).map_err(&io)?;
-                    }
-                    if best.as_ref().is_none_or(|b| score > b.1) {
-                        save(model, "best", step, phase, run)?;
-                        best = Some((step, score, "eval/score (highest)".into()));
-                    }
+            if last_phase
+                && let Some(hook) = eval.as_mut()
+                && (done % hook.every.max(1) == 0 || done == plan.steps)
+            {
+                if let Some(o) = observer.as_deref_mut() {
+                    o.evaluating(true);
+                }
+                let evaluated = (hook.run)(model);
+                if let Some(o) = observer.as_deref_mut() {
+                    o.evaluating(false);
+                }
+                let (score, ms) = evaluated?;
+                if let Some(o) = observer.as_deref_mut() {
+                    o.evaluated(step, score, &ms);
+                }
+                for (n, v) in &ms {
+                    run.scalar(step, &format!("eval/{n}"), *v).map_err(&io)?;
+                }
+                if best.as_ref().is_none_or(|b| score > b.1) {
+                    save(model, "best", step, phase, run)?;
+                    best = Some((step, score, "eval/score (highest)".into()));
                 }
             }
             progress(&Progress {

@@ -500,7 +500,7 @@ pub(crate) fn eval_projection(
 }
 
 /// Creates the plugin instance once the dims are known (or checks them).
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments)] // each is one of train's options; a struct would only rename them
 pub(crate) fn ensure_model(
     host: &Host,
     m: &mut ModelObj,

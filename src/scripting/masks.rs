@@ -115,7 +115,10 @@ impl MaskSpec {
                 probs("random_probs", p, r.len())
             }
             MaskSpec::Mix(parts) => {
-                if parts.is_empty() || parts.iter().any(|(w, _)| !(*w >= 0.0)) || parts.iter().all(|(w, _)| *w == 0.0) {
+                if parts.is_empty()
+                    || parts.iter().any(|(w, _)| w.is_nan() || *w < 0.0)
+                    || parts.iter().all(|(w, _)| *w == 0.0)
+                {
                     return fail(
                         "mask_mix needs [weight, mask] pairs with non-negative weights, at least one positive",
                     );

@@ -170,10 +170,10 @@ pub struct Session {
 
 fn strip_position(s: &str) -> String {
     // rhai appends " (line N, position M)" to most messages.
-    if let Some(i) = s.rfind(" (line ") {
-        if s.ends_with(')') {
-            return s[..i].to_string();
-        }
+    if let Some(i) = s.rfind(" (line ")
+        && s.ends_with(')')
+    {
+        return s[..i].to_string();
     }
     s.to_string()
 }

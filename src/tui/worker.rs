@@ -337,11 +337,10 @@ impl Rollout {
             return self.fail("show model", msg);
         }
         let desc = m.description().clone();
-        if shown.weights.is_some() || shown.normalization.is_some() {
-            if let Err(e) = crate::rollout::check_normalization(&desc.id, &desc.config, shown.normalization.as_deref())
-            {
-                return self.fail("show model", e);
-            }
+        if (shown.weights.is_some() || shown.normalization.is_some())
+            && let Err(e) = crate::rollout::check_normalization(&desc.id, &desc.config, shown.normalization.as_deref())
+        {
+            return self.fail("show model", e);
         }
         if let Some(b) = &shown.weights
             && let Err(e) = m.load(b)
@@ -999,7 +998,7 @@ mod tests {
         let (events, _rx2) = EventSink::channel(256);
         let mut r2 = Rollout::new(events);
         r2.load_env(env_f.clone());
-        r2.load_checkpoint(&file, &[pcdt.clone()]);
+        r2.load_checkpoint(&file, std::slice::from_ref(pcdt));
         assert_eq!(r2.view.error, None);
         assert_eq!(r2.ctx.as_ref().unwrap().normalization(), Some(&b));
         assert_eq!(r2.view.normalization.as_ref(), Some(&b));

@@ -669,7 +669,7 @@ pub struct EpisodeSummary {
 /// Runs one episode on an in-process env: reset with `plan`'s options (and `seed`), then
 /// `steps` demonstrator steps, retargeting per the config, calling `record` per transition.
 /// With `stop_at_first_reach` it ends at the first reach (for evaluation).
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments)] // the episode's inputs, each set differently by collect and evaluation
 pub fn run_episode(
     env: &mut AntMazeEnv,
     demo: &mut Demonstrator,

@@ -70,6 +70,7 @@
 //! all Cartesian speeds, default 1), `subtask_budget` (max steps per subtask, default 120),
 //! `assets_dir` (passed to [`crate::load_model`]).
 
+// The controller indexes joints, sites and gains in lockstep by joint number, as its equations do.
 #![allow(clippy::needless_range_loop, clippy::collapsible_if)]
 
 use crate::{ACT_DIM, ACTION_SCALE, BONUS_THRESH, ELEMENTS, FRAME_SKIP, N_ROBOT, OBS_DIM, TaskSet};

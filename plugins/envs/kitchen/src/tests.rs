@@ -62,9 +62,9 @@ fn model_and_spec_match_the_reference() {
     assert_eq!(f.opt.timestep, TIMESTEP);
     // Position servos with the gains of §2.3: gain kp, bias (0, -kp, 0).
     let kp = [870.0, 870.0, 870.0, 870.0, 120.0, 120.0, 120.0, 500.0, 500.0];
-    for i in 0..9 {
-        assert_eq!(m.actuator_gainprm()[i][0], kp[i], "actuator {i}");
-        assert_eq!(&m.actuator_biasprm()[i][..3], &[0.0, -kp[i], 0.0], "actuator {i}");
+    for (i, &kp) in kp.iter().enumerate() {
+        assert_eq!(m.actuator_gainprm()[i][0], kp, "actuator {i}");
+        assert_eq!(&m.actuator_biasprm()[i][..3], &[0.0, -kp, 0.0], "actuator {i}");
     }
     for id in ENV_IDS {
         let spec = env(id).spec();
@@ -163,16 +163,16 @@ fn reset_observation_and_goal_layout() {
 fn each_element_at_its_goal_completes_exactly_that_task_once() {
     let all: Vec<&str> = ELEMENTS.iter().map(|e| e.name).collect();
     let mut e = env("kitchen-complete-v0");
-    for i in 0..ELEMENTS.len() {
+    for (i, element) in ELEMENTS.iter().enumerate() {
         reset(&mut e, 10 + i as u64, json!({ "tasks": all }));
         assert_eq!(e.tasks().len(), 7);
-        for j in 0..7 {
-            assert!(e.element_distance(j) >= BONUS_THRESH, "{} starts complete", ELEMENTS[j].name);
+        for (j, other) in ELEMENTS.iter().enumerate().take(7) {
+            assert!(e.element_distance(j) >= BONUS_THRESH, "{} starts complete", other.name);
         }
         let q = at_goal(current_qpos(&e), i);
         e.set_qpos(&q).unwrap();
         let (_, s) = step(&mut e, ZERO);
-        assert_eq!(s.reward, 1.0, "{}", ELEMENTS[i].name);
+        assert_eq!(s.reward, 1.0, "{}", element.name);
         assert!(!s.terminated && !s.truncated);
         assert_eq!(e.completed_tasks(), vec![ELEMENTS[i].name]);
         for _ in 0..3 {
@@ -300,8 +300,8 @@ fn zero_action_keeps_the_arm_near_its_start_and_actions_move_it() {
         step(&mut e, ZERO);
     }
     // Gravity sag (the target is the last observed pose) plus ±0.01 noise: small after 0.4 s.
-    for i in 0..7 {
-        let d = (e.qpos()[i] - D4RL_INIT_QPOS[i]).abs();
+    for (i, &init) in D4RL_INIT_QPOS.iter().enumerate().take(7) {
+        let d = (e.qpos()[i] - init).abs();
         assert!(d < 0.12, "joint {i} moved {d} under zero action");
     }
     for i in 7..9 {

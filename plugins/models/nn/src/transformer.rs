@@ -193,8 +193,8 @@ mod tests {
             let y = t.forward(&x, Some(&mask), &mut Ctx::eval()).unwrap();
             // Perturb position 4 of both rows and position 2 (a padded key) of row 0.
             let mut xv = x.to_vec3::<f32>().unwrap();
-            for r in 0..2 {
-                for v in xv[r][4].iter_mut() {
+            for row in xv.iter_mut().take(2) {
+                for v in row[4].iter_mut() {
                     *v += 3.0;
                 }
             }

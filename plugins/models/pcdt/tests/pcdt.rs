@@ -78,14 +78,14 @@ fn get<'a>(items: &'a mut [(String, Tensor)], name: &str) -> &'a mut Tensor {
     &mut items.iter_mut().find(|(n, _)| n == name).unwrap().1
 }
 
-fn f32_mut<'a>(t: &'a mut Tensor) -> &'a mut Vec<f32> {
+fn f32_mut(t: &mut Tensor) -> &mut Vec<f32> {
     match &mut t.data {
         TensorData::F32(v) => v,
         _ => panic!("not f32"),
     }
 }
 
-fn bool_mut<'a>(t: &'a mut Tensor) -> &'a mut Vec<u8> {
+fn bool_mut(t: &mut Tensor) -> &mut Vec<u8> {
     match &mut t.data {
         TensorData::Bool(v) => v,
         _ => panic!("not bool"),

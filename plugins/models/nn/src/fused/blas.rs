@@ -129,7 +129,7 @@ impl Blas {
     /// # Safety
     /// `c` must point to `m·n` floats (initialised when `accumulate`); `a`, `b` must cover their
     /// matrices.
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments)] // the BLAS sgemm signature
     pub(super) unsafe fn sgemm(&self, m: usize, n: usize, k: usize, c: *mut f32, accumulate: bool, a: Mat, b: Mat) {
         let parts = candle_core::utils::get_num_threads().max(1);
         let (ap, bp) = (a.data.as_ptr(), b.data.as_ptr());

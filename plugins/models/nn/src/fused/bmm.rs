@@ -34,7 +34,7 @@ impl OutPtr {
 /// # Safety
 /// `c` must have room for `m·n` floats; `a`/`b` hold the item's matrices with the given leading
 /// dimensions.
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments)] // a BLAS-style call: sizes, pointers and leading dims
 unsafe fn item(
     m: usize,
     n: usize,

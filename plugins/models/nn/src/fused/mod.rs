@@ -33,7 +33,7 @@ unsafe impl Sync for Out {}
 impl Out {
     /// # Safety
     /// `range` must be in bounds and no other worker may touch it.
-    #[allow(clippy::mut_from_ref)]
+    #[allow(clippy::mut_from_ref)] // disjoint ranges per worker, as the Safety line says
     unsafe fn slice(&self, range: Range<usize>) -> &mut [f32] {
         unsafe { std::slice::from_raw_parts_mut(self.0.add(range.start), range.len()) }
     }
