@@ -220,10 +220,21 @@ fn sawyer_and_pcdt_through_picker_keys_step_back_goal_and_training() {
     assert!(app.train.best_eval.is_some_and(|b| b.score >= e.score), "{:?}", app.train.best_eval);
     // The status bar shows what the session really uses: PCDT's config device, the TUI mask.
     assert_eq!(app.rollout.device.as_deref(), Some("cpu"));
-    assert_eq!(app.train.mask, "rand 0.3");
+    assert_eq!(app.train.mask, "mask_random(0.3)");
     let screen = format!("{}", term.backend());
     assert!(screen.contains(&format!("eval {:.1} @60", e.score)), "{screen}");
-    assert!(screen.contains("mask rand 0.3 │ device cpu │"), "{screen}");
+    assert!(screen.contains("mask mask_random(0.3) │ goal goal_uniform_future() │ device cpu │"), "{screen}");
+    // The key-started job went through the run-directory training: metrics rows, run.json,
+    // summary.json and a last checkpoint that loads with the real step.
+    let run = app.train.run_dir.clone().expect("the job's run directory");
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    assert!(metrics.lines().filter(|l| l.contains(",policy/loss,")).count() >= 30, "{metrics}");
+    for f in ["run.json", "summary.json", "checkpoints/best.augur"] {
+        assert!(run.join(f).is_file(), "{f} in {}", run.display());
+    }
+    let (h, _) = augur::checkpoint::read(&run.join("checkpoints/last.augur")).unwrap();
+    assert_eq!((h.training_step, h.mask.as_deref()), (60, Some("mask_random(0.3)")));
+    assert_eq!(h.env_id, "sawyer-reach-v0");
     key(&mut app, KeyCode::Char('q'));
     assert!(app.quit);
 }

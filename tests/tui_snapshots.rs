@@ -83,7 +83,7 @@ pub fn train_view() -> TrainView {
         best_eval: None,
         evaluating: false,
         state: TrainState::Running,
-        dataset: "datasets/sawyer-reach-v0.hdf5".into(),
+        dataset: "sawyer-reach-v0".into(),
         mask: "mask_random(0.3)".into(),
         ..Default::default()
     }
@@ -170,6 +170,28 @@ fn help_modal() {
     let mut a = full_app();
     a.modal = Some(Modal::Help);
     insta::assert_snapshot!(render(&mut a, 100, 40));
+}
+
+/// `show(mask)`: the patterns as the encoder sees them (kept █, hidden ·), one row per window.
+fn mask_modal_app() -> App {
+    let mut a = full_app();
+    let rows = vec![vec![true, false, true], vec![false, true, true], vec![true, true, true], vec![false, false, true]];
+    a.modal = Some(Modal::Mask { label: "mask_fn(closure)".into(), rows });
+    a
+}
+
+#[test]
+fn mask_modal_120x36() {
+    let s = render(&mut mask_modal_app(), 120, 36);
+    assert!(s.contains("window  4  · · █"), "{s}");
+    insta::assert_snapshot!(s);
+}
+
+#[test]
+fn mask_modal_40x12() {
+    let s = render(&mut mask_modal_app(), 40, 12);
+    assert!(s.contains("window  1  █ · █"), "{s}");
+    insta::assert_snapshot!(s);
 }
 
 #[test]
@@ -308,7 +330,7 @@ fn status_bar_shows_the_real_mask_and_device() {
     // A model whose config says cpu, trained here with the random-ratio mask.
     let mut a = full_app();
     let s = status_line(&mut a, 160, 20);
-    assert!(s.contains("mask rand 0.3 │ device cpu │"), "{s}");
+    assert!(s.contains("mask mask_random(0.3) │ device cpu │"), "{s}");
     insta::assert_snapshot!("status_bar_training", s);
     // Checkpoint-only session: the mask is unknown.
     a.set_train_view(TrainView::default());

@@ -80,8 +80,29 @@ fn open_workbench(dir: &std::path::Path, tag: &str) -> Session {
     s
 }
 
+/// The REPL printed `value` as a line of its own within three lines under the input
+/// `> input`, in the same column (printed messages may come first).
+fn answered(screen: &str, input: &str, value: &str) -> bool {
+    let lines: Vec<Vec<char>> = screen.lines().map(|l| l.chars().collect()).collect();
+    let want: Vec<char> = value.chars().collect();
+    (0..lines.len()).any(|i| {
+        let line: String = lines[i].iter().collect();
+        line.find(&format!("> {input}")).is_some_and(|b| {
+            let col = line[..b].chars().count();
+            lines[i + 1..].iter().take(3).any(|l| {
+                l.get(col..col + want.len()) == Some(&want[..])
+                    && l.get(col + want.len()).is_none_or(|c| c.is_whitespace() || *c == '│')
+            })
+        })
+    })
+}
+
 fn quit(s: &Session) {
     s.keys(&["q"]);
+    std::thread::sleep(Duration::from_millis(300));
+    if s.capture().contains("quit anyway?") {
+        panic!("quitting asked for confirmation: something still runs:\n{}", s.capture());
+    }
     let end = Instant::now() + Duration::from_secs(10);
     while s.alive() && Instant::now() < end {
         if !s.capture().contains("Rollout") {
@@ -118,18 +139,7 @@ fn tmux_repl_starts_a_job_and_shows_its_model() {
     // While the job runs the REPL answers at once, and the Training pane shows its steps rising.
     s.wait_for("the job running", 60, |t| t.contains("train running"));
     s.keys(&["1 + 1", "Enter"]);
-    // The value prints under its input, in the same column: "> 1 + 1" then "2".
-    let answered = |t: &str| {
-        let lines: Vec<Vec<char>> = t.lines().map(|l| l.chars().collect()).collect();
-        lines.windows(2).any(|w| {
-            let input: String = w[0].iter().collect();
-            input.find("> 1 + 1").is_some_and(|b| {
-                let col = input[..b].chars().count();
-                w[1].get(col) == Some(&'2') && w[1].get(col + 1).is_none_or(|c| c.is_whitespace() || *c == '│')
-            })
-        })
-    };
-    let screen = s.wait_for("the REPL's answer", 20, answered);
+    let screen = s.wait_for("the REPL's answer", 20, |t| answered(t, "1 + 1", "2"));
     assert!(screen.contains("train running"), "the job still runs while the REPL answers:\n{screen}");
     let step = |t: &str| -> Option<u64> {
         let i = t.find("train running ")?;
@@ -150,7 +160,7 @@ fn tmux_repl_starts_a_job_and_shows_its_model() {
     assert!(t.contains("goal goal_fn(closure)"), "the status bar names the goal sampler:\n{t}");
     // The job leaves a complete run directory.
     s.keys(&[":", "j.wait().steps", "Enter"]);
-    s.wait_for("the job's result", 240, |t| t.contains("300"));
+    s.wait_for("the job's result", 240, |t| answered(t, "j.wait().steps", "300"));
     s.keys(&["Escape"]);
     quit(&s);
     let runs: Vec<_> = std::fs::read_dir(dir.path().join("runs")).unwrap().flatten().collect();

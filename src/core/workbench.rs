@@ -97,7 +97,8 @@ impl Workbench {
                         Some(p) => {
                             let ds = crate::data::load(&p, &crate::data::LoadOptions::for_env(&spec.id))
                                 .map_err(|e| format!("{}: {e}", p.display()))?;
-                            (Arc::new(ds), p.display().to_string(), Some(p))
+                            let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned());
+                            (Arc::new(ds), stem.unwrap_or_else(|| p.display().to_string()), Some(p))
                         }
                         None => {
                             say(
@@ -163,8 +164,7 @@ impl Workbench {
                 (Some(m), true) => m.label.clone(),
                 (None, true) => format!("mask_random({DEFAULT_MASK_RATIO})"),
             };
-            let goal_label =
-                goal.as_ref().map(|g| g.label().to_string()).unwrap_or_else(|| format!("{:?}", sampler.goal));
+            let goal_label = goal.as_ref().map(|g| g.label().to_string()).unwrap_or_else(|| sampler.goal.script_name());
             let goal_fn = match &goal {
                 Some(GoalChoice::Script { build, .. }) => Some(build(data.clone(), job.cancel.clone())),
                 _ => None,
@@ -194,7 +194,7 @@ impl Workbench {
                 "augur_version": env!("CARGO_PKG_VERSION"),
                 "model": { "plugin_id": model.id, "plugin_version": model.version, "config": desc.config },
                 "env_id": spec.id,
-                "dataset": { "path": label, "hash": header.dataset_hash, "transitions": data.len(), "episodes": data.episodes.len() },
+                "dataset": { "path": path.as_ref().map(|p| p.display().to_string()).unwrap_or(label.clone()), "hash": header.dataset_hash, "transitions": data.len(), "episodes": data.episodes.len() },
                 "phases": phases.iter().map(|p| p.phase.clone()).collect::<Vec<_>>(),
                 "steps_per_phase": steps_per_phase,
                 "batch": batch,

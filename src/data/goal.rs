@@ -20,6 +20,17 @@ pub enum GoalStrategy {
 }
 
 impl GoalStrategy {
+    /// The strategy as the script call that makes it (`goal_uniform_future()`, ...).
+    pub fn script_name(&self) -> String {
+        match self {
+            GoalStrategy::UniformFuture => "goal_uniform_future()".into(),
+            GoalStrategy::Geometric { p } => format!("goal_geometric({p})"),
+            GoalStrategy::Final => "goal_final()".into(),
+            GoalStrategy::ReleasedCode => "goal_released()".into(),
+            GoalStrategy::Fixed(g) => format!("a fixed goal ({} dims)", g.len()),
+        }
+    }
+
     /// The goal's step within the episode, for window end `t` (both relative to the episode's
     /// start) and last step `last`; `None` for [`GoalStrategy::Fixed`].
     pub fn sample_index(&self, t: usize, last: usize, rng: &mut Rng) -> Option<usize> {

@@ -47,11 +47,7 @@ pub enum GoalSampler {
 impl GoalSampler {
     pub fn describe(&self) -> String {
         match self {
-            GoalSampler::Builtin(GoalStrategy::UniformFuture) => "goal_uniform_future()".into(),
-            GoalSampler::Builtin(GoalStrategy::Geometric { p }) => format!("goal_geometric({p})"),
-            GoalSampler::Builtin(GoalStrategy::Final) => "goal_final()".into(),
-            GoalSampler::Builtin(GoalStrategy::ReleasedCode) => "goal_released()".into(),
-            GoalSampler::Builtin(other) => format!("{other:?}"),
+            GoalSampler::Builtin(g) => g.script_name(),
             GoalSampler::Script(f) => {
                 format!("goal_fn({})", if f.fn_name().starts_with("anon$") { "closure" } else { f.fn_name() })
             }
