@@ -1,8 +1,10 @@
-//! Frame render time of the full workbench layout at 200×50 while training runs, and
-//! key-to-screen latency (key → UI → rollout worker → mailbox → drawn frame) while two
-//! training jobs keep both cores busy. `cargo bench --bench tui_render`.
+//! Frame render time of the full workbench layout at 200×50 while training runs, key-to-screen
+//! latency (key → UI → rollout worker → mailbox → drawn frame) while two training jobs keep
+//! both cores busy (one started with `t`, one with `start(...)` in the REPL, which the Training
+//! pane streams), and step-to-screen latency with a paper-size PCDT (hidden 256, k 10, L 100,
+//! 4 layers) put on the Rollout pane by `show(m)` while those jobs train.
+//! `cargo bench --bench tui_render`.
 
-use augur::core::workbench::TrainRequest;
 use augur::plugin_host::Registry;
 use augur::tui::app::{App, AppConfig};
 use augur::tui::keys::Keymap;
@@ -37,12 +39,53 @@ fn key(app: &mut App, c: char) {
     app.handle_key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE));
 }
 
+/// Types one line into the REPL and submits it (focus returns to the Rollout pane after).
+fn repl(app: &mut App, line: &str) {
+    app.handle_key(KeyEvent::new(KeyCode::Char(':'), KeyModifiers::NONE));
+    app.handle_event(ratatui::crossterm::event::Event::Paste(line.to_string()));
+    app.handle_key(KeyEvent::new(KeyCode::Enter, KeyModifiers::NONE));
+    app.handle_key(KeyEvent::new(KeyCode::Esc, KeyModifiers::NONE));
+}
+
+/// Pumps and draws until the predicate holds or `secs` pass.
+type Settle = dyn Fn(&mut App, &mut Terminal<TestBackend>, u64, &dyn Fn(&App) -> bool);
+
+/// `n` step keys, each timed until a frame showing the new step is drawn.
+fn step_latency(app: &mut App, term: &mut Terminal<TestBackend>, n: usize, settle: &Settle) -> Vec<f64> {
+    let mut lat = vec![];
+    for i in 0..n {
+        if app.rollout.done || app.rollout.t >= 19 {
+            key(app, 'r');
+            settle(app, term, 5, &|a| a.rollout.t == 0);
+        }
+        let want = app.rollout.t + 1;
+        let t0 = Instant::now();
+        key(app, 's');
+        loop {
+            app.pump();
+            if app.rollout.t >= want {
+                term.draw(|f| app.draw(f)).unwrap();
+                break;
+            }
+            if t0.elapsed() > Duration::from_secs(5) {
+                panic!("no frame for step {want} (iteration {i})");
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        }
+        lat.push(t0.elapsed().as_secs_f64() * 1e3);
+        let screen = format!("{}", term.backend());
+        assert!(screen.contains(&format!("t {want}/20")));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    lat
+}
+
 fn main() {
     let reg = Registry::discover(&[]).expect("plugins");
-    let (Some(env), Some(model)) = (reg.find_env("sawyer-reach-v0").cloned(), reg.find_model("pcdt").cloned()) else {
+    if reg.find_env("sawyer-reach-v0").is_none() || reg.find_model("pcdt").is_none() {
         eprintln!("tui_render: the Sawyer env and PCDT plugins are not built (make build-release); skipped");
         return;
-    };
+    }
     let cfg = AppConfig {
         registry: Arc::new(reg),
         theme: Theme::dark(),
@@ -71,11 +114,13 @@ fn main() {
     // Job 1: the app's own training job (its curves feed the training pane).
     key(&mut app, 't');
     settle(&mut app, &mut term, 60, &|a| a.train.state == TrainState::Running && a.train.step > 20);
-    // Job 2: a second trainer so that both cores are busy.
-    let other = app.core.start_training(
-        TrainRequest { env, model, config: None, steps_per_phase: 1_000_000 },
-        Arc::new(|_, _: &str| {}),
+    // Job 2: started in the REPL, so that both cores are busy; the Training pane shows it.
+    repl(
+        &mut app,
+        "let j = start(model(\"pcdt\", #{k: 3, L: 8, hidden: 32, encoder_layers: 1, decoder_layers: 1, policy_layers: 1}), dataset(\"sawyer-reach-v0\"), #{steps: 1000000, batch: 32, quiet: true})",
     );
+    settle(&mut app, &mut term, 60, &|a| a.core.board.jobs().len() == 2 && a.train.step > 20);
+    assert_eq!(app.core.board.active(), 2, "two jobs train: {:?}", app.log);
     for _ in 0..20 {
         key(&mut app, 's');
     }
@@ -120,37 +165,21 @@ fn main() {
     println!("(training pane held {curves} curve points, training at step {})", app.train.step);
 
     // 2. Key-to-screen latency: `s` (step) until a frame showing the new step is drawn.
-    let mut lat = vec![];
-    for i in 0..200 {
-        if app.rollout.done || app.rollout.t >= 19 {
-            key(&mut app, 'r');
-            settle(&mut app, &mut term, 5, &|a| a.rollout.t == 0);
-        }
-        let want = app.rollout.t + 1;
-        let t0 = Instant::now();
-        key(&mut app, 's');
-        loop {
-            app.pump();
-            if app.rollout.t >= want {
-                term.draw(|f| app.draw(f)).unwrap();
-                break;
-            }
-            if t0.elapsed() > Duration::from_secs(5) {
-                panic!("no frame for step {want} (iteration {i})");
-            }
-            std::thread::sleep(Duration::from_micros(500));
-        }
-        lat.push(t0.elapsed().as_secs_f64() * 1e3);
-        let screen = format!("{}", term.backend());
-        assert!(screen.contains(&format!("t {want}/20")));
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    let mut lat = step_latency(&mut app, &mut term, 200, &settle);
     report("key-to-screen (step), 2 training jobs", &mut lat);
+
+    // 3. Step-to-screen with a paper-size PCDT on the pane (show(m)), the jobs still training.
+    repl(
+        &mut app,
+        "let big = model(\"pcdt\", #{hidden: 256, k: 10, L: 100, encoder_layers: 4, decoder_layers: 4, policy_layers: 4}); train(big, dataset(\"sawyer-reach-v0\"), #{steps: 1, batch: 2, quiet: true}); show(big)",
+    );
+    settle(&mut app, &mut term, 300, &|a| a.rollout.k == 10 && a.rollout.horizon == 100 && a.rollout.model_uid != 0);
+    assert_eq!((app.rollout.k, app.rollout.horizon), (10, 100), "the paper-size PCDT is on the pane: {:?}", app.log);
+    let mut lat = step_latency(&mut app, &mut term, 60, &settle);
+    report("step-to-screen, paper-size PCDT, 2 jobs", &mut lat);
     println!(
         "(the app's loop polls worker mailboxes every {} ms (tui::MAILBOX_POLL), so add up to that to a worker-mediated key in the shipped loop; keys handled on the UI thread draw at once)",
         augur::tui::MAILBOX_POLL.as_millis()
     );
-    other.request_cancel();
     app.shutdown();
-    other.join();
 }

@@ -237,3 +237,56 @@ fn resume_continues_the_step_count_and_nan_stops_cleanly() {
     // The model keeps its last good step count.
     assert_eq!(t.s.eval_line("m3.step").unwrap().as_int().unwrap(), (step - 1) as i64);
 }
+
+/// `start` trains in the background: the model is busy (an error names the job) until the job
+/// ends, `wait` answers the job's goal-function questions and returns the train record, and the
+/// job, the model and the record print as one readable line each.
+#[test]
+fn start_trains_in_the_background_and_wait_returns_the_result() {
+    let mut t = session_with(5_000_000);
+    let setup = setup_lines(&t);
+    let _ = t.s.eval_line(&setup).unwrap();
+    let src = r#"
+        let calls = 0;
+        let j = start(m, ds, #{ steps: 20, batch: 8, quiet: true, goal: goal_fn(|t, len, rng| { calls += 1; len - 1 }) });
+        let busy = "";
+        try { evaluate(m, e, #{ episodes: 1 }); } catch (err) { busy = `${err}`; }
+        let r = j.wait();
+        [busy, r.steps, j.done, `${j}`, calls, m.step]
+    "#;
+    let v = t.s.eval_line(src).unwrap().into_array().unwrap();
+    let busy = v[0].clone().into_string().unwrap();
+    assert!(busy.contains("is training in job 1"), "{busy}");
+    assert_eq!(v[1].as_int().unwrap(), 40, "two phases of 20 steps");
+    assert!(v[2].as_bool().unwrap());
+    let job = v[3].clone().into_string().unwrap();
+    assert!(job.starts_with("Job(1 pcdt@mujoco-pointmass-v0: done 40/40, loss "), "{job}");
+    assert_eq!(v[4].as_int().unwrap(), 40 * 8, "one goal question per window, answered while waiting");
+    assert_eq!(v[5].as_int().unwrap(), 40);
+    let m = t.s.eval_line("m").unwrap();
+    assert_eq!(t.s.display(&m), "Model(pcdt k=3 L=4 hidden=16, trained 40 steps)");
+    let r = t.s.eval_line("j.result").unwrap();
+    assert!(t.s.display(&r).starts_with("TrainResult { "), "{}", t.s.display(&r));
+    // The model is usable again: evaluation runs.
+    let _ = t.s.eval_line("evaluate(m, e, #{ episodes: 1, quiet: true })").unwrap();
+    // help lists train's options with their defaults.
+    let _ = t.s.eval_line("help(\"train\")").unwrap();
+    assert!(t.printed().contains("batch              256"), "{}", t.printed());
+}
+
+/// A cancelled job stops at its next step, keeps `last.augur`, and `wait` says so.
+#[test]
+fn a_cancelled_job_stops_and_keeps_its_last_checkpoint() {
+    let mut t = session();
+    let setup = setup_lines(&t);
+    let _ = t.s.eval_line(&setup).unwrap();
+    let err =
+        t.s.eval_line("let j = start(m, ds, #{ steps: 1000000, batch: 8, quiet: true }); j.cancel(); j.wait()")
+            .unwrap_err();
+    assert!(err.message.contains("training cancelled at step") && err.message.contains("last.augur"), "{err}");
+    let state = t.s.eval_line("j.state").unwrap().into_string().unwrap();
+    assert_eq!(state, "stopped");
+    // The model came back from the job and trains again.
+    let v = t.s.eval_line("train(m, ds, #{ steps: 2, batch: 8, quiet: true }).status").unwrap();
+    assert_eq!(v.into_string().unwrap(), "completed");
+}

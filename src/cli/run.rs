@@ -60,6 +60,8 @@ fn install_ctrl_c(flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
             if let Some(f) = FLAG.get()
                 && f.swap(true, Ordering::SeqCst)
             {
+                // SAFETY: `signal` and `raise` are async-signal-safe; restoring SIG_DFL and re-raising SIGINT (2)
+                // ends the process, as a second Ctrl-C should.
                 unsafe {
                     signal(2, SIG_DFL);
                     raise(2);
@@ -71,6 +73,8 @@ fn install_ctrl_c(flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
             fn signal(sig: i32, handler: usize) -> usize;
             fn raise(sig: i32) -> i32;
         }
+        // SAFETY: the handler has the C `void (*)(int)` ABI (passed as a pointer-sized integer, as `sighandler_t` is)
+        // and only does a lock-free `OnceLock::get`, an atomic swap and async-signal-safe calls.
         unsafe {
             signal(2, on_sigint as extern "C" fn(i32) as usize);
         }

@@ -35,11 +35,13 @@ pub struct EnvInstance {
     info: VecWriter,
 }
 
-// The ABI's env functions are [instance]: any thread, never concurrently; `&mut self` ensures it.
+// SAFETY: the ABI's env functions (destroy too) are [instance]: any thread, never concurrently; every plugin
+// call here takes `&mut self` or runs in drop, and the type is not `Sync`.
 unsafe impl Send for EnvInstance {}
 
 impl Drop for EnvInstance {
     fn drop(&mut self) {
+        // SAFETY: `inst` was created with `vt` and is destroyed exactly once, here (allowed after a panic too).
         unsafe { (self.vt.destroy)(self.inst) };
     }
 }
@@ -65,6 +67,8 @@ impl EnvInstance {
         let config = serde_json::to_string(config).expect("a JSON value serialises");
         let mut inst: AugurInstance = core::ptr::null_mut();
         let mut vt: *const AugurEnvVtable = core::ptr::null();
+        // SAFETY: `f` is a factory of a never-unloaded plugin and `create` is [thread-safe]; `config`, the out pointers
+        // and `err` outlive the call.
         checked(&target, "create", |err| unsafe {
             (f.create)(f, AugurStr::from_str(&config), &mut inst, &mut vt, err)
         })?;
@@ -77,12 +81,15 @@ impl EnvInstance {
         if inst.is_null() || vt.is_null() {
             return Err(bad("create returned OK but a null instance or vtable".into()));
         }
+        // SAFETY: non-null (checked above); vtables are plugin-static and plugins are never unloaded, and any ABI 1.x
+        // vtable has the 1.0 size (`struct_size` is checked next).
         let vt: &'static AugurEnvVtable = unsafe { &*vt };
         if (vt.struct_size as usize) < core::mem::size_of::<AugurEnvVtable>() {
             // Cannot trust the table enough to call destroy; leak the instance.
             return Err(bad(format!("env vtable struct_size {} is below the ABI 1.0 size", vt.struct_size)));
         }
         let mut out = VecWriter::new();
+        // SAFETY: `inst` is a fresh instance of `vt`, used only on this thread; `out` and `err` outlive the call.
         let spec_result = checked(&target, "spec", |err| unsafe { (vt.spec)(inst, &out.as_abi(), err) });
         let spec = spec_result.and_then(|()| {
             let text = String::from_utf8_lossy(&out.buf);
@@ -96,6 +103,7 @@ impl EnvInstance {
         match spec {
             Ok(spec) => Ok(Self { inst, vt, spec, target, health: Health::default(), info: VecWriter::new() }),
             Err(e) => {
+                // SAFETY: `inst` was never wrapped in `Self`, so this is its one and only destroy.
                 unsafe { (vt.destroy)(inst) };
                 Err(e)
             }
@@ -141,6 +149,8 @@ impl EnvInstance {
         self.health.check(&self.target, "reset")?;
         self.info.clear();
         let (inst, vt, info) = (self.inst, self.vt, self.info.as_abi());
+        // SAFETY: `inst` belongs to `vt` and `&mut self` excludes concurrent calls; `options`, `obs` (length checked
+        // against the spec), `self.info` (behind `info`) and `err` outlive the call.
         let r = checked(&self.target, "reset", |err| unsafe {
             (vt.reset)(inst, seed, AugurStr::from_str(&options), AugurF32Mut::from_slice(obs), &info, err)
         });
@@ -152,6 +162,7 @@ impl EnvInstance {
     pub fn step_into(&mut self, action: &[f32], obs: &mut [f32]) -> Result<StepOutcome, CallError> {
         self.expect_len("step", "action", action.len(), self.spec.action.dim)?;
         self.expect_len("step", "observation buffer", obs.len(), self.spec.observation.dim)?;
+        // SAFETY: both lengths were just checked against the spec, so the plugin gets exactly the sizes it declared.
         unsafe { self.step_unchecked(action, obs) }
     }
 
@@ -162,6 +173,8 @@ impl EnvInstance {
         self.info.clear();
         let mut result = AugurStepResult::default();
         let (inst, vt, info) = (self.inst, self.vt, self.info.as_abi());
+        // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `action`, `obs`, `result`, `self.info`
+        // and `err` outlive the call. The lengths are this function's caller's responsibility.
         let r = checked(&self.target, "step", |err| unsafe {
             (vt.step)(inst, AugurF32View::from_slice(action), AugurF32Mut::from_slice(obs), &mut result, &info, err)
         });
@@ -212,6 +225,8 @@ impl EnvInstance {
         }
         let insts: Vec<AugurInstance> = envs.iter().map(|e| e.inst).collect();
         let mut raw = vec![AugurStepResult::default(); n];
+        // SAFETY: the instances are distinct (each `EnvInstance` owns its own; `envs` is `&mut`) and share `vt`; the
+        // buffers have n x the first spec's dims (checked above) and, with `insts` and `err`, outlive the call.
         let r = checked(&target, "step_batch", |err| unsafe {
             (vt.step_batch)(
                 insts.as_ptr(),
@@ -241,6 +256,8 @@ impl EnvInstance {
         self.expect_len("set_goal", "goal", goal.len(), self.spec.goal.dim)?;
         self.health.check(&self.target, "set_goal")?;
         let (inst, vt) = (self.inst, self.vt);
+        // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `goal` (length checked) and `err`
+        // outlive the call.
         let r = checked(&self.target, "set_goal", |err| unsafe {
             (vt.set_goal)(inst, AugurF32View::from_slice(goal), err)
         });
@@ -251,6 +268,8 @@ impl EnvInstance {
         self.health.check(&self.target, "get_goal")?;
         let mut goal = vec![0.0; self.spec.goal.dim];
         let (inst, vt) = (self.inst, self.vt);
+        // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `goal` has the spec's goal dim and,
+        // with `err`, outlives the call.
         let r = checked(&self.target, "get_goal", |err| unsafe {
             (vt.get_goal)(inst, AugurF32Mut::from_slice(&mut goal), err)
         });
@@ -263,6 +282,7 @@ impl EnvInstance {
         self.health.check(&self.target, "get_state")?;
         let mut out = VecWriter::new();
         let (inst, vt) = (self.inst, self.vt);
+        // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `out` and `err` outlive the call.
         let r = checked(&self.target, "get_state", |err| unsafe { (vt.get_state)(inst, &out.as_abi(), err) });
         self.health.observe(r)?;
         Ok(out.buf)
@@ -271,6 +291,7 @@ impl EnvInstance {
     pub fn set_state(&mut self, state: &[u8]) -> Result<(), CallError> {
         self.health.check(&self.target, "set_state")?;
         let (inst, vt) = (self.inst, self.vt);
+        // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `state` and `err` outlive the call.
         let r = checked(&self.target, "set_state", |err| unsafe {
             (vt.set_state)(inst, AugurBytes::from_slice(state), err)
         });
@@ -282,6 +303,8 @@ impl EnvInstance {
         self.health.check(&self.target, "render_text")?;
         let mut out = VecWriter::new();
         let (inst, vt) = (self.inst, self.vt);
+        // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `overlay`, `out` and `err` outlive
+        // the call.
         let r = checked(&self.target, "render_text", |err| unsafe {
             (vt.render_text)(inst, cols, rows, overlay.as_ptr(), overlay.len(), &out.as_abi(), err)
         });

@@ -95,12 +95,15 @@ impl<T> fmt::Debug for FactoryPtr<T> {
     }
 }
 
-// Plugins are never unloaded, factory tables are immutable, and `create` is [thread-safe].
+// SAFETY: plugins are never unloaded and factory tables are immutable, so the pointer stays valid and means
+// the same on any thread.
 unsafe impl<T> Send for FactoryPtr<T> {}
+// SAFETY: shared use only reads the immutable table and calls `create`, which the ABI marks [thread-safe].
 unsafe impl<T> Sync for FactoryPtr<T> {}
 
 impl<T> FactoryPtr<T> {
     pub(crate) fn get(&self) -> &'static T {
+        // SAFETY: `load_plugin` builds these only from checked, non-null entries of a table in a never-unloaded plugin.
         unsafe { &*self.0 }
     }
 }
@@ -118,6 +121,8 @@ fn read_str(path: &Path, what: &str, s: AugurStr) -> Result<String, LoadError> {
             reason: format!("{what} is a null pointer with length {}", s.len),
         });
     }
+    // SAFETY: every caller passes a string of the descriptor or a factory: `len` readable bytes of 'static data
+    // in a never-unloaded plugin (null only when empty, checked above); UTF-8 is checked here, not assumed.
     String::from_utf8(unsafe { s.as_bytes() }.to_vec())
         .map_err(|_| LoadError::Malformed { path: path.into(), reason: format!("{what} is not UTF-8") })
 }
@@ -147,6 +152,7 @@ unsafe fn factory_table<T>(
             reason: format!("implausible {kind} factory count {count}"),
         });
     }
+    // SAFETY: `base` is non-null and `count` > 0, so the first entry exists; any ABI 1.x factory has the 1.0 fields.
     let stride = size_of(unsafe { &*base }) as usize;
     if stride < min_size {
         return Err(LoadError::Malformed {
@@ -154,6 +160,7 @@ unsafe fn factory_table<T>(
             reason: format!("{kind} factory struct_size {stride} is below the ABI 1.0 size {min_size}"),
         });
     }
+    // SAFETY: i < count, so each offset stays inside the plugin's table of `count` entries `stride` bytes apart.
     Ok((0..count).map(|i| unsafe { (base as *const u8).add(i * stride) } as *const T).collect())
 }
 
@@ -168,14 +175,18 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
     let lib = unsafe { libloading::Library::new(path) }
         .map_err(|e| LoadError::NotASharedLibrary { path: path.into(), reason: e.to_string() })?;
     let lib: &'static libloading::Library = Box::leak(Box::new(lib));
+    // SAFETY: the ABI fixes this symbol's type as `AugurEntryFn`; the library is leaked, so the pointer stays valid.
     let entry: AugurEntryFn = unsafe { lib.get::<AugurEntryFn>(AUGUR_ENTRY_SYMBOL.as_bytes()) }
         .map(|s| *s)
         .map_err(|_| LoadError::MissingEntry { path: path.into() })?;
+    // SAFETY: the entry point takes no arguments and is [thread-safe, fast, no side effects] per the ABI.
     let desc = unsafe { entry() };
     if desc.is_null() {
         return Err(LoadError::EntryFailed { path: path.into() });
     }
     // The first three fields are at fixed offsets in every version: read them before anything.
+    // SAFETY: `desc` is non-null (checked above), and these first three fields sit at the same offsets in every
+    // ABI version.
     let (major, minor, size) = unsafe { ((*desc).abi_major, (*desc).abi_minor, (*desc).struct_size as usize) };
     let host = (AUGUR_ABI_MAJOR, AUGUR_ABI_MINOR);
     if major != AUGUR_ABI_MAJOR {
@@ -187,15 +198,19 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
             reason: format!("descriptor struct_size {size} is below the ABI 1.0 size {DESCRIPTOR_V1_0_SIZE}"),
         });
     }
+    // SAFETY: same major, and `struct_size` covers the whole 1.0 layout (checked above); the descriptor is 'static.
     let d = unsafe { &*desc };
     let name = read_str(path, "plugin name", d.name)?;
     let version = read_str(path, "plugin version", d.version)?;
     let shared_path = Arc::new(path.to_path_buf());
 
     let mut envs = Vec::new();
+    // SAFETY: table pointer and count come from a checked 1.x descriptor of a 'static plugin; `factory_table`
+    // rejects a null table, implausible counts and entries smaller than the 1.0 struct.
     for raw in unsafe {
         factory_table(path, "env", d.env_factories, d.env_factory_count, ENV_FACTORY_V1_0_SIZE, |f| f.struct_size)?
     } {
+        // SAFETY: `raw` points to a 'static table entry of at least the 1.0 size (checked in `factory_table`).
         let f = unsafe { &*raw };
         envs.push(EnvFactory {
             id: read_str(path, "env factory id", f.id)?,
@@ -206,11 +221,13 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
         });
     }
     let mut models = Vec::new();
+    // SAFETY: as for the env table: a checked 1.x descriptor's pointer and count, validated by `factory_table`.
     for raw in unsafe {
         factory_table(path, "model", d.model_factories, d.model_factory_count, MODEL_FACTORY_V1_0_SIZE, |f| {
             f.struct_size
         })?
     } {
+        // SAFETY: `raw` points to a 'static table entry of at least the 1.0 size (checked in `factory_table`).
         let f = unsafe { &*raw };
         models.push(ModelFactory {
             id: read_str(path, "model factory id", f.id)?,

@@ -1,6 +1,8 @@
 //! The plugin host: finds plugin files, loads them through the versioned C ABI (never
 //! unloading them), and wraps their env and model instances in safe handles.
 
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 mod call;
 pub mod discovery;
 mod env;

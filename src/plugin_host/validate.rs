@@ -224,6 +224,8 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
         let mut bad = || -> Result<String, String> {
             for len in [spec.action.dim + 1, 0] {
                 let a = vec![0.0f32; len];
+                // SAFETY: `o` has the observation dim; the wrong-sized action is the probe, sound only if the
+                // plugin keeps the ABI and rejects it unread (one that trusts the length can crash the host here).
                 match unsafe { env.step_unchecked(&a, &mut o) } {
                     Ok(_) => return Err(format!("an action of {len} values (want {}) was accepted", spec.action.dim)),
                     Err(e) if e.is_panic() => {

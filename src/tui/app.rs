@@ -673,6 +673,8 @@ impl App {
             Ok(f) => {
                 let f = f.clone();
                 self.model_id = Some(f.id.clone());
+                // The pane now shows the workbench's own model: `t` trains that one.
+                self.core.shown = None;
                 self.send(RolloutCmd::LoadModel(f));
                 self.resync_compare();
             }

@@ -757,6 +757,8 @@ impl Rollout {
                 // `read` checked the statistics against the config and dims.
                 self.set_norm(h.normalization.map(Arc::new));
                 self.view.mask = h.mask.clone();
+                self.view.training_step = h.training_step;
+                self.view.model_uid = 0;
                 self.view.weights = format!(
                     "{} (step {})",
                     path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),

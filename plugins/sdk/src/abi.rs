@@ -422,6 +422,7 @@ impl AugurStr {
         if self.len == 0 || self.ptr.is_null() {
             &[]
         } else {
+            // SAFETY: `ptr` is non-null and `len` > 0 here; the caller guarantees `len` readable bytes that outlive 'a.
             unsafe { core::slice::from_raw_parts(self.ptr, self.len) }
         }
     }
@@ -429,6 +430,7 @@ impl AugurStr {
     /// # Safety
     /// As [`AugurStr::as_bytes`]. Invalid UTF-8 is replaced.
     pub unsafe fn to_string_lossy(&self) -> String {
+        // SAFETY: this function has `as_bytes`'s contract, which the caller upholds; the bytes are copied out at once.
         String::from_utf8_lossy(unsafe { self.as_bytes() }).into_owned()
     }
 }
@@ -441,6 +443,7 @@ impl AugurBytes {
     /// # Safety
     /// As [`AugurStr::as_bytes`].
     pub unsafe fn as_slice<'a>(&self) -> &'a [u8] {
+        // SAFETY: the same pointer/length pair under the same contract as `AugurStr::as_bytes`, upheld by the caller.
         unsafe { AugurStr { ptr: self.ptr, len: self.len }.as_bytes() }
     }
 }
@@ -456,6 +459,7 @@ impl AugurF32View {
         if self.len == 0 || self.ptr.is_null() {
             &[]
         } else {
+            // SAFETY: `ptr` is non-null and `len` > 0 here; the caller guarantees `len` aligned, readable f32s for 'a.
             unsafe { core::slice::from_raw_parts(self.ptr, self.len) }
         }
     }
@@ -472,6 +476,8 @@ impl AugurF32Mut {
         if self.len == 0 || self.ptr.is_null() {
             &mut []
         } else {
+            // SAFETY: `ptr` is non-null and `len` > 0 here; the caller guarantees `len` aligned, writable f32s,
+            // unaliased for 'a (in the ABI: the host-owned output buffer of the current call).
             unsafe { core::slice::from_raw_parts_mut(self.ptr, self.len) }
         }
     }

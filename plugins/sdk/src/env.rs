@@ -83,6 +83,8 @@ pub(crate) unsafe extern "C" fn create(
     error: *const AugurWriter,
 ) -> AugurStatus {
     crate::export::guarded_free(error, || {
+        // SAFETY: `factory` is null or the host's pointer into our leaked 'static factory table, whose `user_data` is
+        // the leaked `&'static EnvRegistration` set in `Plugin::new`; `as_ref` maps null to `None` in both.
         let reg = unsafe { factory.as_ref() }
             .and_then(|f| unsafe { (f.user_data as *const EnvRegistration).as_ref() })
             .ok_or_else(|| Error::invalid("null factory"))?;
@@ -95,6 +97,8 @@ pub(crate) unsafe extern "C" fn create(
         spec.check().map_err(|e| Error::failed(format!("env '{}' produced a bad spec: {e}", reg.id)))?;
         let spec_json = serde_json::to_string(&spec)?;
         let cell = Box::new(EnvCell { env, spec, spec_json, poisoned: false });
+        // SAFETY: both out pointers are non-null (checked above) and host-owned, writable for this call; the instance
+        // is a fresh `Box<EnvCell>` that the host frees through our `destroy`.
         unsafe {
             *instance_out = Box::into_raw(cell).cast();
             *vtable_out = &VTABLE;
@@ -121,12 +125,16 @@ unsafe extern "C" fn destroy(env: AugurInstance) {
     if !env.is_null() {
         // Dropping may run plugin code that panics; never let it unwind into the host.
         let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            // SAFETY: `env` is non-null and came from `Box::into_raw` in `create`; the ABI allows destroy once and no
+            // call on the instance afterwards, so we own it.
             drop(unsafe { Box::from_raw(env as *mut EnvCell) })
         }));
     }
 }
 
 unsafe extern "C" fn spec(env: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus {
+    // SAFETY: `env` is an `EnvCell` from our `create` (the host passes instances with the vtable they came with), never
+    // concurrently ([instance]); `out` and `error` are null or host writers valid for this call.
     unsafe {
         guarded(env, error, |c: &mut EnvCell| {
             write_to(out, c.spec_json.as_bytes());
@@ -143,6 +151,8 @@ unsafe extern "C" fn reset(
     info: *const AugurWriter,
     error: *const AugurWriter,
 ) -> AugurStatus {
+    // SAFETY: `env` is our `EnvCell` ([instance], as in `spec`); `obs_out` is a host-owned buffer of `len` f32s,
+    // unaliased for this call (its length is checked first); `options`, `info` and `error` are lent for the call.
     unsafe {
         guarded(env, error, |c: &mut EnvCell| {
             expect_len("observation buffer", obs_out.len, c.spec.observation.dim)?;
@@ -171,6 +181,8 @@ unsafe extern "C" fn step(
     info: *const AugurWriter,
     error: *const AugurWriter,
 ) -> AugurStatus {
+    // SAFETY: `env` is our `EnvCell` ([instance]); `action`, `obs_out` and `result` are host-owned, valid and
+    // mutually unaliased for this call (a null `result` is rejected); `info`/`error` are null or host writers.
     unsafe {
         guarded(env, error, |c: &mut EnvCell| {
             let result = result.as_mut().ok_or_else(|| Error::invalid("null result pointer"))?;
@@ -197,16 +209,24 @@ unsafe extern "C" fn step_batch(
         return AugurStatus::OK;
     }
     if envs.is_null() || results.is_null() {
+        // SAFETY: `error` is null or the host's writer for this call, used on the calling thread ([same thread]).
         unsafe { write_error(error, "null instance or result array") };
         return AugurStatus::INVALID_ARGUMENT;
     }
+    // SAFETY: non-null (checked above) and `count` > 0; the ABI lends `count` instance pointers for this call.
     let envs = unsafe { core::slice::from_raw_parts(envs, count) };
+    // SAFETY: host-owned views lent for this call; `obs_out` is writable and aliases neither `actions` nor the
+    // results (ABI); null pointers give empty slices, which the size check below rejects.
     let (actions, obs) = unsafe { (actions.as_slice(), obs_out.as_mut_slice()) };
+    // SAFETY: non-null (checked above); the ABI gives `count` writable, host-owned results for this call.
     let results = unsafe { core::slice::from_raw_parts_mut(results, count) };
     // Check every size before stepping anything, so a size error leaves no instance advanced.
     let mut dims = Vec::with_capacity(count);
     for (i, &env) in envs.iter().enumerate() {
+        // SAFETY: each non-null entry is an `EnvCell` of this vtable (ABI: instances of the same vtable) and nothing
+        // else runs on it during this call ([instance]); this shared borrow ends before any instance is stepped.
         let Some(cell) = (unsafe { (env as *const EnvCell).as_ref() }) else {
+            // SAFETY: `error` is null or the host's writer for this call, used on the calling thread.
             unsafe { write_error(error, &format!("instance {i} of the batch is null")) };
             return AugurStatus::INVALID_ARGUMENT;
         };
@@ -214,6 +234,7 @@ unsafe extern "C" fn step_batch(
     }
     let (a_need, o_need) = dims.iter().fold((0, 0), |(a, o), (ad, od)| (a + ad, o + od));
     if a_need != actions.len() || o_need != obs.len() {
+        // SAFETY: `error` is null or the host's writer for this call, used on the calling thread.
         unsafe {
             write_error(
                 error,
@@ -268,6 +289,8 @@ unsafe extern "C" fn step_batch(
     match failures.into_iter().next() {
         None => AugurStatus::OK,
         Some((status, message)) => {
+            // SAFETY: `error` is null or the host's writer for this call; the workers have joined, so this runs on the
+            // calling thread ([same thread]) and the workers only ever wrote to their own `VecWriter`s.
             unsafe { write_error(error, &message) };
             status
         }
@@ -280,6 +303,8 @@ const PARALLEL_BATCH_MIN: usize = 16;
 /// Instance pointers of one batch slice. Each instance is distinct (the ABI requires it) and
 /// `Env: Send`, so a slice can be stepped on another thread.
 struct SendPtrs<'a>(&'a [AugurInstance]);
+// SAFETY: the pointers are distinct `EnvCell`s (the ABI requires distinct instances) whose `Env` is `Send`, and
+// each slice is stepped by exactly one worker inside `thread::scope`, so no instance is shared between threads.
 unsafe impl Send for SendPtrs<'_> {}
 
 struct BatchJob<'a> {
@@ -298,6 +323,8 @@ impl BatchJob<'_> {
         for (k, (&env, &(ad, od))) in self.envs.0.iter().zip(self.dims).enumerate() {
             let i = self.first + k;
             let mut message = crate::buffers::VecWriter::new();
+            // SAFETY: `env` is a non-null `EnvCell` of this batch (checked above), stepped only by this worker
+            // ([instance]); the error writer is this thread's own `message`, which outlives the call.
             let status = unsafe {
                 guarded(env, &message.as_abi(), |c: &mut EnvCell| {
                     let s = step_one(c, &self.actions[a_off..a_off + ad], &mut self.obs[o_off..o_off + od])
@@ -325,6 +352,8 @@ impl BatchJob<'_> {
 }
 
 unsafe extern "C" fn set_goal(env: AugurInstance, goal: AugurF32View, error: *const AugurWriter) -> AugurStatus {
+    // SAFETY: `env` is our `EnvCell` ([instance]); `goal` is a host view lent for this call; `error` is null or a
+    // host writer valid for the call.
     unsafe {
         guarded(env, error, |c: &mut EnvCell| {
             let g = goal.as_slice();
@@ -335,6 +364,8 @@ unsafe extern "C" fn set_goal(env: AugurInstance, goal: AugurF32View, error: *co
 }
 
 unsafe extern "C" fn get_goal(env: AugurInstance, goal_out: AugurF32Mut, error: *const AugurWriter) -> AugurStatus {
+    // SAFETY: `env` is our `EnvCell` ([instance]); `goal_out` is a host-owned, unaliased buffer of `len` f32s for
+    // this call (length checked first); `error` is null or a host writer.
     unsafe {
         guarded(env, error, |c: &mut EnvCell| {
             expect_len("goal buffer", goal_out.len, c.spec.goal.dim)?;
@@ -344,6 +375,7 @@ unsafe extern "C" fn get_goal(env: AugurInstance, goal_out: AugurF32Mut, error: 
 }
 
 unsafe extern "C" fn get_state(env: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus {
+    // SAFETY: `env` is our `EnvCell` ([instance]); `out` and `error` are null or host writers valid for this call.
     unsafe {
         guarded(env, error, |c: &mut EnvCell| {
             let bytes = c.env.state()?;
@@ -354,6 +386,8 @@ unsafe extern "C" fn get_state(env: AugurInstance, out: *const AugurWriter, erro
 }
 
 unsafe extern "C" fn set_state(env: AugurInstance, state: AugurBytes, error: *const AugurWriter) -> AugurStatus {
+    // SAFETY: `env` is our `EnvCell` ([instance]); `state` is a host byte view lent for this call (the env copies
+    // what it keeps); `error` is null or a host writer.
     unsafe { guarded(env, error, |c: &mut EnvCell| c.env.set_state(state.as_slice())) }
 }
 
@@ -366,6 +400,8 @@ unsafe extern "C" fn render_text(
     out: *const AugurWriter,
     error: *const AugurWriter,
 ) -> AugurStatus {
+    // SAFETY: `env` is our `EnvCell` ([instance]); `overlay` lends `overlay_len` points for this call (null or
+    // empty gives `&[]`); `out` and `error` are null or host writers valid for the call.
     unsafe {
         guarded(env, error, |c: &mut EnvCell| {
             let points: &[AugurOverlayPoint] = if overlay_len == 0 || overlay.is_null() {

@@ -14,6 +14,7 @@ pub(crate) trait Poison {
 }
 
 pub(crate) unsafe fn write_error(error: *const AugurWriter, msg: &str) {
+    // SAFETY: forwarded contract: callers pass an `error` that is null or a writer valid for the current call.
     unsafe { write_to(error, msg.as_bytes()) }
 }
 
@@ -34,23 +35,33 @@ pub(crate) unsafe fn guarded<C: Poison>(
     error: *const AugurWriter,
     f: impl FnOnce(&mut C) -> Result<()>,
 ) -> AugurStatus {
+    // SAFETY: the caller passes null or an instance our `create` leaked from a `Box<C>` (the vtable matches the
+    // instance); the [instance] rule means no other call holds a reference to it now.
     let Some(cell) = (unsafe { (inst as *mut C).as_mut() }) else {
+        // SAFETY: `error` is null or the host's writer for the current call (`guarded`'s contract).
         unsafe { write_error(error, "null instance") };
         return AugurStatus::INVALID_ARGUMENT;
     };
     if *cell.poisoned() {
+        // SAFETY: `error` is null or the host's writer for the current call (`guarded`'s contract).
         unsafe { write_error(error, "instance is poisoned by an earlier panic; only destroy is allowed") };
         return AugurStatus::POISONED;
     }
     let cell_ptr: *mut C = cell;
+    // SAFETY: `cell_ptr` comes from the unique `&mut C` above, which is not used again, so `f` gets the only
+    // reference.
     match catch_unwind(AssertUnwindSafe(|| f(unsafe { &mut *cell_ptr }))) {
         Ok(Ok(())) => AugurStatus::OK,
         Ok(Err(e)) => {
+            // SAFETY: `error` is null or the host's writer for the current call (`guarded`'s contract).
             unsafe { write_error(error, e.message()) };
             e.status()
         }
         Err(payload) => {
+            // SAFETY: the closure and its `&mut C` died when the panic unwound out of it; `cell_ptr` is again the only
+            // access to the still-allocated instance.
             unsafe { *(*cell_ptr).poisoned() = true };
+            // SAFETY: `error` is null or the host's writer for the current call (`guarded`'s contract).
             unsafe { write_error(error, &format!("plugin panicked: {}", panic_message(payload.as_ref()))) };
             AugurStatus::PANIC
         }
@@ -62,10 +73,14 @@ pub(crate) fn guarded_free(error: *const AugurWriter, f: impl FnOnce() -> Result
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(Ok(())) => AugurStatus::OK,
         Ok(Err(e)) => {
+            // SAFETY: the only callers are the factory `create` thunks, which pass the host's `error`: null or a writer
+            // valid for this call.
             unsafe { write_error(error, e.message()) };
             e.status()
         }
         Err(payload) => {
+            // SAFETY: the only callers are the factory `create` thunks, which pass the host's `error`: null or a writer
+            // valid for this call.
             unsafe { write_error(error, &format!("plugin panicked: {}", panic_message(payload.as_ref()))) };
             AugurStatus::PANIC
         }
@@ -74,6 +89,7 @@ pub(crate) fn guarded_free(error: *const AugurWriter, f: impl FnOnce() -> Result
 
 /// Parses an optional JSON-object argument; empty means `{}`.
 pub(crate) fn parse_json_arg(what: &str, s: AugurStr) -> Result<serde_json::Value> {
+    // SAFETY: the only callers pass a `config`/`options` argument, which the host lends for the current call.
     let bytes = unsafe { s.as_bytes() };
     if bytes.iter().all(|b| b.is_ascii_whitespace()) {
         return Ok(serde_json::Value::Object(Default::default()));
@@ -91,8 +107,10 @@ pub struct Plugin {
     descriptor: AugurPluginDescriptor,
 }
 
-// The descriptor holds pointers to leaked, immutable, 'static data.
+// SAFETY: the descriptor only points to leaked, never-mutated 'static data (factory tables, registrations,
+// string literals), so moving it to another thread is fine.
 unsafe impl Send for Plugin {}
+// SAFETY: that data has no interior mutability; shared access from any thread only reads it.
 unsafe impl Sync for Plugin {}
 
 impl Plugin {
@@ -173,6 +191,8 @@ pub fn __entry_impl(cell: &'static OnceLock<Plugin>, build: fn() -> Plugin) -> *
 macro_rules! export_plugin {
     (name: $name:expr, version: $version:expr, envs: [$($env:expr),* $(,)?], models: [$($model:expr),* $(,)?] $(,)?) => {
         /// [thread-safe, fast, no side effects] augur's plugin entry point.
+        // SAFETY: `augur_plugin_entry` is the ABI's one entry symbol, exported once per plugin (one invocation of
+        // this macro), with exactly the `AugurEntryFn` signature.
         #[unsafe(no_mangle)]
         pub extern "C" fn augur_plugin_entry() -> *const $crate::abi::AugurPluginDescriptor {
             static PLUGIN: ::std::sync::OnceLock<$crate::Plugin> = ::std::sync::OnceLock::new();

@@ -7,6 +7,8 @@
 //! - [`buffers`]: host-owned writers/readers/sinks, shared by the host and the thunks.
 //! - [`Rng`]: a small seeded generator whose state serialises, for deterministic envs.
 
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 pub mod abi;
 pub mod buffers;
 mod env;

@@ -65,6 +65,8 @@ pub(crate) unsafe extern "C" fn create(
     error: *const AugurWriter,
 ) -> AugurStatus {
     crate::export::guarded_free(error, || {
+        // SAFETY: `factory` is null or the host's pointer into our leaked 'static factory table, whose `user_data` is
+        // the leaked `&'static ModelRegistration` set in `Plugin::new`; `as_ref` maps null to `None` in both.
         let reg = unsafe { factory.as_ref() }
             .and_then(|f| unsafe { (f.user_data as *const ModelRegistration).as_ref() })
             .ok_or_else(|| Error::invalid("null factory"))?;
@@ -76,6 +78,8 @@ pub(crate) unsafe extern "C" fn create(
         let description = model.describe();
         let description_json = serde_json::to_string(&description)?;
         let cell = Box::new(ModelCell { model, description, description_json, poisoned: false });
+        // SAFETY: both out pointers are non-null (checked above) and host-owned, writable for this call; the instance
+        // is a fresh `Box<ModelCell>` that the host frees through our `destroy`.
         unsafe {
             *instance_out = Box::into_raw(cell).cast();
             *vtable_out = &VTABLE;
@@ -98,12 +102,16 @@ pub(crate) static VTABLE: AugurModelVtable = AugurModelVtable {
 unsafe extern "C" fn destroy(model: AugurInstance) {
     if !model.is_null() {
         let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            // SAFETY: `model` is non-null and came from `Box::into_raw` in `create`; the ABI allows destroy once and no
+            // call on the instance afterwards, so we own it.
             drop(unsafe { Box::from_raw(model as *mut ModelCell) })
         }));
     }
 }
 
 unsafe extern "C" fn describe(model: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus {
+    // SAFETY: `model` is a `ModelCell` from our `create` (the host passes instances with the vtable they came with),
+    // never concurrently ([instance]); `out` and `error` are null or host writers valid for this call.
     unsafe {
         guarded(model, error, |c: &mut ModelCell| {
             write_to(out, c.description_json.as_bytes());
@@ -120,6 +128,8 @@ unsafe extern "C" fn train_step(
     metrics: *const AugurMetricSink,
     error: *const AugurWriter,
 ) -> AugurStatus {
+    // SAFETY: `model` is our `ModelCell` ([instance]); `phase`, `fields[..count]` and `metrics` are lent for this
+    // call, and the sink is called only here, on the calling thread ([same thread]).
     unsafe {
         guarded(model, error, |c: &mut ModelCell| {
             let phase = std::str::from_utf8(phase.as_bytes()).map_err(|_| Error::invalid("phase name is not UTF-8"))?;
@@ -146,6 +156,8 @@ unsafe extern "C" fn act(
     actions_out: AugurF32Mut,
     error: *const AugurWriter,
 ) -> AugurStatus {
+    // SAFETY: `model` is our `ModelCell` ([instance]); `fields[..count]` is lent for this call, and `actions_out`
+    // is a host-owned, unaliased buffer of `len` f32s (length checked first).
     unsafe {
         guarded(model, error, |c: &mut ModelCell| {
             let batch = Batch::from_abi(fields, count)?;
@@ -163,6 +175,8 @@ unsafe extern "C" fn predict(
     out: *const AugurTensorSink,
     error: *const AugurWriter,
 ) -> AugurStatus {
+    // SAFETY: `model` is our `ModelCell` ([instance]); `fields[..count]` is lent for this call; `out` is null or the
+    // host's sink, called on this thread with views of `tensors`, which outlive each `put` (the host copies).
     unsafe {
         guarded(model, error, |c: &mut ModelCell| {
             let batch = Batch::from_abi(fields, count)?;
@@ -179,9 +193,13 @@ unsafe extern "C" fn predict(
 }
 
 unsafe extern "C" fn save(model: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus {
+    // SAFETY: `model` is our `ModelCell` ([instance]); `out` is null or the host's writer for this call, and
+    // `AbiWrite` stays on this thread and inside this call (`save` only borrows it as a non-`Send` `&mut dyn Write`).
     unsafe { guarded(model, error, |c: &mut ModelCell| c.model.save(&mut AbiWrite(out))) }
 }
 
 unsafe extern "C" fn load(model: AugurInstance, input: *const AugurReader, error: *const AugurWriter) -> AugurStatus {
+    // SAFETY: `model` is our `ModelCell` ([instance]); `input` is null or the host's reader for this call, and
+    // `AbiRead` stays on this thread and inside this call (`load` only borrows it as a non-`Send` `&mut dyn Read`).
     unsafe { guarded(model, error, |c: &mut ModelCell| c.model.load(&mut AbiRead(input))) }
 }

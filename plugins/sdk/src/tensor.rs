@@ -60,6 +60,7 @@ impl Tensor {
 
     pub fn view(&self) -> TensorRef<'_> {
         // A tensor built by the SDK is always consistent, so this cannot fail.
+        // SAFETY: `as_abi` describes `self`'s own shape and data, which outlive the returned `TensorRef<'_>`.
         unsafe { TensorRef::from_abi(&self.as_abi()) }.expect("owned tensor is consistent")
     }
 
@@ -75,6 +76,7 @@ impl Tensor {
     /// # Safety
     /// The view's pointers must be valid for the sizes it states.
     pub unsafe fn copy_from_abi(t: &AugurTensor) -> Result<Self> {
+        // SAFETY: forwarded contract; the borrowed view is dropped once it has been copied into owned vectors.
         let view = unsafe { TensorRef::from_abi(t) }?;
         Ok(view.to_owned())
     }
@@ -98,6 +100,7 @@ impl<'a> TensorRef<'a> {
         } else if t.shape.is_null() {
             return Err(Error::invalid("null shape pointer"));
         } else {
+            // SAFETY: non-null (checked) and `ndim` > 0; the caller guarantees `ndim` aligned, readable i64s for 'a.
             unsafe { core::slice::from_raw_parts(t.shape, t.ndim as usize) }
         };
         let n = element_count(shape)?;
@@ -117,6 +120,7 @@ impl<'a> TensorRef<'a> {
             if !(t.data as usize).is_multiple_of(size) {
                 return Err(Error::invalid(format!("data pointer is not aligned for {}", t.dtype.name())));
             }
+            // SAFETY: non-null (checked) and `byte_len` > 0; the caller guarantees `byte_len` readable bytes for 'a.
             unsafe { core::slice::from_raw_parts(t.data.cast(), t.byte_len) }
         };
         Ok(Self { dtype: t.dtype, shape, bytes })
@@ -134,7 +138,19 @@ impl<'a> TensorRef<'a> {
         if self.dtype != AugurDType::F32 {
             return Err(Error::invalid(format!("expected f32, got {}", self.dtype.name())));
         }
-        // Alignment was checked in from_abi.
+        if self.bytes.is_empty() {
+            return Ok(&[]);
+        }
+        if !(self.bytes.as_ptr() as usize).is_multiple_of(core::mem::align_of::<f32>())
+            || !self.bytes.len().is_multiple_of(4)
+        {
+            return Err(Error::invalid(format!(
+                "f32 tensor data must be 4-byte aligned and a multiple of 4 bytes ({} bytes given)",
+                self.bytes.len()
+            )));
+        }
+        // SAFETY: `bytes` is valid for 'a, non-empty, aligned for f32 and a whole number of f32s (checked above), and
+        // every bit pattern is a valid f32.
         Ok(unsafe { core::slice::from_raw_parts(self.bytes.as_ptr().cast(), self.bytes.len() / 4) })
     }
 
@@ -142,6 +158,19 @@ impl<'a> TensorRef<'a> {
         if self.dtype != AugurDType::I64 {
             return Err(Error::invalid(format!("expected i64, got {}", self.dtype.name())));
         }
+        if self.bytes.is_empty() {
+            return Ok(&[]);
+        }
+        if !(self.bytes.as_ptr() as usize).is_multiple_of(core::mem::align_of::<i64>())
+            || !self.bytes.len().is_multiple_of(8)
+        {
+            return Err(Error::invalid(format!(
+                "i64 tensor data must be 8-byte aligned and a multiple of 8 bytes ({} bytes given)",
+                self.bytes.len()
+            )));
+        }
+        // SAFETY: `bytes` is valid for 'a, non-empty, aligned for i64 and a whole number of i64s (checked above), and
+        // every bit pattern is a valid i64.
         Ok(unsafe { core::slice::from_raw_parts(self.bytes.as_ptr().cast(), self.bytes.len() / 8) })
     }
 
@@ -179,11 +208,15 @@ impl<'a> Batch<'a> {
         if fields.is_null() {
             return Err(Error::invalid("null field array"));
         }
+        // SAFETY: non-null (checked) and `count` > 0; the caller guarantees `count` named tensors valid for 'a.
         let raw = unsafe { core::slice::from_raw_parts(fields, count) };
         let mut out = Vec::with_capacity(count);
         for f in raw {
+            // SAFETY: each field's name is lent with the array for 'a (this function's contract).
             let name = std::str::from_utf8(unsafe { f.name.as_bytes() })
                 .map_err(|_| Error::invalid("a field name is not UTF-8"))?;
+            // SAFETY: the caller guarantees each field's shape and data pointers are valid for 'a; `from_abi` checks
+            // the rest.
             let t = unsafe { TensorRef::from_abi(&f.tensor) }
                 .map_err(|e| Error::invalid(format!("field '{name}': {e}")))?;
             out.push((name, t));

@@ -22,7 +22,10 @@ fn call(f: impl FnOnce(*const AugurWriter) -> AugurStatus) -> Result<(), Failure
 
 /// The env factory ids the entry point offers, in order.
 pub fn env_ids(entry: AugurEntryFn) -> Vec<String> {
+    // SAFETY: `entry` must be a plugin's `augur_plugin_entry`, which returns a 'static descriptor; this assumes it
+    // is non-null (the SDK returns null if building the plugin panicked, and that is not checked here).
     let d = unsafe { &*entry() };
+    // SAFETY: the descriptor's table holds `env_factory_count` 'static factories with 'static id strings.
     (0..d.env_factory_count).map(|i| unsafe { (*d.env_factories.add(i)).id.to_string_lossy() }).collect()
 }
 
@@ -36,17 +39,25 @@ pub struct EnvClient {
 impl EnvClient {
     /// Creates env `id` from the plugin's entry point with a JSON config string.
     pub fn create(entry: AugurEntryFn, id: &str, config: &str) -> Result<Self, Failure> {
+        // SAFETY: `entry` must be a plugin's `augur_plugin_entry`, which returns a 'static descriptor; this assumes it
+        // is non-null (the SDK returns null if building the plugin panicked, and that is not checked here).
         let d = unsafe { &*entry() };
+        // SAFETY: the table holds `env_factory_count` 'static factories (same struct layout as this SDK's), each with
+        // a 'static id string.
         let factory = (0..d.env_factory_count)
             .map(|i| unsafe { &*d.env_factories.add(i) })
             .find(|f| unsafe { f.id.as_bytes() } == id.as_bytes())
             .ok_or_else(|| Failure { status: AugurStatus::INVALID_ARGUMENT, message: format!("no factory '{id}'") })?;
         let mut inst: AugurInstance = core::ptr::null_mut();
         let mut vt: *const AugurEnvVtable = core::ptr::null();
+        // SAFETY: `factory` is one of the plugin's 'static factories and `create` is [thread-safe]; the config string,
+        // the out pointers and the error writer all outlive the call.
         call(|e| unsafe { (factory.create)(factory, AugurStr::from_str(config), &mut inst, &mut vt, e) })?;
+        // SAFETY: `create` returned OK, so it wrote its 'static vtable to `vt` (unlike the host, not null-checked).
         let vt: &'static AugurEnvVtable = unsafe { &*vt };
         let mut out = VecWriter::new();
         let w = out.as_abi();
+        // SAFETY: `inst` was just created with `vt`; `w` writes into `out`, and both outlive the call.
         call(|e| unsafe { (vt.spec)(inst, &w, e) })?;
         let spec =
             EnvSpec::parse(&out.into_string_lossy()).map_err(|m| Failure { status: AugurStatus::ERROR, message: m })?;
@@ -59,6 +70,8 @@ impl EnvClient {
         let mut info = VecWriter::new();
         let iw = info.as_abi();
         let (inst, vt) = (self.inst, self.vt);
+        // SAFETY: `inst` belongs to `vt` and `&mut self` rules out concurrent calls ([instance]); `options`, `obs`,
+        // `info` (behind `iw`) and the error writer outlive the call.
         call(|e| unsafe {
             (vt.reset)(inst, seed, AugurStr::from_str(options), AugurF32Mut::from_slice(&mut obs), &iw, e)
         })?;
@@ -72,6 +85,8 @@ impl EnvClient {
         let mut info = VecWriter::new();
         let iw = info.as_abi();
         let (inst, vt) = (self.inst, self.vt);
+        // SAFETY: `inst` belongs to `vt`, `&mut self` rules out concurrent calls; `action`, `obs`, `res`, `info` and
+        // the error writer outlive the call.
         call(|e| unsafe {
             (vt.step)(inst, AugurF32View::from_slice(action), AugurF32Mut::from_slice(&mut obs), &mut res, &iw, e)
         })?;
@@ -82,12 +97,14 @@ impl EnvClient {
         let mut out = VecWriter::new();
         let w = out.as_abi();
         let (inst, vt) = (self.inst, self.vt);
+        // SAFETY: `inst` belongs to `vt`, `&mut self` rules out concurrent calls; `out` (behind `w`) outlives the call.
         call(|e| unsafe { (vt.get_state)(inst, &w, e) })?;
         Ok(out.buf)
     }
 
     pub fn set_state(&mut self, state: &[u8]) -> Result<(), Failure> {
         let (inst, vt) = (self.inst, self.vt);
+        // SAFETY: `inst` belongs to `vt`, `&mut self` rules out concurrent calls; `state` outlives the call.
         call(|e| unsafe { (vt.set_state)(inst, AugurBytes::from_slice(state), e) })
     }
 
@@ -95,6 +112,7 @@ impl EnvClient {
         let mut out = VecWriter::new();
         let w = out.as_abi();
         let (inst, vt) = (self.inst, self.vt);
+        // SAFETY: `inst` belongs to `vt`, `&mut self` rules out concurrent calls; `overlay` and `out` outlive the call.
         call(|e| unsafe { (vt.render_text)(inst, cols, rows, overlay.as_ptr(), overlay.len(), &w, e) })?;
         Ok(out.into_string_lossy())
     }
@@ -108,6 +126,8 @@ impl EnvClient {
         let insts: Vec<AugurInstance> = envs.iter().map(|e| e.inst).collect();
         let vt = envs.first().map(|e| e.vt);
         if let Some(vt) = vt {
+            // SAFETY: the instances are distinct (one per `EnvClient` of a `&mut` slice) and, as documented, share `vt`
+            // (not checked); `insts`, `actions`, `obs` and `res` outlive the call, whose sizes the plugin checks.
             call(|e| unsafe {
                 (vt.step_batch)(
                     insts.as_ptr(),
@@ -125,6 +145,7 @@ impl EnvClient {
 
 impl Drop for EnvClient {
     fn drop(&mut self) {
+        // SAFETY: `inst` was created with `vt` and is destroyed exactly once, here; no call can be running.
         unsafe { (self.vt.destroy)(self.inst) };
     }
 }

@@ -61,16 +61,22 @@ struct Envs {
 }
 
 fn make(n: usize) -> Envs {
+    // SAFETY: this test's own entry point returns its 'static descriptor, non-null since building it cannot panic.
     let d = unsafe { &*augur_plugin_entry() };
+    // SAFETY: the plugin registers exactly one env factory, so the table's first entry exists and is 'static.
     let f = unsafe { &*d.env_factories };
     let mut vt: *const AugurEnvVtable = std::ptr::null();
     let insts = (0..n)
         .map(|i| {
             let mut inst = std::ptr::null_mut();
+            // SAFETY: `f` is a 'static factory and `create` is [thread-safe]; the out pointers are live locals,
+            // and a null error writer is allowed.
             let s = unsafe { (f.create)(f, AugurStr::EMPTY, &mut inst, &mut vt, std::ptr::null()) };
             assert_eq!(s, AugurStatus::OK);
+            // SAFETY: `create` returned OK (asserted above), so `vt` points to the SDK's 'static env vtable.
             let vt = unsafe { &*vt };
             let mut o = [0.0f32];
+            // SAFETY: `inst` is a fresh instance of `vt`; `o` outlives the call; null info/error writers are allowed.
             let s = unsafe {
                 (vt.reset)(
                     inst,
@@ -85,6 +91,7 @@ fn make(n: usize) -> Envs {
             inst
         })
         .collect();
+    // SAFETY: every test calls `make` with n > 0, so `create` ran and (asserted OK) wrote the 'static vtable.
     Envs { vt: unsafe { &*vt }, insts }
 }
 
@@ -93,6 +100,8 @@ fn batch(e: &Envs, actions: &[f32]) -> (AugurStatus, Vec<f32>, String) {
     let mut obs = vec![0.0f32; n];
     let mut res = vec![AugurStepResult::default(); n];
     let mut err = VecWriter::new();
+    // SAFETY: `insts` are distinct live instances of `e.vt`; `actions`, `obs`, `res` (n each) and `err` outlive
+    // the call.
     let s = unsafe {
         (e.vt.step_batch)(
             e.insts.as_ptr(),
@@ -146,6 +155,8 @@ fn a_panic_in_a_batch_poisons_that_instance_only() {
     assert!(msg.contains("instance 20") && msg.contains("unlucky action"), "{msg}");
     let mut o = [0.0f32];
     let mut r = AugurStepResult::default();
+    // SAFETY: `e.insts[i]` is a live instance of `e.vt`, used from this thread only; the action, `o` and `r` outlive
+    // each call, and null writers are allowed.
     let step = |i: usize, o: &mut [f32], r: &mut AugurStepResult| unsafe {
         (e.vt.step)(
             e.insts[i],
@@ -159,6 +170,7 @@ fn a_panic_in_a_batch_poisons_that_instance_only() {
     assert_eq!(step(20, &mut o, &mut r), AugurStatus::POISONED);
     assert_eq!(step(3, &mut o, &mut r), AugurStatus::OK);
     // A wrong-sized action through the single-step thunk is an argument error.
+    // SAFETY: `e.insts[3]` is live and unpoisoned; the action, `o` and `r` outlive the call; null writers are allowed.
     let s = unsafe {
         (e.vt.step)(
             e.insts[3],
@@ -171,6 +183,7 @@ fn a_panic_in_a_batch_poisons_that_instance_only() {
     };
     assert_eq!(s, AugurStatus::INVALID_ARGUMENT);
     for &i in &e.insts {
+        // SAFETY: each instance of this test is destroyed exactly once, and none is used afterwards.
         unsafe { (e.vt.destroy)(i) };
     }
 }
