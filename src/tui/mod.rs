@@ -114,6 +114,42 @@ pub fn resolve(opts: &Options, registry: crate::plugin_host::Registry) -> Result
     })
 }
 
+/// Inputs handled between two looks at workers, signals and the terminal.
+const MAX_EVENTS_PER_FRAME: usize = 256;
+
+/// How often the event loop checks that its terminal still exists.
+const TTY_CHECK: Duration = Duration::from_millis(250);
+
+/// False once stdin's terminal has hung up: its termios can no longer be read (EIO/ENOTTY).
+fn terminal_alive() -> bool {
+    // SAFETY: `termios` is plain data that `tcgetattr` fills; fd 0 stays open for the process's
+    // life, and a hung-up or closed terminal only makes the call fail.
+    unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        libc::tcgetattr(libc::STDIN_FILENO, &mut t) == 0
+    }
+}
+
+/// Ends the process when its terminal goes away (tmux session killed, SSH dropped): the
+/// hung-up tty then reads as EOF forever inside the input reader, which spins instead of
+/// returning, and no SIGHUP may come. Checked from a thread of its own every 250 ms: the
+/// terminal's termios can no longer be read, or the parent (the shell) has gone. Exiting is
+/// what SIGHUP's default action would do; jobs keep their last checkpoints.
+fn watch_terminal() {
+    // SAFETY: getppid has no preconditions.
+    let parent = unsafe { libc::getppid() };
+    let _ = std::thread::Builder::new().name("augur-tty-watch".into()).spawn(move || {
+        loop {
+            std::thread::sleep(TTY_CHECK);
+            // SAFETY: getppid has no preconditions.
+            let orphaned = unsafe { libc::getppid() } != parent;
+            if orphaned || !terminal_alive() {
+                std::process::exit(129);
+            }
+        }
+    });
+}
+
 static MOUSE_ON: AtomicBool = AtomicBool::new(false);
 static SIGNAL: AtomicI32 = AtomicI32::new(0);
 
@@ -149,6 +185,7 @@ pub fn run(opts: Options) -> anyhow::Result<()> {
         prev(info);
     }));
     install_signal_handlers();
+    watch_terminal();
     enable_raw_mode()?;
     let mut out = io::stdout();
     execute!(out, EnterAlternateScreen, EnableBracketedPaste)?;
@@ -182,11 +219,22 @@ where
     // Only draws for worker updates count against the frame budget, so a worker's answer to a
     // key is not held back by the draw the key itself caused.
     let mut last_update_draw = Instant::now() - FRAME;
+    let mut last_tty_check = Instant::now();
     loop {
+        // A terminal that went away (tmux session killed, SSH dropped) does not always send
+        // SIGHUP, and its input then polls ready forever: leave instead of spinning orphaned.
+        if last_tty_check.elapsed() >= TTY_CHECK {
+            last_tty_check = Instant::now();
+            if !terminal_alive() {
+                app.quit = true;
+                break;
+            }
+        }
         let mut had_input = false;
         if event::poll(MAILBOX_POLL)? {
-            // Handle every pending input before drawing once.
-            loop {
+            // Handle the pending input (at most a burst of it) before drawing once; a hung-up
+            // terminal that reports input forever still reaches the checks above.
+            for _ in 0..MAX_EVENTS_PER_FRAME {
                 app.handle_event(event::read()?);
                 if app.quit || !event::poll(Duration::ZERO)? {
                     break;
