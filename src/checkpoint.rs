@@ -48,6 +48,10 @@ pub struct CheckpointHeader {
     /// `None` when unknown or when no phase reads a keep mask.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mask: Option<String>,
+    /// A state of the training data that full-state goals are written into at evaluation
+    /// (AntMaze: a dataset state with xy set to the target); `None` for env-goal models.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal_template: Option<Vec<f32>>,
 }
 
 #[derive(Debug)]
@@ -153,6 +157,11 @@ pub fn parse_header(bytes: &[u8]) -> Result<CheckpointHeader, String> {
         c.insert(crate::data::normalize::CONFIG_KEY.into(), Value::String("none".into()));
     }
     h.check_normalization()?;
+    if let Some(t) = &h.goal_template
+        && t.len() != h.observation_dim
+    {
+        return Err(format!("goal_template has {} values, the observation has {}", t.len(), h.observation_dim));
+    }
     Ok(h)
 }
 
@@ -175,6 +184,7 @@ impl CheckpointHeader {
             phase: None,
             dataset_hash: None,
             mask: None,
+            goal_template: None,
         }
     }
 
@@ -261,6 +271,7 @@ mod tests {
             phase: Some("policy".into()),
             dataset_hash: Some("abc".into()),
             mask: Some("random 0.3".into()),
+            goal_template: Some(vec![0.5, -1.0, 0.0, 0.0, 0.0, 0.0]),
         }
     }
 

@@ -84,6 +84,7 @@ fn collect_sample_train_checkpoint_reload_and_evaluate_pcdt() {
         phase: Some("policy".into()),
         dataset_hash: None,
         mask: None,
+        goal_template: None,
     };
     let path = dir.path().join("pcdt.augur");
     checkpoint::write(&path, &model.save().unwrap(), &header).unwrap();

@@ -603,3 +603,60 @@ fn dt_goal_trained_in_the_tui_rolls_out_evaluates_and_saves_on_the_samplers_norm
     assert_eq!(app.compare.as_ref().unwrap().normalization, None);
     assert_eq!(app.rollout.normalization.as_deref(), Some(&expected));
 }
+
+/// A script rollout on the panes: after `show(m)` a new `rollout(m, e)` is mirrored step by
+/// step (the pane's t, return and distance match the script's), and `show(ro)` of a rollout
+/// that already ran replays it to the same point.
+#[test]
+fn script_rollouts_of_the_shown_model_step_on_the_rollout_pane() {
+    let reg = Registry::discover(&[]).unwrap();
+    assert!(
+        reg.find_env("sawyer-reach-v0").is_some() && reg.find_model("pcdt").is_some(),
+        "build the plugins first (make build)"
+    );
+    let mut app = App::new(cfg(reg, false));
+    let mut term = Terminal::new(TestBackend::new(160, 45)).unwrap();
+    assert!(wait(&mut app, &mut term, 10, |a| a.repl.engine != "fake" && !a.repl.engine.is_empty()));
+    key(&mut app, KeyCode::Char(':'));
+    let run = |app: &mut App, term: &mut Terminal<TestBackend>, line: &str, want: &str| {
+        typ(app, line);
+        key(app, KeyCode::Enter);
+        let ok = wait(app, term, 120, |a| a.repl.output.iter().any(|(_, s)| s.contains(want)));
+        assert!(ok, "`{line}` never printed `{want}`: {:?}", app.repl.output);
+    };
+    run(&mut app, &mut term, "let e = env(\"sawyer-reach-v0\"); 1", "1");
+    run(
+        &mut app,
+        &mut term,
+        "let m = model(\"pcdt\", #{k: 3, L: 4, hidden: 16, encoder_layers: 1, decoder_layers: 1, policy_layers: 1}); train(m, dataset(\"sawyer-reach-v0\"), #{steps: 5, quiet: true}); \"trained\"",
+        "trained",
+    );
+    run(&mut app, &mut term, "show(m)", "showing pcdt");
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.model_id.as_deref() == Some("pcdt")));
+    run(&mut app, &mut term, "let ro = rollout(m, e, #{seed: 3}); ro.run(6); `${ro.t} ${ro.state().distance}`", "6 ");
+    let script_distance: f64 = app
+        .repl
+        .output
+        .iter()
+        .rev()
+        .find_map(|(_, s)| s.trim_matches('"').strip_prefix("6 ").and_then(|d| d.parse().ok()))
+        .unwrap_or_else(|| panic!("the script's distance: {:?}", app.repl.output));
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.t == 6), "the pane followed to t = {}", app.rollout.t);
+    let pane_distance = app.rollout.distance.expect("Sawyer's goal is a position");
+    assert!(
+        (pane_distance - script_distance).abs() < 1e-4,
+        "pane {pane_distance} vs script {script_distance}: the pane's episode drifted from the script's"
+    );
+    // A rollout of another model ran off the panes: show(r2) replays it there, then follows.
+    run(
+        &mut app,
+        &mut term,
+        "let m2 = model(\"pcdt\", #{k: 2, L: 2, hidden: 16, encoder_layers: 1, decoder_layers: 1, policy_layers: 1}); train(m2, dataset(\"sawyer-reach-v0\"), #{steps: 3, quiet: true}); let r2 = rollout(m2, e, #{seed: 5}); r2.run(4); \"ran\"",
+        "ran",
+    );
+    assert_eq!(app.rollout.t, 6, "a rollout of a model not on the panes stays off them");
+    run(&mut app, &mut term, "show(r2)", "showing the rollout");
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.t == 4 && a.rollout.seed == 5 && a.rollout.k == 2));
+    run(&mut app, &mut term, "r2.run(3); `t=${r2.t}`", "t=7");
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.t == 7), "t = {}", app.rollout.t);
+}

@@ -37,6 +37,17 @@ pub struct ShownModel {
     pub goal: Option<String>,
     /// e.g. `m: pcdt k=5 L=20, step 200`.
     pub label: String,
+    /// A state of its training data, for full-state goals ([`crate::rollout::eval_projection`]).
+    pub template: Option<Vec<f32>>,
+}
+
+/// One step of a script rollout on the panes (`show(ro)`): the action it took and, for envs
+/// that save state, the state and observation it reached, so the pane's copy matches exactly.
+#[derive(Clone, Debug)]
+pub struct MirrorStep {
+    pub action: Vec<f32>,
+    pub state: Option<Vec<u8>>,
+    pub observation: Vec<f32>,
 }
 
 /// The workbench's scripted mask: a name for the status bar and its generators.
@@ -81,6 +92,8 @@ pub enum WorkbenchCmd {
     CompareOff,
     /// `show(m)`: step this model in the Rollout pane, watch it in Predictions.
     ShowModel(Box<ShownModel>),
+    /// A step of the script rollout on the panes (`ro.step()` after `show(ro)`).
+    Mirror(Box<MirrorStep>),
     /// `show(ds)`: the dataset keys (`t`) train on.
     UseDataset {
         label: String,
@@ -114,6 +127,7 @@ impl fmt::Debug for WorkbenchCmd {
             Self::Compare(w) => write!(f, "Compare({w:?})"),
             Self::CompareOff => write!(f, "CompareOff"),
             Self::ShowModel(m) => write!(f, "ShowModel({})", m.label),
+            Self::Mirror(m) => write!(f, "Mirror({:?})", m.action),
             Self::UseDataset { label, .. } => write!(f, "UseDataset({label})"),
             Self::UseMask(m) => write!(f, "UseMask({})", m.label),
             Self::UseGoal(g) => write!(f, "UseGoal({})", g.label()),

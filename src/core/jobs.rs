@@ -128,6 +128,9 @@ pub struct Weights {
     pub mask: Option<String>,
     /// The model's own step count.
     pub step: u64,
+    /// A state of the training data, the template full-state goals are written into
+    /// ([`crate::rollout::eval_projection`]).
+    pub template: Option<Vec<f32>>,
 }
 
 /// Evaluation during training: `envs` stepped together, every `every` steps of the last phase.
@@ -488,6 +491,7 @@ fn run(job: &Job, prepare: Prepare, sinks: &Sinks) -> Finished {
         weights_every: sinks.weights_every,
         normalization: normalization.clone(),
         mask: header.mask.clone(),
+        template: (!data.is_empty()).then(|| data.observation(0).to_vec()),
     };
     let spec = TrainSpec {
         phases,
@@ -522,6 +526,7 @@ fn run(job: &Job, prepare: Prepare, sinks: &Sinks) -> Finished {
             normalization: outcome.normalization.clone(),
             mask: observer.mask.clone(),
             step: outcome.step,
+            template: observer.template.clone(),
         });
         job.version.fetch_add(1, Ordering::Release);
     }
@@ -558,6 +563,7 @@ struct JobObserver<'a> {
     weights_every: u64,
     normalization: Option<Arc<Normalization>>,
     mask: Option<String>,
+    template: Option<Vec<f32>>,
 }
 
 impl TrainObserver for JobObserver<'_> {
@@ -607,6 +613,7 @@ impl TrainObserver for JobObserver<'_> {
                 normalization: self.normalization.clone(),
                 mask: self.mask.clone(),
                 step,
+                template: self.template.clone(),
             });
         }
         // Paused: hold the loop here (the cancel flag still ends it).

@@ -4,21 +4,24 @@
 
 use crate::data::{Dataset, DatasetBuilder, SegmentOptions};
 use crate::plugin_host::{EnvInstance, ModelFactory, ModelInstance};
+use crate::rollout::model_goal_dim;
 use augur_plugin::Rng;
 use augur_plugin::spec::EnvSpec;
 use serde_json::{Value, json};
 
 /// The model config the workbench uses for a fresh model on an env: the dims, plus small,
-/// fast hyperparameters for PCDT (k and L from the paper's Sawyer setting) and the DTs (the same 3-step context; a
+/// fast hyperparameters for PCDT (k and L from the paper's Sawyer setting; inputs scaled by the
+/// data's mean/std, which decides whether a small budget learns: see scripts/tutorial.rhai) and the DTs (the same 3-step context; a
 /// 20-step warm-up instead of DT's 10,000, since workbench training runs a few hundred steps).
 pub fn model_config(model_id: &str, spec: &EnvSpec) -> Value {
-    let goal_dim = goal_dim(spec);
+    let goal_dim = model_goal_dim(spec);
     let mut c = json!({
         "observation_dim": spec.observation.dim, "action_dim": spec.action.dim, "goal_dim": goal_dim, "seed": 1,
     });
     let extra = match model_id {
         "pcdt" => json!({"k": 3, "L": 8, "hidden": 32, "encoder_layers": 1, "decoder_layers": 1, "ae_heads": 2,
-            "policy_layers": 1, "ae_dropout": 0.0, "policy_dropout": 0.0, "ae_lr": 3e-3, "policy_lr": 3e-3}),
+            "policy_layers": 1, "ae_dropout": 0.0, "policy_dropout": 0.0, "ae_lr": 3e-3, "policy_lr": 3e-3,
+            "state_normalization": "mean_std"}),
         "dt-return" | "dt-goal" => {
             json!({"k": 3, "hidden": 32, "layers": 1, "heads": 1, "dropout": 0.0, "lr": 3e-3, "warmup_steps": 20})
         }
@@ -28,29 +31,6 @@ pub fn model_config(model_id: &str, spec: &EnvSpec) -> Value {
         c[k] = v.clone();
     }
     c
-}
-
-/// The model's goal: the env goal when it is a position (its dims match `position_indices`),
-/// else a full state.
-pub fn goal_dim(spec: &EnvSpec) -> usize {
-    if !spec.position_indices.is_empty() && spec.position_indices.len() == spec.goal.dim {
-        spec.goal.dim
-    } else {
-        spec.observation.dim
-    }
-}
-
-/// The env goal in the model's goal space (see [`goal_dim`]): as it is, or written into a copy
-/// of `obs` at the position indices.
-pub fn project_goal(spec: &EnvSpec, env_goal: &[f32], obs: &[f32]) -> Vec<f32> {
-    if goal_dim(spec) == env_goal.len() {
-        return env_goal.to_vec();
-    }
-    let mut g = obs.to_vec();
-    for (&i, &v) in spec.position_indices.iter().zip(env_goal) {
-        g[i] = v;
-    }
-    g
 }
 
 /// The agent's position in an observation (x, y and z when the env names three indices).
@@ -68,7 +48,7 @@ pub fn create_model(factory: &ModelFactory, spec: &EnvSpec, config: &Value) -> R
     match ModelInstance::create(factory, config) {
         Ok(m) => Ok(m),
         Err(first) => {
-            let dims = json!({"observation_dim": spec.observation.dim, "action_dim": spec.action.dim, "goal_dim": goal_dim(spec)});
+            let dims = json!({"observation_dim": spec.observation.dim, "action_dim": spec.action.dim, "goal_dim": model_goal_dim(spec)});
             ModelInstance::create(factory, &dims).map_err(|_| first.to_string())
         }
     }

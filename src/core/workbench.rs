@@ -6,14 +6,13 @@
 use super::command::{GoalChoice, MaskChoice, ShownModel};
 use super::data_paths;
 use super::jobs::{EvalPlan, Job, JobBoard, LogFn, Plan, Severity, Sinks};
-use super::presets::{collect_demos, create_model, goal_dim, model_config};
+use super::presets::{collect_demos, create_model, model_config};
 use crate::checkpoint::CheckpointHeader;
 use crate::data::Dataset;
-use crate::data::goal::GoalProjection;
 use crate::data::mask::{MaskGenerator, RandomRatio};
 use crate::data::sampler::SamplerConfig;
 use crate::plugin_host::{EnvFactory, EnvInstance, ModelFactory};
-use crate::rollout::{EvalOptions, GoalProjection as EvalProjection};
+use crate::rollout::{EvalOptions, eval_projection, train_projection};
 use crate::runs::train::PhasePlan;
 use serde_json::{Value, json};
 use std::path::PathBuf;
@@ -126,21 +125,30 @@ impl Workbench {
             let mut cfg = config.unwrap_or_else(|| model_config(&model.id, &spec));
             cfg["observation_dim"] = json!(spec.observation.dim);
             cfg["action_dim"] = json!(spec.action.dim);
+            let od = spec.observation.dim;
+            let projection = train_projection(Some(&spec), od);
             if cfg.get("goal_dim").is_none() {
-                cfg["goal_dim"] = json!(goal_dim(&spec));
+                cfg["goal_dim"] = json!(projection.dim(od));
             }
             let instance = create_model(&model, &spec, &cfg)?;
             let desc = instance.description().clone();
-            let gd = desc.config.get("goal_dim").and_then(Value::as_u64).map(|g| g as usize).unwrap_or(goal_dim(&spec));
+            let gd =
+                desc.config.get("goal_dim").and_then(Value::as_u64).map(|g| g as usize).unwrap_or(projection.dim(od));
+            if gd != projection.dim(od) {
+                return Err(format!(
+                    "model {} has goal_dim {gd}; {} data gives {}-dim goals ({projection:?})",
+                    model.id,
+                    spec.id,
+                    projection.dim(od)
+                ));
+            }
             let mut sampler = SamplerConfig { batch_size: batch, seed: 9, ..Default::default() };
             if let Some(GoalChoice::Builtin { strategy, .. }) = &goal {
                 sampler.goal = strategy.clone();
             }
             sampler.apply_model_config(&desc.config);
             sampler.batch_size = batch;
-            if gd != spec.observation.dim {
-                sampler.projection = GoalProjection::Indices(spec.position_indices.clone());
-            }
+            sampler.projection = projection;
             let reads_keep = desc.phases_read(augur_plugin::fields::KEEP);
             if let Some(m) = &mask
                 && let Some(k) = m.k
@@ -169,14 +177,8 @@ impl Workbench {
                 Some(GoalChoice::Script { build, .. }) => Some(build(data.clone(), job.cancel.clone())),
                 _ => None,
             };
-            let eval_goal = if gd == spec.goal.dim || data.is_empty() {
-                EvalProjection::EnvGoal
-            } else {
-                EvalProjection::Template {
-                    template: data.observation(0).to_vec(),
-                    indices: spec.position_indices.clone(),
-                }
-            };
+            let template = (!data.is_empty()).then(|| data.observation(0).to_vec());
+            let eval_goal = eval_projection(&spec, gd, template.as_deref())?;
             let envs = (0..EVAL_ENVS)
                 .map(|_| EnvInstance::create(&env, &json!({})).map_err(|e| e.to_string()))
                 .collect::<Result<Vec<_>, _>>()?;
@@ -184,6 +186,7 @@ impl Workbench {
             let mut header = CheckpointHeader::for_model(&desc, &model.version, &spec.id);
             header.plugin_id = model.id.clone();
             header.goal_dim = gd;
+            header.goal_template = template.clone();
             header.mask = reads_keep.then(|| mask_label.clone());
             header.dataset_hash = path.as_deref().and_then(|p| crate::runs::file_hash(p).ok());
             let phases: Vec<PhasePlan> =

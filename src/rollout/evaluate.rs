@@ -4,6 +4,8 @@
 //! [`EvalOptions::normalization`] when the model's config says `state_normalization: "mean_std"`.
 
 use super::context::ContextBuffer;
+use super::episode::{Episode, goal_distance};
+use super::goal::GoalProjection;
 use crate::data::normalize::{Normalization, StateNormalization};
 use crate::plugin_host::{CallError, EnvInstance, ModelInstance, StepOutcome};
 use augur_plugin::spec::EnvSpec;
@@ -11,33 +13,6 @@ use serde::Serialize;
 use serde_json::Value;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-
-/// How the model's goal vector is built from the env's goal.
-#[derive(Clone, Debug, PartialEq)]
-pub enum GoalProjection {
-    /// The env's goal as it is (dims must match the model's goal_dim).
-    EnvGoal,
-    /// A fixed template with the env goal written at `indices` — the released code's AntMaze
-    /// eval goal: a dataset state with xy overwritten by the target (pcdt.md §6.11).
-    Template { template: Vec<f32>, indices: Vec<usize> },
-}
-
-impl GoalProjection {
-    pub fn project(&self, env_goal: &[f32]) -> Vec<f32> {
-        match self {
-            Self::EnvGoal => env_goal.to_vec(),
-            Self::Template { template, indices } => {
-                let mut g = template.clone();
-                for (&i, &v) in indices.iter().zip(env_goal) {
-                    if i < g.len() {
-                        g[i] = v;
-                    }
-                }
-                g
-            }
-        }
-    }
-}
 
 #[derive(Clone, Debug)]
 pub struct EvalOptions {
@@ -139,21 +114,11 @@ pub fn mean_std(xs: &[f64]) -> (f64, f64) {
 }
 
 /// Distance from the agent's position (`position_indices`) to a goal of the same size.
-fn distance(spec: &EnvSpec, obs: &[f32], goal: &[f32]) -> Option<f64> {
-    let ix = &spec.position_indices;
-    if ix.is_empty() || goal.len() != ix.len() {
-        return None;
-    }
-    Some(ix.iter().zip(goal).map(|(&i, &g)| ((obs[i] - g) as f64).powi(2)).sum::<f64>().sqrt())
-}
-
 #[derive(Clone, Default)]
 struct Running {
     episode: usize,
     seed: u64,
-    ret: f64,
-    length: u32,
-    success: bool,
+    tally: Episode,
     active: bool,
     goal: Vec<f32>,
     path: Vec<Vec<f32>>,
@@ -221,7 +186,7 @@ pub fn evaluate_cancellable(
             ));
         }
         ctx.reset(i, &obs, &goal, opts.target_return);
-        let d = distance(&spec, &obs, &env_goal);
+        let d = goal_distance(&spec, &obs, &env_goal);
         *run = Running {
             episode: *next,
             seed,
@@ -262,26 +227,24 @@ pub fn evaluate_cancellable(
             let s = outcomes[i];
             let o = &obs[i * od..(i + 1) * od];
             let r = &mut run[i];
-            r.ret += s.reward;
-            r.length += 1;
-            r.success |= s.reward > 0.0 && spec.success.kind == "goal_distance";
+            let over = r.tally.record(&spec, &s);
             r.path.push(position(o));
-            let d = distance(&spec, o, &r.goal);
+            let d = goal_distance(&spec, o, &r.goal);
             r.last_d = d;
             r.min_d = match (r.min_d, d) {
                 (Some(a), Some(b)) => Some(a.min(b)),
                 (a, b) => a.or(b),
             };
             ctx.record_step(i, &actions[i * ad..(i + 1) * ad], s.reward, o);
-            if s.terminated || s.truncated || r.length >= spec.max_steps {
-                let success = r.success || (spec.success.kind != "goal_distance" && s.terminated);
+            if over {
+                let Episode { t, ret, success, .. } = r.tally;
                 results.push(EpisodeResult {
                     episode: r.episode,
                     seed: r.seed,
                     success,
-                    episode_return: r.ret,
-                    length: r.length,
-                    score: episode_score(&spec, r.ret, success),
+                    episode_return: ret,
+                    length: t,
+                    score: episode_score(&spec, ret, success),
                     final_distance: r.last_d,
                     min_distance: r.min_d,
                     goal: std::mem::take(&mut r.goal),

@@ -185,14 +185,14 @@ fn start(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: Map
         Some(d) => crate::data::goal::GoalProjection::Indices(
             floats("goal_dims", d)?.into_iter().map(|x| x as usize).collect(),
         ),
-        None => api::train_projection(spec.as_ref(), od),
+        None => crate::rollout::train_projection(spec.as_ref(), od),
     };
     projection.check(od)?;
     let gd = projection.dim(od);
     let seed = opts.get("seed").map(|s| want_u64("seed", s)).transpose()?;
     let lr = opts.get("lr").map(|s| want_f64("lr", s)).transpose()?;
     let mut mo = model.0.borrow_mut();
-    api::ensure_model(host, &mut mo, od, ad, gd, env_id.as_deref(), seed, lr)?;
+    api::model::ensure_model(host, &mut mo, od, ad, gd, env_id.as_deref(), seed, lr)?;
     if mo.template.is_none() && !data.is_empty() {
         mo.template = Some(data.observation(0).to_vec());
     }
@@ -232,7 +232,7 @@ fn start(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: Map
         projection,
         ..Default::default()
     };
-    if api::opt_bool(&opts, "released")? {
+    if api::options::opt_bool(&opts, "released")? {
         sampler = sampler.released_code();
     }
     let goal_sampler = opts.get("goal").map(goals::sampler_from).transpose()?;
@@ -276,7 +276,7 @@ fn start(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: Map
     for i in 0..phases.len() {
         generators.push(mask.0.build(ctx, sampler.k, pool, seed.unwrap_or(0) + i as u64)?);
     }
-    let quiet = api::opt_bool(&opts, "quiet")?;
+    let quiet = api::options::opt_bool(&opts, "quiet")?;
     let checkpoint_every = opts
         .get("checkpoint_every")
         .map(|c| want_u64("checkpoint_every", c))
@@ -297,7 +297,7 @@ fn start(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: Map
             }
             let opts_eval = EvalOptions {
                 episodes: n,
-                goal: api::eval_projection(eo.inst.spec(), gd, mo.template.as_deref())?,
+                goal: crate::rollout::eval_projection(eo.inst.spec(), gd, mo.template.as_deref())?,
                 normalization: normalization.clone(),
                 ..Default::default()
             };
@@ -322,7 +322,7 @@ fn start(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: Map
     let name = opts.get("name").map(|n| want_str("name", n)).transpose()?.unwrap_or_else(|| format!("train-{}", mo.id));
     let start_step = mo.step;
     mo.dataset_hash = dataset_hash;
-    let mut header = api::header_for(&mo)?;
+    let mut header = api::model::header_for(&mo)?;
     header.normalization = normalization.as_deref().cloned();
     let run_mask = desc.phases_read(augur_plugin::fields::KEEP).then(|| mask_text.clone());
     header.mask = run_mask.clone();

@@ -212,6 +212,7 @@ impl Session {
             panes: opts.panes.clone(),
             reaped: RefCell::new(HashMap::new()),
             shown_k: std::cell::Cell::new(None),
+            shown_model: std::cell::Cell::new(None),
             cancel: opts.cancel.clone(),
             script: RefCell::new(None),
             runs: RefCell::new(Vec::new()),

@@ -10,7 +10,7 @@ use super::goals::GoalSampler;
 use super::jobs::{self, JobRef};
 use super::masks::Mask;
 use crate::core::WorkbenchCmd;
-use crate::core::command::{GoalChoice, MaskChoice, ShownModel};
+use crate::core::command::{GoalChoice, MaskChoice, MirrorStep, ShownModel};
 use crate::data::Rng;
 use rhai::{Array, Dynamic, Engine, NativeCallContext};
 use serde_json::Value;
@@ -46,7 +46,31 @@ fn model_cmd(host: &Host, m: &Model) -> RR<ShownModel> {
         mask: mo.pending.as_ref().map(|p| p.run_mask.clone()).unwrap_or(mo.mask.clone()),
         goal: mo.pending.as_ref().map(|p| Some(p.goal.clone())).unwrap_or(mo.goal.clone()),
         label: format!("{} {}", mo.id, mo.summary().split_once(' ').map(|x| x.1).unwrap_or("")),
+        template: mo.template.clone(),
     })
+}
+
+/// Puts a script rollout on the panes: its env, model, seed and goal, the steps it has taken
+/// replayed, and from now on every `ro.step()` mirrored there.
+pub(crate) fn mirror_rollout(host: &Host, r: &Rollout) -> RR<()> {
+    let Some(panes) = &host.panes else { return Ok(()) };
+    let mut ro = r.0.borrow_mut();
+    let shown = model_cmd(host, &ro.model)?;
+    host.shown_model.set(Some(shown.uid));
+    panes(WorkbenchCmd::Env(ro.env.0.borrow().id.clone()));
+    panes(WorkbenchCmd::ShowModel(Box::new(shown)));
+    panes(WorkbenchCmd::Reset(Some(ro.seed)));
+    panes(WorkbenchCmd::Goal(ro.env_goal.clone()));
+    let n = ro.actions.len();
+    let saves_state = ro.env.0.borrow().inst.spec().state;
+    for (i, a) in ro.actions.iter().enumerate() {
+        // The last replayed step also carries the env's state, so the pane lands exactly here.
+        let state = if i + 1 == n && saves_state { ro.env.0.borrow_mut().inst.state().ok() } else { None };
+        let observation = if i + 1 == n { ro.env.0.borrow().obs.clone() } else { Vec::new() };
+        panes(WorkbenchCmd::Mirror(Box::new(MirrorStep { action: a.clone(), state, observation })));
+    }
+    ro.mirrored = true;
+    Ok(())
 }
 
 fn mask_cmd(host: &Host, ctx: &NativeCallContext, m: &Mask) -> RR<MaskChoice> {
@@ -101,16 +125,22 @@ fn show(host: &Host, ctx: &NativeCallContext, x: Dynamic) -> RR<String> {
     let what;
     if let Some(m) = x.clone().try_cast::<Model>() {
         let shown = model_cmd(host, &m)?;
+        host.shown_model.set(Some(shown.uid));
         what = format!("showing {}", shown.label);
         cmds.push(WorkbenchCmd::ShowModel(Box::new(shown)));
     } else if let Some(r) = x.clone().try_cast::<Rollout>() {
         let ro = r.0.borrow();
-        let shown = model_cmd(host, &ro.model)?;
-        what = format!("showing {} on seed {}", shown.label, ro.seed);
-        cmds.push(WorkbenchCmd::Env(ro.env.0.borrow().id.clone()));
-        cmds.push(WorkbenchCmd::ShowModel(Box::new(shown)));
-        cmds.push(WorkbenchCmd::Reset(Some(ro.seed)));
-        cmds.push(WorkbenchCmd::Goal(ro.env_goal.clone()));
+        what = format!(
+            "showing the rollout of {} on seed {} at t = {}",
+            ro.model.0.borrow().id,
+            ro.seed,
+            ro.actions.len()
+        );
+        drop(ro);
+        if host.panes.is_some() {
+            mirror_rollout(host, &r)?;
+            return Ok(what);
+        }
     } else if let Some(d) = x.clone().try_cast::<Ds>() {
         what = format!("t trains on {}", d.0.name);
         cmds.push(WorkbenchCmd::UseDataset { label: d.0.name.clone(), path: d.0.path.clone(), data: d.0.ds.clone() });

@@ -20,7 +20,7 @@ use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
-use std::sync::mpsc::Receiver;
+use std::sync::mpsc::{Receiver, TrySendError};
 
 pub const MIN_W: u16 = 40;
 pub const MIN_H: u16 = 12;
@@ -193,7 +193,13 @@ pub struct App {
     sent_size: (u16, u16),
     sent_size_b: (u16, u16),
     dropped_seen: u64,
+    /// Steps of a script rollout waiting for room in the rollout worker's queue: they must all
+    /// arrive, in order, or the pane's copy of the episode drifts from the script's.
+    mirror_backlog: VecDeque<RolloutCmd>,
 }
+
+/// Mirrored steps held back at most; beyond this the pane stops following (and says so).
+const MAX_MIRROR_BACKLOG: usize = 100_000;
 
 impl App {
     pub fn new(cfg: AppConfig) -> Self {
@@ -239,6 +245,7 @@ impl App {
             past_runs: vec![],
             core: Workbench::new(board, cfg.runs_root),
             selected_job: None,
+            mirror_backlog: VecDeque::new(),
             board_seen: 0,
             env_id: None,
             model_id: None,
@@ -360,6 +367,20 @@ impl App {
         self.script.as_ref().is_some_and(|s| s.is_busy())
     }
 
+    /// Hands queued mirror steps to the rollout worker while its queue has room.
+    fn flush_mirror(&mut self) {
+        let Some(w) = &self.rollout_worker else {
+            self.mirror_backlog.clear();
+            return;
+        };
+        while let Some(c) = self.mirror_backlog.pop_front() {
+            if let Err(TrySendError::Full(c)) = w.tx.try_send(c) {
+                self.mirror_backlog.push_front(c);
+                break;
+            }
+        }
+    }
+
     fn send(&mut self, c: RolloutCmd) {
         self.send_to(Side::A, c);
     }
@@ -413,6 +434,7 @@ impl App {
             self.dirty = true;
         }
         self.pump_jobs();
+        self.flush_mirror();
         while let Ok(e) = self.events_rx.try_recv() {
             match e {
                 worker::Event::Log(l, m) => self.push_log(l, m),
@@ -515,6 +537,18 @@ impl App {
             WorkbenchCmd::Compare(what) => self.start_compare(&what),
             WorkbenchCmd::CompareOff => self.stop_compare(),
             WorkbenchCmd::ShowModel(m) => self.show_model(*m),
+            WorkbenchCmd::Mirror(m) => {
+                if self.mirror_backlog.len() >= MAX_MIRROR_BACKLOG {
+                    self.push_log(
+                        Level::Warn,
+                        "the Rollout pane fell too far behind the script's rollout; show(ro) again to catch up",
+                    );
+                    self.mirror_backlog.clear();
+                } else {
+                    self.mirror_backlog.push_back(RolloutCmd::Mirror(m));
+                }
+                self.flush_mirror();
+            }
             WorkbenchCmd::UseDataset { label, path, data } => {
                 self.push_log(Level::Info, format!("t trains on {label} now"));
                 self.core.dataset = Some(ChosenDataset { label, path, data });
@@ -729,6 +763,7 @@ impl App {
                 mask: self.core.mask.as_ref().map(|m| m.label.clone()),
                 goal: self.core.goal.as_ref().map(|g| g.label().to_string()),
                 label: format!("{} (trained by t)", model.id),
+                template: None,
             };
             self.send(RolloutCmd::Show(model.clone(), Box::new(shown)));
         }

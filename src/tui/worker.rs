@@ -5,13 +5,15 @@
 
 pub use crate::core::Mailbox;
 pub use crate::core::jobs::{EvalScore, JobView as TrainView, MAX_POINTS, TrainState, Weights, push_thinned};
-pub use crate::core::presets::{collect_demos, create_model, goal_dim, model_config};
+pub use crate::core::presets::{collect_demos, create_model, model_config};
 
 use crate::core::ShownModel;
-use crate::core::presets::{position, project_goal};
+use crate::core::command::MirrorStep;
+use crate::core::presets::position;
 use crate::data::normalize::{Normalization, StateNormalization};
+use crate::plugin_host::StepOutcome;
 use crate::plugin_host::{EnvFactory, EnvInstance, ModelFactory, ModelInstance};
-use crate::rollout::ContextBuffer;
+use crate::rollout::{ContextBuffer, Episode, eval_projection, model_goal_dim};
 use augur_plugin::abi::{AugurOverlayKind, AugurOverlayPoint};
 use augur_plugin::spec::EnvSpec;
 use augur_plugin::{Rng, TensorData};
@@ -88,6 +90,8 @@ pub enum RolloutCmd {
     Weights(Box<Weights>),
     /// A scripted model (`show(m)`), built here from its config and weights.
     Show(ModelFactory, Box<ShownModel>),
+    /// A step of the script rollout shown here (`ro.step()`).
+    Mirror(Box<MirrorStep>),
     Step(u32),
     Play(bool),
     TogglePlay,
@@ -206,6 +210,8 @@ struct Rollout {
     model: Option<ModelInstance>,
     /// The model's normalisation statistics (attached to every context built for it).
     norm: Option<Arc<Normalization>>,
+    /// A state of the model's training data, for full-state goals.
+    template: Option<Vec<f32>>,
     ctx: Option<ContextBuffer>,
     obs: Vec<f32>,
     view: RolloutView,
@@ -223,6 +229,7 @@ impl Rollout {
             env: None,
             model: None,
             norm: None,
+            template: None,
             ctx: None,
             obs: vec![],
             view: RolloutView { speed: 10.0, ..Default::default() },
@@ -291,6 +298,7 @@ impl Rollout {
                 self.describe_model(&m, &f.id);
                 // A fresh model has seen no data: no statistics until the trainer sends some.
                 self.set_norm(None);
+                self.template = None;
                 self.view.mask = None;
                 self.view.goal_sampler = None;
                 self.view.model_uid = 0;
@@ -353,6 +361,7 @@ impl Rollout {
         self.view.goal_sampler = shown.goal.clone();
         self.view.model_uid = shown.uid;
         self.view.training_step = shown.step;
+        self.template = shown.template.clone();
         self.view.weights =
             if shown.weights.is_some() { shown.label.clone() } else { format!("{} (untrained)", shown.label) };
         self.events.log(Level::Info, format!("showing {}", shown.label));
@@ -368,13 +377,16 @@ impl Rollout {
         if let Err(e) = crate::rollout::check_normalization(&desc.id, &desc.config, w.normalization.as_deref()) {
             return self.fail("load weights", e);
         }
-        let Weights { bytes, label, normalization: norm, mask, step } = w;
+        let Weights { bytes, label, normalization: norm, mask, step, template } = w;
         match m.load(&bytes) {
             Ok(()) => {
                 self.view.weights = label;
                 self.view.training_step = step;
                 if mask.is_some() {
                     self.view.mask = mask;
+                }
+                if template.is_some() {
+                    self.template = template;
                 }
                 // The episode goes on: the context keeps raw states, only what the model is
                 // shown changes.
@@ -396,6 +408,17 @@ impl Rollout {
     fn set_norm(&mut self, norm: Option<Arc<Normalization>>) {
         self.view.normalization = norm.clone();
         self.norm = norm;
+    }
+
+    /// The env goal in the model's goal space: the one projection scripts and evaluation use.
+    fn model_goal(&self, spec: &EnvSpec, env_goal: &[f32]) -> Result<Vec<f32>, String> {
+        let gd = self
+            .model
+            .as_ref()
+            .and_then(|m| m.description().config.get("goal_dim").and_then(Value::as_u64))
+            .map(|g| g as usize)
+            .unwrap_or_else(|| model_goal_dim(spec));
+        Ok(eval_projection(spec, gd, self.template.as_deref())?.project(env_goal))
     }
 
     /// `c` with the model's current statistics attached.
@@ -430,9 +453,10 @@ impl Rollout {
         self.trail.extend(position(&spec, &self.obs));
         let ctx = self.model.as_ref().map(|m| {
             let k = m.description().config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
-            let mut c = ContextBuffer::new(1, k, spec.observation.dim, spec.action.dim, goal_dim(&spec))
+            let model_goal = self.model_goal(&spec, &goal)?;
+            let mut c = ContextBuffer::new(1, k, spec.observation.dim, spec.action.dim, model_goal.len())
                 .with_normalization(self.norm.clone())?;
-            c.reset(0, &self.obs, &project_goal(&spec, &goal, &self.obs), 1.0);
+            c.reset(0, &self.obs, &model_goal, 1.0);
             Ok::<_, String>(c)
         });
         let failed = match ctx.transpose() {
@@ -472,6 +496,12 @@ impl Rollout {
     }
 
     fn step(&mut self) {
+        self.step_with(None)
+    }
+
+    /// One step: the model's action, or a script rollout's (`mirror`), after which the env
+    /// takes the script env's state when it sent one.
+    fn step_with(&mut self, mirror: Option<MirrorStep>) {
         if self.env.is_none() {
             return self.fail("step", "pick an env first (e)");
         }
@@ -479,9 +509,12 @@ impl Rollout {
             self.view.playing = false;
             return;
         }
-        let a = match self.policy_action() {
-            Ok(a) => a,
-            Err(e) => return self.fail("act", e),
+        let a = match &mirror {
+            Some(m) => m.action.clone(),
+            None => match self.policy_action() {
+                Ok(a) => a,
+                Err(e) => return self.fail("act", e),
+            },
         };
         let env = self.env.as_mut().unwrap();
         if self.history.len() >= MAX_HISTORY {
@@ -500,20 +533,24 @@ impl Rollout {
                 executed: self.view.executed_action.clone(),
             });
         }
-        let tr = match env.step(&a) {
+        let mut tr = match env.step(&a) {
             Ok(t) => t,
             Err(e) => return self.fail("step", e),
         };
+        if let Some(MirrorStep { state: Some(state), observation, .. }) = mirror {
+            if let Err(e) = env.set_state(&state) {
+                return self.fail("mirror the script's step", e);
+            }
+            if observation.len() == tr.observation.len() {
+                tr.observation = observation;
+            }
+        }
         let spec = env.spec().clone();
-        self.view.t += 1;
         self.view.reward = tr.reward;
-        self.view.ret += tr.reward;
-        self.view.success |= tr
-            .info
-            .get("success")
-            .and_then(Value::as_bool)
-            .unwrap_or(spec.success.kind == "goal_distance" && tr.reward > 0.0);
-        self.view.done = tr.terminated || tr.truncated || self.view.t >= spec.max_steps;
+        let mut tally = Episode { t: self.view.t, ret: self.view.ret, success: self.view.success, done: false };
+        tally.record(&spec, &StepOutcome { reward: tr.reward, terminated: tr.terminated, truncated: tr.truncated });
+        (self.view.t, self.view.ret, self.view.success, self.view.done) =
+            (tally.t, tally.ret, tally.success, tally.done);
         if let Some(tasks) = tr.info.get("tasks_completed").and_then(Value::as_array) {
             let done: Vec<String> = tasks.iter().filter_map(|x| x.as_str().map(String::from)).collect();
             let all = spec.extra.get("tasks").and_then(Value::as_array).cloned().unwrap_or_default();
@@ -728,8 +765,11 @@ impl Rollout {
         }
         self.view.goal = env.goal().unwrap_or(g);
         self.view.goal_set_by_user = true;
-        if let Some(c) = self.ctx.as_mut() {
-            c.set_goal(0, &project_goal(&spec, &self.view.goal, &self.obs));
+        if self.ctx.is_some() {
+            match self.model_goal(&spec, &self.view.goal) {
+                Ok(g) => self.ctx.as_mut().unwrap().set_goal(0, &g),
+                Err(e) => return self.fail("set goal", e),
+            }
         }
         self.events.log(Level::Info, format!("goal set to {}", fmt_vec(&self.view.goal)));
         self.view.cursor = None;
@@ -756,6 +796,7 @@ impl Rollout {
                 self.describe_model(&m, &f.id);
                 // `read` checked the statistics against the config and dims.
                 self.set_norm(h.normalization.map(Arc::new));
+                self.template = h.goal_template.clone();
                 self.view.mask = h.mask.clone();
                 self.view.training_step = h.training_step;
                 self.view.model_uid = 0;
@@ -791,11 +832,12 @@ impl Rollout {
         let mut header = crate::checkpoint::CheckpointHeader::for_model(&desc, "", &spec.id);
         header.plugin_id = id.clone();
         if header.goal_dim == 0 {
-            header.goal_dim = goal_dim(&spec);
+            header.goal_dim = model_goal_dim(&spec);
         }
         header.normalization = self.norm.as_deref().cloned();
         header.training_step = self.view.training_step;
         header.mask = self.view.mask.clone();
+        header.goal_template = self.template.clone();
         match m
             .save()
             .map_err(|e| e.to_string())
@@ -859,6 +901,10 @@ pub fn spawn_rollout(view: Arc<Mailbox<RolloutView>>, events: EventSink) -> Work
                             RolloutCmd::LoadModel(f) => r.load_model(f),
                             RolloutCmd::Weights(w) => r.weights(*w),
                             RolloutCmd::Show(f, m) => r.show_model(f, *m),
+                            RolloutCmd::Mirror(m) => {
+                                r.view.playing = false;
+                                r.step_with(Some(*m));
+                            }
                             RolloutCmd::Step(n) => {
                                 r.view.playing = false;
                                 for _ in 0..n {
@@ -914,7 +960,7 @@ mod tests {
     use crate::plugin_host::Registry;
 
     fn w(bytes: &[u8], label: &str, normalization: Option<Arc<Normalization>>) -> Weights {
-        Weights { bytes: bytes.to_vec(), label: label.into(), normalization, mask: None, step: 7 }
+        Weights { bytes: bytes.to_vec(), label: label.into(), normalization, mask: None, step: 7, template: None }
     }
 
     fn stats(mean: [f32; 4], std: [f32; 4]) -> Arc<Normalization> {
