@@ -23,7 +23,7 @@ let data = #{
 let quick_data = #{ "antmaze-umaze-v2": "antmaze-umaze-v2-small" };
 let values = [0.0, 0.05, 0.1, 0.15, 0.2, 0.25];
 
-// The paper's Table II (pcdt.md §5.2), p_drop rows.
+// The paper's Table II (plugins/models/pcdt/METHOD.md §5.2), p_drop rows.
 let paper = #{
     "antmaze-medium-diverse-v2": ["74.0±8.8", "73.2±5.2", "83.2±4.8", "80.4±7.1", "76.0±5.2", "70.0±5.2"],
     "antmaze-large-play-v2":     ["68.0±10", "70.7±6.4", "74.8±6.2", "62.5±3.4", "59.8±4.9", "48.9±8.4"],

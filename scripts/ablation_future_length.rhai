@@ -22,7 +22,7 @@ let data = #{
 let quick_data = #{ "antmaze-umaze-v2": "antmaze-umaze-v2-small" };
 let lengths = [0, 10, 30, 50, 100, 150];
 
-// The paper gives the curve only as a figure (pcdt.md §5.3); its findings, for reference:
+// The paper gives the curve only as a figure (plugins/models/pcdt/METHOD.md §5.3); its findings, for reference:
 let paper_note = [
     "paper (Fig. 5): AntMaze Large is best near L = 100; Kitchen does well for L >= 30;",
     "with L <= 10 the score collapses, 16.3x (AntMaze Large) and 2.1x (Kitchen) below the best L.",

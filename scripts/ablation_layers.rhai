@@ -23,7 +23,7 @@ let data = #{
 let quick_data = #{ "antmaze-umaze-v2": "antmaze-umaze-v2-small" };
 let values = [1, 2, 3, 4, 5, 6, 7];
 
-// The paper's Table II (pcdt.md §5.2), N rows.
+// The paper's Table II (plugins/models/pcdt/METHOD.md §5.2), N rows.
 let paper = #{
     "antmaze-medium-diverse-v2": ["70.8±3.9", "74.0±5.8", "83.2±4.8", "72.4±6.5", "72.0±3.1", "75.2±4.3", "64.0±5.8"],
     "antmaze-large-play-v2":     ["24.0±1.8", "49.5±5.7", "61.5±6.3", "74.8±6.2", "63.3±8.1", "58.5±8.4", "58.0±3.9"],

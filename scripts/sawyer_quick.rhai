@@ -5,7 +5,7 @@
 //
 // Set `full = true` below for the paper's settings (hidden 256, batch 1024, 80 epochs per
 // stage, lr 1e-4; many hours on a CPU). k = 3 and L = 8 are the paper's Sawyer horizons; PCDT
-// takes Kitchen's 5 policy layers and dropout 0.05 (pcdt.md §7); DT keeps its gym settings
+// takes Kitchen's 5 policy layers and dropout 0.05 (plugins/models/pcdt/METHOD.md §7); DT keeps its gym settings
 // apart from k (the same 3-step context as PCDT, so the comparison is about conditioning).
 
 let full = false;
@@ -23,11 +23,11 @@ let steps = if full { 0 } else if smoke { 2 } else { 400 };   // per phase; full
 let episodes = if full { 100 } else if smoke { 2 } else { 50 };
 let seeds = if full { 5 } else if smoke { 1 } else { 3 };
 
-// DT_R and DT_G normalise states by the dataset mean/std, as the original DT does (pcdt.md §8).
-// PCDT's paper default is raw states (§7); the comparison row gives PCDT the same mean/std
+// DT_R and DT_G normalise states by the dataset mean/std, as the original DT does (plugins/models/pcdt/METHOD.md §8).
+// PCDT's paper default is raw states (plugins/models/pcdt/METHOD.md §7); the comparison row gives PCDT the same mean/std
 // inputs, so the three differ only in how they are conditioned, and the "raw states" row keeps
 // the paper-default PCDT in the table too.
-let pcdt_cfg = #{ k: 3, L: 8, hidden: hidden, encoder_layers: 2, decoder_layers: 1, ae_heads: 2,
+let pcdt_cfg = #{ k: 3, L: 8, hidden: hidden, encoder_layers: 2, decoder_layers: 1, ae_heads: if full { 4 } else { 2 },
                   policy_layers: if full { 5 } else { 2 }, policy_dropout: 0.05, state_normalization: "mean_std" };
 let pcdt_raw_cfg = pcdt_cfg;
 pcdt_raw_cfg.state_normalization = "none";
@@ -40,25 +40,59 @@ let methods = [
        target_return: 15.0 },
 ];
 
+// Full mode: 5 training seeds (the paper's std is over them), one evaluation seed each. Quick:
+// one training seed, std over 3 evaluation seeds.
+let train_seeds = if full { [0, 1, 2, 3, 4] } else { [0] };
+let eval_seeds = if full { 1 } else { seeds };
+
+fn mean_std(xs) {
+    let n = xs.len();
+    let m = 0.0;
+    for x in xs { m += x; }
+    m /= n.to_float();
+    let v = 0.0;
+    for x in xs { v += (x - m) * (x - m); }
+    [m, if n > 1 { (v / n.to_float()).sqrt() } else { 0.0 }]
+}
+
 let rows = [];
 for m in methods {
     if !has_model(m.id) {
         print(`skipping ${m.name}: no '${m.id}' model plugin is installed`);
         continue;
     }
-    let net = model(m.id, m.cfg);
-    let opts = #{ batch: batch, lr: lr, seed: 0, name: `sawyer-${m.id}${if "tag" in m { m.tag } else { "" }}` };
-    // PCDT trains two phases of `steps`; the single-phase DTs get the same total number of updates.
-    if full { opts.epochs = 80; } else { opts.steps = if m.id == "pcdt" { steps } else { 2 * steps }; }
-    train(net, ds, opts);
-    let eopts = #{ episodes: episodes, seeds: seeds, name: `sawyer-eval-${m.id}` };
-    if "target_return" in m { eopts.target_return = m.target_return; }
-    let r = evaluate(net, e, eopts);
-    rows.push(#{ method: m.name, success: `${fmt(r.success_rate * 100.0, 1)} ± ${fmt(r.success_std * 100.0, 1)}`,
-                 final_distance: `${fmt(r.final_distance, 3)} ± ${fmt(r.final_distance_std, 3)}`,
-                 steps: net.step });
+    let tag = if "tag" in m { m.tag } else { "" };
+    let successes = [];
+    let distances = [];
+    let steps_done = 0;
+    for ts in train_seeds {
+        let cfg = m.cfg;
+        cfg.seed = ts;
+        let net = model(m.id, cfg);
+        let opts = #{ batch: batch, lr: lr, seed: ts, name: `sawyer-${m.id}${tag}-s${ts}` };
+        // PCDT trains two phases of `steps`; the single-phase DTs get the same total number of updates.
+        if full { opts.epochs = 80; } else { opts.steps = if m.id == "pcdt" { steps } else { 2 * steps }; }
+        train(net, ds, opts);
+        let eopts = #{ episodes: episodes, seeds: eval_seeds, name: `sawyer-eval-${m.id}${tag}-s${ts}` };
+        if "target_return" in m { eopts.target_return = m.target_return; }
+        let r = evaluate(net, e, eopts);
+        if train_seeds.len() > 1 {
+            successes.push(r.success_rate * 100.0);
+            distances.push(r.final_distance);
+        } else {
+            // One training seed: the spread is over evaluation seeds.
+            for p in r.per_seed { successes.push(p.success_rate * 100.0); distances.push(p.mean_final_distance); }
+        }
+        steps_done = net.step;
+    }
+    let s = mean_std(successes);
+    let d = mean_std(distances);
+    rows.push(#{ method: m.name, success: `${fmt(s[0], 1)} ± ${fmt(s[1], 1)}`,
+                 final_distance: `${fmt(d[0], 3)} ± ${fmt(d[1], 3)}`, steps: steps_done });
 }
 
 print("");
-print(`Sawyer reach: success rate (%) and final distance (m), mean ± std over ${seeds} seeds × ${episodes} episodes`);
+let over = if train_seeds.len() > 1 { `${train_seeds.len()} training seeds (${episodes} episodes each)` }
+           else { `${seeds} evaluation seeds × ${episodes} episodes (one training seed)` };
+print(`Sawyer reach: success rate (%) and final distance (m), mean ± std over ${over}`);
 print(table(rows, ["method", "success", "final_distance", "steps"]));

@@ -8,10 +8,10 @@
 // few hundred updates per model, 1 training seed, 3 evaluation seeds: a smoke test of the whole
 // pipeline on a CPU (see scripts/README.md for the time), not a reproduction of the numbers.
 //
-// Full mode (`full = true`): the paper's settings (pcdt.md §4 and §7): hidden 256, batch 1024,
+// Full mode (`full = true`): the paper's settings (plugins/models/pcdt/METHOD.md §4 and §7): hidden 256, batch 1024,
 // 80 epochs per stage, lr 1e-4, k / L = 10 / 100 (AntMaze) and 5 / 40 (Kitchen), per-dataset
 // policy layers and dropout, 100 (AntMaze) / 50 (Kitchen) evaluation episodes per training seed,
-// mean ± std over 5 training seeds. The baselines take their own papers' settings (pcdt.md §8).
+// mean ± std over 5 training seeds. The baselines take their own papers' settings (plugins/models/pcdt/METHOD.md §8).
 // Point `data` below at your D4RL files (`augur collect` writes D4RL-sized stand-ins, see
 // datasets/README.md). Expect days of CPU time; a GPU build of the model plugins helps.
 
@@ -37,7 +37,7 @@ let quick_data = #{
     "kitchen-mixed-v0": "kitchen-mixed-v0-small",
 };
 
-// The paper's Table I (pcdt.md §5.1), for reference.
+// The paper's Table I (plugins/models/pcdt/METHOD.md §5.1), for reference.
 let paper = #{
     "antmaze-umaze-v2":          #{ "dt-return": "53.6±7.3", "dt-goal": "61.2±5.8", wt: "64.9±6.1", gcbc: "65.6±9.9",  bc: "54.6", pcdt: "70.8±3.9" },
     "antmaze-umaze-diverse-v2":  #{ "dt-return": "42.2±5.4", "dt-goal": "66.0±5.3", wt: "71.5±7.6", gcbc: "60.9±11.2", bc: "45.6", pcdt: "71.5±3.0" },
@@ -64,7 +64,7 @@ let methods = [
 // ---------------------------------------------------------------------------------------------
 // Settings per method and dataset. `size` is "full", "quick" or "smoke".
 
-// Policy layers / dropout per dataset (pcdt.md §7).
+// Policy layers / dropout per dataset (plugins/models/pcdt/METHOD.md §7).
 fn pcdt_policy(ds_id) {
     if ds_id.starts_with("kitchen") { [5, 0.05] } else if ds_id == "antmaze-medium-diverse-v2" { [3, 0.1] } else { [4, 0.1] }
 }

@@ -52,6 +52,23 @@ pub struct CheckpointHeader {
     /// (AntMaze: a dataset state with xy set to the target); `None` for env-goal models.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goal_template: Option<Vec<f32>>,
+    /// The model's last evaluation before it was saved (what the model picker shows beside a
+    /// pretrained checkpoint).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub evaluation: Option<EvaluationNote>,
+}
+
+/// An evaluation's headline numbers, as recorded in a checkpoint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvaluationNote {
+    pub env_id: String,
+    /// Episodes over all evaluation seeds.
+    pub episodes: usize,
+    /// Mean normalised score (success × 100 for goal reaching).
+    pub score: f64,
+    pub success_rate: f64,
+    /// The model's training step when it was evaluated.
+    pub training_step: u64,
 }
 
 #[derive(Debug)]
@@ -185,6 +202,7 @@ impl CheckpointHeader {
             dataset_hash: None,
             mask: None,
             goal_template: None,
+            evaluation: None,
         }
     }
 
@@ -272,6 +290,13 @@ mod tests {
             dataset_hash: Some("abc".into()),
             mask: Some("random 0.3".into()),
             goal_template: Some(vec![0.5, -1.0, 0.0, 0.0, 0.0, 0.0]),
+            evaluation: Some(EvaluationNote {
+                env_id: "sawyer-reach-v0".into(),
+                episodes: 30,
+                score: 96.7,
+                success_rate: 0.967,
+                training_step: 42,
+            }),
         }
     }
 

@@ -72,3 +72,45 @@ fn a_trained_policy_reaches_goals_and_evaluation_is_deterministic() {
     let cancelled = evaluate(&mut model, &mut fewer, &opts, |done, _| done < 5).unwrap_err();
     assert!(cancelled.contains("cancelled after 5 of 20"), "{cancelled}");
 }
+
+/// Every pretrained checkpoint in the box (datasets/pretrained/, made by scripts/pretrain.rhai)
+/// loads through the real plugins and still reaches its goals: a short fixed-seed evaluation
+/// on seeds it was not scored on must stay above a floor well below its recorded score.
+#[test]
+fn pretrained_checkpoints_load_and_score_above_a_floor() {
+    use augur::checkpoint;
+    use augur::rollout::eval_projection;
+    use std::sync::Arc;
+
+    let reg = Registry::discover(&[]).unwrap();
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/pretrained");
+    // (file, episodes, floor): small enough for a debug build.
+    let expected = [("pcdt-sawyer-reach-v0.augur", 20, 0.8), ("pcdt-antmaze-umaze-v2.augur", 10, 0.5)];
+    for (file, episodes, floor) in expected {
+        let path = dir.join(file);
+        let (h, bytes) = checkpoint::read(&path).unwrap_or_else(|e| panic!("{file}: {e}"));
+        let recorded = h.evaluation.as_ref().unwrap_or_else(|| panic!("{file} records no evaluation"));
+        assert_eq!(recorded.env_id, h.env_id);
+        assert!(recorded.success_rate >= floor, "{file} was saved with success {}", recorded.success_rate);
+        let Some(env_f) = reg.find_env(&h.env_id) else { panic!("build the plugins first (make build): {}", h.env_id) };
+        let mut model = ModelInstance::create(reg.model(&h.plugin_id).unwrap(), &h.config).unwrap();
+        model.load(&bytes).unwrap();
+        let mut envs: Vec<EnvInstance> =
+            (0..episodes.min(10)).map(|_| EnvInstance::create(env_f, &json!({})).unwrap()).collect();
+        let spec = envs[0].spec().clone();
+        let opts = EvalOptions {
+            episodes,
+            seed: 50_000,
+            goal: eval_projection(&spec, h.goal_dim, h.goal_template.as_deref()).unwrap(),
+            normalization: h.normalization.clone().map(Arc::new),
+            ..Default::default()
+        };
+        let r = evaluate(&mut model, &mut envs, &opts, |_, _| true).unwrap();
+        assert!(
+            r.success_rate >= floor,
+            "{file}: success {} over {episodes} episodes (floor {floor}, recorded {})",
+            r.success_rate,
+            recorded.success_rate
+        );
+    }
+}

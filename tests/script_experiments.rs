@@ -229,3 +229,22 @@ fn collect_writes_a_dataset_that_scripts_can_train_on() {
     assert!(err.message.contains("needs an output file"), "{err}");
     assert!(t.s.completions("coll").contains(&"collect".to_string()));
 }
+
+#[test]
+fn pretrain_saves_checkpoints_that_record_their_evaluation() {
+    let (mut t, printed) = smoke_run("pretrain.rhai");
+    assert_eq!(count(&t, "evaluate"), 2, "{}", t.s.summary_table());
+    let runs = t.s.eval_line("runs_dir()").unwrap().into_string().unwrap();
+    for (file, env) in
+        [("pcdt-sawyer-reach-v0.augur", "sawyer-reach-v0"), ("pcdt-antmaze-umaze-v2.augur", "antmaze-umaze-v2")]
+    {
+        let path = std::path::Path::new(&runs).join("pretrained").join(file);
+        let (h, _) = augur::checkpoint::read(&path).unwrap_or_else(|e| panic!("{e}\n{printed}"));
+        assert_eq!(h.env_id, env);
+        let e = h.evaluation.unwrap_or_else(|| panic!("{file} records no evaluation"));
+        assert_eq!((e.env_id.as_str(), e.episodes, e.training_step), (env, 2, h.training_step));
+        assert!(printed.contains(&format!("{env}: success")), "{printed}");
+        // AntMaze goals are full states: the checkpoint carries the data state they are written into.
+        assert_eq!(h.goal_template.map(|g| g.len()), if env.starts_with("antmaze") { Some(29) } else { Some(6) });
+    }
+}

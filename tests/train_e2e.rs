@@ -85,6 +85,7 @@ fn collect_sample_train_checkpoint_reload_and_evaluate_pcdt() {
         dataset_hash: None,
         mask: None,
         goal_template: None,
+        evaluation: None,
     };
     let path = dir.path().join("pcdt.augur");
     checkpoint::write(&path, &model.save().unwrap(), &header).unwrap();

@@ -251,7 +251,7 @@ fn click(app: &mut App, column: u16, row: u16) {
 /// The screen position of picture cell (c, r) of `side`, as the last frame laid it out.
 fn screen_pos(app: &App, side: Side, c: u16, r: u16) -> (u16, u16) {
     let pane = app.rects.iter().find(|(p, _)| *p == Pane::Rollout).expect("the rollout pane is on screen").1;
-    let areas = augur::tui::panes::rollout_text_areas(pane, if app.comparing() { 2 } else { 1 });
+    let areas = augur::tui::layout::rollout_text_areas(pane, if app.comparing() { 2 } else { 1 });
     let a = areas[if side == Side::A { 0 } else { 1 }];
     (a.x + c, a.y + r)
 }

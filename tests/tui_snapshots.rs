@@ -128,7 +128,7 @@ fn each_pane_zoomed() {
 
 #[test]
 fn other_layouts() {
-    for l in 1..augur::tui::panes::LAYOUTS {
+    for l in 1..augur::tui::layout::LAYOUTS {
         let mut a = full_app();
         a.layout = l;
         insta::assert_snapshot!(format!("layout_{l}"), render(&mut a, 100, 30));
@@ -153,7 +153,7 @@ fn every_size_down_to_1x1_draws_without_panicking() {
     a.modal = Some(Modal::Help);
     for w in (1..=130).step_by(7) {
         for h in (1..=45).step_by(4) {
-            for l in 0..augur::tui::panes::LAYOUTS {
+            for l in 0..augur::tui::layout::LAYOUTS {
                 a.layout = l;
                 render(&mut a, w, h);
             }
@@ -289,7 +289,7 @@ fn comparison_draws_at_every_size_without_panicking() {
     let mut a = comparing_app();
     for w in (1..=130).step_by(3) {
         for h in (1..=45).step_by(2) {
-            for l in 0..augur::tui::panes::LAYOUTS {
+            for l in 0..augur::tui::layout::LAYOUTS {
                 a.layout = l;
                 a.zoomed = false;
                 render(&mut a, w, h);
@@ -372,7 +372,7 @@ fn a_screen_cell_maps_to_the_picture_cell_drawn_there() {
         // Every drawn picture cell (the fixed pictures are wider than a comparison half, which
         // clips them; a worker renders at the half's size) is reachable by the mouse.
         let pane = a.rects.iter().find(|(p, _)| *p == Pane::Rollout).unwrap().1;
-        let areas = augur::tui::panes::rollout_text_areas(pane, if comparing { 2 } else { 1 });
+        let areas = augur::tui::layout::rollout_text_areas(pane, if comparing { 2 } else { 1 });
         let drawn = |p: &str, r: ratatui::layout::Rect| {
             p.lines().take(r.height as usize).map(|l| l.chars().count().min(r.width as usize)).sum::<usize>()
         };

@@ -55,7 +55,7 @@ fn dims_from_env(reg: &Registry, env_id: &str) -> Result<(usize, usize, usize)> 
     let f = reg.env(env_id).map_err(|e| anyhow!(e))?;
     let env = EnvInstance::create(f, &json!({}))?;
     let s = env.spec();
-    // PCDT's goal is a full future state (pcdt.md §7), so goal_dim defaults to the state dim.
+    // PCDT's goal is a full future state (plugins/models/pcdt/METHOD.md §7), so goal_dim defaults to the state dim.
     Ok((s.observation.dim, s.action.dim, s.observation.dim))
 }
 

@@ -1,4 +1,4 @@
-//! The `antmaze-*` collector: D4RL-style AntMaze data (environments.md §1.8) from the scripted
+//! The `antmaze-*` collector: D4RL-style AntMaze data (D4RL, arXiv:2004.07219, §5 AntMaze) from the scripted
 //! demonstrator of plugins/envs/antmaze/src/collector.rs (BFS waypoints over a steered trot,
 //! N(0, 0.2²) action noise), in the env plugin through the ABI.
 //!

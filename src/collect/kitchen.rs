@@ -2,7 +2,7 @@
 //! of plugins/envs/kitchen/src/demo.rs (Jacobian-based Cartesian control through waypoint
 //! scripts per subtask, N(0, 0.1²) action noise), in the env plugin through the ABI.
 //!
-//! D4RL's Kitchen data are relabelled teleoperation demonstrations (environments.md §2.5): each
+//! D4RL's Kitchen data are relabelled teleoperation demonstrations (D4RL, arXiv:2004.07219, §5 FrankaKitchen): each
 //! demonstration performs a sequence of subtasks, and the files differ in which sequences they
 //! hold. Here each episode performs a sequence of 4 distinct subtasks (elements of [`ELEMENTS`]
 //! with a script; the hinge cabinet has none yet), one after another:

@@ -1,4 +1,4 @@
-//! The `sawyer-reach-v0` collector: the paper's Sawyer protocol (environments.md §3.1), in the
+//! The `sawyer-reach-v0` collector: the paper's Sawyer protocol (paper §V and Fig. 7), in the
 //! style of AntMaze-large "play" data.
 //!
 //! - **play** episodes (110 of 120): from a hand-picked start to a different hand-picked goal,

@@ -10,6 +10,7 @@
 //! - [`command`]: what a script asks of the workbench panes (show a model, use a dataset, ...).
 //! - [`presets`]: the workbench's fresh-model configs, goal dims and demonstration data.
 //! - [`data_paths`]: where shipped datasets are found, from any working directory.
+//! - [`pretrained`]: the pretrained checkpoints in the box, per env.
 //! - [`workbench`]: the state keys act on (dataset, mask, goal sampler, shown model) and the
 //!   `t` key's training job.
 
@@ -18,6 +19,7 @@ pub mod data_paths;
 pub mod jobs;
 pub mod mailbox;
 pub mod presets;
+pub mod pretrained;
 pub mod workbench;
 
 pub use command::{ShownModel, WorkbenchCmd};

@@ -6,7 +6,7 @@ use super::rng::Rng;
 /// Where the goal of a window ending at step t comes from; H is the episode's last step.
 #[derive(Clone, Debug, PartialEq)]
 pub enum GoalStrategy {
-    /// g ∼ U(s_{t:H}) — the paper (pcdt.md §2), the default.
+    /// g ∼ U(s_{t:H}) — the paper (plugins/models/pcdt/METHOD.md §2), the default.
     UniformFuture,
     /// g = s_{min(t+Δ, H)}, Δ ∼ Geometric(p) on {1, 2, ...} (g = s_H when t = H).
     Geometric { p: f64 },

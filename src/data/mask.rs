@@ -97,7 +97,7 @@ impl MaskGenerator for Span {
     }
 }
 
-/// The released code's two-level scheme (pcdt.md §6.4), with both ratios drawn once per batch:
+/// The released code's two-level scheme (plugins/models/pcdt/METHOD.md §6.4), with both ratios drawn once per batch:
 /// history ratio `ar` with probabilities `history_probs`, keep_len = max(1, ⌈k(1−ar)⌉); random
 /// ratio `rnd` with `random_probs`, keeping max(1, ⌈keep_len(1−rnd)⌉) random positions of the
 /// kept history per sample.

@@ -6,8 +6,8 @@
 //!
 //! Which models normalise is the model's choice: its resolved config (`describe().config`)
 //! carries [`CONFIG_KEY`] = `"none"` | `"mean_std"`, with the plugin's default (DT_R / DT_G:
-//! `mean_std`, as the original DT normalises states by the dataset mean and std, pcdt.md §8;
-//! PCDT, WT, GCBC, BC: `none`, pcdt.md §7 "normalisation: none, optional mean/std"). A plugin
+//! `mean_std`, as the original DT normalises states by the dataset mean and std, plugins/models/pcdt/METHOD.md §8;
+//! PCDT, WT, GCBC, BC: `none`, plugins/models/pcdt/METHOD.md §7 "normalisation: none, optional mean/std"). A plugin
 //! that does not mention the key gets `none`.
 //!
 //! Conventions (the defaults are the constants below, in one place):

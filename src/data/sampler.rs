@@ -92,7 +92,7 @@ impl Default for SamplerConfig {
 }
 
 impl SamplerConfig {
-    /// The released code's data pipeline (pcdt.md §6.5): full windows, g ∼ U(s_{t+1:H−1}),
+    /// The released code's data pipeline (plugins/models/pcdt/METHOD.md §6.5): full windows, g ∼ U(s_{t+1:H−1}),
     /// future targets stop at the goal.
     pub fn released_code(mut self) -> Self {
         self.goal = GoalStrategy::ReleasedCode;

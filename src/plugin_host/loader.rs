@@ -1,4 +1,4 @@
-//! Loads one plugin file: dlopen (leaked, never closed — anchors.md §1.5), the entry symbol,
+//! Loads one plugin file: dlopen (leaked, never closed: unloading a library whose threads, TLS destructors or atexit handlers are still live crashes the process later), the entry symbol,
 //! the ABI version gate, and a checked copy of the descriptor.
 
 use augur_plugin::abi::*;
@@ -171,7 +171,7 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
         return Err(LoadError::NotFound { path: path.into() });
     }
     // SAFETY: loading runs the library's initialisers; we only load files the user configured
-    // (plugin folders, --plugin), as anchors.md §1.5 requires.
+    // (plugin folders, --plugin), never a path a plugin or a file names.
     let lib = unsafe { libloading::Library::new(path) }
         .map_err(|e| LoadError::NotASharedLibrary { path: path.into(), reason: e.to_string() })?;
     let lib: &'static libloading::Library = Box::leak(Box::new(lib));

@@ -2,7 +2,7 @@
 //! `predict` fields a model describes (plugins/sdk/src/fields.rs).
 //!
 //! Unfilled positions (fewer than k steps since reset) are left-padded with zeros and marked
-//! invalid, so models mask them (pcdt.md §3 "Inference"; §6.10 on warm-up).
+//! invalid, so models mask them (plugins/models/pcdt/METHOD.md §3 "Inference"; §6.10 on warm-up).
 //!
 //! State normalisation ([`crate::data::normalize`]): the buffer keeps raw observations and
 //! goals; with statistics attached ([`ContextBuffer::with_normalization`]) the `states` and

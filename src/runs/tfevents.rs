@@ -1,4 +1,4 @@
-//! TensorBoard event files: a scalar-only writer and a reader (reference: anchors.md §8).
+//! TensorBoard event files: a scalar-only writer and a reader (TFRecord framing with masked CRC-32C around `Event` protobufs, the format TensorBoard reads).
 //!
 //! A file is a sequence of TFRecord frames:
 //!

@@ -137,6 +137,7 @@ pub fn train(
     let mut best: Option<(u64, f64, String)> = None;
     let mut last_checkpoint = None;
     let mut final_metrics: Vec<(String, f64)> = Vec::new();
+    let mut recent_scores: Vec<f64> = Vec::with_capacity(5);
     let every = spec.checkpoint_every.max(1);
     let n_phases = spec.phases.len();
     let TrainSpec { phases, mut sampler, mask, mut header, prefetch, mut eval, mut goal_fn, mut observer, .. } = spec;
@@ -311,6 +312,20 @@ pub fn train(
                 }
                 for (n, v) in &ms {
                     run.scalar(step, &format!("eval/{n}"), *v).map_err(&io)?;
+                }
+                // The released PCDT code reports the best of the last 5 evaluations; the paper's
+                // protocol (and `eval/score`) is the final checkpoint's. Both are logged.
+                if recent_scores.len() == 5 {
+                    recent_scores.remove(0);
+                }
+                recent_scores.push(score);
+                let max_last5 = recent_scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                run.scalar(step, "eval/max_last5", max_last5).map_err(&io)?;
+                for (key, v) in [("eval/score", score), ("eval/max_last5", max_last5)] {
+                    match final_metrics.iter_mut().find(|(k, _)| k == key) {
+                        Some(e) => e.1 = v,
+                        None => final_metrics.push((key.to_string(), v)),
+                    }
                 }
                 if best.as_ref().is_none_or(|b| score > b.1) {
                     save(model, "best", step, phase, run)?;

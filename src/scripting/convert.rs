@@ -131,7 +131,7 @@ pub fn to_json(d: &Dynamic) -> RR<Value> {
         }
         return Ok(Value::Object(out));
     }
-    if let Some(r) = d.clone().try_cast::<super::api::Record>() {
+    if let Some(r) = d.clone().try_cast::<super::api::record::Record>() {
         return to_json(&Dynamic::from_map(r.map.clone()));
     }
     fail(format!("a {} cannot be used as a config value", d.type_name()))

@@ -3,139 +3,26 @@
 //! backend (tests use `TestBackend`).
 
 use super::keys::{Action, Keymap};
-use super::panes;
+use super::layout;
 use super::script::{BackendFactory, ScriptEvent, ScriptFailure, ScriptReq, ScriptWorker, WorkbenchCmd};
+pub use super::state::{Modal, Pane, PickKind, PromptPurpose, Repl, ReplKind, Side};
 use super::theme::Theme;
 use super::worker::{self, EventSink, Level, Mailbox, RolloutCmd, RolloutView, TrainView, Worker};
 use crate::core::jobs::{JobBoard, LogFn, Severity};
 use crate::core::workbench::{ChosenDataset, TrainRequest};
-use crate::core::{ShownModel, Workbench};
+use crate::core::{ShownModel, Workbench, data_paths, pretrained};
 use crate::plugin_host::Registry;
-use ratatui::Frame;
 use ratatui::crossterm::event::{
     Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers, MouseButton, MouseEvent, MouseEventKind,
 };
-use ratatui::layout::{Constraint, Direction, Layout, Rect};
+use ratatui::layout::Rect;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::sync::mpsc::{Receiver, TrySendError};
 
-pub const MIN_W: u16 = 40;
-pub const MIN_H: u16 = 12;
 const LOG_CAP: usize = 5000;
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Pane {
-    Rollout,
-    Predictions,
-    Training,
-    Log,
-    Repl,
-}
-
-impl Pane {
-    pub const ALL: [Pane; 5] = [Pane::Rollout, Pane::Predictions, Pane::Training, Pane::Log, Pane::Repl];
-    pub fn title(self) -> &'static str {
-        match self {
-            Pane::Rollout => "Rollout",
-            Pane::Predictions => "Predictions",
-            Pane::Training => "Training",
-            Pane::Log => "Log",
-            Pane::Repl => "REPL",
-        }
-    }
-}
-
-#[derive(Clone, Debug, PartialEq)]
-pub enum PickKind {
-    Env,
-    Model,
-    /// The second model of a side-by-side comparison.
-    Compare,
-}
-
-/// One side of the rollout pane: the first model (A) or the comparison model (B).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Side {
-    A,
-    B,
-}
-
-#[derive(Clone, Debug, PartialEq)]
-pub enum Modal {
-    Picker {
-        kind: PickKind,
-        items: Vec<(String, String)>,
-        selected: usize,
-    },
-    Prompt {
-        title: String,
-        input: String,
-        purpose: PromptPurpose,
-    },
-    ConfirmQuit(String),
-    Help,
-    /// A mask as the encoder sees it (`show(mask)`): rows of kept (true) / hidden history steps.
-    Mask {
-        label: String,
-        rows: Vec<Vec<bool>>,
-    },
-}
-
-#[derive(Clone, Debug, PartialEq)]
-pub enum PromptPurpose {
-    LoadCheckpoint,
-    SaveCheckpoint,
-}
-
-#[derive(Clone, Debug, PartialEq)]
-pub enum ReplKind {
-    Input,
-    Value,
-    Error,
-    Print,
-}
-
-pub struct Repl {
-    pub lines: Vec<String>,
-    pub row: usize,
-    pub col: usize,
-    pub history: Vec<String>,
-    pub hist_pos: Option<usize>,
-    pub output: Vec<(ReplKind, String)>,
-    pub completions: Vec<String>,
-    pub next_id: u64,
-    pub running: Option<u64>,
-    pub history_path: Option<PathBuf>,
-    pub engine: String,
-}
-
-impl Repl {
-    fn text(&self) -> String {
-        self.lines.join("\n")
-    }
-    fn set_text(&mut self, s: &str) {
-        self.lines = s.split('\n').map(String::from).collect();
-        if self.lines.is_empty() {
-            self.lines.push(String::new());
-        }
-        self.row = self.lines.len() - 1;
-        self.col = self.lines[self.row].chars().count();
-    }
-    fn byte_col(&self) -> usize {
-        let l = &self.lines[self.row];
-        l.char_indices().nth(self.col).map(|(i, _)| i).unwrap_or(l.len())
-    }
-    /// The identifier (with dots) ending at the cursor.
-    pub fn word_before_cursor(&self) -> String {
-        let l = &self.lines[self.row][..self.byte_col()];
-        let start =
-            l.rfind(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.' || c == ':')).map(|i| i + 1).unwrap_or(0);
-        l[start..].to_string()
-    }
-}
 
 /// How the app is put together; everything a test may want to replace.
 pub struct AppConfig {
@@ -196,6 +83,8 @@ pub struct App {
     /// Steps of a script rollout waiting for room in the rollout worker's queue: they must all
     /// arrive, in order, or the pane's copy of the episode drifts from the script's.
     mirror_backlog: VecDeque<RolloutCmd>,
+    /// The pretrained checkpoints the open model picker lists (label, file).
+    picker_checkpoints: Vec<(String, PathBuf)>,
 }
 
 /// Mirrored steps held back at most; beyond this the pane stops following (and says so).
@@ -246,6 +135,7 @@ impl App {
             core: Workbench::new(board, cfg.runs_root),
             selected_job: None,
             mirror_backlog: VecDeque::new(),
+            picker_checkpoints: Vec::new(),
             board_seen: 0,
             env_id: None,
             model_id: None,
@@ -779,6 +669,17 @@ impl App {
 
     /// The ready default `augur tui --demo` opens on: Sawyer reach, the workbench PCDT, and a
     /// job training it on the shipped dataset; the pane follows its weights as they improve.
+    /// Loads a pretrained checkpoint onto the panes; `t` then trains the same plugin further.
+    pub fn pick_pretrained(&mut self, path: &std::path::Path) {
+        match crate::checkpoint::read(path) {
+            Ok((h, _)) => {
+                self.model_id = Some(h.plugin_id.clone());
+                self.load_checkpoint(path.to_path_buf());
+            }
+            Err(e) => self.push_log(Level::Error, format!("pretrained checkpoint: {e}")),
+        }
+    }
+
     pub fn start_demo(&mut self) {
         const ENV: &str = "sawyer-reach-v0";
         if self.registry.find_env(ENV).is_none() || self.registry.find_model("pcdt").is_none() {
@@ -786,6 +687,20 @@ impl App {
                 .push_log(Level::Warn, "demo: the Sawyer env or the PCDT plugin is not built (make build-release)");
         }
         self.pick_env(ENV);
+        let shipped =
+            pretrained::for_env(&data_paths::search_dirs(), ENV).into_iter().find(|p| p.header.plugin_id == "pcdt");
+        if let Some(p) = shipped {
+            self.pick_pretrained(&p.path);
+            return self.push_log(
+                Level::Info,
+                format!(
+                    "demo: {} on {ENV}; press {} to play, {} to step, t to train a fresh one, : for the REPL",
+                    p.label(),
+                    self.keymap.hint(Action::PlayPause),
+                    self.keymap.hint(Action::Step)
+                ),
+            );
+        }
         self.pick_model("pcdt");
         self.start_training();
         self.push_log(
@@ -853,7 +768,7 @@ impl App {
     pub fn rollout_cell_at(&self, col: u16, row: u16) -> Option<(Side, u16, u16)> {
         let (_, pane) = self.rects.iter().find(|(p, _)| *p == Pane::Rollout)?;
         let sides = self.sides();
-        let areas = panes::rollout_text_areas(*pane, sides.len());
+        let areas = layout::rollout_text_areas(*pane, sides.len());
         sides.iter().zip(areas).find_map(|((side, _), a)| {
             let inside = col >= a.x && col < a.x + a.width && row >= a.y && row < a.y + a.height;
             inside.then(|| (*side, col - a.x, row - a.y))
@@ -918,7 +833,7 @@ impl App {
                 self.set_focus(Pane::ALL[j]);
             }
             Action::Zoom => self.zoomed = !self.zoomed,
-            Action::RotateLayout => self.layout = (self.layout + 1) % panes::LAYOUTS,
+            Action::RotateLayout => self.layout = (self.layout + 1) % layout::LAYOUTS,
             Action::FocusRepl => self.set_focus(Pane::Repl),
             Action::PickEnv => {
                 let items: Vec<_> = self.registry.envs().map(|f| (f.id.clone(), f.description.clone())).collect();
@@ -926,7 +841,16 @@ impl App {
                 self.modal = Some(Modal::Picker { kind: PickKind::Env, items, selected });
             }
             Action::PickModel => {
-                let items: Vec<_> = self.registry.models().map(|f| (f.id.clone(), f.description.clone())).collect();
+                let mut items: Vec<_> = self.registry.models().map(|f| (f.id.clone(), f.description.clone())).collect();
+                self.picker_checkpoints.clear();
+                if let Some(env) = self.env_id.clone().or_else(|| self.rollout.env_id.clone()) {
+                    for p in pretrained::for_env(&data_paths::search_dirs(), &env) {
+                        if self.registry.find_model(&p.header.plugin_id).is_some() {
+                            items.push((p.label(), p.description()));
+                            self.picker_checkpoints.push((p.label(), p.path));
+                        }
+                    }
+                }
                 let selected =
                     self.model_id.as_ref().and_then(|id| items.iter().position(|(i, _)| i == id)).unwrap_or(0);
                 self.modal = Some(Modal::Picker { kind: PickKind::Model, items, selected });
@@ -1021,7 +945,13 @@ impl App {
                             let id = id.clone();
                             match kind {
                                 PickKind::Env => self.pick_env(&id),
-                                PickKind::Model => self.pick_model(&id),
+                                PickKind::Model => match self.picker_checkpoints.iter().find(|(l, _)| *l == id) {
+                                    Some((_, path)) => {
+                                        let path = path.clone();
+                                        self.pick_pretrained(&path);
+                                    }
+                                    None => self.pick_model(&id),
+                                },
                                 PickKind::Compare => self.start_compare(&id),
                             }
                         }
@@ -1247,30 +1177,10 @@ impl App {
 
     // ------------------------------------------------------------------ view
 
-    pub fn draw(&mut self, f: &mut Frame) {
-        let area = f.area();
-        if area.width < MIN_W || area.height < MIN_H {
-            panes::too_small(f, area, &self.theme);
-            self.rects.clear();
-            return;
-        }
-        let [main, status] = Layout::vertical([Constraint::Min(1), Constraint::Length(1)]).areas(area);
-        self.rects = if self.zoomed { vec![(self.focus, main)] } else { panes::layout(self.layout, main) };
-        for (p, r) in self.rects.clone() {
-            panes::draw_pane(f, self, p, r);
-        }
-        panes::status_bar(f, self, status);
-        if let Some(m) = &self.modal {
-            panes::modal(f, self, m, main);
-        }
-        self.send_render_sizes();
-        self.dirty = false;
-    }
-
     /// Tells each rollout worker the size of its picture (half the pane each when comparing).
-    fn send_render_sizes(&mut self) {
+    pub(super) fn send_render_sizes(&mut self) {
         let Some((_, r)) = self.rects.iter().find(|(p, _)| *p == Pane::Rollout).copied() else { return };
-        let areas = panes::rollout_text_areas(r, self.sides().len());
+        let areas = layout::rollout_text_areas(r, self.sides().len());
         if let Some(a) = areas.first()
             && (a.width, a.height) != self.sent_size
             && self.rollout_worker.is_some()
@@ -1314,8 +1224,4 @@ impl Drop for App {
     fn drop(&mut self) {
         self.shutdown();
     }
-}
-
-pub fn split(dir: Direction, area: Rect, c: &[Constraint]) -> Vec<Rect> {
-    Layout::default().direction(dir).constraints(c.to_vec()).split(area).to_vec()
 }

@@ -7,8 +7,10 @@
 pub mod app;
 pub mod goal_pick;
 pub mod keys;
+pub mod layout;
 pub mod panes;
 pub mod script;
+pub mod state;
 pub mod theme;
 pub mod worker;
 

@@ -1,75 +1,21 @@
 //! Drawing: layouts, each pane, the status bar and the modals. Every function takes the area
 //! it may draw in and never writes outside it (ratatui clamps; our own arithmetic saturates).
 
-use super::app::{App, Modal, Pane, PickKind, ReplKind, Side, split};
+use super::app::App;
 use super::keys::Action;
+use super::layout::{self, MIN_H, MIN_W, below, rollout_columns, rollout_text_areas, split};
+use super::state::{Modal, Pane, PickKind, ReplKind, Side};
 use super::theme::Theme;
 use super::worker::{Level, RolloutView, TrainState, TrainView};
 use ratatui::Frame;
-use ratatui::layout::{Constraint, Direction, Rect};
+use ratatui::layout::{Constraint, Direction, Layout, Rect};
 use ratatui::style::{Modifier, Style};
 use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span, Text};
 use ratatui::widgets::{Axis, Block, Borders, Chart, Clear, Dataset, GraphType, Paragraph, Sparkline, Wrap};
 
-pub const LAYOUTS: usize = 3;
-
-/// Pane rectangles for layout `i` inside `area`.
-pub fn layout(i: usize, area: Rect) -> Vec<(Pane, Rect)> {
-    use Constraint::*;
-    match i % LAYOUTS {
-        // Rollout big top-left; predictions + training at right; REPL + log at the bottom.
-        0 => {
-            let rows = split(Direction::Vertical, area, &[Percentage(62), Percentage(38)]);
-            let top = split(Direction::Horizontal, rows[0], &[Percentage(58), Percentage(42)]);
-            let right = split(Direction::Vertical, top[1], &[Percentage(50), Percentage(50)]);
-            let bottom = split(Direction::Horizontal, rows[1], &[Percentage(55), Percentage(45)]);
-            vec![
-                (Pane::Rollout, top[0]),
-                (Pane::Predictions, right[0]),
-                (Pane::Training, right[1]),
-                (Pane::Repl, bottom[0]),
-                (Pane::Log, bottom[1]),
-            ]
-        }
-        // Training-centred: curves wide on top.
-        1 => {
-            let rows = split(Direction::Vertical, area, &[Percentage(45), Percentage(55)]);
-            let top = split(Direction::Horizontal, rows[0], &[Percentage(65), Percentage(35)]);
-            let bottom = split(Direction::Horizontal, rows[1], &[Percentage(50), Percentage(50)]);
-            let right = split(Direction::Vertical, bottom[1], &[Percentage(50), Percentage(50)]);
-            vec![
-                (Pane::Training, top[0]),
-                (Pane::Log, top[1]),
-                (Pane::Rollout, bottom[0]),
-                (Pane::Predictions, right[0]),
-                (Pane::Repl, right[1]),
-            ]
-        }
-        // REPL-centred: a tall REPL on the left.
-        _ => {
-            let cols = split(Direction::Horizontal, area, &[Percentage(45), Percentage(55)]);
-            let left = split(Direction::Vertical, cols[0], &[Percentage(70), Percentage(30)]);
-            let right = split(Direction::Vertical, cols[1], &[Percentage(55), Percentage(25), Percentage(20)]);
-            vec![
-                (Pane::Repl, left[0]),
-                (Pane::Log, left[1]),
-                (Pane::Rollout, right[0]),
-                (Pane::Predictions, right[1]),
-                (Pane::Training, right[2]),
-            ]
-        }
-    }
-}
-
 pub fn too_small(f: &mut Frame, area: Rect, theme: &Theme) {
-    let msg = format!(
-        "terminal too small: {}×{} (need {}×{})",
-        area.width,
-        area.height,
-        super::app::MIN_W,
-        super::app::MIN_H
-    );
+    let msg = format!("terminal too small: {}×{} (need {}×{})", area.width, area.height, MIN_W, MIN_H);
     let y = area.height / 2;
     let r = Rect { x: area.x, y: area.y + y, width: area.width, height: 1.min(area.height) };
     f.render_widget(Paragraph::new(msg).style(theme.warn).wrap(Wrap { trim: true }), r);
@@ -82,31 +28,6 @@ fn block<'a>(app: &App, p: Pane, extra: String) -> Block<'a> {
         .borders(Borders::ALL)
         .border_style(if focused { app.theme.border_focused } else { app.theme.border })
         .title(Span::styled(title, if focused { app.theme.title } else { app.theme.dim }))
-}
-
-/// `r` without its first `n` lines.
-fn below(r: Rect, n: u16) -> Rect {
-    let n = n.min(r.height);
-    Rect { y: r.y + n, height: r.height - n, ..r }
-}
-
-/// The columns of the rollout pane's sides: the whole inside for one, two halves with a
-/// one-column rule between them for a comparison.
-fn rollout_columns(r: Rect, sides: usize) -> Vec<Rect> {
-    let inner = Block::default().borders(Borders::ALL).inner(r);
-    if sides < 2 {
-        return vec![inner];
-    }
-    let left = inner.width.saturating_sub(1) / 2;
-    let right = inner.width.saturating_sub(left + 1);
-    vec![Rect { width: left, ..inner }, Rect { x: inner.x + (inner.width - right), width: right, ..inner }]
-}
-
-/// Where each side's picture goes: below one header line alone, below a title line and a
-/// header line per half when comparing. The mouse → picture-cell mapping uses these too.
-pub fn rollout_text_areas(r: Rect, sides: usize) -> Vec<Rect> {
-    let header = if sides < 2 { 1 } else { 2 };
-    rollout_columns(r, sides).into_iter().map(|c| below(c, header)).collect()
 }
 
 pub fn draw_pane(f: &mut Frame, app: &App, p: Pane, r: Rect) {
@@ -814,4 +735,27 @@ pub fn mask_lines(rows: &[Vec<bool>], th: &Theme) -> Vec<Line<'static>> {
             Line::from(spans)
         })
         .collect()
+}
+
+impl App {
+    /// Draws every pane, the status bar and the open modal; remembers where the panes went.
+    pub fn draw(&mut self, f: &mut Frame) {
+        let area = f.area();
+        if area.width < MIN_W || area.height < MIN_H {
+            too_small(f, area, &self.theme);
+            self.rects.clear();
+            return;
+        }
+        let [main, status] = Layout::vertical([Constraint::Min(1), Constraint::Length(1)]).areas(area);
+        self.rects = if self.zoomed { vec![(self.focus, main)] } else { layout::layout(self.layout, main) };
+        for (p, r) in self.rects.clone() {
+            draw_pane(f, self, p, r);
+        }
+        status_bar(f, self, status);
+        if let Some(m) = &self.modal {
+            modal(f, self, m, main);
+        }
+        self.send_render_sizes();
+        self.dirty = false;
+    }
 }

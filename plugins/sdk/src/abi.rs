@@ -1,8 +1,9 @@
 //! The raw C ABI between the augur host and its plugins: `#[repr(C)]` structs, scalars, function
 //! pointers and pointer+length views only. `include/augur_plugin.h` is the same ABI for C authors;
-//! `tests/c_header.rs` (host) checks that the two agree by building a C plugin and loading it.
+//! the host tests (tests/plugin_loading.rs, tests/plugin_instances.rs) check that the two agree
+//! by building plugins/examples/c-pointmass against the header and loading it.
 //!
-//! Rules (after the project reference `../shared/reference/anchors.md` §1.5, §1.7):
+//! Rules (the conventions of long-lived C plugin ABIs such as CLAP):
 //! - **Versioning.** The host refuses a plugin whose `abi_major` differs from its own. Minor
 //!   versions only append fields: every struct that can grow starts with `struct_size`, and a
 //!   reader never touches a field past `struct_size` (a host reading an older plugin's vtable

@@ -3,7 +3,7 @@
 use crate::abi::*;
 use crate::buffers::write_to;
 use crate::error::{Error, Result, expect_len};
-use crate::export::{guarded, parse_json_arg, write_error};
+use crate::guard::{guarded, parse_json_arg, write_error};
 use crate::spec::EnvSpec;
 use serde_json::Value;
 
@@ -69,7 +69,7 @@ pub(crate) struct EnvCell {
     pub(crate) poisoned: bool,
 }
 
-impl crate::export::Poison for EnvCell {
+impl crate::guard::Poison for EnvCell {
     fn poisoned(&mut self) -> &mut bool {
         &mut self.poisoned
     }
@@ -82,7 +82,7 @@ pub(crate) unsafe extern "C" fn create(
     vtable_out: *mut *const AugurEnvVtable,
     error: *const AugurWriter,
 ) -> AugurStatus {
-    crate::export::guarded_free(error, || {
+    crate::guard::guarded_free(error, || {
         // SAFETY: `factory` is null or the host's pointer into our leaked 'static factory table, whose `user_data` is
         // the leaked `&'static EnvRegistration` set in `Plugin::new`; `as_ref` maps null to `None` in both.
         let reg = unsafe { factory.as_ref() }

@@ -15,6 +15,7 @@ mod env;
 mod error;
 mod export;
 pub mod fields;
+mod guard;
 mod model;
 mod rng;
 pub mod spec;

@@ -3,7 +3,7 @@
 use crate::abi::*;
 use crate::buffers::{AbiRead, AbiWrite, write_to};
 use crate::error::{Error, Result, expect_len};
-use crate::export::{guarded, parse_json_arg};
+use crate::guard::{guarded, parse_json_arg};
 use crate::spec::ModelDescription;
 use crate::tensor::{Batch, Tensor};
 use serde_json::Value;
@@ -51,7 +51,7 @@ pub(crate) struct ModelCell {
     poisoned: bool,
 }
 
-impl crate::export::Poison for ModelCell {
+impl crate::guard::Poison for ModelCell {
     fn poisoned(&mut self) -> &mut bool {
         &mut self.poisoned
     }
@@ -64,7 +64,7 @@ pub(crate) unsafe extern "C" fn create(
     vtable_out: *mut *const AugurModelVtable,
     error: *const AugurWriter,
 ) -> AugurStatus {
-    crate::export::guarded_free(error, || {
+    crate::guard::guarded_free(error, || {
         // SAFETY: `factory` is null or the host's pointer into our leaked 'static factory table, whose `user_data` is
         // the leaked `&'static ModelRegistration` set in `Plugin::new`; `as_ref` maps null to `None` in both.
         let reg = unsafe { factory.as_ref() }

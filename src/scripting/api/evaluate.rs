@@ -2,7 +2,7 @@
 
 use super::env::Env;
 use super::host::{Host, RunRow};
-use super::model::{Model, ensure_model, needs_stats};
+use super::model::{Model, needs_stats, ready_for_env};
 use super::options::{env_spec_json, goal_from, opt_bool, seeds_from, write_json_or};
 use super::record::Record;
 use crate::plugin_host::EnvInstance;
@@ -10,7 +10,7 @@ use crate::rollout::EvalOptions;
 use crate::runs::{self};
 use crate::scripting::convert::*;
 use rhai::{Dynamic, Engine, Map};
-use serde_json::{Value, json};
+use serde_json::json;
 use std::rc::Rc;
 
 pub(crate) const EVAL_OPTS: &[&str] =
@@ -25,32 +25,9 @@ pub(crate) fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> R
     let episodes = opts.get("episodes").map(|e| want_u64("episodes", e)).transpose()?.unwrap_or(10).max(1) as usize;
     let seeds = seeds_from(opts.get("seeds"), opts.get("seed"))?;
     let mut mo = model.0.borrow_mut();
-    crate::scripting::jobs::ready(host, &mut mo)?;
-    let od = spec.observation.dim;
-    let default_gd = crate::rollout::train_projection(Some(&spec), od).dim(od);
-    let want_gd = mo
-        .inst
-        .as_ref()
-        .and_then(|i| i.description().config.get("goal_dim").and_then(Value::as_u64))
-        .map(|g| g as usize)
-        .unwrap_or(default_gd);
-    ensure_model(host, &mut mo, od, spec.action.dim, want_gd, Some(&env_id), None, None)?;
-    let gd = mo
-        .inst
-        .as_ref()
-        .unwrap()
-        .description()
-        .config
-        .get("goal_dim")
-        .and_then(Value::as_u64)
-        .unwrap_or(default_gd as u64) as usize;
+    let (_, goal) = ready_for_env(host, &mut mo, &spec)?;
     needs_stats(&mo, "evaluate")?;
-    let mut base = EvalOptions {
-        episodes,
-        goal: crate::rollout::eval_projection(&spec, gd, mo.template.as_deref())?,
-        normalization: mo.normalization.clone(),
-        ..Default::default()
-    };
+    let mut base = EvalOptions { episodes, goal, normalization: mo.normalization.clone(), ..Default::default() };
     if let Some(g) = opts.get("goal") {
         base.reset_options = goal_from(g)?.reset_options();
     }
@@ -91,6 +68,13 @@ pub(crate) fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> R
     let inst = mo.inst.as_mut().unwrap();
     let report =
         runs::eval::evaluate_seeds(inst, &mut envs, &base, &seeds, &mut |p| host.report(quiet, p), &host.cancel)?;
+    mo.evaluation = Some(crate::checkpoint::EvaluationNote {
+        env_id: env_id.clone(),
+        episodes: report.episodes.len(),
+        score: report.mean_score,
+        success_rate: report.success_rate,
+        training_step: step,
+    });
     drop(mo);
     let io = |e: std::io::Error| -> Box<rhai::EvalAltResult> { e.to_string().into() };
     run.scalar(step, "eval/score", report.mean_score).map_err(io)?;

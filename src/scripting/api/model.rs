@@ -5,8 +5,9 @@ use crate::checkpoint::{self, CheckpointHeader};
 use crate::core::jobs::Job;
 use crate::data::normalize::{Normalization, StateNormalization};
 use crate::plugin_host::ModelInstance;
+use crate::rollout::GoalProjection;
 use crate::scripting::convert::*;
-use augur_plugin::spec::ModelDescription;
+use augur_plugin::spec::{EnvSpec, ModelDescription};
 use rhai::{Dynamic, Engine, ImmutableString, Map};
 use serde_json::{Value, json};
 use std::cell::RefCell;
@@ -43,6 +44,8 @@ pub struct ModelObj {
     pub env_id: Option<String>,
     /// A dataset state for goal templates (AntMaze-style full-state goals).
     pub template: Option<Vec<f32>>,
+    /// Its last evaluation (saved in its checkpoints).
+    pub evaluation: Option<crate::checkpoint::EvaluationNote>,
     pub trained: bool,
     pub last_run: Option<PathBuf>,
     pub dataset_hash: Option<String>,
@@ -85,7 +88,7 @@ pub(crate) fn pcdt_alias(id: &str, key: &str) -> Vec<String> {
     }
 }
 
-/// The paper's k / L per env family (pcdt.md §4).
+/// The paper's k / L per env family (plugins/models/pcdt/METHOD.md §4).
 pub(crate) fn env_horizons(env_id: &str) -> Option<(u64, u64)> {
     if env_id.starts_with("antmaze") {
         Some((10, 100))
@@ -210,12 +213,26 @@ pub(crate) fn ensure_model(
     Ok(())
 }
 
+/// Makes `m` ready to act in `spec`'s env (its instance created for the env's dims when it has
+/// none) and returns its goal dim and how the env's goal reaches it.
+pub(crate) fn ready_for_env(host: &Host, m: &mut ModelObj, spec: &EnvSpec) -> RR<(usize, GoalProjection)> {
+    crate::scripting::jobs::ready(host, m)?;
+    let configured = |m: &ModelObj| {
+        m.inst.as_ref().and_then(|i| i.description().config.get("goal_dim").and_then(Value::as_u64)).map(|g| g as usize)
+    };
+    let want = configured(m).unwrap_or_else(|| crate::rollout::model_goal_dim(spec));
+    ensure_model(host, m, spec.observation.dim, spec.action.dim, want, Some(&spec.id), None, None)?;
+    let gd = configured(m).unwrap_or(want);
+    Ok((gd, crate::rollout::eval_projection(spec, gd, m.template.as_deref())?))
+}
+
 pub(crate) fn header_for(m: &ModelObj) -> RR<CheckpointHeader> {
     let d = m.description().ok_or_else(|| format!("model '{}' has not been created yet", m.id))?;
     let mut h = CheckpointHeader::for_model(d, &m.version, m.env_id.as_deref().unwrap_or_default());
     h.plugin_id = m.id.clone();
     h.normalization = m.normalization.as_deref().cloned();
     h.goal_template = m.template.clone();
+    h.evaluation = m.evaluation.clone().filter(|e| e.training_step == m.step);
     h.training_step = m.step;
     h.phase = m.phase.clone();
     h.dataset_hash = m.dataset_hash.clone();
@@ -274,6 +291,7 @@ pub(crate) fn new_model(host: &Host, id: &str, cfg: Map) -> RR<Model> {
         phase: None,
         env_id: None,
         template: None,
+        evaluation: None,
         trained: false,
         last_run: None,
         dataset_hash: None,
@@ -309,6 +327,7 @@ pub(crate) fn register_model(engine: &mut Engine, host: Rc<Host>) {
             phase: header.phase.clone(),
             env_id: (!header.env_id.is_empty()).then(|| header.env_id.clone()),
             template: header.goal_template.clone(),
+            evaluation: header.evaluation.clone(),
             trained: true,
             last_run: None,
             dataset_hash: header.dataset_hash.clone(),

@@ -10,7 +10,7 @@ use std::rc::Rc;
 
 use super::env::Env;
 use super::host::Host;
-use super::model::{Model, ensure_model, needs_stats};
+use super::model::{Model, needs_stats, ready_for_env};
 use super::options::goal_from;
 use super::record::Record;
 use crate::core::command::MirrorStep;
@@ -45,16 +45,7 @@ pub(crate) fn new_rollout(host: &Host, model: &Model, env: &Env, opts: Map) -> R
     let spec = env.0.borrow().inst.spec().clone();
     let od = spec.observation.dim;
     let mut mo = model.0.borrow_mut();
-    crate::scripting::jobs::ready(host, &mut mo)?;
-    let default_gd = crate::rollout::train_projection(Some(&spec), od).dim(od);
-    let gd = mo
-        .inst
-        .as_ref()
-        .and_then(|i| i.description().config.get("goal_dim").and_then(Value::as_u64))
-        .map(|g| g as usize)
-        .unwrap_or(default_gd);
-    ensure_model(host, &mut mo, od, spec.action.dim, gd, Some(&spec.id), None, None)?;
-    let proj = crate::rollout::eval_projection(&spec, gd, mo.template.as_deref())?;
+    let (gd, proj) = ready_for_env(host, &mut mo, &spec)?;
     let k =
         mo.inst.as_ref().unwrap().description().config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
     needs_stats(&mo, "roll out")?;

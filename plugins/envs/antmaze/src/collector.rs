@@ -1,5 +1,5 @@
 //! The AntMaze demonstrator: a scripted data-collection policy in the style of D4RL's AntMaze
-//! generator (environments.md §1.8), for `augur collect`.
+//! generator (D4RL's `scripts/generation/generate_ant_maze_datasets.py`), for `augur collect`.
 //!
 //! # What it does
 //!
@@ -44,7 +44,7 @@
 //! - [`Variant::Fixed`] (antmaze-umaze-v2): start at the `R` cell, goal in one of the maze's
 //!   `E`/`G` cells.
 //! - [`Variant::Play`] (`*-play-v2`): a random free start cell (D4RL's `multistart`), goal in one
-//!   of the hand-picked collection cells marked `g` in D4RL's collection maps (§1.2; see
+//!   of the hand-picked collection cells marked `g` in D4RL's collection maps (`maze_env.py`; see
 //!   [`play_goal_cells`] — for a custom maze the `E`/`G` cells), other than the start cell.
 //! - [`Variant::Diverse`] (`*-diverse-v2`): a random free start cell and a random free goal
 //!   cell other than the start cell.
@@ -107,7 +107,7 @@ pub const DEFAULT_TURN_RADIUS: f64 = 1.0;
 /// Motor torque per unit action (must match the env's `ACTION_SCALE`).
 const TORQUE_SCALE: f64 = crate::ACTION_SCALE;
 
-/// D4RL's data-collection maps (environments.md §1.2): same walls as the `_TEST` maps, with
+/// D4RL's data-collection maps (`locomotion/maze_env.py`): same walls as the `_TEST` maps, with
 /// the hand-picked collection goals marked `g` (and `E` where it is also a collection goal).
 pub const U_MAZE_COLLECT: [&str; 5] = ["#####", "#R..#", "###.#", "#g..#", "#####"];
 pub const BIG_MAZE_COLLECT: [&str; 8] =

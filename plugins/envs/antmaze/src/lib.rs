@@ -1,4 +1,4 @@
-//! D4RL AntMaze v2 under MuJoCo 3.17 (reference: /work/shared/reference/environments.md §1, §4).
+//! D4RL AntMaze v2 under MuJoCo 3.17 (D4RL, arXiv:2004.07219: its `locomotion/` ant, maze and wrapper code).
 //!
 //! Env ids: `antmaze-umaze-v2`, `antmaze-umaze-diverse-v2` (U_MAZE_TEST, 700 steps),
 //! `antmaze-medium-play-v2`, `antmaze-medium-diverse-v2` (BIG_MAZE_TEST, 1000 steps),

@@ -1,4 +1,4 @@
-//! Maze grids and the D4RL AntMaze frame (reference: environments.md §1.2, §1.3, §1.9).
+//! Maze grids and the D4RL AntMaze frame (D4RL's `locomotion/maze_env.py` maps and its cell-to-world frame).
 //!
 //! A [`Maze`] is a rectangular grid of cells parsed from strings, one string a row:
 //! `#` wall, `.` free, `R` the reset (start) cell, `E` or `G` a goal cell, and `g` (a
@@ -313,7 +313,7 @@ impl Maze {
         self.bfs_path(from, to).map(|p| p.len() - 1)
     }
 
-    /// D4RL frame → Gymnasium-Robotics frame for this grid (centred, y flipped; §1.9):
+    /// D4RL frame → Gymnasium-Robotics frame for this grid (centred, y flipped):
     /// `x_g = x_d + s·col_R + s/2 − W·s/2`, `y_g = H·s/2 − s·row_R − s/2 − y_d`. For the
     /// built-in maps (s = 4, R at (1, 1)) this is [`d4rl_to_gymnasium`].
     pub fn d4rl_to_gymnasium(&self, xy: [f64; 2]) -> [f64; 2] {
@@ -336,7 +336,7 @@ impl Maze {
     }
 }
 
-/// §1.9's formula for a `width × height` map with 4 m cells and R at (1, 1):
+/// The frame change for a `width × height` map with 4 m cells and R at (1, 1):
 /// `x_g = x_d + 6 − 2W`, `y_g = 2H − 6 − y_d`.
 pub fn d4rl_to_gymnasium(xy: [f64; 2], width: usize, height: usize) -> [f64; 2] {
     [xy[0] + 6.0 - 2.0 * width as f64, 2.0 * height as f64 - 6.0 - xy[1]]

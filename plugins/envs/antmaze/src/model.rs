@@ -1,5 +1,5 @@
-//! The D4RL ant MJCF (environments.md §1.4), written here from its published facts, plus the
-//! maze's wall blocks generated from the grid (§1.3).
+//! The D4RL ant MJCF (D4RL's `locomotion/assets/ant.xml`), written here from its published facts, plus the
+//! maze's wall blocks generated from the grid (D4RL `maze_env.py`: 4 m blocks).
 
 use crate::maze::Maze;
 use std::fmt::Write;

@@ -44,7 +44,7 @@ fn model_matches_the_d4rl_ant_and_maze_layout() {
         let m = e.model();
         let f = m.ffi();
         assert_eq!((f.nq, f.nv, f.nu), (15, 14, 8), "{id}");
-        assert_eq!(f.ngeom, ngeom, "{id}: §4 geom count");
+        assert_eq!(f.ngeom, ngeom, "{id}: geom count of the D4RL ant and maze");
         assert_eq!(f.opt.timestep, 0.02);
         assert_eq!(f.opt.integrator, 1, "RK4");
         for (k, name) in model::ACTUATOR_NAMES.iter().enumerate() {
@@ -501,7 +501,7 @@ fn frames_convert_and_round_trip() {
         }
         assert_eq!(maze.xy_to_cell(-6.5, 0.0), None);
         assert_eq!(maze.xy_to_cell(f64::NAN, 0.0), None);
-        // D4RL frame ↔ Gymnasium-Robotics frame (§1.9), both forms agree and round-trip.
+        // D4RL frame ↔ Gymnasium-Robotics frame, both forms agree and round-trip.
         let (w, h) = (maze.cols(), maze.rows());
         for p in [[0.0, 0.0], [3.25, -1.5], [32.75, 24.75]] {
             let g = maze.d4rl_to_gymnasium(p);

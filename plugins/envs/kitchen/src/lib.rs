@@ -3,10 +3,10 @@
 //! A 9-DoF Franka Panda (7 arm joints + 2 fingers) in a kitchen with a microwave, a kettle, four
 //! burner knobs, a light switch, a slide cabinet and a hinge cabinet. The agent must bring four
 //! of these "elements" to their goal configurations (any order). Facts follow
-//! `shared/reference/environments.md` §2 (D4RL `kitchen_multitask_v0.py`, `kitchen_envs.py`,
-//! `franka_robot.py`, `franka_config.xml`) and §4 (the model).
+//! D4RL (arXiv:2004.07219; its `kitchen_multitask_v0.py`, `kitchen_envs.py`,
+//! `franka_robot.py`, `franka_config.xml`) and, for the model, Gymnasium-Robotics 1.4.2 (below).
 //!
-//! # Model (§4)
+//! # Model
 //! Gymnasium-Robotics 1.4.2's `kitchen_assets/kitchen_env_model.xml`, vendored under
 //! `plugins/vendor/assets/kitchen_franka/` and found with [`augur_mujoco::assets::find`]
 //! (`assets_dir` config key, `$AUGUR_ASSETS_DIR`, or the build tree). It is loaded from its file
@@ -14,12 +14,12 @@
 //! no mocap, timestep 0.002 s (Euler). It is the same kitchen as D4RL's
 //! `franka_kitchen_jntpos_act_ab.xml` minus D4RL's vive-controller mocap weld.
 //!
-//! The 9 actuators are MuJoCo `position` servos on joints 0..8, exactly as §2.3 says:
+//! The 9 actuators are MuJoCo `position` servos on joints 0..8, exactly as D4RL's `franka_config.xml` has them:
 //! kp 870 (joints 1–4, force ±87), 120 (joints 5–7, force ±12), 500 (fingers, force ±70), no kv
 //! (the joints carry damping 100 / 10 / 100 instead), `ctrllimited` with the ctrlranges of
 //! `franka_assets/actuator.xml`. So the D4RL controller is reproduced without changes.
 //!
-//! # Dynamics (§2.3, D4RL `Robot_VelAct`)
+//! # Dynamics (D4RL `franka_config.xml`, `Robot_VelAct`)
 //! - Action: 9 values clipped into `[-1, 1]`, ×2 ([`ACTION_SCALE`]) → a joint-velocity target,
 //!   clipped to ±10 ([`VELOCITY_LIMIT`], `franka_config.xml` `vel_bound`; never binding here).
 //! - Position target = **last observed** robot qpos (the previous observation, noise included,
@@ -46,7 +46,7 @@
 //! indices, which hold the [`ELEMENTS`] goal values. `set_goal` replaces the whole vector (any
 //! finite values within ±8, D4RL's observation box); completion compares against it.
 //!
-//! # Tasks, reward, termination, score (§2.1, §2.2, §2.4)
+//! # Tasks, reward, termination, score (D4RL `kitchen_multitask_v0.py`, `kitchen_envs.py`)
 //! - complete / partial: microwave, kettle, light switch, slide cabinet; mixed: microwave,
 //!   kettle, bottom burner, light switch (so its goal has entries at obs[41:43], not obs[49]).
 //! - An active, not yet completed task completes when the L2 distance between the **observed**
@@ -175,7 +175,7 @@ pub struct Element {
     pub goal: &'static [f64],
 }
 
-/// The 7 elements (§2.2; `OBS_ELEMENT_INDICES` / `OBS_ELEMENT_GOALS`).
+/// The 7 elements (D4RL `kitchen_multitask_v0.py`: `OBS_ELEMENT_INDICES` / `OBS_ELEMENT_GOALS`).
 pub const ELEMENTS: [Element; 7] = [
     Element { name: "bottom burner", indices: &[11, 12], goal: &[-0.88, -0.01] },
     Element { name: "top burner", indices: &[15, 16], goal: &[-0.92, -0.01] },
@@ -400,7 +400,7 @@ fn shared_model(path: PathBuf) -> Result<Arc<MjModel>> {
     Ok(m)
 }
 
-/// The env relies on this layout (§2.2): 30 qpos, 9 position actuators on joints 0..8.
+/// The env relies on this layout (D4RL `kitchen_multitask_v0.py`): 30 qpos, 9 position actuators on joints 0..8.
 fn check_layout(m: &MjModel) -> Result<()> {
     let f = m.ffi();
     if (f.nq, f.nv, f.nu) != (30, 29, 9) {

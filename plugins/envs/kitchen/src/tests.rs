@@ -60,7 +60,7 @@ fn model_and_spec_match_the_reference() {
     let f = m.ffi();
     assert_eq!((f.nq, f.nv, f.nu, f.nmocap), (30, 29, 9, 0));
     assert_eq!(f.opt.timestep, TIMESTEP);
-    // Position servos with the gains of §2.3: gain kp, bias (0, -kp, 0).
+    // Position servos with the gains of D4RL's `franka_config.xml`: gain kp, bias (0, -kp, 0).
     let kp = [870.0, 870.0, 870.0, 870.0, 120.0, 120.0, 120.0, 500.0, 500.0];
     for (i, &kp) in kp.iter().enumerate() {
         assert_eq!(m.actuator_gainprm()[i][0], kp, "actuator {i}");

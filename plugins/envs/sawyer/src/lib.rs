@@ -1,7 +1,7 @@
 //! `sawyer-reach-v0`: a simulated Rethink Sawyer arm reaching 3-D goals with its end effector,
-//! the analogue of the paper's physical Sawyer reaching task (environments.md §3).
+//! the analogue of the paper's physical Sawyer reaching task (paper §V, Fig. 7).
 //!
-//! **Model** (§3.2, §4). metaworld 3.1.1's `sawyer_xyz/sawyer_reach_v3.xml` (the `xyz_base`
+//! **Model**. metaworld 3.1.1's `sawyer_xyz/sawyer_reach_v3.xml` (the `xyz_base`
 //! Sawyer with its two-finger gripper, on metaworld's table scene), found with
 //! `augur_mujoco::assets::find(config, "metaworld")`. It is parsed with `MjSpec::from_xml` (so
 //! the includes and meshes resolve exactly as `MjModel::from_xml` would), the reach task's loose
@@ -38,7 +38,7 @@
 //! Sawyer's end-effector speed) track well: a proportional controller ends within about 1 mm
 //! of every goal of the region.
 //!
-//! **Task** (§3.1). Observation (6) = end-effector position (x, y, z) ++ its velocity, the finite
+//! **Task** (paper §V). Observation (6) = end-effector position (x, y, z) ++ its velocity, the finite
 //! difference of the positions over the control step (0 right after a reset). Goal (3) = xyz,
 //! sampled uniformly from the target region (−0.1, 0.8, 0.05)–(0.1, 0.9, 0.3) (reach-v3's
 //! goal_low/high) by `Rng::new(seed)` at each reset. Reward 1 on every step that ends with

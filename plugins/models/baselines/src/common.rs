@@ -28,7 +28,7 @@ pub enum StateNormalization {
     MeanStd,
 }
 
-/// DT_R / DT_G: the original DT normalises states by the dataset mean and std (pcdt.md §8).
+/// DT_R / DT_G: the original DT normalises states by the dataset mean and std (plugins/models/pcdt/METHOD.md §8).
 pub fn d_mean_std() -> StateNormalization {
     StateNormalization::MeanStd
 }

@@ -1,5 +1,5 @@
 //! Decision Transformer: `dt-return` (DT_R, the original DT on (R̂_t, s_t, a_t) tokens) and
-//! `dt-goal` (DT_G, a goal token Linear(g) at every timestep in place of R̂_t) — pcdt.md §8.
+//! `dt-goal` (DT_G, a goal token Linear(g) at every timestep in place of R̂_t) — plugins/models/pcdt/METHOD.md §8.
 //!
 //! Network (kzl/decision-transformer gym/): HF GPT-2 without its positional embedding, pre-LN
 //! blocks with a final `ln_f`, ReLU MLP of width 4h, dropout on embeddings, attention
@@ -73,7 +73,7 @@ augur_nn::serde_defaults! {
     d_clip: Option<f64> = Some(0.25);
 }
 
-/// DT_R / DT_G config; defaults are the original DT's gym settings (pcdt.md §8).
+/// DT_R / DT_G config; defaults are the original DT's gym settings (plugins/models/pcdt/METHOD.md §8).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DtConfig {
@@ -125,7 +125,7 @@ pub struct DtConfig {
     pub warmup_steps: u64,
     #[serde(default = "d_clip")]
     pub grad_clip: Option<f64>,
-    /// Host-side state normalisation: `mean_std` (DT's default, pcdt.md §8) or `none`.
+    /// Host-side state normalisation: `mean_std` (DT's default, plugins/models/pcdt/METHOD.md §8) or `none`.
     #[serde(default = "crate::common::d_mean_std")]
     pub state_normalization: crate::common::StateNormalization,
 }

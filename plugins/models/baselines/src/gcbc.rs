@@ -1,5 +1,5 @@
 //! `gcbc` (RvS-G, goal-conditioned behaviour cloning) and `bc` (the same network without the
-//! goal) — pcdt.md §8.
+//! goal) — plugins/models/pcdt/METHOD.md §8.
 //!
 //! An MLP over concat(s, g) (or s) with ReLU and dropout after each activation, then SB3's
 //! diagonal Gaussian head with a state-independent log-std; loss −log p(a) (summed over action
@@ -29,7 +29,7 @@ augur_nn::serde_defaults! {
     d_adam: OptimKind = OptimKind::Adam;
 }
 
-/// GCBC / BC config; defaults are RvS-G's AntMaze settings (pcdt.md §8).
+/// GCBC / BC config; defaults are RvS-G's AntMaze settings (plugins/models/pcdt/METHOD.md §8).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GcbcConfig {

@@ -1,4 +1,4 @@
-//! The PCDT paper's baselines (pcdt.md §8) as augur model plugins, in candle on [`augur_nn`].
+//! The PCDT paper's baselines (plugins/models/pcdt/METHOD.md §8) as augur model plugins, in candle on [`augur_nn`].
 //! One cdylib, five model ids:
 //!
 //! | id | model | file |
@@ -28,7 +28,7 @@
 //! `optimizer` "adam", `lr` 1e-3, `weight_decay` 0, `grad_clip` null.
 //!
 //! **every model**: `state_normalization` — `"mean_std"` for dt-return and dt-goal (the
-//! original DT normalises states by the dataset mean and std, pcdt.md §8), `"none"` for wt, gcbc
+//! original DT normalises states by the dataset mean and std, plugins/models/pcdt/METHOD.md §8), `"none"` for wt, gcbc
 //! and bc (their released code uses raw states). The host reads it from `describe().config`,
 //! normalises states and state-valued goals itself and keeps the statistics in the checkpoint;
 //! the networks only ever see what the host hands them.

@@ -1,4 +1,4 @@
-//! `wt`: the Waypoint Transformer (StanfordAI4HI/waypoint-transformer) — pcdt.md §8.
+//! `wt`: the Waypoint Transformer (StanfordAI4HI/waypoint-transformer) — plugins/models/pcdt/METHOD.md §8.
 //!
 //! Two phases, in order:
 //! 1. `waypoint`: an MLP over concat(s_t, ω) (ω = the final goal, `goals`) with a residual
@@ -12,7 +12,7 @@
 //!
 //! Released-code behaviour kept as the default: the policy has no padding mask (left padding is
 //! attended to; `padding_mask = true` hides it). The released waypoint loss also covers padding
-//! (a defect, pcdt.md §8): off by default, `waypoint_loss_on_padding = true` restores it.
+//! (a defect, plugins/models/pcdt/METHOD.md §8): off by default, `waypoint_loss_on_padding = true` restores it.
 //! Action tokens (optional in WT, off by default there) are not implemented.
 
 use crate::common::{
@@ -49,7 +49,7 @@ augur_nn::serde_defaults! {
     d_adam: OptimKind = OptimKind::Adam;
 }
 
-/// WT config; defaults are the released code's (pcdt.md §8).
+/// WT config; defaults are the released code's (plugins/models/pcdt/METHOD.md §8).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WtConfig {

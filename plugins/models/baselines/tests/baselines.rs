@@ -503,7 +503,7 @@ fn wt_padding_is_seen_by_default_and_hidden_with_padding_mask() {
 }
 
 /// The host reads `state_normalization` from `describe().config`: DT_R / DT_G default to the
-/// dataset mean/std (pcdt.md §8), the others to raw states; both values are accepted by every id,
+/// dataset mean/std (plugins/models/pcdt/METHOD.md §8), the others to raw states; both values are accepted by every id,
 /// anything else is refused naming the valid values.
 #[test]
 fn state_normalization_defaults_per_model_and_is_configurable() {

@@ -388,12 +388,15 @@ fn diagnose_broken(bytes: &[u8], err: &str) -> String {
     }
 }
 
+/// The config keys whose values differ. A key the checkpoint lacks was added to the plugin after
+/// it was written: the writer behaved as that key's default, and a model built from the
+/// checkpoint's config has the default too, so it is not a difference (a non-default value that
+/// changes the network still fails the tensor check).
 fn config_differences(saved: &Value, current: &Value) -> Vec<String> {
     let empty = serde_json::Map::new();
     let (a, b) = (saved.as_object().unwrap_or(&empty), current.as_object().unwrap_or(&empty));
-    let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+    let mut keys: Vec<&String> = a.keys().collect();
     keys.sort();
-    keys.dedup();
     keys.into_iter()
         .filter(|k| !RUNTIME_KEYS.contains(&k.as_str()) && a.get(*k) != b.get(*k))
         .map(|k| {
@@ -467,5 +470,22 @@ impl<N: Net> Model for CandleModel<N> {
         let mut bytes = vec![];
         input.read_to_end(&mut bytes)?;
         self.load_safetensors(&bytes)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::config_differences;
+    use serde_json::json;
+
+    #[test]
+    fn keys_added_after_a_checkpoint_are_not_differences_but_changed_or_unknown_keys_are() {
+        let saved = json!({"k": 3, "hidden": 32, "device": "cpu"});
+        let now = json!({"k": 3, "hidden": 32, "device": "cuda", "action_head": "tanh_mse"});
+        assert!(config_differences(&saved, &now).is_empty(), "{:?}", config_differences(&saved, &now));
+        let d = config_differences(&json!({"k": 3, "hidden": 64}), &now);
+        assert_eq!(d, ["'hidden' is 64 in the checkpoint, 32 here"]);
+        let d = config_differences(&json!({"k": 3, "hidden": 32, "gone": 1}), &now);
+        assert_eq!(d, ["'gone' is 1 in the checkpoint, null here"]);
     }
 }

@@ -8,10 +8,10 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "snake_case")]
 pub enum PeKind {
     /// `pe[p, 2i] = sin(p·ω_i)`, `pe[p, 2i+1] = cos(p·ω_i)`, `ω_i = 10000^(−2i/dim)`
-    /// (the Transformer paper's layout; PCDT's encoder, pcdt.md §6.1).
+    /// (the Transformer paper's layout; PCDT's encoder, plugins/models/pcdt/METHOD.md §6.1).
     Interleaved,
     /// `[sin(p·ω_0..ω_{h−1}) | cos(p·ω_0..ω_{h−1})]` with `h = dim/2`, `ω_i = 10000^(−i/h)`
-    /// (the "timestep embedding" layout; PCDT's policy, pcdt.md §6.7, usually scaled by 0.5).
+    /// (the "timestep embedding" layout; PCDT's policy, plugins/models/pcdt/METHOD.md §6.7, usually scaled by 0.5).
     Halves,
 }
 

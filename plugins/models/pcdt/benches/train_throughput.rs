@@ -14,7 +14,7 @@
 //!   --phase ae|policy|act|all   what to time (all)
 //!
 //! Prints one JSON line (plus `ae_cpu_ms` / `policy_cpu_ms`: median CPU time per step over all
-//! threads, steadier than wall time on a loaded machine) in the same shape as ../shared/bench/torch_pcdt.py, so the two can be
+//! threads, steadier than wall time on a loaded machine) in the same shape as the PyTorch yardstick `torch_pcdt.py` (kept outside this repository), so the two can be
 //! compared directly (run torch_pcdt.py with `--threads` equal to this bench's `--threads`, and
 //! with `--action-tokens` unless `--no-action-tokens` is given here).
 //!

@@ -1,4 +1,4 @@
-//! PCDT's JSON config. Defaults follow the paper (pcdt.md §4, §7); every released-code
+//! PCDT's JSON config. Defaults follow the paper (METHOD.md §4, §7); every released-code
 //! difference that concerns the model is an option (see the crate docs for the list).
 
 use augur_nn::{OptimConfig, OptimKind};
@@ -6,7 +6,7 @@ use augur_plugin::serde_json::Value;
 use augur_plugin::{Error, Result};
 use serde::{Deserialize, Serialize};
 
-/// How states hidden by `keep` reach the encoder (pcdt.md §2 "Masking", §6.2).
+/// How states hidden by `keep` reach the encoder (METHOD.md §2 "Masking", §6.2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MaskedTokens {
@@ -18,7 +18,7 @@ pub enum MaskedTokens {
     Zero,
 }
 
-/// Positional indices of the encoder tokens (pcdt.md §2 "Encoder input", §6.1).
+/// Positional indices of the encoder tokens (METHOD.md §2 "Encoder input", §6.1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EncoderLayout {
@@ -29,7 +29,7 @@ pub enum EncoderLayout {
     Interleaved,
 }
 
-/// What the policy conditions on (pcdt.md §3, §6.9).
+/// What the policy conditions on (METHOD.md §3, §6.9).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Conditioning {
@@ -40,7 +40,7 @@ pub enum Conditioning {
     Goal,
 }
 
-/// How z is computed for the policy (pcdt.md §6.10, §7 "window leakage").
+/// How z is computed for the policy (METHOD.md §6.10, §7 "window leakage").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LatentEncoding {
@@ -50,7 +50,7 @@ pub enum LatentEncoding {
     Causal,
 }
 
-/// Which positions the BC loss covers (pcdt.md §6.7, §6.10).
+/// Which positions the BC loss covers (METHOD.md §6.7, §6.10).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PolicyLoss {
@@ -58,6 +58,30 @@ pub enum PolicyLoss {
     All,
     /// Only the current step t (the last position).
     Last,
+}
+
+/// The policy's action head and BC loss (METHOD.md §3: the paper writes Eq. 2 as a negative
+/// log-likelihood without naming the distribution).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionHead {
+    /// DT and the released code: a deterministic tanh head trained with MSE (a fixed-variance
+    /// Gaussian NLL up to constants).
+    TanhMse,
+    /// A diagonal Gaussian with the tanh output as its mean and a learned, state-independent
+    /// log-std, trained with the full NLL; acting uses the mean.
+    GaussianNll,
+}
+
+/// Where the policy's tokens get their time (paper §IV-A).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimestepEmbedding {
+    /// Paper: sinusoidal encoding over the token index, instead of DT's learned embedding.
+    Sinusoidal,
+    /// DT's learned embedding of the episode timestep, added to each token of that step (the
+    /// released code's `use_pe_as_timestep` switch); reads the `timesteps` field.
+    Learned,
 }
 
 augur_nn::serde_defaults! {
@@ -81,6 +105,9 @@ augur_nn::serde_defaults! {
     d_loss: PolicyLoss = PolicyLoss::All;
     d_post: augur_nn::NormPlacement = augur_nn::NormPlacement::Post;
     d_adam: OptimKind = OptimKind::Adam;
+    d_head: ActionHead = ActionHead::TanhMse;
+    d_timestep: TimestepEmbedding = TimestepEmbedding::Sinusoidal;
+    d_max_t: usize = 1000;
 }
 
 /// The state normalisation PCDT asks the host for (config key `state_normalization`): the host
@@ -89,7 +116,7 @@ augur_nn::serde_defaults! {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StateNormalization {
-    /// Raw states (pcdt.md §7: normalisation "none" by default).
+    /// Raw states (METHOD.md §7: normalisation "none" by default).
     None,
     /// (s − mean) / std per dimension (the §7 "optional mean/std").
     MeanStd,
@@ -179,12 +206,19 @@ pub struct PcdtConfig {
     pub policy_optimizer: OptimKind,
     #[serde(default = "d_lr")]
     pub policy_lr: f64,
-    /// null = 0 for Adam, 1e-4 for AdamW (the released value, pcdt.md §6.14).
+    /// null = 0 for Adam, 1e-4 for AdamW (the released value, METHOD.md §6.14).
     #[serde(default)]
     pub policy_weight_decay: Option<f64>,
     #[serde(default)]
     pub policy_grad_clip: Option<f64>,
-    /// Host-side state normalisation: `none` (paper default, pcdt.md §7) or `mean_std`.
+    #[serde(default = "d_head")]
+    pub action_head: ActionHead,
+    #[serde(default = "d_timestep")]
+    pub timestep_embedding: TimestepEmbedding,
+    /// Rows of the learned timestep table (DT's `max_ep_len`); later steps use the last row.
+    #[serde(default = "d_max_t")]
+    pub max_timestep: usize,
+    /// Host-side state normalisation: `none` (paper default, METHOD.md §7) or `mean_std`.
     #[serde(default = "d_no_normalization")]
     pub state_normalization: StateNormalization,
 }
@@ -211,6 +245,7 @@ impl PcdtConfig {
             ("goal_dim", self.goal_dim),
             ("k", self.k),
             ("hidden", self.hidden),
+            ("max_timestep", self.max_timestep),
         ] {
             if v == 0 {
                 return Err(format!("'{name}' must be positive"));
@@ -225,7 +260,7 @@ impl PcdtConfig {
         }
         if self.conditioning == Conditioning::Codes && !self.latent_projection && ph != self.hidden {
             return Err(format!(
-                "z has width hidden = {} but the policy has {ph}: set latent_projection = true (the released code feeds z unprojected, pcdt.md §6.7)",
+                "z has width hidden = {} but the policy has {ph}: set latent_projection = true (the released code feeds z unprojected, METHOD.md §6.7)",
                 self.hidden
             ));
         }
@@ -248,7 +283,7 @@ impl PcdtConfig {
             layers: self.encoder_layers,
             ff: self.ae_ff,
             dropout: self.ae_dropout,
-            // Paper silent; released: pre-LN layers and a final LayerNorm (pcdt.md §6.1).
+            // Paper silent; released: pre-LN layers and a final LayerNorm (METHOD.md §6.1).
             norm: augur_nn::NormPlacement::Pre,
             final_norm: true,
             ln_eps: 1e-5,

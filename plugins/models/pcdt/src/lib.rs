@@ -6,14 +6,14 @@
 //!    linear embeddings, learned dummy tokens E, sinusoidal PE) whose outputs at the dummy
 //!    positions are the codes z; a 1-layer bidirectional decoder over the codes and mask tokens
 //!    reconstructs the k states and predicts the L future states; MSE over both with padding
-//!    excluded (pcdt.md §2, Eq. 3). Adam 1e-4, gradient clip 1.0.
+//!    excluded (METHOD.md §2, Eq. 3). Adam 1e-4, gradient clip 1.0.
 //! 2. `policy`: a causal GPT over `(z_t, s_t, a_t)` tokens, tanh action head, BC MSE; z comes
-//!    from the frozen encoder in eval mode with a stop-gradient (pcdt.md §3, Eq. 2). Adam 1e-4.
+//!    from the frozen encoder in eval mode with a stop-gradient (METHOD.md §3, Eq. 2). Adam 1e-4.
 //!
 //! The host's sampler draws the masks (`keep`), windows and goals; the model only honours
-//! `keep` and `valid` (pcdt.md §6.4 and §7 "mask sampling" are the sampler's business).
+//! `keep` and `valid` (METHOD.md §6.4 and §7 "mask sampling" are the sampler's business).
 //!
-//! # Config keys (defaults = paper; options = released code, pcdt.md §6/§7)
+//! # Config keys (defaults = paper; options = released code, METHOD.md §6/§7)
 //!
 //! | key | default | option (reference) |
 //! |---|---|---|
@@ -41,20 +41,23 @@
 //! | `encoder_dropout_in_policy` | false (eval mode, §7) | true: dropout active (§6.13) |
 //! | `policy_optimizer` / `policy_lr` / `policy_weight_decay` | `"adam"` / 1e-4 / null (0; 1e-4 for AdamW) | `"adamw"` + 1e-4 (§6.14) |
 //! | `policy_grad_clip` | null (none, §6.14) | |
+//! | `action_head` | `"tanh_mse"` (DT, released code; §3) | `"gaussian_nll"`: tanh mean, learned state-independent log-std, full NLL (§7) |
+//! | `timestep_embedding` / `max_timestep` | `"sinusoidal"` over token index (paper §IV-A) / 1000 | `"learned"`: DT's embedding of the episode timestep (§7 `use_pe_as_timestep`) |
 //!
-//! Choices where the paper is silent follow the released code (pcdt.md §7): encoder PE is
+//! Choices where the paper is silent follow the released code (METHOD.md §7): encoder PE is
 //! interleaved sin/cos (§6.1), encoder/decoder blocks are pre-LN with GELU and a final LN
 //! (§6.1, §6.3), the decoder head is Linear(hidden → obs) at the mask positions (§6.3), and the
 //! reconstruction/prediction loss is normalised per valid element (§6.4).
 //!
-//! Not implemented here (host or later work): mask/goal sampling and state normalisation (the
-//! host, per `state_normalization`), optional Gaussian-NLL action head, learned timestep
-//! embedding (`use_pe_as_timestep`).
+//! Not implemented here (the host's work): mask/goal sampling and state normalisation (per
+//! `state_normalization`).
 
 pub mod config;
 pub mod net;
 
-pub use config::{Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, PolicyLoss};
+pub use config::{
+    ActionHead, Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, PolicyLoss, TimestepEmbedding,
+};
 
 use augur_nn::{CandleModel, Ctx, Inputs, LayerNorm, Loss, Net, PhaseOptimizer, linear_params};
 use augur_plugin::fields::{self, predictions};
@@ -95,6 +98,12 @@ pub fn parameter_counts(c: &PcdtConfig) -> Vec<(String, usize)> {
     }
     if c.policy_embed_ln {
         policy += LayerNorm::params(ph);
+    }
+    if c.timestep_embedding == TimestepEmbedding::Learned {
+        policy += c.max_timestep * ph;
+    }
+    if c.action_head == ActionHead::GaussianNll {
+        policy += c.action_dim;
     }
     vec![
         ("encoder".into(), encoder),
@@ -141,6 +150,19 @@ impl Pcdt {
         let keep = if with_keep { (x.mask(fields::KEEP, &[b, k])? * &valid)? } else { valid.clone() };
         let goals = x.f32(fields::GOALS, &[b, g])?;
         Ok((b, states, valid, keep, goals))
+    }
+
+    /// Episode timesteps as u32 indices into the learned table (clamped to its last row), when
+    /// the policy embeds them.
+    fn timesteps(&self, x: &Inputs, b: usize) -> Result<Option<Tensor>> {
+        if !self.policy.reads_timesteps() {
+            return Ok(None);
+        }
+        let k = self.config.k;
+        let t = x.i64(fields::TIMESTEPS, &[b, k])?.flatten_all()?.to_vec1::<i64>()?;
+        let max = self.config.max_timestep as i64 - 1;
+        let v: Vec<u32> = t.iter().map(|&t| t.clamp(0, max) as u32).collect();
+        Ok(Some(Tensor::from_vec(v, (b, k), x.device())?))
     }
 
     fn actions(&self, x: &Inputs, b: usize) -> Result<Option<Tensor>> {
@@ -204,7 +226,8 @@ impl Pcdt {
             self.condition(&states, &keep, &goals, &mut Ctx::eval())?
         };
         let acts = self.actions(x, b)?;
-        let pred = self.policy.forward(&cond, &states, acts.as_ref(), &valid, ctx)?;
+        let ts = self.timesteps(x, b)?;
+        let pred = self.policy.forward(&cond, &states, acts.as_ref(), ts.as_ref(), &valid, ctx)?;
         let w = match self.config.policy_loss {
             PolicyLoss::All => valid,
             PolicyLoss::Last => {
@@ -218,17 +241,35 @@ impl Pcdt {
                 (valid * last)?
             }
         };
-        let se = (pred - &target)?.sqr()?.sum(D::Minus1)?;
-        let denom = (w.sum_all()?.to_scalar::<f32>()? as f64).max(1.0) * a as f64;
-        let loss = ((se * &w)?.sum_all()? / denom)?;
-        Ok(Loss { loss, metrics: vec![] })
+        let n = (w.sum_all()?.to_scalar::<f32>()? as f64).max(1.0);
+        let err = (pred - &target)?;
+        let se = err.sqr()?.sum(D::Minus1)?; // [B, k]
+        let mse = ((&se * &w)?.sum_all()? / (n * a as f64))?;
+        match self.policy.log_std()? {
+            None => Ok(Loss { loss: mse, metrics: vec![] }),
+            Some(log_std) => {
+                // −log N(a; μ, σ²): ½ Σ_d ((a − μ)/σ)² + Σ_d log σ + (act/2) log 2π, averaged
+                // over the valid positions (Eq. 2); the last two terms are the same at every one.
+                let inv_var = log_std.affine(-2.0, 0.0)?.exp()?;
+                let z2 = err.sqr()?.broadcast_mul(&inv_var)?.sum(D::Minus1)?; // [B, k]
+                let quad = ((z2 * &w)?.sum_all()? * (0.5 / n))?;
+                let log_norm = (log_std.sum_all()? + 0.5 * a as f64 * (2.0 * std::f64::consts::PI).ln())?;
+                let nll = (quad + log_norm)?;
+                let metrics = vec![
+                    ("action_mse".into(), mse.to_scalar::<f32>()? as f64),
+                    ("log_std_mean".into(), log_std.mean_all()?.to_scalar::<f32>()? as f64),
+                ];
+                Ok(Loss { loss: nll, metrics })
+            }
+        }
     }
 
     fn act_all(&self, x: &Inputs) -> Result<(Tensor, Option<Tensor>, Tensor)> {
         let (b, states, valid, keep, goals) = self.window(x, true)?;
         let (cond, z) = self.condition(&states, &keep, &goals, &mut Ctx::eval())?;
         let acts = self.actions(x, b)?;
-        let pred = self.policy.forward(&cond, &states, acts.as_ref(), &valid, &mut Ctx::eval())?;
+        let ts = self.timesteps(x, b)?;
+        let pred = self.policy.forward(&cond, &states, acts.as_ref(), ts.as_ref(), &valid, &mut Ctx::eval())?;
         let k = self.config.k;
         Ok((pred.narrow(1, k - 1, 1)?.squeeze(1)?, z, keep))
     }
@@ -255,7 +296,18 @@ impl Net for Pcdt {
             &["B", "k", "action_dim"],
             "behaviour actions a_{t-k+1..t} (BC targets)",
         ));
+        if c.timestep_embedding == TimestepEmbedding::Learned {
+            pol.push(field(fields::TIMESTEPS, "i64", &["B", "k"], "episode time index (learned timestep embedding)"));
+        }
         let mut context = window;
+        if c.timestep_embedding == TimestepEmbedding::Learned {
+            context.push(field(
+                fields::TIMESTEPS,
+                "i64",
+                &["B", "k"],
+                "episode time index (learned timestep embedding)",
+            ));
+        }
         if c.action_tokens {
             context.push(field(
                 fields::ACTIONS,

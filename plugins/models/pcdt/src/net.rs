@@ -1,16 +1,18 @@
 //! The three networks: trajectory encoder, decoder, and causal policy.
 
-use crate::config::{Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig};
+use crate::config::{
+    ActionHead, Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, TimestepEmbedding,
+};
 use augur_nn::{Ctx, LayerNorm, PeKind, Transformer, causal_mask, key_padding_mask, linear, sinusoidal};
 use candle_core::{DType, Module, Result, Tensor};
-use candle_nn::{Init, Linear, VarBuilder};
+use candle_nn::{Embedding, Init, Linear, VarBuilder};
 
 fn index_rows(table: &Tensor, idx: &[usize]) -> Result<Tensor> {
     let i = Tensor::from_vec(idx.iter().map(|&i| i as u32).collect::<Vec<_>>(), idx.len(), table.device())?;
     table.index_select(&i, 0)
 }
 
-/// f_E: bidirectional transformer over `[g, E_1..E_k, s_1..s_k]` (pcdt.md §2).
+/// f_E: bidirectional transformer over `[g, E_1..E_k, s_1..s_k]` (METHOD.md §2).
 pub struct Encoder {
     goal_embed: Linear,
     state_embed: Linear,
@@ -28,7 +30,7 @@ impl Encoder {
     pub fn new(c: &PcdtConfig, vb: VarBuilder) -> Result<Self> {
         let (k, h) = (c.k, c.hidden);
         let dummy = vb.get_with_hints((k, h), "dummy", Init::Randn { mean: 0.0, stdev: 0.02 })?;
-        // Sinusoidal PE with interleaved sin/cos columns, base 10000, unscaled (pcdt.md §6.1;
+        // Sinusoidal PE with interleaved sin/cos columns, base 10000, unscaled (METHOD.md §6.1;
         // the paper only says "sinusoidal").
         let pe = sinusoidal(PeKind::Interleaved, 1 + 2 * k, h, 1.0, vb.device())?;
         let (di, si): (Vec<usize>, Vec<usize>) = match c.encoder_layout {
@@ -84,7 +86,7 @@ impl Encoder {
     }
 }
 
-/// f_D: bidirectional transformer over the k codes and k+L mask tokens (pcdt.md §2, §6.3).
+/// f_D: bidirectional transformer over the k codes and k+L mask tokens (METHOD.md §2, §6.3).
 pub struct Decoder {
     /// The mask token M (`decoder.mask_token`, [hidden]).
     mask_token: Tensor,
@@ -104,7 +106,7 @@ impl Decoder {
             tf: Transformer::new(&c.decoder_tf(), vb.pp("tf"))?,
             head: linear(h, c.observation_dim, vb.pp("head"))?,
             // z_i + pe_i; the state/future mask token at time t (0..k+L) gets pe_{k+t}
-            // (pcdt.md §6.3). No goal and no states reach the decoder.
+            // (METHOD.md §6.3). No goal and no states reach the decoder.
             pe_code: pe.narrow(0, 0, k)?,
             pe_target: pe.narrow(0, k, k + l)?,
             targets: k + l,
@@ -128,7 +130,7 @@ impl Decoder {
     }
 }
 
-/// π_θ: causal transformer over (z_t, s_t[, a_t]) tokens with a tanh action head (pcdt.md §3).
+/// π_θ: causal transformer over (z_t, s_t[, a_t]) tokens with a tanh action head (METHOD.md §3).
 pub struct Policy {
     state_embed: Linear,
     action_embed: Option<Linear>,
@@ -137,9 +139,17 @@ pub struct Policy {
     embed_ln: Option<LayerNorm>,
     tf: Transformer,
     head: Linear,
+    /// The sinusoidal encoding over token indices, or (`timestep_embedding: "learned"`) the
+    /// learned table indexed by episode timestep.
     pe: Tensor,
+    timestep_embed: Option<Embedding>,
+    /// The Gaussian head's state-independent log-std, [act] (`action_head: "gaussian_nll"`).
+    log_std: Option<Tensor>,
     n: usize,
 }
+
+/// The Gaussian head's log-std is kept in this range (as SB3 / DT-style heads clamp it).
+pub const LOG_STD_RANGE: (f64, f64) = (-5.0, 2.0);
 
 impl Policy {
     pub fn new(c: &PcdtConfig, vb: VarBuilder) -> Result<Self> {
@@ -161,11 +171,37 @@ impl Policy {
             embed_ln: if c.policy_embed_ln { Some(LayerNorm::new(ph, 1e-5, vb.pp("embed_ln"))?) } else { None },
             tf: Transformer::new(&c.policy_tf(), vb.pp("tf"))?,
             head: linear(ph, c.action_dim, vb.pp("head"))?,
-            // 0.5 × [sin | cos] over the token index (pcdt.md §6.7), in place of DT's learned
+            // 0.5 × [sin | cos] over the token index (METHOD.md §6.7), in place of DT's learned
             // timestep embedding (paper §IV-A).
             pe: sinusoidal(PeKind::Halves, n * c.k, ph, c.policy_pe_scale, vb.device())?,
+            timestep_embed: match c.timestep_embedding {
+                TimestepEmbedding::Sinusoidal => None,
+                // DT's torch default for its Embedding: N(0, 1).
+                TimestepEmbedding::Learned => {
+                    let table = vb.get_with_hints(
+                        (c.max_timestep, ph),
+                        "timestep_embed.weight",
+                        Init::Randn { mean: 0.0, stdev: 1.0 },
+                    )?;
+                    Some(Embedding::new(table, ph))
+                }
+            },
+            log_std: match c.action_head {
+                ActionHead::TanhMse => None,
+                ActionHead::GaussianNll => Some(vb.get_with_hints(c.action_dim, "log_std", Init::Const(0.0))?),
+            },
             n,
         })
+    }
+
+    /// The Gaussian head's log-std, clamped to [`LOG_STD_RANGE`] (`None`: the tanh/MSE head).
+    pub fn log_std(&self) -> Result<Option<Tensor>> {
+        self.log_std.as_ref().map(|l| l.clamp(LOG_STD_RANGE.0, LOG_STD_RANGE.1)).transpose()
+    }
+
+    /// Whether `forward` needs episode timesteps.
+    pub fn reads_timesteps(&self) -> bool {
+        self.timestep_embed.is_some()
     }
 
     /// The per-step conditioning token in policy width: z (projected if configured) or
@@ -184,12 +220,14 @@ impl Policy {
     }
 
     /// `cond` [B,k,ph], `states` [B,k,obs], `actions` [B,k,act] (when action tokens are on),
-    /// `valid` [B,k] → tanh actions at every s_t token, [B,k,act].
+    /// `timesteps` [B,k] u32 (learned timestep embedding), `valid` [B,k] → tanh actions (the
+    /// Gaussian head's means) at every s_t token, [B,k,act].
     pub fn forward(
         &self,
         cond: &Tensor,
         states: &Tensor,
         actions: Option<&Tensor>,
+        timesteps: Option<&Tensor>,
         valid: &Tensor,
         ctx: &mut Ctx,
     ) -> Result<Tensor> {
@@ -201,7 +239,14 @@ impl Policy {
             toks.push(ae.forward(a)?);
         }
         let t = self.n * k;
-        let x = Tensor::stack(&toks, 2)?.reshape((b, t, ph))?.broadcast_add(&self.pe)?;
+        let x = Tensor::stack(&toks, 2)?; // [B, k, n, ph]
+        let x = match &self.timestep_embed {
+            None => x.reshape((b, t, ph))?.broadcast_add(&self.pe)?,
+            Some(e) => {
+                let ts = timesteps.ok_or_else(|| candle_core::Error::Msg("policy needs timesteps".into()))?;
+                x.broadcast_add(&e.forward(ts)?.unsqueeze(2)?)?.reshape((b, t, ph))?
+            }
+        };
         let x = match &self.embed_ln {
             Some(ln) => ln.forward(&x)?,
             None => x,

@@ -139,7 +139,7 @@ fn policy_is_causal_bit_exactly() {
         let valid = candle_core::Tensor::ones((2, K), candle_core::DType::F32, &dev).unwrap();
         let p = &m.net.policy;
         let run = |c: &candle_core::Tensor, s: &candle_core::Tensor, a: &candle_core::Tensor| {
-            p.forward(c, s, Some(a), &valid, &mut Ctx::eval()).unwrap().to_vec3::<f32>().unwrap()
+            p.forward(c, s, Some(a), None, &valid, &mut Ctx::eval()).unwrap().to_vec3::<f32>().unwrap()
         };
         let base = run(&cond, &states, &actions);
         for t in 0..K - 1 {
@@ -189,20 +189,32 @@ fn rollout_context(traj: &[[f32; O]], t: usize) -> Vec<(String, Tensor)> {
     ]
 }
 
+/// At an episode's first steps the window is padded (`valid` false). Here the padding slots
+/// hold the episode's *later* states s_{t+1}, s_{t+2}, ...: a model that read padded slots
+/// would see the future, so its codes and action would change. A positive control shows the
+/// comparison can fail: changing s_t, inside the window, does move them.
 #[test]
 fn inference_codes_never_see_states_after_t() {
     for extra in [json!({}), json!({"masked_tokens": "zero"}), json!({"latent_encoding": "causal"})] {
         let mut m = build(&tiny(extra.clone())).unwrap();
         let traj: Vec<[f32; O]> = (0..8).map(|t| state(3, t)).collect();
-        for t in 0..8 {
-            let before = predict_map(&mut m, &rollout_context(&traj, t));
-            let mut other = traj.clone();
-            for s in other.iter_mut().skip(t + 1) {
-                *s = [9.0, -9.0, 4.0, 2.0];
+        for t in 0..K - 1 {
+            let clean = predict_map(&mut m, &rollout_context(&traj, t));
+            let mut leaky = rollout_context(&traj, t);
+            let pad = K - 1 - t;
+            for slot in 0..pad {
+                let future = traj[t + 1 + slot];
+                f32_mut(get(&mut leaky, "states"))[slot * O..(slot + 1) * O].copy_from_slice(&future);
             }
-            let after = predict_map(&mut m, &rollout_context(&other, t));
+            let leaked = predict_map(&mut m, &leaky);
             for name in ["latents", "action"] {
-                assert_eq!(output(&before, name), output(&after, name), "{extra}: {name} at t={t}");
+                assert_eq!(output(&clean, name), output(&leaked, name), "{extra}: {name} at t={t} saw a later state");
+            }
+            let mut moved = traj.clone();
+            moved[t] = [9.0, -9.0, 4.0, 2.0];
+            let control = predict_map(&mut m, &rollout_context(&moved, t));
+            for name in ["latents", "action"] {
+                assert_ne!(output(&clean, name), output(&control, name), "{extra}: {name} at t={t} ignores s_t");
             }
         }
     }
@@ -438,4 +450,65 @@ fn released_code_options_train() {
         m.act(&batch(&data), &mut a).unwrap();
         assert!(a.iter().all(|x| x.abs() <= 1.0));
     }
+}
+
+/// The Gaussian-NLL head: its loss is the full NLL (at initialisation, σ = 1, it is
+/// ½·act·MSE + (act/2)·log 2π), training lowers both the NLL and the action error, and the
+/// learned σ shrinks on this deterministic data; acting returns the mean.
+#[test]
+fn gaussian_nll_head_trains_its_mean_and_variance() {
+    let mut m = build(&tiny(json!({"action_head": "gaussian_nll", "policy_lr": 3e-3, "policy_dropout": 0.0}))).unwrap();
+    let data = toy_dataset(64);
+    let b = batch(&data);
+    let metric =
+        |ms: &[(String, f64)], n: &str| ms.iter().find(|(k, _)| k == n).unwrap_or_else(|| panic!("{n}: {ms:?}")).1;
+    let first = m.train_step(PHASE_POLICY, &b).unwrap();
+    let (nll0, mse0) = (metric(&first, "loss"), metric(&first, "action_mse"));
+    let want = 0.5 * A as f64 * mse0 + 0.5 * A as f64 * (2.0 * std::f64::consts::PI).ln();
+    assert!((nll0 - want).abs() < 1e-4 * want.abs().max(1.0), "NLL {nll0} vs ½·act·MSE + const {want}");
+    assert_eq!(metric(&first, "log_std_mean"), 0.0);
+    let mut last = first;
+    for _ in 0..400 {
+        last = m.train_step(PHASE_POLICY, &b).unwrap();
+    }
+    assert!(metric(&last, "action_mse") < 0.2 * mse0, "{last:?}");
+    assert!(metric(&last, "log_std_mean") < -0.3, "σ did not shrink: {last:?}");
+    assert!(metric(&last, "loss") < nll0 - 1.0, "{last:?}");
+    // The description is unchanged apart from the config; act is deterministic (the mean).
+    let ctx = rollout_context(&(0..8).map(|t| state(3, t)).collect::<Vec<_>>(), 5);
+    assert_eq!(output(&predict_map(&mut m, &ctx), "action"), output(&predict_map(&mut m, &ctx), "action"));
+}
+
+/// The learned timestep embedding: `timesteps` joins the policy's batch and context fields,
+/// the action depends on it (and not at all with the paper's sinusoidal encoding, which never
+/// reads it).
+#[test]
+fn learned_timestep_embedding_reads_episode_time() {
+    let with_t = |ctx: &[(String, Tensor)], t0: i64| {
+        let mut c = ctx.to_vec();
+        c.push((
+            "timesteps".into(),
+            Tensor { shape: vec![1, K as i64], data: TensorData::I64((0..K as i64).map(|i| t0 + i).collect()) },
+        ));
+        c
+    };
+    let traj: Vec<[f32; O]> = (0..8).map(|t| state(3, t)).collect();
+    let ctx = rollout_context(&traj, 5);
+    let mut learned = build(&tiny(json!({"timestep_embedding": "learned", "max_timestep": 50}))).unwrap();
+    let d = learned.describe();
+    assert!(d.context.iter().any(|f| f.name == "timesteps"));
+    assert!(d.phases.iter().find(|p| p.name == PHASE_POLICY).unwrap().fields.iter().any(|f| f.name == "timesteps"));
+    let early = predict_map(&mut learned, &with_t(&ctx, 2));
+    let late = predict_map(&mut learned, &with_t(&ctx, 30));
+    assert_ne!(output(&early, "action"), output(&late, "action"));
+    // Beyond the table, the last row is used (no error).
+    let far = predict_map(&mut learned, &with_t(&ctx, 5000));
+    assert_eq!(output(&far, "action"), output(&predict_map(&mut learned, &with_t(&ctx, 49)), "action"));
+
+    let mut paper = build(&tiny(json!({}))).unwrap();
+    assert!(!paper.describe().context.iter().any(|f| f.name == "timesteps"));
+    assert_eq!(
+        output(&predict_map(&mut paper, &with_t(&ctx, 2)), "action"),
+        output(&predict_map(&mut paper, &with_t(&ctx, 30)), "action")
+    );
 }
