@@ -33,7 +33,7 @@ run: build-release
 	else echo "make run: stdout is not a terminal, so the workbench does not open; running the headless tutorial (scripts/tutorial.rhai) instead"; \
 	./target/release/augur run scripts/tutorial.rhai; fi
 
-# The TUI's end-to-end test (tests/tui_tmux.rs) drives the binary inside tmux.
+# The TUI's end-to-end test (tests/tui/tui_tmux.rs) drives the binary inside tmux.
 tmux:
 	@command -v tmux >/dev/null || (apt-get update && apt-get install -y tmux)
 

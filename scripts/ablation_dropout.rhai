@@ -12,7 +12,7 @@
 // episodes per training seed, mean ± std over 5 training seeds. Point `data` at your D4RL files.
 
 let full = false;
-// tests/script_experiments.rs defines AUGUR_SMOKE to make every run a few steps long.
+// tests/scripts/script_experiments.rs defines AUGUR_SMOKE to make every run a few steps long.
 let smoke = is_def_var("AUGUR_SMOKE");
 
 let data = #{

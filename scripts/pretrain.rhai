@@ -10,7 +10,7 @@
 // data does not yet support learning (see datasets/README.md).
 
 let out = "datasets/pretrained";
-// tests/script_experiments.rs defines AUGUR_SMOKE to make every run a few steps long.
+// tests/scripts/script_experiments.rs defines AUGUR_SMOKE to make every run a few steps long.
 let smoke = is_def_var("AUGUR_SMOKE");
 if smoke { out = `${runs_dir()}/pretrained`; }
 

@@ -9,7 +9,7 @@
 // apart from k (the same 3-step context as PCDT, so the comparison is about conditioning).
 
 let full = false;
-// tests/script_experiments.rs defines AUGUR_SMOKE to make every run a few steps long.
+// tests/scripts/script_experiments.rs defines AUGUR_SMOKE to make every run a few steps long.
 let smoke = is_def_var("AUGUR_SMOKE");
 
 let ds = dataset("sawyer-reach-v0");

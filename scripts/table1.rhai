@@ -16,7 +16,7 @@
 // datasets/README.md). Expect days of CPU time; a GPU build of the model plugins helps.
 
 let full = false;
-// The test suite (tests/script_experiments.rs) defines AUGUR_SMOKE before running a script to
+// The test suite (tests/scripts/script_experiments.rs) defines AUGUR_SMOKE before running a script to
 // make every run a few steps long; its presence is the flag.
 let smoke = is_def_var("AUGUR_SMOKE");
 

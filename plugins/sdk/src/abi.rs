@@ -1,6 +1,6 @@
 //! The raw C ABI between the augur host and its plugins: `#[repr(C)]` structs, scalars, function
 //! pointers and pointer+length views only. `include/augur_plugin.h` is the same ABI for C authors;
-//! the host tests (tests/plugin_loading.rs, tests/plugin_instances.rs) check that the two agree
+//! the host tests (tests/plugins/plugin_loading.rs, tests/plugins/plugin_instances.rs) check that the two agree
 //! by building plugins/examples/c-pointmass against the header and loading it.
 //!
 //! Rules (the conventions of long-lived C plugin ABIs such as CLAP):

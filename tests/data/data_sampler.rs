@@ -1,9 +1,9 @@
 //! The sampler on a crafted dataset whose observations are their own row index, so every
 //! window, padding mask, goal, lookahead and return can be checked exactly.
 
+use crate::support;
 use augur::data::goal::{GoalProjection, GoalStrategy};
 use augur::data::mask::{KeepLast, MaskGenerator, Mixture, RandomRatio, ReleasedTwoLevel, Span};
-mod support;
 
 use augur::data::sampler::{Batch, Sampler, SamplerConfig, WindowPolicy, all_fields};
 use augur::data::{Dataset, DatasetBuilder, Rng, SegmentOptions};

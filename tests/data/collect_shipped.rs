@@ -1,7 +1,7 @@
 //! The shipped `datasets/sawyer-reach-v0.hdf5`: it loads with the reader, has the paper's 120
 //! trajectories of 20 steps (110 play, then 10 completed), and passes the replay check.
 
-mod support;
+use crate::support;
 
 use augur::collect::replay::{self, VerifyOptions};
 use augur::data::stats::DatasetStats;

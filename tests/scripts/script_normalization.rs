@@ -4,7 +4,7 @@
 //! checkpoints with missing or wrong statistics are refused; an untrained normalising model
 //! cannot act.
 
-mod support;
+use crate::support;
 
 use augur::checkpoint;
 use augur::data::LoadOptions;

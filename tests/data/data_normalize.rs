@@ -4,7 +4,7 @@
 //! identical transform, predictions mapped back; and goal indices chosen by the caller
 //! (`next_batch_with_goals`, the path rhai goal functions take).
 
-mod support;
+use crate::support;
 
 use augur::data::goal::{GoalProjection, GoalStrategy};
 use augur::data::mask::KeepAll;

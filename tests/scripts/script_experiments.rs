@@ -3,7 +3,7 @@
 //! in their smoke size (the scripts shrink every run to a few steps when `AUGUR_SMOKE` is
 //! defined in the session's scope).
 
-mod support;
+use crate::support;
 
 use std::path::PathBuf;
 

@@ -3,7 +3,7 @@
 //! env id, the episode end at the step limit when the last step is a reach, the replay check;
 //! and the shipped `datasets/antmaze-umaze-v2-small.hdf5`.
 
-mod support;
+use crate::support;
 
 use augur::collect::replay::{self, ReplayReport, VerifyOptions};
 use augur::collect::{self, Amount, CollectOptions, Collection, antmaze};

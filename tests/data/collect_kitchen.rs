@@ -1,7 +1,7 @@
 //! The Kitchen collector (src/collect/kitchen.rs) through the real `kitchen-*` plugin: scripted
 //! multi-task episodes, determinism, episode kinds per variant, and the replay check.
 
-mod support;
+use crate::support;
 
 use augur::collect::replay::{self, VerifyOptions};
 use augur::collect::{self, Amount, CollectOptions, Collection};

@@ -1,6 +1,6 @@
 //! Loading plugin files: the version gate and every way a file can fail to be a plugin.
 
-mod support;
+use crate::support;
 
 use augur::plugin_host::{LoadError, load_plugin};
 use support::*;

@@ -1,7 +1,7 @@
 //! The rhai scripting API end to end: errors with positions, the sandbox, masks, goals,
 //! horizons, resume, the NaN guard, typo detection and cancellation.
 
-mod support;
+use crate::support;
 
 use std::path::{Path, PathBuf};
 

@@ -1,7 +1,7 @@
 //! Env and model instances through the ABI: the C example, the MuJoCo env, and the fixtures
 //! that misbehave on purpose.
 
-mod support;
+use crate::support;
 
 use augur::plugin_host::{EnvInstance, ModelInstance, Registry, load_plugin};
 use augur_plugin::Tensor;

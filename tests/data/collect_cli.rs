@@ -2,7 +2,7 @@
 //! that verifies, a tampered file that fails naming its episode and step, and the errors for
 //! unknown env ids, bad flags and unwritable paths.
 
-mod support;
+use crate::support;
 
 use augur::data::d4rl::{WriteOptions, write};
 use augur::data::{LoadOptions, load};

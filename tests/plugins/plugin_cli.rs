@@ -1,6 +1,6 @@
 //! `augur plugins` and `augur plugins validate` on the real plugins.
 
-mod support;
+use crate::support;
 
 use support::*;
 

@@ -1,6 +1,6 @@
 //! Batched evaluation of a model in an env, through the real plugins.
 
-mod support;
+use crate::support;
 
 use augur::plugin_host::{EnvInstance, ModelInstance, Registry};
 use augur::rollout::{EvalOptions, evaluate};

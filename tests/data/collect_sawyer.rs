@@ -2,7 +2,7 @@
 //! plugin: the paper's 110 + 10 protocol, determinism, `--steps`, variants, and the replay
 //! consistency check (passing, and failing on tampered data with the episode and step named).
 
-mod support;
+use crate::support;
 
 use augur::collect::replay::{self, ReplayError, VerifyOptions};
 use augur::collect::{self, Amount, CollectOptions, Collection, sawyer};

@@ -2,7 +2,7 @@
 //! with the host's sampler, train both phases through the model ABI, write a checkpoint, load
 //! it into a fresh instance and act identically, then evaluate.
 
-mod support;
+use crate::support;
 
 use augur::checkpoint::{self, CheckpointHeader};
 use augur::data::mask::RandomRatio;

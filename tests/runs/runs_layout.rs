@@ -1,7 +1,7 @@
 //! Run directories from `augur run`: the layout, the metrics CSV, TensorBoard events,
 //! checkpoints, per-episode results and the summary; script errors exit non-zero with a caret.
 
-mod support;
+use crate::support;
 
 use augur::data::d4rl::{self, WriteOptions};
 use augur::data::{DatasetBuilder, SegmentOptions};

@@ -3,7 +3,7 @@
 //! indices and wrong signatures are refused naming the function, the value and the valid range;
 //! an endless loop inside one is stopped by the operation limit.
 
-mod support;
+use crate::support;
 
 use std::path::{Path, PathBuf};
 
