@@ -42,93 +42,59 @@ pub struct Scalar {
     pub value: f64,
 }
 
-/// Splits one CSV line into fields (RFC 4180 quoting: `"a,b"`, `""` for a quote).
-fn split_csv(line: &str) -> Result<Vec<String>, String> {
-    let mut fields = Vec::new();
-    let mut cur = String::new();
-    let mut chars = line.chars().peekable();
-    let mut quoted = false;
-    let mut at_start = true;
-    while let Some(c) = chars.next() {
-        if quoted {
-            if c == '"' {
-                if chars.peek() == Some(&'"') {
-                    cur.push('"');
-                    chars.next();
-                } else {
-                    quoted = false;
-                }
-            } else {
-                cur.push(c);
-            }
-        } else if c == '"' && at_start {
-            quoted = true;
-            at_start = false;
-        } else if c == ',' {
-            fields.push(std::mem::take(&mut cur));
-            at_start = true;
-        } else {
-            cur.push(c);
-            at_start = false;
-        }
-    }
-    if quoted {
-        return Err("unterminated quoted field".into());
-    }
-    fields.push(cur);
-    Ok(fields)
-}
-
 /// Reads a long-format metrics CSV (`step,wall_time,tag,value`; the header names the columns, in
-/// any order, `wall_time` optional). Blank lines are skipped; any other malformed line is an
-/// error naming the file and the 1-based line number.
+/// any order, `wall_time` optional) with the `csv` crate. Blank lines are skipped; any other
+/// malformed line is an error naming the file and the 1-based line number.
 pub fn load_metrics_csv(path: &Path) -> Result<Vec<Scalar>, PlotError> {
     let text = std::fs::read_to_string(path).map_err(|e| PlotError::new(path, None, format!("cannot read: {e}")))?;
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let Some((hn, header)) = lines.next() else {
+    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
+    let line_of = |e: &csv::Error| e.position().map(|p| p.line() as usize);
+    let header = rdr.headers().map_err(|e| PlotError::new(path, line_of(&e), csv_message(&e)))?.clone();
+    if header.is_empty() || header.iter().all(str::is_empty) {
         return Err(PlotError::new(path, None, "empty file (expected the header step,wall_time,tag,value)"));
-    };
-    let cols: Vec<String> = split_csv(header.trim_end_matches('\r'))
-        .map_err(|e| PlotError::new(path, Some(hn + 1), e))?
-        .into_iter()
-        .map(|c| c.trim().to_ascii_lowercase())
-        .collect();
+    }
+    let cols: Vec<String> = header.iter().map(str::to_ascii_lowercase).collect();
     let find = |name: &str| cols.iter().position(|c| c == name);
+    let header_line = header.position().map(|p| p.line() as usize);
     let (Some(is), Some(it), Some(iv)) = (find("step"), find("tag"), find("value")) else {
         return Err(PlotError::new(
             path,
-            Some(hn + 1),
-            format!("expected the header step,wall_time,tag,value, found {:?}", header.trim()),
+            header_line,
+            format!("expected the header step,wall_time,tag,value, found {:?}", cols.join(",")),
         ));
     };
     let mut out = Vec::new();
-    for (n, line) in lines {
-        let at = Some(n + 1);
-        let f = split_csv(line.trim_end_matches('\r')).map_err(|e| PlotError::new(path, at, e))?;
-        if f.len() != cols.len() {
-            return Err(PlotError::new(
-                path,
-                at,
-                format!("expected {} fields, found {}: {:?}", cols.len(), f.len(), line),
-            ));
-        }
-        let step_s = f[is].trim();
+    for record in rdr.records() {
+        let f = record.map_err(|e| PlotError::new(path, line_of(&e), csv_message(&e)))?;
+        let at = f.position().map(|p| p.line() as usize);
+        let step_s = &f[is];
         let step = step_s
             .parse::<i64>()
             .ok()
             .or_else(|| step_s.parse::<f64>().ok().filter(|s| s.fract() == 0.0 && s.is_finite()).map(|s| s as i64))
             .ok_or_else(|| PlotError::new(path, at, format!("step {step_s:?} is not an integer")))?;
-        let value_s = f[iv].trim();
+        let value_s = &f[iv];
         let value = value_s
             .parse::<f64>()
             .map_err(|_| PlotError::new(path, at, format!("value {value_s:?} is not a number")))?;
-        let tag = f[it].trim().to_string();
+        let tag = f[it].to_string();
         if tag.is_empty() {
             return Err(PlotError::new(path, at, "empty tag"));
         }
         out.push(Scalar { step, tag, value });
     }
     Ok(out)
+}
+
+/// A csv error in words, without the position (the caller names the line).
+fn csv_message(e: &csv::Error) -> String {
+    match e.kind() {
+        csv::ErrorKind::UnequalLengths { expected_len, len, .. } => {
+            format!("expected {expected_len} fields, found {len}")
+        }
+        csv::ErrorKind::Utf8 { .. } => "the line is not valid UTF-8".into(),
+        _ => e.to_string(),
+    }
 }
 
 /// Reads every `events.out.tfevents.*` file in `dir` (in name order).

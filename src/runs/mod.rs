@@ -23,7 +23,7 @@ pub mod train;
 
 use serde_json::Value;
 use std::fs::File;
-use std::io::{self, BufWriter, Write};
+use std::io::{self, BufWriter};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
@@ -35,7 +35,7 @@ pub const DEFAULT_ROOT: &str = "runs";
 pub struct RunDir {
     pub path: PathBuf,
     pub started: Instant,
-    metrics: BufWriter<File>,
+    metrics: csv::Writer<BufWriter<File>>,
     events: Option<tfevents::EventWriter>,
 }
 
@@ -118,8 +118,9 @@ impl RunDir {
         }
         std::fs::create_dir_all(path.join("checkpoints"))?;
         std::fs::create_dir_all(path.join("eval"))?;
-        let mut metrics = BufWriter::new(File::create(path.join("metrics.csv"))?);
-        writeln!(metrics, "step,wall_time,tag,value")?;
+        // The csv crate quotes tags with commas or quotes (RFC 4180), as the plot reader expects.
+        let mut metrics = csv::Writer::from_writer(BufWriter::new(File::create(path.join("metrics.csv"))?));
+        metrics.write_record(["step", "wall_time", "tag", "value"])?;
         let events = Some(tfevents::EventWriter::create(&path)?);
         Ok(Self { path, started: Instant::now(), metrics, events })
     }
@@ -142,9 +143,8 @@ impl RunDir {
 
     /// One scalar: a `metrics.csv` row and a TensorBoard event.
     pub fn scalar(&mut self, step: u64, tag: &str, value: f64) -> io::Result<()> {
-        let tag_csv =
-            if tag.contains([',', '"']) { format!("\"{}\"", tag.replace('"', "\"\"")) } else { tag.to_string() };
-        writeln!(self.metrics, "{step},{:.3},{tag_csv},{value}", unix_now())?;
+        let wall = format!("{:.3}", unix_now());
+        self.metrics.write_record([step.to_string(), wall, tag.to_string(), value.to_string()])?;
         if let Some(ev) = &mut self.events {
             ev.scalar(tag, step as i64, value as f32)?;
         }

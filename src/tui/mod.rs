@@ -25,7 +25,8 @@ use ratatui::crossterm::execute;
 use ratatui::crossterm::terminal::{EnterAlternateScreen, LeaveAlternateScreen, disable_raw_mode, enable_raw_mode};
 use std::io;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, LazyLock};
 use std::time::{Duration, Instant};
 use theme::Theme;
 
@@ -153,7 +154,8 @@ fn watch_terminal() {
 }
 
 static MOUSE_ON: AtomicBool = AtomicBool::new(false);
-static SIGNAL: AtomicI32 = AtomicI32::new(0);
+/// The last termination signal received (0: none), set by signal-hook's handler.
+static SIGNAL: LazyLock<Arc<AtomicUsize>> = LazyLock::new(|| Arc::new(AtomicUsize::new(0)));
 
 /// Leaves raw mode and the alternate screen; safe to call more than once.
 pub fn restore_terminal() {
@@ -165,15 +167,13 @@ pub fn restore_terminal() {
     let _ = execute!(out, DisableBracketedPaste, LeaveAlternateScreen, ratatui::crossterm::cursor::Show);
 }
 
-extern "C" fn on_signal(sig: libc::c_int) {
-    SIGNAL.store(sig, Ordering::SeqCst);
-}
-
-fn install_signal_handlers() {
+/// Records SIGTERM, SIGHUP, SIGINT and SIGQUIT in [`SIGNAL`] (signal-hook's flag handler, in
+/// place of a hand-written `libc::signal` handler); the event loop acts on it.
+fn install_signal_handlers() -> io::Result<()> {
     for sig in [libc::SIGTERM, libc::SIGHUP, libc::SIGINT, libc::SIGQUIT] {
-        // SAFETY: the handler only stores to an atomic (async-signal-safe).
-        unsafe { libc::signal(sig, on_signal as *const () as libc::sighandler_t) };
+        signal_hook::flag::register_usize(sig, SIGNAL.clone(), sig as usize)?;
     }
+    Ok(())
 }
 
 /// Runs the workbench on the real terminal until the user quits or a signal arrives.
@@ -186,7 +186,7 @@ pub fn run(opts: Options) -> anyhow::Result<()> {
         restore_terminal();
         prev(info);
     }));
-    install_signal_handlers();
+    install_signal_handlers()?;
     watch_terminal();
     enable_raw_mode()?;
     let mut out = io::stdout();
@@ -208,7 +208,7 @@ pub fn run(opts: Options) -> anyhow::Result<()> {
     })();
     restore_terminal();
     let sig = SIGNAL.load(Ordering::SeqCst);
-    if sig != 0 && sig != libc::SIGINT {
+    if sig != 0 && sig != libc::SIGINT as usize {
         eprintln!("augur: terminated by signal {sig}");
     }
     result
@@ -246,7 +246,7 @@ where
         }
         match SIGNAL.load(Ordering::SeqCst) {
             0 => {}
-            s if s == libc::SIGINT => {
+            s if s == libc::SIGINT as usize => {
                 // Outside raw mode Ctrl-C arrives as a signal; treat it like the key.
                 SIGNAL.store(0, Ordering::SeqCst);
                 app.act(keys::Action::Interrupt);
