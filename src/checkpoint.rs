@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
-use std::fmt;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -71,29 +71,14 @@ pub struct EvaluationNote {
     pub training_step: u64,
 }
 
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
     /// The bytes are not a usable checkpoint; `reason` says what is wrong.
-    Invalid {
-        path: PathBuf,
-        reason: String,
-    },
+    #[error("{}: not a valid augur checkpoint: {reason}", path.display())]
+    Invalid { path: PathBuf, reason: String },
 }
-
-impl fmt::Display for CheckpointError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
-            Self::Invalid { path, reason } => write!(f, "{}: not a valid augur checkpoint: {reason}", path.display()),
-        }
-    }
-}
-
-impl std::error::Error for CheckpointError {}
 
 /// A parsed safetensors layout: its header object and where the data section starts.
 struct Layout {

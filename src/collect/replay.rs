@@ -40,40 +40,26 @@ pub struct ReplayReport {
 }
 
 /// Why a file failed the check.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ReplayError {
     /// The file lacks what a replay needs (a collected file has it).
+    #[error("the file has no '{key}': {why}")]
     Missing { key: String, why: String },
     /// The file's layout or bookkeeping cannot be replayed.
+    #[error("{0}")]
     Layout(String),
     /// The env refused a reset or a step.
+    #[error("episode {episode}, step {step}: the env failed: {message}")]
     Env { episode: usize, step: usize, message: String },
     /// A recorded value differs from the replay. `step` counts actions taken: step 0 is the
     /// observation after the reset, step t the one after the t-th action.
+    #[error(
+        "episode {episode}, {}, row {row}: {what} is {recorded} in the file but {replayed} on replay (|Δ| = {:.3e}, tolerance {tolerance:e})",
+        if *step == 0 { "step 0 (reset)".to_string() } else { format!("step {step}") },
+        (recorded - replayed).abs()
+    )]
     Mismatch { episode: usize, step: usize, row: usize, what: String, recorded: f64, replayed: f64, tolerance: f64 },
 }
-
-impl std::fmt::Display for ReplayError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Missing { key, why } => write!(f, "the file has no '{key}': {why}"),
-            Self::Layout(m) => f.write_str(m),
-            Self::Env { episode, step, message } => {
-                write!(f, "episode {episode}, step {step}: the env failed: {message}")
-            }
-            Self::Mismatch { episode, step, row, what, recorded, replayed, tolerance } => {
-                let at = if *step == 0 { "step 0 (reset)".to_string() } else { format!("step {step}") };
-                write!(
-                    f,
-                    "episode {episode}, {at}, row {row}: {what} is {recorded} in the file but {replayed} on replay (|Δ| = {:.3e}, tolerance {tolerance:e})",
-                    (recorded - replayed).abs()
-                )
-            }
-        }
-    }
-}
-
-impl std::error::Error for ReplayError {}
 
 fn require<'a>(ds: &'a Dataset, key: &str, width: usize) -> Result<&'a Array, ReplayError> {
     let a = ds.info(key).ok_or_else(|| ReplayError::Missing {

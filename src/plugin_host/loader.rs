@@ -7,52 +7,25 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// Why a file could not be loaded as a plugin. The message always names the file.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum LoadError {
+    #[error("{}: no such file", path.display())]
     NotFound { path: PathBuf },
+    #[error("{}: not a loadable shared library ({reason})", path.display())]
     NotASharedLibrary { path: PathBuf, reason: String },
+    #[error("{}: not an augur plugin: it does not export the entry symbol `{}`", path.display(), AUGUR_ENTRY_SYMBOL)]
     MissingEntry { path: PathBuf },
+    #[error("{}: `{}` returned no descriptor (the plugin failed to initialise)", path.display(), AUGUR_ENTRY_SYMBOL)]
     EntryFailed { path: PathBuf },
+    #[error(
+        "{}: plugin ABI {}.{} is incompatible with this augur's plugin ABI {}.{} (major versions differ); \
+         rebuild the plugin against augur-plugin {}.x",
+        path.display(), plugin.0, plugin.1, host.0, host.1, host.0
+    )]
     AbiMajorMismatch { path: PathBuf, plugin: (u16, u16), host: (u16, u16) },
+    #[error("{}: malformed plugin descriptor: {reason}", path.display())]
     Malformed { path: PathBuf, reason: String },
 }
-
-impl fmt::Display for LoadError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::NotFound { path } => write!(f, "{}: no such file", path.display()),
-            Self::NotASharedLibrary { path, reason } => {
-                write!(f, "{}: not a loadable shared library ({reason})", path.display())
-            }
-            Self::MissingEntry { path } => write!(
-                f,
-                "{}: not an augur plugin: it does not export the entry symbol `{AUGUR_ENTRY_SYMBOL}`",
-                path.display()
-            ),
-            Self::EntryFailed { path } => {
-                write!(
-                    f,
-                    "{}: `{AUGUR_ENTRY_SYMBOL}` returned no descriptor (the plugin failed to initialise)",
-                    path.display()
-                )
-            }
-            Self::AbiMajorMismatch { path, plugin, host } => write!(
-                f,
-                "{}: plugin ABI {}.{} is incompatible with this augur's plugin ABI {}.{} (major versions differ); \
-                 rebuild the plugin against augur-plugin {}.x",
-                path.display(),
-                plugin.0,
-                plugin.1,
-                host.0,
-                host.1,
-                host.0
-            ),
-            Self::Malformed { path, reason } => write!(f, "{}: malformed plugin descriptor: {reason}", path.display()),
-        }
-    }
-}
-
-impl std::error::Error for LoadError {}
 
 /// A loaded plugin file and what it offers.
 #[derive(Debug)]

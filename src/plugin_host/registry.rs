@@ -5,26 +5,13 @@ use super::loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, load_plu
 use std::path::{Path, PathBuf};
 
 /// Something that went wrong while building the registry; shown as a warning, never fatal.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, thiserror::Error)]
 pub enum RegistryProblem {
+    #[error(transparent)]
     Load(LoadError),
     /// A factory id offered by two files: the first one found wins.
-    DuplicateId {
-        id: String,
-        kept: PathBuf,
-        ignored: PathBuf,
-    },
-}
-
-impl std::fmt::Display for RegistryProblem {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Load(e) => e.fmt(f),
-            Self::DuplicateId { id, kept, ignored } => {
-                write!(f, "{}: id '{id}' is already provided by {}; ignored", ignored.display(), kept.display())
-            }
-        }
-    }
+    #[error("{}: id '{id}' is already provided by {}; ignored", ignored.display(), kept.display())]
+    DuplicateId { id: String, kept: PathBuf, ignored: PathBuf },
 }
 
 /// Loaded plugins and their factories.
