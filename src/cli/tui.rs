@@ -21,14 +21,14 @@ pub struct TuiArgs {
     /// Root folder of run directories (every job, from keys or the REPL, writes one).
     #[arg(long, value_name = "DIR")]
     pub runs_dir: Option<PathBuf>,
-    /// Open on a ready default: Sawyer reach with its shipped dataset and a small PCDT that
-    /// starts training at once (Space plays the rollout while it learns).
+    /// Open on a ready default: Sawyer reach with the pretrained PCDT loaded (Space plays it;
+    /// without the checkpoint a small PCDT starts training on the shipped dataset at once).
     #[arg(long)]
     pub demo: bool,
 }
 
 pub fn run(plugins: &[PathBuf], args: TuiArgs) -> anyhow::Result<ExitCode> {
-    crate::tui::run(crate::tui::Options {
+    let code = crate::tui::run(crate::tui::Options {
         theme: args.theme,
         keys: args.keys,
         no_mouse: args.no_mouse,
@@ -36,6 +36,8 @@ pub fn run(plugins: &[PathBuf], args: TuiArgs) -> anyhow::Result<ExitCode> {
         train_steps: args.train_steps,
         runs_dir: args.runs_dir,
         demo: args.demo,
-    })?;
-    Ok(ExitCode::SUCCESS)
+    })?
+    // A signal ended it: exit as the shell expects of a signalled program, 128 + the signal.
+    .map_or(ExitCode::SUCCESS, |sig| ExitCode::from((128 + sig).clamp(0, 255) as u8));
+    Ok(code)
 }

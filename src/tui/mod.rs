@@ -176,8 +176,9 @@ fn install_signal_handlers() -> io::Result<()> {
     Ok(())
 }
 
-/// Runs the workbench on the real terminal until the user quits or a signal arrives.
-pub fn run(opts: Options) -> anyhow::Result<()> {
+/// Runs the workbench on the real terminal until the user quits or a signal arrives; returns the
+/// terminating signal (SIGTERM, SIGHUP, SIGQUIT), if one ended it.
+pub fn run(opts: Options) -> anyhow::Result<Option<i32>> {
     let registry = crate::plugin_host::Registry::discover(&opts.plugins).map_err(|e| anyhow::anyhow!("{e}"))?;
     let cfg = resolve(&opts, registry).map_err(|e| anyhow::anyhow!(e))?;
     let mouse = cfg.mouse;
@@ -210,8 +211,10 @@ pub fn run(opts: Options) -> anyhow::Result<()> {
     let sig = SIGNAL.load(Ordering::SeqCst);
     if sig != 0 && sig != libc::SIGINT as usize {
         eprintln!("augur: terminated by signal {sig}");
+        result?;
+        return Ok(Some(sig as i32));
     }
-    result
+    result.map(|()| None)
 }
 
 fn event_loop<B: Backend>(terminal: &mut Terminal<B>, app: &mut App) -> anyhow::Result<()>

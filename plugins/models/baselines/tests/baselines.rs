@@ -469,9 +469,15 @@ fn parameter_counts_at_defaults() {
 fn timesteps_beyond_the_table_are_clamped_not_refused() {
     let mut m = create("dt-return", &tiny("dt-return", json!({}))).unwrap();
     let mut data = toy(2, K);
+    // The table has 64 rows: 64 and 500 use row 63, −1 uses row 0.
     data[7].1 = i64t(&[2, K], vec![63, 64, 500, -1, 0, 1, 2, 3]);
-    let a = acts(m.as_mut(), &data, 2);
-    assert!(a.iter().all(|x| x.is_finite() && x.abs() <= 1.0));
+    let beyond = acts(m.as_mut(), &data, 2);
+    data[7].1 = i64t(&[2, K], vec![63, 63, 63, 0, 0, 1, 2, 3]);
+    let clamped = acts(m.as_mut(), &data, 2);
+    assert_eq!(beyond, clamped, "out-of-table timesteps must act as the clamped ones");
+    // And the embedding is read: other in-table timesteps change the action.
+    data[7].1 = i64t(&[2, K], vec![10, 11, 12, 13, 20, 21, 22, 23]);
+    assert_ne!(acts(m.as_mut(), &data, 2), clamped);
 }
 
 #[test]

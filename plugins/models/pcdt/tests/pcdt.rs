@@ -435,20 +435,38 @@ fn released_code_options_train() {
         json!({"conditioning": "goal"}),
         json!({"latent_encoding": "causal", "policy_optimizer": "adamw", "L": 6}),
     ] {
-        let mut m = build(&tiny(extra.clone())).unwrap();
+        let mut c = tiny(extra.clone());
+        for (k, v) in [("ae_lr", 3e-3), ("policy_lr", 3e-3), ("ae_dropout", 0.0), ("policy_dropout", 0.0)] {
+            c[k] = json!(v);
+        }
+        let mut m = build(&c).unwrap();
         let phases: Vec<String> = m.describe().phases.iter().map(|p| p.name.clone()).collect();
         let mut data = data.clone();
         if extra["L"] == 6 {
             *get(&mut data, "future_states") = f32t(&[8, 6, O], vec![0.1; 8 * 6 * O]);
             *get(&mut data, "future_valid") = boolt(&[8, 6], vec![1; 48]);
         }
+        // Each phase learns under the option: its loss falls over a few steps.
         for p in &phases {
-            let l = m.train_step(p, &batch(&data)).unwrap()[0].1;
-            assert!(l.is_finite(), "{extra}: {p}");
+            let loss = |m: &mut CandleModel<augur_model_pcdt::Pcdt>| m.train_step(p, &batch(&data)).unwrap()[0].1;
+            let first = loss(&mut m);
+            let mut last = first;
+            for _ in 0..30 {
+                last = loss(&mut m);
+            }
+            assert!(last.is_finite() && last < first, "{extra}: {p} loss {first} -> {last}");
         }
-        let mut a = vec![0.0; 8 * A];
+        // Acting is deterministic and depends on the state.
+        let (mut a, mut b) = (vec![0.0; 8 * A], vec![0.0; 8 * A]);
         m.act(&batch(&data), &mut a).unwrap();
-        assert!(a.iter().all(|x| x.abs() <= 1.0));
+        m.act(&batch(&data), &mut b).unwrap();
+        assert_eq!(a, b, "{extra}");
+        let mut moved = data.clone();
+        for x in f32_mut(get(&mut moved, "states")).iter_mut() {
+            *x += 0.5;
+        }
+        m.act(&batch(&moved), &mut b).unwrap();
+        assert_ne!(a, b, "{extra}: the action ignores the states");
     }
 }
 
