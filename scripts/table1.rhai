@@ -98,7 +98,9 @@ fn plan(id, ds_id, size) {
                       else { #{ k: 10, hidden: if smoke { 16 } else { 32 }, layers: if smoke { 1 } else { 2 }, heads: 1, dropout: 0.1, warmup_steps: if smoke { 1 } else { 50 } } };
             let t = if full { #{ steps: 100000, batch: 64, lr: 1e-4 } } else { #{ steps: 2 * steps, batch: batch, lr: qlr } };
             let r = #{ cfg: cfg, phases: [["", t]] };
-            if id == "dt-return" { r.target_return = if ant { 1.0 } else { 4.0 }; }
+            // AntMaze: 1 (the evaluation episode ends at the first reach); Kitchen: the best
+            // episode return in the training data (DT conditions on the data's top returns).
+            if id == "dt-return" { r.target_return = if ant { 1.0 } else { "data" }; }
             r
         }
         "wt" => {
@@ -172,7 +174,7 @@ for ds_id in datasets {
             train(net, ds, t);
         }
         let eo = #{ episodes: episodes, seeds: if full { [seed] } else if smoke { 1 } else { 3 }, name: `table1-eval-${ds_id}-${p.method}-s${seed}` };
-        if "target_return" in pl { eo.target_return = pl.target_return; }
+        if "target_return" in pl { eo.target_return = if pl.target_return == "data" { ds.max_return } else { pl.target_return }; }
         last = evaluate(net, e, eo);
         scores.push(last.mean);
     }

@@ -176,6 +176,11 @@ fn typos_in_fields_and_options_list_the_valid_names() {
     assert!(err.message.contains("did you mean 'obs_dim'") && err.message.contains("action_dim"), "{err}");
     let err = t.s.eval_line("ds.transitons").unwrap_err();
     assert!(err.message.contains("did you mean 'transitions'"), "{err}");
+    // max_return is the best episode return of the loaded data.
+    let path = t.s.eval_line("ds.path").unwrap().into_string().unwrap();
+    let data = augur::data::load(std::path::Path::new(&path), &augur::data::LoadOptions::default()).unwrap();
+    let best = data.episodes.iter().map(|e| data.rewards[e.clone()].iter().sum::<f64>()).fold(f64::MIN, f64::max);
+    assert_eq!(t.s.eval_line("ds.max_return").unwrap().as_float().unwrap(), best);
     let err = t.s.eval_line("train(m, ds, #{ stesp: 3 })").unwrap_err();
     assert!(
         err.message.contains("unknown train option 'stesp'") && err.message.contains("did you mean 'steps'"),

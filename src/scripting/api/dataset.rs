@@ -10,7 +10,8 @@ use std::path::PathBuf;
 use std::rc::Rc;
 use std::sync::Arc;
 
-pub const DS_FIELDS: &[&str] = &["path", "name", "transitions", "episodes", "obs_dim", "action_dim", "env", "hash"];
+pub const DS_FIELDS: &[&str] =
+    &["path", "name", "transitions", "episodes", "max_return", "obs_dim", "action_dim", "env", "hash"];
 
 pub struct DsObj {
     pub ds: Arc<Dataset>,
@@ -77,6 +78,15 @@ pub(crate) fn register_dataset(engine: &mut Engine, host: Rc<Host>) {
             "name" => o.name.clone().into(),
             "transitions" => (o.ds.len() as i64).into(),
             "episodes" => (o.ds.episodes.len() as i64).into(),
+            // The best episode return in the data (what DT_R's target return is picked from).
+            "max_return" => {
+                o.ds.episodes
+                    .iter()
+                    .map(|e| o.ds.rewards[e.clone()].iter().sum::<f64>())
+                    .fold(None, |m: Option<f64>, r| Some(m.map_or(r, |m| m.max(r))))
+                    .map(Dynamic::from_float)
+                    .unwrap_or(Dynamic::UNIT)
+            }
             "obs_dim" => (o.ds.observation_dim as i64).into(),
             "action_dim" => (o.ds.action_dim as i64).into(),
             "env" => o.env_id.borrow().clone().map(Dynamic::from).unwrap_or(Dynamic::UNIT),
