@@ -28,3 +28,4 @@ pub mod rollout;
 pub mod runs;
 pub mod scripting;
 pub mod tui;
+pub mod xdg;

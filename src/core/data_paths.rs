@@ -44,11 +44,7 @@ pub fn search_dirs() -> Vec<PathBuf> {
 
 /// `$XDG_DATA_HOME/augur/datasets` (an absolute XDG path only), else `~/.local/share/...`.
 pub fn user_data_dir() -> Option<PathBuf> {
-    std::env::var_os("XDG_DATA_HOME")
-        .map(PathBuf::from)
-        .filter(|p| p.is_absolute())
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/share")))
-        .map(|d| d.join("augur/datasets"))
+    Some(crate::xdg::augur_dir(crate::xdg::Base::Data)?.join("datasets"))
 }
 
 /// The shipped dataset `name` (`NAME.hdf5` or a Minari folder `NAME/`) in the first folder of

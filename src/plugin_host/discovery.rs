@@ -30,11 +30,7 @@ pub fn search_dirs() -> Vec<PathBuf> {
 }
 
 pub fn user_plugin_dir() -> Option<PathBuf> {
-    let data = std::env::var_os("XDG_DATA_HOME")
-        .map(PathBuf::from)
-        .filter(|p| p.is_absolute())
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/share")))?;
-    Some(data.join("augur/plugins"))
+    Some(crate::xdg::augur_dir(crate::xdg::Base::Data)?.join("plugins"))
 }
 
 /// A plugin file is a shared library named `libaugur_*`, `augur_*`, or `*.augur.<ext>`.

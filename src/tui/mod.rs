@@ -49,19 +49,11 @@ pub struct Options {
 }
 
 fn config_dir() -> Option<PathBuf> {
-    std::env::var_os("XDG_CONFIG_HOME")
-        .map(PathBuf::from)
-        .filter(|p| p.is_absolute())
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))
-        .map(|d| d.join("augur"))
+    crate::xdg::augur_dir(crate::xdg::Base::Config)
 }
 
 fn state_dir() -> Option<PathBuf> {
-    std::env::var_os("XDG_STATE_HOME")
-        .map(PathBuf::from)
-        .filter(|p| p.is_absolute())
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/state")))
-        .map(|d| d.join("augur"))
+    crate::xdg::augur_dir(crate::xdg::Base::State)
 }
 
 /// `tui.toml` in the config folder: `theme = "light"`, `mouse = false`, `keys = "file"`,
