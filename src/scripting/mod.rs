@@ -469,16 +469,7 @@ impl Session {
                 w[i] = w[i].max(c.chars().count());
             }
         }
-        let line = |cells: Vec<&str>| {
-            cells
-                .iter()
-                .enumerate()
-                .map(|(i, c)| format!("{c:<w$}", w = w[i]))
-                .collect::<Vec<_>>()
-                .join("  ")
-                .trim_end()
-                .to_string()
-        };
+        let line = |cells: Vec<&str>| api::misc::pad_row(&cells, &w);
         let mut out = line(header.to_vec());
         for r in &rows {
             out.push('\n');

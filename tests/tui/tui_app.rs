@@ -69,6 +69,16 @@ fn cfg(registry: Registry, fake: bool) -> AppConfig {
     }
 }
 
+/// The built plugins, which must include env `env` (and model `model`).
+fn built_plugins(env: &str, model: Option<&str>) -> Registry {
+    let reg = Registry::discover(&[]).unwrap();
+    assert!(
+        reg.find_env(env).is_some() && model.is_none_or(|m| reg.find_model(m).is_some()),
+        "build the plugins first (make build): need {env} and {model:?}"
+    );
+    reg
+}
+
 fn key(app: &mut App, code: KeyCode) {
     app.handle_key(KeyEvent::new(code, KeyModifiers::NONE));
 }
@@ -158,11 +168,7 @@ fn repl_evaluates_on_the_script_thread_with_errors_completion_history_and_interr
 
 #[test]
 fn sawyer_and_pcdt_through_picker_keys_step_back_goal_and_training() {
-    let reg = Registry::discover(&[]).unwrap();
-    assert!(
-        reg.find_env("sawyer-reach-v0").is_some() && reg.find_model("pcdt").is_some(),
-        "build the plugins first (make build)"
-    );
+    let reg = built_plugins("sawyer-reach-v0", Some("pcdt"));
     let mut app = App::new(cfg(reg, false));
     let mut term = Terminal::new(TestBackend::new(160, 45)).unwrap();
     wait(&mut app, &mut term, 1, |_| false);
@@ -279,8 +285,7 @@ fn blank_cell(text: &str) -> (u16, u16) {
 
 #[test]
 fn clicking_the_arena_sets_the_goal_there_and_the_mouse_opt_out_is_respected() {
-    let reg = Registry::discover(&[]).unwrap();
-    assert!(reg.find_env("c-pointmass-v0").is_some(), "build the plugins first (make build)");
+    let reg = built_plugins("c-pointmass-v0", None);
     let mut app = App::new(cfg(reg, true));
     let mut term = Terminal::new(TestBackend::new(120, 36)).unwrap();
     app.pick_env("c-pointmass-v0");
@@ -317,11 +322,7 @@ fn clicking_the_arena_sets_the_goal_there_and_the_mouse_opt_out_is_respected() {
 
 #[test]
 fn two_models_side_by_side_on_the_same_seed_in_lockstep() {
-    let reg = Registry::discover(&[]).unwrap();
-    assert!(
-        reg.find_env("c-pointmass-v0").is_some() && reg.find_model("gcbc").is_some(),
-        "build the plugins first (make build)"
-    );
+    let reg = built_plugins("c-pointmass-v0", Some("gcbc"));
     let mut app = App::new(cfg(reg, true));
     let mut term = Terminal::new(TestBackend::new(120, 36)).unwrap();
     // Comparing needs an env; an unknown model or file is an error that names both readings.
@@ -421,8 +422,7 @@ fn two_models_side_by_side_on_the_same_seed_in_lockstep() {
 
 #[test]
 fn clicking_sawyers_top_view_sets_x_and_y_and_keeps_z() {
-    let reg = Registry::discover(&[]).unwrap();
-    assert!(reg.find_env("sawyer-reach-v0").is_some(), "build the plugins first (make build)");
+    let reg = built_plugins("sawyer-reach-v0", None);
     let mut app = App::new(cfg(reg, true));
     let mut term = Terminal::new(TestBackend::new(120, 36)).unwrap();
     app.pick_env("sawyer-reach-v0");
@@ -476,11 +476,7 @@ fn dt_goal_trained_in_the_tui_rolls_out_evaluates_and_saves_on_the_samplers_norm
     use augur::tui::worker;
     use serde_json::json;
 
-    let reg = Registry::discover(&[]).unwrap();
-    assert!(
-        reg.find_env("c-pointmass-v0").is_some() && reg.find_model("dt-goal").is_some(),
-        "build the plugins first (make build)"
-    );
+    let reg = built_plugins("c-pointmass-v0", Some("dt-goal"));
     let env_f = reg.env("c-pointmass-v0").unwrap().clone();
     let model_f = reg.model("dt-goal").unwrap().clone();
     let dir = tempfile::tempdir().unwrap();
@@ -609,11 +605,7 @@ fn dt_goal_trained_in_the_tui_rolls_out_evaluates_and_saves_on_the_samplers_norm
 /// that already ran replays it to the same point.
 #[test]
 fn script_rollouts_of_the_shown_model_step_on_the_rollout_pane() {
-    let reg = Registry::discover(&[]).unwrap();
-    assert!(
-        reg.find_env("sawyer-reach-v0").is_some() && reg.find_model("pcdt").is_some(),
-        "build the plugins first (make build)"
-    );
+    let reg = built_plugins("sawyer-reach-v0", Some("pcdt"));
     let mut app = App::new(cfg(reg, false));
     let mut term = Terminal::new(TestBackend::new(160, 45)).unwrap();
     assert!(wait(&mut app, &mut term, 10, |a| a.repl.engine != "fake" && !a.repl.engine.is_empty()));

@@ -88,6 +88,19 @@ pub(crate) fn grid_of(grid: &Map) -> RR<Vec<Map>> {
     Ok(combos)
 }
 
+/// One table row: each cell left-aligned to its column's width, two spaces apart, no trailing
+/// blanks (script `table(...)` and the session summary both print rows this way).
+pub(crate) fn pad_row<S: AsRef<str>>(cells: &[S], widths: &[usize]) -> String {
+    cells
+        .iter()
+        .enumerate()
+        .map(|(i, c)| format!("{:<w$}", c.as_ref(), w = widths.get(i).copied().unwrap_or(0)))
+        .collect::<Vec<_>>()
+        .join("  ")
+        .trim_end()
+        .to_string()
+}
+
 pub(crate) fn table_of(rows: &Array, columns: &[String]) -> RR<String> {
     let cells: Vec<Vec<String>> = rows
         .iter()
@@ -109,15 +122,7 @@ pub(crate) fn table_of(rows: &Array, columns: &[String]) -> RR<String> {
             width[i] = width[i].max(c.chars().count());
         }
     }
-    let line = |cs: &[String]| {
-        cs.iter()
-            .enumerate()
-            .map(|(i, c)| format!("{c:<w$}", w = width[i]))
-            .collect::<Vec<_>>()
-            .join("  ")
-            .trim_end()
-            .to_string()
-    };
+    let line = |cs: &[String]| pad_row(cs, &width);
     let mut out = line(columns);
     out.push('\n');
     out.push_str(&width.iter().map(|w| "-".repeat(*w)).collect::<Vec<_>>().join("  "));
