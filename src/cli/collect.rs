@@ -1,6 +1,7 @@
 //! `augur collect ENV_ID --out FILE [--episodes N | --steps N] [--seed S] [--variant V]
 //! [--obs-noise SIGMA | --no-obs-noise] [--force] [--verify] [--quiet]`: runs the env's scripted
-//! collector and writes the D4RL layout; and the replay check behind `augur dataset verify`.
+//! collector and writes the D4RL layout; `augur collect --suite d4rl` runs a whole suite
+//! (src/cli/suite.rs); and the replay check behind `augur dataset verify`.
 
 use crate::collect::replay::{self, VerifyOptions};
 use crate::collect::{self, Amount, CollectOptions, Progress};
@@ -13,13 +14,30 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+/// The hidden flag that makes `collect` print machine-readable progress lines (for the suite).
+pub(super) const PROGRESS_FLAG: &str = "--progress-lines";
+/// How those lines start: `@progress DONE TOTAL UNIT`.
+pub(super) const PROGRESS_PREFIX: &str = "@progress ";
+
 #[derive(Args, Debug)]
 pub struct CollectArgs {
     /// The env to collect in (e.g. sawyer-reach-v0).
-    pub env: String,
-    /// The D4RL `.hdf5` file to write.
+    #[arg(required_unless_present = "suite", conflicts_with = "suite")]
+    pub env: Option<String>,
+    /// The D4RL `.hdf5` file to write (with --suite: the folder, default the user data folder,
+    /// where scripts find datasets by env id).
     #[arg(long, short, value_name = "FILE")]
-    pub out: PathBuf,
+    pub out: Option<PathBuf>,
+    /// Collect a whole suite instead: `d4rl` = the six AntMaze (1M transitions each), the three
+    /// Kitchen (D4RL's sizes) and Sawyer, one child process per dataset.
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["episodes", "steps", "variant", "obs_noise", "no_obs_noise", "verify"])]
+    pub suite: Option<String>,
+    /// With --suite: datasets collected at once (default: the number of cores).
+    #[arg(long, value_name = "N", requires = "suite")]
+    pub jobs: Option<usize>,
+    /// With --suite: multiply every size by this (e.g. 0.01 for a quick look).
+    #[arg(long, value_name = "F", default_value_t = 1.0, requires = "suite")]
+    pub scale: f64,
     /// Number of episodes (default: the collector's own, e.g. 120 for Sawyer).
     #[arg(long, value_name = "N", conflicts_with = "steps")]
     pub episodes: Option<usize>,
@@ -48,6 +66,9 @@ pub struct CollectArgs {
     /// No progress lines on stderr.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Progress as `@progress DONE TOTAL UNIT` lines on stderr, once a second (for the suite).
+    #[arg(long = "progress-lines", hide = true)]
+    pub progress_lines: bool,
 }
 
 /// Progress on stderr: a redrawn line on a terminal, otherwise a line every few seconds.
@@ -55,13 +76,20 @@ pub(super) struct Reporter {
     what: String,
     quiet: bool,
     tty: bool,
+    /// `@progress` lines instead of bars.
+    machine: bool,
     last: Option<Instant>,
     drew: bool,
 }
 
 impl Reporter {
     pub(super) fn new(what: impl Into<String>, quiet: bool) -> Self {
-        Self { what: what.into(), quiet, tty: std::io::stderr().is_terminal(), last: None, drew: false }
+        Self { what: what.into(), quiet, tty: std::io::stderr().is_terminal(), machine: false, last: None, drew: false }
+    }
+
+    /// A reporter that prints `@progress DONE TOTAL UNIT` lines once a second.
+    fn machine() -> Self {
+        Self { machine: true, ..Self::new("", false) }
     }
 
     #[allow(clippy::too_many_arguments)] // one progress report's fields, all passed per call
@@ -80,6 +108,13 @@ impl Reporter {
         }
         let now = Instant::now();
         let finished = fraction >= 1.0;
+        if self.machine {
+            if finished || self.last.is_none_or(|t| now - t >= Duration::from_secs(1)) {
+                self.last = Some(now);
+                eprintln!("{PROGRESS_PREFIX}{done} {total} {unit}");
+            }
+            return;
+        }
         let every = if self.tty { Duration::from_millis(100) } else { Duration::from_secs(5) };
         if !finished && self.last.is_some_and(|t| now - t < every) {
             return;
@@ -117,7 +152,7 @@ impl Reporter {
     }
 }
 
-fn human(d: Duration) -> String {
+pub(super) fn human(d: Duration) -> String {
     let s = d.as_secs_f64();
     if s < 60.0 {
         format!("{s:.1} s")
@@ -133,6 +168,27 @@ fn file_size(path: &Path) -> String {
 }
 
 pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
+    if let Some(name) = args.suite {
+        let out = match args.out {
+            Some(d) => d,
+            None => crate::core::data_paths::user_data_dir()
+                .ok_or_else(|| anyhow!("no user data folder ($HOME unset): give --out DIR"))?,
+        };
+        let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        let opts = super::suite::SuiteOptions {
+            name,
+            out,
+            jobs,
+            scale: args.scale,
+            seed: args.seed,
+            force: args.force,
+            quiet: args.quiet,
+        };
+        return super::suite::run(explicit, opts);
+    }
+    let (Some(env_id), Some(out)) = (args.env.clone(), args.out.clone()) else {
+        bail!("give the env to collect in and --out FILE (or --suite NAME)");
+    };
     let amount = match (args.episodes, args.steps) {
         (Some(0), _) => bail!("--episodes must be at least 1"),
         (_, Some(0)) => bail!("--steps must be at least 1"),
@@ -147,15 +203,16 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
         (None, true) => Some(0.0),
         (None, false) => None,
     };
-    let mut collector = collect::collector_for(&args.env, args.variant.as_deref())?;
-    collect::check_writable(&args.out, args.force)?;
+    let mut collector = collect::collector_for(&env_id, args.variant.as_deref())?;
+    collect::check_writable(&out, args.force)?;
     let reg = Registry::discover(explicit)?;
-    let factory = reg.env(&args.env).map_err(|e| anyhow!(e))?;
+    let factory = reg.env(&env_id).map_err(|e| anyhow!(e))?;
     let config = collector.env_config();
     let mut env = EnvInstance::create(factory, &config).map_err(|e| anyhow!("{e}"))?;
 
     let opts = CollectOptions { amount, seed: args.seed, obs_noise };
-    let mut rep = Reporter::new(format!("collect {}", args.env), args.quiet);
+    let mut rep =
+        if args.progress_lines { Reporter::machine() } else { Reporter::new(format!("collect {env_id}"), args.quiet) };
     let mut on_progress = |p: &Progress| {
         let (done, total, unit, extra) = match p.planned_transitions {
             Some(n) => (p.transitions, n, "steps", format!(" ({} episodes)", p.episodes)),
@@ -165,7 +222,7 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
     };
     let collection = collect::collect(&mut env, collector.as_mut(), &opts, &mut on_progress)?;
     rep.finish();
-    collect::write(&args.out, &collection)?;
+    collect::write(&out, &collection)?;
 
     println!(
         "collected {} episodes, {} transitions in {} (variant {}, seed {}, observation noise σ {}) in {}",
@@ -190,10 +247,10 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
             );
         }
     }
-    println!("wrote {} ({})", args.out.display(), file_size(&args.out));
+    println!("wrote {} ({})", out.display(), file_size(&out));
     if args.verify {
         drop(env);
-        return verify_file(explicit, &args.out, &args.env, replay::DEFAULT_TOLERANCE, args.quiet);
+        return verify_file(explicit, &out, &env_id, replay::DEFAULT_TOLERANCE, args.quiet);
     }
     Ok(ExitCode::SUCCESS)
 }

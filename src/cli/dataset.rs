@@ -1,13 +1,14 @@
 //! `augur dataset info FILE [--env ID] [--json]`: keys, shapes, dtypes, episodes, lengths,
 //! returns and success statistics; with `--env`, a dims check against that env's spec.
-//! `augur dataset verify FILE --env ID [--tolerance T]`: the replay consistency check of a
-//! collected file.
+//! `augur dataset verify FILE [--env ID] [--tolerance T]`: the replay consistency check of a
+//! collected file. Files written by `augur collect` record their env id (an HDF5 attribute):
+//! both commands then use it when `--env` is not given.
 
 use super::table;
 use crate::data::stats::DatasetStats;
-use crate::data::{JumpRule, LoadOptions, SegmentOptions, load};
+use crate::data::{JumpRule, LoadOptions, SegmentOptions, d4rl, load};
 use crate::plugin_host::{EnvInstance, Registry};
-use anyhow::{Result, anyhow};
+use anyhow::{Result, anyhow, bail};
 use clap::{Args, Subcommand};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -41,9 +42,9 @@ enum DatasetAction {
     /// observations, goals, rewards and episode ends match (files from `augur collect`).
     Verify {
         file: PathBuf,
-        /// The env the file was collected in.
+        /// The env the file was collected in (default: the one the file records).
         #[arg(long)]
-        env: String,
+        env: Option<String>,
         /// Largest accepted |recorded − replayed| observation value.
         #[arg(long, default_value_t = crate::collect::replay::DEFAULT_TOLERANCE)]
         tolerance: f64,
@@ -59,6 +60,12 @@ pub fn run(explicit: &[PathBuf], args: DatasetArgs) -> Result<ExitCode> {
             info(explicit, &file, env.as_deref(), json, split_terminals, jump)
         }
         DatasetAction::Verify { file, env, tolerance, quiet } => {
+            let env = match env.or_else(|| d4rl::recorded_env_id(&file)) {
+                Some(id) => id,
+                None => {
+                    bail!("{} records no env id (it was not written by `augur collect`): give --env ID", file.display())
+                }
+            };
             super::collect::verify_file(explicit, &file, &env, tolerance, quiet)
         }
     }
@@ -72,7 +79,8 @@ fn info(
     split_terminals: Option<bool>,
     jump: Option<f32>,
 ) -> Result<ExitCode> {
-    let mut opts = match env {
+    let recorded = d4rl::recorded_env_id(file);
+    let mut opts = match env.or(recorded.as_deref()) {
         Some(id) => LoadOptions::for_env(id),
         None => {
             let name = file.to_string_lossy();
@@ -100,11 +108,15 @@ fn info(
     if as_json {
         let mut v = serde_json::to_value(&stats)?;
         v["env_check"] = json!(env_check.as_ref().map(|id| format!("dims match env '{id}'")));
+        v["recorded_env_id"] = json!(recorded);
         v["segmentation"] = json!({"timeouts": opts.segment.timeouts, "terminals": opts.segment.terminals, "jump": opts.segment.jump.as_ref().map(|j| j.threshold)});
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(ExitCode::SUCCESS);
     }
     println!("{} ({:?})", stats.file, stats.format);
+    if let Some(id) = &recorded {
+        println!("env           {id} (recorded in the file)");
+    }
     let rows: Vec<Vec<String>> = stats
         .keys
         .iter()

@@ -6,6 +6,7 @@ mod model;
 mod plot;
 mod plugins;
 mod run;
+mod suite;
 mod table;
 mod tui;
 
@@ -29,10 +30,11 @@ pub struct Cli {
 pub enum Command {
     /// List plugins (`augur plugins`) or check one (`augur plugins validate FILE`).
     Plugins(plugins::PluginsArgs),
-    /// Inspect offline datasets (`augur dataset info FILE [--env ID] [--json]`) or replay-check a collected one (`augur dataset verify FILE --env ID`).
+    /// Inspect offline datasets (`augur dataset info FILE [--env ID] [--json]`) or replay-check a collected one (`augur dataset verify FILE [--env ID]`).
     Dataset(dataset::DatasetArgs),
     /// Record scripted demonstrations in an env, in the D4RL layout
-    /// (`augur collect ENV_ID --out FILE [--episodes N | --steps N] [--seed S]`).
+    /// (`augur collect ENV_ID --out FILE [--episodes N | --steps N] [--seed S]`), or a whole
+    /// suite (`augur collect --suite d4rl [--out DIR] [--jobs N] [--scale F]`).
     Collect(collect::CollectArgs),
     /// Inspect a model plugin (`augur model info pcdt [--env ID]`): fields, config, parameters.
     Model(model::ModelArgs),

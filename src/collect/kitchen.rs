@@ -239,7 +239,7 @@ impl Collector for KitchenCollector {
         Ok(())
     }
 
-    fn record(&mut self, _env: &mut EnvInstance, out: &mut [Vec<f32>]) -> Result<()> {
+    fn record(&mut self, _env: &mut EnvInstance, _obs: &[f32], out: &mut [Vec<f32>]) -> Result<()> {
         out[0].iter_mut().for_each(|v| *v = -1.0);
         for (slot, &e) in out[0].iter_mut().zip(&self.sequence) {
             *slot = e as f32;

@@ -21,6 +21,11 @@
 //! | `infos/obs_noise` | `[N]` | σ of the Gaussian observation noise (0 when off) |
 //! | `infos/reset_<key>` | `[N, len]` | reset option `key` of the episode (0 where not given) |
 //! | `infos/reset_<key>_given` | `[N]` | 1 when the episode's reset passed option `key` |
+//! | `infos/env_reward`, `infos/env_terminal` | `[N]` | with a [`RelabelRule`]: the env's own reward and `terminated` (`rewards`/`terminals` are then relabelled) |
+//!
+//! The file's root attributes say where it came from: `env_id` (so loading needs no `--env`)
+//! and `augur_collection`, JSON with the variant, seed, observation noise, the demonstrator's
+//! one-line description and the relabel rule.
 //!
 //! Option values are rounded to f32 *before* the reset, so the stored values are exactly the
 //! ones the env saw. Collection is deterministic given the seed: the collector's random stream
@@ -77,6 +82,33 @@ pub fn option_value(values: &[f32]) -> Value {
             })
             .collect(),
     )
+}
+
+/// A reward relabelling, as in D4RL's AntMaze v2 files (D4RL recomputed their rewards and
+/// terminals against the single evaluation goal): `reward = 1[‖next_obs[dims] − goal‖ ≤ radius]`,
+/// `terminal = reward > 0`. The env's own reward and `terminated` go to `infos/env_reward` and
+/// `infos/env_terminal`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RelabelRule {
+    pub dims: Vec<usize>,
+    pub goal: Vec<f32>,
+    pub radius: f64,
+    /// What the goal is (for the file's attribute), e.g. "the mean evaluation target".
+    pub goal_is: String,
+}
+
+impl RelabelRule {
+    /// The relabelled reward of a transition ending in `next_obs`.
+    pub fn reward(&self, next_obs: &[f32]) -> f64 {
+        let d2: f64 = self.dims.iter().zip(&self.goal).map(|(&i, &g)| (next_obs[i] as f64 - g as f64).powi(2)).sum();
+        if d2.sqrt() <= self.radius { 1.0 } else { 0.0 }
+    }
+
+    /// The rule recorded in a file collected by augur (`augur_collection.relabel`).
+    pub fn of_dataset(ds: &Dataset) -> Option<Result<Self>> {
+        let v = ds.metadata.get("collection")?.get("relabel").filter(|v| !v.is_null())?;
+        Some(serde_json::from_value(v.clone()).map_err(|e| anyhow!("the file's relabel rule is malformed: {e}")))
+    }
 }
 
 /// What the framework tells a collector about the episode it is planning.
@@ -146,10 +178,16 @@ pub trait Collector {
     fn act(&mut self, env: &mut EnvInstance, obs: &[f32], step: usize, rng: &mut Rng, action: &mut [f32])
     -> Result<()>;
     /// Fills the extra arrays of [`extra_infos`](Self::extra_infos) for the step about to be
-    /// taken (one slice per key, in order).
-    fn record(&mut self, env: &mut EnvInstance, out: &mut [Vec<f32>]) -> Result<()> {
-        let _ = (env, out);
+    /// taken (one slice per key, in order); `obs` is the env's observation before any
+    /// observation noise.
+    fn record(&mut self, env: &mut EnvInstance, obs: &[f32], out: &mut [Vec<f32>]) -> Result<()> {
+        let _ = (env, obs, out);
         Ok(())
+    }
+    /// Relabels the file's rewards and terminals (see [`RelabelRule`]); only for collectors
+    /// whose episodes go on after `terminated` ([`continue_after_terminal`](Self::continue_after_terminal)).
+    fn relabel(&self) -> Option<RelabelRule> {
+        None
     }
     /// Called after each step with the new observation (as the policy sees it): a new goal to
     /// `set_goal` on the env (AntMaze retargeting after a reach), or `None`. The framework
@@ -203,7 +241,7 @@ pub const COLLECTORS: &[CollectorEntry] = &[
         prefix: "antmaze-",
         variants: antmaze::VARIANTS,
         default_variant: Some(antmaze::default_variant),
-        description: "BFS waypoint planner over a steered trot (plugins/envs/antmaze/src/collector.rs): 1000-step episodes, a new target after each reach",
+        description: "BFS waypoint planner over a steered trot (plugins/envs/antmaze/src/collector.rs): D4RL's protocol, 1000-step episodes with one target each (or `*-retarget`), rewards relabelled against the evaluation goal",
         create: Some(antmaze::create),
     },
     CollectorEntry {
@@ -368,6 +406,15 @@ pub fn collect(
             None => bail!("the {} collector has no default size: give --episodes N or --steps N", spec.id),
         },
     };
+    let relabel = collector.relabel();
+    if relabel.is_some() && !collector.continue_after_terminal() {
+        bail!("the {} collector relabels rewards, which needs episodes that go on after `terminated`", spec.id);
+    }
+    if let Some(r) = &relabel
+        && (r.dims.len() != r.goal.len() || r.dims.iter().any(|&d| d >= spec.observation.dim))
+    {
+        bail!("the {} collector's relabel rule {r:?} does not fit the {}-D observation", spec.id, spec.observation.dim);
+    }
     let kinds = collector.kinds();
     let option_keys = collector.reset_options();
     let extras = collector.extra_infos();
@@ -434,6 +481,7 @@ pub fn collect(
             bail!("episode {index}: the env's goal has {} values, its spec says {gd}", goal.len());
         }
         let mut seen = noisy(&obs0, &mut noise_rng);
+        let mut clean = obs0;
         collector.begin(env, &seen, &info).with_context(|| format!("episode {index}: starting the demonstrator"))?;
         let fixed: Vec<(String, Vec<f32>)> = {
             let mut v = vec![
@@ -469,7 +517,7 @@ pub fn collect(
                 }
             }
             collector
-                .record(env, &mut extra_rows)
+                .record(env, &clean, &mut extra_rows)
                 .with_context(|| format!("episode {index}, step {length}: recording extras"))?;
             let tr = env.step(&action).map_err(env_err).with_context(|| format!("episode {index}, step {length}"))?;
             length += 1;
@@ -495,8 +543,19 @@ pub fn collect(
             for ((k, _), row) in extras.iter().zip(&extra_rows) {
                 infos.push((k, row));
             }
-            builder.push(&seen, &action, tr.reward, tr.terminated, timeout, &infos);
+            let env_flags = [tr.reward as f32, tr.terminated as u8 as f32];
+            let (reward, terminal) = match &relabel {
+                Some(rule) => {
+                    infos.push(("env_reward", &env_flags[..1]));
+                    infos.push(("env_terminal", &env_flags[1..]));
+                    let r = rule.reward(&tr.observation);
+                    (r, r > 0.0)
+                }
+                None => (tr.reward, tr.terminated),
+            };
+            builder.push(&seen, &action, reward, terminal, timeout, &infos);
             seen = next;
+            clean = tr.observation;
             if ends {
                 break;
             }
@@ -530,6 +589,16 @@ pub fn collect(
         }
     }
     dataset.validate().map_err(|e| anyhow!("the collected dataset is inconsistent: {e}"))?;
+    dataset.metadata = json!({
+        "env_id": spec.id,
+        "collection": {
+            "variant": collector.variant(),
+            "seed": opts.seed,
+            "obs_noise": obs_noise,
+            "demonstrator": collector.describe(),
+            "relabel": relabel,
+        },
+    });
     Ok(Collection {
         dataset,
         env_id: spec.id.clone(),

@@ -124,6 +124,16 @@ pub fn verify(
         )));
     }
     let next = ds.info("next_observations").filter(|a| a.row_len() == ds.observation_dim);
+    // With a relabel rule, the env's own reward and termination are in infos, and `rewards`
+    // must follow the rule on the replayed observations.
+    let relabel = match super::RelabelRule::of_dataset(ds) {
+        None => None,
+        Some(r) => Some(r.map_err(|e| ReplayError::Layout(e.to_string()))?),
+    };
+    let env_flags = match relabel {
+        None => None,
+        Some(_) => Some((require(ds, "env_reward", 1)?, require(ds, "env_terminal", 1)?)),
+    };
     let eps = episodes(ds, index);
     let od = ds.observation_dim;
     let tol = opts.tolerance;
@@ -205,27 +215,33 @@ pub fn verify(
             if !last {
                 compare(ep_no, step, row + 1, "observation", ds.observation(row + 1), &obs, &mut max_err)?;
             }
-            if (s.reward as f32) as f64 != ds.rewards[row] {
-                return Err(ReplayError::Mismatch {
-                    episode: ep_no,
-                    step,
-                    row,
-                    what: "reward".into(),
-                    recorded: ds.rewards[row],
-                    replayed: s.reward,
-                    tolerance: 0.0,
-                });
+            let (env_reward, env_terminal, reward_key) = match env_flags {
+                Some((r, t)) => (r.data[row] as f64, t.data[row] != 0.0, "infos/env_reward"),
+                None => (ds.rewards[row], ds.terminals[row] != 0, "reward"),
+            };
+            let mismatch = |what: &str, recorded: f64, replayed: f64| ReplayError::Mismatch {
+                episode: ep_no,
+                step,
+                row,
+                what: what.into(),
+                recorded,
+                replayed,
+                tolerance: 0.0,
+            };
+            if (s.reward as f32) as f64 != env_reward {
+                return Err(mismatch(reward_key, env_reward, s.reward));
             }
-            if s.terminated != (ds.terminals[row] != 0) {
-                return Err(ReplayError::Mismatch {
-                    episode: ep_no,
-                    step,
-                    row,
-                    what: "terminal".into(),
-                    recorded: ds.terminals[row] as f64,
-                    replayed: s.terminated as u8 as f64,
-                    tolerance: 0.0,
-                });
+            if s.terminated != env_terminal {
+                return Err(mismatch("terminal", env_terminal as u8 as f64, s.terminated as u8 as f64));
+            }
+            if let Some(rule) = &relabel {
+                let r = rule.reward(&obs);
+                if r != ds.rewards[row] {
+                    return Err(mismatch("relabelled reward", ds.rewards[row], r));
+                }
+                if (r > 0.0) != (ds.terminals[row] != 0) {
+                    return Err(mismatch("relabelled terminal", ds.terminals[row] as f64, r));
+                }
             }
             if s.truncated && !last {
                 return Err(ReplayError::Mismatch {

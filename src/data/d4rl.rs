@@ -148,10 +148,39 @@ pub fn read(path: &Path, opts: &LoadOptions) -> Result<Dataset> {
         episodes: Vec::new(),
         keys,
         stored_dtypes: dtypes,
-        metadata: serde_json::Value::Null,
+        metadata: file_attributes(&file, path)?,
     };
     ds.resegment(&opts.segment);
     Ok(ds)
+}
+
+/// The root attribute naming the env a file was collected in (written by `augur collect`).
+pub const ENV_ID_ATTR: &str = "env_id";
+/// The root attribute holding the collection's settings as JSON (written by `augur collect`).
+pub const COLLECTION_ATTR: &str = "augur_collection";
+
+/// The file's augur attributes as `{"env_id": ..., "collection": {...}}` (null when it has
+/// neither, as D4RL's own files).
+fn file_attributes(file: &hdf5_reader::Hdf5File, path: &Path) -> Result<serde_json::Value> {
+    let root = h5::guard(path, Some("/"), || file.root_group().map_err(h5::fe(path, Some("/"))))?;
+    let string_attr = |name: &str| -> Option<String> { root.attribute(name).ok()?.read_string().ok() };
+    let mut meta = serde_json::Map::new();
+    if let Some(id) = string_attr(ENV_ID_ATTR) {
+        meta.insert("env_id".into(), id.into());
+    }
+    if let Some(text) = string_attr(COLLECTION_ATTR) {
+        let v = serde_json::from_str(&text)
+            .map_err(|e| DataError::format(path, Some(COLLECTION_ATTR), format!("attribute is not JSON: {e}")))?;
+        meta.insert("collection".into(), v);
+    }
+    Ok(if meta.is_empty() { serde_json::Value::Null } else { serde_json::Value::Object(meta) })
+}
+
+/// The env id a D4RL file records in its `env_id` attribute (files written by `augur collect`),
+/// without reading its arrays; `None` for files without one (D4RL's own) or that cannot be read.
+pub fn recorded_env_id(path: &Path) -> Option<String> {
+    let file = h5::open(path).ok()?;
+    file_attributes(&file, path).ok()?.get("env_id")?.as_str().map(str::to_string)
 }
 
 /// The dtype `rewards` (and optionally `terminals`) are written with.
@@ -232,6 +261,12 @@ pub fn write(path: &Path, ds: &Dataset, opts: &WriteOptions) -> Result<()> {
     if let Some(a) = ds.infos.get("next_observations") {
         let shape: Vec<u64> = a.shape.iter().map(|&d| d as u64).collect();
         layout(fb.create_dataset("next_observations").with_f32_data(&a.data), &shape, opts);
+    }
+    if let Some(id) = ds.metadata.get("env_id").and_then(|v| v.as_str()) {
+        fb.set_attr(ENV_ID_ATTR, hdf5_pure::AttrValue::String(id.to_string()));
+    }
+    if let Some(c) = ds.metadata.get("collection").filter(|c| !c.is_null()) {
+        fb.set_attr(COLLECTION_ATTR, hdf5_pure::AttrValue::String(c.to_string()));
     }
     fb.write(path).map_err(|e| DataError::io(path, format!("writing HDF5: {e}")))
 }

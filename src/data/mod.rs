@@ -87,7 +87,8 @@ pub struct Dataset {
     pub keys: Vec<KeyInfo>,
     /// Dtypes of the core arrays as stored (`rewards` → `f64`, `terminals` → `bool`, ...).
     pub stored_dtypes: BTreeMap<String, String>,
-    /// Minari's `metadata.json` (null for D4RL).
+    /// Minari's `metadata.json`; for D4RL files the augur attributes, `{"env_id": ..,
+    /// "collection": {..}}` (null for files without them, as D4RL's own).
     pub metadata: serde_json::Value,
 }
 

@@ -1,6 +1,7 @@
 //! `augur collect` and `augur dataset verify` from the command line: a small Sawyer collection
-//! that verifies, a tampered file that fails naming its episode and step, and the errors for
-//! unknown env ids, bad flags and unwritable paths.
+//! that verifies, a tampered file that fails naming its episode and step, the whole D4RL suite
+//! at a tiny scale (and its resume), and the errors for unknown env ids, bad flags and
+//! unwritable paths.
 
 use crate::support;
 
@@ -110,8 +111,12 @@ fn collect_errors_are_clear() {
         (vec!["collect", "sawyer-reach-v0", "--out", s(dir.path())], "it is a directory"),
         (vec!["collect", "sawyer-reach-v0", "--out", o, "--episodes", "2", "--steps", "5"], "cannot be used with"),
         (vec!["collect", "sawyer-reach-v0", "--out", o, "--episodes", "two"], "invalid value 'two'"),
-        (vec!["collect", "sawyer-reach-v0"], "--out <FILE>"),
-        (vec!["dataset", "verify", o], "--env <ENV>"),
+        (vec!["collect", "sawyer-reach-v0"], "give the env to collect in and --out FILE"),
+        (vec!["collect", "--out", o], "<ENV>"),
+        (vec!["collect", "--suite", "minari", "--out", s(dir.path())], "unknown suite 'minari' (known: d4rl)"),
+        (vec!["collect", "--suite", "d4rl", "--scale", "0", "--out", s(dir.path())], "--scale must be a positive"),
+        (vec!["collect", "sawyer-reach-v0", "--suite", "d4rl"], "cannot be used with"),
+        (vec!["dataset", "verify", o], "records no env id (it was not written by `augur collect`): give --env ID"),
         (vec!["dataset", "verify", o, "--env", "sawyer-reach-v0"], "x.hdf5"),
     ];
     for (args, needle) in cases {
@@ -130,4 +135,45 @@ fn collect_errors_are_clear() {
         assert_eq!(code, 2);
         assert!(err.contains(&format!("no collector for {id} yet")) || err.contains("does not exist"), "{err}");
     }
+}
+
+/// `augur collect --suite d4rl` at scale 0.001: every Table I dataset plus Sawyer, each named by
+/// its env id and recording it, in child processes two at a time; a second run skips them all.
+#[test]
+fn the_d4rl_suite_writes_every_dataset_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("suite");
+    let args = ["collect", "--suite", "d4rl", "--out", s(&out_dir), "--scale", "0.001", "--jobs", "2"];
+    let (code, out, err) = augur_run(&args);
+    assert_eq!(code, 0, "{out}\n{err}");
+    let ids = [
+        "antmaze-large-play-v2",
+        "antmaze-large-diverse-v2",
+        "antmaze-medium-play-v2",
+        "antmaze-medium-diverse-v2",
+        "antmaze-umaze-v2",
+        "antmaze-umaze-diverse-v2",
+        "kitchen-mixed-v0",
+        "kitchen-partial-v0",
+        "kitchen-complete-v0",
+        "sawyer-reach-v0",
+    ];
+    for id in ids {
+        let file = out_dir.join(format!("{id}.hdf5"));
+        assert_eq!(augur::data::d4rl::recorded_env_id(&file).as_deref(), Some(id), "{}", file.display());
+        assert!(out.lines().any(|l| l.contains("ok ") && l.contains(id)), "{id} in:\n{out}");
+        let ds = load(&file, &LoadOptions::for_env(id)).unwrap();
+        if id.starts_with("antmaze-") {
+            // 0.001 × 1000 episodes: one full 1000-step episode.
+            assert_eq!((ds.len(), ds.episodes.len()), (1000, 1));
+        }
+    }
+    assert!(out.contains("suite d4rl: finished in") && out.contains("(0 failed)"), "{out}");
+    // No temporary files are left.
+    assert_eq!(std::fs::read_dir(&out_dir).unwrap().count(), ids.len());
+
+    let (code, out, err) = augur_run(&args);
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(out.contains("10 already there, skipped"), "{out}");
+    assert_eq!(out.lines().filter(|l| l.trim_start().starts_with("skipped")).count(), ids.len(), "{out}");
 }

@@ -52,7 +52,11 @@ pub(crate) fn register_dataset(engine: &mut Engine, host: Rc<Host>) {
         };
         let stem = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let stem = stem.strip_suffix(".hdf5").unwrap_or(&stem).to_string();
-        let env_id = env.or_else(|| h.registry.find_env(&stem).map(|_| stem.clone()));
+        // The env: given, else the one the file records (`augur collect` writes it), else the
+        // file's name when it is an env id.
+        let env_id = env
+            .or_else(|| crate::data::d4rl::recorded_env_id(&path))
+            .or_else(|| h.registry.find_env(&stem).map(|_| stem.clone()));
         let opts = env_id.as_deref().map(LoadOptions::for_env).unwrap_or_default();
         let ds = crate::data::load(&path, &opts).map_err(|e| e.to_string())?;
         Ok(Ds(Rc::new(DsObj {

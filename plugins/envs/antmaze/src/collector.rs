@@ -43,11 +43,13 @@
 //!
 //! - [`Variant::Fixed`] (antmaze-umaze-v2): start at the `R` cell, goal in one of the maze's
 //!   `E`/`G` cells.
-//! - [`Variant::Play`] (`*-play-v2`): a random free start cell (D4RL's `multistart`), goal in one
-//!   of the hand-picked collection cells marked `g` in D4RL's collection maps (`maze_env.py`; see
-//!   [`play_goal_cells`] — for a custom maze the `E`/`G` cells), other than the start cell.
-//! - [`Variant::Diverse`] (`*-diverse-v2`): a random free start cell and a random free goal
-//!   cell other than the start cell.
+//! - [`Variant::Play`] (`*-play-v2`): a random start cell (D4RL's `multistart`: any free cell
+//!   but the evaluation goal cells, [`start_cells`], plus a U(0, 1)² offset from its centre),
+//!   goal in one of the hand-picked collection cells marked `g` in D4RL's collection maps
+//!   (`maze_env.py`; see [`play_goal_cells`] — for a custom maze the `E`/`G` cells), other than
+//!   the start cell.
+//! - [`Variant::Diverse`] (`*-diverse-v2`): a random start cell as for Play and a random free
+//!   goal cell other than the start cell.
 //!
 //! The target inside the goal cell is drawn like the env's `set_target`
 //! ([`Maze::sample_goal_in_cell`]). D4RL keeps one target per episode (the ant then loiters
@@ -72,7 +74,7 @@
 //! let mut rng = Rng::new(seed);
 //! for ep in 0..episodes {
 //!     let plan = demo.plan_episode(&mut rng);               // start cell + goal
-//!     env.reset(seed_ep, &plan.reset_options(), &mut obs)?;  // {"start_cell", "goal"}
+//!     env.reset(seed_ep, &plan.reset_options(), &mut obs)?;  // {"start_cell", "start_offset", "goal"}
 //!     demo.begin_episode(&obs, plan.goal_xy, &mut rng);
 //!     for t in 0..EPISODE_STEPS {
 //!         let goal = demo.goal();                             // record with the transition
@@ -209,24 +211,30 @@ pub fn play_goal_cells(maze: &Maze) -> Vec<CellIndex> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EpisodePlan {
     pub start_cell: CellIndex,
+    /// Added to the start cell's centre (D4RL's `non_zero_reset`: U(0, 1) per axis for the
+    /// multistart variants; [0, 0] for `Fixed`).
+    pub start_offset: [f64; 2],
     pub goal_cell: CellIndex,
     /// The target in the D4RL frame (inside `goal_cell`).
     pub goal_xy: [f64; 2],
 }
 
 impl EpisodePlan {
-    /// The env's reset options as key/value pairs: `start_cell` = [row, col], `goal` = [x, y].
+    /// The env's reset options as key/value pairs: `start_cell` = [row, col], `start_offset` =
+    /// [dx, dy], `goal` = [x, y].
     pub fn option_pairs(&self) -> Vec<(&'static str, Vec<f64>)> {
         vec![
             ("start_cell", vec![self.start_cell.0 as f64, self.start_cell.1 as f64]),
+            ("start_offset", self.start_offset.to_vec()),
             ("goal", vec![self.goal_xy[0], self.goal_xy[1]]),
         ]
     }
 
-    /// The env's reset options: `{"start_cell": [r, c], "goal": [x, y]}`.
+    /// The env's reset options: `{"start_cell": [r, c], "start_offset": [dx, dy], "goal": [x, y]}`.
     pub fn reset_options(&self) -> Value {
         json!({
             "start_cell": [self.start_cell.0, self.start_cell.1],
+            "start_offset": self.start_offset,
             "goal": [self.goal_xy[0], self.goal_xy[1]],
         })
     }
@@ -257,15 +265,28 @@ pub fn pick_goal(maze: &Maze, variant: Variant, from: Option<CellIndex>, rng: &m
     (cell, maze.sample_goal_in_cell(cell.0, cell.1, rng))
 }
 
-/// Picks an episode's start cell and target per `variant` (see the module docs). Draws the
-/// start cell (Play, Diverse), then the goal cell, then the target.
+/// The start cells of the multistart variants: the free cells other than the maze's
+/// evaluation goal cells (`E`/`G`), so no episode begins at the evaluation goal.
+pub fn start_cells(maze: &Maze) -> Vec<CellIndex> {
+    let goals = maze.goal_cells();
+    let cells: Vec<CellIndex> = maze.free_cells().into_iter().filter(|c| !goals.contains(c)).collect();
+    if cells.is_empty() { maze.free_cells() } else { cells }
+}
+
+/// Picks an episode's start and target per `variant` (see the module docs). Play and Diverse
+/// draw the start cell (not an evaluation goal cell) and its U(0, 1)² offset, as D4RL's
+/// `non_zero_reset`; then every variant draws the goal cell and the target.
 pub fn episode_plan(maze: &Maze, variant: Variant, rng: &mut Rng) -> EpisodePlan {
-    let start_cell = match variant {
-        Variant::Fixed => maze.reset_cell(),
-        Variant::Play | Variant::Diverse => maze.sample_free_cell(rng),
+    let (start_cell, start_offset) = match variant {
+        Variant::Fixed => (maze.reset_cell(), [0.0; 2]),
+        Variant::Play | Variant::Diverse => {
+            let cells = start_cells(maze);
+            let cell = cells[rng.below(cells.len() as u64) as usize];
+            (cell, [rng.uniform(0.0, 1.0), rng.uniform(0.0, 1.0)])
+        }
     };
     let (goal_cell, goal_xy) = pick_goal(maze, variant, Some(start_cell), rng);
-    EpisodePlan { start_cell, goal_cell, goal_xy }
+    EpisodePlan { start_cell, start_offset, goal_cell, goal_xy }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -168,21 +168,35 @@ fn episode_plans_follow_the_variants() {
     for _ in 0..200 {
         let p = episode_plan(&large, Variant::Play, &mut rng);
         assert!(large.is_free(p.start_cell.0, p.start_cell.1));
+        // D4RL's multistart: never in the evaluation goal cell, U(0, 1)² off the cell centre.
+        assert!(!large.goal_cells().contains(&p.start_cell), "start {:?} is an evaluation goal cell", p.start_cell);
+        assert!(p.start_offset.iter().all(|o| (0.0..1.0).contains(o)), "offset {:?}", p.start_offset);
         assert!(play.contains(&p.goal_cell) && p.goal_cell != p.start_cell);
         assert_eq!(large.xy_to_cell(p.goal_xy[0], p.goal_xy[1]), Some(p.goal_cell));
         starts.insert(p.start_cell);
         let d = episode_plan(&large, Variant::Diverse, &mut rng);
         assert!(large.is_free(d.goal_cell.0, d.goal_cell.1) && d.goal_cell != d.start_cell);
         goals.insert(d.goal_cell);
+        assert!(!large.goal_cells().contains(&d.start_cell));
         let f = episode_plan(&large, Variant::Fixed, &mut rng);
-        assert_eq!((f.start_cell, f.goal_cell), ((1, 1), (7, 9)));
+        assert_eq!((f.start_cell, f.goal_cell, f.start_offset), ((1, 1), (7, 9), [0.0, 0.0]));
     }
     assert!(starts.len() > 20 && goals.len() > 20, "multistart and diverse goals cover the maze");
-    let opts = episode_plan(&large, Variant::Play, &mut Rng::new(2)).reset_options();
+    let plan = episode_plan(&large, Variant::Play, &mut Rng::new(2));
+    let opts = plan.reset_options();
     assert!(opts.get("start_cell").is_some() && opts.get("goal").is_some());
     let mut env = AntMazeEnv::new("antmaze-large-play-v2", &json!({})).unwrap();
     let mut obs = [0.0f32; OBS_DIM];
     env.reset(0, &opts, &mut obs).unwrap();
+    // The env puts the ant at the cell centre plus the offset (plus its ±0.1 reset noise).
+    let centre = large.cell_to_xy(plan.start_cell.0, plan.start_cell.1);
+    for a in 0..2 {
+        let want = centre[a] + plan.start_offset[a];
+        assert!((obs[a] as f64 - want).abs() <= 0.1 + 1e-6, "axis {a}: {} vs {want}", obs[a]);
+    }
+    let bad = json!({ "start_offset": [2.5, 0.0] });
+    let e = env.reset(0, &bad, &mut obs).unwrap_err().to_string();
+    assert!(e.contains("start_offset"), "{e}");
 
     assert_eq!(Variant::for_env_id("antmaze-umaze-v2"), Variant::Fixed);
     assert_eq!(Variant::for_env_id("antmaze-umaze-diverse-v2"), Variant::Diverse);
@@ -341,7 +355,8 @@ fn before_reach_retargeting_keeps_the_env_from_terminating() {
     let mut rng = Rng::new(8);
     let plan = demo.plan_episode(&mut rng);
     assert_eq!(plan.option_pairs()[0], ("start_cell", vec![plan.start_cell.0 as f64, plan.start_cell.1 as f64]));
-    assert_eq!(plan.option_pairs()[1], ("goal", plan.goal_xy.to_vec()));
+    assert_eq!(plan.option_pairs()[1], ("start_offset", plan.start_offset.to_vec()));
+    assert_eq!(plan.option_pairs()[2], ("goal", plan.goal_xy.to_vec()));
     let mut goals = 1;
     let mut last = plan.goal_xy;
     let s = run_episode(&mut env, &mut demo, &plan, 8, EPISODE_STEPS, false, &mut rng, |t| {

@@ -17,7 +17,9 @@
 //!   cells; the built-ins have one), its target (cell centre + U(0,1) + U(0,0.5) per axis, then
 //!   max(·, 0), i.e. in [cx, cx+1.5] × [cy, cy+1.5]), then the ant: qpos0 with xy at the start
 //!   cell's centre, plus U(−0.1, 0.1) on all 15 qpos entries and 0.1·N(0,1) on all 14 qvel.
-//!   Options: `{"goal": [x, y]}` or `{"goal_cell": [row, col]}`, and `{"start_cell": [row, col]}`.
+//!   Options: `{"goal": [x, y]}` or `{"goal_cell": [row, col]}`, `{"start_cell": [row, col]}`,
+//!   and `{"start_offset": [dx, dy]}` added to the start cell's centre (each in [−s/2, s/2]:
+//!   D4RL's collection resets, `non_zero_reset`, use U(0, 1) per axis).
 //! - Config: `{"maze": ["#####", "#R..#", …]}` replaces the id's grid, `{"max_steps": n}`.
 //! - State: MuJoCo's integration state plus step count, RNG, goal and the render trail, tagged
 //!   with the maze's fingerprint; `set_state` restores all of it (the trail included).
@@ -247,6 +249,21 @@ fn cell_option(maze: &Maze, options: &Value, key: &str) -> Result<Option<CellInd
 }
 
 impl AntMazeEnv {
+    /// The `start_offset` reset option ([0, 0] when absent): finite, within half a cell.
+    fn start_offset_option(&self, options: &Value) -> Result<[f64; 2]> {
+        let Some(v) = options.get("start_offset") else { return Ok([0.0; 2]) };
+        let half = self.maze.scale() / 2.0;
+        let bad = || {
+            Error::invalid(format!("option 'start_offset' must be [dx, dy] with each in [−{half}, {half}], got {v}"))
+        };
+        let arr = v.as_array().filter(|a| a.len() == 2).ok_or_else(bad)?;
+        let d = [arr[0].as_f64().ok_or_else(bad)?, arr[1].as_f64().ok_or_else(bad)?];
+        if d.iter().any(|x| !x.is_finite() || x.abs() > half) {
+            return Err(bad());
+        }
+        Ok(d)
+    }
+
     /// Builds the env `id` (one of [`ENV_IDS`]) from its JSON config (`{}` or `null` for the
     /// defaults; keys `maze`, `max_steps`).
     pub fn new(id: &str, config: &Value) -> Result<Self> {
@@ -435,7 +452,8 @@ impl Env for AntMazeEnv {
                 "reset_options": {
                     "goal": "[x, y] inside the maze bounds",
                     "goal_cell": "[row, col] of a free cell (target sampled in it as above)",
-                    "start_cell": "[row, col] of a free cell (default: the R cell)"
+                    "start_cell": "[row, col] of a free cell (default: the R cell)",
+                    "start_offset": "[dx, dy] added to the start cell's centre, each within half a cell (default [0, 0])"
                 },
                 "reward": "1 on the step the torso xy comes within 0.5 of the goal (then terminated), else 0; the ant's health is ignored",
                 "observation": obs_names,
@@ -457,9 +475,11 @@ impl Env for AntMazeEnv {
         match options {
             Value::Null => {}
             Value::Object(map) => {
-                if let Some(k) = map.keys().find(|k| !matches!(k.as_str(), "goal" | "goal_cell" | "start_cell")) {
+                if let Some(k) =
+                    map.keys().find(|k| !matches!(k.as_str(), "goal" | "goal_cell" | "start_cell" | "start_offset"))
+                {
                     return Err(Error::invalid(format!(
-                        "unknown reset option '{k}' (known: goal, goal_cell, start_cell)"
+                        "unknown reset option '{k}' (known: goal, goal_cell, start_cell, start_offset)"
                     )));
                 }
                 if map.contains_key("goal") && map.contains_key("goal_cell") {
@@ -493,7 +513,9 @@ impl Env for AntMazeEnv {
                 [g[0] as f32, g[1] as f32]
             }
         };
+        let offset = self.start_offset_option(options)?;
         let start = self.maze.cell_to_xy(start_cell.0, start_cell.1);
+        let start = [start[0] + offset[0], start[1] + offset[1]];
 
         self.data.reset();
         {

@@ -291,3 +291,32 @@ fn probe_micro_from() {
         println!("seed {seed} from {ang}: min door {min:.3} final {:.3} steps {steps}", env.qpos()[22]);
     }
 }
+
+/// Probe: 4-task orders at several demonstrator speeds, with D4RL observation noise; prints how
+/// many episodes finish all 4 within 280 steps and when each task completes.
+/// `SPEEDS=1,1.5 SEEDS=6 cargo test --release -p augur-env-kitchen probe_orders -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn probe_orders() {
+    let speeds: Vec<f64> =
+        std::env::var("SPEEDS").unwrap_or("1".into()).split(',').map(|s| s.parse().unwrap()).collect();
+    let seeds: u64 = std::env::var("SEEDS").ok().and_then(|s| s.parse().ok()).unwrap_or(6);
+    let budget: u64 = std::env::var("BUDGET").ok().and_then(|s| s.parse().ok()).unwrap_or(120);
+    let orders = std::env::var("ORDERS").unwrap_or("microwave,kettle,light switch,slide cabinet".into());
+    for order in orders.split(';') {
+        let tasks: Vec<&str> = order.split(',').collect();
+        for &speed in &speeds {
+            let mut full = 0;
+            let mut lens = vec![];
+            for seed in 0..seeds {
+                let cfg = json!({"action_noise": 0.1, "speed": speed, "subtask_budget": budget});
+                let o = run("kitchen-complete-v0", &tasks, seed, cfg, false);
+                if o.completed.len() == 4 {
+                    full += 1;
+                }
+                lens.push((o.completed.len(), o.done_at.iter().map(|d| d.1).collect::<Vec<_>>()));
+            }
+            println!("{order} speed {speed}: {full}/{seeds} all 4 in 280; {lens:?}");
+        }
+    }
+}
