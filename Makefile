@@ -3,7 +3,7 @@ CARGO ?= cargo
 CC ?= cc
 C_PLUGIN_FLAGS := -std=c99 -O2 -Wall -Wextra -shared -fPIC -I plugins/sdk/include
 
-.PHONY: all vendor build build-release c-plugins run test bench clean tmux
+.PHONY: all vendor build build-release c-plugins run test bench clean tmux suite
 
 all: build
 
@@ -39,6 +39,11 @@ tmux:
 
 test: build tmux
 	$(CARGO) test --workspace
+
+# The generated D4RL-scale suite (every Table I dataset plus Sawyer) into the user data folder,
+# both cores busy; re-running skips the files already there. SUITE_DIR=... writes elsewhere.
+suite: build-release
+	./target/release/augur collect --suite d4rl $(if $(SUITE_DIR),--out $(SUITE_DIR))
 
 bench: build-release
 	$(CARGO) bench --bench abi_overhead --bench env_throughput

@@ -2,41 +2,46 @@
 //! of plugins/envs/kitchen/src/demo.rs (Jacobian-based Cartesian control through waypoint
 //! scripts per subtask, N(0, 0.1²) action noise), in the env plugin through the ABI.
 //!
-//! D4RL's Kitchen data are relabelled teleoperation demonstrations (D4RL, arXiv:2004.07219, §5 FrankaKitchen): each
-//! demonstration performs a sequence of subtasks, and the files differ in which sequences they
-//! hold. Here each episode performs a sequence of 4 distinct subtasks (elements of [`ELEMENTS`]
-//! with a script; the hinge cabinet has none yet), one after another:
+//! D4RL's Kitchen data are relabelled teleoperation demonstrations (D4RL, arXiv:2004.07219, §5
+//! FrankaKitchen): each demonstration performs 4 subtasks in one of a few consistent orders;
+//! `partial` and `mixed` are *the same* demonstrations, relabelled with different target sets
+//! (some of them solve partial's targets, none solves mixed's), and `complete` holds only
+//! demonstrations of its target order. This collector does the same:
 //!
-//! - **complete** (`kitchen-complete-v0`): every episode performs the env's 4 target tasks in
-//!   D4RL's order (microwave, kettle, light switch, slide cabinet for complete/partial;
-//!   microwave, kettle, bottom burner, light switch for mixed).
-//! - **partial** (`kitchen-partial-v0`): every 4th episode (index 0, 4, 8, …) performs the 4
-//!   target tasks in a random order; the others a random sequence of 4 of the 7 elements that
-//!   is not the target set.
-//! - **mixed** (`kitchen-mixed-v0`): every episode is such a random non-target sequence, so no
-//!   episode attempts all 4 target tasks (as in D4RL's mixed data, where no demonstration
-//!   solves the whole task).
+//! - **Orders** ([`ORDERS`]): eight 4-subtask sequences in the style of D4RL's human data
+//!   (microwave or kettle first, burners in the middle, light switch / slide cabinet last). The
+//!   hinge cabinet has no script yet, so no order uses it. Exactly one order is partial's target
+//!   set and none holds all of mixed's (microwave, kettle, bottom burner, light switch).
+//! - **complete** (`kitchen-complete-v0`): every episode performs microwave, kettle, light
+//!   switch, slide cabinet (D4RL's complete order).
+//! - **partial** and **mixed**: episode `i` performs an order drawn from [`ORDERS`] by the
+//!   collection's random stream, identically for both variants, so with the same seed both files
+//!   hold the same demonstrations (the same robot and object states, the same actions); they
+//!   differ in the goal part of the observation (`obs[30:60]`, the env id's targets), in the
+//!   rewards, and where partial's env ends an episode on completing its 4 targets.
 //!
-//! Episode kinds (`infos/episode_kind`): 0 `target` (the target set), 1 `other`. The sequence
-//! is recorded per row in `infos/demo_tasks` (4 indices into [`ELEMENTS`]), the subtask the
-//! action serves in `infos/subtask` (its index, −1 once the script is done).
+//! Episode kinds (`infos/episode_kind`): 0 `target` (the order is the env's target set), 1
+//! `other`. The order is recorded per row in `infos/demo_tasks` (4 indices into [`ELEMENTS`]),
+//! the subtask the action serves in `infos/subtask` (its index, −1 once the script is done). An
+//! episode succeeds (the summary's count) when all 4 of its own subtasks are done within the
+//! evaluation horizon of 280 steps.
 //!
-//! **Env and episodes**: the env is created with `{"obs_noise": false, "max_steps": 450}`:
-//! no observation noise (the replay check compares noise-free observations; the demonstrator
-//! reads the observation, so D4RL's ±0.01 rad noise would also change the behaviour) and room
-//! for 4 subtasks (each has a 120-step budget; 450 is the horizon of the Minari re-creations
-//! of partial/mixed, the evaluation horizon is 280). The env's goal and reward are the env id's
-//! (`obs[30:60]` = the target tasks' goal, whatever the episode performs): reward = number of
-//! *target* tasks completed on that step (each counts once), `terminals` = 1 when all 4 are
-//! done (the episode ends there, as D4RL's complete demonstrations do). An episode also ends
-//! — with a timeout — on the step after which the demonstrator has finished its sequence, or at
-//! the 450-step limit. (D4RL's own rewards count the target tasks *in* their goal state at each
-//! step, not the ones completed on it: recompute them from the observations if needed.)
+//! **Env and episodes**: the env is created with `{"max_steps": 450}` and D4RL's observation
+//! noise (the env's own, drawn from its seeded stream, so replay reproduces it; the
+//! demonstrator acts on the noisy observation as D4RL's teleoperators saw the real one): room
+//! for 4 subtasks (450 is the horizon of the Minari re-creations of partial/mixed; most orders
+//! finish within 250–300 steps). The env's goal and reward are the env id's (`obs[30:60]` = the
+//! target tasks' goal, whatever the episode performs): reward = number of *target* tasks
+//! completed on that step (each counts once), `terminals` = 1 when all 4 are done (the episode
+//! ends there, as D4RL's complete demonstrations do). An episode also ends — with a timeout —
+//! on the step after which the demonstrator has finished its sequence, or at the 450-step
+//! limit. (D4RL's own rewards count the target tasks *in* their goal state at each step, not
+//! the ones completed on it: recompute them from the observations if needed.)
 
 use super::{Collector, EpisodeContext, EpisodePlan};
 use crate::plugin_host::EnvInstance;
 use anyhow::{Result, anyhow, bail};
-use augur_env_kitchen::demo::Demonstrator;
+use augur_env_kitchen::demo::{Demonstrator, element_done};
 use augur_env_kitchen::{ACT_DIM, ELEMENTS, GOAL_DIM, OBS_DIM, TaskSet};
 use augur_plugin::Rng;
 use serde_json::{Value, json};
@@ -52,19 +57,30 @@ pub const TASKS_PER_EPISODE: usize = 4;
 pub const MAX_STEPS: u32 = 450;
 /// σ of the demonstrator's Gaussian action noise (action units).
 pub const ACTION_NOISE: f64 = 0.1;
+/// The demonstrator's speed scale: at 3 (measured with D4RL observation noise, seeds 0–7) the
+/// complete order finishes all 4 subtasks within 280 steps in 4 of 8 episodes (3 of 8 at 2,
+/// 2 of 8 at 1.5, 0 at 1) and 3 tasks in the others; it is bound by the arm's ±2 rad/s joint
+/// speed, not the Cartesian limits.
+pub const SPEED: f64 = 3.0;
+/// The evaluation horizon (D4RL's `max_episode_steps`) an episode must finish its subtasks in
+/// to count as a success in the summary.
+pub const HORIZON: usize = 280;
+
+/// The 4-subtask orders of partial and mixed (see the module docs).
+pub const ORDERS: [[&str; 4]; 8] = [
+    ["microwave", "kettle", "light switch", "slide cabinet"],
+    ["microwave", "kettle", "top burner", "light switch"],
+    ["microwave", "kettle", "bottom burner", "slide cabinet"],
+    ["microwave", "bottom burner", "light switch", "slide cabinet"],
+    ["kettle", "bottom burner", "top burner", "slide cabinet"],
+    ["kettle", "bottom burner", "top burner", "light switch"],
+    ["microwave", "kettle", "bottom burner", "top burner"],
+    ["kettle", "light switch", "top burner", "slide cabinet"],
+];
 
 /// `complete`, `partial` or `mixed` from the env id.
 pub fn default_variant(env_id: &str) -> &'static str {
     VARIANTS.iter().copied().find(|v| env_id.contains(v)).unwrap_or("mixed")
-}
-
-/// The kind of episode `index` in `variant`.
-pub fn kind_of(variant: &str, index: usize) -> usize {
-    match variant {
-        "complete" => TARGET,
-        "partial" if index.is_multiple_of(4) => TARGET,
-        _ => OTHER,
-    }
 }
 
 /// The element index of a task name.
@@ -72,32 +88,15 @@ fn element(name: &str) -> usize {
     ELEMENTS.iter().position(|e| e.name == name).expect("a kitchen element name")
 }
 
-/// Random order of `items` (Fisher–Yates).
-fn shuffle(items: &mut [usize], rng: &mut Rng) {
-    for i in (1..items.len()).rev() {
-        let j = rng.below(i as u64 + 1) as usize;
-        items.swap(i, j);
-    }
-}
-
-/// Elements the demonstrator has no script for; random sequences leave them out.
+/// Elements the demonstrator has no script for; no order uses them.
 pub const UNSCRIPTED: &[&str] = &["hinge cabinet"];
 
-/// A random sequence of [`TASKS_PER_EPISODE`] distinct scripted elements whose set is not
-/// `target`'s.
-pub fn other_sequence(target: &[usize], rng: &mut Rng) -> Vec<usize> {
-    let mut sorted_target = target.to_vec();
-    sorted_target.sort_unstable();
-    loop {
-        let mut all: Vec<usize> = (0..ELEMENTS.len()).filter(|&i| !UNSCRIPTED.contains(&ELEMENTS[i].name)).collect();
-        shuffle(&mut all, rng);
-        all.truncate(TASKS_PER_EPISODE);
-        let mut set = all.clone();
-        set.sort_unstable();
-        if set != sorted_target {
-            return all;
-        }
-    }
+/// Whether `order` performs exactly the element set `target` (any order).
+pub fn is_target_set(order: &[usize], target: &[usize]) -> bool {
+    let (mut a, mut b) = (order.to_vec(), target.to_vec());
+    a.sort_unstable();
+    b.sort_unstable();
+    a == b
 }
 
 pub struct KitchenCollector {
@@ -111,6 +110,13 @@ pub struct KitchenCollector {
     sequence: Vec<usize>,
     started: bool,
     checked: bool,
+    /// The episode's own random stream (action noise), seeded when it is planned: an episode
+    /// that partial's env ends early then leaves the later episodes unchanged, so partial and
+    /// mixed keep the same demonstrations.
+    episode_rng: Rng,
+    /// Steps taken this episode, and the step after which all of `sequence` was done.
+    steps: usize,
+    all_done_at: Option<usize>,
 }
 
 pub fn create(env_id: &str, variant: &str) -> Result<Box<dyn Collector>> {
@@ -129,6 +135,9 @@ pub fn create(env_id: &str, variant: &str) -> Result<Box<dyn Collector>> {
         sequence: Vec::new(),
         started: false,
         checked: false,
+        episode_rng: Rng::new(0),
+        steps: 0,
+        all_done_at: None,
     }))
 }
 
@@ -166,12 +175,10 @@ impl Collector for KitchenCollector {
     }
     fn describe(&self) -> String {
         format!(
-            "scripted Cartesian demonstrator (damped least squares, waypoint scripts per subtask), action noise N(0, {ACTION_NOISE}²); {TASKS_PER_EPISODE} subtasks per episode ({}), up to {MAX_STEPS} steps",
+            "scripted Cartesian demonstrator (damped least squares, waypoint scripts per subtask, speed {SPEED}), action noise N(0, {ACTION_NOISE}²), D4RL observation noise; {TASKS_PER_EPISODE} subtasks per episode ({}), up to {MAX_STEPS} steps; success = all own subtasks done within {HORIZON} steps",
             match self.variant {
                 "complete" => "the target tasks in D4RL's order",
-                "partial" =>
-                    "every 4th episode the target tasks in a random order, the others random non-target sequences",
-                _ => "random sequences, never the whole target set",
+                _ => "one of 8 D4RL-style orders, the same demonstrations for partial and mixed",
             }
         )
     }
@@ -182,7 +189,7 @@ impl Collector for KitchenCollector {
         &[]
     }
     fn env_config(&self) -> Value {
-        json!({ "obs_noise": false, "max_steps": MAX_STEPS })
+        json!({ "max_steps": MAX_STEPS })
     }
     fn extra_infos(&self) -> &'static [(&'static str, usize)] {
         &[("demo_tasks", TASKS_PER_EPISODE), ("subtask", 1)]
@@ -195,21 +202,20 @@ impl Collector for KitchenCollector {
         }
         if self.demo.is_none() {
             self.demo = Some(
-                Demonstrator::new(&json!({ "action_noise": ACTION_NOISE }))
+                Demonstrator::new(&json!({ "action_noise": ACTION_NOISE, "speed": SPEED }))
                     .map_err(|e| anyhow!("building the Kitchen demonstrator: {e}"))?,
             );
         }
-        let kind = kind_of(self.variant, ctx.index);
-        self.sequence = match (kind, self.variant) {
-            (TARGET, "complete") => self.target.clone(),
-            (TARGET, _) => {
-                let mut s = self.target.clone();
-                shuffle(&mut s, rng);
-                s
-            }
-            _ => other_sequence(&self.target, rng),
+        self.sequence = if self.variant == "complete" {
+            self.target.clone()
+        } else {
+            ORDERS[rng.below(ORDERS.len() as u64) as usize].iter().map(|n| element(n)).collect()
         };
+        let kind = if is_target_set(&self.sequence, &self.target) { TARGET } else { OTHER };
+        self.episode_rng = Rng::new(rng.next_u64());
         self.started = false;
+        self.steps = 0;
+        self.all_done_at = None;
         Ok(EpisodePlan { kind, options: Vec::new() })
     }
 
@@ -218,9 +224,10 @@ impl Collector for KitchenCollector {
         _env: &mut EnvInstance,
         obs: &[f32],
         _step: usize,
-        rng: &mut Rng,
+        _rng: &mut Rng,
         action: &mut [f32],
     ) -> Result<()> {
+        let rng = &mut self.episode_rng;
         if obs.len() != OBS_DIM || action.len() != ACT_DIM {
             bail!(
                 "the Kitchen collector needs a {OBS_DIM}-D observation and a {ACT_DIM}-D action (got {} and {})",
@@ -249,7 +256,19 @@ impl Collector for KitchenCollector {
         Ok(())
     }
 
+    fn after_step(&mut self, _env: &mut EnvInstance, next_obs: &[f32], _rng: &mut Rng) -> Result<Option<Vec<f32>>> {
+        self.steps += 1;
+        if self.all_done_at.is_none() && self.sequence.iter().all(|&i| element_done(next_obs, i)) {
+            self.all_done_at = Some(self.steps);
+        }
+        Ok(None)
+    }
+
     fn episode_over(&self) -> bool {
         self.demo.as_ref().is_some_and(|d| d.finished())
+    }
+
+    fn episode_success(&self) -> Option<bool> {
+        Some(self.all_done_at.is_some_and(|t| t <= HORIZON))
     }
 }

@@ -184,6 +184,11 @@ pub trait Collector {
         let _ = (env, obs, out);
         Ok(())
     }
+    /// Whether the episode just ended succeeded, for the summary; `None` = the framework's rule
+    /// (some step had reward > 0 or `info.success`).
+    fn episode_success(&self) -> Option<bool> {
+        None
+    }
     /// Relabels the file's rewards and terminals (see [`RelabelRule`]); only for collectors
     /// whose episodes go on after `terminated` ([`continue_after_terminal`](Self::continue_after_terminal)).
     fn relabel(&self) -> Option<RelabelRule> {
@@ -570,6 +575,7 @@ pub fn collect(
             }
         }
         builder.end_episode();
+        let success = collector.episode_success().unwrap_or(success);
         summaries.push(EpisodeSummary { kind: plan.kind, length, success, final_distance });
         index += 1;
         progress(&Progress {

@@ -1,5 +1,6 @@
 //! The Kitchen collector (src/collect/kitchen.rs) through the real `kitchen-*` plugin: scripted
-//! multi-task episodes, determinism, episode kinds per variant, and the replay check.
+//! multi-task episodes, determinism, episode kinds per variant, partial and mixed sharing their
+//! demonstrations, the D4RL-style orders, and the replay check.
 
 use crate::support;
 
@@ -41,8 +42,22 @@ fn complete_episodes_do_the_target_tasks_deterministically_and_replay_exactly() 
     assert_eq!(again.dataset.actions, ds.actions);
 }
 
+/// The orders: exactly one is partial's target set, none holds all of mixed's targets, none
+/// uses the unscripted hinge cabinet; mixed's episodes are never of the target kind.
 #[test]
-fn mixed_episodes_never_attempt_the_whole_target_set() {
+fn orders_are_d4rl_style_and_mixed_never_attempts_the_whole_target_set() {
+    use augur::collect::kitchen::{ORDERS, UNSCRIPTED, is_target_set};
+    let idx = |names: &[&str]| -> Vec<usize> {
+        names.iter().map(|n| augur_env_kitchen::ELEMENTS.iter().position(|e| e.name == *n).unwrap()).collect()
+    };
+    let partial = idx(&["microwave", "kettle", "light switch", "slide cabinet"]);
+    let mixed = idx(&["microwave", "kettle", "bottom burner", "light switch"]);
+    assert_eq!(ORDERS.iter().filter(|o| is_target_set(&idx(&o[..]), &partial)).count(), 1);
+    for o in ORDERS {
+        let o = idx(&o);
+        assert!(!mixed.iter().all(|m| o.contains(m)), "{o:?} does all of mixed's targets");
+        assert!(o.iter().all(|&i| !UNSCRIPTED.contains(&augur_env_kitchen::ELEMENTS[i].name)));
+    }
     let (col, _) = run("kitchen-mixed-v0", None, 2, 5);
     let kinds = col.dataset.info("episode_kind").expect("episode kinds");
     for e in &col.dataset.episodes {
@@ -51,12 +66,37 @@ fn mixed_episodes_never_attempt_the_whole_target_set() {
     assert!(collect::collector_for("kitchen-mixed-v0", Some("sideways")).is_err());
 }
 
+/// Partial and mixed with one seed hold the same demonstrations (robot and object states,
+/// actions, orders), each with its own env id's goal in obs[30:60]; an episode that partial's
+/// env ends early (its targets done) leaves the later episodes identical.
+#[test]
+fn partial_and_mixed_share_their_demonstrations() {
+    let (p, _) = run("kitchen-partial-v0", None, 3, 11);
+    let (m, _) = run("kitchen-mixed-v0", None, 3, 11);
+    let (pd, md) = (&p.dataset, &m.dataset);
+    assert_eq!(pd.episodes.len(), 3);
+    for (e, (pe, me)) in pd.episodes.iter().zip(&md.episodes).enumerate() {
+        let n = pe.len().min(me.len());
+        assert!(n > 100, "episode {e}: {n} steps");
+        assert_eq!(pd.info("demo_tasks").unwrap().row(pe.start), md.info("demo_tasks").unwrap().row(me.start));
+        for t in 0..n {
+            let (rp, rm) = (pe.start + t, me.start + t);
+            assert_eq!(pd.observation(rp)[..30], md.observation(rm)[..30], "episode {e}, step {t}: states differ");
+            assert_eq!(pd.action(rp), md.action(rm), "episode {e}, step {t}: actions differ");
+        }
+        assert_ne!(pd.observation(pe.start)[30..], md.observation(me.start)[30..], "each file has its own goal");
+        // D4RL's observation noise is on: the robot's observed joints move off the fixed reset.
+        assert!(pd.observation(pe.start)[..9] != pd.observation(pd.episodes[(e + 1) % 3].start)[..9]);
+    }
+}
+
 #[test]
 fn the_shipped_kitchen_file_loads_and_its_first_episodes_replay() {
     use augur::data::{LoadOptions, load};
     let path = repo_root().join("datasets/kitchen-mixed-v0-small.hdf5");
     let mut ds = load(&path, &LoadOptions::for_env("kitchen-mixed-v0")).unwrap();
-    assert_eq!((ds.episodes.len(), ds.len()), (50, 20167));
+    assert_eq!((ds.episodes.len(), ds.len()), (50, 14264));
+    assert_eq!(ds.metadata["env_id"], serde_json::json!("kitchen-mixed-v0"));
     // Replaying all 50 episodes takes ~35 s in debug; the first 3 show the file is consistent.
     let keep = ds.episodes[2].end;
     ds.episodes.truncate(3);

@@ -184,6 +184,9 @@ struct Waypoint {
     min_steps: u32,
     max_steps: u32,
     track: Track,
+    /// Part of the script's tail (release, back off): once the element is at its goal, the
+    /// script jumps to its first tail waypoint, so no step is spent finishing a done motion.
+    exit: bool,
 }
 
 /// Waypoints that follow an articulated element, recomputed every step from the observation.
@@ -215,7 +218,22 @@ enum Track {
 
 impl Waypoint {
     fn new(pos: V3, rot: M3, grip: f64) -> Self {
-        Self { pos, rot, grip, tol: 0.02, rot_tol: 0.15, speed: 0.5, min_steps: 0, max_steps: 40, track: Track::Fixed }
+        Self {
+            pos,
+            rot,
+            grip,
+            tol: 0.02,
+            rot_tol: 0.15,
+            speed: 0.5,
+            min_steps: 0,
+            max_steps: 40,
+            track: Track::Fixed,
+            exit: false,
+        }
+    }
+    fn exit(mut self) -> Self {
+        self.exit = true;
+        self
     }
     fn track(mut self, t: Track) -> Self {
         self.track = t;
@@ -284,6 +302,8 @@ pub struct Demonstrator {
     idle: Option<Waypoint>,
     /// The resolved waypoint of the last action (debugging).
     last_wp: Option<Waypoint>,
+    /// (subtask, waypoint index, steps) of every waypoint finished this episode (diagnostics).
+    wp_log: Vec<(&'static str, usize, u32)>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -366,6 +386,7 @@ impl Demonstrator {
             records: Vec::new(),
             idle: None,
             last_wp: None,
+            wp_log: Vec::new(),
         })
     }
 
@@ -391,6 +412,7 @@ impl Demonstrator {
         self.steps = 0;
         self.integral = [0.0; 3];
         self.records.clear();
+        self.wp_log.clear();
         self.idle = None;
         self.load(obs);
         self.next_subtask(obs);
@@ -410,6 +432,11 @@ impl Demonstrator {
     /// One record per subtask started so far (the last may still be running).
     pub fn records(&self) -> &[SubtaskRecord] {
         &self.records
+    }
+
+    /// (subtask, waypoint index, steps) of every waypoint finished this episode.
+    pub fn waypoint_log(&self) -> &[(&'static str, usize, u32)] {
+        &self.wp_log
     }
 
     /// Steps taken this episode.
@@ -433,6 +460,22 @@ impl Demonstrator {
                 self.end_subtask(obs);
                 continue;
             }
+            let i = self.current.unwrap();
+            if element_done(obs, i) {
+                // Done: go straight to the script's tail (or end it when it has none).
+                match self.script.iter().position(|w| w.exit) {
+                    Some(k) if self.wp < k => {
+                        self.wp = k;
+                        self.wp_steps = 0;
+                        self.integral = [0.0; 3];
+                    }
+                    None => {
+                        self.end_subtask(obs);
+                        continue;
+                    }
+                    Some(_) => {}
+                }
+            }
             if self.wp >= self.script.len() {
                 // the microwave ratchet: re-grasp until the door is open
                 let i = self.current.unwrap();
@@ -455,6 +498,7 @@ impl Demonstrator {
                 None => ep < w.tol && er < w.rot_tol && self.wp_steps >= w.min_steps,
             };
             if reached || self.wp_steps >= w.max_steps {
+                self.wp_log.push((ELEMENTS[i].name, self.wp, self.wp_steps));
                 self.wp += 1;
                 self.wp_steps = 0;
                 self.integral = [0.0; 3];
@@ -679,10 +723,10 @@ impl Demonstrator {
         let l = self.site(self.sites.light);
         let r0 = forward_rot();
         vec![
-            Waypoint::new(add(l, [0.07, -0.14, 0.0]), r0, CLOSED).tol(0.03),
-            Waypoint::new(add(l, [0.07, 0.0, 0.0]), r0, CLOSED).tol(0.015),
+            Waypoint::new(add(l, [0.07, -0.14, 0.0]), r0, CLOSED).tol(APPROACH_TOL).rot_tol(APPROACH_ROT_TOL),
+            Waypoint::new(add(l, [0.07, 0.0, 0.0]), r0, CLOSED).tol(0.015).limit(12),
             Waypoint::new(add(l, [-0.12, 0.0, 0.0]), r0, CLOSED).speed(0.3).tol(0.02),
-            Waypoint::new(add(l, [-0.12, -0.14, 0.0]), r0, CLOSED).tol(0.04),
+            Waypoint::new(add(l, [-0.12, -0.14, 0.0]), r0, CLOSED).tol(0.04).limit(EXIT_STEPS).exit(),
         ]
     }
 
@@ -690,10 +734,10 @@ impl Demonstrator {
         let s = self.site(self.sites.slide);
         let r0 = forward_rot();
         vec![
-            Waypoint::new(add(s, [0.0, -0.14, 0.0]), r0, OPEN).tol(0.03),
+            Waypoint::new(add(s, [0.0, -0.14, 0.0]), r0, OPEN).tol(APPROACH_TOL).rot_tol(APPROACH_ROT_TOL),
             Waypoint::new(add(s, [0.0, 0.0, 0.0]), r0, OPEN).tol(0.015),
             Waypoint::new(add(s, [0.30, 0.0, 0.0]), r0, OPEN).speed(0.3).tol(0.02),
-            Waypoint::new(add(s, [0.30, -0.14, 0.0]), r0, OPEN).tol(0.04),
+            Waypoint::new(add(s, [0.30, -0.14, 0.0]), r0, OPEN).tol(0.04).limit(EXIT_STEPS).exit(),
         ]
     }
 
@@ -702,7 +746,7 @@ impl Demonstrator {
         let r0 = forward_rot();
         let grasp = add(b, [0.0, -KNOB_GRASP_DEPTH, 0.0]);
         let mut v = vec![
-            Waypoint::new(add(b, [0.0, -0.15, 0.0]), r0, OPEN).tol(0.03),
+            Waypoint::new(add(b, [0.0, -0.15, 0.0]), r0, OPEN).tol(APPROACH_TOL).rot_tol(APPROACH_ROT_TOL),
             Waypoint::new(add(b, [0.0, -0.10, 0.0]), r0, OPEN)
                 .tol(0.008)
                 .rot_tol(KNOB_ALIGN_ROT_TOL)
@@ -714,8 +758,8 @@ impl Demonstrator {
             Waypoint::new(grasp, r0, CLOSED).track(Track::Knob { idx, ahead: KNOB_AHEAD, until: KNOB_UNTIL }).limit(40),
         );
         let rt = mat_mul(&rot_y(-KNOB_UNTIL), &r0);
-        v.push(Waypoint::new(grasp, rt, OPEN).hold(4).tol(0.03).rot_tol(0.3));
-        v.push(Waypoint::new(add(b, [0.0, -0.15, 0.0]), rt, OPEN).tol(0.04).rot_tol(0.5));
+        v.push(Waypoint::new(grasp, rt, OPEN).hold(4).tol(0.03).rot_tol(0.3).exit());
+        v.push(Waypoint::new(add(b, [0.0, -0.15, 0.0]), rt, OPEN).tol(0.04).rot_tol(0.5).limit(EXIT_STEPS).exit());
         v
     }
 
@@ -758,8 +802,8 @@ impl Demonstrator {
                 .track(Track::Door { c, psi0, local, ahead: MICRO_AHEAD, until: MICRO_UNTIL })
                 .speed(MICRO_PULL_SPEED)
                 .limit(40),
-            Waypoint::new(h, r, OPEN).track(Track::Handle { off: 0.0 }).hold(3).tol(1.0).rot_tol(9.0).limit(3),
-            Waypoint::new(h, r, OPEN).track(Track::Handle { off: MICRO_PRE }).tol(0.03).rot_tol(0.5).limit(15),
+            Waypoint::new(h, r, OPEN).track(Track::Handle { off: 0.0 }).hold(3).tol(1.0).rot_tol(9.0).limit(3).exit(),
+            Waypoint::new(h, r, OPEN).track(Track::Handle { off: MICRO_PRE }).tol(0.03).rot_tol(0.5).limit(15).exit(),
         ]);
         v
     }
@@ -772,21 +816,27 @@ impl Demonstrator {
         // handle site sits 0.259 above the kettle body origin
         let hz = k[2] - self.data.qpos()[25];
         let goal_handle = [g[0] + (k[0] - self.data.qpos()[23]), g[1] + (k[1] - self.data.qpos()[24]), g[2] + hz];
-        let lift = 0.08;
+        let lift = 0.05;
         vec![
-            Waypoint::new(add(k, [0.0, -0.16, 0.02]), rk, OPEN).tol(0.03).rot_tol(0.1),
+            Waypoint::new(add(k, [0.0, -0.16, 0.02]), rk, OPEN).tol(APPROACH_TOL).rot_tol(APPROACH_ROT_TOL),
             Waypoint::new(add(k, [0.0, -0.0, 0.0]), rk, OPEN).tol(0.012).rot_tol(0.1),
             Waypoint::new(k, rk, CLOSED).hold(8).tol(0.02),
             Waypoint::new(add(k, [0.0, 0.0, lift]), rk, CLOSED).tol(0.03).speed(0.25),
             Waypoint::new(add(goal_handle, [0.0, 0.0, lift]), rk, CLOSED).tol(0.03).speed(0.3).limit(40),
-            Waypoint::new(add(goal_handle, [0.0, 0.0, 0.01]), rk, CLOSED).tol(0.02).speed(0.2),
-            Waypoint::new(add(goal_handle, [0.0, 0.0, 0.01]), rk, OPEN).hold(6).tol(0.03),
-            Waypoint::new(add(goal_handle, [0.0, -0.16, 0.01]), rk, OPEN).tol(0.04),
+            // the kettle may rest on the burner before the hand is within tolerance: a short limit
+            Waypoint::new(add(goal_handle, [0.0, 0.0, 0.01]), rk, CLOSED).tol(0.03).speed(0.25).limit(8).exit(),
+            Waypoint::new(add(goal_handle, [0.0, 0.0, 0.01]), rk, OPEN).hold(4).tol(0.03).limit(6).exit(),
+            Waypoint::new(add(goal_handle, [0.0, -0.16, 0.01]), rk, OPEN).tol(0.04).limit(EXIT_STEPS).exit(),
         ]
     }
 }
 
 // ---- gains and script constants ----
+/// Step limit of a script's final back-off (the next subtask's approach starts from there).
+const EXIT_STEPS: u32 = 5;
+/// Tolerance of a script's first (approach) waypoint: the next waypoint refines the pose.
+const APPROACH_TOL: f64 = 0.05;
+const APPROACH_ROT_TOL: f64 = 0.3;
 const K_POS: f64 = 8.0;
 const K_INT: f64 = 20.0;
 const K_ROT: f64 = 6.0;

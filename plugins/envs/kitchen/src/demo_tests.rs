@@ -65,6 +65,9 @@ pub(crate) fn run(env_id: &str, tasks: &[&str], seed: u64, demo_cfg: Value, verb
             break;
         }
     }
+    if std::env::var("WAYPOINTS").is_ok() {
+        println!("  waypoint steps: {:?}", demo.waypoint_log());
+    }
     Outcome { completed: env.completed_tasks(), records: demo.records().to_vec(), steps, done_at }
 }
 
@@ -313,6 +316,13 @@ fn probe_orders() {
                 let o = run("kitchen-complete-v0", &tasks, seed, cfg, false);
                 if o.completed.len() == 4 {
                     full += 1;
+                }
+                if std::env::var("RECORDS").is_ok() {
+                    println!(
+                        "  seed {seed}: done {:?}; {:?}",
+                        o.done_at,
+                        o.records.iter().map(|r| (r.name, r.start_step, r.steps, r.timed_out)).collect::<Vec<_>>()
+                    );
                 }
                 lens.push((o.completed.len(), o.done_at.iter().map(|d| d.1).collect::<Vec<_>>()));
             }

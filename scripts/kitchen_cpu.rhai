@@ -1,0 +1,36 @@
+// Kitchen on a CPU: GCBC and PCDT on the generated kitchen-mixed-v0 (D4RL's size, 136,950
+// transitions, from `augur collect --suite d4rl` or `augur collect kitchen-mixed-v0 --steps
+// 136950`), each evaluated over 50 episodes of 280 steps with D4RL's observation noise. Score =
+// target tasks completed / 4 × 100 (D4RL's normalised score).
+//
+//   augur collect kitchen-mixed-v0 --steps 136950 --out DIR/kitchen-mixed-v0.hdf5
+//   AUGUR_DATA_PATH=DIR augur run scripts/kitchen_cpu.rhai      (release: about 20 min on 2 cores)
+//
+// Hyperparameters, in one place: GCBC as RvS-G's Kitchen setting at a CPU size (hidden
+// [256, 256], dropout 0.1, batch 256, lr 1e-3); PCDT with the paper's Kitchen horizons (k 5,
+// L 40) and policy depth/dropout (5 layers, 0.05; plugins/models/pcdt/METHOD.md §7) at hidden 64,
+// with mean/std inputs (raw states beside it, the paper's default).
+
+let smoke = is_def_var("AUGUR_SMOKE");
+let id = "kitchen-mixed-v0";
+// Smoke runs (tests) use the shipped small file.
+let ds = dataset(if smoke { "kitchen-mixed-v0-small" } else { id }, #{ env: id });
+let e = if smoke { env(id, #{ max_steps: 5 }) } else { env(id) };
+let episodes = if smoke { 1 } else { 50 };
+let rows = [];
+
+let g = model("gcbc", #{ hidden: if smoke { [16] } else { [256, 256] }, dropout: 0.1, seed: 0 });
+train(g, ds, #{ steps: if smoke { 2 } else { 6000 }, batch: 256, lr: 1e-3, seed: 0, name: "kitchen-cpu-gcbc" });
+let ev = evaluate(g, e, #{ episodes: episodes, seed: 1000, name: "kitchen-cpu-eval-gcbc" });
+rows.push(#{ method: "GCBC", score: fmt(ev.mean, 1), std: fmt(ev.std, 1), samples: "1.5M" });
+
+for norm in ["mean_std", "none"] {
+    let p = model("pcdt", #{ k: 5, L: if smoke { 8 } else { 40 }, hidden: if smoke { 16 } else { 64 },
+                             policy_layers: if smoke { 1 } else { 5 }, policy_dropout: 0.05,
+                             state_normalization: norm, seed: 0 });
+    train(p, ds, #{ steps: if smoke { 2 } else { 1500 }, batch: 128, lr: 1e-3, seed: 0, name: `kitchen-cpu-pcdt-${norm}` });
+    let ev = evaluate(p, e, #{ episodes: episodes, seed: 1000, name: `kitchen-cpu-eval-pcdt-${norm}` });
+    rows.push(#{ method: `PCDT (${norm})`, score: fmt(ev.mean, 1), std: fmt(ev.std, 1), samples: "0.19M per phase" });
+    if norm == "mean_std" && !smoke { save(p, `${runs_dir()}/pcdt-kitchen-mixed-v0.augur`); }
+}
+print(table(rows, ["method", "score", "std", "samples"]));
