@@ -17,11 +17,15 @@ pub struct Pretrained {
 
 impl Pretrained {
     /// e.g. `pcdt · pretrained · umaze 90 %` (the env id's family word and the success rate),
-    /// or `… · not evaluated` when the checkpoint recorded no evaluation.
+    /// `pcdt · pretrained · mixed score 42` where the score is not the success rate (Kitchen:
+    /// tasks completed / 4 × 100), or `… · not evaluated` when the checkpoint recorded none.
     pub fn label(&self) -> String {
         let h = &self.header;
         let what = match &h.evaluation {
-            Some(e) => format!("{} {:.0} %", short_env(&e.env_id), 100.0 * e.success_rate),
+            Some(e) if (e.score - 100.0 * e.success_rate).abs() < 1e-6 => {
+                format!("{} {:.0} %", short_env(&e.env_id), e.score)
+            }
+            Some(e) => format!("{} score {:.0}", short_env(&e.env_id), e.score),
             None => "not evaluated".into(),
         };
         format!("{} · pretrained · {what}", h.plugin_id)
@@ -75,5 +79,26 @@ mod tests {
         assert_eq!(short_env("antmaze-umaze-v2"), "umaze");
         assert_eq!(short_env("kitchen-mixed-v0"), "mixed");
         assert_eq!(short_env("gridreach"), "gridreach");
+    }
+
+    #[test]
+    fn labels_show_the_success_rate_or_the_score() {
+        let mut header: CheckpointHeader = serde_json::from_value(serde_json::json!({
+            "format": "augur-checkpoint", "plugin_id": "pcdt", "plugin_version": "0", "config": {},
+            "env_id": "antmaze-umaze-v2", "observation_dim": 29, "action_dim": 8, "goal_dim": 29, "training_step": 10
+        }))
+        .unwrap();
+        let note = |env: &str, score: f64, success_rate: f64| crate::checkpoint::EvaluationNote {
+            env_id: env.into(),
+            episodes: 50,
+            score,
+            success_rate,
+            training_step: 10,
+        };
+        header.evaluation = Some(note("antmaze-umaze-v2", 96.7, 0.967));
+        let p = Pretrained { path: "x.augur".into(), header: header.clone() };
+        assert_eq!(p.label(), "pcdt · pretrained · umaze 97 %");
+        header.evaluation = Some(note("kitchen-mixed-v0", 42.5, 0.0));
+        assert_eq!(Pretrained { path: "x.augur".into(), header }.label(), "pcdt · pretrained · mixed score 42");
     }
 }
