@@ -73,9 +73,11 @@ fn a_trained_policy_reaches_goals_and_evaluation_is_deterministic() {
     assert!(cancelled.contains("cancelled after 5 of 20"), "{cancelled}");
 }
 
-/// Every pretrained checkpoint in the box (datasets/pretrained/, made by scripts/pretrain.rhai)
-/// loads through the real plugins and still reaches its goals: a short fixed-seed evaluation
-/// on seeds it was not scored on must stay above a floor well below its recorded score.
+/// Every pretrained checkpoint in the box (datasets/pretrained/, made by scripts/pretrain.rhai
+/// and scripts/kitchen_cpu.rhai) loads through the real plugins and still does its task: a
+/// short fixed-seed evaluation on seeds it was not scored on must stay above a floor well below
+/// its recorded result (success rate for goal reaching; for Kitchen, where the recorded success
+/// rate is 0, the normalised score: at least one task over its 10 episodes).
 #[test]
 fn pretrained_checkpoints_load_and_score_above_a_floor() {
     use augur::checkpoint;
@@ -84,14 +86,19 @@ fn pretrained_checkpoints_load_and_score_above_a_floor() {
 
     let reg = Registry::discover(&[]).unwrap();
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/pretrained");
-    // (file, episodes, floor): small enough for a debug build.
-    let expected = [("pcdt-sawyer-reach-v0.augur", 20, 0.8), ("pcdt-antmaze-umaze-v2.augur", 10, 0.5)];
-    for (file, episodes, floor) in expected {
+    // (file, episodes, floor on the success rate, floor on the score): small enough for a debug build.
+    let expected = [
+        ("pcdt-sawyer-reach-v0.augur", 20, 0.8, 0.0),
+        ("pcdt-antmaze-umaze-v2.augur", 10, 0.5, 0.0),
+        ("pcdt-kitchen-mixed-v0.augur", 10, 0.0, 2.5),
+    ];
+    for (file, episodes, floor, score_floor) in expected {
         let path = dir.join(file);
         let (h, bytes) = checkpoint::read(&path).unwrap_or_else(|e| panic!("{file}: {e}"));
         let recorded = h.evaluation.as_ref().unwrap_or_else(|| panic!("{file} records no evaluation"));
         assert_eq!(recorded.env_id, h.env_id);
         assert!(recorded.success_rate >= floor, "{file} was saved with success {}", recorded.success_rate);
+        assert!(recorded.score >= score_floor, "{file} was saved with score {}", recorded.score);
         let Some(env_f) = reg.find_env(&h.env_id) else { panic!("build the plugins first (make build): {}", h.env_id) };
         let mut model = ModelInstance::create(reg.model(&h.plugin_id).unwrap(), &h.config).unwrap();
         model.load(&bytes).unwrap();
@@ -107,10 +114,12 @@ fn pretrained_checkpoints_load_and_score_above_a_floor() {
         };
         let r = evaluate(&mut model, &mut envs, &opts, |_, _| true).unwrap();
         assert!(
-            r.success_rate >= floor,
-            "{file}: success {} over {episodes} episodes (floor {floor}, recorded {})",
+            r.success_rate >= floor && r.mean_score >= score_floor,
+            "{file}: success {} / score {} over {episodes} episodes (floors {floor} / {score_floor}, recorded {} / {})",
             r.success_rate,
-            recorded.success_rate
+            r.mean_score,
+            recorded.success_rate,
+            recorded.score
         );
     }
 }
