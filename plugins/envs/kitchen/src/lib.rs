@@ -58,6 +58,8 @@
 //! - The active task set is part of the state. Reset options `{"tasks": [...]}` pick any non-empty
 //!   subset of the 7 elements for that episode (names as in [`ELEMENTS`]; `_` or `-` may replace
 //!   spaces; unknown names are an error listing the valid ones). Config `tasks` sets the default.
+//!   Reset option `{"goal": [30 numbers]}` replaces the goal vector for that episode (as
+//!   `set_goal` does after the reset).
 //!
 //! # Config keys
 //! `obs_noise` (bool or `"robot"`), `tasks` (array of element names), `max_steps` (positive
@@ -621,6 +623,15 @@ fn distance(q: &[f64; 30], goal: &[f64; GOAL_DIM], e: &Element) -> f64 {
     e.indices.iter().map(|&k| (q[k] - goal[k]).powi(2)).sum::<f64>().sqrt()
 }
 
+/// A goal vector's length and range (finite, within D4RL's ±8 observation box).
+fn check_goal(goal: &[f32]) -> Result<()> {
+    expect_len("goal", goal.len(), GOAL_DIM)?;
+    if let Some(i) = goal.iter().position(|g| !(g.is_finite() && g.abs() <= OBS_BOUND)) {
+        return Err(Error::invalid(format!("goal[{i}] = {} is outside ±{OBS_BOUND}", goal[i])));
+    }
+    Ok(())
+}
+
 impl Env for KitchenEnv {
     fn spec(&self) -> EnvSpec {
         let timestep = self.model().ffi().opt.timestep;
@@ -658,7 +669,7 @@ impl Env for KitchenEnv {
                 "qpos_layout": "0-6 panda joints 1-7; 7-8 fingers; 9/11/13/15 knob joints 1-4; 10/12/14/16 burner joints 1-4; 17 light switch; 18 light; 19 slide door; 20-21 hinge doors; 22 microwave; 23-29 kettle free joint (x, y, z, qw, qx, qy, qz)",
                 "reward": "number of active tasks newly completed on this step (distance over the element's indices < threshold); terminated when all are complete",
                 "info": "step returns info only on the step that ends the episode: {tasks, completed, tasks_completed, score, success}",
-                "reset_options": { "tasks": format!("a non-empty array of distinct task names: {}", element_names()) },
+                "reset_options": { "tasks": format!("a non-empty array of distinct task names: {}", element_names()), "goal": "30 numbers within ±8 replacing the tasks' goal vector (obs[30:60])" },
                 "obs_noise": match self.config.noise { ObsNoise::Off => "off", ObsNoise::Robot => "robot", ObsNoise::Full => "robot and objects (D4RL)" },
                 "noise_ratio": ROBOT_NOISE_RATIO,
                 "pos_noise_amp": POS_NOISE_AMP,
@@ -681,8 +692,8 @@ impl Env for KitchenEnv {
         let tasks = match options {
             Value::Null => self.config.tasks,
             Value::Object(map) => {
-                if let Some(key) = map.keys().find(|k| *k != "tasks") {
-                    return Err(Error::invalid(format!("unknown reset option '{key}' (known: tasks)")));
+                if let Some(key) = map.keys().find(|k| *k != "tasks" && *k != "goal") {
+                    return Err(Error::invalid(format!("unknown reset option '{key}' (known: tasks, goal)")));
                 }
                 match map.get("tasks") {
                     Some(v) => TaskSet::from_json(v, "reset option 'tasks'")?,
@@ -693,6 +704,23 @@ impl Env for KitchenEnv {
                 return Err(Error::invalid(format!("reset options must be a JSON object, got {other}")));
             }
         };
+        // A goal of the caller's (an in-distribution state, say) in place of the tasks' one,
+        // checked before anything changes; completion compares against it.
+        let goal = match options.get("goal") {
+            None => None,
+            Some(g) => {
+                let bad =
+                    || Error::invalid(format!("reset option 'goal' must be an array of {GOAL_DIM} numbers, got {g}"));
+                let values: Vec<f32> = g
+                    .as_array()
+                    .ok_or_else(bad)?
+                    .iter()
+                    .map(|v| v.as_f64().map(|x| x as f32).ok_or_else(bad))
+                    .collect::<Result<_>>()?;
+                check_goal(&values).map_err(|e| e.prefixed("reset option 'goal'"))?;
+                Some(values)
+            }
+        };
         self.data.reset();
         self.data.qpos_mut().copy_from_slice(&self.reset_qpos);
         self.data.qvel_mut().fill(0.0);
@@ -701,6 +729,9 @@ impl Env for KitchenEnv {
         self.tasks = tasks;
         self.completed = 0;
         self.goal = tasks.goal();
+        if let Some(g) = &goal {
+            self.set_goal(g)?;
+        }
         self.steps = 0;
         self.observe()?;
         self.write_obs(obs);
@@ -740,10 +771,7 @@ impl Env for KitchenEnv {
     }
 
     fn set_goal(&mut self, goal: &[f32]) -> Result<()> {
-        expect_len("goal", goal.len(), GOAL_DIM)?;
-        if let Some(i) = goal.iter().position(|g| !(g.is_finite() && g.abs() <= OBS_BOUND)) {
-            return Err(Error::invalid(format!("goal[{i}] = {} is outside ±{OBS_BOUND}", goal[i])));
-        }
+        check_goal(goal)?;
         for (d, &g) in self.goal.iter_mut().zip(goal) {
             *d = g as f64;
         }

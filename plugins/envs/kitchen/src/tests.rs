@@ -452,6 +452,9 @@ fn reset_options_and_config_are_validated() {
         (json!({"tasks": "kettle"}), "array"),
         (json!({"tasks": [3]}), "task name"),
         (json!({"speed": 1}), "speed"),
+        (json!({"goal": [0.0, 0.0, 0.0]}), "goal"),
+        (json!({"goal": "far"}), "goal"),
+        (json!({"goal": vec![9.0; 30]}), "goal"),
     ];
     for (options, key) in cases {
         match e.reset(1, &options, &mut obs) {
@@ -468,6 +471,15 @@ fn reset_options_and_config_are_validated() {
     assert_eq!(e.state().unwrap(), before, "a rejected reset leaves the env alone");
     assert!(matches!(e.reset(1, &json!([1]), &mut obs), Err(Error::InvalidArgument(_))));
     assert!(matches!(e.reset(1, &json!({}), &mut [0.0; 59]), Err(Error::InvalidArgument(_))));
+
+    // A goal of the caller's replaces the tasks' goal vector for the episode.
+    let mut g = vec![0.0f32; 30];
+    g[22] = -0.5;
+    let obs = reset(&mut e, 1, json!({ "goal": g }));
+    assert_eq!(obs[30..].to_vec(), g);
+    let mut out = [0.0f32; 30];
+    e.goal(&mut out).unwrap();
+    assert_eq!(out.to_vec(), g);
 
     // A one-task episode: hinge cabinet only, names may use underscores.
     let obs = reset(&mut e, 1, json!({"tasks": ["hinge_cabinet"]}));
