@@ -246,12 +246,7 @@ mod tests {
     use super::*;
 
     fn spec(name: &str, rank: usize) -> FieldSpec {
-        FieldSpec {
-            name: name.into(),
-            dtype: "f32".into(),
-            shape: vec![Dim::Symbol("B".into()); rank],
-            description: String::new(),
-        }
+        FieldSpec::f32(name, &vec![Dim::Symbol("B".into()); rank], "")
     }
 
     #[test]

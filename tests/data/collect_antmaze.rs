@@ -301,24 +301,17 @@ fn shipped_antmaze_umaze_small_loads_and_replays() {
     assert_eq!(ds.episodes.len(), EPISODES);
     assert!(ds.episodes.iter().all(|e| e.len() == 1000));
     assert_eq!(ds.stored_dtypes["terminals"], "bool");
-    for key in [
-        "observations",
-        "actions",
-        "rewards",
-        "terminals",
-        "timeouts",
-        "next_observations",
-        "infos/goal",
-        "infos/episode_seed",
-        "infos/reset_start_cell",
-        "infos/reset_start_offset",
-        "infos/reset_goal",
-        "infos/qpos",
-        "infos/qvel",
-        "infos/env_reward",
-    ] {
-        assert!(ds.keys.iter().any(|k| k.key == key), "missing {key}");
-    }
+    assert_collected_keys(
+        &ds,
+        &[
+            "infos/reset_start_cell",
+            "infos/reset_start_offset",
+            "infos/reset_goal",
+            "infos/qpos",
+            "infos/qvel",
+            "infos/env_reward",
+        ],
+    );
     assert_eq!(ds.metadata["env_id"], json!(UMAZE));
     check_relabelled(&ds);
     let reached = ds.episodes.iter().filter(|e| (e.start..e.end).any(|r| env_reach(&ds, r))).count();

@@ -22,19 +22,7 @@ fn shipped_sawyer_dataset_loads_has_120_episodes_of_20_steps_and_replays() {
     assert_eq!(kinds.iter().filter(|&&k| k == 0.0).count(), 110);
     assert_eq!(kinds.iter().filter(|&&k| k == 1.0).count(), 10);
     assert!(kinds[110..].iter().all(|&k| k == 1.0));
-    for key in [
-        "observations",
-        "actions",
-        "rewards",
-        "terminals",
-        "timeouts",
-        "next_observations",
-        "infos/goal",
-        "infos/episode_seed",
-        "infos/reset_start",
-    ] {
-        assert!(ds.keys.iter().any(|k| k.key == key), "missing {key}");
-    }
+    assert_collected_keys(&ds, &["infos/reset_start"]);
     assert_eq!(ds.stored_dtypes["terminals"], "bool");
     let stats = DatasetStats::compute(&ds);
     assert!(stats.success_rate >= 0.9, "{}", stats.success_rate);

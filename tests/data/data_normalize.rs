@@ -146,12 +146,7 @@ fn statistics_must_match_the_model_and_the_data() {
 }
 
 fn spec(name: &str, rank: usize) -> FieldSpec {
-    FieldSpec {
-        name: name.into(),
-        dtype: "f32".into(),
-        shape: vec![Dim::Symbol("B".into()); rank],
-        description: String::new(),
-    }
+    FieldSpec::f32(name, &vec![Dim::Symbol("B".into()); rank], "")
 }
 
 /// Evaluation sees the same transform as training: the newest state of a rollout context equals

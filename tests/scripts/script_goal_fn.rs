@@ -4,21 +4,17 @@
 //! an endless loop inside one is stopped by the operation limit.
 
 use crate::support;
+use support::script::TINY_PCDT;
 
 use std::path::{Path, PathBuf};
 
-const TINY_PCDT: &str = r#"#{ k: 3, L: 4, hidden: 16, encoder_layers: 1, decoder_layers: 1, ae_heads: 2, policy_layers: 1, ae_dropout: 0.0, policy_dropout: 0.0 }"#;
 const EPISODES: u64 = 6;
 const STEPS: usize = 20;
 
 type T = support::script::ScriptSession;
 
 fn session_with(max_ops: u64) -> T {
-    support::script::script_session(
-        &["libaugur_env_mujoco_pointmass.so", "libaugur_model_pcdt.so"],
-        Some(max_ops),
-        None,
-    )
+    support::script::pointmass_pcdt_session(max_ops)
 }
 
 /// Goal-reaching episodes of exactly `STEPS` steps in the point-mass env, named after the env.

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 const TINY_DT: &str = r#"#{ k: 4, hidden: 32, layers: 1, heads: 2, max_timestep: 64, warmup_steps: 5 }"#;
-const TINY_PCDT: &str = r#"#{ k: 3, L: 4, hidden: 16, encoder_layers: 1, decoder_layers: 1, ae_heads: 2, policy_layers: 1, ae_dropout: 0.0, policy_dropout: 0.0 }"#;
+use crate::support::script::TINY_PCDT;
 
 fn session(dir: &Path) -> Session {
     let opts = SessionOptions {

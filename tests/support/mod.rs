@@ -56,3 +56,22 @@ pub fn c_example() -> PathBuf {
 pub fn c_fixture(name: &str) -> PathBuf {
     repo_root().join("tests/fixtures/c").join(name)
 }
+
+/// The keys every file written by `augur collect` has (collect/mod.rs's layout).
+pub const COLLECTED_KEYS: [&str; 8] = [
+    "observations",
+    "actions",
+    "rewards",
+    "terminals",
+    "timeouts",
+    "next_observations",
+    "infos/goal",
+    "infos/episode_seed",
+];
+
+/// Asserts that a loaded file has [`COLLECTED_KEYS`] and `extra`.
+pub fn assert_collected_keys(ds: &augur::data::Dataset, extra: &[&str]) {
+    for key in COLLECTED_KEYS.iter().chain(extra) {
+        assert!(ds.keys.iter().any(|k| k.key == *key), "missing {key}");
+    }
+}

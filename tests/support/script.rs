@@ -9,6 +9,14 @@ use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
+/// A PCDT small enough to train in a test in seconds.
+pub const TINY_PCDT: &str = r#"#{ k: 3, L: 4, hidden: 16, encoder_layers: 1, decoder_layers: 1, ae_heads: 2, policy_layers: 1, ae_dropout: 0.0, policy_dropout: 0.0 }"#;
+
+/// A session with the point-mass env and PCDT plugins, limited to `max_ops` operations.
+pub fn pointmass_pcdt_session(max_ops: u64) -> ScriptSession {
+    script_session(&["libaugur_env_mujoco_pointmass.so", "libaugur_model_pcdt.so"], Some(max_ops), None)
+}
+
 pub struct ScriptSession {
     pub s: Session,
     pub out: Arc<Mutex<Vec<String>>>,
