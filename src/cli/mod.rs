@@ -22,6 +22,18 @@ pub struct Cli {
     #[arg(long = "plugin", value_name = "FILE", global = true)]
     pub plugins: Vec<PathBuf>,
 
+    /// Where plugin instances run: `none` (in this process), `plugin` (one child process per
+    /// plugin file) or `instance` (one per instance). Default: $AUGUR_ISOLATION, else
+    /// `isolation` in plugins.toml, else in-process for the shipped plugins and `plugin` for
+    /// the rest. A crash or hang in an isolated plugin becomes an error; the workbench lives on.
+    #[arg(long, value_name = "MODE", global = true)]
+    pub isolation: Option<crate::plugin_host::Isolation>,
+
+    /// Seconds an isolated plugin call may take before its process is killed as hung
+    /// (default: $AUGUR_WATCHDOG_S, else `watchdog_s` in plugins.toml, else 120).
+    #[arg(long, value_name = "SECONDS", global = true)]
+    pub watchdog: Option<f64>,
+
     #[command(subcommand)]
     pub command: Option<Command>,
 }
@@ -45,12 +57,46 @@ pub enum Command {
     Run(run::RunArgs),
     /// Open the interactive workbench (also what `augur` alone does).
     Tui(tui::TuiArgs),
+    /// Internal: serve one plugin file to an isolating host (started by augur itself).
+    #[command(hide = true)]
+    PluginServer {
+        /// The Unix socket to listen on.
+        #[arg(long)]
+        socket: Option<PathBuf>,
+        /// Print what the plugin offers as JSON and exit.
+        #[arg(long)]
+        describe: bool,
+        file: PathBuf,
+    },
 }
 
 /// Parses the command line and runs it; errors print as one message, never a panic.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    // A plugin server dies by its signal, so that the host can name it; everything else explains a crash.
+    if !matches!(cli.command, Some(Command::PluginServer { .. })) {
+        crate::plugin_host::fatal::install();
+    }
+    crate::plugin_host::isolation::set_mode(cli.isolation);
+    if let Some(w) = cli.watchdog {
+        if !(w.is_finite() && w > 0.0) {
+            eprintln!("augur: error: --watchdog must be a positive number of seconds, got {w}");
+            return ExitCode::from(2);
+        }
+        crate::plugin_host::isolation::set_watchdog(Some(std::time::Duration::from_secs_f64(w)));
+    }
     let result = match cli.command {
+        Some(Command::PluginServer { socket, describe, file }) => {
+            use crate::plugin_host::isolation::server;
+            return match (describe, socket) {
+                (true, _) => server::describe(&file),
+                (false, Some(socket)) => server::serve(&file, &socket),
+                (false, None) => {
+                    eprintln!("augur: error: plugin-server needs --socket or --describe");
+                    ExitCode::from(2)
+                }
+            };
+        }
         Some(Command::Plugins(args)) => plugins::run(&cli.plugins, args),
         Some(Command::Dataset(args)) => dataset::run(&cli.plugins, args),
         Some(Command::Run(args)) => run::run(&cli.plugins, args),

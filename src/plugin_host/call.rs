@@ -18,6 +18,10 @@ pub struct CallError {
 impl fmt::Display for CallError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let msg = if self.message.is_empty() { "(the plugin gave no message)" } else { &self.message };
+        if self.status == AugurStatus::CRASHED {
+            // The message names the factory, call, file and moment already.
+            return f.write_str(msg);
+        }
         write!(f, "{}: {} failed ({}): {}", self.target, self.function, self.status.name(), msg)
     }
 }
@@ -26,7 +30,7 @@ impl std::error::Error for CallError {}
 
 impl CallError {
     pub fn is_panic(&self) -> bool {
-        self.status == AugurStatus::PANIC || self.status == AugurStatus::POISONED
+        self.status == AugurStatus::PANIC || self.status == AugurStatus::POISONED || self.status == AugurStatus::CRASHED
     }
 }
 
@@ -38,7 +42,10 @@ pub(crate) fn checked(
 ) -> Result<(), CallError> {
     let mut error = VecWriter::new();
     let abi = error.as_abi();
-    let status = call(&abi);
+    let status = {
+        let _in_flight = super::fatal::InFlight::enter(target, function);
+        call(&abi)
+    };
     if status == AugurStatus::OK {
         Ok(())
     } else {
@@ -60,7 +67,7 @@ impl Health {
                 target: target.to_string(),
                 function,
                 status: AugurStatus::POISONED,
-                message: format!("the instance is unusable after an earlier panic ({why})"),
+                message: format!("the instance is unusable after an earlier fault ({why})"),
             }),
         }
     }

@@ -9,17 +9,7 @@ pub const PLUGIN_PATH_VAR: &str = "AUGUR_PLUGIN_PATH";
 /// for test binaries in `deps/`, its parent), each entry of `$AUGUR_PLUGIN_PATH`, and the user
 /// plugin folder (`$XDG_DATA_HOME/augur/plugins`, else `~/.local/share/augur/plugins`).
 pub fn search_dirs() -> Vec<PathBuf> {
-    let mut dirs = Vec::new();
-    if let Ok(exe) = std::env::current_exe()
-        && let Some(dir) = exe.parent()
-    {
-        dirs.push(dir.to_path_buf());
-        if dir.file_name().is_some_and(|n| n == "deps" || n == "examples")
-            && let Some(up) = dir.parent()
-        {
-            dirs.push(up.to_path_buf());
-        }
-    }
+    let mut dirs = build_dirs();
     if let Some(paths) = std::env::var_os(PLUGIN_PATH_VAR) {
         dirs.extend(std::env::split_paths(&paths).filter(|p| !p.as_os_str().is_empty()));
     }
@@ -70,6 +60,23 @@ pub fn find_plugin_files(dirs: &[PathBuf]) -> Vec<PathBuf> {
         }
     }
     out
+}
+
+/// The build's own output folder: beside the running executable, and for test binaries in
+/// `deps/` (or examples in `examples/`) its parent. Plugins here are the shipped ones.
+pub fn build_dirs() -> Vec<PathBuf> {
+    let mut dirs = Vec::new();
+    if let Ok(exe) = std::env::current_exe()
+        && let Some(dir) = exe.parent()
+    {
+        dirs.push(dir.to_path_buf());
+        if dir.file_name().is_some_and(|n| n == "deps" || n == "examples")
+            && let Some(up) = dir.parent()
+        {
+            dirs.push(up.to_path_buf());
+        }
+    }
+    dirs
 }
 
 /// Short display form of a plugin path: the file name.

@@ -1,7 +1,11 @@
 //! A safe handle to one env instance living in a plugin.
 
 use super::call::{CallError, Health, checked};
-use super::loader::EnvFactory;
+use super::discovery::file_label;
+use super::isolation::server::tag;
+use super::isolation::wire::{Fields, Frame};
+use super::isolation::{Channel, Failure};
+use super::loader::{EnvFactory, FactoryHandle, null_fn_fields};
 use augur_plugin::abi::*;
 use augur_plugin::buffers::VecWriter;
 use augur_plugin::spec::EnvSpec;
@@ -27,22 +31,54 @@ pub struct Transition {
 
 /// An env instance. [instance]: usable from any thread, one at a time (it is `Send`, not `Sync`).
 pub struct EnvInstance {
-    inst: AugurInstance,
-    vt: &'static AugurEnvVtable,
+    backend: Backend,
     spec: EnvSpec,
     target: String,
     health: Health,
     info: VecWriter,
+    site: Site,
+}
+
+/// Where the instance lives.
+enum Backend {
+    Local {
+        inst: AugurInstance,
+        vt: &'static AugurEnvVtable,
+    },
+    /// In an isolated plugin process; dropping the channel destroys it there.
+    Remote(Channel),
+}
+
+/// Where in its life the instance is, for fault messages: "at episode 3 step 2".
+#[derive(Default)]
+struct Site {
+    id: String,
+    file: String,
+    episode: u64,
+    step: u64,
+}
+
+impl Site {
+    fn at(&self, function: &str) -> String {
+        match function {
+            "step" | "step_batch" => format!("at episode {} step {}", self.episode, self.step),
+            "reset" => format!("at reset {}", self.episode),
+            "create" | "spec" => "while creating the instance".into(),
+            _ => format!("in episode {} after step {}", self.episode, self.step),
+        }
+    }
 }
 
 // SAFETY: the ABI's env functions (destroy too) are [instance]: any thread, never concurrently; every plugin
-// call here takes `&mut self` or runs in drop, and the type is not `Sync`.
+// call here takes `&mut self` or runs in drop, and the type is not `Sync`. A remote instance is a socket.
 unsafe impl Send for EnvInstance {}
 
 impl Drop for EnvInstance {
     fn drop(&mut self) {
-        // SAFETY: `inst` was created with `vt` and is destroyed exactly once, here (allowed after a panic too).
-        unsafe { (self.vt.destroy)(self.inst) };
+        if let Backend::Local { inst, vt } = self.backend {
+            // SAFETY: `inst` was created with `vt` and is destroyed exactly once, here (allowed after a panic too).
+            unsafe { (vt.destroy)(inst) };
+        }
     }
 }
 
@@ -58,55 +94,135 @@ fn parse_info(target: &str, function: &'static str, w: &mut VecWriter) -> Result
     })
 }
 
+/// Names the fields of an env vtable that are null function pointers.
+fn null_env_fields(vt: *const AugurEnvVtable) -> Vec<&'static str> {
+    null_fn_fields!(
+        vt,
+        AugurEnvVtable,
+        [destroy, spec, reset, step, step_batch, set_goal, get_goal, get_state, set_state, render_text]
+    )
+}
+
+/// The first non-finite value of `xs`, as "[i] = NaN".
+pub(crate) fn first_non_finite(xs: &[f32]) -> Option<String> {
+    xs.iter().position(|v| !v.is_finite()).map(|i| format!("[{i}] = {}", xs[i]))
+}
+
 impl EnvInstance {
     /// Creates an instance of `factory` with a JSON config object (`{}` for defaults) and reads
-    /// its spec.
+    /// its spec. Isolated factories create it in their plugin process.
     pub fn create(factory: &EnvFactory, config: &Value) -> Result<Self, CallError> {
         let target = format!("env '{}' ({})", factory.id, factory.path.display());
-        let f = factory.raw.get();
+        let site = Site { id: factory.id.clone(), file: file_label(&factory.path), ..Site::default() };
         let config = serde_json::to_string(config).expect("a JSON value serialises");
-        let mut inst: AugurInstance = core::ptr::null_mut();
-        let mut vt: *const AugurEnvVtable = core::ptr::null();
-        // SAFETY: `f` is a factory of a never-unloaded plugin and `create` is [thread-safe]; `config`, the out pointers
-        // and `err` outlive the call.
-        checked(&target, "create", |err| unsafe {
-            (f.create)(f, AugurStr::from_str(&config), &mut inst, &mut vt, err)
-        })?;
-        let bad = |message: String| CallError {
+        let bad = |function: &'static str, message: String| CallError {
             target: target.clone(),
-            function: "create",
+            function,
             status: AugurStatus::ERROR,
             message,
         };
-        if inst.is_null() || vt.is_null() {
-            return Err(bad("create returned OK but a null instance or vtable".into()));
-        }
-        // SAFETY: non-null (checked above); vtables are plugin-static and plugins are never unloaded, and any ABI 1.x
-        // vtable has the 1.0 size (`struct_size` is checked next).
-        let vt: &'static AugurEnvVtable = unsafe { &*vt };
-        if (vt.struct_size as usize) < core::mem::size_of::<AugurEnvVtable>() {
-            // Cannot trust the table enough to call destroy; leak the instance.
-            return Err(bad(format!("env vtable struct_size {} is below the ABI 1.0 size", vt.struct_size)));
-        }
-        let mut out = VecWriter::new();
-        // SAFETY: `inst` is a fresh instance of `vt`, used only on this thread; `out` and `err` outlive the call.
-        let spec_result = checked(&target, "spec", |err| unsafe { (vt.spec)(inst, &out.as_abi(), err) });
-        let spec = spec_result.and_then(|()| {
-            let text = String::from_utf8_lossy(&out.buf);
-            EnvSpec::parse(&text).map_err(|e| CallError {
-                target: target.clone(),
-                function: "spec",
-                status: AugurStatus::ERROR,
-                message: e,
-            })
-        });
-        match spec {
-            Ok(spec) => Ok(Self { inst, vt, spec, target, health: Health::default(), info: VecWriter::new() }),
-            Err(e) => {
-                // SAFETY: `inst` was never wrapped in `Self`, so this is its one and only destroy.
-                unsafe { (vt.destroy)(inst) };
-                Err(e)
+        let (backend, spec) = match &factory.handle {
+            FactoryHandle::Isolated(plugin) => {
+                let mut ch = plugin.connect().map_err(|m| bad("create", m))?;
+                let req = Frame::new(tag::CREATE).u8(0).str(&factory.id).str(&config);
+                let text = match ch.call(req) {
+                    Ok(mut f) => f.str().map_err(|m| bad("create", m))?,
+                    Err(e) => return Err(remote_error(&target, &site, "create", e)),
+                };
+                let spec = EnvSpec::parse(&text).map_err(|e| bad("spec", e))?;
+                (Backend::Remote(ch), spec)
             }
+            FactoryHandle::Local(ptr) => {
+                let f = ptr.get();
+                let mut inst: AugurInstance = core::ptr::null_mut();
+                let mut vt: *const AugurEnvVtable = core::ptr::null();
+                // SAFETY: `f` is a factory of a never-unloaded plugin (its `create` checked non-null at load) and
+                // `create` is [thread-safe]; `config`, the out pointers and `err` outlive the call.
+                checked(&target, "create", |err| unsafe {
+                    (f.create)(f, AugurStr::from_str(&config), &mut inst, &mut vt, err)
+                })?;
+                if inst.is_null() || vt.is_null() {
+                    return Err(bad("create", "create returned OK but a null instance or vtable".into()));
+                }
+                // SAFETY: `vt` is non-null (checked above) and its leading u32 exists in every ABI version.
+                let size = unsafe { (*vt).struct_size } as usize;
+                if size < core::mem::size_of::<AugurEnvVtable>() {
+                    // Cannot trust the table enough to call destroy; leak the instance.
+                    return Err(bad("create", format!("env vtable struct_size {size} is below the ABI 1.0 size")));
+                }
+                let nulls = null_env_fields(vt);
+                if !nulls.is_empty() {
+                    // A null `destroy` cannot be called, so the instance is leaked in that case.
+                    if !nulls.contains(&"destroy") {
+                        // SAFETY: `destroy` is non-null, and this is the never-wrapped instance's only destroy.
+                        unsafe { ((*vt).destroy)(inst) };
+                    }
+                    return Err(bad("create", format!("env vtable has null function pointers: {}", nulls.join(", "))));
+                }
+                // SAFETY: non-null, at least the 1.0 size and with no null function pointers (all checked above);
+                // vtables are plugin-static and plugins are never unloaded.
+                let vt: &'static AugurEnvVtable = unsafe { &*vt };
+                let mut out = VecWriter::new();
+                // SAFETY: `inst` is a fresh instance of `vt`, used only on this thread; `out` and `err` outlive the call.
+                let spec_result = checked(&target, "spec", |err| unsafe { (vt.spec)(inst, &out.as_abi(), err) });
+                let spec = spec_result.and_then(|()| {
+                    let text = String::from_utf8_lossy(&out.buf);
+                    EnvSpec::parse(&text).map_err(|e| bad("spec", e))
+                });
+                match spec {
+                    Ok(spec) => (Backend::Local { inst, vt }, spec),
+                    Err(e) => {
+                        // SAFETY: `inst` was never wrapped in `Self`, so this is its one and only destroy.
+                        unsafe { (vt.destroy)(inst) };
+                        return Err(e);
+                    }
+                }
+            }
+        };
+        Ok(Self { backend, spec, target, health: Health::default(), info: VecWriter::new(), site })
+    }
+
+    /// True when the instance runs in an isolated plugin process.
+    pub fn is_isolated(&self) -> bool {
+        matches!(self.backend, Backend::Remote(_))
+    }
+
+    /// The info JSON the plugin wrote in the last `reset` or `step`, unparsed.
+    pub(crate) fn last_info_raw(&self) -> &[u8] {
+        &self.info.buf
+    }
+
+    /// Runs a request on the remote instance and decodes its answer with `read`.
+    fn remote<T>(
+        &mut self,
+        function: &'static str,
+        request: Frame,
+        read: impl FnOnce(&mut Fields) -> Result<T, String>,
+    ) -> Result<T, CallError> {
+        let Backend::Remote(ch) = &mut self.backend else { unreachable!("remote call on a local instance") };
+        let r = match ch.call(request) {
+            Ok(mut f) => read(&mut f).map_err(|m| CallError {
+                target: self.target.clone(),
+                function,
+                status: AugurStatus::ERROR,
+                message: format!("malformed answer from the plugin process: {m}"),
+            }),
+            Err(e) => Err(remote_error(&self.target, &self.site, function, e)),
+        };
+        self.health.observe(r)
+    }
+
+    /// An error for a non-finite value an env call produced.
+    fn non_finite(&self, function: &'static str, what: &str, at: String) -> CallError {
+        CallError {
+            target: self.target.clone(),
+            function,
+            status: AugurStatus::ERROR,
+            message: format!(
+                "{}.{function} returned a non-finite {what} {at} {}; the env plugin produced it",
+                self.site.id,
+                self.site.at(function)
+            ),
         }
     }
 
@@ -147,14 +263,31 @@ impl EnvInstance {
         self.expect_len("reset", "observation buffer", obs.len(), self.spec.observation.dim)?;
         let options = if options.is_null() { String::new() } else { options.to_string() };
         self.health.check(&self.target, "reset")?;
+        self.site.episode += 1;
+        self.site.step = 0;
         self.info.clear();
-        let (inst, vt, info) = (self.inst, self.vt, self.info.as_abi());
-        // SAFETY: `inst` belongs to `vt` and `&mut self` excludes concurrent calls; `options`, `obs` (length checked
-        // against the spec), `self.info` (behind `info`) and `err` outlive the call.
-        let r = checked(&self.target, "reset", |err| unsafe {
-            (vt.reset)(inst, seed, AugurStr::from_str(&options), AugurF32Mut::from_slice(obs), &info, err)
-        });
-        self.health.observe(r)?;
+        match self.backend {
+            Backend::Local { inst, vt } => {
+                let info = self.info.as_abi();
+                // SAFETY: `inst` belongs to `vt` and `&mut self` excludes concurrent calls; `options`, `obs` (length
+                // checked against the spec), `self.info` (behind `info`) and `err` outlive the call.
+                let r = checked(&self.target, "reset", |err| unsafe {
+                    (vt.reset)(inst, seed, AugurStr::from_str(&options), AugurF32Mut::from_slice(obs), &info, err)
+                });
+                self.health.observe(r)?;
+            }
+            Backend::Remote(_) => {
+                let req = Frame::new(tag::RESET).u64(seed).str(&options);
+                let info = self.remote("reset", req, |f| {
+                    f.f32s_into(obs)?;
+                    f.str()
+                })?;
+                self.info.buf = info.into_bytes();
+            }
+        }
+        if let Some(at) = first_non_finite(obs) {
+            return Err(self.non_finite("reset", "observation value", at));
+        }
         parse_info(&self.target, "reset", &mut self.info)
     }
 
@@ -162,35 +295,85 @@ impl EnvInstance {
     pub fn step_into(&mut self, action: &[f32], obs: &mut [f32]) -> Result<StepOutcome, CallError> {
         self.expect_len("step", "action", action.len(), self.spec.action.dim)?;
         self.expect_len("step", "observation buffer", obs.len(), self.spec.observation.dim)?;
-        // SAFETY: both lengths were just checked against the spec, so the plugin gets exactly the sizes it declared.
-        unsafe { self.step_unchecked(action, obs) }
+        self.step_raw(action, obs, false, false)
     }
 
     /// Steps without the host's size checks, for the validator (which probes the plugin's own
     /// checks). `obs` must still be a valid buffer of `obs.len()` values.
     pub(crate) unsafe fn step_unchecked(&mut self, action: &[f32], obs: &mut [f32]) -> Result<StepOutcome, CallError> {
+        self.step_raw(action, obs, true, true)
+    }
+
+    /// One step. `unchecked`: sizes were not checked against the spec (the validator's probes),
+    /// so the plugin's answer is passed on as it is.
+    fn step_raw(
+        &mut self,
+        action: &[f32],
+        obs: &mut [f32],
+        want_info: bool,
+        unchecked: bool,
+    ) -> Result<StepOutcome, CallError> {
         self.health.check(&self.target, "step")?;
+        self.site.step += 1;
         self.info.clear();
-        let mut result = AugurStepResult::default();
-        let (inst, vt, info) = (self.inst, self.vt, self.info.as_abi());
-        // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `action`, `obs`, `result`, `self.info`
-        // and `err` outlive the call. The lengths are this function's caller's responsibility.
-        let r = checked(&self.target, "step", |err| unsafe {
-            (vt.step)(inst, AugurF32View::from_slice(action), AugurF32Mut::from_slice(obs), &mut result, &info, err)
-        });
-        self.health.observe(r)?;
-        Ok(StepOutcome { reward: result.reward, terminated: result.terminated != 0, truncated: result.truncated != 0 })
+        let outcome = match self.backend {
+            Backend::Local { inst, vt } => {
+                let mut result = AugurStepResult::default();
+                let info = self.info.as_abi();
+                // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `action`, `obs`, `result`,
+                // `self.info` and `err` outlive the call. The lengths are checked by `step_into`, or are the
+                // validator's deliberate probes of the plugin's own checks.
+                let r = checked(&self.target, "step", |err| unsafe {
+                    (vt.step)(
+                        inst,
+                        AugurF32View::from_slice(action),
+                        AugurF32Mut::from_slice(obs),
+                        &mut result,
+                        &info,
+                        err,
+                    )
+                });
+                self.health.observe(r)?;
+                StepOutcome {
+                    reward: result.reward,
+                    terminated: result.terminated != 0,
+                    truncated: result.truncated != 0,
+                }
+            }
+            Backend::Remote(_) => {
+                let req =
+                    Frame::new(tag::STEP).f32s(action).u64(obs.len() as u64).u8(want_info as u8).u8(unchecked as u8);
+                let (outcome, info) = self.remote("step", req, |f| {
+                    f.f32s_into(obs)?;
+                    let outcome = StepOutcome { reward: f.f64()?, terminated: f.u8()? != 0, truncated: f.u8()? != 0 };
+                    Ok((outcome, f.str()?))
+                })?;
+                self.info.buf = info.into_bytes();
+                outcome
+            }
+        };
+        if !unchecked {
+            if let Some(at) = first_non_finite(obs) {
+                return Err(self.non_finite("step", "observation value", at));
+            }
+            if !outcome.reward.is_finite() {
+                return Err(self.non_finite("step", "reward", format!("({})", outcome.reward)));
+            }
+        }
+        Ok(outcome)
     }
 
     pub fn step(&mut self, action: &[f32]) -> Result<Transition, CallError> {
         let mut observation = vec![0.0; self.spec.observation.dim];
-        let s = self.step_into(action, &mut observation)?;
+        self.expect_len("step", "action", action.len(), self.spec.action.dim)?;
+        let s = self.step_raw(action, &mut observation, true, false)?;
         let info = parse_info(&self.target, "step", &mut self.info)?;
         Ok(Transition { observation, reward: s.reward, terminated: s.terminated, truncated: s.truncated, info })
     }
 
-    /// Steps all `envs` at once through the plugin's batched entry point. All must come from
-    /// the same factory; `actions` and `obs` are concatenated per instance.
+    /// Steps all `envs` at once through the plugin's batched entry point (isolated instances
+    /// step one after another in their process). All must come from the same factory; `actions`
+    /// and `obs` are concatenated per instance.
     pub fn step_batch(
         envs: &mut [EnvInstance],
         actions: &[f32],
@@ -198,14 +381,20 @@ impl EnvInstance {
         results: &mut [StepOutcome],
     ) -> Result<(), CallError> {
         let Some(first) = envs.first() else { return Ok(()) };
-        let (vt, target) = (first.vt, first.target.clone());
+        let target = first.target.clone();
         let invalid = |m: String| CallError {
             target: target.clone(),
             function: "step_batch",
             status: AugurStatus::INVALID_ARGUMENT,
             message: m,
         };
-        if envs.iter().any(|e| !std::ptr::eq(e.vt, vt)) {
+        let same_factory = match first.backend {
+            Backend::Local { vt, .. } => {
+                envs.iter().all(|e| matches!(e.backend, Backend::Local { vt: v, .. } if std::ptr::eq(v, vt)))
+            }
+            Backend::Remote(_) => envs.iter().all(|e| e.is_isolated() && e.target == target),
+        };
+        if !same_factory {
             return Err(invalid("all instances of a batch must come from the same factory".into()));
         }
         let (ad, od) = (first.spec.action.dim, first.spec.observation.dim);
@@ -220,10 +409,23 @@ impl EnvInstance {
                 results.len()
             )));
         }
-        for e in envs.iter() {
+        let Backend::Local { vt, .. } = first.backend else {
+            for (i, env) in envs.iter_mut().enumerate() {
+                results[i] = env.step_into(&actions[i * ad..(i + 1) * ad], &mut obs[i * od..(i + 1) * od])?;
+            }
+            return Ok(());
+        };
+        for e in envs.iter_mut() {
             e.health.check(&e.target, "step_batch")?;
+            e.site.step += 1;
         }
-        let insts: Vec<AugurInstance> = envs.iter().map(|e| e.inst).collect();
+        let insts: Vec<AugurInstance> = envs
+            .iter()
+            .map(|e| match e.backend {
+                Backend::Local { inst, .. } => inst,
+                Backend::Remote(_) => unreachable!("checked: all local"),
+            })
+            .collect();
         let mut raw = vec![AugurStepResult::default(); n];
         // SAFETY: the instances are distinct (each `EnvInstance` owns its own; `envs` is `&mut`) and share `vt`; the
         // buffers have n x the first spec's dims (checked above) and, with `insts` and `err`, outlive the call.
@@ -246,8 +448,18 @@ impl EnvInstance {
             }
             return Err(e);
         }
-        for (o, r) in results.iter_mut().zip(&raw) {
+        for (i, (o, r)) in results.iter_mut().zip(&raw).enumerate() {
             *o = StepOutcome { reward: r.reward, terminated: r.terminated != 0, truncated: r.truncated != 0 };
+            if let Some(at) = first_non_finite(&obs[i * od..(i + 1) * od]) {
+                return Err(envs[i].non_finite("step_batch", &format!("observation value of instance {i}"), at));
+            }
+            if !o.reward.is_finite() {
+                return Err(envs[i].non_finite(
+                    "step_batch",
+                    &format!("reward of instance {i}"),
+                    format!("({})", o.reward),
+                ));
+            }
         }
         Ok(())
     }
@@ -255,7 +467,9 @@ impl EnvInstance {
     pub fn set_goal(&mut self, goal: &[f32]) -> Result<(), CallError> {
         self.expect_len("set_goal", "goal", goal.len(), self.spec.goal.dim)?;
         self.health.check(&self.target, "set_goal")?;
-        let (inst, vt) = (self.inst, self.vt);
+        let Backend::Local { inst, vt } = self.backend else {
+            return self.remote("set_goal", Frame::new(tag::SET_GOAL).f32s(goal), |_| Ok(()));
+        };
         // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `goal` (length checked) and `err`
         // outlive the call.
         let r = checked(&self.target, "set_goal", |err| unsafe {
@@ -267,21 +481,30 @@ impl EnvInstance {
     pub fn goal(&mut self) -> Result<Vec<f32>, CallError> {
         self.health.check(&self.target, "get_goal")?;
         let mut goal = vec![0.0; self.spec.goal.dim];
-        let (inst, vt) = (self.inst, self.vt);
-        // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `goal` has the spec's goal dim and,
-        // with `err`, outlives the call.
-        let r = checked(&self.target, "get_goal", |err| unsafe {
-            (vt.get_goal)(inst, AugurF32Mut::from_slice(&mut goal), err)
-        });
-        self.health.observe(r)?;
+        match self.backend {
+            Backend::Local { inst, vt } => {
+                // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `goal` has the spec's goal
+                // dim and, with `err`, outlives the call.
+                let r = checked(&self.target, "get_goal", |err| unsafe {
+                    (vt.get_goal)(inst, AugurF32Mut::from_slice(&mut goal), err)
+                });
+                self.health.observe(r)?;
+            }
+            Backend::Remote(_) => self.remote("get_goal", Frame::new(tag::GET_GOAL), |f| f.f32s_into(&mut goal))?,
+        }
+        if let Some(at) = first_non_finite(&goal) {
+            return Err(self.non_finite("get_goal", "goal value", at));
+        }
         Ok(goal)
     }
 
     /// The full simulator state, for step-back and replay.
     pub fn state(&mut self) -> Result<Vec<u8>, CallError> {
         self.health.check(&self.target, "get_state")?;
+        let Backend::Local { inst, vt } = self.backend else {
+            return self.remote("get_state", Frame::new(tag::GET_STATE), |f| Ok(f.bytes()?.to_vec()));
+        };
         let mut out = VecWriter::new();
-        let (inst, vt) = (self.inst, self.vt);
         // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `out` and `err` outlive the call.
         let r = checked(&self.target, "get_state", |err| unsafe { (vt.get_state)(inst, &out.as_abi(), err) });
         self.health.observe(r)?;
@@ -290,7 +513,9 @@ impl EnvInstance {
 
     pub fn set_state(&mut self, state: &[u8]) -> Result<(), CallError> {
         self.health.check(&self.target, "set_state")?;
-        let (inst, vt) = (self.inst, self.vt);
+        let Backend::Local { inst, vt } = self.backend else {
+            return self.remote("set_state", Frame::new(tag::SET_STATE).bytes(state), |_| Ok(()));
+        };
         // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `state` and `err` outlive the call.
         let r = checked(&self.target, "set_state", |err| unsafe {
             (vt.set_state)(inst, AugurBytes::from_slice(state), err)
@@ -301,8 +526,14 @@ impl EnvInstance {
     /// A text picture of at most `rows` × `cols`, with `overlay` drawn over it.
     pub fn render_text(&mut self, cols: u32, rows: u32, overlay: &[AugurOverlayPoint]) -> Result<String, CallError> {
         self.health.check(&self.target, "render_text")?;
+        let Backend::Local { inst, vt } = self.backend else {
+            let mut req = Frame::new(tag::RENDER_TEXT).u32(cols).u32(rows).u32(overlay.len() as u32);
+            for p in overlay {
+                req = req.f64(p.x as f64).f64(p.y as f64).f64(p.z as f64).u32(p.kind.0);
+            }
+            return self.remote("render_text", req, |f| f.str());
+        };
         let mut out = VecWriter::new();
-        let (inst, vt) = (self.inst, self.vt);
         // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `overlay`, `out` and `err` outlive
         // the call.
         let r = checked(&self.target, "render_text", |err| unsafe {
@@ -310,5 +541,40 @@ impl EnvInstance {
         });
         self.health.observe(r)?;
         Ok(out.into_string_lossy())
+    }
+}
+
+/// A failed call into an isolated instance as a [`CallError`]. A death or hang reads
+/// "gridreach-v0.step crashed (SIGSEGV) in libaugur_gridreach.so at episode 3 step 2".
+pub(crate) fn remote_error(target: &str, site: &dyn FaultSite, function: &'static str, e: Failure) -> CallError {
+    match e {
+        Failure::Status { status, message } => CallError { target: target.into(), function, status, message },
+        other => {
+            let mut message =
+                format!("{}.{function} {} in {} {}", site.id(), other.describe(), site.file(), site.at(function));
+            if let Some(words) = other.last_words() {
+                message.push_str(&format!(" (its last output: {words})"));
+            }
+            CallError { target: target.into(), function, status: AugurStatus::CRASHED, message }
+        }
+    }
+}
+
+/// What a fault message says about where an instance was.
+pub(crate) trait FaultSite {
+    fn id(&self) -> &str;
+    fn file(&self) -> &str;
+    fn at(&self, function: &str) -> String;
+}
+
+impl FaultSite for Site {
+    fn id(&self) -> &str {
+        &self.id
+    }
+    fn file(&self) -> &str {
+        &self.file
+    }
+    fn at(&self, function: &str) -> String {
+        Site::at(self, function)
     }
 }

@@ -1,6 +1,7 @@
 //! Loads one plugin file: dlopen (leaked, never closed: unloading a library whose threads, TLS destructors or atexit handlers are still live crashes the process later), the entry symbol,
 //! the ABI version gate, and a checked copy of the descriptor.
 
+use super::isolation::{IsolatedPlugin, Isolation};
 use augur_plugin::abi::*;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -25,6 +26,9 @@ pub enum LoadError {
     AbiMajorMismatch { path: PathBuf, plugin: (u16, u16), host: (u16, u16) },
     #[error("{}: malformed plugin descriptor: {reason}", path.display())]
     Malformed { path: PathBuf, reason: String },
+    /// Reported by the child process that loads an isolated plugin (the message names the file).
+    #[error("{message}")]
+    InChild { path: PathBuf, message: String },
 }
 
 /// A loaded plugin file and what it offers.
@@ -45,7 +49,7 @@ pub struct EnvFactory {
     pub version: String,
     pub description: String,
     pub path: Arc<PathBuf>,
-    pub(crate) raw: FactoryPtr<AugurEnvFactory>,
+    pub(crate) handle: FactoryHandle<AugurEnvFactory>,
 }
 
 /// A model factory of a loaded plugin.
@@ -55,7 +59,43 @@ pub struct ModelFactory {
     pub version: String,
     pub description: String,
     pub path: Arc<PathBuf>,
-    pub(crate) raw: FactoryPtr<AugurModelFactory>,
+    pub(crate) handle: FactoryHandle<AugurModelFactory>,
+}
+
+/// Where a factory's instances are made: in this process, or in an isolated plugin process.
+#[derive(Clone)]
+pub(crate) enum FactoryHandle<T> {
+    Local(FactoryPtr<T>),
+    Isolated(Arc<IsolatedPlugin>),
+}
+
+impl<T> fmt::Debug for FactoryHandle<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Local(p) => p.fmt(f),
+            Self::Isolated(p) => p.fmt(f),
+        }
+    }
+}
+
+impl EnvFactory {
+    /// Where this factory's instances run.
+    pub fn isolation(&self) -> Isolation {
+        match &self.handle {
+            FactoryHandle::Local(_) => Isolation::None,
+            FactoryHandle::Isolated(p) => p.mode,
+        }
+    }
+}
+
+impl ModelFactory {
+    /// Where this factory's instances run.
+    pub fn isolation(&self) -> Isolation {
+        match &self.handle {
+            FactoryHandle::Local(_) => Isolation::None,
+            FactoryHandle::Isolated(p) => p.mode,
+        }
+    }
 }
 
 /// A pointer into a plugin's `'static` factory table.
@@ -108,7 +148,7 @@ unsafe fn factory_table<T>(
     base: *const T,
     count: usize,
     min_size: usize,
-    size_of: impl Fn(&T) -> u32,
+    size_of: impl Fn(*const T) -> u32,
 ) -> Result<Vec<*const T>, LoadError> {
     if count == 0 {
         return Ok(vec![]);
@@ -125,8 +165,7 @@ unsafe fn factory_table<T>(
             reason: format!("implausible {kind} factory count {count}"),
         });
     }
-    // SAFETY: `base` is non-null and `count` > 0, so the first entry exists; any ABI 1.x factory has the 1.0 fields.
-    let stride = size_of(unsafe { &*base }) as usize;
+    let stride = size_of(base) as usize;
     if stride < min_size {
         return Err(LoadError::Malformed {
             path: path.into(),
@@ -135,6 +174,86 @@ unsafe fn factory_table<T>(
     }
     // SAFETY: i < count, so each offset stays inside the plugin's table of `count` entries `stride` bytes apart.
     Ok((0..count).map(|i| unsafe { (base as *const u8).add(i * stride) } as *const T).collect())
+}
+
+/// True when the function-pointer field at `offset` bytes into `base` is null. Reads the word
+/// without forming a reference: a null `fn` pointer is not a valid Rust value.
+///
+/// # Safety
+/// `base + offset` must be readable for one pointer-sized word.
+pub(crate) unsafe fn null_fn_at(base: *const u8, offset: usize) -> bool {
+    // SAFETY: the caller guarantees the word is readable; it is read as a raw pointer, which any bits are.
+    unsafe { base.add(offset).cast::<*const ()>().read_unaligned() }.is_null()
+}
+
+/// The names of the listed function-pointer fields of `*ptr` that are null.
+macro_rules! null_fn_fields {
+    ($ptr:expr, $ty:ty, [$($field:ident),* $(,)?]) => {{
+        let base = $ptr as *const u8;
+        let mut nulls: Vec<&'static str> = Vec::new();
+        // SAFETY: the caller checked that `ptr` is non-null and its struct_size covers the 1.0 layout, where all
+        // the listed fields live.
+        $(if unsafe { $crate::plugin_host::loader::null_fn_at(base, core::mem::offset_of!($ty, $field)) } {
+            nulls.push(stringify!($field));
+        })*
+        nulls
+    }};
+}
+pub(crate) use null_fn_fields;
+
+fn null_create(path: &Path, kind: &str, entry: *const u8) -> LoadError {
+    // SAFETY: `entry` is a checked table entry; its id string sits at a fixed offset in every 1.x version.
+    let id = unsafe { entry.add(core::mem::offset_of!(AugurEnvFactory, id)).cast::<AugurStr>().read_unaligned() };
+    let id = read_str(path, "factory id", id).unwrap_or_default();
+    LoadError::Malformed {
+        path: path.into(),
+        reason: format!("{kind} factory '{id}' has a null `create` function pointer"),
+    }
+}
+
+/// Loads `path` for use with `mode`: in-process (`none`), or described by a child process and
+/// served from one (`plugin`, `instance`), so none of its code runs in the host.
+pub fn load_plugin_as(path: &Path, mode: Isolation) -> Result<PluginLibrary, LoadError> {
+    if mode == Isolation::None {
+        return load_plugin(path);
+    }
+    if !path.is_file() {
+        return Err(LoadError::NotFound { path: path.into() });
+    }
+    let summary =
+        super::isolation::client_describe(path).map_err(|message| LoadError::InChild { path: path.into(), message })?;
+    let shared_path = Arc::new(path.to_path_buf());
+    let iso = IsolatedPlugin::new(shared_path.clone(), mode);
+    let envs = summary
+        .envs
+        .into_iter()
+        .map(|f| EnvFactory {
+            id: f.id,
+            version: f.version,
+            description: f.description,
+            path: shared_path.clone(),
+            handle: FactoryHandle::Isolated(iso.clone()),
+        })
+        .collect();
+    let models = summary
+        .models
+        .into_iter()
+        .map(|f| ModelFactory {
+            id: f.id,
+            version: f.version,
+            description: f.description,
+            path: shared_path.clone(),
+            handle: FactoryHandle::Isolated(iso.clone()),
+        })
+        .collect();
+    Ok(PluginLibrary {
+        path: path.into(),
+        name: summary.name,
+        version: summary.version,
+        abi: summary.abi,
+        envs,
+        models,
+    })
 }
 
 /// Loads `path` as a plugin. The library is leaked on success and on failure alike, since it
@@ -181,33 +300,46 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
     // SAFETY: table pointer and count come from a checked 1.x descriptor of a 'static plugin; `factory_table`
     // rejects a null table, implausible counts and entries smaller than the 1.0 struct.
     for raw in unsafe {
-        factory_table(path, "env", d.env_factories, d.env_factory_count, ENV_FACTORY_V1_0_SIZE, |f| f.struct_size)?
+        // The closure gets non-null entry pointers of the table and reads only their leading u32.
+        factory_table(path, "env", d.env_factories, d.env_factory_count, ENV_FACTORY_V1_0_SIZE, |f| (*f).struct_size)?
     } {
-        // SAFETY: `raw` points to a 'static table entry of at least the 1.0 size (checked in `factory_table`).
+        // SAFETY: `raw` is a table entry of at least the 1.0 size (checked in `factory_table`), so the word at
+        // `create`'s offset is readable.
+        if unsafe { null_fn_at(raw.cast(), core::mem::offset_of!(AugurEnvFactory, create)) } {
+            return Err(null_create(path, "env", raw.cast()));
+        }
+        // SAFETY: `raw` points to a 'static table entry of at least the 1.0 size (checked in `factory_table`) whose
+        // function pointer is non-null (checked above).
         let f = unsafe { &*raw };
         envs.push(EnvFactory {
             id: read_str(path, "env factory id", f.id)?,
             version: read_str(path, "env factory version", f.version)?,
             description: read_str(path, "env factory description", f.description)?,
             path: shared_path.clone(),
-            raw: FactoryPtr(raw),
+            handle: FactoryHandle::Local(FactoryPtr(raw)),
         });
     }
     let mut models = Vec::new();
     // SAFETY: as for the env table: a checked 1.x descriptor's pointer and count, validated by `factory_table`.
     for raw in unsafe {
+        // The closure gets non-null entry pointers of the table and reads only their leading u32.
         factory_table(path, "model", d.model_factories, d.model_factory_count, MODEL_FACTORY_V1_0_SIZE, |f| {
-            f.struct_size
+            (*f).struct_size
         })?
     } {
-        // SAFETY: `raw` points to a 'static table entry of at least the 1.0 size (checked in `factory_table`).
+        // SAFETY: as for env factories: a checked entry of at least the 1.0 size.
+        if unsafe { null_fn_at(raw.cast(), core::mem::offset_of!(AugurModelFactory, create)) } {
+            return Err(null_create(path, "model", raw.cast()));
+        }
+        // SAFETY: `raw` points to a 'static table entry of at least the 1.0 size (checked in `factory_table`) whose
+        // function pointer is non-null (checked above).
         let f = unsafe { &*raw };
         models.push(ModelFactory {
             id: read_str(path, "model factory id", f.id)?,
             version: read_str(path, "model factory version", f.version)?,
             description: read_str(path, "model factory description", f.description)?,
             path: shared_path.clone(),
-            raw: FactoryPtr(raw),
+            handle: FactoryHandle::Local(FactoryPtr(raw)),
         });
     }
     let mut seen = std::collections::HashSet::new();

@@ -6,6 +6,8 @@
 mod call;
 pub mod discovery;
 mod env;
+pub mod fatal;
+pub mod isolation;
 mod loader;
 mod model;
 mod registry;
@@ -13,6 +15,7 @@ pub mod validate;
 
 pub use call::CallError;
 pub use env::{EnvInstance, StepOutcome, Transition};
-pub use loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, load_plugin};
+pub use isolation::Isolation;
+pub use loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, load_plugin, load_plugin_as};
 pub use model::ModelInstance;
 pub use registry::{Registry, RegistryProblem};

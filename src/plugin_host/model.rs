@@ -1,7 +1,12 @@
 //! A safe handle to one model instance living in a plugin.
 
 use super::call::{CallError, Health, checked};
-use super::loader::ModelFactory;
+use super::discovery::file_label;
+use super::env::{FaultSite, first_non_finite, remote_error};
+use super::isolation::Channel;
+use super::isolation::server::tag;
+use super::isolation::wire::{Fields, Frame};
+use super::loader::{FactoryHandle, ModelFactory, null_fn_fields};
 use augur_plugin::abi::*;
 use augur_plugin::buffers::{MetricCollector, SliceReader, TensorCollector, VecWriter};
 use augur_plugin::spec::ModelDescription;
@@ -10,72 +15,137 @@ use serde_json::Value;
 
 /// A model instance. [worker]: usable from any thread, one at a time (`Send`, not `Sync`).
 pub struct ModelInstance {
-    inst: AugurInstance,
-    vt: &'static AugurModelVtable,
+    backend: Backend,
     description: ModelDescription,
     target: String,
     health: Health,
+    site: Site,
+}
+
+enum Backend {
+    Local {
+        inst: AugurInstance,
+        vt: &'static AugurModelVtable,
+    },
+    /// In an isolated plugin process; dropping the channel destroys it there.
+    Remote(Channel),
+}
+
+/// Where in its life the model is, for fault messages: "at train step 12".
+#[derive(Default)]
+struct Site {
+    id: String,
+    file: String,
+    train_steps: u64,
+    acts: u64,
+}
+
+impl FaultSite for Site {
+    fn id(&self) -> &str {
+        &self.id
+    }
+    fn file(&self) -> &str {
+        &self.file
+    }
+    fn at(&self, function: &str) -> String {
+        match function {
+            "train_step" => format!("at train step {}", self.train_steps),
+            "act" | "predict" => format!("at act call {} (after {} train steps)", self.acts, self.train_steps),
+            "create" | "describe" => "while creating the instance".into(),
+            _ => format!("after {} train steps", self.train_steps),
+        }
+    }
 }
 
 // SAFETY: the ABI's model functions (destroy too) are [instance]: any thread, never concurrently; every plugin
-// call here takes `&mut self` or runs in drop, and the type is not `Sync`.
+// call here takes `&mut self` or runs in drop, and the type is not `Sync`. A remote instance is a socket.
 unsafe impl Send for ModelInstance {}
 
 impl Drop for ModelInstance {
     fn drop(&mut self) {
-        // SAFETY: `inst` was created with `vt` and is destroyed exactly once, here (allowed after a panic too).
-        unsafe { (self.vt.destroy)(self.inst) };
+        if let Backend::Local { inst, vt } = self.backend {
+            // SAFETY: `inst` was created with `vt` and is destroyed exactly once, here (allowed after a panic too).
+            unsafe { (vt.destroy)(inst) };
+        }
     }
+}
+
+fn null_model_fields(vt: *const AugurModelVtable) -> Vec<&'static str> {
+    null_fn_fields!(vt, AugurModelVtable, [destroy, describe, train_step, act, predict, save, load])
 }
 
 impl ModelInstance {
     /// Creates a model with a JSON config (env dims such as `observation_dim`, `action_dim`,
-    /// `goal_dim`, plus hyperparameters) and reads its description.
+    /// `goal_dim`, plus hyperparameters) and reads its description. Isolated factories create
+    /// it in their plugin process.
     pub fn create(factory: &ModelFactory, config: &Value) -> Result<Self, CallError> {
         let target = format!("model '{}' ({})", factory.id, factory.path.display());
-        let f = factory.raw.get();
+        let site = Site { id: factory.id.clone(), file: file_label(&factory.path), ..Site::default() };
         let config = serde_json::to_string(config).expect("a JSON value serialises");
-        let mut inst: AugurInstance = core::ptr::null_mut();
-        let mut vt: *const AugurModelVtable = core::ptr::null();
-        // SAFETY: `f` is a factory of a never-unloaded plugin and `create` is [thread-safe]; `config`, the out pointers
-        // and `err` outlive the call.
-        checked(&target, "create", |err| unsafe {
-            (f.create)(f, AugurStr::from_str(&config), &mut inst, &mut vt, err)
-        })?;
-        let bad = |message: String| CallError {
+        let bad = |function: &'static str, message: String| CallError {
             target: target.clone(),
-            function: "create",
+            function,
             status: AugurStatus::ERROR,
             message,
         };
-        if inst.is_null() || vt.is_null() {
-            return Err(bad("create returned OK but a null instance or vtable".into()));
-        }
-        // SAFETY: non-null (checked above); vtables are plugin-static and plugins are never unloaded, and any ABI 1.x
-        // vtable has the 1.0 size (`struct_size` is checked next).
-        let vt: &'static AugurModelVtable = unsafe { &*vt };
-        if (vt.struct_size as usize) < core::mem::size_of::<AugurModelVtable>() {
-            return Err(bad(format!("model vtable struct_size {} is below the ABI 1.0 size", vt.struct_size)));
-        }
-        let mut out = VecWriter::new();
-        // SAFETY: `inst` is a fresh instance of `vt`, used only on this thread; `out` and `err` outlive the call.
-        let described = checked(&target, "describe", |err| unsafe { (vt.describe)(inst, &out.as_abi(), err) })
-            .and_then(|()| {
-                ModelDescription::parse(&String::from_utf8_lossy(&out.buf)).map_err(|e| CallError {
-                    target: target.clone(),
-                    function: "describe",
-                    status: AugurStatus::ERROR,
-                    message: e,
-                })
-            });
-        match described {
-            Ok(description) => Ok(Self { inst, vt, description, target, health: Health::default() }),
-            Err(e) => {
-                // SAFETY: `inst` was never wrapped in `Self`, so this is its one and only destroy.
-                unsafe { (vt.destroy)(inst) };
-                Err(e)
+        let (backend, description) = match &factory.handle {
+            FactoryHandle::Isolated(plugin) => {
+                let mut ch = plugin.connect().map_err(|m| bad("create", m))?;
+                let req = Frame::new(tag::CREATE).u8(1).str(&factory.id).str(&config);
+                let text = match ch.call(req) {
+                    Ok(mut f) => f.str().map_err(|m| bad("create", m))?,
+                    Err(e) => return Err(remote_error(&target, &site, "create", e)),
+                };
+                (Backend::Remote(ch), ModelDescription::parse(&text).map_err(|e| bad("describe", e))?)
             }
-        }
+            FactoryHandle::Local(ptr) => {
+                let f = ptr.get();
+                let mut inst: AugurInstance = core::ptr::null_mut();
+                let mut vt: *const AugurModelVtable = core::ptr::null();
+                // SAFETY: `f` is a factory of a never-unloaded plugin (its `create` checked non-null at load) and
+                // `create` is [thread-safe]; `config`, the out pointers and `err` outlive the call.
+                checked(&target, "create", |err| unsafe {
+                    (f.create)(f, AugurStr::from_str(&config), &mut inst, &mut vt, err)
+                })?;
+                if inst.is_null() || vt.is_null() {
+                    return Err(bad("create", "create returned OK but a null instance or vtable".into()));
+                }
+                // SAFETY: `vt` is non-null (checked above) and its leading u32 exists in every ABI version.
+                let size = unsafe { (*vt).struct_size } as usize;
+                if size < core::mem::size_of::<AugurModelVtable>() {
+                    return Err(bad("create", format!("model vtable struct_size {size} is below the ABI 1.0 size")));
+                }
+                let nulls = null_model_fields(vt);
+                if !nulls.is_empty() {
+                    if !nulls.contains(&"destroy") {
+                        // SAFETY: `destroy` is non-null, and this is the never-wrapped instance's only destroy.
+                        unsafe { ((*vt).destroy)(inst) };
+                    }
+                    return Err(bad(
+                        "create",
+                        format!("model vtable has null function pointers: {}", nulls.join(", ")),
+                    ));
+                }
+                // SAFETY: non-null, at least the 1.0 size and with no null function pointers (all checked above);
+                // vtables are plugin-static and plugins are never unloaded.
+                let vt: &'static AugurModelVtable = unsafe { &*vt };
+                let mut out = VecWriter::new();
+                // SAFETY: `inst` is a fresh instance of `vt`, used only on this thread; `out` and `err` outlive the call.
+                let described = checked(&target, "describe", |err| unsafe { (vt.describe)(inst, &out.as_abi(), err) })
+                    .and_then(|()| {
+                        ModelDescription::parse(&String::from_utf8_lossy(&out.buf)).map_err(|e| bad("describe", e))
+                    });
+                match described {
+                    Ok(d) => (Backend::Local { inst, vt }, d),
+                    Err(e) => {
+                        // SAFETY: `inst` was never wrapped in `Self`, so this is its one and only destroy.
+                        unsafe { (vt.destroy)(inst) };
+                        return Err(e);
+                    }
+                }
+            }
+        };
+        Ok(Self { backend, description, target, health: Health::default(), site })
     }
 
     pub fn description(&self) -> &ModelDescription {
@@ -90,63 +160,145 @@ impl ModelInstance {
         self.health.is_broken()
     }
 
-    /// One optimisation step; returns the metrics the plugin reported.
+    /// True when the instance runs in an isolated plugin process.
+    pub fn is_isolated(&self) -> bool {
+        matches!(self.backend, Backend::Remote(_))
+    }
+
+    fn remote<T>(
+        &mut self,
+        function: &'static str,
+        request: Frame,
+        read: impl FnOnce(&mut Fields) -> Result<T, String>,
+    ) -> Result<T, CallError> {
+        let Backend::Remote(ch) = &mut self.backend else { unreachable!("remote call on a local instance") };
+        let r = match ch.call(request) {
+            Ok(mut f) => read(&mut f).map_err(|m| CallError {
+                target: self.target.clone(),
+                function,
+                status: AugurStatus::ERROR,
+                message: format!("malformed answer from the plugin process: {m}"),
+            }),
+            Err(e) => Err(remote_error(&self.target, &self.site, function, e)),
+        };
+        self.health.observe(r)
+    }
+
+    fn error(&self, function: &'static str, message: String) -> CallError {
+        CallError { target: self.target.clone(), function, status: AugurStatus::ERROR, message }
+    }
+
+    /// One optimisation step; returns the metrics the plugin reported, which must include a
+    /// `loss` (the ABI's contract). A non-finite loss is returned as it is: the training loop
+    /// reports it as divergence.
     pub fn train_step(&mut self, phase: &str, batch: &[(String, Tensor)]) -> Result<Vec<(String, f64)>, CallError> {
         self.health.check(&self.target, "train_step")?;
-        let views = named_views(batch);
-        let mut metrics = MetricCollector::default();
-        let (inst, vt, sink) = (self.inst, self.vt, metrics.as_abi());
-        // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `views` borrow `batch`, and they,
-        // `phase`, `metrics` (behind `sink`) and `err` outlive the call.
-        let r = checked(&self.target, "train_step", |err| unsafe {
-            (vt.train_step)(inst, AugurStr::from_str(phase), views.as_ptr(), views.len(), &sink, err)
-        });
-        self.health.observe(r)?;
-        Ok(metrics.metrics)
+        self.site.train_steps += 1;
+        let metrics = match self.backend {
+            Backend::Local { inst, vt } => {
+                let views = named_views(batch);
+                let mut metrics = MetricCollector::default();
+                let sink = metrics.as_abi();
+                // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `views` borrow `batch`, and
+                // they, `phase`, `metrics` (behind `sink`) and `err` outlive the call.
+                let r = checked(&self.target, "train_step", |err| unsafe {
+                    (vt.train_step)(inst, AugurStr::from_str(phase), views.as_ptr(), views.len(), &sink, err)
+                });
+                self.health.observe(r)?;
+                metrics.metrics
+            }
+            Backend::Remote(_) => {
+                let req = Frame::new(tag::TRAIN_STEP).str(phase).tensors(batch);
+                self.remote("train_step", req, |f| {
+                    let n = f.u32()? as usize;
+                    (0..n).map(|_| Ok((f.str()?, f.f64()?))).collect::<Result<Vec<_>, String>>()
+                })?
+            }
+        };
+        if !metrics.iter().any(|(name, _)| name == "loss") {
+            let names: Vec<&str> = metrics.iter().map(|(n, _)| n.as_str()).collect();
+            return Err(self.error(
+                "train_step",
+                format!(
+                    "{}.train_step reported no 'loss' metric (phase '{phase}'; it reported: {});                      every train_step must report one",
+                    self.site.id,
+                    if names.is_empty() { "nothing".to_string() } else { names.join(", ") }
+                ),
+            ));
+        }
+        Ok(metrics)
     }
 
     /// Actions for `n` contexts: `n × action_dim` values.
     pub fn act(&mut self, context: &[(String, Tensor)], n: usize) -> Result<Vec<f32>, CallError> {
         self.health.check(&self.target, "act")?;
-        let views = named_views(context);
+        self.site.acts += 1;
         let mut actions = vec![0.0f32; n * self.description.action_dim];
-        let (inst, vt) = (self.inst, self.vt);
-        // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `views` borrow `context`, and they,
-        // `actions` (n x action dim) and `err` outlive the call.
-        let r = checked(&self.target, "act", |err| unsafe {
-            (vt.act)(inst, views.as_ptr(), views.len(), AugurF32Mut::from_slice(&mut actions), err)
-        });
-        self.health.observe(r)?;
+        match self.backend {
+            Backend::Local { inst, vt } => {
+                let views = named_views(context);
+                // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `views` borrow `context`, and
+                // they, `actions` (n x action dim) and `err` outlive the call.
+                let r = checked(&self.target, "act", |err| unsafe {
+                    (vt.act)(inst, views.as_ptr(), views.len(), AugurF32Mut::from_slice(&mut actions), err)
+                });
+                self.health.observe(r)?;
+            }
+            Backend::Remote(_) => {
+                let req = Frame::new(tag::ACT).tensors(context).u64(n as u64);
+                self.remote("act", req, |f| f.f32s_into(&mut actions))?;
+            }
+        }
+        if let Some(at) = first_non_finite(&actions) {
+            return Err(self.error(
+                "act",
+                format!("{}.act returned a non-finite action value {at}; the model plugin produced it", self.site.id),
+            ));
+        }
         Ok(actions)
     }
 
     /// Named predictions (e.g. future states, latent codes) for the contexts.
     pub fn predict(&mut self, context: &[(String, Tensor)]) -> Result<Vec<(String, Tensor)>, CallError> {
         self.health.check(&self.target, "predict")?;
-        let views = named_views(context);
-        let mut sink = TensorCollector::default();
-        let (inst, vt, abi) = (self.inst, self.vt, sink.as_abi());
-        // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `views` borrow `context`, and they,
-        // `sink` (behind `abi`) and `err` outlive the call.
-        let r = checked(&self.target, "predict", |err| unsafe {
-            (vt.predict)(inst, views.as_ptr(), views.len(), &abi, err)
-        });
-        self.health.observe(r)?;
-        if let Some(e) = sink.errors.first() {
-            return Err(CallError {
-                target: self.target.clone(),
-                function: "predict",
-                status: AugurStatus::ERROR,
-                message: e.clone(),
-            });
+        let tensors = match self.backend {
+            Backend::Local { inst, vt } => {
+                let views = named_views(context);
+                let mut sink = TensorCollector::default();
+                let abi = sink.as_abi();
+                // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `views` borrow `context`, and
+                // they, `sink` (behind `abi`) and `err` outlive the call.
+                let r = checked(&self.target, "predict", |err| unsafe {
+                    (vt.predict)(inst, views.as_ptr(), views.len(), &abi, err)
+                });
+                self.health.observe(r)?;
+                if let Some(e) = sink.errors.first() {
+                    return Err(self.error("predict", e.clone()));
+                }
+                sink.tensors
+            }
+            Backend::Remote(_) => self.remote("predict", Frame::new(tag::PREDICT).tensors(context), |f| f.tensors())?,
+        };
+        for (name, t) in &tensors {
+            if let Some(at) = t.as_f32().and_then(first_non_finite) {
+                return Err(self.error(
+                    "predict",
+                    format!(
+                        "{}.predict returned a non-finite value {at} in '{name}'; the model plugin produced it",
+                        self.site.id
+                    ),
+                ));
+            }
         }
-        Ok(sink.tensors)
+        Ok(tensors)
     }
 
     pub fn save(&mut self) -> Result<Vec<u8>, CallError> {
         self.health.check(&self.target, "save")?;
+        let Backend::Local { inst, vt } = self.backend else {
+            return self.remote("save", Frame::new(tag::SAVE), |f| Ok(f.bytes()?.to_vec()));
+        };
         let mut out = VecWriter::new();
-        let (inst, vt) = (self.inst, self.vt);
         // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `out` and `err` outlive the call.
         let r = checked(&self.target, "save", |err| unsafe { (vt.save)(inst, &out.as_abi(), err) });
         self.health.observe(r)?;
@@ -155,8 +307,11 @@ impl ModelInstance {
 
     pub fn load(&mut self, bytes: &[u8]) -> Result<(), CallError> {
         self.health.check(&self.target, "load")?;
+        let Backend::Local { inst, vt } = self.backend else {
+            return self.remote("load", Frame::new(tag::LOAD).bytes(bytes), |_| Ok(()));
+        };
         let mut reader = SliceReader::new(bytes);
-        let (inst, vt, abi) = (self.inst, self.vt, reader.as_abi());
+        let abi = reader.as_abi();
         // SAFETY: `inst` belongs to `vt`, `&mut self` excludes concurrent calls; `reader` (behind `abi`, borrowing
         // `bytes`) and `err` outlive the call.
         let r = checked(&self.target, "load", |err| unsafe { (vt.load)(inst, &abi, err) });

@@ -1,7 +1,8 @@
 //! Every plugin the host knows, by factory id.
 
 use super::discovery;
-use super::loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, load_plugin};
+use super::isolation::{self, Isolation};
+use super::loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, load_plugin_as};
 use std::path::{Path, PathBuf};
 
 /// Something that went wrong while building the registry; shown as a warning, never fatal.
@@ -12,6 +13,9 @@ pub enum RegistryProblem {
     /// A factory id offered by two files: the first one found wins.
     #[error("{}: id '{id}' is already provided by {}; ignored", ignored.display(), kept.display())]
     DuplicateId { id: String, kept: PathBuf, ignored: PathBuf },
+    /// The isolation setting could not be read; plugins use their per-location default.
+    #[error("{0}; using the default isolation (in-process for the build folder, `plugin` elsewhere)")]
+    Isolation(String),
 }
 
 /// Loaded plugins and their factories.
@@ -26,14 +30,15 @@ impl Registry {
     /// Explicit files that fail are errors; discovered files that fail are problems.
     pub fn discover(explicit: &[PathBuf]) -> Result<Self, LoadError> {
         let mut reg = Self::default();
+        let configured = reg.configured_isolation();
         for file in explicit {
-            reg.add(load_plugin(file)?);
+            reg.add(load_plugin_as(file, isolation::mode_for(file, configured))?);
         }
         for file in discovery::find_plugin_files(&discovery::search_dirs()) {
             if reg.contains_file(&file) {
                 continue;
             }
-            match load_plugin(&file) {
+            match load_plugin_as(&file, isolation::mode_for(&file, configured)) {
                 Ok(p) => reg.add(p),
                 Err(e) => reg.problems.push(RegistryProblem::Load(e)),
             }
@@ -44,10 +49,20 @@ impl Registry {
     /// Only the given files, no discovery.
     pub fn from_files(files: &[PathBuf]) -> Result<Self, LoadError> {
         let mut reg = Self::default();
+        let configured = reg.configured_isolation();
         for f in files {
-            reg.add(load_plugin(f)?);
+            reg.add(load_plugin_as(f, isolation::mode_for(f, configured))?);
         }
         Ok(reg)
+    }
+
+    /// The isolation mode asked for (flag, environment, config file); a bad setting becomes a
+    /// problem and the per-location default.
+    fn configured_isolation(&mut self) -> Option<Isolation> {
+        isolation::configured_mode().unwrap_or_else(|e| {
+            self.problems.push(RegistryProblem::Isolation(e));
+            None
+        })
     }
 
     fn contains_file(&self, file: &Path) -> bool {

@@ -151,6 +151,7 @@ static SIGNAL: LazyLock<Arc<AtomicUsize>> = LazyLock::new(|| Arc::new(AtomicUsiz
 
 /// Leaves raw mode and the alternate screen; safe to call more than once.
 pub fn restore_terminal() {
+    crate::plugin_host::fatal::forget_terminal();
     let _ = disable_raw_mode();
     let mut out = io::stdout();
     if MOUSE_ON.swap(false, Ordering::SeqCst) {
@@ -181,6 +182,9 @@ pub fn run(opts: Options) -> anyhow::Result<Option<i32>> {
     }));
     install_signal_handlers()?;
     watch_terminal();
+    // Isolated plugins' stderr would land on the screen; it is kept for crash messages instead.
+    crate::plugin_host::isolation::FORWARD_STDERR.store(false, Ordering::Relaxed);
+    crate::plugin_host::fatal::save_terminal();
     enable_raw_mode()?;
     let mut out = io::stdout();
     execute!(out, EnterAlternateScreen, EnableBracketedPaste)?;

@@ -8,4 +8,5 @@ mod support;
 
 mod plugin_cli;
 mod plugin_instances;
+mod plugin_isolation;
 mod plugin_loading;

@@ -71,6 +71,9 @@ typedef int32_t AugurStatus;
 #define AUGUR_STATUS_POISONED 4
 /* The instance does not implement this function (e.g. no simulator state). */
 #define AUGUR_STATUS_UNSUPPORTED 5
+/* Host-side only, never returned by a plugin: the isolated process running the instance died
+ * or hung during the call, so the instance is gone. */
+#define AUGUR_STATUS_CRASHED 6
 
 /* A borrowed UTF-8 string: not NUL-terminated; ptr may be NULL only when len is 0.
  * (Rust declares ptr as *const u8; char and uint8_t pointers have the same ABI.) */

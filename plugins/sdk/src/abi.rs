@@ -48,6 +48,9 @@ impl AugurStatus {
     pub const POISONED: Self = Self(4);
     /// The instance does not implement this function (e.g. no simulator state).
     pub const UNSUPPORTED: Self = Self(5);
+    /// Host-side only, never returned by a plugin: the isolated process running the instance
+    /// died or hung during the call, so the instance is gone.
+    pub const CRASHED: Self = Self(6);
 
     pub fn name(self) -> &'static str {
         match self.0 {
@@ -57,6 +60,7 @@ impl AugurStatus {
             3 => "panic",
             4 => "poisoned",
             5 => "unsupported",
+            6 => "crashed",
             _ => "unknown status",
         }
     }

@@ -1,0 +1,261 @@
+//! The child side of isolation (`augur plugin-server`): loads one plugin file in-process and
+//! serves its instances over a Unix socket, one thread per connection. If the plugin crashes,
+//! only this process dies; the host sees the connection close and reports the fault.
+
+use super::client::{ANSWER_OK, ANSWER_STATUS};
+use super::wire::{Fields, Frame, recv};
+use crate::plugin_host::{CallError, EnvInstance, ModelInstance, PluginLibrary, load_plugin};
+use augur_plugin::abi::{AugurOverlayKind, AugurOverlayPoint, AugurStatus};
+use serde::{Deserialize, Serialize};
+use std::io::{BufReader, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::Path;
+use std::process::ExitCode;
+use std::sync::Arc;
+
+/// Request tags. Env and model requests never mix on one connection.
+pub(crate) mod tag {
+    pub const CREATE: u8 = 1;
+    pub const RESET: u8 = 10;
+    pub const STEP: u8 = 11;
+    pub const SET_GOAL: u8 = 12;
+    pub const GET_GOAL: u8 = 13;
+    pub const GET_STATE: u8 = 14;
+    pub const SET_STATE: u8 = 15;
+    pub const RENDER_TEXT: u8 = 16;
+    pub const TRAIN_STEP: u8 = 20;
+    pub const ACT: u8 = 21;
+    pub const PREDICT: u8 = 22;
+    pub const SAVE: u8 = 23;
+    pub const LOAD: u8 = 24;
+}
+
+/// What a plugin file offers, as `--describe` prints it.
+#[derive(Serialize, Deserialize, Debug, Clone)]
+pub struct PluginSummary {
+    pub name: String,
+    pub version: String,
+    pub abi: (u16, u16),
+    pub envs: Vec<FactorySummary>,
+    pub models: Vec<FactorySummary>,
+}
+
+#[derive(Serialize, Deserialize, Debug, Clone)]
+pub struct FactorySummary {
+    pub id: String,
+    pub version: String,
+    pub description: String,
+}
+
+/// `augur plugin-server --describe FILE`: prints the plugin's summary as JSON, or `error: …`.
+pub fn describe(plugin: &Path) -> ExitCode {
+    match load_plugin(plugin) {
+        Ok(lib) => {
+            let f = |id: &str, version: &str, description: &str| FactorySummary {
+                id: id.into(),
+                version: version.into(),
+                description: description.into(),
+            };
+            let summary = PluginSummary {
+                name: lib.name.clone(),
+                version: lib.version.clone(),
+                abi: lib.abi,
+                envs: lib.envs.iter().map(|e| f(&e.id, &e.version, &e.description)).collect(),
+                models: lib.models.iter().map(|m| f(&m.id, &m.version, &m.description)).collect(),
+            };
+            println!("{}", serde_json::to_string(&summary).expect("a summary serialises"));
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            println!("error: {e}");
+            ExitCode::from(3)
+        }
+    }
+}
+
+/// `augur plugin-server --socket PATH FILE`: serves until the host closes our stdin.
+pub fn serve(plugin: &Path, socket: &Path) -> ExitCode {
+    #[cfg(target_os = "linux")]
+    // SAFETY: prctl(PR_SET_PDEATHSIG) takes a signal number and has no memory effects.
+    unsafe {
+        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+    }
+    let lib = match load_plugin(plugin) {
+        Ok(lib) => Arc::new(lib),
+        Err(e) => {
+            println!("error: {e}");
+            return ExitCode::from(3);
+        }
+    };
+    let _ = std::fs::remove_file(socket);
+    let listener = match UnixListener::bind(socket) {
+        Ok(l) => l,
+        Err(e) => {
+            println!("error: cannot listen on {}: {e}", socket.display());
+            return ExitCode::from(3);
+        }
+    };
+    println!("ready");
+    let _ = std::io::stdout().flush();
+    // The host holds our stdin open; when it goes (the host exited or died), so do we.
+    let socket_owned = socket.to_path_buf();
+    std::thread::spawn(move || {
+        let mut sink = Vec::new();
+        let _ = std::io::Read::read_to_end(&mut std::io::stdin(), &mut sink);
+        let _ = std::fs::remove_file(&socket_owned);
+        std::process::exit(0);
+    });
+    for stream in listener.incoming() {
+        let Ok(stream) = stream else { continue };
+        let lib = lib.clone();
+        std::thread::spawn(move || connection(&lib, stream));
+    }
+    ExitCode::SUCCESS
+}
+
+enum Instance {
+    Env(EnvInstance),
+    Model(ModelInstance),
+}
+
+fn answer_error(out: &mut UnixStream, e: &CallError) -> std::io::Result<()> {
+    Frame::new(ANSWER_STATUS).i32(e.status.0).str(&e.message).send(out)
+}
+
+fn protocol_error(out: &mut UnixStream, message: String) -> std::io::Result<()> {
+    Frame::new(ANSWER_STATUS).i32(AugurStatus::INVALID_ARGUMENT.0).str(&message).send(out)
+}
+
+/// Serves one instance: `create` first, then its calls, until the host hangs up.
+fn connection(lib: &PluginLibrary, stream: UnixStream) {
+    let Ok(mut out) = stream.try_clone() else { return };
+    let mut input = BufReader::with_capacity(64 * 1024, stream);
+    let mut buf = Vec::new();
+    let mut instance: Option<Instance> = None;
+    while recv(&mut input, &mut buf).is_ok() {
+        let mut f = Fields::new(&buf);
+        let sent = match (f.u8(), instance.as_mut()) {
+            (Ok(tag::CREATE), None) => match create(lib, &mut f) {
+                Ok((inst, description)) => {
+                    instance = Some(inst);
+                    Frame::new(ANSWER_OK).str(&description).send(&mut out)
+                }
+                Err(Ok(e)) => answer_error(&mut out, &e),
+                Err(Err(m)) => protocol_error(&mut out, m),
+            },
+            (Ok(t), Some(Instance::Env(env))) => match env_call(env, t, &mut f) {
+                Ok(Ok(answer)) => answer.send(&mut out),
+                Ok(Err(e)) => answer_error(&mut out, &e),
+                Err(m) => protocol_error(&mut out, m),
+            },
+            (Ok(t), Some(Instance::Model(model))) => match model_call(model, t, &mut f) {
+                Ok(Ok(answer)) => answer.send(&mut out),
+                Ok(Err(e)) => answer_error(&mut out, &e),
+                Err(m) => protocol_error(&mut out, m),
+            },
+            (t, _) => protocol_error(&mut out, format!("unexpected request {t:?}")),
+        };
+        if sent.is_err() {
+            break;
+        }
+    }
+}
+
+type Created = Result<(Instance, String), Result<CallError, String>>;
+
+fn create(lib: &PluginLibrary, f: &mut Fields) -> Created {
+    let kind = f.u8().map_err(Err)?;
+    let id = f.str().map_err(Err)?;
+    let config: serde_json::Value = serde_json::from_str(&f.str().map_err(Err)?).map_err(|e| Err(e.to_string()))?;
+    if kind == 0 {
+        let factory = lib.envs.iter().find(|e| e.id == id).ok_or_else(|| Err(format!("no env factory '{id}'")))?;
+        let env = EnvInstance::create(factory, &config).map_err(Ok)?;
+        let spec = serde_json::to_string(env.spec()).expect("a spec serialises");
+        Ok((Instance::Env(env), spec))
+    } else {
+        let factory = lib.models.iter().find(|m| m.id == id).ok_or_else(|| Err(format!("no model factory '{id}'")))?;
+        let model = ModelInstance::create(factory, &config).map_err(Ok)?;
+        let description = serde_json::to_string(model.description()).expect("a description serialises");
+        Ok((Instance::Model(model), description))
+    }
+}
+
+/// Runs one env request. The outer `Err` is a malformed request, the inner one the plugin's.
+fn env_call(env: &mut EnvInstance, t: u8, f: &mut Fields) -> Result<Result<Frame, CallError>, String> {
+    let ok = || Frame::new(ANSWER_OK);
+    Ok(match t {
+        tag::RESET => {
+            let seed = f.u64()?;
+            let options = f.str()?;
+            let options: serde_json::Value = if options.is_empty() {
+                serde_json::Value::Null
+            } else {
+                serde_json::from_str(&options).map_err(|e| e.to_string())?
+            };
+            let mut obs = vec![0.0; env.spec().observation.dim];
+            env.reset_into(seed, &options, &mut obs).map(|info| ok().f32s(&obs).str(&info.to_string()))
+        }
+        tag::STEP => {
+            let action = f.f32s()?;
+            let obs_len = f.u64()? as usize;
+            let want_info = f.u8()? != 0;
+            let unchecked = f.u8()? != 0;
+            if obs_len > 1 << 24 {
+                return Err(format!("observation buffer of {obs_len} values"));
+            }
+            let mut obs = vec![0.0; obs_len];
+            let r = if unchecked {
+                // SAFETY: `obs` is a valid buffer of `obs_len` values; the unchecked path exists for the validator's
+                // probes of the plugin's own size checks, as in-process.
+                unsafe { env.step_unchecked(&action, &mut obs) }
+            } else {
+                env.step_into(&action, &mut obs)
+            };
+            r.map(|s| {
+                let info =
+                    if want_info { String::from_utf8_lossy(env.last_info_raw()).into_owned() } else { String::new() };
+                ok().f32s(&obs).f64(s.reward).u8(s.terminated as u8).u8(s.truncated as u8).str(&info)
+            })
+        }
+        tag::SET_GOAL => env.set_goal(&f.f32s()?).map(|()| ok()),
+        tag::GET_GOAL => env.goal().map(|g| ok().f32s(&g)),
+        tag::GET_STATE => env.state().map(|s| ok().bytes(&s)),
+        tag::SET_STATE => env.set_state(f.bytes()?).map(|()| ok()),
+        tag::RENDER_TEXT => {
+            let (cols, rows, n) = (f.u32()?, f.u32()?, f.u32()? as usize);
+            let mut overlay = Vec::with_capacity(n.min(4096));
+            for _ in 0..n {
+                let (x, y, z, kind) = (f.f64()? as f32, f.f64()? as f32, f.f64()? as f32, f.u32()?);
+                overlay.push(AugurOverlayPoint { x, y, z, kind: AugurOverlayKind(kind) });
+            }
+            env.render_text(cols, rows, &overlay).map(|s| ok().str(&s))
+        }
+        other => return Err(format!("request {other} is not an env request")),
+    })
+}
+
+fn model_call(model: &mut ModelInstance, t: u8, f: &mut Fields) -> Result<Result<Frame, CallError>, String> {
+    let ok = || Frame::new(ANSWER_OK);
+    Ok(match t {
+        tag::TRAIN_STEP => {
+            let phase = f.str()?;
+            let batch = f.tensors()?;
+            model.train_step(&phase, &batch).map(|metrics| {
+                let mut a = ok().u32(metrics.len() as u32);
+                for (name, v) in &metrics {
+                    a = a.str(name).f64(*v);
+                }
+                a
+            })
+        }
+        tag::ACT => {
+            let context = f.tensors()?;
+            let n = f.u64()? as usize;
+            model.act(&context, n).map(|a| ok().f32s(&a))
+        }
+        tag::PREDICT => model.predict(&f.tensors()?).map(|ts| ok().tensors(&ts)),
+        tag::SAVE => model.save().map(|b| ok().bytes(&b)),
+        tag::LOAD => model.load(f.bytes()?).map(|()| ok()),
+        other => return Err(format!("request {other} is not a model request")),
+    })
+}

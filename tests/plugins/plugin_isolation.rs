@@ -1,0 +1,243 @@
+//! Plugin isolation: faults in a plugin process (crash, abort, hang, NaN) become errors that
+//! name the plugin, the call and the moment; the host, its scripts and other plugins live on.
+//! In-process faults are refused at load (null pointers) or explained as the process dies.
+
+use crate::support;
+
+use augur::plugin_host::{EnvInstance, Isolation, ModelInstance, Registry, load_plugin, load_plugin_as};
+use augur_plugin::Tensor;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use support::*;
+
+/// The fault-injecting C env (tests/fixtures/c/faulty_env.c), built into `dir`.
+fn faulty_plugin(dir: &Path) -> PathBuf {
+    compile_c_plugin(&[&c_fixture("faulty_env.c")], dir, "libaugur_faulty.so")
+}
+
+const STEP_IN_TRY: &str = r#"
+let e = env("faulty-v0");
+e.reset(1);
+for i in 0..5 {
+    try {
+        e.step([0.1, 0.0]);
+        print(`step ${i} ok`);
+    } catch (err) {
+        print(`caught: ${err}`);
+    }
+}
+print("the script goes on");
+"#;
+
+/// Runs `script` with the faulty plugin and `$AUGUR_FAULT = fault`; returns (status, stdout, stderr).
+fn run_script(dir: &Path, fault: &str, args: &[&str], script: &str) -> (Option<i32>, String, String) {
+    let lib = faulty_plugin(dir);
+    let file = dir.join("script.rhai");
+    std::fs::write(&file, script).unwrap();
+    let out = augur()
+        .env("AUGUR_FAULT", fault)
+        .arg("--plugin")
+        .arg(&lib)
+        .args(args)
+        .arg("run")
+        .arg(&file)
+        .arg("--runs-dir")
+        .arg(dir.join("runs"))
+        .output()
+        .unwrap();
+    (out.status.code(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+}
+
+#[test]
+fn a_segfaulting_step_under_isolation_is_a_caught_error_and_the_script_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, out, err) = run_script(dir.path(), "segv_step3", &["--isolation", "plugin"], STEP_IN_TRY);
+    assert_eq!(code, Some(0), "stdout: {out}\nstderr: {err}");
+    assert!(out.contains("step 0 ok") && out.contains("step 1 ok"), "{out}");
+    assert!(
+        out.contains("caught: faulty-v0.step crashed (SIGSEGV) in libaugur_faulty.so at episode")
+            && out.contains("step 3"),
+        "{out}"
+    );
+    // The plugin's last words ride along, and the dead instance stays dead.
+    assert!(out.contains("about to dereference a null pointer"), "{out}");
+    assert!(out.contains("unusable after an earlier fault"), "{out}");
+    assert!(out.contains("the script goes on"), "{out}");
+}
+
+#[test]
+fn abort_and_hang_are_named_and_a_fresh_instance_gets_a_fresh_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, out, err) = run_script(dir.path(), "abort_step", &[], STEP_IN_TRY);
+    // Outside the build folder the default is `plugin` isolation.
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("faulty-v0.step crashed (SIGABRT)"), "{out}");
+
+    let script = r#"
+let e = env("faulty-v0");
+e.reset(1);
+e.step([0.1, 0.0]);
+try { e.step([0.1, 0.0]); } catch (err) { print(`caught: ${err}`); }
+let again = env("faulty-v0");
+again.reset(2);
+again.step([0.1, 0.0]);
+print("a new instance stepped");
+"#;
+    let start = std::time::Instant::now();
+    let (code, out, err) = run_script(dir.path(), "hang_step", &["--watchdog", "1.5"], script);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("caught: faulty-v0.step hung (no answer within 2 s"), "{out}");
+    assert!(out.contains("the watchdog killed its process"), "{out}");
+    // The new instance is served by a new process (its own step counter starts again).
+    assert!(out.contains("a new instance stepped"), "{out}");
+    assert!(start.elapsed().as_secs() < 30, "the watchdog fired late: {:?}", start.elapsed());
+}
+
+#[test]
+fn an_in_process_crash_names_the_call_and_exits_with_the_plugin_crash_status() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, out, err) = run_script(dir.path(), "segv_step3", &["--isolation", "none"], STEP_IN_TRY);
+    assert_eq!(code, Some(augur::plugin_host::fatal::PLUGIN_CRASH_EXIT), "{out}\n{err}");
+    assert!(
+        err.contains("SIGSEGV in env 'faulty-v0'") && err.contains("during step") && err.contains("--isolation plugin"),
+        "{err}"
+    );
+}
+
+#[test]
+fn non_finite_env_output_is_blamed_on_the_env_in_both_modes() {
+    let dir = tempfile::tempdir().unwrap();
+    for mode in ["none", "plugin"] {
+        for (fault, what) in [("nan_obs", "observation value [1] = NaN"), ("nan_reward", "reward (NaN)")] {
+            let (code, out, err) = run_script(dir.path(), fault, &["--isolation", mode], STEP_IN_TRY);
+            assert_eq!(code, Some(0), "{mode} {fault}: {out}\n{err}");
+            assert!(out.contains("step 0 ok"), "{out}");
+            assert!(out.contains(&format!("faulty-v0.step returned a non-finite {what}")), "{mode} {fault}: {out}");
+            assert!(out.contains("the env plugin produced it"), "{out}");
+        }
+    }
+}
+
+#[test]
+fn a_null_create_on_the_plugin_path_is_one_warning_and_the_rest_still_list() {
+    let dir = tempfile::tempdir().unwrap();
+    faulty_plugin(dir.path());
+    compile_c_plugin(&[&c_example()], dir.path(), "libaugur_c_pointmass.so");
+    for mode in ["none", "plugin"] {
+        let out = augur()
+            .env("AUGUR_FAULT", "null_create")
+            .env("AUGUR_PLUGIN_PATH", dir.path())
+            .args(["--isolation", mode, "plugins"])
+            .output()
+            .unwrap();
+        let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success(), "{mode}: {stderr}");
+        assert!(stdout.contains("c-pointmass-v0") && stdout.contains("pcdt"), "{mode}: {stdout}");
+        let warnings: Vec<&str> = stderr.lines().filter(|l| l.contains("libaugur_faulty.so")).collect();
+        assert_eq!(warnings.len(), 1, "{mode}: {stderr}");
+        assert!(warnings[0].contains("env factory 'faulty-v0' has a null `create` function pointer"), "{stderr}");
+    }
+}
+
+#[test]
+fn a_null_vtable_entry_is_refused_at_create_with_the_field_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, out, err) = run_script(dir.path(), "null_vtable", &["--isolation", "none"], STEP_IN_TRY);
+    // A script error (exit status 1), not a crash.
+    assert_eq!(code, Some(1), "{out}\n{err}");
+    assert!(err.contains("env vtable has null function pointers: set_state"), "{err}");
+}
+
+#[test]
+fn isolated_instances_answer_exactly_as_in_process_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let lib = compile_c_plugin(&[&c_example()], dir.path(), "libaugur_c_pointmass.so");
+    let local = load_plugin(&lib).unwrap();
+    for mode in [Isolation::Plugin, Isolation::Instance] {
+        let remote = load_plugin_as(&lib, mode).unwrap();
+        assert_eq!(remote.envs[0].isolation(), mode);
+        let mut a = EnvInstance::create(&local.envs[0], &json!({})).unwrap();
+        let mut b = EnvInstance::create(&remote.envs[0], &json!({})).unwrap();
+        assert!(b.is_isolated() && !a.is_isolated());
+        assert_eq!(a.spec(), b.spec());
+        assert_eq!(a.reset(7, &json!({})).unwrap(), b.reset(7, &json!({})).unwrap());
+        let saved = b.state().unwrap();
+        assert_eq!(a.state().unwrap(), saved);
+        for i in 0..30 {
+            let act = [(i as f32 * 0.3).sin(), 0.5];
+            assert_eq!(a.step(&act).unwrap(), b.step(&act).unwrap(), "{mode}: step {i}");
+        }
+        assert_eq!(a.goal().unwrap(), b.goal().unwrap());
+        b.set_goal(&[0.25, -0.5]).unwrap();
+        assert_eq!(b.goal().unwrap(), vec![0.25, -0.5]);
+        b.set_state(&saved).unwrap();
+        a.set_state(&saved).unwrap();
+        assert_eq!(a.render_text(20, 8, &[]).unwrap(), b.render_text(20, 8, &[]).unwrap());
+        // Batched stepping goes one by one in the process, with the same result.
+        let mut envs = vec![b];
+        let mut obs = vec![0.0; 4];
+        let mut res = vec![Default::default(); 1];
+        EnvInstance::step_batch(&mut envs, &[0.1, 0.1], &mut obs, &mut res).unwrap();
+        assert_eq!(obs, a.step(&[0.1, 0.1]).unwrap().observation);
+        // The plugin's own errors pass through unchanged.
+        let err = envs[0].set_goal(&[f32::NAN, 0.0]).unwrap_err();
+        assert!(!err.is_panic(), "{err}");
+    }
+}
+
+#[test]
+fn an_isolated_model_trains_acts_and_round_trips_like_an_in_process_one() {
+    // The fixtures library lives in the build folder, so ask for isolation explicitly.
+    let file = built_plugin("libfixture_plugins.so");
+    let local = load_plugin(&file).unwrap();
+    let remote = load_plugin_as(&file, Isolation::Plugin).unwrap();
+    let config = json!({"observation_dim": 2, "goal_dim": 1, "action_dim": 1});
+    let f = |p: &augur::plugin_host::PluginLibrary| p.models.iter().find(|m| m.id == "fixture-linear").unwrap().clone();
+    let mut a = ModelInstance::create(&f(&local), &config).unwrap();
+    let mut b = ModelInstance::create(&f(&remote), &config).unwrap();
+    assert!(b.is_isolated());
+    let batch = vec![
+        ("states".to_string(), Tensor::f32(vec![2, 1, 2], vec![0.5, -1.0, 0.25, 2.0])),
+        ("goals".to_string(), Tensor::f32(vec![2, 1], vec![1.0, -1.0])),
+        ("actions".to_string(), Tensor::f32(vec![2, 1, 1], vec![0.3, -0.7])),
+    ];
+    for _ in 0..5 {
+        assert_eq!(a.train_step("policy", &batch).unwrap(), b.train_step("policy", &batch).unwrap());
+    }
+    let context = &batch[..2];
+    assert_eq!(a.act(context, 2).unwrap(), b.act(context, 2).unwrap());
+    assert_eq!(a.predict(context).unwrap(), b.predict(context).unwrap());
+    let weights = b.save().unwrap();
+    assert_eq!(weights, a.save().unwrap());
+    let mut c = ModelInstance::create(&f(&remote), &config).unwrap();
+    c.load(&weights).unwrap();
+    assert_eq!(c.act(context, 2).unwrap(), a.act(context, 2).unwrap());
+}
+
+#[test]
+fn a_train_step_without_a_loss_is_an_error_in_both_modes() {
+    let file = built_plugin("libfixture_plugins.so");
+    for mode in [Isolation::None, Isolation::Plugin] {
+        let plugin = load_plugin_as(&file, mode).unwrap();
+        let factory = plugin.models.iter().find(|m| m.id == "fixture-linear").unwrap();
+        let config = json!({"observation_dim": 2, "goal_dim": 1, "action_dim": 1, "loss_metric": "mse"});
+        let mut m = ModelInstance::create(factory, &config).unwrap();
+        let batch = vec![
+            ("states".to_string(), Tensor::f32(vec![1, 1, 2], vec![0.5, -1.0])),
+            ("goals".to_string(), Tensor::f32(vec![1, 1], vec![1.0])),
+            ("actions".to_string(), Tensor::f32(vec![1, 1, 1], vec![0.3])),
+        ];
+        let err = m.train_step("policy", &batch).unwrap_err();
+        assert!(err.message.contains("fixture-linear.train_step reported no 'loss' metric"), "{mode}: {err}");
+        assert!(err.message.contains("it reported: mse"), "{err}");
+    }
+}
+
+#[test]
+fn registry_defaults_isolate_only_plugins_outside_the_build_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let lib = compile_c_plugin(&[&c_example()], dir.path(), "libaugur_c_pointmass.so");
+    let reg = Registry::from_files(&[lib, built_plugin("libaugur_env_mujoco_pointmass.so")]).unwrap();
+    assert_eq!(reg.env("c-pointmass-v0").unwrap().isolation(), Isolation::Plugin);
+    assert_eq!(reg.env("mujoco-pointmass-v0").unwrap().isolation(), Isolation::None);
+}
