@@ -513,7 +513,10 @@ fn run(job: &Job, prepare: Prepare, sinks: &Sinks) -> Finished {
     };
     let outcome = match train::train(&mut model, data, spec, &mut run, &mut report, &job.cancel) {
         Ok(o) => o,
-        Err(e) => return Finished { model: Some(model), result: Err(e) },
+        Err(e) => {
+            run.set_failure(&e);
+            return Finished { model: Some(model), result: Err(e) };
+        }
     };
     let summary = summary_json(&desc.id, start_step, &outcome);
     if let Err(e) = run.write_json("summary.json", &summary) {

@@ -12,6 +12,10 @@
 //!   summary.json             status, final step / metrics, best, wall time
 //! ```
 //!
+//! `summary.json` exists from the start: `"running"` with the process id while the run goes,
+//! its final status when it ends, and `"failed"` with the reason when it ends early (an error
+//! or a plugin fault). A `"running"` summary whose process is gone is a run that was killed.
+//!
 //! - [`train`]: the training loop (phases, checkpoints, NaN guard, resume, cancel).
 //! - [`eval`]: batched evaluation over several seeds, with final distances and paths.
 //! - [`progress`]: the headless progress line with ETA.
@@ -37,6 +41,23 @@ pub struct RunDir {
     pub started: Instant,
     metrics: csv::Writer<BufWriter<File>>,
     events: Option<tfevents::EventWriter>,
+    /// Set once a final `summary.json` is written; until then dropping the run marks it failed.
+    finished: std::cell::Cell<bool>,
+    failure: std::cell::RefCell<Option<String>>,
+}
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        let _ = self.flush();
+        if self.finished.get() {
+            return;
+        }
+        let why = self.failure.borrow_mut().take().unwrap_or_else(|| "the run stopped before it finished".into());
+        let _ = self.write_json(
+            "summary.json",
+            &serde_json::json!({"status": "failed", "error": why, "pid": std::process::id(), "wall_s": self.elapsed_s()}),
+        );
+    }
 }
 
 fn unix_now() -> f64 {
@@ -122,7 +143,24 @@ impl RunDir {
         let mut metrics = csv::Writer::from_writer(BufWriter::new(File::create(path.join("metrics.csv"))?));
         metrics.write_record(["step", "wall_time", "tag", "value"])?;
         let events = Some(tfevents::EventWriter::create(&path)?);
-        Ok(Self { path, started: Instant::now(), metrics, events })
+        let run = Self {
+            path,
+            started: Instant::now(),
+            metrics,
+            events,
+            finished: Default::default(),
+            failure: Default::default(),
+        };
+        run.write_json(
+            "summary.json",
+            &serde_json::json!({"status": "running", "pid": std::process::id(), "started_unix": unix_now()}),
+        )?;
+        Ok(run)
+    }
+
+    /// Why the run failed, for the summary written if it ends before a final one.
+    pub fn set_failure(&self, why: &str) {
+        *self.failure.borrow_mut() = Some(why.to_string());
     }
 
     /// Writes `rel` (pretty JSON) inside the run directory.
@@ -133,7 +171,14 @@ impl RunDir {
         }
         let mut text = serde_json::to_string_pretty(value).expect("JSON serialises");
         text.push('\n');
-        std::fs::write(p, text)
+        // Written to a temporary name and renamed, so a reader never sees half a file.
+        let tmp = p.with_extension("json.tmp");
+        std::fs::write(&tmp, text)?;
+        std::fs::rename(&tmp, &p)?;
+        if rel == "summary.json" && value.get("status").and_then(Value::as_str) != Some("running") {
+            self.finished.set(true);
+        }
+        Ok(())
     }
 
     /// Copies the script's source into the run directory under `file_name`.
@@ -166,12 +211,6 @@ impl RunDir {
 
     pub fn elapsed_s(&self) -> f64 {
         self.started.elapsed().as_secs_f64()
-    }
-}
-
-impl Drop for RunDir {
-    fn drop(&mut self) {
-        let _ = self.flush();
     }
 }
 

@@ -241,3 +241,35 @@ fn registry_defaults_isolate_only_plugins_outside_the_build_folder() {
     assert_eq!(reg.env("c-pointmass-v0").unwrap().isolation(), Isolation::Plugin);
     assert_eq!(reg.env("mujoco-pointmass-v0").unwrap().isolation(), Isolation::None);
 }
+
+const EVALUATE_IN_TRY: &str = r#"
+let e = env("faulty-v0");
+let m = model("gcbc", #{hidden: [8]});
+try { evaluate(m, e, #{episodes: 1, quiet: true}); } catch (err) { print(`caught: ${err}`); }
+"#;
+
+fn only_summary(runs: &Path) -> serde_json::Value {
+    let dirs: Vec<_> = std::fs::read_dir(runs).unwrap().flatten().collect();
+    assert_eq!(dirs.len(), 1, "one run directory");
+    serde_json::from_str(&std::fs::read_to_string(dirs[0].path().join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn a_run_that_a_fault_ends_is_marked_failed_or_left_running_with_its_pid() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, out, err) = run_script(dir.path(), "segv_step3", &["--isolation", "plugin"], EVALUATE_IN_TRY);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("caught: faulty-v0.step crashed (SIGSEGV)"), "{out}");
+    let s = only_summary(&dir.path().join("runs"));
+    assert_eq!(s["status"], "failed", "{s}");
+    assert!(s["error"].as_str().unwrap().contains("faulty-v0.step crashed (SIGSEGV)"), "{s}");
+
+    // In-process the process dies: the summary still says running, with the pid of a process that is gone.
+    let dir = tempfile::tempdir().unwrap();
+    let (code, _, err) = run_script(dir.path(), "segv_step3", &["--isolation", "none"], EVALUATE_IN_TRY);
+    assert_eq!(code, Some(augur::plugin_host::fatal::PLUGIN_CRASH_EXIT), "{err}");
+    let s = only_summary(&dir.path().join("runs"));
+    assert_eq!(s["status"], "running", "{s}");
+    let pid = s["pid"].as_u64().unwrap();
+    assert!(!Path::new(&format!("/proc/{pid}")).exists(), "pid {pid} is gone");
+}

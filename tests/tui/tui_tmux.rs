@@ -58,6 +58,11 @@ fn rollout_region(screen: &str) -> String {
 /// Opens the workbench in a fresh tmux session (150×40, no colour, mouse off, config and
 /// history in `dir`, run directories under `dir/runs`).
 fn open_workbench(dir: &std::path::Path, tag: &str) -> Session {
+    open_workbench_with(dir, tag, "")
+}
+
+/// [`open_workbench`] with extra `NAME=value` settings in the workbench's environment.
+fn open_workbench_with(dir: &std::path::Path, tag: &str, extra_env: &str) -> Session {
     if Command::new("tmux").arg("-V").output().is_err() {
         panic!("tmux is not installed (make test installs it)");
     }
@@ -72,7 +77,7 @@ fn open_workbench(dir: &std::path::Path, tag: &str) -> Session {
         cmd.push_str(&format!(" AUGUR_PLUGIN_PATH={}", p.to_string_lossy()));
     }
     // `augur` alone opens the workbench (mouse off through the environment).
-    cmd.push_str(&format!(" AUGUR_NO_MOUSE=1 {bin} tui --runs-dir {}/runs; sleep 0.2", dir.display()));
+    cmd.push_str(&format!(" {extra_env} AUGUR_NO_MOUSE=1 {bin} tui --runs-dir {}/runs; sleep 0.2", dir.display()));
     let out = tmux(&["new-session", "-d", "-s", &name, "-x", "150", "-y", "40", &cmd]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let s = Session { name };
@@ -216,5 +221,38 @@ fn tmux_sawyer_pcdt_step_overlay_and_quit() {
     s.keys(&["Escape"]);
     std::thread::sleep(Duration::from_millis(200));
 
+    quit(&s);
+}
+
+/// A plugin that segfaults in `step` runs isolated (it is outside the build folder): the REPL
+/// shows the fault with the plugin, call and moment named, and the workbench goes on.
+#[test]
+fn tmux_a_segfaulting_plugin_is_reported_and_the_workbench_lives_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let plugins = dir.path().join("plugins");
+    std::fs::create_dir_all(&plugins).unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let status = Command::new(std::env::var("CC").unwrap_or_else(|_| "cc".into()))
+        .args(["-std=c99", "-O1", "-shared", "-fPIC", "-I"])
+        .arg(root.join("plugins/sdk/include"))
+        .arg(root.join("tests/fixtures/c/faulty_env.c"))
+        .arg("-o")
+        .arg(plugins.join("libaugur_faulty.so"))
+        .arg("-lm")
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let s = open_workbench_with(
+        dir.path(),
+        "fault",
+        &format!("AUGUR_FAULT=segv_step3 AUGUR_PLUGIN_PATH={}", plugins.display()),
+    );
+    s.keys(&[":"]);
+    s.keys(&["let e = env(\"faulty-v0\"); e.reset(1); for i in 0..4 { e.step([0.1, 0.0]); }", "Enter"]);
+    let t = s.wait_for("the fault in the REPL", 30, |t| t.contains("crashed (SIGSEGV)"));
+    assert!(t.contains("faulty-v0.step crashed (SIGSEGV) in libaugur_fau"), "{t}");
+    s.keys(&["40 + 2", "Enter"]);
+    s.wait_for("the REPL's answer after the fault", 20, |t| answered(t, "40 + 2", "42"));
+    s.keys(&["Escape"]);
     quit(&s);
 }

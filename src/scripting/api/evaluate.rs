@@ -67,7 +67,8 @@ pub(crate) fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> R
     let id = mo.id.clone();
     let inst = mo.inst.as_mut().unwrap();
     let report =
-        runs::eval::evaluate_seeds(inst, &mut envs, &base, &seeds, &mut |p| host.report(quiet, p), &host.cancel)?;
+        runs::eval::evaluate_seeds(inst, &mut envs, &base, &seeds, &mut |p| host.report(quiet, p), &host.cancel)
+            .inspect_err(|e| run.set_failure(&e.to_string()))?;
     mo.evaluation = Some(crate::checkpoint::EvaluationNote {
         env_id: env_id.clone(),
         episodes: report.episodes.len(),
