@@ -15,6 +15,7 @@ pub mod error;
 pub mod goal;
 pub mod h5;
 pub mod mask;
+pub mod meaning;
 pub mod minari;
 pub mod normalize;
 pub mod rng;
@@ -150,7 +151,10 @@ impl Dataset {
     }
 
     /// Checks the dims against an env's spec: observations, actions, and `infos/goal` if present.
+    /// Checks that the file fits `spec`'s env: its meaning ([`Dataset::check_meaning`]), then
+    /// its observation, action and goal dims.
     pub fn check_env(&self, spec: &EnvSpec) -> Result<()> {
+        self.check_meaning(&spec.id)?;
         let bad = |key: &str, what: &str, have: usize, want: usize| {
             DataError::shape(
                 &self.source,

@@ -343,11 +343,7 @@ impl EnvInstance {
             Backend::Remote(_) => {
                 let req =
                     Frame::new(tag::STEP).f32s(action).u64(obs.len() as u64).u8(want_info as u8).u8(unchecked as u8);
-                let (outcome, info) = self.remote("step", req, |f| {
-                    f.f32s_into(obs)?;
-                    let outcome = StepOutcome { reward: f.f64()?, terminated: f.u8()? != 0, truncated: f.u8()? != 0 };
-                    Ok((outcome, f.str()?))
-                })?;
+                let (outcome, info) = self.remote("step", req, |f| decode_step(f, obs))?;
                 self.info.buf = info.into_bytes();
                 outcome
             }
@@ -410,10 +406,7 @@ impl EnvInstance {
             )));
         }
         let Backend::Local { vt, .. } = first.backend else {
-            for (i, env) in envs.iter_mut().enumerate() {
-                results[i] = env.step_into(&actions[i * ad..(i + 1) * ad], &mut obs[i * od..(i + 1) * od])?;
-            }
-            return Ok(());
+            return Self::step_batch_remote(envs, actions, obs, results);
         };
         for e in envs.iter_mut() {
             e.health.check(&e.target, "step_batch")?;
@@ -462,6 +455,70 @@ impl EnvInstance {
             }
         }
         Ok(())
+    }
+
+    /// Isolated batch: every request is sent before any answer is read, so the instances step
+    /// at the same time (one thread per instance in the plugin process). Every sent request is
+    /// answered before returning, so the channels stay in step even when one fails.
+    fn step_batch_remote(
+        envs: &mut [EnvInstance],
+        actions: &[f32],
+        obs: &mut [f32],
+        results: &mut [StepOutcome],
+    ) -> Result<(), CallError> {
+        let (ad, od) = (envs[0].spec.action.dim, envs[0].spec.observation.dim);
+        let mut first_error = None;
+        let mut sent = vec![false; envs.len()];
+        for (i, env) in envs.iter_mut().enumerate() {
+            if let Err(e) = env.health.check(&env.target, "step_batch") {
+                first_error.get_or_insert(e);
+                continue;
+            }
+            env.site.step += 1;
+            let req = Frame::new(tag::STEP).f32s(&actions[i * ad..(i + 1) * ad]).u64(od as u64).u8(0).u8(0);
+            let Backend::Remote(ch) = &mut env.backend else { unreachable!("checked: all remote") };
+            match ch.send(req) {
+                Ok(()) => sent[i] = true,
+                Err(e) => {
+                    let e = remote_error(&env.target, &env.site, "step_batch", e);
+                    first_error.get_or_insert(env.health.observe::<()>(Err(e)).unwrap_err());
+                }
+            }
+        }
+        for (i, env) in envs.iter_mut().enumerate() {
+            if !sent[i] {
+                continue;
+            }
+            let o = &mut obs[i * od..(i + 1) * od];
+            let Backend::Remote(ch) = &mut env.backend else { unreachable!("checked: all remote") };
+            let r = match ch.receive() {
+                Ok(mut f) => decode_step(&mut f, o).map(|(outcome, _)| outcome).map_err(|m| CallError {
+                    target: env.target.clone(),
+                    function: "step_batch",
+                    status: AugurStatus::ERROR,
+                    message: format!("malformed answer from the plugin process: {m}"),
+                }),
+                Err(e) => Err(remote_error(&env.target, &env.site, "step_batch", e)),
+            };
+            match env.health.observe(r) {
+                Ok(outcome) => {
+                    results[i] = outcome;
+                    if let Some(at) = first_non_finite(o) {
+                        first_error.get_or_insert(env.non_finite("step_batch", "observation value", at));
+                    } else if !outcome.reward.is_finite() {
+                        first_error.get_or_insert(env.non_finite(
+                            "step_batch",
+                            "reward",
+                            format!("({})", outcome.reward),
+                        ));
+                    }
+                }
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        first_error.map_or(Ok(()), Err)
     }
 
     pub fn set_goal(&mut self, goal: &[f32]) -> Result<(), CallError> {
@@ -542,6 +599,13 @@ impl EnvInstance {
         self.health.observe(r)?;
         Ok(out.into_string_lossy())
     }
+}
+
+/// A step's answer from the plugin process: the observation (into `obs`), the scalars, the info text.
+fn decode_step(f: &mut Fields, obs: &mut [f32]) -> Result<(StepOutcome, String), String> {
+    f.f32s_into(obs)?;
+    let outcome = StepOutcome { reward: f.f64()?, terminated: f.u8()? != 0, truncated: f.u8()? != 0 };
+    Ok((outcome, f.str()?))
 }
 
 /// A failed call into an isolated instance as a [`CallError`]. A death or hang reads

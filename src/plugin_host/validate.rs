@@ -371,7 +371,9 @@ fn resolve_dim(d: &Dim, batch: usize, desc: &ModelDescription) -> Result<usize, 
     }
 }
 
-fn synthetic_fields(
+/// Random tensors for `fields` of a model description (batch size `batch`), for the checks and
+/// for benchmarks.
+pub fn synthetic_fields(
     fields: &[FieldSpec],
     batch: usize,
     desc: &ModelDescription,

@@ -85,3 +85,53 @@ fn minari_dict_observations_flatten_like_d4rl_antmaze() {
     assert_eq!(ds.infos["goal"].row(e10), &[9.0, 10.0]);
     assert_eq!(ds.infos["goal"].shape, vec![44, 2]);
 }
+
+/// A Minari AntMaze folder as Gymnasium-Robotics records it: D4RL's dims (29 / 8), another frame.
+fn gymnasium_robotics_antmaze(dir: &std::path::Path) -> std::path::PathBuf {
+    let root = dir.join("umaze-v1");
+    let t = 4;
+    let ep = EpisodeData {
+        observations: vec![(String::new(), 29, vec![0.25; (t + 1) * 29])],
+        action_dim: 8,
+        actions: vec![0.0; t * 8],
+        rewards: vec![0.0; t],
+        terminations: vec![false; t],
+        truncations: (0..t).map(|i| i + 1 == t).collect(),
+        infos: vec![],
+    };
+    let spec = json!({"id": "AntMaze_UMaze-v4", "entry_point": "gymnasium_robotics.envs.maze.ant_maze_v4:AntMazeEnv"});
+    let meta = json!({"dataset_id": "D4RL/antmaze/umaze-v1", "env_spec": spec.to_string(), "total_steps": t});
+    minari::write(&root, &[ep], &meta).unwrap();
+    root
+}
+
+#[test]
+fn minari_antmaze_is_refused_for_a_d4rl_antmaze_env_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = gymnasium_robotics_antmaze(dir.path());
+    let ds = load(&root, &LoadOptions::default()).unwrap();
+    let err = ds.check_meaning("antmaze-umaze-v2").unwrap_err().to_string();
+    assert!(err.contains("Minari / Gymnasium-Robotics AntMaze data (AntMaze_UMaze-v4)"), "{err}");
+    assert!(err.contains("y flipped") && err.contains("150·a"), "{err}");
+    // The same data is not refused for an env it does not contradict.
+    ds.check_meaning("my-gr-antmaze").unwrap();
+    // Through the CLI, where --env pairs them.
+    let out = crate::support::augur()
+        .args(["dataset", "info"])
+        .arg(&root)
+        .args(["--env", "antmaze-umaze-v2"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("Gymnasium-Robotics AntMaze data"), "{stderr}");
+}
+
+#[test]
+fn a_file_recorded_in_another_env_is_refused_for_that_env() {
+    let file = crate::support::repo_root().join("datasets/sawyer-reach-v0.hdf5");
+    let ds = load(&file, &LoadOptions::default()).unwrap();
+    assert_eq!(ds.recorded_env_id(), Some("sawyer-reach-v0"));
+    ds.check_meaning("sawyer-reach-v0").unwrap();
+    let err = ds.check_meaning("mujoco-pointmass-v0").unwrap_err().to_string();
+    assert!(err.contains("recorded in env 'sawyer-reach-v0'") && err.contains("not 'mujoco-pointmass-v0'"), "{err}");
+}

@@ -281,14 +281,26 @@ impl Channel {
 
     /// Sends `request` and returns the answer's fields after the OK tag.
     pub fn call(&mut self, request: Frame) -> Result<Fields<'_>, Failure> {
+        self.send(request)?;
+        self.receive()
+    }
+
+    /// Sends a request without waiting for its answer: requests on several channels then run
+    /// at the same time in their plugin process(es). Each must be followed by [`Channel::receive`].
+    pub fn send(&mut self, request: Frame) -> Result<(), Failure> {
         if self.process.is_dead() {
             return Err(self.died());
         }
-        let limit = watchdog();
-        let _ = self.reader.get_ref().set_read_timeout(Some(limit));
         if request.send(&mut self.stream).is_err() {
             return Err(self.died());
         }
+        Ok(())
+    }
+
+    /// The answer to the request sent last.
+    pub fn receive(&mut self) -> Result<Fields<'_>, Failure> {
+        let limit = watchdog();
+        let _ = self.reader.get_ref().set_read_timeout(Some(limit));
         if let Err(e) = recv(&mut self.reader, &mut self.buf) {
             if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) {
                 self.process.kill();

@@ -54,11 +54,16 @@ pub(crate) fn register_dataset(engine: &mut Engine, host: Rc<Host>) {
         let stem = stem.strip_suffix(".hdf5").unwrap_or(&stem).to_string();
         // The env: given, else the one the file records (`augur collect` writes it), else the
         // file's name when it is an env id.
+        let explicit = env.is_some();
         let env_id = env
             .or_else(|| crate::data::d4rl::recorded_env_id(&path))
             .or_else(|| h.registry.find_env(&stem).map(|_| stem.clone()));
         let opts = env_id.as_deref().map(LoadOptions::for_env).unwrap_or_default();
         let ds = crate::data::load(&path, &opts).map_err(|e| e.to_string())?;
+        // A file whose meaning differs from the env it is paired with is refused, not loaded.
+        if let Some(id) = env_id.as_deref().filter(|_| explicit || ds.format == crate::data::Format::Minari) {
+            ds.check_meaning(id).map_err(|e| e.to_string())?;
+        }
         Ok(Ds(Rc::new(DsObj {
             ds: Arc::new(ds),
             path,
@@ -101,7 +106,9 @@ pub(crate) fn register_dataset(engine: &mut Engine, host: Rc<Host>) {
     engine.register_indexer_set(|d: &mut Ds, prop: ImmutableString, v: Dynamic| -> RR<()> {
         match prop.as_str() {
             "env" => {
-                *d.0.env_id.borrow_mut() = Some(want_str("env", &v)?);
+                let id = want_str("env", &v)?;
+                d.0.ds.check_meaning(&id).map_err(|e| e.to_string())?;
+                *d.0.env_id.borrow_mut() = Some(id);
                 Ok(())
             }
             p if DS_FIELDS.contains(&p) => fail(format!("Dataset field '{p}' is read-only (only 'env' can be set)")),
