@@ -459,7 +459,8 @@ impl EnvInstance {
 
     /// Isolated batch: every request is sent before any answer is read, so the instances step
     /// at the same time (one thread per instance in the plugin process). Every sent request is
-    /// answered before returning, so the channels stay in step even when one fails.
+    /// answered before returning, so the channels stay in step even when one fails. Faults name
+    /// `step`, the call each plugin process ran.
     fn step_batch_remote(
         envs: &mut [EnvInstance],
         actions: &[f32],
@@ -470,7 +471,7 @@ impl EnvInstance {
         let mut first_error = None;
         let mut sent = vec![false; envs.len()];
         for (i, env) in envs.iter_mut().enumerate() {
-            if let Err(e) = env.health.check(&env.target, "step_batch") {
+            if let Err(e) = env.health.check(&env.target, "step") {
                 first_error.get_or_insert(e);
                 continue;
             }
@@ -480,7 +481,7 @@ impl EnvInstance {
             match ch.send(req) {
                 Ok(()) => sent[i] = true,
                 Err(e) => {
-                    let e = remote_error(&env.target, &env.site, "step_batch", e);
+                    let e = remote_error(&env.target, &env.site, "step", e);
                     first_error.get_or_insert(env.health.observe::<()>(Err(e)).unwrap_err());
                 }
             }
@@ -494,20 +495,20 @@ impl EnvInstance {
             let r = match ch.receive() {
                 Ok(mut f) => decode_step(&mut f, o).map(|(outcome, _)| outcome).map_err(|m| CallError {
                     target: env.target.clone(),
-                    function: "step_batch",
+                    function: "step",
                     status: AugurStatus::ERROR,
                     message: format!("malformed answer from the plugin process: {m}"),
                 }),
-                Err(e) => Err(remote_error(&env.target, &env.site, "step_batch", e)),
+                Err(e) => Err(remote_error(&env.target, &env.site, "step", e)),
             };
             match env.health.observe(r) {
                 Ok(outcome) => {
                     results[i] = outcome;
                     if let Some(at) = first_non_finite(o) {
-                        first_error.get_or_insert(env.non_finite("step_batch", "observation value", at));
+                        first_error.get_or_insert(env.non_finite("step", "observation value", at));
                     } else if !outcome.reward.is_finite() {
                         first_error.get_or_insert(env.non_finite(
-                            "step_batch",
+                            "step",
                             "reward",
                             format!("({})", outcome.reward),
                         ));
