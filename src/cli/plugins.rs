@@ -2,7 +2,11 @@
 
 use super::table;
 use crate::plugin_host::discovery::file_label;
-use crate::plugin_host::validate::{FactoryReport, Outcome, validate_env, validate_model};
+use crate::plugin_host::fatal::PLUGIN_CRASH_EXIT;
+use crate::plugin_host::isolation::signal_name;
+use crate::plugin_host::validate::{
+    Check, FactoryReport, Outcome, RowEvent, validate_env_streaming, validate_model_streaming,
+};
 use crate::plugin_host::{EnvInstance, PluginLibrary, Registry, load_plugin};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
@@ -37,14 +41,23 @@ enum PluginsAction {
         /// Seconds a factory's checks may take in its child process.
         #[arg(long, default_value_t = 300)]
         timeout: u64,
+        /// Internal: print `@start NAME` and `@row JSON` lines as checks run (the parent of a
+        /// check process reads them).
+        #[arg(long, hide = true)]
+        rows: bool,
     },
 }
 
 pub fn run(explicit: &[PathBuf], args: PluginsArgs) -> Result<ExitCode> {
     match args.action.unwrap_or(PluginsAction::List) {
         PluginsAction::List => list(explicit, args.json),
-        PluginsAction::Validate { file, factory, in_process, timeout } => {
-            validate(&file, factory.as_deref(), in_process, Duration::from_secs(timeout), args.json)
+        PluginsAction::Validate { file, factory, in_process, timeout, rows } => {
+            let mode = match (rows, in_process) {
+                (true, _) => Mode::Rows,
+                (false, true) => Mode::InProcess,
+                (false, false) => Mode::Children(Duration::from_secs(timeout)),
+            };
+            validate(&file, factory.as_deref(), mode, args.json)
         }
     }
 }
@@ -95,7 +108,17 @@ fn search_summary() -> String {
     crate::plugin_host::discovery::search_dirs().iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ")
 }
 
-fn validate(file: &Path, only: Option<&str>, in_process: bool, timeout: Duration, as_json: bool) -> Result<ExitCode> {
+/// Where the checks run.
+#[derive(Clone, Copy)]
+enum Mode {
+    /// One child process per factory, each with this time limit.
+    Children(Duration),
+    InProcess,
+    /// In-process, printing `@start`/`@row` lines for a parent.
+    Rows,
+}
+
+fn validate(file: &Path, only: Option<&str>, mode: Mode, as_json: bool) -> Result<ExitCode> {
     let plugin = load_plugin(file)?;
     let mut ids: Vec<(&str, &str)> = plugin
         .envs
@@ -109,82 +132,143 @@ fn validate(file: &Path, only: Option<&str>, in_process: bool, timeout: Duration
             bail!("{}: no factory '{only}' in this plugin", file.display());
         }
     }
-    let reports: Vec<FactoryReport> = if in_process {
-        ids.iter().map(|(kind, id)| validate_in_process(&plugin, kind, id)).collect()
-    } else {
-        ids.iter().map(|(kind, id)| validate_in_child(file, kind, id, timeout)).collect::<Result<_>>()?
-    };
+    let stream = !as_json && !matches!(mode, Mode::Rows);
+    if stream {
+        print_header(&plugin);
+    }
+    let mut reports = Vec::new();
+    for (kind, id) in ids {
+        let factory_label = format!("{kind} {id}");
+        // Rows print as they finish; a crash then loses none of them.
+        let mut show = |e: RowEvent| match (e, mode) {
+            (RowEvent::Start(name), Mode::Rows) => println!("@start {name}"),
+            (RowEvent::Done(check), Mode::Rows) => {
+                println!("@row {}", serde_json::to_string(check).expect("a check serialises"))
+            }
+            (RowEvent::Done(check), _) if stream => print_row(&factory_label, check),
+            _ => {}
+        };
+        let report = match mode {
+            Mode::Children(timeout) => validate_in_child(file, kind, id, timeout, &mut show)?,
+            Mode::InProcess | Mode::Rows => validate_in_process(&plugin, kind, id, &mut show),
+        };
+        reports.push(report);
+    }
     let ok = reports.iter().all(FactoryReport::passed);
     if as_json {
         println!("{}", serde_json::to_string_pretty(&reports)?);
-    } else {
-        print_reports(&plugin, &reports);
+    } else if stream {
+        print_totals(&reports);
     }
     Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
-fn validate_in_process(plugin: &PluginLibrary, kind: &str, id: &str) -> FactoryReport {
+fn validate_in_process(plugin: &PluginLibrary, kind: &str, id: &str, sink: &mut dyn FnMut(RowEvent)) -> FactoryReport {
     if kind == "env" {
-        validate_env(plugin.envs.iter().find(|f| f.id == id).expect("id came from this plugin"))
+        validate_env_streaming(plugin.envs.iter().find(|f| f.id == id).expect("id came from this plugin"), Some(sink))
     } else {
-        validate_model(plugin.models.iter().find(|f| f.id == id).expect("id came from this plugin"))
+        validate_model_streaming(
+            plugin.models.iter().find(|f| f.id == id).expect("id came from this plugin"),
+            Some(sink),
+        )
     }
 }
 
 /// One child process per factory, so a plugin that crashes or hangs is reported, not fatal.
-fn validate_in_child(file: &Path, kind: &str, id: &str, timeout: Duration) -> Result<FactoryReport> {
+/// The child prints each check as it starts and ends; when it dies, the rows it finished are
+/// kept and the check it was in fails, naming the signal and the plugin call.
+fn validate_in_child(
+    file: &Path,
+    kind: &str,
+    id: &str,
+    timeout: Duration,
+    sink: &mut dyn FnMut(RowEvent),
+) -> Result<FactoryReport> {
     let exe = std::env::current_exe().context("cannot find the augur executable to run the checks in")?;
     let mut child = Command::new(exe)
-        .args(["plugins", "validate", "--in-process", "--json", "--factory", id])
+        .args(["plugins", "validate", "--rows", "--factory", id])
         .arg(file)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .context("cannot start the validator child process")?;
+    let stdout = child.stdout.take().expect("stdout is piped");
+    let mut stderr = child.stderr.take().expect("stderr is piped");
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for line in std::io::BufRead::lines(std::io::BufReader::new(stdout)).map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let err_reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut stderr, &mut s);
+        s
+    });
+    let mut checks: Vec<Check> = Vec::new();
+    let mut running: Option<String> = None;
     let start = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait()? {
-            break Some(s);
-        }
-        if start.elapsed() > timeout {
-            let _ = child.kill();
-            let _ = child.wait();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    };
-    let output = child.wait_with_output()?;
-    let crashed = |why: String| FactoryReport {
-        kind: kind.into(),
-        id: id.into(),
-        checks: vec![crate::plugin_host::validate::Check {
-            name: "checks run to completion".into(),
-            outcome: Outcome::Fail(why),
-        }],
-    };
-    let stderr_tail = || {
-        let s = String::from_utf8_lossy(&output.stderr);
-        let lines: Vec<&str> = s.lines().rev().take(3).collect();
-        lines.into_iter().rev().collect::<Vec<_>>().join(" | ")
-    };
-    let Some(status) = status else {
-        return Ok(crashed(format!("timed out after {}s", timeout.as_secs())));
-    };
-    match serde_json::from_slice::<Vec<FactoryReport>>(&output.stdout) {
-        Ok(mut reports) if reports.len() == 1 => Ok(reports.remove(0)),
-        _ => {
-            use std::os::unix::process::ExitStatusExt;
-            let how = match status.signal() {
-                Some(sig) => format!("the plugin crashed the process (signal {sig})"),
-                None => format!("the check process exited with {status}"),
-            };
-            Ok(crashed(format!("{how}: {}", stderr_tail())))
+    let mut timed_out = false;
+    loop {
+        match rx.recv_timeout(Duration::from_millis(20)) {
+            Ok(line) => {
+                if let Some(name) = line.strip_prefix("@start ") {
+                    running = Some(name.to_string());
+                    sink(RowEvent::Start(name));
+                } else if let Some(row) = line.strip_prefix("@row ")
+                    && let Ok(check) = serde_json::from_str::<Check>(row)
+                {
+                    running = None;
+                    sink(RowEvent::Done(&check));
+                    checks.push(check);
+                }
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                if start.elapsed() > timeout {
+                    let _ = child.kill();
+                    timed_out = true;
+                    break;
+                }
+            }
         }
     }
+    let status = child.wait()?;
+    let stderr = err_reader.join().unwrap_or_default();
+    let failed_because = if timed_out {
+        Some(format!("timed out after {} s", timeout.as_secs()))
+    } else {
+        use std::os::unix::process::ExitStatusExt;
+        // The child's fatal-signal handler names the plugin call that crashed it.
+        let fatal = stderr.lines().find(|l| l.starts_with("augur: SIG")).map(|l| l.trim_start_matches("augur: "));
+        match (status.signal(), status.code()) {
+            (Some(sig), _) => Some(format!("the plugin crashed the process ({})", signal_name(sig))),
+            (_, Some(PLUGIN_CRASH_EXIT)) => Some(format!(
+                "the plugin crashed the process ({})",
+                fatal.map(|l| l.split(':').next().unwrap_or(l)).unwrap_or("fatal signal")
+            )),
+            (_, Some(0 | 1)) if running.is_none() => None,
+            _ => Some(format!("the check process exited with {status}: {}", last_lines(&stderr, 3))),
+        }
+    };
+    if let Some(why) = failed_because {
+        let name = running.clone().unwrap_or_else(|| "checks run to completion".into());
+        let check = Check { name, outcome: Outcome::Fail(why) };
+        sink(RowEvent::Done(&check));
+        checks.push(check);
+    }
+    Ok(FactoryReport { kind: kind.into(), id: id.into(), checks })
 }
 
-fn print_reports(plugin: &PluginLibrary, reports: &[FactoryReport]) {
+fn last_lines(s: &str, n: usize) -> String {
+    let lines: Vec<&str> = s.lines().rev().take(n).collect();
+    lines.into_iter().rev().collect::<Vec<_>>().join(" | ")
+}
+
+fn print_header(plugin: &PluginLibrary) {
     println!(
         "{}  plugin '{}' {}  ABI {}.{}",
         plugin.path.display(),
@@ -193,27 +277,25 @@ fn print_reports(plugin: &PluginLibrary, reports: &[FactoryReport]) {
         plugin.abi.0,
         plugin.abi.1
     );
-    let (mut pass, mut fail, mut skip) = (0, 0, 0);
-    let mut rows = Vec::new();
-    for rep in reports {
-        for c in &rep.checks {
-            let (word, detail) = match &c.outcome {
-                Outcome::Pass(d) => {
-                    pass += 1;
-                    ("PASS", d)
-                }
-                Outcome::Fail(d) => {
-                    fail += 1;
-                    ("FAIL", d)
-                }
-                Outcome::Skip(d) => {
-                    skip += 1;
-                    ("skip", d)
-                }
-            };
-            rows.push(vec![format!("{} {}", rep.kind, rep.id), word.into(), c.name.clone(), detail.clone()]);
-        }
-    }
-    print!("{}", table::render(&["FACTORY", "RESULT", "CHECK", "DETAIL"], &rows));
+}
+
+fn print_row(factory: &str, c: &Check) {
+    let (word, detail) = match &c.outcome {
+        Outcome::Pass(d) => ("PASS", d),
+        Outcome::Fail(d) => ("FAIL", d),
+        Outcome::Skip(d) => ("skip", d),
+    };
+    println!("{factory:<28} {word}  {:<44} {detail}", c.name);
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+}
+
+fn print_totals(reports: &[FactoryReport]) {
+    let count = |f: fn(&Outcome) -> bool| reports.iter().flat_map(|r| &r.checks).filter(|c| f(&c.outcome)).count();
+    let (pass, fail, skip) = (
+        count(|o| matches!(o, Outcome::Pass(_))),
+        count(|o| matches!(o, Outcome::Fail(_))),
+        count(|o| matches!(o, Outcome::Skip(_))),
+    );
     println!("{} factories: {pass} passed, {fail} failed, {skip} skipped", reports.len());
 }

@@ -507,11 +507,7 @@ impl EnvInstance {
                     if let Some(at) = first_non_finite(o) {
                         first_error.get_or_insert(env.non_finite("step", "observation value", at));
                     } else if !outcome.reward.is_finite() {
-                        first_error.get_or_insert(env.non_finite(
-                            "step",
-                            "reward",
-                            format!("({})", outcome.reward),
-                        ));
+                        first_error.get_or_insert(env.non_finite("step", "reward", format!("({})", outcome.reward)));
                     }
                 }
                 Err(e) => {

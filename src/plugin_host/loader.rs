@@ -264,7 +264,8 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
     }
     // SAFETY: loading runs the library's initialisers; we only load files the user configured
     // (plugin folders, --plugin), never a path a plugin or a file names.
-    let lib = unsafe { libloading::Library::new(path) }
+    // An absolute path, so that a bare file name means the file here, not a library search.
+    let lib = unsafe { libloading::Library::new(std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf())) }
         .map_err(|e| LoadError::NotASharedLibrary { path: path.into(), reason: e.to_string() })?;
     let lib: &'static libloading::Library = Box::leak(Box::new(lib));
     // SAFETY: the ABI fixes this symbol's type as `AugurEntryFn`; the library is leaked, so the pointer stays valid.

@@ -40,26 +40,56 @@ impl FactoryReport {
     }
 }
 
-struct Recorder {
-    checks: Vec<Check>,
+/// A validator progress event, for callers that show rows as they finish (and for the parent of
+/// a check process, which must know the check a crash interrupted).
+pub enum RowEvent<'a> {
+    Start(&'a str),
+    Done(&'a Check),
 }
 
-impl Recorder {
+/// Where progress events go.
+pub type RowSink<'a> = Option<&'a mut dyn FnMut(RowEvent)>;
+
+struct Recorder<'a> {
+    checks: Vec<Check>,
+    sink: RowSink<'a>,
+}
+
+impl Recorder<'_> {
+    fn start(&mut self, name: &str) {
+        if let Some(sink) = &mut self.sink {
+            sink(RowEvent::Start(name));
+        }
+    }
+    fn push(&mut self, check: Check) {
+        self.checks.push(check);
+        if let Some(sink) = &mut self.sink {
+            sink(RowEvent::Done(self.checks.last().expect("just pushed")));
+        }
+    }
     fn record(&mut self, name: &str, r: Result<String, String>) -> bool {
         let ok = r.is_ok();
         let outcome = match r {
             Ok(d) => Outcome::Pass(d),
             Err(e) => Outcome::Fail(e),
         };
-        self.checks.push(Check { name: name.into(), outcome });
+        self.push(Check { name: name.into(), outcome });
         ok
     }
+    /// Announces the check, runs it, records its row.
+    fn check(&mut self, name: &str, run: impl FnOnce() -> Result<String, String>) -> bool {
+        self.start(name);
+        let r = run();
+        self.record(name, r)
+    }
     fn skip(&mut self, name: &str, why: &str) {
-        self.checks.push(Check { name: name.into(), outcome: Outcome::Skip(why.into()) });
+        self.push(Check { name: name.into(), outcome: Outcome::Skip(why.into()) });
     }
 }
 
 const STEPS: usize = 20;
+/// Training steps per phase in the model checks.
+const TRAIN_STEPS: usize = 8;
 
 fn all_finite(xs: &[f32]) -> Result<(), String> {
     match xs.iter().position(|v| !v.is_finite()) {
@@ -119,11 +149,17 @@ fn same_bits(a: &[Vec<f32>], b: &[Vec<f32>]) -> Option<String> {
 
 /// Runs every env check on `factory` (config `{}`).
 pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
-    let mut r = Recorder { checks: vec![] };
+    validate_env_streaming(factory, None)
+}
+
+/// [`validate_env`], telling `sink` as each check starts and ends.
+pub fn validate_env_streaming(factory: &EnvFactory, sink: RowSink) -> FactoryReport {
+    let mut r = Recorder { checks: vec![], sink };
     let id = factory.id.clone();
     let report = |r: Recorder| FactoryReport { kind: "env".into(), id: id.clone(), checks: r.checks };
     let create = || EnvInstance::create(factory, &json!({})).map_err(|e| e.to_string());
 
+    r.start("create + spec");
     let mut env = match create() {
         Ok(e) => {
             let s = e.spec();
@@ -145,6 +181,7 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
 
     // reset: the buffer starts as NaN, so unwritten entries show up as non-finite.
     let mut obs = vec![f32::NAN; spec.observation.dim];
+    r.start("reset fills a finite observation");
     let reset = env.reset_into(0, &Value::Null, &mut obs).map_err(|e| e.to_string());
     let reset_ok = r.record(
         "reset fills a finite observation",
@@ -172,7 +209,7 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
     }
 
     let actions = action_sequence(&env, 7, STEPS);
-    r.record("steps give finite outputs", {
+    r.check("steps give finite outputs", || {
         let mut res = Ok(format!("{STEPS} steps"));
         for (t, a) in actions.iter().enumerate() {
             let out = env.step(a).map_err(|e| format!("step {t}: {e}")).and_then(|tr| {
@@ -200,7 +237,7 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
         res
     });
 
-    r.record("same seed gives the same trajectory", {
+    r.check("same seed gives the same trajectory", || {
         create().and_then(|mut other| {
             let (a, ra) = trajectory(&mut env, 123, &actions)?;
             let (b, rb) = trajectory(&mut other, 123, &actions)?;
@@ -218,7 +255,7 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
         })
     });
 
-    r.record("wrong-sized action is rejected", {
+    r.check("wrong-sized action is rejected", || {
         let _ = env.reset(1, &Value::Null);
         let mut o = vec![0.0; spec.observation.dim];
         let mut bad = || -> Result<String, String> {
@@ -242,7 +279,7 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
     });
 
     if spec.goal.dim > 0 {
-        r.record("goal set/get round-trips", {
+        r.check("goal set/get round-trips", || {
             let g: Vec<f32> = (0..spec.goal.dim)
                 .map(|i| {
                     let (lo, hi) = (spec.goal.low(i), spec.goal.high(i));
@@ -259,7 +296,7 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
     }
 
     if spec.state {
-        r.record("state save/restore replays exactly", {
+        r.check("state save/restore replays exactly", || {
             (|| {
                 env.reset(5, &Value::Null).map_err(|e| e.to_string())?;
                 let warmup = action_sequence(&env, 11, 3);
@@ -295,7 +332,7 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
         r.skip("state save/restore replays exactly", "the spec says the env has no state access");
     }
 
-    r.record("batched stepping matches single steps", {
+    r.check("batched stepping matches single steps", || {
         (|| {
             let n = 3;
             let mut batch: Vec<EnvInstance> = (0..n).map(|_| create()).collect::<Result<_, _>>()?;
@@ -324,7 +361,7 @@ pub fn validate_env(factory: &EnvFactory) -> FactoryReport {
     });
 
     if spec.render_text {
-        r.record("render_text fits the requested size", {
+        r.check("render_text fits the requested size", || {
             (|| {
                 for (cols, rows) in [(40u32, 12u32), (7, 3), (1, 1), (0, 0)] {
                     let text = env.render_text(cols, rows, &[]).map_err(|e| format!("{cols}x{rows}: {e}"))?;
@@ -403,10 +440,16 @@ pub fn synthetic_fields(
 
 /// Runs every model check on `factory`, built for a small synthetic env.
 pub fn validate_model(factory: &ModelFactory) -> FactoryReport {
-    let mut r = Recorder { checks: vec![] };
+    validate_model_streaming(factory, None)
+}
+
+/// [`validate_model`], telling `sink` as each check starts and ends.
+pub fn validate_model_streaming(factory: &ModelFactory, sink: RowSink) -> FactoryReport {
+    let mut r = Recorder { checks: vec![], sink };
     let config = json!({ "observation_dim": MODEL_OBS, "action_dim": MODEL_ACT, "goal_dim": MODEL_GOAL });
     let create = || ModelInstance::create(factory, &config).map_err(|e| e.to_string());
     let done = |r: Recorder| FactoryReport { kind: "model".into(), id: factory.id.clone(), checks: r.checks };
+    r.start("create + describe");
     let mut model = match create() {
         Ok(m) => {
             let d = m.description();
@@ -421,25 +464,29 @@ pub fn validate_model(factory: &ModelFactory) -> FactoryReport {
     };
     let desc = model.description().clone();
     for phase in &desc.phases {
-        r.record(&format!("train_step '{}' gives a finite loss", phase.name), {
-            synthetic_fields(&phase.fields, 8, &desc, 1).and_then(|batch| {
-                let metrics = model.train_step(&phase.name, &batch).map_err(|e| e.to_string())?;
+        // Several steps, so a model that fails only after its first updates does not pass.
+        r.check(&format!("{TRAIN_STEPS} train_steps of '{}' give finite losses", phase.name), || {
+            let batch = synthetic_fields(&phase.fields, 8, &desc, 1)?;
+            let mut losses = Vec::new();
+            for step in 1..=TRAIN_STEPS {
+                let metrics = model.train_step(&phase.name, &batch).map_err(|e| format!("step {step}: {e}"))?;
                 match metrics.iter().find(|(n, _)| n == "loss") {
-                    Some((_, v)) if v.is_finite() => Ok(format!("loss {v:.4}")),
-                    Some((_, v)) => Err(format!("loss is {v}")),
-                    None => Err("no 'loss' metric reported".into()),
+                    Some((_, v)) if v.is_finite() => losses.push(*v),
+                    Some((_, v)) => return Err(format!("step {step}: loss is {v}")),
+                    None => return Err(format!("step {step}: no 'loss' metric reported")),
                 }
-            })
+            }
+            Ok(format!("loss {:.4} → {:.4}", losses[0], losses[losses.len() - 1]))
         });
     }
     let context = synthetic_fields(&desc.context, 3, &desc, 2);
-    r.record("act gives N × action_dim finite actions", {
+    r.check("act gives N × action_dim finite actions", || {
         context.clone().and_then(|ctx| {
             let a = model.act(&ctx, 3).map_err(|e| e.to_string())?;
             all_finite(&a).map(|()| format!("{} values", a.len()))
         })
     });
-    r.record("predict gives finite tensors", {
+    r.check("predict gives finite tensors", || {
         context.clone().and_then(|ctx| {
             let out = model.predict(&ctx).map_err(|e| e.to_string())?;
             for (name, t) in &out {
@@ -451,7 +498,7 @@ pub fn validate_model(factory: &ModelFactory) -> FactoryReport {
             Ok(format!("{names:?}"))
         })
     });
-    r.record("save → load reproduces actions", {
+    r.check("save → load reproduces actions", || {
         context.clone().and_then(|ctx| {
             let before = model.act(&ctx, 3).map_err(|e| e.to_string())?;
             let bytes = model.save().map_err(|e| e.to_string())?;
@@ -465,7 +512,7 @@ pub fn validate_model(factory: &ModelFactory) -> FactoryReport {
             }
         })
     });
-    r.record("bad input is rejected", {
+    r.check("bad input is rejected", || {
         let unknown = model.train_step("no-such-phase", &[]);
         let missing = model.act(&[], 3);
         match (unknown, missing) {

@@ -273,3 +273,33 @@ fn a_run_that_a_fault_ends_is_marked_failed_or_left_running_with_its_pid() {
     let pid = s["pid"].as_u64().unwrap();
     assert!(!Path::new(&format!("/proc/{pid}")).exists(), "pid {pid} is gone");
 }
+
+#[test]
+fn the_validator_keeps_passed_rows_and_names_the_check_and_call_a_crash_interrupted() {
+    let dir = tempfile::tempdir().unwrap();
+    faulty_plugin(dir.path());
+    // A bare file name means the file in the current folder.
+    let out = augur()
+        .current_dir(dir.path())
+        .env("AUGUR_FAULT", "segv_step3")
+        .args(["plugins", "validate", "libaugur_faulty.so"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.lines().any(|l| l.contains("PASS") && l.contains("reset fills a finite observation")), "{text}");
+    let crash = text.lines().find(|l| l.contains("FAIL")).unwrap_or_else(|| panic!("{text}"));
+    assert!(crash.contains("steps give finite outputs") && crash.contains("SIGSEGV"), "{crash}");
+    assert!(crash.contains("during step"), "{crash}");
+    // In-process, the rows that finished are printed before the crash ends the process.
+    let out = augur()
+        .current_dir(dir.path())
+        .env("AUGUR_FAULT", "segv_step3")
+        .args(["plugins", "validate", "--in-process", "libaugur_faulty.so"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(augur::plugin_host::fatal::PLUGIN_CRASH_EXIT), "{text}");
+    assert!(text.lines().any(|l| l.contains("PASS") && l.contains("create + spec")), "{text}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("during step"));
+}
