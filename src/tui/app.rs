@@ -1213,7 +1213,7 @@ impl App {
         for j in &jobs {
             j.request_cancel();
         }
-        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(3);
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(1);
         while jobs.iter().any(|j| !j.is_done()) && std::time::Instant::now() < deadline {
             std::thread::sleep(std::time::Duration::from_millis(5));
         }

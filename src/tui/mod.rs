@@ -112,6 +112,9 @@ pub fn resolve(opts: &Options, registry: crate::plugin_host::Registry) -> Result
 /// Inputs handled between two looks at workers, signals and the terminal.
 const MAX_EVENTS_PER_FRAME: usize = 256;
 
+/// How long the terminal watcher waits for running jobs to stop before it ends the process.
+const SHUTDOWN_GRACE: Duration = Duration::from_millis(1000);
+
 /// How often the event loop checks that its terminal still exists.
 const TTY_CHECK: Duration = Duration::from_millis(250);
 
@@ -130,7 +133,7 @@ fn terminal_alive() -> bool {
 /// returning, and no SIGHUP may come. Checked from a thread of its own every 250 ms: the
 /// terminal's termios can no longer be read, or the parent (the shell) has gone. Exiting is
 /// what SIGHUP's default action would do; jobs keep their last checkpoints.
-fn watch_terminal() {
+fn watch_terminal(board: Arc<crate::core::jobs::JobBoard>) {
     // SAFETY: getppid has no preconditions.
     let parent = unsafe { libc::getppid() };
     let _ = std::thread::Builder::new().name("augur-tty-watch".into()).spawn(move || {
@@ -139,6 +142,16 @@ fn watch_terminal() {
             // SAFETY: getppid has no preconditions.
             let orphaned = unsafe { libc::getppid() } != parent;
             if orphaned || !terminal_alive() {
+                // The event loop may be stuck in the input reader, so stop the jobs from here:
+                // each writes its checkpoint and marks its run cancelled at its next step.
+                let jobs = board.jobs();
+                for j in &jobs {
+                    j.request_cancel();
+                }
+                let deadline = Instant::now() + SHUTDOWN_GRACE;
+                while jobs.iter().any(|j| !j.is_done()) && Instant::now() < deadline {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
                 std::process::exit(129);
             }
         }
@@ -181,7 +194,6 @@ pub fn run(opts: Options) -> anyhow::Result<Option<i32>> {
         prev(info);
     }));
     install_signal_handlers()?;
-    watch_terminal();
     // Isolated plugins' stderr would land on the screen; it is kept for crash messages instead.
     crate::plugin_host::isolation::FORWARD_STDERR.store(false, Ordering::Relaxed);
     crate::plugin_host::fatal::save_terminal();
@@ -196,6 +208,7 @@ pub fn run(opts: Options) -> anyhow::Result<Option<i32>> {
         let mut terminal = Terminal::new(CrosstermBackend::new(io::stdout()))?;
         terminal.clear()?;
         let mut app = App::new(cfg);
+        watch_terminal(app.core.board.clone());
         if opts.demo {
             app.start_demo();
         }

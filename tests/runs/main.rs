@@ -6,6 +6,7 @@
 #[path = "../support/mod.rs"]
 mod support;
 
+mod kill_tests;
 mod plot_cli;
 mod plot_render;
 mod rollout_eval;

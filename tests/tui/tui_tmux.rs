@@ -256,3 +256,57 @@ fn tmux_a_segfaulting_plugin_is_reported_and_the_workbench_lives_on() {
     s.keys(&["Escape"]);
     quit(&s);
 }
+
+/// The pid of the `augur` process running in the session's pane.
+fn workbench_pid(s: &Session) -> u32 {
+    let out = tmux(&["list-panes", "-t", &s.name, "-F", "#{pane_pid}"]);
+    let shell: u32 = String::from_utf8_lossy(&out.stdout).trim().parse().unwrap();
+    let children = std::fs::read_to_string(format!("/proc/{shell}/task/{shell}/children")).unwrap_or_default();
+    let found = children
+        .split_whitespace()
+        .filter_map(|c| c.parse::<u32>().ok())
+        .find(|c| std::fs::read_to_string(format!("/proc/{c}/comm")).is_ok_and(|n| n.trim() == "augur"));
+    // `env` may have exec'd augur in the shell's own process.
+    found.unwrap_or(shell)
+}
+
+/// The terminal goes away while a training job runs (the tmux session is killed): the workbench
+/// stops the job, which writes its checkpoint and marks its run cancelled, and exits at once.
+#[test]
+fn tmux_a_killed_terminal_stops_the_job_saves_it_and_exits() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = open_workbench(dir.path(), "hangup");
+    s.keys(&[":"]);
+    s.keys(&["let m = model(\"gcbc\", #{hidden: [16]})", "Enter"]);
+    s.keys(&[
+        "let j = start(m, dataset(\"sawyer-reach-v0\"), #{steps: 1000000, batch: 8, checkpoint_every: 50})",
+        "Enter",
+    ]);
+    s.wait_for("the job running", 60, |t| t.contains("train running"));
+    std::thread::sleep(Duration::from_millis(500));
+    let pid = workbench_pid(&s);
+    assert!(std::path::Path::new(&format!("/proc/{pid}")).exists());
+    let killed = Instant::now();
+    let out = tmux(&["kill-session", "-t", &s.name]);
+    assert!(out.status.success());
+    while std::path::Path::new(&format!("/proc/{pid}")).exists() {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        if stat.contains(") Z ") {
+            break; // exited, not yet reaped by the dead shell's reaper
+        }
+        assert!(
+            killed.elapsed() < Duration::from_secs(5),
+            "the workbench still runs {:?} after its terminal went",
+            killed.elapsed()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let gone_after = killed.elapsed();
+    let runs: Vec<_> = std::fs::read_dir(dir.path().join("runs")).unwrap().flatten().collect();
+    assert_eq!(runs.len(), 1);
+    let run = runs[0].path();
+    let summary = std::fs::read_to_string(run.join("summary.json")).unwrap();
+    assert!(summary.contains("\"cancelled\""), "the run is marked stopped: {summary}");
+    augur::checkpoint::read(&run.join("checkpoints/last.augur")).unwrap();
+    assert!(gone_after < Duration::from_millis(2500), "exited after {gone_after:?}");
+}
