@@ -3,7 +3,7 @@ CARGO ?= cargo
 CC ?= cc
 C_PLUGIN_FLAGS := -std=c99 -O2 -Wall -Wextra -shared -fPIC -I plugins/sdk/include
 
-.PHONY: all vendor build build-release c-plugins run test bench clean tmux suite
+.PHONY: all vendor build build-release c-plugins run test bench fuzz clean tmux suite
 
 all: build
 
@@ -46,7 +46,12 @@ suite: build-release
 	./target/release/augur collect --suite d4rl $(if $(SUITE_DIR),--out $(SUITE_DIR))
 
 bench: build-release
-	$(CARGO) bench --bench abi_overhead --bench env_throughput
+	$(CARGO) bench --bench abi_overhead --bench env_throughput --bench isolation_overhead
+
+# Mutational fuzzing of the dataset, checkpoint and plugin-descriptor readers and of the rhai
+# option maps, FUZZ_SECONDS (default 30) per harness; findings land in target/fuzz-findings/.
+fuzz: build-release
+	$(CARGO) bench --bench fuzz
 
 clean:
 	$(CARGO) clean

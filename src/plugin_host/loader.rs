@@ -274,6 +274,19 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
         .map_err(|_| LoadError::MissingEntry { path: path.into() })?;
     // SAFETY: the entry point takes no arguments and is [thread-safe, fast, no side effects] per the ABI.
     let desc = unsafe { entry() };
+    // SAFETY: the entry point's result is a descriptor of this never-unloaded plugin, or null.
+    unsafe { read_descriptor(path, desc) }
+}
+
+/// Reads and checks a descriptor (the version gate, sizes, strings, factory tables, ids).
+///
+/// # Safety
+/// `desc` is null or points to a descriptor whose pointers (strings, tables of the stated
+/// counts) stay valid for the process's life.
+pub(crate) unsafe fn read_descriptor(
+    path: &Path,
+    desc: *const AugurPluginDescriptor,
+) -> Result<PluginLibrary, LoadError> {
     if desc.is_null() {
         return Err(LoadError::EntryFailed { path: path.into() });
     }
@@ -353,4 +366,131 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
         }
     }
     Ok(PluginLibrary { path: path.into(), name, version, abi: (major, minor), envs, models })
+}
+
+/// A descriptor built from fuzzer bytes, in memory that lives for the process (leaked), so
+/// [`read_descriptor`] can be fuzzed without a shared library: every field the reader checks
+/// (versions, sizes, counts, string bytes and lengths, null pointers) comes from `bytes`;
+/// pointers and counts stay within the memory built here, since no reader can check those.
+#[doc(hidden)]
+pub fn fuzz_descriptor(bytes: &[u8]) -> Result<usize, String> {
+    unsafe extern "C" fn refuse_env(
+        _: *const AugurEnvFactory,
+        _: AugurStr,
+        _: *mut AugurInstance,
+        _: *mut *const AugurEnvVtable,
+        _: *const AugurWriter,
+    ) -> AugurStatus {
+        AugurStatus::ERROR
+    }
+    unsafe extern "C" fn refuse_model(
+        _: *const AugurModelFactory,
+        _: AugurStr,
+        _: *mut AugurInstance,
+        _: *mut *const AugurModelVtable,
+        _: *const AugurWriter,
+    ) -> AugurStatus {
+        AugurStatus::ERROR
+    }
+    let mut b = FuzzBytes { data: bytes, at: 0 };
+    let abi_major = if b.one_in(8) { b.word(2) as u16 } else { AUGUR_ABI_MAJOR };
+    let abi_minor = b.word(1) as u16;
+    let struct_size = match b.word(1) % 4 {
+        0 => b.word(2) as u32,
+        _ => core::mem::size_of::<AugurPluginDescriptor>() as u32,
+    };
+    let (name, version) = (b.string(), b.string());
+    let env_count = b.word(1) as usize % 4;
+    let model_count = b.word(1) as usize % 4;
+    // struct_size is the tables' stride, which no reader can check: it varies only where a single
+    // entry makes the stride moot.
+    let envs: Vec<AugurEnvFactory> = (0..env_count.max(1))
+        .map(|_| AugurEnvFactory {
+            struct_size: if env_count == 1 && b.one_in(8) {
+                b.word(2) as u32
+            } else {
+                core::mem::size_of::<AugurEnvFactory>() as u32
+            },
+            id: b.string(),
+            version: b.string(),
+            description: b.string(),
+            user_data: core::ptr::null(),
+            create: refuse_env,
+        })
+        .collect();
+    let models: Vec<AugurModelFactory> = (0..model_count.max(1))
+        .map(|_| AugurModelFactory {
+            struct_size: if model_count == 1 && b.one_in(8) {
+                b.word(2) as u32
+            } else {
+                core::mem::size_of::<AugurModelFactory>() as u32
+            },
+            id: b.string(),
+            version: b.string(),
+            description: b.string(),
+            user_data: core::ptr::null(),
+            create: refuse_model,
+        })
+        .collect();
+    let envs: &'static mut [AugurEnvFactory] = Box::leak(envs.into_boxed_slice());
+    let models: &'static mut [AugurModelFactory] = Box::leak(models.into_boxed_slice());
+    // A null `create`, written as raw bytes (a null fn pointer is no Rust value).
+    if b.one_in(8) && env_count > 0 {
+        let i = b.word(1) as usize % env_count;
+        // SAFETY: the entry exists (i < env_count <= len) and `create` is a pointer-sized field inside it.
+        unsafe {
+            (core::ptr::addr_of_mut!(envs[i]) as *mut u8)
+                .add(core::mem::offset_of!(AugurEnvFactory, create))
+                .cast::<usize>()
+                .write_unaligned(0)
+        };
+    }
+    let null_env_table = b.one_in(16);
+    let desc = Box::leak(Box::new(AugurPluginDescriptor {
+        abi_major,
+        abi_minor,
+        struct_size,
+        name,
+        version,
+        env_factories: if null_env_table { core::ptr::null() } else { envs.as_ptr() },
+        env_factory_count: env_count,
+        model_factories: models.as_ptr(),
+        model_factory_count: model_count,
+    }));
+    // SAFETY: every pointer in `desc` points into leaked memory of the stated sizes (or is null).
+    unsafe { read_descriptor(Path::new("<fuzz>"), desc) }
+        .map(|p| p.envs.len() + p.models.len())
+        .map_err(|e| e.to_string())
+}
+
+/// Fuzzer bytes read in order; past the end they read as zeros.
+struct FuzzBytes<'a> {
+    data: &'a [u8],
+    at: usize,
+}
+
+impl FuzzBytes<'_> {
+    fn word(&mut self, n: usize) -> u64 {
+        let mut v = 0u64;
+        for i in 0..n {
+            v |= (self.data.get(self.at).copied().unwrap_or(0) as u64) << (8 * i);
+            self.at += 1;
+        }
+        v
+    }
+
+    /// True for one byte value in `n`.
+    fn one_in(&mut self, n: u64) -> bool {
+        self.word(1).is_multiple_of(n)
+    }
+
+    /// A string: a length byte, a "null pointer" flag, then that many bytes (leaked).
+    fn string(&mut self) -> AugurStr {
+        let len = self.word(1) as usize % 24;
+        let null = self.one_in(16);
+        let text: Vec<u8> = (0..len).map(|_| self.word(1) as u8).collect();
+        let text: &'static [u8] = Box::leak(text.into_boxed_slice());
+        let keep_len = !null || self.word(1) % 2 == 1;
+        AugurStr { ptr: if null { core::ptr::null() } else { text.as_ptr() }, len: if keep_len { len } else { 0 } }
+    }
 }

@@ -16,6 +16,6 @@ pub mod validate;
 pub use call::CallError;
 pub use env::{EnvInstance, StepOutcome, Transition};
 pub use isolation::Isolation;
-pub use loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, load_plugin, load_plugin_as};
+pub use loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, fuzz_descriptor, load_plugin, load_plugin_as};
 pub use model::ModelInstance;
 pub use registry::{Registry, RegistryProblem};

@@ -290,3 +290,15 @@ fn a_cancelled_job_stops_and_keeps_its_last_checkpoint() {
     let v = t.s.eval_line("train(m, ds, #{ steps: 2, batch: 8, quiet: true }).status").unwrap();
     assert_eq!(v.into_string().unwrap(), "completed");
 }
+
+/// Found by `make fuzz` (rhai harness): a huge seed count allocated a range of that many seeds
+/// and panicked with "capacity overflow"; it is an error now.
+#[test]
+fn a_huge_evaluation_seed_count_is_an_error_not_a_panic() {
+    let mut t = session();
+    let e = t
+        .s
+        .eval_line(r#"let e = env("mujoco-pointmass-v0"); let m = model("pcdt", #{k: 3}); evaluate(m, e, #{seeds: 9223372036854775807})"#)
+        .unwrap_err();
+    assert!(e.message.contains("seeds: 9223372036854775807 is too many"), "{}", e.message);
+}

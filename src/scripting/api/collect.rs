@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::rc::Rc;
 use std::sync::Arc;
 
-pub(crate) const COLLECT_OPTS: &[&str] = &["episodes", "steps", "seed", "variant", "out", "force", "quiet"];
+pub const COLLECT_OPTS: &[&str] = &["episodes", "steps", "seed", "variant", "out", "force", "quiet"];
 
 /// `collect(env_id, #{ out, episodes | steps, seed, variant, force, quiet })`: runs the env's
 /// scripted collector (as `augur collect`), writes `out` in the D4RL layout and returns it loaded.

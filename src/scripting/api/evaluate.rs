@@ -13,8 +13,7 @@ use rhai::{Dynamic, Engine, Map};
 use serde_json::json;
 use std::rc::Rc;
 
-pub(crate) const EVAL_OPTS: &[&str] =
-    &["episodes", "seeds", "seed", "goal", "target_return", "parallel", "name", "quiet"];
+pub const EVAL_OPTS: &[&str] = &["episodes", "seeds", "seed", "goal", "target_return", "parallel", "name", "quiet"];
 
 pub(crate) fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Record> {
     check_keys("evaluate", &opts, EVAL_OPTS)?;

@@ -33,6 +33,19 @@ pub use host::{Reaped, RunRow};
 pub use misc::FUNCTIONS;
 pub use model::{MODEL_FIELDS, Model, ModelObj, Pending};
 pub use record::Record;
+
+/// Every API function that takes an options map, with the keys it accepts (for `help`, and for
+/// the fuzzer, which calls each with random maps).
+pub fn option_maps() -> Vec<(&'static str, Vec<&'static str>)> {
+    vec![
+        ("train", crate::scripting::jobs::TRAIN_OPTIONS.iter().map(|(k, _)| *k).collect()),
+        ("start", crate::scripting::jobs::TRAIN_OPTIONS.iter().map(|(k, _)| *k).collect()),
+        ("evaluate", evaluate::EVAL_OPTS.to_vec()),
+        ("collect", collect::COLLECT_OPTS.to_vec()),
+        ("rollout", rollout::ROLLOUT_OPTS.to_vec()),
+        ("dataset", vec!["env"]),
+    ]
+}
 pub use rollout::{ROLLOUT_FIELDS, ROLLOUT_METHODS, Rollout, RolloutObj};
 
 use super::goals::{GoalSampler, Trajectory};

@@ -14,11 +14,17 @@ pub(crate) fn opt_bool(map: &Map, key: &str) -> RR<bool> {
     }
 }
 
+/// The most evaluation seeds a count may ask for (each seed is a full evaluation).
+const MAX_SEEDS: i64 = 10_000;
+
 pub(crate) fn seeds_from(d: Option<&Dynamic>, single: Option<&Dynamic>) -> RR<Vec<u64>> {
     if let Some(d) = d {
         if let Ok(n) = d.as_int() {
             if n <= 0 {
                 return fail("seeds must be a positive count or an array of seeds");
+            }
+            if n > MAX_SEEDS {
+                return fail(format!("seeds: {n} is too many (at most {MAX_SEEDS} evaluation seeds)"));
             }
             return Ok((0..n as u64).collect());
         }

@@ -37,8 +37,11 @@ pub struct RolloutObj {
 #[derive(Clone)]
 pub struct Rollout(pub Rc<RefCell<RolloutObj>>);
 
+/// The keys of `rollout(m, e, #{...})`.
+pub const ROLLOUT_OPTS: &[&str] = &["goal", "seed", "target_return"];
+
 pub(crate) fn new_rollout(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Rollout> {
-    check_keys("rollout", &opts, &["goal", "seed", "target_return"])?;
+    check_keys("rollout", &opts, ROLLOUT_OPTS)?;
     let seed = opts.get("seed").map(|s| want_u64("seed", s)).transpose()?.unwrap_or(0);
     let options = opts.get("goal").map(goal_from).transpose()?.map(|g| g.reset_options()).unwrap_or(Value::Null);
     let target = opts.get("target_return").map(|t| want_f64("target_return", t)).transpose()?.unwrap_or(1.0) as f32;
