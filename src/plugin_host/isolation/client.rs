@@ -184,6 +184,10 @@ impl PluginProcess {
         }
     }
 
+    fn known_dead(&self) -> bool {
+        self.exit.lock().unwrap_or_else(|e| e.into_inner()).is_some()
+    }
+
     fn is_dead(&self) -> bool {
         self.exit_status(Duration::ZERO).is_some()
     }
@@ -258,7 +262,11 @@ impl IsolatedPlugin {
         let stream = UnixStream::connect(&process.socket)
             .map_err(|e| format!("cannot reach the plugin process for {}: {e}", self.path.display()))?;
         let reader = BufReader::with_capacity(64 * 1024, stream.try_clone().map_err(|e| e.to_string())?);
-        Ok(Channel { stream, reader, process, buf: Vec::new() })
+        // The watchdog limit is read once per instance: reading it per call (environment,
+        // config file) would cost more than the call's round trip.
+        let limit = watchdog();
+        reader.get_ref().set_read_timeout(Some(limit)).map_err(|e| e.to_string())?;
+        Ok(Channel { stream, reader, process, buf: Vec::new(), limit })
     }
 }
 
@@ -268,6 +276,8 @@ pub(crate) struct Channel {
     reader: BufReader<UnixStream>,
     process: Arc<PluginProcess>,
     buf: Vec<u8>,
+    /// The watchdog: how long an answer may take.
+    limit: Duration,
 }
 
 /// Answer tags.
@@ -288,7 +298,9 @@ impl Channel {
     /// Sends a request without waiting for its answer: requests on several channels then run
     /// at the same time in their plugin process(es). Each must be followed by [`Channel::receive`].
     pub fn send(&mut self, request: Frame) -> Result<(), Failure> {
-        if self.process.is_dead() {
+        // Only a death already seen is checked here (no syscall): a fresh one shows as a
+        // failed write or read below.
+        if self.process.known_dead() {
             return Err(self.died());
         }
         if request.send(&mut self.stream).is_err() {
@@ -299,8 +311,7 @@ impl Channel {
 
     /// The answer to the request sent last.
     pub fn receive(&mut self) -> Result<Fields<'_>, Failure> {
-        let limit = watchdog();
-        let _ = self.reader.get_ref().set_read_timeout(Some(limit));
+        let limit = self.limit;
         if let Err(e) = recv(&mut self.reader, &mut self.buf) {
             if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) {
                 self.process.kill();
