@@ -310,3 +310,47 @@ fn tmux_a_killed_terminal_stops_the_job_saves_it_and_exits() {
     augur::checkpoint::read(&run.join("checkpoints/last.augur")).unwrap();
     assert!(gone_after < Duration::from_millis(2500), "exited after {gone_after:?}");
 }
+
+/// kill -9 of the workbench while a job it started trains: the run directory stays consistent
+/// (summary "running" with the dead pid, a last checkpoint that loads and resumes).
+#[test]
+fn tmux_kill_9_mid_training_leaves_a_resumable_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = open_workbench(dir.path(), "kill9");
+    s.keys(&[":"]);
+    s.keys(&["let m = model(\"gcbc\", #{hidden: [16]})", "Enter"]);
+    s.keys(&[
+        "let j = start(m, dataset(\"sawyer-reach-v0\"), #{steps: 1000000, batch: 8, checkpoint_every: 1})",
+        "Enter",
+    ]);
+    s.wait_for("the job running", 60, |t| t.contains("train running"));
+    let runs = dir.path().join("runs");
+    let end = Instant::now() + Duration::from_secs(30);
+    let last = loop {
+        let found = std::fs::read_dir(&runs)
+            .ok()
+            .and_then(|mut rd| rd.next())
+            .and_then(|e| e.ok())
+            .map(|e| e.path().join("checkpoints/last.augur"))
+            .filter(|p| p.is_file());
+        if let Some(p) = found {
+            break p;
+        }
+        assert!(Instant::now() < end, "no checkpoint appeared");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    let pid = workbench_pid(&s);
+    // SAFETY: kill(2) on the workbench's pid.
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    std::thread::sleep(Duration::from_millis(300));
+    let summary = std::fs::read_to_string(last.parent().unwrap().parent().unwrap().join("summary.json")).unwrap();
+    assert!(summary.contains("\"running\"") && summary.contains(&format!("\"pid\": {pid}")), "{summary}");
+    let (header, bytes) = augur::checkpoint::read(&last).unwrap();
+    assert!(header.training_step >= 1);
+    // The checkpoint loads into a fresh model of its plugin (what `load` and a resume do).
+    let reg = augur::plugin_host::Registry::discover(&[]).unwrap();
+    let mut m =
+        augur::plugin_host::ModelInstance::create(reg.model(&header.plugin_id).unwrap(), &header.config).unwrap();
+    m.load(&bytes).unwrap();
+}

@@ -50,7 +50,27 @@ fn socket_path() -> Result<PathBuf, String> {
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     }
     let n = NEXT.fetch_add(1, Ordering::Relaxed);
+    if n == 0 {
+        remove_stale_sockets(&dir);
+    }
     Ok(dir.join(format!("{}-{n}.sock", std::process::id())))
+}
+
+/// Removes sockets left by hosts that died (`<pid>-<n>.sock` of a pid that is gone): a plugin
+/// process killed with its host cannot remove its own.
+fn remove_stale_sockets(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) =
+            name.strip_suffix(".sock").and_then(|s| s.split('-').next()).and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
 }
 
 /// How a call into an isolated plugin failed.

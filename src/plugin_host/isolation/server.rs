@@ -75,11 +75,8 @@ pub fn describe(plugin: &Path) -> ExitCode {
 
 /// `augur plugin-server --socket PATH FILE`: serves until the host closes our stdin.
 pub fn serve(plugin: &Path, socket: &Path) -> ExitCode {
-    #[cfg(target_os = "linux")]
-    // SAFETY: prctl(PR_SET_PDEATHSIG) takes a signal number and has no memory effects.
-    unsafe {
-        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-    }
+    // No PR_SET_PDEATHSIG: it fires when the spawning *thread* ends, which in the host may be a
+    // short-lived worker. The host's end of our stdin closes only when the host process dies.
     let lib = match load_plugin(plugin) {
         Ok(lib) => Arc::new(lib),
         Err(e) => {
