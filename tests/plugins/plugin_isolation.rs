@@ -303,3 +303,33 @@ fn the_validator_keeps_passed_rows_and_names_the_check_and_call_a_crash_interrup
     assert!(text.lines().any(|l| l.contains("PASS") && l.contains("create + spec")), "{text}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("during step"));
 }
+
+#[test]
+fn an_isolated_model_that_segfaults_in_train_step_is_an_error_and_a_new_one_trains() {
+    let file = built_plugin("libfixture_plugins.so");
+    let plugin = load_plugin_as(&file, Isolation::Plugin).unwrap();
+    let factory = plugin.models.iter().find(|m| m.id == "fixture-linear").unwrap();
+    let config = json!({"observation_dim": 2, "goal_dim": 1, "action_dim": 1, "crash_at_step": 3});
+    let mut m = ModelInstance::create(factory, &config).unwrap();
+    let batch = vec![
+        ("states".to_string(), Tensor::f32(vec![1, 1, 2], vec![0.5, -1.0])),
+        ("goals".to_string(), Tensor::f32(vec![1, 1], vec![1.0])),
+        ("actions".to_string(), Tensor::f32(vec![1, 1, 1], vec![0.3])),
+    ];
+    m.train_step("policy", &batch).unwrap();
+    m.train_step("policy", &batch).unwrap();
+    let err = m.train_step("policy", &batch).unwrap_err();
+    assert!(err.is_panic() && m.is_unusable(), "{err}");
+    let text = err.to_string();
+    assert!(
+        text.contains("fixture-linear.train_step crashed (SIGSEGV) in libfixture_plugins.so at train step 3"),
+        "{text}"
+    );
+    assert!(text.contains("crashing at train step 3"), "its last words: {text}");
+    // The plugin file's process is restarted for the next instance.
+    let mut fresh =
+        ModelInstance::create(factory, &json!({"observation_dim": 2, "goal_dim": 1, "action_dim": 1})).unwrap();
+    for _ in 0..4 {
+        fresh.train_step("policy", &batch).unwrap();
+    }
+}
