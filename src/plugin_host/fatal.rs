@@ -117,9 +117,39 @@ extern "C" fn on_fatal(sig: libc::c_int) {
     unsafe { libc::_exit(PLUGIN_CRASH_EXIT) };
 }
 
+/// Runs at `exit`: a plugin that calls `exit()` during a call ends the process too, so say so
+/// (restoring the terminal) and end with the plugin-crash status.
+extern "C" fn on_exit() {
+    let (tp, tl, fp, fl) = IN_FLIGHT.with(|c| c.get());
+    if tp.is_null() {
+        return;
+    }
+    if TERMINAL_SAVED.swap(false, Ordering::SeqCst) {
+        write_fd(1, b"\x1b[?1000l\x1b[?1002l\x1b[?1003l\x1b[?1006l\x1b[?2004l\x1b[?1049l\x1b[?25h");
+        // SAFETY: SAVED_TERMIOS was written before TERMINAL_SAVED became true.
+        unsafe { libc::tcsetattr(libc::STDIN_FILENO, libc::TCSANOW, (*core::ptr::addr_of!(SAVED_TERMIOS)).as_ptr()) };
+    }
+    let mut buf = [0u8; 1024];
+    let mut len = 0;
+    push(&mut buf, &mut len, b"\naugur: the plugin called exit() in ");
+    // SAFETY: as in `on_fatal`: set by `InFlight::enter` for the call still running on this thread.
+    unsafe {
+        push(&mut buf, &mut len, core::slice::from_raw_parts(tp, tl));
+        push(&mut buf, &mut len, b" during ");
+        push(&mut buf, &mut len, core::slice::from_raw_parts(fp, fl));
+    }
+    push(&mut buf, &mut len, b". Run with --isolation plugin to contain such faults.\n");
+    write_fd(2, &buf[..len]);
+    // SAFETY: _exit ends the process at once, skipping the remaining exit handlers.
+    unsafe { libc::_exit(PLUGIN_CRASH_EXIT) };
+}
+
 /// Installs the handler for SIGSEGV, SIGBUS, SIGILL, SIGFPE and SIGABRT, on the alternate signal
-/// stack Rust's runtime sets up for each thread (so a stack overflow still reaches it).
+/// stack Rust's runtime sets up for each thread (so a stack overflow still reaches it), and the
+/// exit handler for plugins that call `exit()`.
 pub fn install() {
+    // SAFETY: atexit registers a plain extern "C" function that only calls async-signal-safe functions.
+    unsafe { libc::atexit(on_exit) };
     for sig in [libc::SIGSEGV, libc::SIGBUS, libc::SIGILL, libc::SIGFPE, libc::SIGABRT] {
         // SAFETY: a zeroed sigaction is a valid starting point; the handler is an `extern "C" fn(c_int)` as
         // sa_handler expects (no SA_SIGINFO), and it only calls async-signal-safe functions.

@@ -333,3 +333,28 @@ fn an_isolated_model_that_segfaults_in_train_step_is_an_error_and_a_new_one_trai
         fresh.train_step("policy", &batch).unwrap();
     }
 }
+
+#[test]
+fn a_plugin_that_calls_exit_is_named_in_both_modes() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, out, err) = run_script(dir.path(), "exit_step", &["--isolation", "plugin"], STEP_IN_TRY);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("caught: faulty-v0.step exited with status 3 in libaugur_faulty.so"), "{out}");
+    let (code, _, err) = run_script(dir.path(), "exit_step", &["--isolation", "none"], STEP_IN_TRY);
+    assert_eq!(code, Some(augur::plugin_host::fatal::PLUGIN_CRASH_EXIT), "{err}");
+    assert!(err.contains("the plugin called exit() in env 'faulty-v0'") && err.contains("during step"), "{err}");
+}
+
+#[test]
+fn an_isolated_plugin_that_prints_to_stdout_never_blocks() {
+    // 3000 steps × ~260 bytes is far more than a pipe holds.
+    let dir = tempfile::tempdir().unwrap();
+    let script = r#"let e = env("faulty-v0"); e.reset(1); for i in 0..3000 { let s = e.step([0.1, 0.0]); if s.terminated || s.truncated { e.reset(i); } } print("stepped");"#;
+    let start = std::time::Instant::now();
+    let (code, out, err) = run_script(dir.path(), "chatty", &["--isolation", "plugin", "--watchdog", "20"], script);
+    assert_eq!(code, Some(0), "{out}\n{}", &err[err.len().saturating_sub(500)..]);
+    assert!(out.contains("stepped"), "{out}");
+    // What it printed went to stderr, not into the host's stdout.
+    assert!(!out.contains("a long line to fill a pipe") && err.contains("a long line to fill a pipe"));
+    assert!(start.elapsed().as_secs() < 20);
+}

@@ -162,10 +162,17 @@ impl PluginProcess {
         });
         // The server answers "ready" once the plugin is loaded and the socket listens.
         let (tx, rx) = std::sync::mpsc::channel();
+        // "ready" or "error: …" ends the start-up; lines a plugin printed while loading come before.
         std::thread::spawn(move || {
-            let mut line = String::new();
-            let _ = BufReader::new(stdout).read_line(&mut line);
-            let _ = tx.send(line);
+            let mut reader = BufReader::new(stdout);
+            loop {
+                let mut line = String::new();
+                let n = reader.read_line(&mut line).unwrap_or(0);
+                if n == 0 || line.trim() == "ready" || line.starts_with("error: ") {
+                    let _ = tx.send(line);
+                    break;
+                }
+            }
         });
         match rx.recv_timeout(watchdog()) {
             Ok(line) if line.trim() == "ready" => Ok(this),
@@ -399,6 +406,8 @@ pub(crate) fn describe(path: &Path) -> Result<super::server::PluginSummary, Stri
     if let Some(msg) = out.lines().find_map(|l| l.strip_prefix("error: ")) {
         return Err(msg.to_string());
     }
-    serde_json::from_str(out.trim())
+    // The summary is the last line; a plugin may have printed before it.
+    let last = out.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or_default();
+    serde_json::from_str(last)
         .map_err(|e| format!("{}: its plugin process gave an unreadable description ({e})", path.display()))
 }

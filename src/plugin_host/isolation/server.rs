@@ -63,11 +63,12 @@ pub fn describe(plugin: &Path) -> ExitCode {
                 envs: lib.envs.iter().map(|e| f(&e.id, &e.version, &e.description)).collect(),
                 models: lib.models.iter().map(|m| f(&m.id, &m.version, &m.description)).collect(),
             };
-            println!("{}", serde_json::to_string(&summary).expect("a summary serialises"));
+            // On a line of its own, after anything the plugin printed while loading.
+            println!("\n{}", serde_json::to_string(&summary).expect("a summary serialises"));
             ExitCode::SUCCESS
         }
         Err(e) => {
-            println!("error: {e}");
+            println!("\nerror: {e}");
             ExitCode::from(3)
         }
     }
@@ -80,7 +81,7 @@ pub fn serve(plugin: &Path, socket: &Path) -> ExitCode {
     let lib = match load_plugin(plugin) {
         Ok(lib) => Arc::new(lib),
         Err(e) => {
-            println!("error: {e}");
+            println!("\nerror: {e}");
             return ExitCode::from(3);
         }
     };
@@ -88,12 +89,16 @@ pub fn serve(plugin: &Path, socket: &Path) -> ExitCode {
     let listener = match UnixListener::bind(socket) {
         Ok(l) => l,
         Err(e) => {
-            println!("error: cannot listen on {}: {e}", socket.display());
+            println!("\nerror: cannot listen on {}: {e}", socket.display());
             return ExitCode::from(3);
         }
     };
     println!("ready");
     let _ = std::io::stdout().flush();
+    // From here on stdout is not read by the host: send what the plugin prints there to stderr,
+    // which the host drains (and shows or keeps), so a chatty plugin never blocks on a full pipe.
+    // SAFETY: dup2 on the process's own standard descriptors.
+    unsafe { libc::dup2(libc::STDERR_FILENO, libc::STDOUT_FILENO) };
     // The host holds our stdin open; when it goes (the host exited or died), so do we.
     let socket_owned = socket.to_path_buf();
     std::thread::spawn(move || {
