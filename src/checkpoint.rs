@@ -86,6 +86,11 @@ struct Layout {
     data_start: usize,
 }
 
+/// Checks that `bytes` is a well-formed safetensors stream (header, offsets inside the data).
+pub fn check_safetensors(bytes: &[u8]) -> Result<(), String> {
+    parse_layout(bytes).map(|_| ())
+}
+
 fn parse_layout(bytes: &[u8]) -> Result<Layout, String> {
     if bytes.len() < 8 {
         return Err(format!("{} bytes is too short for a safetensors header", bytes.len()));

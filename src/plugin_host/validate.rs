@@ -178,6 +178,16 @@ pub fn validate_env_streaming(factory: &EnvFactory, sink: RowSink) -> FactoryRep
         }
     };
     let spec = env.spec().clone();
+    r.check("spec id is the factory id", || {
+        if spec.id == factory.id {
+            Ok(spec.id.clone())
+        } else {
+            Err(format!(
+                "the spec says '{}', the factory is '{}' (runs and datasets record the spec id)",
+                spec.id, factory.id
+            ))
+        }
+    });
 
     // reset: the buffer starts as NaN, so unwritten entries show up as non-finite.
     let mut obs = vec![f32::NAN; spec.observation.dim];
@@ -291,8 +301,25 @@ pub fn validate_env_streaming(factory: &EnvFactory, sink: RowSink) -> FactoryRep
                 .map_err(|e| e.to_string())
                 .and_then(|got| if got == g { Ok(format!("{g:?}")) } else { Err(format!("set {g:?}, got {got:?}")) })
         });
+        // The rollout goal arrives as the reset option {"goal": [...]}: the env must take it.
+        r.check("reset takes options.goal", || {
+            env.reset(1, &Value::Null).map_err(|e| e.to_string())?;
+            let g = env.goal().map_err(|e| e.to_string())?;
+            env.reset(2, &Value::Null).map_err(|e| e.to_string())?;
+            let other = env.goal().map_err(|e| e.to_string())?;
+            env.reset(2, &json!({ "goal": g })).map_err(|e| format!("reset with {{\"goal\": {g:?}}}: {e}"))?;
+            let got = env.goal().map_err(|e| e.to_string())?;
+            if got == g {
+                Ok(format!("{g:?}"))
+            } else if got == other {
+                Err(format!("the option was ignored: asked {g:?}, the goal stayed the seed's own {got:?}"))
+            } else {
+                Err(format!("asked {g:?}, got {got:?}"))
+            }
+        });
     } else {
         r.skip("goal set/get round-trips", "goal dim is 0");
+        r.skip("reset takes options.goal", "goal dim is 0");
     }
 
     if spec.state {
@@ -502,6 +529,9 @@ pub fn validate_model_streaming(factory: &ModelFactory, sink: RowSink) -> Factor
         context.clone().and_then(|ctx| {
             let before = model.act(&ctx, 3).map_err(|e| e.to_string())?;
             let bytes = model.save().map_err(|e| e.to_string())?;
+            // Checkpoints embed the stream, so it must be safetensors.
+            crate::checkpoint::check_safetensors(&bytes)
+                .map_err(|e| format!("save must write a safetensors stream (checkpoints embed it): {e}"))?;
             let mut fresh = create()?;
             fresh.load(&bytes).map_err(|e| e.to_string())?;
             let after = fresh.act(&ctx, 3).map_err(|e| e.to_string())?;

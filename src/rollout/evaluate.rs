@@ -14,6 +14,25 @@ use serde_json::Value;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+/// The rollout goal reaches an env as the reset option `{"goal": [...]}` (the plugin contract);
+/// an env that ignores it would silently use its own goal and every score would be wrong, so
+/// the goal it reports after the reset must be the one asked for.
+pub fn check_goal_taken(env: &EnvInstance, options: &Value, env_goal: &[f32]) -> Result<(), String> {
+    let Some(asked) = options.get("goal").and_then(Value::as_array) else { return Ok(()) };
+    let asked: Vec<f64> = asked.iter().filter_map(Value::as_f64).collect();
+    let taken = asked.len() == env_goal.len()
+        && asked.iter().zip(env_goal).all(|(a, g)| (a - *g as f64).abs() <= 1e-4 * (1.0 + a.abs()));
+    if taken {
+        Ok(())
+    } else {
+        Err(format!(
+            "{} ignored the reset option goal {asked:?}: after the reset its goal is {env_goal:?}; an env must take \
+             the rollout goal from reset's options.goal",
+            env.target()
+        ))
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct EvalOptions {
     pub episodes: usize,
@@ -178,6 +197,7 @@ pub fn evaluate_cancellable(
         let seed = opts.seed + *next as u64;
         let (obs, _) = env.reset(seed, &opts.reset_options).map_err(call)?;
         let env_goal = env.goal().map_err(call)?;
+        check_goal_taken(env, &opts.reset_options, &env_goal)?;
         let goal = opts.goal.project(&env_goal);
         if goal.len() != goal_dim {
             return Err(format!(

@@ -288,7 +288,9 @@ fn the_validator_keeps_passed_rows_and_names_the_check_and_call_a_crash_interrup
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(1), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
     assert!(text.lines().any(|l| l.contains("PASS") && l.contains("reset fills a finite observation")), "{text}");
-    let crash = text.lines().find(|l| l.contains("FAIL")).unwrap_or_else(|| panic!("{text}"));
+    // (The fixture's spec keeps the example's id, so that check fails too.)
+    assert!(text.lines().any(|l| l.contains("FAIL") && l.contains("spec id is the factory id")), "{text}");
+    let crash = text.lines().find(|l| l.contains("FAIL") && l.contains("steps")).unwrap_or_else(|| panic!("{text}"));
     assert!(crash.contains("steps give finite outputs") && crash.contains("SIGSEGV"), "{crash}");
     assert!(crash.contains("during step"), "{crash}");
     // In-process, the rows that finished are printed before the crash ends the process.
@@ -357,4 +359,27 @@ fn an_isolated_plugin_that_prints_to_stdout_never_blocks() {
     // What it printed went to stderr, not into the host's stdout.
     assert!(!out.contains("a long line to fill a pipe") && err.contains("a long line to fill a pipe"));
     assert!(start.elapsed().as_secs() < 20);
+}
+
+#[test]
+fn an_env_that_ignores_the_rollout_goal_is_refused_by_evaluate_and_rollout() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = r#"
+let e = env("faulty-v0");
+let m = model("gcbc", #{hidden: [8]});
+try { evaluate(m, e, #{episodes: 1, goal: goal_xy(0.5, 0.5), quiet: true}); } catch (err) { print(`evaluate: ${err}`); }
+try { rollout(m, e, #{goal: goal_xy(0.5, 0.5)}); } catch (err) { print(`rollout: ${err}`); }
+"#;
+    let (code, out, err) = run_script(dir.path(), "ignore_goal", &[], script);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    for call in ["evaluate", "rollout"] {
+        assert!(
+            out.lines().any(|l| l.starts_with(call) && l.contains("ignored the reset option goal [0.5, 0.5]")),
+            "{call}: {out}"
+        );
+    }
+    // Without the fault the same goal is taken.
+    let (code, out, err) = run_script(dir.path(), "", &[], &script.replace("print(`rollout", "print(`rollout-failed"));
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(!out.contains("ignored the reset option goal"), "{out}");
 }

@@ -12,8 +12,9 @@
  *   reward       1 and terminated when |p - g| <= 0.1 after the step, else 0
  *   truncated    when step 100 ends without reaching the goal
  *   reset(seed)  seeds a splitmix64 generator from seed and samples the start (at rest) and a
- *                goal more than 0.2 away, uniformly in the arena; options are accepted (a JSON
- *                object or empty) and ignored
+ *                goal more than 0.2 away, uniformly in the arena; options are a JSON object (or
+ *                empty): {"goal": [gx, gy]} sets the goal, as every env must (the host passes
+ *                the rollout goal this way); other keys are ignored
  *
  * Build:
  *   cc -std=c99 -Wall -Wextra -pedantic -shared -fPIC -I plugins/sdk/include \
@@ -306,15 +307,79 @@ static AugurStatus pm_spec(AugurInstance env, const AugurWriter* out, const Augu
     return AUGUR_STATUS_OK;
 }
 
+/* Skips JSON whitespace. */
+static const char* pm_skip_ws(const char* p) {
+    while (*p == ' ' || *p == '\t' || *p == '\n' || *p == '\r') {
+        p++;
+    }
+    return p;
+}
+
+/* Reads options' "goal": [gx, gy] into gx, gy. Returns OK and sets *found (0 when absent), or
+ * INVALID_ARGUMENT with a message. A small reader for this one key, not a JSON parser: the
+ * options were already checked to be one JSON object. */
+static AugurStatus pm_goal_option(AugurStr options, int* found, double* gx, double* gy, const AugurWriter* error) {
+    char buf[4096];
+    const char* p;
+    char* end;
+    double v[2];
+    int i;
+    *found = 0;
+    if (options.len == 0) {
+        return AUGUR_STATUS_OK;
+    }
+    if (options.len >= sizeof buf) {
+        return pm_fail(error, AUGUR_STATUS_INVALID_ARGUMENT, "options are longer than %u bytes", (unsigned)sizeof buf - 1);
+    }
+    memcpy(buf, options.ptr, options.len);
+    buf[options.len] = '\0';
+    p = strstr(buf, "\"goal\"");
+    if (p == NULL) {
+        return AUGUR_STATUS_OK;
+    }
+    p = pm_skip_ws(p + 6);
+    if (*p != ':') {
+        return pm_fail(error, AUGUR_STATUS_INVALID_ARGUMENT, "option 'goal' must be [x, y]");
+    }
+    p = pm_skip_ws(p + 1);
+    if (*p != '[') {
+        return pm_fail(error, AUGUR_STATUS_INVALID_ARGUMENT, "option 'goal' must be [x, y]");
+    }
+    p++;
+    for (i = 0; i < 2; i++) {
+        p = pm_skip_ws(p);
+        v[i] = strtod(p, &end);
+        if (end == p || !isfinite(v[i]) || !pm_in_arena(v[i])) {
+            return pm_fail(error, AUGUR_STATUS_INVALID_ARGUMENT, "option 'goal' must be [x, y] inside the arena [-1, 1]");
+        }
+        p = pm_skip_ws(end);
+        if (*p != (i == 0 ? ',' : ']')) {
+            return pm_fail(error, AUGUR_STATUS_INVALID_ARGUMENT, "option 'goal' must be [x, y]");
+        }
+        p++;
+    }
+    *found = 1;
+    *gx = v[0];
+    *gy = v[1];
+    return AUGUR_STATUS_OK;
+}
+
 static AugurStatus pm_reset(AugurInstance env, uint64_t seed, AugurStr options, AugurF32Mut obs_out,
                             const AugurWriter* info, const AugurWriter* error) {
     AugurStatus st;
+    int has_goal;
+    double gx, gy;
     PM_SELF(env, error)
     if ((st = pm_check_out("observation buffer", obs_out, PM_OBS_DIM, error)) != AUGUR_STATUS_OK ||
-        (st = pm_check_json_object("options", options, error)) != AUGUR_STATUS_OK) {
+        (st = pm_check_json_object("options", options, error)) != AUGUR_STATUS_OK ||
+        (st = pm_goal_option(options, &has_goal, &gx, &gy, error)) != AUGUR_STATUS_OK) {
         return st;
     }
     pm_reset_state(pm, seed);
+    if (has_goal) {
+        pm->gx = gx;
+        pm->gy = gy;
+    }
     pm_observe(pm, obs_out.ptr);
     pm_write_info(pm, info);
     return AUGUR_STATUS_OK;

@@ -59,6 +59,7 @@ pub(crate) fn new_rollout(host: &Host, model: &Model, env: &Env, opts: Map) -> R
     let mut e = env.0.borrow_mut();
     let (obs, info) = e.inst.reset(seed, &options).map_err(|e| e.to_string())?;
     let env_goal = e.inst.goal().map_err(|e| e.to_string())?;
+    crate::rollout::evaluate::check_goal_taken(&e.inst, &options, &env_goal)?;
     e.obs = obs.clone();
     e.info = info;
     e.t = 0;
