@@ -6,7 +6,9 @@
 //! Run: `make bench` (release plugins first), or
 //! `cargo build --release --workspace && cargo bench --bench env_throughput`.
 
-use augur::plugin_host::{EnvInstance, Registry, StepOutcome};
+#[path = "support/env_rates.rs"]
+mod env_rates;
+use augur::plugin_host::{EnvInstance, Registry};
 use augur_plugin::Rng;
 use mujoco_rs::prelude::MjData;
 use serde_json::{Value, json};
@@ -27,10 +29,6 @@ fn plugin_dir() -> std::path::PathBuf {
     exe.parent().and_then(|d| d.parent()).unwrap().to_path_buf()
 }
 
-fn random_actions(rng: &mut Rng, n: usize) -> Vec<f32> {
-    (0..n).map(|_| rng.uniform(-1.0, 1.0) as f32).collect()
-}
-
 /// Physics steps per second of bare `mj_step` with random controls.
 fn raw_mj_step(case: &Case) -> f64 {
     let model = (case.model)(case.id, &json!({})).unwrap();
@@ -46,48 +44,6 @@ fn raw_mj_step(case: &Case) -> f64 {
             data.step();
         }
         steps += case.frame_skip as u64;
-    }
-    steps as f64 / start.elapsed().as_secs_f64()
-}
-
-fn single(env: &mut EnvInstance) -> f64 {
-    let (od, ad) = (env.spec().observation.dim, env.spec().action.dim);
-    let mut rng = Rng::new(1);
-    let mut obs = vec![0.0; od];
-    env.reset_into(0, &Value::Null, &mut obs).unwrap();
-    let start = Instant::now();
-    let mut steps = 0u64;
-    while start.elapsed() < WINDOW {
-        let a = random_actions(&mut rng, ad);
-        let s = env.step_into(&a, &mut obs).unwrap();
-        steps += 1;
-        if s.terminated || s.truncated {
-            env.reset_into(steps, &Value::Null, &mut obs).unwrap();
-        }
-    }
-    steps as f64 / start.elapsed().as_secs_f64()
-}
-
-fn batched(envs: &mut [EnvInstance]) -> f64 {
-    let n = envs.len();
-    let (od, ad) = (envs[0].spec().observation.dim, envs[0].spec().action.dim);
-    let mut rng = Rng::new(2);
-    let mut obs = vec![0.0; n * od];
-    let mut results = vec![StepOutcome::default(); n];
-    for (i, e) in envs.iter_mut().enumerate() {
-        e.reset(i as u64, &Value::Null).unwrap();
-    }
-    let start = Instant::now();
-    let mut steps = 0u64;
-    while start.elapsed() < WINDOW {
-        let a = random_actions(&mut rng, n * ad);
-        EnvInstance::step_batch(envs, &a, &mut obs, &mut results).unwrap();
-        steps += n as u64;
-        for (i, r) in results.iter().enumerate() {
-            if r.terminated || r.truncated {
-                envs[i].reset(steps + i as u64, &Value::Null).unwrap();
-            }
-        }
     }
     steps as f64 / start.elapsed().as_secs_f64()
 }
@@ -127,10 +83,10 @@ fn main() {
         let raw = raw_mj_step(case);
         let raw_env = raw / case.frame_skip as f64;
         let mut env = EnvInstance::create(factory, &json!({})).unwrap();
-        let one = single(&mut env);
+        let one = env_rates::single(&mut env, WINDOW);
         let mut envs: Vec<EnvInstance> =
             (0..BATCH).map(|_| EnvInstance::create(factory, &json!({})).unwrap()).collect();
-        let many = batched(&mut envs);
+        let many = env_rates::batched(&mut envs, WINDOW);
         println!(
             "{:<24} {:>14.0} {:>16.0} {:>16.0} {:>12.3} {:>12.0}",
             case.id,

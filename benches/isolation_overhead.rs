@@ -8,12 +8,11 @@
 //! Run: `cargo build --release --workspace && cargo bench --bench isolation_overhead`
 //! (`ROUNDS=n` to change the number of rounds).
 
+#[path = "support/env_rates.rs"]
+mod env_rates;
 use augur::plugin_host::validate::synthetic_fields;
-use augur::plugin_host::{
-    EnvFactory, EnvInstance, Isolation, ModelFactory, ModelInstance, StepOutcome, load_plugin_as,
-};
-use augur_plugin::Rng;
-use serde_json::{Value, json};
+use augur::plugin_host::{EnvFactory, EnvInstance, Isolation, ModelFactory, ModelInstance, load_plugin_as};
+use serde_json::json;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -37,51 +36,6 @@ fn model_pair(file: &str, id: &str) -> (ModelFactory, ModelFactory) {
     let path = plugin_dir().join(file);
     let get = |mode| load_plugin_as(&path, mode).unwrap().models.into_iter().find(|f| f.id == id).unwrap();
     (get(Isolation::None), get(Isolation::Plugin))
-}
-
-/// Env steps per second of one instance.
-fn single(env: &mut EnvInstance) -> f64 {
-    let (od, ad) = (env.spec().observation.dim, env.spec().action.dim);
-    let mut rng = Rng::new(1);
-    let mut obs = vec![0.0; od];
-    env.reset_into(0, &Value::Null, &mut obs).unwrap();
-    let start = Instant::now();
-    let mut steps = 0u64;
-    while start.elapsed() < WINDOW {
-        let a: Vec<f32> = (0..ad).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
-        let s = env.step_into(&a, &mut obs).unwrap();
-        steps += 1;
-        if s.terminated || s.truncated {
-            env.reset_into(steps, &Value::Null, &mut obs).unwrap();
-        }
-    }
-    steps as f64 / start.elapsed().as_secs_f64()
-}
-
-/// Env steps per second of N instances stepped together.
-fn batched(envs: &mut [EnvInstance]) -> f64 {
-    let n = envs.len();
-    let (od, ad) = (envs[0].spec().observation.dim, envs[0].spec().action.dim);
-    let mut rng = Rng::new(2);
-    let mut obs = vec![0.0; n * od];
-    let mut results = vec![StepOutcome::default(); n];
-    for (i, e) in envs.iter_mut().enumerate() {
-        e.reset(i as u64, &Value::Null).unwrap();
-    }
-    let start = Instant::now();
-    let mut steps = 0u64;
-    while start.elapsed() < WINDOW {
-        let a: Vec<f32> = (0..n * ad).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
-        EnvInstance::step_batch(envs, &a, &mut obs, &mut results).unwrap();
-        steps += n as u64;
-        for (i, r) in results.iter().enumerate() {
-            if r.terminated || r.truncated {
-                let mut o = vec![0.0; od];
-                envs[i].reset_into(steps + i as u64, &Value::Null, &mut o).unwrap();
-            }
-        }
-    }
-    steps as f64 / start.elapsed().as_secs_f64()
 }
 
 /// Median milliseconds of one `act` call.
@@ -146,12 +100,12 @@ fn main() {
         let mut a = EnvInstance::create(&local, &json!({})).unwrap();
         let mut b = EnvInstance::create(&iso, &json!({})).unwrap();
         compare(&format!("{id} step (1 instance)"), "steps/s", true, rounds, |isolated| {
-            single(if isolated { &mut b } else { &mut a })
+            env_rates::single(if isolated { &mut b } else { &mut a }, WINDOW)
         });
         let mut la: Vec<EnvInstance> = (0..BATCH).map(|_| EnvInstance::create(&local, &json!({})).unwrap()).collect();
         let mut lb: Vec<EnvInstance> = (0..BATCH).map(|_| EnvInstance::create(&iso, &json!({})).unwrap()).collect();
         compare(&format!("{id} step_batch (N = {BATCH})"), "steps/s", true, rounds, |isolated| {
-            batched(if isolated { &mut lb } else { &mut la })
+            env_rates::batched(if isolated { &mut lb } else { &mut la }, WINDOW)
         });
     }
     let (local, iso) = model_pair("libaugur_model_pcdt.so", "pcdt");

@@ -1,6 +1,6 @@
 //! Calling into a plugin: status codes become [`CallError`]s carrying the plugin's message.
 
-use augur_plugin::abi::{AugurStatus, AugurWriter};
+use augur_plugin::abi::{AugurInstance, AugurStatus, AugurWriter};
 use augur_plugin::buffers::VecWriter;
 use std::fmt;
 
@@ -86,4 +86,58 @@ impl Health {
     pub(crate) fn is_broken(&self) -> bool {
         self.broken.is_some()
     }
+}
+
+/// A vtable as `create` hands it out: every ABI vtable starts with `struct_size: u32` and then
+/// `destroy`.
+pub(crate) trait Vtable: 'static {
+    const KIND: &'static str;
+    /// The names of the vtable's function pointers that are null (read as raw words).
+    fn null_fields(vt: *const Self) -> Vec<&'static str>;
+    /// `destroy`, once `null_fields` found it non-null; read through the raw pointer, since the
+    /// table may hold null entries that no Rust reference to it may see.
+    ///
+    /// # Safety
+    /// `vt` covers the ABI 1.0 layout and its `destroy` is non-null.
+    unsafe fn destroy_of(vt: *const Self) -> unsafe extern "C" fn(AugurInstance);
+}
+
+/// Runs a factory's `create` (`call` gets the instance and vtable out-pointers and the error
+/// writer) and checks what it returned: non-null, a vtable of at least the ABI 1.0 size, no null
+/// function pointers (the field is named). A refused instance is destroyed when its `destroy`
+/// can be trusted, else leaked.
+pub(crate) fn create_checked<V: Vtable>(
+    target: &str,
+    call: impl FnOnce(*mut AugurInstance, *mut *const V, *const AugurWriter) -> AugurStatus,
+) -> Result<(AugurInstance, &'static V), CallError> {
+    let bad = |message: String| CallError {
+        target: target.to_string(),
+        function: "create",
+        status: AugurStatus::ERROR,
+        message,
+    };
+    let mut inst: AugurInstance = core::ptr::null_mut();
+    let mut vt: *const V = core::ptr::null();
+    checked(target, "create", |err| call(&mut inst, &mut vt, err))?;
+    if inst.is_null() || vt.is_null() {
+        return Err(bad("create returned OK but a null instance or vtable".into()));
+    }
+    // SAFETY: `vt` is non-null (checked above) and every ABI vtable starts with its u32 struct_size.
+    let size = unsafe { *(vt as *const u32) } as usize;
+    if size < core::mem::size_of::<V>() {
+        // Cannot trust the table enough to call destroy; leak the instance.
+        return Err(bad(format!("{} vtable struct_size {size} is below the ABI 1.0 size", V::KIND)));
+    }
+    let nulls = V::null_fields(vt);
+    if !nulls.is_empty() {
+        if !nulls.contains(&"destroy") {
+            // SAFETY: the table covers the 1.0 layout and `destroy` is non-null (checked above); this is the
+            // refused instance's only destroy.
+            unsafe { (V::destroy_of(vt))(inst) };
+        }
+        return Err(bad(format!("{} vtable has null function pointers: {}", V::KIND, nulls.join(", "))));
+    }
+    // SAFETY: non-null, at least the 1.0 size and without null function pointers (all checked above); vtables are
+    // plugin-static and plugins are never unloaded.
+    Ok((inst, unsafe { &*vt }))
 }

@@ -1,6 +1,6 @@
 //! A safe handle to one env instance living in a plugin.
 
-use super::call::{CallError, Health, checked};
+use super::call::{CallError, Health, Vtable, checked, create_checked};
 use super::discovery::file_label;
 use super::isolation::server::tag;
 use super::isolation::wire::{Fields, Frame};
@@ -94,13 +94,19 @@ fn parse_info(target: &str, function: &'static str, w: &mut VecWriter) -> Result
     })
 }
 
-/// Names the fields of an env vtable that are null function pointers.
-fn null_env_fields(vt: *const AugurEnvVtable) -> Vec<&'static str> {
-    null_fn_fields!(
-        vt,
-        AugurEnvVtable,
-        [destroy, spec, reset, step, step_batch, set_goal, get_goal, get_state, set_state, render_text]
-    )
+impl Vtable for AugurEnvVtable {
+    const KIND: &'static str = "env";
+    fn null_fields(vt: *const Self) -> Vec<&'static str> {
+        null_fn_fields!(
+            vt,
+            AugurEnvVtable,
+            [destroy, spec, reset, step, step_batch, set_goal, get_goal, get_state, set_state, render_text]
+        )
+    }
+    unsafe fn destroy_of(vt: *const Self) -> unsafe extern "C" fn(AugurInstance) {
+        // SAFETY: the caller guarantees the 1.0 layout and a non-null `destroy`; only that field is read.
+        unsafe { core::ptr::addr_of!((*vt).destroy).read() }
+    }
 }
 
 /// The first non-finite value of `xs`, as "[i] = NaN".
@@ -134,34 +140,11 @@ impl EnvInstance {
             }
             FactoryHandle::Local(ptr) => {
                 let f = ptr.get();
-                let mut inst: AugurInstance = core::ptr::null_mut();
-                let mut vt: *const AugurEnvVtable = core::ptr::null();
                 // SAFETY: `f` is a factory of a never-unloaded plugin (its `create` checked non-null at load) and
                 // `create` is [thread-safe]; `config`, the out pointers and `err` outlive the call.
-                checked(&target, "create", |err| unsafe {
-                    (f.create)(f, AugurStr::from_str(&config), &mut inst, &mut vt, err)
+                let (inst, vt) = create_checked::<AugurEnvVtable>(&target, |inst, vt, err| unsafe {
+                    (f.create)(f, AugurStr::from_str(&config), inst, vt, err)
                 })?;
-                if inst.is_null() || vt.is_null() {
-                    return Err(bad("create", "create returned OK but a null instance or vtable".into()));
-                }
-                // SAFETY: `vt` is non-null (checked above) and its leading u32 exists in every ABI version.
-                let size = unsafe { (*vt).struct_size } as usize;
-                if size < core::mem::size_of::<AugurEnvVtable>() {
-                    // Cannot trust the table enough to call destroy; leak the instance.
-                    return Err(bad("create", format!("env vtable struct_size {size} is below the ABI 1.0 size")));
-                }
-                let nulls = null_env_fields(vt);
-                if !nulls.is_empty() {
-                    // A null `destroy` cannot be called, so the instance is leaked in that case.
-                    if !nulls.contains(&"destroy") {
-                        // SAFETY: `destroy` is non-null, and this is the never-wrapped instance's only destroy.
-                        unsafe { ((*vt).destroy)(inst) };
-                    }
-                    return Err(bad("create", format!("env vtable has null function pointers: {}", nulls.join(", "))));
-                }
-                // SAFETY: non-null, at least the 1.0 size and with no null function pointers (all checked above);
-                // vtables are plugin-static and plugins are never unloaded.
-                let vt: &'static AugurEnvVtable = unsafe { &*vt };
                 let mut out = VecWriter::new();
                 // SAFETY: `inst` is a fresh instance of `vt`, used only on this thread; `out` and `err` outlive the call.
                 let spec_result = checked(&target, "spec", |err| unsafe { (vt.spec)(inst, &out.as_abi(), err) });
@@ -200,15 +183,7 @@ impl EnvInstance {
         read: impl FnOnce(&mut Fields) -> Result<T, String>,
     ) -> Result<T, CallError> {
         let Backend::Remote(ch) = &mut self.backend else { unreachable!("remote call on a local instance") };
-        let r = match ch.call(request) {
-            Ok(mut f) => read(&mut f).map_err(|m| CallError {
-                target: self.target.clone(),
-                function,
-                status: AugurStatus::ERROR,
-                message: format!("malformed answer from the plugin process: {m}"),
-            }),
-            Err(e) => Err(remote_error(&self.target, &self.site, function, e)),
-        };
+        let r = remote_call(ch, &self.target, &self.site, function, request, read);
         self.health.observe(r)
     }
 
@@ -603,6 +578,27 @@ fn decode_step(f: &mut Fields, obs: &mut [f32]) -> Result<(StepOutcome, String),
     f.f32s_into(obs)?;
     let outcome = StepOutcome { reward: f.f64()?, terminated: f.u8()? != 0, truncated: f.u8()? != 0 };
     Ok((outcome, f.str()?))
+}
+
+/// One request to an isolated instance, its answer decoded by `read`; faults become
+/// [`CallError`]s through [`remote_error`].
+pub(crate) fn remote_call<T>(
+    ch: &mut Channel,
+    target: &str,
+    site: &dyn FaultSite,
+    function: &'static str,
+    request: Frame,
+    read: impl FnOnce(&mut Fields) -> Result<T, String>,
+) -> Result<T, CallError> {
+    match ch.call(request) {
+        Ok(mut f) => read(&mut f).map_err(|m| CallError {
+            target: target.into(),
+            function,
+            status: AugurStatus::ERROR,
+            message: format!("malformed answer from the plugin process: {m}"),
+        }),
+        Err(e) => Err(remote_error(target, site, function, e)),
+    }
 }
 
 /// A failed call into an isolated instance as a [`CallError`]. A death or hang reads

@@ -1,8 +1,8 @@
 //! A safe handle to one model instance living in a plugin.
 
-use super::call::{CallError, Health, checked};
+use super::call::{CallError, Health, Vtable, checked, create_checked};
 use super::discovery::file_label;
-use super::env::{FaultSite, first_non_finite, remote_error};
+use super::env::{FaultSite, first_non_finite, remote_call, remote_error};
 use super::isolation::Channel;
 use super::isolation::server::tag;
 use super::isolation::wire::{Fields, Frame};
@@ -70,8 +70,15 @@ impl Drop for ModelInstance {
     }
 }
 
-fn null_model_fields(vt: *const AugurModelVtable) -> Vec<&'static str> {
-    null_fn_fields!(vt, AugurModelVtable, [destroy, describe, train_step, act, predict, save, load])
+impl Vtable for AugurModelVtable {
+    const KIND: &'static str = "model";
+    fn null_fields(vt: *const Self) -> Vec<&'static str> {
+        null_fn_fields!(vt, AugurModelVtable, [destroy, describe, train_step, act, predict, save, load])
+    }
+    unsafe fn destroy_of(vt: *const Self) -> unsafe extern "C" fn(AugurInstance) {
+        // SAFETY: the caller guarantees the 1.0 layout and a non-null `destroy`; only that field is read.
+        unsafe { core::ptr::addr_of!((*vt).destroy).read() }
+    }
 }
 
 impl ModelInstance {
@@ -100,35 +107,11 @@ impl ModelInstance {
             }
             FactoryHandle::Local(ptr) => {
                 let f = ptr.get();
-                let mut inst: AugurInstance = core::ptr::null_mut();
-                let mut vt: *const AugurModelVtable = core::ptr::null();
                 // SAFETY: `f` is a factory of a never-unloaded plugin (its `create` checked non-null at load) and
                 // `create` is [thread-safe]; `config`, the out pointers and `err` outlive the call.
-                checked(&target, "create", |err| unsafe {
-                    (f.create)(f, AugurStr::from_str(&config), &mut inst, &mut vt, err)
+                let (inst, vt) = create_checked::<AugurModelVtable>(&target, |inst, vt, err| unsafe {
+                    (f.create)(f, AugurStr::from_str(&config), inst, vt, err)
                 })?;
-                if inst.is_null() || vt.is_null() {
-                    return Err(bad("create", "create returned OK but a null instance or vtable".into()));
-                }
-                // SAFETY: `vt` is non-null (checked above) and its leading u32 exists in every ABI version.
-                let size = unsafe { (*vt).struct_size } as usize;
-                if size < core::mem::size_of::<AugurModelVtable>() {
-                    return Err(bad("create", format!("model vtable struct_size {size} is below the ABI 1.0 size")));
-                }
-                let nulls = null_model_fields(vt);
-                if !nulls.is_empty() {
-                    if !nulls.contains(&"destroy") {
-                        // SAFETY: `destroy` is non-null, and this is the never-wrapped instance's only destroy.
-                        unsafe { ((*vt).destroy)(inst) };
-                    }
-                    return Err(bad(
-                        "create",
-                        format!("model vtable has null function pointers: {}", nulls.join(", ")),
-                    ));
-                }
-                // SAFETY: non-null, at least the 1.0 size and with no null function pointers (all checked above);
-                // vtables are plugin-static and plugins are never unloaded.
-                let vt: &'static AugurModelVtable = unsafe { &*vt };
                 let mut out = VecWriter::new();
                 // SAFETY: `inst` is a fresh instance of `vt`, used only on this thread; `out` and `err` outlive the call.
                 let described = checked(&target, "describe", |err| unsafe { (vt.describe)(inst, &out.as_abi(), err) })
@@ -172,15 +155,7 @@ impl ModelInstance {
         read: impl FnOnce(&mut Fields) -> Result<T, String>,
     ) -> Result<T, CallError> {
         let Backend::Remote(ch) = &mut self.backend else { unreachable!("remote call on a local instance") };
-        let r = match ch.call(request) {
-            Ok(mut f) => read(&mut f).map_err(|m| CallError {
-                target: self.target.clone(),
-                function,
-                status: AugurStatus::ERROR,
-                message: format!("malformed answer from the plugin process: {m}"),
-            }),
-            Err(e) => Err(remote_error(&self.target, &self.site, function, e)),
-        };
+        let r = remote_call(ch, &self.target, &self.site, function, request, read);
         self.health.observe(r)
     }
 

@@ -1,0 +1,56 @@
+//! Env steps per second through the plugin host, shared by the env benches: one instance, and N
+//! instances stepped together through `step_batch`, each for a fixed wall time with random
+//! actions in [-1, 1].
+
+use augur::plugin_host::{EnvInstance, StepOutcome};
+use augur_plugin::Rng;
+use serde_json::Value;
+use std::time::{Duration, Instant};
+
+fn random_actions(rng: &mut Rng, n: usize) -> Vec<f32> {
+    (0..n).map(|_| rng.uniform(-1.0, 1.0) as f32).collect()
+}
+
+/// Steps per second of one instance over `window`.
+pub fn single(env: &mut EnvInstance, window: Duration) -> f64 {
+    let (od, ad) = (env.spec().observation.dim, env.spec().action.dim);
+    let mut rng = Rng::new(1);
+    let mut obs = vec![0.0; od];
+    env.reset_into(0, &Value::Null, &mut obs).unwrap();
+    let start = Instant::now();
+    let mut steps = 0u64;
+    while start.elapsed() < window {
+        let a = random_actions(&mut rng, ad);
+        let s = env.step_into(&a, &mut obs).unwrap();
+        steps += 1;
+        if s.terminated || s.truncated {
+            env.reset_into(steps, &Value::Null, &mut obs).unwrap();
+        }
+    }
+    steps as f64 / start.elapsed().as_secs_f64()
+}
+
+/// Env steps per second (summed over instances) of `envs` stepped together over `window`.
+pub fn batched(envs: &mut [EnvInstance], window: Duration) -> f64 {
+    let n = envs.len();
+    let (od, ad) = (envs[0].spec().observation.dim, envs[0].spec().action.dim);
+    let mut rng = Rng::new(2);
+    let mut obs = vec![0.0; n * od];
+    let mut results = vec![StepOutcome::default(); n];
+    for (i, e) in envs.iter_mut().enumerate() {
+        e.reset(i as u64, &Value::Null).unwrap();
+    }
+    let start = Instant::now();
+    let mut steps = 0u64;
+    while start.elapsed() < window {
+        let a = random_actions(&mut rng, n * ad);
+        EnvInstance::step_batch(envs, &a, &mut obs, &mut results).unwrap();
+        steps += n as u64;
+        for (i, r) in results.iter().enumerate() {
+            if r.terminated || r.truncated {
+                envs[i].reset(steps + i as u64, &Value::Null).unwrap();
+            }
+        }
+    }
+    steps as f64 / start.elapsed().as_secs_f64()
+}
