@@ -12,6 +12,10 @@
 //!                      unless it is already set in the environment)
 //!   --no-action-tokens (z_t, s_t) tokens, the layout torch_pcdt.py uses without --action-tokens
 //!   --phase ae|policy|act|all   what to time (all)
+//!   --background-train the workbench's normal state: act latency is timed once idle and once
+//!                      while a second PCDT trains (policy phase, batch 64) on a thread of this
+//!                      process, and the training rate alone and beside 10 Hz act calls
+//!                      (`act_latency_loaded_ms`, `act_loaded_over_idle`, `background_train_*`)
 //!
 //! Prints one JSON line (plus `ae_cpu_ms` / `policy_cpu_ms`: median CPU time per step over all
 //! threads, steadier than wall time on a loaded machine) in the same shape as the PyTorch yardstick `torch_pcdt.py` (kept outside this repository), so the two can be
@@ -34,11 +38,20 @@ struct Args {
     threads: usize,
     action_tokens: bool,
     phase: String,
+    background_train: bool,
 }
 
 fn parse_args() -> Args {
-    let mut a =
-        Args { batch: 256, steps: 5, warmup: 2, act_steps: 50, threads: 2, action_tokens: true, phase: "all".into() };
+    let mut a = Args {
+        batch: 256,
+        steps: 5,
+        warmup: 2,
+        act_steps: 50,
+        threads: 2,
+        action_tokens: true,
+        phase: "all".into(),
+        background_train: false,
+    };
     let mut it = std::env::args().skip(1);
     while let Some(arg) = it.next() {
         let mut num = |name: &str| -> usize {
@@ -51,6 +64,7 @@ fn parse_args() -> Args {
             "--act-steps" => a.act_steps = num("--act-steps").max(1),
             "--threads" => a.threads = num("--threads").max(1),
             "--no-action-tokens" => a.action_tokens = false,
+            "--background-train" => a.background_train = true,
             "--phase" => a.phase = it.next().expect("--phase needs ae|policy|act|all"),
             // `cargo bench` passes `--bench`; ignore it and anything unknown.
             _ => {}
@@ -135,6 +149,55 @@ fn time_it(warmup: usize, steps: usize, mut f: impl FnMut()) -> (f64, f64, f64, 
     (median(times), lo, hi, cpu.map(median))
 }
 
+/// A second PCDT trains (policy phase, batch 64) on a thread of this process, as a workbench job
+/// does. Returns the median act latency (s) while it trains, and its training rate (steps/s)
+/// alone and while act is called at 10 Hz.
+fn background(
+    config: &augur_plugin::serde_json::Value,
+    model: &mut impl Model,
+    ctx: &Batch,
+    act_steps: usize,
+) -> (f64, f64, f64) {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+    let stop = Arc::new(AtomicBool::new(false));
+    let steps = Arc::new(AtomicU64::new(0));
+    let (s2, n2, cfg) = (stop.clone(), steps.clone(), config.clone());
+    let trainer = std::thread::spawn(move || {
+        let mut other = augur_model_pcdt::build(&cfg).expect("build pcdt");
+        let data = synthetic(64, &mut Rng::new(9));
+        let batch = as_batch(&data);
+        while !s2.load(Ordering::SeqCst) {
+            other.train_step(augur_model_pcdt::PHASE_POLICY, &batch).expect("background step");
+            n2.fetch_add(1, Ordering::SeqCst);
+        }
+    });
+    while steps.load(Ordering::SeqCst) < 2 {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let rate = |secs: f64, during: &mut dyn FnMut()| {
+        let (t0, n0) = (Instant::now(), steps.load(Ordering::SeqCst));
+        while t0.elapsed().as_secs_f64() < secs {
+            during();
+        }
+        (steps.load(Ordering::SeqCst) - n0) as f64 / t0.elapsed().as_secs_f64()
+    };
+    let alone = rate(4.0, &mut || std::thread::sleep(std::time::Duration::from_millis(20)));
+    let mut action = vec![0f32; ACT];
+    let mut times = Vec::new();
+    let beside = rate(4.0, &mut || {
+        let t = Instant::now();
+        model.act(ctx, &mut action).expect("act");
+        times.push(t.elapsed().as_secs_f64());
+        std::thread::sleep(std::time::Duration::from_millis(100).saturating_sub(t.elapsed()));
+    });
+    let (loaded, _, _, _) = time_it(0, act_steps, || model.act(ctx, &mut action).expect("act"));
+    times.push(loaded);
+    stop.store(true, Ordering::SeqCst);
+    trainer.join().unwrap();
+    (median(times), alone, beside)
+}
+
 fn main() {
     let a = parse_args();
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
@@ -190,6 +253,13 @@ fn main() {
         let (t, lo, hi, _) = time_it(5, a.act_steps, || model.act(&ctx, &mut action).expect("act"));
         out["act_latency_ms"] = json!(t * 1e3);
         out["act_latency_ms_range"] = json!([lo * 1e3, hi * 1e3]);
+        if a.background_train {
+            let (loaded, alone, beside) = background(&config, &mut model, &ctx, a.act_steps);
+            out["act_latency_loaded_ms"] = json!(loaded * 1e3);
+            out["act_loaded_over_idle"] = json!(loaded / t);
+            out["background_train_steps_per_s_alone"] = json!(alone);
+            out["background_train_steps_per_s_beside_act"] = json!(beside);
+        }
     }
     out["matmul"] = json!(augur_nn::matmul_backend());
     println!("{out}");
