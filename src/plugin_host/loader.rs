@@ -264,6 +264,9 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
     }
     // SAFETY: loading runs the library's initialisers; we only load files the user configured
     // (plugin folders, --plugin), never a path a plugin or a file names.
+    // A crash in the library's initialisers or entry point is named by the fatal-signal handler.
+    let who = format!("plugin file {}", path.display());
+    let in_flight = super::fatal::InFlight::enter(&who, "dlopen (its initialisers)");
     // An absolute path, so that a bare file name means the file here, not a library search.
     let lib = unsafe { libloading::Library::new(std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf())) }
         .map_err(|e| LoadError::NotASharedLibrary { path: path.into(), reason: e.to_string() })?;
@@ -272,6 +275,8 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
     let entry: AugurEntryFn = unsafe { lib.get::<AugurEntryFn>(AUGUR_ENTRY_SYMBOL.as_bytes()) }
         .map(|s| *s)
         .map_err(|_| LoadError::MissingEntry { path: path.into() })?;
+    drop(in_flight);
+    let _in_flight = super::fatal::InFlight::enter(&who, "augur_plugin_entry or the descriptor it returns");
     // SAFETY: the entry point takes no arguments and is [thread-safe, fast, no side effects] per the ABI.
     let desc = unsafe { entry() };
     // SAFETY: the entry point's result is a descriptor of this never-unloaded plugin, or null.

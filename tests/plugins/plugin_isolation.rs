@@ -383,3 +383,28 @@ try { rollout(m, e, #{goal: goal_xy(0.5, 0.5)}); } catch (err) { print(`rollout:
     assert_eq!(code, Some(0), "{out}\n{err}");
     assert!(!out.contains("ignored the reset option goal"), "{out}");
 }
+
+#[test]
+fn a_plugin_whose_entry_point_crashes_is_named_and_isolated_it_is_one_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let lib = faulty_plugin(dir.path());
+    let out = augur()
+        .env("AUGUR_FAULT", "segv_entry")
+        .args(["--isolation", "none", "--plugin"])
+        .arg(&lib)
+        .arg("plugins")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(augur::plugin_host::fatal::PLUGIN_CRASH_EXIT), "{err}");
+    assert!(
+        err.contains("SIGSEGV in plugin file") && err.contains("libaugur_faulty.so during augur_plugin_entry"),
+        "{err}"
+    );
+    // On the plugin path (isolated by default) the rest still lists.
+    let out =
+        augur().env("AUGUR_FAULT", "segv_entry").env("AUGUR_PLUGIN_PATH", dir.path()).arg("plugins").output().unwrap();
+    let (stdout, err) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success() && stdout.contains("pcdt"), "{stdout}\n{err}");
+    assert!(err.contains("libaugur_faulty.so: loading it crashed its process (SIGSEGV)"), "{err}");
+}
