@@ -262,12 +262,12 @@ pub fn load_plugin(path: &Path) -> Result<PluginLibrary, LoadError> {
     if !path.is_file() {
         return Err(LoadError::NotFound { path: path.into() });
     }
-    // SAFETY: loading runs the library's initialisers; we only load files the user configured
-    // (plugin folders, --plugin), never a path a plugin or a file names.
     // A crash in the library's initialisers or entry point is named by the fatal-signal handler.
     let who = format!("plugin file {}", path.display());
     let in_flight = super::fatal::InFlight::enter(&who, "dlopen (its initialisers)");
     // An absolute path, so that a bare file name means the file here, not a library search.
+    // SAFETY: loading runs the library's initialisers; we only load files the user configured
+    // (plugin folders, --plugin), never a path a plugin or a file names.
     let lib = unsafe { libloading::Library::new(std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf())) }
         .map_err(|e| LoadError::NotASharedLibrary { path: path.into(), reason: e.to_string() })?;
     let lib: &'static libloading::Library = Box::leak(Box::new(lib));
