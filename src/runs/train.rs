@@ -210,11 +210,7 @@ pub fn train(
             let metrics = match model.train_step(phase, &batch) {
                 Ok(m) => m,
                 // Plugins may refuse a non-finite loss themselves ("loss is NaN; no update made").
-                Err(e)
-                    if ["NaN", "not finite", "non-finite", "infinite", " inf"]
-                        .iter()
-                        .any(|w| e.message.contains(w)) =>
-                {
+                Err(e) if refused_non_finite_loss(&e.message) => {
                     run.flush().map_err(&io)?;
                     let value = if e.message.contains("NaN") { f64::NAN } else { f64::INFINITY };
                     return Ok(TrainOutcome {
@@ -355,4 +351,27 @@ pub fn train(
         wall_s: started.elapsed().as_secs_f64(),
         normalization,
     })
+}
+
+/// Whether a plugin's error says it refused a non-finite *loss* ("loss is NaN", "loss is inf"):
+/// that is divergence. Other non-finite complaints (a NaN in an input field) are bad data, and
+/// stay errors.
+fn refused_non_finite_loss(message: &str) -> bool {
+    let m = message.to_ascii_lowercase();
+    ["loss is nan", "loss is inf", "loss is -inf", "loss is not finite", "loss is infinite"]
+        .iter()
+        .any(|w| m.contains(w))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn only_a_refused_loss_counts_as_divergence() {
+        use super::refused_non_finite_loss as div;
+        assert!(div("phase 'policy': loss is NaN; no update made"));
+        assert!(div("loss is inf"));
+        assert!(div("phase 'autoencoder': loss is -inf; no update made"));
+        assert!(!div("field 'states' has a non-finite value at [3]"));
+        assert!(!div("gcbc.step crashed (SIGSEGV)"));
+    }
 }
