@@ -141,3 +141,48 @@ pub(crate) fn create_checked<V: Vtable>(
     // plugin-static and plugins are never unloaded.
     Ok((inst, unsafe { &*vt }))
 }
+
+/// Where an instance lives: in this process (its handle and vtable), or in an isolated plugin
+/// process behind a channel (dropping the channel destroys it there).
+pub(crate) enum Backend<V: Vtable> {
+    Local { inst: AugurInstance, vt: &'static V },
+    Remote(super::isolation::Channel),
+}
+
+impl<V: Vtable> Drop for Backend<V> {
+    fn drop(&mut self) {
+        if let Backend::Local { inst, vt } = *self {
+            // SAFETY: `inst` was created with `vt`, whose `destroy` `create_checked` found non-null; this is its one
+            // destroy (allowed after a panic too).
+            unsafe { (V::destroy_of(vt))(inst) };
+        }
+    }
+}
+
+impl<V: Vtable> Backend<V> {
+    pub(crate) fn is_remote(&self) -> bool {
+        matches!(self, Backend::Remote(_))
+    }
+
+    /// One request to the isolated instance, its answer decoded by `read`; faults become
+    /// [`CallError`]s through [`super::env::remote_error`].
+    pub(crate) fn remote<T>(
+        &mut self,
+        target: &str,
+        site: &dyn super::env::FaultSite,
+        function: &'static str,
+        request: super::isolation::wire::Frame,
+        read: impl FnOnce(&mut super::isolation::wire::Fields) -> Result<T, String>,
+    ) -> Result<T, CallError> {
+        let Backend::Remote(ch) = self else { unreachable!("remote call on a local instance") };
+        match ch.call(request) {
+            Ok(mut f) => read(&mut f).map_err(|m| CallError {
+                target: target.into(),
+                function,
+                status: AugurStatus::ERROR,
+                message: format!("malformed answer from the plugin process: {m}"),
+            }),
+            Err(e) => Err(super::env::remote_error(target, site, function, e)),
+        }
+    }
+}

@@ -1,10 +1,10 @@
 //! A safe handle to one env instance living in a plugin.
 
-use super::call::{CallError, Health, Vtable, checked, create_checked};
+use super::call::{Backend, CallError, Health, Vtable, checked, create_checked};
 use super::discovery::file_label;
+use super::isolation::Failure;
 use super::isolation::server::tag;
 use super::isolation::wire::{Fields, Frame};
-use super::isolation::{Channel, Failure};
 use super::loader::{EnvFactory, FactoryHandle, null_fn_fields};
 use augur_plugin::abi::*;
 use augur_plugin::buffers::VecWriter;
@@ -31,22 +31,12 @@ pub struct Transition {
 
 /// An env instance. [instance]: usable from any thread, one at a time (it is `Send`, not `Sync`).
 pub struct EnvInstance {
-    backend: Backend,
+    backend: Backend<AugurEnvVtable>,
     spec: EnvSpec,
     target: String,
     health: Health,
     info: VecWriter,
     site: Site,
-}
-
-/// Where the instance lives.
-enum Backend {
-    Local {
-        inst: AugurInstance,
-        vt: &'static AugurEnvVtable,
-    },
-    /// In an isolated plugin process; dropping the channel destroys it there.
-    Remote(Channel),
 }
 
 /// Where in its life the instance is, for fault messages: "at episode 3 step 2".
@@ -72,15 +62,6 @@ impl Site {
 // SAFETY: the ABI's env functions (destroy too) are [instance]: any thread, never concurrently; every plugin
 // call here takes `&mut self` or runs in drop, and the type is not `Sync`. A remote instance is a socket.
 unsafe impl Send for EnvInstance {}
-
-impl Drop for EnvInstance {
-    fn drop(&mut self) {
-        if let Backend::Local { inst, vt } = self.backend {
-            // SAFETY: `inst` was created with `vt` and is destroyed exactly once, here (allowed after a panic too).
-            unsafe { (vt.destroy)(inst) };
-        }
-    }
-}
 
 fn parse_info(target: &str, function: &'static str, w: &mut VecWriter) -> Result<Value, CallError> {
     if w.buf.iter().all(|b| b.is_ascii_whitespace()) {
@@ -129,12 +110,7 @@ impl EnvInstance {
         };
         let (backend, spec) = match &factory.handle {
             FactoryHandle::Isolated(plugin) => {
-                let mut ch = plugin.connect().map_err(|m| bad("create", m))?;
-                let req = Frame::new(tag::CREATE).u8(0).str(&factory.id).str(&config);
-                let text = match ch.call(req) {
-                    Ok(mut f) => f.str().map_err(|m| bad("create", m))?,
-                    Err(e) => return Err(remote_error(&target, &site, "create", e)),
-                };
+                let (ch, text) = create_remote(plugin, 0, &target, &site, &factory.id, &config)?;
                 let spec = EnvSpec::parse(&text).map_err(|e| bad("spec", e))?;
                 (Backend::Remote(ch), spec)
             }
@@ -167,7 +143,7 @@ impl EnvInstance {
 
     /// True when the instance runs in an isolated plugin process.
     pub fn is_isolated(&self) -> bool {
-        matches!(self.backend, Backend::Remote(_))
+        self.backend.is_remote()
     }
 
     /// The info JSON the plugin wrote in the last `reset` or `step`, unparsed.
@@ -182,8 +158,7 @@ impl EnvInstance {
         request: Frame,
         read: impl FnOnce(&mut Fields) -> Result<T, String>,
     ) -> Result<T, CallError> {
-        let Backend::Remote(ch) = &mut self.backend else { unreachable!("remote call on a local instance") };
-        let r = remote_call(ch, &self.target, &self.site, function, request, read);
+        let r = self.backend.remote(&self.target, &self.site, function, request, read);
         self.health.observe(r)
     }
 
@@ -580,25 +555,24 @@ fn decode_step(f: &mut Fields, obs: &mut [f32]) -> Result<(StepOutcome, String),
     Ok((outcome, f.str()?))
 }
 
-/// One request to an isolated instance, its answer decoded by `read`; faults become
-/// [`CallError`]s through [`remote_error`].
-pub(crate) fn remote_call<T>(
-    ch: &mut Channel,
+/// Creates an instance in an isolated plugin process (`kind` 0: env, 1: model) and returns its
+/// channel with the spec or description JSON the plugin wrote.
+pub(crate) fn create_remote(
+    plugin: &super::isolation::IsolatedPlugin,
+    kind: u8,
     target: &str,
     site: &dyn FaultSite,
-    function: &'static str,
-    request: Frame,
-    read: impl FnOnce(&mut Fields) -> Result<T, String>,
-) -> Result<T, CallError> {
-    match ch.call(request) {
-        Ok(mut f) => read(&mut f).map_err(|m| CallError {
-            target: target.into(),
-            function,
-            status: AugurStatus::ERROR,
-            message: format!("malformed answer from the plugin process: {m}"),
-        }),
-        Err(e) => Err(remote_error(target, site, function, e)),
-    }
+    id: &str,
+    config: &str,
+) -> Result<(super::isolation::Channel, String), CallError> {
+    let bad =
+        |message: String| CallError { target: target.into(), function: "create", status: AugurStatus::ERROR, message };
+    let mut ch = plugin.connect().map_err(bad)?;
+    let text = match ch.call(Frame::new(tag::CREATE).u8(kind).str(id).str(config)) {
+        Ok(mut f) => f.str().map_err(bad)?,
+        Err(e) => return Err(remote_error(target, site, "create", e)),
+    };
+    Ok((ch, text))
 }
 
 /// A failed call into an isolated instance as a [`CallError`]. A death or hang reads

@@ -42,24 +42,81 @@ pub struct PluginLibrary {
     pub models: Vec<ModelFactory>,
 }
 
-/// An env factory of a loaded plugin.
-#[derive(Clone, Debug)]
-pub struct EnvFactory {
+/// A factory of a loaded plugin: `T` is its ABI table entry ([`AugurEnvFactory`] or
+/// [`AugurModelFactory`]).
+#[derive(Clone)]
+pub struct Factory<T> {
     pub id: String,
     pub version: String,
     pub description: String,
     pub path: Arc<PathBuf>,
-    pub(crate) handle: FactoryHandle<AugurEnvFactory>,
+    pub(crate) handle: FactoryHandle<T>,
 }
 
+/// An env factory of a loaded plugin.
+pub type EnvFactory = Factory<AugurEnvFactory>;
 /// A model factory of a loaded plugin.
-#[derive(Clone, Debug)]
-pub struct ModelFactory {
-    pub id: String,
-    pub version: String,
-    pub description: String,
-    pub path: Arc<PathBuf>,
-    pub(crate) handle: FactoryHandle<AugurModelFactory>,
+pub type ModelFactory = Factory<AugurModelFactory>;
+
+impl<T> fmt::Debug for Factory<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Factory")
+            .field("id", &self.id)
+            .field("version", &self.version)
+            .field("path", &self.path)
+            .field("handle", &self.handle)
+            .finish()
+    }
+}
+
+impl<T> Factory<T> {
+    /// Where this factory's instances run.
+    pub fn isolation(&self) -> Isolation {
+        match &self.handle {
+            FactoryHandle::Local(_) => Isolation::None,
+            FactoryHandle::Isolated(p) => p.mode,
+        }
+    }
+}
+
+/// What the loader reads from an ABI factory table entry; env and model entries share their
+/// 1.0 layout up to `create`, whose type differs.
+pub(crate) trait AbiFactory: Sized + 'static {
+    /// "env" or "model", for messages.
+    const KIND: &'static str;
+    /// Where `create` sits, to check it for null before any reference to the entry exists.
+    const CREATE_OFFSET: usize;
+    /// The entry's leading `struct_size`.
+    ///
+    /// # Safety
+    /// `entry` is non-null and points to at least that leading u32.
+    unsafe fn struct_size(entry: *const Self) -> u32;
+    /// `(id, version, description)`.
+    fn strings(&self) -> [AugurStr; 3];
+}
+
+impl AbiFactory for AugurEnvFactory {
+    const KIND: &'static str = "env";
+    const CREATE_OFFSET: usize = core::mem::offset_of!(AugurEnvFactory, create);
+    unsafe fn struct_size(entry: *const Self) -> u32 {
+        // SAFETY: the caller guarantees the leading field is readable; only it is read.
+        unsafe { core::ptr::addr_of!((*entry).struct_size).read() }
+    }
+    fn strings(&self) -> [AugurStr; 3] {
+        [self.id, self.version, self.description]
+    }
+}
+
+impl AbiFactory for AugurModelFactory {
+    const KIND: &'static str = "model";
+    const CREATE_OFFSET: usize = core::mem::offset_of!(AugurModelFactory, create);
+    unsafe fn struct_size(entry: *const Self) -> u32 {
+        // SAFETY: the caller guarantees the leading field is readable; only it is read.
+        unsafe { core::ptr::addr_of!((*entry).struct_size).read() }
+    }
+    fn strings(&self) -> [AugurStr; 3] {
+        [self.id, self.version, self.description]
+    }
 }
 
 /// Where a factory's instances are made: in this process, or in an isolated plugin process.
@@ -74,26 +131,6 @@ impl<T> fmt::Debug for FactoryHandle<T> {
         match self {
             Self::Local(p) => p.fmt(f),
             Self::Isolated(p) => p.fmt(f),
-        }
-    }
-}
-
-impl EnvFactory {
-    /// Where this factory's instances run.
-    pub fn isolation(&self) -> Isolation {
-        match &self.handle {
-            FactoryHandle::Local(_) => Isolation::None,
-            FactoryHandle::Isolated(p) => p.mode,
-        }
-    }
-}
-
-impl ModelFactory {
-    /// Where this factory's instances run.
-    pub fn isolation(&self) -> Isolation {
-        match &self.handle {
-            FactoryHandle::Local(_) => Isolation::None,
-            FactoryHandle::Isolated(p) => p.mode,
         }
     }
 }
@@ -176,6 +213,42 @@ unsafe fn factory_table<T>(
     Ok((0..count).map(|i| unsafe { (base as *const u8).add(i * stride) } as *const T).collect())
 }
 
+/// The factories of one table of a plugin that stays loaded: each entry's `create` checked for
+/// null (by its raw word), its strings read as UTF-8.
+///
+/// # Safety
+/// `base` and `count` come from a checked 1.x descriptor of a never-unloaded plugin.
+unsafe fn local_factories<T: AbiFactory>(
+    path: &Path,
+    shared_path: &Arc<PathBuf>,
+    base: *const T,
+    count: usize,
+    min_size: usize,
+) -> Result<Vec<Factory<T>>, LoadError> {
+    let kind = T::KIND;
+    // SAFETY: as for this function; `factory_table` rejects a null table, implausible counts and entries
+    // smaller than the 1.0 struct, and passes the closure non-null entry pointers.
+    let entries = unsafe { factory_table(path, kind, base, count, min_size, |f| T::struct_size(f))? };
+    let mut out = Vec::with_capacity(entries.len());
+    for raw in entries {
+        // SAFETY: `raw` is a table entry of at least the 1.0 size (checked in `factory_table`), so the word at
+        // `create`'s offset is readable.
+        if unsafe { null_fn_at(raw.cast(), T::CREATE_OFFSET) } {
+            return Err(null_create(path, kind, raw.cast()));
+        }
+        // SAFETY: `raw` points to a 'static entry of at least the 1.0 size whose `create` is non-null (checked).
+        let [id, version, description] = unsafe { &*raw }.strings();
+        out.push(Factory {
+            id: read_str(path, &format!("{kind} factory id"), id)?,
+            version: read_str(path, &format!("{kind} factory version"), version)?,
+            description: read_str(path, &format!("{kind} factory description"), description)?,
+            path: shared_path.clone(),
+            handle: FactoryHandle::Local(FactoryPtr(raw)),
+        });
+    }
+    Ok(out)
+}
+
 /// True when the function-pointer field at `offset` bytes into `base` is null. Reads the word
 /// without forming a reference: a null `fn` pointer is not a valid Rust value.
 ///
@@ -224,28 +297,23 @@ pub fn load_plugin_as(path: &Path, mode: Isolation) -> Result<PluginLibrary, Loa
         super::isolation::client_describe(path).map_err(|message| LoadError::InChild { path: path.into(), message })?;
     let shared_path = Arc::new(path.to_path_buf());
     let iso = IsolatedPlugin::new(shared_path.clone(), mode);
-    let envs = summary
-        .envs
-        .into_iter()
-        .map(|f| EnvFactory {
-            id: f.id,
-            version: f.version,
-            description: f.description,
-            path: shared_path.clone(),
-            handle: FactoryHandle::Isolated(iso.clone()),
-        })
-        .collect();
-    let models = summary
-        .models
-        .into_iter()
-        .map(|f| ModelFactory {
-            id: f.id,
-            version: f.version,
-            description: f.description,
-            path: shared_path.clone(),
-            handle: FactoryHandle::Isolated(iso.clone()),
-        })
-        .collect();
+    fn isolated<T>(
+        list: Vec<super::isolation::server::FactorySummary>,
+        path: &Arc<PathBuf>,
+        iso: &Arc<IsolatedPlugin>,
+    ) -> Vec<Factory<T>> {
+        list.into_iter()
+            .map(|f| Factory {
+                id: f.id,
+                version: f.version,
+                description: f.description,
+                path: path.clone(),
+                handle: FactoryHandle::Isolated(iso.clone()),
+            })
+            .collect()
+    }
+    let envs = isolated(summary.envs, &shared_path, &iso);
+    let models = isolated(summary.models, &shared_path, &iso);
     Ok(PluginLibrary {
         path: path.into(),
         name: summary.name,
@@ -315,52 +383,13 @@ pub(crate) unsafe fn read_descriptor(
     let version = read_str(path, "plugin version", d.version)?;
     let shared_path = Arc::new(path.to_path_buf());
 
-    let mut envs = Vec::new();
-    // SAFETY: table pointer and count come from a checked 1.x descriptor of a 'static plugin; `factory_table`
-    // rejects a null table, implausible counts and entries smaller than the 1.0 struct.
-    for raw in unsafe {
-        // The closure gets non-null entry pointers of the table and reads only their leading u32.
-        factory_table(path, "env", d.env_factories, d.env_factory_count, ENV_FACTORY_V1_0_SIZE, |f| (*f).struct_size)?
-    } {
-        // SAFETY: `raw` is a table entry of at least the 1.0 size (checked in `factory_table`), so the word at
-        // `create`'s offset is readable.
-        if unsafe { null_fn_at(raw.cast(), core::mem::offset_of!(AugurEnvFactory, create)) } {
-            return Err(null_create(path, "env", raw.cast()));
-        }
-        // SAFETY: `raw` points to a 'static table entry of at least the 1.0 size (checked in `factory_table`) whose
-        // function pointer is non-null (checked above).
-        let f = unsafe { &*raw };
-        envs.push(EnvFactory {
-            id: read_str(path, "env factory id", f.id)?,
-            version: read_str(path, "env factory version", f.version)?,
-            description: read_str(path, "env factory description", f.description)?,
-            path: shared_path.clone(),
-            handle: FactoryHandle::Local(FactoryPtr(raw)),
-        });
-    }
-    let mut models = Vec::new();
-    // SAFETY: as for the env table: a checked 1.x descriptor's pointer and count, validated by `factory_table`.
-    for raw in unsafe {
-        // The closure gets non-null entry pointers of the table and reads only their leading u32.
-        factory_table(path, "model", d.model_factories, d.model_factory_count, MODEL_FACTORY_V1_0_SIZE, |f| {
-            (*f).struct_size
-        })?
-    } {
-        // SAFETY: as for env factories: a checked entry of at least the 1.0 size.
-        if unsafe { null_fn_at(raw.cast(), core::mem::offset_of!(AugurModelFactory, create)) } {
-            return Err(null_create(path, "model", raw.cast()));
-        }
-        // SAFETY: `raw` points to a 'static table entry of at least the 1.0 size (checked in `factory_table`) whose
-        // function pointer is non-null (checked above).
-        let f = unsafe { &*raw };
-        models.push(ModelFactory {
-            id: read_str(path, "model factory id", f.id)?,
-            version: read_str(path, "model factory version", f.version)?,
-            description: read_str(path, "model factory description", f.description)?,
-            path: shared_path.clone(),
-            handle: FactoryHandle::Local(FactoryPtr(raw)),
-        });
-    }
+    // SAFETY: table pointers and counts come from a checked 1.x descriptor of a 'static plugin.
+    let envs: Vec<EnvFactory> =
+        unsafe { local_factories(path, &shared_path, d.env_factories, d.env_factory_count, ENV_FACTORY_V1_0_SIZE)? };
+    // SAFETY: as for the env table.
+    let models: Vec<ModelFactory> = unsafe {
+        local_factories(path, &shared_path, d.model_factories, d.model_factory_count, MODEL_FACTORY_V1_0_SIZE)?
+    };
     let mut seen = std::collections::HashSet::new();
     for id in envs.iter().map(|f| &f.id).chain(models.iter().map(|f| &f.id)) {
         if id.is_empty() {

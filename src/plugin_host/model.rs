@@ -1,9 +1,8 @@
 //! A safe handle to one model instance living in a plugin.
 
-use super::call::{CallError, Health, Vtable, checked, create_checked};
+use super::call::{Backend, CallError, Health, Vtable, checked, create_checked};
 use super::discovery::file_label;
-use super::env::{FaultSite, first_non_finite, remote_call, remote_error};
-use super::isolation::Channel;
+use super::env::{FaultSite, create_remote, first_non_finite};
 use super::isolation::server::tag;
 use super::isolation::wire::{Fields, Frame};
 use super::loader::{FactoryHandle, ModelFactory, null_fn_fields};
@@ -15,20 +14,11 @@ use serde_json::Value;
 
 /// A model instance. [worker]: usable from any thread, one at a time (`Send`, not `Sync`).
 pub struct ModelInstance {
-    backend: Backend,
+    backend: Backend<AugurModelVtable>,
     description: ModelDescription,
     target: String,
     health: Health,
     site: Site,
-}
-
-enum Backend {
-    Local {
-        inst: AugurInstance,
-        vt: &'static AugurModelVtable,
-    },
-    /// In an isolated plugin process; dropping the channel destroys it there.
-    Remote(Channel),
 }
 
 /// Where in its life the model is, for fault messages: "at train step 12".
@@ -61,15 +51,6 @@ impl FaultSite for Site {
 // call here takes `&mut self` or runs in drop, and the type is not `Sync`. A remote instance is a socket.
 unsafe impl Send for ModelInstance {}
 
-impl Drop for ModelInstance {
-    fn drop(&mut self) {
-        if let Backend::Local { inst, vt } = self.backend {
-            // SAFETY: `inst` was created with `vt` and is destroyed exactly once, here (allowed after a panic too).
-            unsafe { (vt.destroy)(inst) };
-        }
-    }
-}
-
 impl Vtable for AugurModelVtable {
     const KIND: &'static str = "model";
     fn null_fields(vt: *const Self) -> Vec<&'static str> {
@@ -97,12 +78,7 @@ impl ModelInstance {
         };
         let (backend, description) = match &factory.handle {
             FactoryHandle::Isolated(plugin) => {
-                let mut ch = plugin.connect().map_err(|m| bad("create", m))?;
-                let req = Frame::new(tag::CREATE).u8(1).str(&factory.id).str(&config);
-                let text = match ch.call(req) {
-                    Ok(mut f) => f.str().map_err(|m| bad("create", m))?,
-                    Err(e) => return Err(remote_error(&target, &site, "create", e)),
-                };
+                let (ch, text) = create_remote(plugin, 1, &target, &site, &factory.id, &config)?;
                 (Backend::Remote(ch), ModelDescription::parse(&text).map_err(|e| bad("describe", e))?)
             }
             FactoryHandle::Local(ptr) => {
@@ -145,7 +121,7 @@ impl ModelInstance {
 
     /// True when the instance runs in an isolated plugin process.
     pub fn is_isolated(&self) -> bool {
-        matches!(self.backend, Backend::Remote(_))
+        self.backend.is_remote()
     }
 
     fn remote<T>(
@@ -154,8 +130,7 @@ impl ModelInstance {
         request: Frame,
         read: impl FnOnce(&mut Fields) -> Result<T, String>,
     ) -> Result<T, CallError> {
-        let Backend::Remote(ch) = &mut self.backend else { unreachable!("remote call on a local instance") };
-        let r = remote_call(ch, &self.target, &self.site, function, request, read);
+        let r = self.backend.remote(&self.target, &self.site, function, request, read);
         self.health.observe(r)
     }
 

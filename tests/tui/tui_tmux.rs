@@ -270,19 +270,25 @@ fn workbench_pid(s: &Session) -> u32 {
     found.unwrap_or(shell)
 }
 
+/// Starts a GCBC job on the Sawyer data from the REPL that trains until stopped, checkpointing
+/// every `checkpoint_every` steps, and waits until it runs.
+fn start_endless_job(s: &Session, checkpoint_every: u32) {
+    s.keys(&[":"]);
+    s.keys(&["let m = model(\"gcbc\", #{hidden: [16]})", "Enter"]);
+    let start = format!(
+        "let j = start(m, dataset(\"sawyer-reach-v0\"), #{{steps: 1000000, batch: 8, checkpoint_every: {checkpoint_every}}})"
+    );
+    s.keys(&[start.as_str(), "Enter"]);
+    s.wait_for("the job running", 60, |t| t.contains("train running"));
+}
+
 /// The terminal goes away while a training job runs (the tmux session is killed): the workbench
 /// stops the job, which writes its checkpoint and marks its run cancelled, and exits at once.
 #[test]
 fn tmux_a_killed_terminal_stops_the_job_saves_it_and_exits() {
     let dir = tempfile::tempdir().unwrap();
     let s = open_workbench(dir.path(), "hangup");
-    s.keys(&[":"]);
-    s.keys(&["let m = model(\"gcbc\", #{hidden: [16]})", "Enter"]);
-    s.keys(&[
-        "let j = start(m, dataset(\"sawyer-reach-v0\"), #{steps: 1000000, batch: 8, checkpoint_every: 50})",
-        "Enter",
-    ]);
-    s.wait_for("the job running", 60, |t| t.contains("train running"));
+    start_endless_job(&s, 50);
     std::thread::sleep(Duration::from_millis(500));
     let pid = workbench_pid(&s);
     assert!(std::path::Path::new(&format!("/proc/{pid}")).exists());
@@ -317,13 +323,7 @@ fn tmux_a_killed_terminal_stops_the_job_saves_it_and_exits() {
 fn tmux_kill_9_mid_training_leaves_a_resumable_run() {
     let dir = tempfile::tempdir().unwrap();
     let s = open_workbench(dir.path(), "kill9");
-    s.keys(&[":"]);
-    s.keys(&["let m = model(\"gcbc\", #{hidden: [16]})", "Enter"]);
-    s.keys(&[
-        "let j = start(m, dataset(\"sawyer-reach-v0\"), #{steps: 1000000, batch: 8, checkpoint_every: 1})",
-        "Enter",
-    ]);
-    s.wait_for("the job running", 60, |t| t.contains("train running"));
+    start_endless_job(&s, 1);
     let runs = dir.path().join("runs");
     let end = Instant::now() + Duration::from_secs(30);
     let last = loop {
