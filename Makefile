@@ -46,7 +46,8 @@ suite: build-release
 	./target/release/augur collect --suite d4rl $(if $(SUITE_DIR),--out $(SUITE_DIR))
 
 bench: build-release
-	$(CARGO) bench --bench abi_overhead --bench env_throughput --bench isolation_overhead
+	$(CARGO) bench -p augur-env-bench --bench abi_overhead --bench env_throughput
+	$(CARGO) bench --bench isolation_overhead
 
 # Mutational fuzzing of the dataset, checkpoint and plugin-descriptor readers and of the rhai
 # option maps, FUZZ_SECONDS (default 30) per harness; findings land in target/fuzz-findings/.

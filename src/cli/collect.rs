@@ -1,6 +1,6 @@
 //! `augur collect ENV_ID --out FILE [--episodes N | --steps N] [--seed S] [--variant V]
 //! [--obs-noise SIGMA | --no-obs-noise] [--force] [--verify] [--quiet]`: runs the env's scripted
-//! collector and writes the D4RL layout; `augur collect --suite d4rl` runs a whole suite
+//! demonstrator (or the generic fallback) and writes the D4RL layout; `augur collect --suite d4rl` runs a whole suite
 //! (src/cli/suite.rs); and the replay check behind `augur dataset verify`.
 
 use crate::collect::replay::{self, VerifyOptions};
@@ -203,12 +203,13 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
         (None, true) => Some(0.0),
         (None, false) => None,
     };
-    let mut collector = collect::collector_for(&env_id, args.variant.as_deref())?;
     collect::check_writable(&out, args.force)?;
     let reg = Registry::discover(explicit)?;
     let factory = reg.env(&env_id).map_err(|e| anyhow!(e))?;
-    let config = collector.env_config();
-    let mut env = EnvInstance::create(factory, &config).map_err(|e| anyhow!("{e}"))?;
+    if collect::uses_generic(factory) && !args.quiet {
+        eprintln!("{env_id} offers no demonstrator of its own: using the generic fallback");
+    }
+    let collect::Setup { mut env, mut demonstrator } = collect::setup(factory, args.variant.as_deref(), args.seed)?;
 
     let opts = CollectOptions { amount, seed: args.seed, obs_noise };
     let mut rep =
@@ -220,7 +221,7 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
         };
         rep.update(done, total, unit, &extra, p.fraction(), p.elapsed, p.eta());
     };
-    let collection = collect::collect(&mut env, collector.as_mut(), &opts, &mut on_progress)?;
+    let collection = collect::collect(&mut env, demonstrator.as_mut(), &opts, &mut on_progress)?;
     rep.finish();
     collect::write(&out, &collection)?;
 
@@ -234,7 +235,7 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
         collection.obs_noise,
         human(collection.elapsed)
     );
-    println!("demonstrator: {}", collector.describe());
+    println!("demonstrator: {}", collection.description);
     for k in collection.by_kind() {
         if k.episodes > 0 {
             println!(
@@ -270,7 +271,7 @@ pub(super) fn verify_file(
     let ds = load(file, &LoadOptions::for_env(env_id))?;
     let reg = Registry::discover(explicit)?;
     let factory = reg.env(env_id).map_err(|e| anyhow!(e))?;
-    let config = collect::collector_for(env_id, None).map(|c| c.env_config()).unwrap_or_else(|_| serde_json::json!({}));
+    let config = collect::offer_for(factory).env_config;
     let mut env = EnvInstance::create(factory, &config).map_err(|e| anyhow!("{e}"))?;
     let mut rep = Reporter::new(format!("verify {}", file.display()), quiet);
     let start = Instant::now();

@@ -1,11 +1,12 @@
 //! Scripted data collection in the real envs, written in the D4RL layout.
 //!
-//! A [`Collector`] is a scripted demonstrator for one family of envs: it plans each episode
-//! (which reset options to use, what kind of episode it is) and picks each action. The
-//! framework ([`collect`]) owns everything else, the same for every collector: it resets the
-//! env through the plugin ABI ([`EnvInstance`]), steps it, adds the optional observation noise,
-//! records every transition, and lays out the per-episode bookkeeping that lets
-//! [`replay::verify`] rebuild each episode's start exactly:
+//! A [`Demonstrator`] plans each episode (which reset options to use, what kind of episode it
+//! is) and picks each action. Env plugins offer their own through the ABI (1.1, a capability of
+//! an env factory: plugins/sdk/src/demonstrator.rs); any other env gets the host's [`generic`]
+//! fallback. The framework ([`collect`]) owns everything else, the same for every demonstrator:
+//! it resets the env through the plugin ABI ([`EnvInstance`]), steps it, adds the optional
+//! observation noise, records every transition, and lays out the per-episode bookkeeping that
+//! lets [`replay::verify`] rebuild each episode's start exactly:
 //!
 //! | key | shape | meaning |
 //! |-----|-------|---------|
@@ -14,10 +15,10 @@
 //! | `rewards` | `[N]` f32 | the env's reward for that step |
 //! | `terminals`, `timeouts` | `[N]` enum bool | env termination; truncation (or the `--steps` cut) |
 //! | `next_observations` | `[N, obs]` | the observation after the step (so the last step of an episode is checkable too) |
-//! | `infos/goal` | `[N, goal]` | the env's goal in force when the step was taken (`get_goal` after the reset, then each [`Collector::after_step`] retarget) |
+//! | `infos/goal` | `[N, goal]` | the env's goal in force when the step was taken (`get_goal` after the reset, then each retarget the demonstrator's `observe` asked for) |
 //! | `infos/episode` | `[N]` | episode index in the file (0, 1, ...) |
 //! | `infos/episode_seed` | `[N]` | the seed passed to `reset` (< 2²⁴, so exact in f32) |
-//! | `infos/episode_kind` | `[N]` | index into [`Collector::kinds`] (Sawyer: 0 play, 1 completed) |
+//! | `infos/episode_kind` | `[N]` | index into the demonstrator's `kinds` (Sawyer: 0 play, 1 completed) |
 //! | `infos/obs_noise` | `[N]` | σ of the Gaussian observation noise (0 when off) |
 //! | `infos/reset_<key>` | `[N, len]` | reset option `key` of the episode (0 where not given) |
 //! | `infos/reset_<key>_given` | `[N]` | 1 when the episode's reset passed option `key` |
@@ -28,23 +29,20 @@
 //! one-line description and the relabel rule.
 //!
 //! Option values are rounded to f32 *before* the reset, so the stored values are exactly the
-//! ones the env saw. Collection is deterministic given the seed: the collector's random stream
-//! is `Rng::new(seed)`, the observation noise has its own stream, and episode `i` resets with
-//! [`episode_seed`]`(seed, i)`.
+//! ones the env saw. Collection is deterministic given the seed: the demonstrator's random
+//! stream starts from the seed, the observation noise has its own stream, and episode `i`
+//! resets with [`episode_seed`]`(seed, i)`.
 //!
-//! Collectors are found by env id with [`collector_for`]; [`COLLECTORS`] lists them.
+//! [`setup`] finds the demonstrator for an env factory and creates the env with its config.
 
-pub mod antmaze;
-pub mod kitchen;
+pub mod generic;
 pub mod replay;
-pub mod sawyer;
 
 use crate::data::d4rl::{self, WriteOptions};
 use crate::data::{Dataset, DatasetBuilder, SegmentOptions};
-use crate::plugin_host::EnvInstance;
+use crate::plugin_host::{DemonstratorInstance, EnvFactory, EnvInstance};
 use anyhow::{Context, Result, anyhow, bail};
-use augur_plugin::Rng;
-use augur_plugin::spec::EnvSpec;
+use augur_plugin::{DemonstratorInfo, DemonstratorOffer, EpisodePlan, Observed, RelabelRule, Rng};
 use serde_json::{Map, Value, json};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -84,201 +82,82 @@ pub fn option_value(values: &[f32]) -> Value {
     )
 }
 
-/// A reward relabelling, as in D4RL's AntMaze v2 files (D4RL recomputed their rewards and
-/// terminals against the single evaluation goal): `reward = 1[‖next_obs[dims] − goal‖ ≤ radius]`,
-/// `terminal = reward > 0`. The env's own reward and `terminated` go to `infos/env_reward` and
-/// `infos/env_terminal`.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct RelabelRule {
-    pub dims: Vec<usize>,
-    pub goal: Vec<f32>,
-    pub radius: f64,
-    /// What the goal is (for the file's attribute), e.g. "the mean evaluation target".
-    pub goal_is: String,
+/// The relabel rule recorded in a file collected by augur (`augur_collection.relabel`).
+pub fn relabel_rule_of(ds: &Dataset) -> Option<Result<RelabelRule>> {
+    let v = ds.metadata.get("collection")?.get("relabel").filter(|v| !v.is_null())?;
+    Some(serde_json::from_value(v.clone()).map_err(|e| anyhow!("the file's relabel rule is malformed: {e}")))
 }
 
-impl RelabelRule {
-    /// The relabelled reward of a transition ending in `next_obs`.
-    pub fn reward(&self, next_obs: &[f32]) -> f64 {
-        let d2: f64 = self.dims.iter().zip(&self.goal).map(|(&i, &g)| (next_obs[i] as f64 - g as f64).powi(2)).sum();
-        if d2.sqrt() <= self.radius { 1.0 } else { 0.0 }
-    }
-
-    /// The rule recorded in a file collected by augur (`augur_collection.relabel`).
-    pub fn of_dataset(ds: &Dataset) -> Option<Result<Self>> {
-        let v = ds.metadata.get("collection")?.get("relabel").filter(|v| !v.is_null())?;
-        Some(serde_json::from_value(v.clone()).map_err(|e| anyhow!("the file's relabel rule is malformed: {e}")))
-    }
+/// A scripted demonstrator as the framework drives it: an env plugin's (ABI 1.1, through
+/// [`DemonstratorInstance`]) or the host's [`generic`] fallback. Per episode: [`plan`](Self::plan),
+/// (reset), [`begin`](Self::begin), then [`act`](Self::act) and [`observe`](Self::observe) per
+/// step, then [`end_episode`](Self::end_episode).
+pub trait Demonstrator {
+    fn info(&self) -> &DemonstratorInfo;
+    fn plan(&mut self, index: usize, planned: usize) -> Result<EpisodePlan>;
+    fn begin(&mut self, obs: &[f32], goal: &[f32], info: &Value) -> Result<()>;
+    fn act(&mut self, obs: &[f32], clean: &[f32], step: usize, action: &mut [f32], extras: &mut [f32]) -> Result<()>;
+    fn observe(&mut self, next_obs: &[f32], ended: bool) -> Result<Observed>;
+    fn end_episode(&mut self) -> Result<Option<bool>>;
 }
 
-/// What the framework tells a collector about the episode it is planning.
-#[derive(Clone, Debug)]
-pub struct EpisodeContext<'a> {
-    /// Episode index in the file (0-based).
-    pub index: usize,
-    /// How many episodes the collection will have: exact with `--episodes` (or the collector's
-    /// default), an estimate (steps ÷ `max_steps`, rounded up) with `--steps`.
-    pub planned: usize,
-    pub spec: &'a EnvSpec,
-}
-
-/// How one episode starts.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct EpisodePlan {
-    /// Index into [`Collector::kinds`].
-    pub kind: usize,
-    /// Reset options: keys from [`Collector::reset_options`], each an array of numbers
-    /// (rounded to f32 by the framework before the reset). Options not listed are not passed.
-    pub options: Vec<(String, Vec<f64>)>,
-}
-
-/// A scripted demonstrator for the envs of one family. The framework calls, per episode,
-/// [`plan`](Self::plan), resets the env, calls [`begin`](Self::begin), then
-/// [`act`](Self::act) before each step until the env terminates or truncates.
-pub trait Collector {
-    /// The env id this collector drives.
-    fn env_id(&self) -> &str;
-    /// The dataset variant (`paper`, `play`, `diverse`, ...).
-    fn variant(&self) -> &str;
-    /// One line for the summary: what the demonstrator does.
-    fn describe(&self) -> String;
-    /// Names of the episode kinds, indexed by [`EpisodePlan::kind`] (stored in
-    /// `infos/episode_kind`).
-    fn kinds(&self) -> &'static [&'static str];
-    /// The reset options this collector may pass, with their lengths; they fix the `infos`
-    /// layout (`infos/reset_<key>`, `infos/reset_<key>_given`).
-    fn reset_options(&self) -> &'static [(&'static str, usize)];
-    /// The env config the collection needs (`{}` for the env's defaults).
-    fn env_config(&self) -> Value {
-        json!({})
+impl Demonstrator for DemonstratorInstance {
+    fn info(&self) -> &DemonstratorInfo {
+        DemonstratorInstance::info(self)
     }
-    /// Episodes collected when neither `--episodes` nor `--steps` is given.
-    fn default_episodes(&self) -> Option<usize> {
-        None
+    fn plan(&mut self, index: usize, planned: usize) -> Result<EpisodePlan> {
+        Ok(DemonstratorInstance::plan(self, index, planned)?)
     }
-    /// σ of the Gaussian observation noise when `--obs-noise` is not given.
-    fn default_obs_noise(&self) -> f64 {
-        0.0
+    fn begin(&mut self, obs: &[f32], goal: &[f32], info: &Value) -> Result<()> {
+        Ok(DemonstratorInstance::begin(self, obs, goal, info)?)
     }
-    /// Extra per-step arrays (`infos/<key>`, with their widths) that [`record`](Self::record)
-    /// fills, e.g. qpos/qvel read from a twin of the env.
-    fn extra_infos(&self) -> &'static [(&'static str, usize)] {
-        &[]
+    fn act(&mut self, obs: &[f32], clean: &[f32], step: usize, action: &mut [f32], extras: &mut [f32]) -> Result<()> {
+        Ok(DemonstratorInstance::act(self, obs, clean, step, action, extras)?)
     }
-    /// Plans episode `ctx.index`.
-    fn plan(&mut self, ctx: &EpisodeContext, rng: &mut Rng) -> Result<EpisodePlan>;
-    /// Called after the reset with the first observation (as the policy sees it) and the
-    /// reset info.
-    fn begin(&mut self, env: &mut EnvInstance, obs: &[f32], info: &Value) -> Result<()> {
-        let _ = (env, obs, info);
-        Ok(())
+    fn observe(&mut self, next_obs: &[f32], ended: bool) -> Result<Observed> {
+        Ok(DemonstratorInstance::observe(self, next_obs, ended)?)
     }
-    /// Writes the action for observation `obs` at step `step` (0-based) into `action`.
-    /// The framework clips it to the action box and records the clipped action.
-    fn act(&mut self, env: &mut EnvInstance, obs: &[f32], step: usize, rng: &mut Rng, action: &mut [f32])
-    -> Result<()>;
-    /// Fills the extra arrays of [`extra_infos`](Self::extra_infos) for the step about to be
-    /// taken (one slice per key, in order); `obs` is the env's observation before any
-    /// observation noise.
-    fn record(&mut self, env: &mut EnvInstance, obs: &[f32], out: &mut [Vec<f32>]) -> Result<()> {
-        let _ = (env, obs, out);
-        Ok(())
-    }
-    /// Whether the episode just ended succeeded, for the summary; `None` = the framework's rule
-    /// (some step had reward > 0 or `info.success`).
-    fn episode_success(&self) -> Option<bool> {
-        None
-    }
-    /// Relabels the file's rewards and terminals (see [`RelabelRule`]); only for collectors
-    /// whose episodes go on after `terminated` ([`continue_after_terminal`](Self::continue_after_terminal)).
-    fn relabel(&self) -> Option<RelabelRule> {
-        None
-    }
-    /// Called after each step with the new observation (as the policy sees it): a new goal to
-    /// `set_goal` on the env (AntMaze retargeting after a reach), or `None`. The framework
-    /// records the goal in force per row, and the replay re-applies it.
-    fn after_step(&mut self, env: &mut EnvInstance, next_obs: &[f32], rng: &mut Rng) -> Result<Option<Vec<f32>>> {
-        let _ = (env, next_obs, rng);
-        Ok(None)
-    }
-    /// Called after each step (before [`after_step`](Self::after_step)): whether the
-    /// demonstrator is done with the episode (Kitchen: every scripted subtask has ended). The
-    /// episode then ends on this step, marked as a timeout (a cut, not a terminal), before the
-    /// env terminates or truncates it.
-    fn episode_over(&self) -> bool {
-        false
-    }
-    /// Whether an episode goes on after the env reports `terminated` (until truncation, or the
-    /// spec's `max_steps`, whichever comes first), as D4RL's AntMaze collection does;
-    /// `terminals` then mark goal reaches, not episode ends, and the last step is a timeout.
-    fn continue_after_terminal(&self) -> bool {
-        false
+    fn end_episode(&mut self) -> Result<Option<bool>> {
+        Ok(DemonstratorInstance::end_episode(self)?)
     }
 }
 
-/// Builds a collector for an env id and a variant.
-pub type CreateCollector = fn(env_id: &str, variant: &str) -> Result<Box<dyn Collector>>;
-
-/// A registered collector family.
-pub struct CollectorEntry {
-    /// Env ids starting with this are handled.
-    pub prefix: &'static str,
-    /// Variants it accepts (the first is the default unless `default_variant` is given).
-    pub variants: &'static [&'static str],
-    /// The default variant for an env id (AntMaze: `play`/`diverse`/`fixed` from the id);
-    /// `None` = the first of `variants`.
-    pub default_variant: Option<fn(env_id: &str) -> &'static str>,
-    pub description: &'static str,
-    /// `None` while the demonstrator is not written yet: [`collector_for`] then says so.
-    pub create: Option<CreateCollector>,
+/// What collecting in `factory` offers: its plugin's demonstrator, else the host's generic
+/// fallback ([`generic::offer`]).
+pub fn offer_for(factory: &EnvFactory) -> DemonstratorOffer {
+    factory.demonstrator.clone().unwrap_or_else(generic::offer)
 }
 
-/// Every collector family, by env-id prefix.
-pub const COLLECTORS: &[CollectorEntry] = &[
-    CollectorEntry {
-        prefix: "sawyer-reach",
-        variants: sawyer::VARIANTS,
-        default_variant: None,
-        description: "scripted proportional reacher: 110 play + 10 completed trajectories of 20 steps (the paper's protocol)",
-        create: Some(sawyer::create),
-    },
-    CollectorEntry {
-        prefix: "antmaze-",
-        variants: antmaze::VARIANTS,
-        default_variant: Some(antmaze::default_variant),
-        description: "BFS waypoint planner over a steered trot (plugins/envs/antmaze/src/collector.rs): D4RL's protocol, 1000-step episodes with one target each (or `*-retarget`), rewards relabelled against the evaluation goal",
-        create: Some(antmaze::create),
-    },
-    CollectorEntry {
-        prefix: "kitchen-",
-        variants: kitchen::VARIANTS,
-        default_variant: Some(kitchen::default_variant),
-        description: "scripted multi-task demonstrator (plugins/envs/kitchen/src/demo.rs): Jacobian end-effector control through per-subtask waypoint scripts, 4 subtasks per episode",
-        create: Some(kitchen::create),
-    },
-];
+/// Whether `factory`'s collections use the generic fallback (its plugin offers no demonstrator).
+pub fn uses_generic(factory: &EnvFactory) -> bool {
+    factory.demonstrator.is_none()
+}
 
-/// The collector for `env_id` (variant `None` = its default), or an error saying why not.
-pub fn collector_for(env_id: &str, variant: Option<&str>) -> Result<Box<dyn Collector>> {
-    let Some(entry) = COLLECTORS.iter().find(|c| env_id.starts_with(c.prefix)) else {
-        let known: Vec<String> =
-            COLLECTORS.iter().filter(|c| c.create.is_some()).map(|c| format!("{}*", c.prefix)).collect();
-        bail!("no collector for '{env_id}' (collectors exist for: {})", known.join(", "));
+/// A collection set up: the env instance (created with the demonstrator's env config) and the
+/// demonstrator for it.
+pub struct Setup {
+    pub env: EnvInstance,
+    pub demonstrator: Box<dyn Demonstrator + Send>,
+}
+
+/// Creates the env and the demonstrator for a collection of `variant` (`None` = the default)
+/// in `factory`, seeded with `seed`.
+pub fn setup(factory: &EnvFactory, variant: Option<&str>, seed: u64) -> Result<Setup> {
+    let offer = offer_for(factory);
+    let variant = offer.resolve(variant).map_err(|e| anyhow!("{}: {e}", factory.id))?;
+    let env = EnvInstance::create(factory, &offer.env_config).map_err(|e| anyhow!("{e}"))?;
+    let demonstrator: Box<dyn Demonstrator + Send> = if uses_generic(factory) {
+        Box::new(generic::GenericDemonstrator::new(&variant, seed, env.spec())?)
+    } else {
+        Box::new(DemonstratorInstance::create(factory, &variant, seed, env.spec()).map_err(|e| anyhow!("{e}"))?)
     };
-    let Some(create) = entry.create else {
-        bail!("no collector for {env_id} yet: {}", entry.description);
-    };
-    let variant = variant.unwrap_or_else(|| entry.default_variant.map_or(entry.variants[0], |f| f(env_id)));
-    if !entry.variants.contains(&variant) {
-        bail!("unknown variant '{variant}' for {env_id} (known: {})", entry.variants.join(", "));
-    }
-    create(env_id, variant)
+    Ok(Setup { env, demonstrator })
 }
 
 /// How much to collect.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Amount {
-    /// The collector's default number of episodes.
+    /// The demonstrator's default number of episodes.
     Default,
     Episodes(usize),
     /// Exactly this many transitions; the last episode is cut (with a timeout) to fit.
@@ -289,7 +168,7 @@ pub enum Amount {
 pub struct CollectOptions {
     pub amount: Amount,
     pub seed: u64,
-    /// σ of the Gaussian observation noise; `None` = the collector's default.
+    /// σ of the Gaussian observation noise; `None` = the demonstrator's default.
     pub obs_noise: Option<f64>,
 }
 
@@ -356,6 +235,8 @@ pub struct Collection {
     pub dataset: Dataset,
     pub env_id: String,
     pub variant: String,
+    /// The demonstrator's one-line description.
+    pub description: String,
     pub seed: u64,
     pub obs_noise: f64,
     pub kinds: Vec<String>,
@@ -364,7 +245,7 @@ pub struct Collection {
 }
 
 impl Collection {
-    /// Episodes and successes per kind, in [`Collector::kinds`] order.
+    /// Episodes and successes per kind, in [`DemonstratorInfo::kinds`] order.
     pub fn by_kind(&self) -> Vec<KindSummary> {
         self.kinds
             .iter()
@@ -385,19 +266,17 @@ fn env_err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow!("{e}")
 }
 
-/// Runs `collector` in `env` and returns the recorded dataset. `progress` is called after
-/// every episode.
+/// Runs `demo` in `env` and returns the recorded dataset. `progress` is called after every
+/// episode.
 pub fn collect(
     env: &mut EnvInstance,
-    collector: &mut dyn Collector,
+    demo: &mut dyn Demonstrator,
     opts: &CollectOptions,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Collection> {
     let spec = env.spec().clone();
-    if spec.id != collector.env_id() {
-        bail!("the collector drives '{}' but the env is '{}'", collector.env_id(), spec.id);
-    }
-    let obs_noise = opts.obs_noise.unwrap_or_else(|| collector.default_obs_noise());
+    let info = demo.info().clone();
+    let obs_noise = opts.obs_noise.unwrap_or(info.default_obs_noise);
     if !(obs_noise.is_finite() && obs_noise >= 0.0) {
         bail!("observation noise must be a finite σ ≥ 0, got {obs_noise}");
     }
@@ -406,29 +285,33 @@ pub fn collect(
         Amount::Episodes(0) | Amount::Steps(0) => bail!("nothing to collect: the amount must be at least 1"),
         Amount::Episodes(n) => (n, None),
         Amount::Steps(n) => (n.div_ceil(per_episode), Some(n)),
-        Amount::Default => match collector.default_episodes() {
+        Amount::Default => match info.default_episodes {
             Some(n) => (n, None),
-            None => bail!("the {} collector has no default size: give --episodes N or --steps N", spec.id),
+            None => bail!("the {} demonstrator has no default size: give --episodes N or --steps N", spec.id),
         },
     };
-    let relabel = collector.relabel();
-    if relabel.is_some() && !collector.continue_after_terminal() {
-        bail!("the {} collector relabels rewards, which needs episodes that go on after `terminated`", spec.id);
+    let relabel = info.relabel.clone();
+    let goes_on = info.continue_after_terminal;
+    if relabel.is_some() && !goes_on {
+        bail!("the {} demonstrator relabels rewards, which needs episodes that go on after `terminated`", spec.id);
     }
     if let Some(r) = &relabel
         && (r.dims.len() != r.goal.len() || r.dims.iter().any(|&d| d >= spec.observation.dim))
     {
-        bail!("the {} collector's relabel rule {r:?} does not fit the {}-D observation", spec.id, spec.observation.dim);
+        bail!(
+            "the {} demonstrator's relabel rule {r:?} does not fit the {}-D observation",
+            spec.id,
+            spec.observation.dim
+        );
     }
-    let kinds = collector.kinds();
-    let option_keys = collector.reset_options();
-    let extras = collector.extra_infos();
+    let kinds = &info.kinds;
+    let option_keys = &info.reset_options;
+    let extras = &info.extra_infos;
     let (od, ad, gd) = (spec.observation.dim, spec.action.dim, spec.goal.dim);
     let mut builder = DatasetBuilder::new(od, ad);
-    let mut rng = Rng::new(opts.seed);
     let mut noise_rng = Rng::new(opts.seed ^ 0x6F62_735F_6E6F_6973);
     let mut summaries = Vec::new();
-    let mut extra_rows: Vec<Vec<f32>> = extras.iter().map(|(_, w)| vec![0.0; *w]).collect();
+    let mut extra_flat = vec![0.0f32; extras.iter().map(|(_, w)| w).sum()];
     let (lo, hi) = (&spec.action.low, &spec.action.high);
     let start = Instant::now();
     let mut transitions = 0usize;
@@ -449,17 +332,16 @@ pub fn collect(
         if done {
             break;
         }
-        let ctx = EpisodeContext { index, planned: planned.max(index + 1), spec: &spec };
-        let plan = collector.plan(&ctx, &mut rng).with_context(|| format!("planning episode {index}"))?;
+        let plan = demo.plan(index, planned.max(index + 1)).with_context(|| format!("planning episode {index}"))?;
         if plan.kind >= kinds.len() {
-            bail!("episode {index}: the collector planned kind {} but has only {} kinds", plan.kind, kinds.len());
+            bail!("episode {index}: the demonstrator planned kind {} but has only {} kinds", plan.kind, kinds.len());
         }
         // Options, rounded to f32 so the file holds exactly what the env saw.
         let mut options = Map::new();
         let mut option_rows: Vec<(Vec<f32>, f32)> = option_keys.iter().map(|(_, len)| (vec![0.0; *len], 0.0)).collect();
         for (key, values) in &plan.options {
             let Some(slot) = option_keys.iter().position(|(k, _)| k == key) else {
-                bail!("episode {index}: reset option '{key}' is not among the collector's declared options");
+                bail!("episode {index}: reset option '{key}' is not among the demonstrator's declared options");
             };
             if values.len() != option_keys[slot].1 {
                 bail!(
@@ -477,7 +359,7 @@ pub fn collect(
         }
         let options = Value::Object(options);
         let eseed = episode_seed(opts.seed, index);
-        let (obs0, info) = env
+        let (obs0, reset_info) = env
             .reset(eseed, &options)
             .map_err(env_err)
             .with_context(|| format!("episode {index}: reset with seed {eseed} and options {options}"))?;
@@ -487,7 +369,7 @@ pub fn collect(
         }
         let mut seen = noisy(&obs0, &mut noise_rng);
         let mut clean = obs0;
-        collector.begin(env, &seen, &info).with_context(|| format!("episode {index}: starting the demonstrator"))?;
+        demo.begin(&seen, &goal, &reset_info).with_context(|| format!("episode {index}: starting the demonstrator"))?;
         let fixed: Vec<(String, Vec<f32>)> = {
             let mut v = vec![
                 ("episode".to_string(), vec![index as f32]),
@@ -507,8 +389,8 @@ pub fn collect(
         let mut final_distance = None;
         loop {
             action.iter_mut().for_each(|a| *a = 0.0);
-            collector
-                .act(env, &seen, length, &mut rng, &mut action)
+            extra_flat.iter_mut().for_each(|a| *a = 0.0);
+            demo.act(&seen, &clean, length, &mut action, &mut extra_flat)
                 .with_context(|| format!("episode {index}, step {length}: choosing the action"))?;
             for (i, a) in action.iter_mut().enumerate() {
                 if !a.is_finite() {
@@ -521,9 +403,6 @@ pub fn collect(
                     *a = a.min(*h);
                 }
             }
-            collector
-                .record(env, &clean, &mut extra_rows)
-                .with_context(|| format!("episode {index}, step {length}: recording extras"))?;
             let tr = env.step(&action).map_err(env_err).with_context(|| format!("episode {index}, step {length}"))?;
             length += 1;
             transitions += 1;
@@ -532,21 +411,26 @@ pub fn collect(
                 final_distance = Some(d);
             }
             let next = noisy(&tr.observation, &mut noise_rng);
-            let goes_on = collector.continue_after_terminal();
             // Episodes that go on past `terminated` end at the spec's step limit even when the
             // env reports `terminated` (not `truncated`) on that step.
-            let cut = step_budget.is_some_and(|n| transitions >= n)
+            let budget_cut = step_budget.is_some_and(|n| transitions >= n)
                 || length >= MAX_EPISODE_STEPS
-                || (goes_on && length >= per_episode)
-                || collector.episode_over();
-            let ends = tr.truncated || cut || (tr.terminated && !goes_on);
+                || (goes_on && length >= per_episode);
+            let env_ends = tr.truncated || budget_cut || (tr.terminated && !goes_on);
+            let seen_next = demo
+                .observe(&next, env_ends)
+                .with_context(|| format!("episode {index}, step {length}: the demonstrator's observe"))?;
+            let cut = budget_cut || seen_next.episode_over;
+            let ends = env_ends || cut;
             // A cut is a timeout; a terminal ends the episode only where episodes stop at it.
             let timeout = tr.truncated || (cut && (goes_on || !tr.terminated));
             let mut infos: Vec<(&str, &[f32])> = fixed.iter().map(|(k, v)| (k.as_str(), v.as_slice())).collect();
             infos.push(("goal", &goal));
             infos.push(("next_observations", &next));
-            for ((k, _), row) in extras.iter().zip(&extra_rows) {
-                infos.push((k, row));
+            let mut at = 0;
+            for (k, w) in extras.iter() {
+                infos.push((k, &extra_flat[at..at + w]));
+                at += w;
             }
             let env_flags = [tr.reward as f32, tr.terminated as u8 as f32];
             let (reward, terminal) = match &relabel {
@@ -564,10 +448,7 @@ pub fn collect(
             if ends {
                 break;
             }
-            if let Some(g) = collector
-                .after_step(env, &seen, &mut rng)
-                .with_context(|| format!("episode {index}, step {length}: retargeting"))?
-            {
+            if let Some(g) = seen_next.new_goal {
                 env.set_goal(&g)
                     .map_err(env_err)
                     .with_context(|| format!("episode {index}, step {length}: set_goal({g:?})"))?;
@@ -575,7 +456,7 @@ pub fn collect(
             }
         }
         builder.end_episode();
-        let success = collector.episode_success().unwrap_or(success);
+        let success = demo.end_episode().with_context(|| format!("episode {index}: ending it"))?.unwrap_or(success);
         summaries.push(EpisodeSummary { kind: plan.kind, length, success, final_distance });
         index += 1;
         progress(&Progress {
@@ -598,20 +479,21 @@ pub fn collect(
     dataset.metadata = json!({
         "env_id": spec.id,
         "collection": {
-            "variant": collector.variant(),
+            "variant": info.variant,
             "seed": opts.seed,
             "obs_noise": obs_noise,
-            "demonstrator": collector.describe(),
+            "demonstrator": info.description,
             "relabel": relabel,
         },
     });
     Ok(Collection {
         dataset,
         env_id: spec.id.clone(),
-        variant: collector.variant().to_string(),
+        variant: info.variant.clone(),
+        description: info.description.clone(),
         seed: opts.seed,
         obs_noise,
-        kinds: kinds.iter().map(|s| s.to_string()).collect(),
+        kinds: kinds.clone(),
         episodes: summaries,
         elapsed: start.elapsed(),
     })

@@ -126,7 +126,7 @@ pub fn verify(
     let next = ds.info("next_observations").filter(|a| a.row_len() == ds.observation_dim);
     // With a relabel rule, the env's own reward and termination are in infos, and `rewards`
     // must follow the rule on the replayed observations.
-    let relabel = match super::RelabelRule::of_dataset(ds) {
+    let relabel = match super::relabel_rule_of(ds) {
         None => None,
         Some(r) => Some(r.map_err(|e| ReplayError::Layout(e.to_string()))?),
     };
@@ -195,7 +195,7 @@ pub fn verify(
         for (t, row) in range.clone().enumerate() {
             let step = t + 1;
             if goal.row(row) != current_goal.as_slice() {
-                // The collector retargeted the env here (`Collector::after_step`).
+                // The collector retargeted the env here (the demonstrator's `observe` asked for a new goal).
                 env.set_goal(goal.row(row)).map_err(|m| ReplayError::Env {
                     episode: ep_no,
                     step,

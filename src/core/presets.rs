@@ -2,10 +2,9 @@
 //! seconds on a laptop CPU), the model's goal space, and a scripted demonstration set for envs
 //! that ship no dataset.
 
-use crate::data::{Dataset, DatasetBuilder, SegmentOptions};
-use crate::plugin_host::{EnvInstance, ModelFactory, ModelInstance};
+use crate::data::Dataset;
+use crate::plugin_host::{EnvFactory, ModelFactory, ModelInstance};
 use crate::rollout::model_goal_dim;
-use augur_plugin::Rng;
 use augur_plugin::spec::EnvSpec;
 use serde_json::{Value, json};
 
@@ -54,33 +53,18 @@ pub fn create_model(factory: &ModelFactory, spec: &EnvSpec, config: &Value) -> R
     }
 }
 
-/// A demonstration dataset for envs whose goal is a position reached by position-delta
-/// actions (Sawyer, point masses): a noisy proportional controller; random actions otherwise.
-pub fn collect_demos(env: &mut EnvInstance, episodes: u64, seed: u64) -> Result<Dataset, String> {
-    let spec = env.spec().clone();
-    let (od, ad) = (spec.observation.dim, spec.action.dim);
-    let mut b = DatasetBuilder::new(od, ad);
-    let mut rng = Rng::new(seed);
-    let p = spec.position_indices.clone();
-    let controllable = p.len() == spec.goal.dim && ad >= p.len();
-    for ep in 0..episodes {
-        let (mut obs, _) = env.reset(seed + ep, &Value::Null).map_err(|e| e.to_string())?;
-        let goal = env.goal().map_err(|e| e.to_string())?;
-        for _ in 0..spec.max_steps.min(200) {
-            let a: Vec<f32> = (0..ad)
-                .map(|i| {
-                    let u = if controllable && i < p.len() { 8.0 * (goal[i] - obs[p[i]]) } else { 0.0 };
-                    (u + 0.3 * rng.normal() as f32).clamp(spec.action.low(i).max(-1.0), spec.action.high(i).min(1.0))
-                })
-                .collect();
-            let t = env.step(&a).map_err(|e| e.to_string())?;
-            b.push(&obs, &a, t.reward, t.terminated, t.truncated, &[]);
-            obs = t.observation;
-            if t.terminated || t.truncated {
-                break;
-            }
-        }
-        b.end_episode();
-    }
-    Ok(b.finish(&SegmentOptions::default()))
+/// A demonstration dataset for envs that ship none: `episodes` episodes from the env's own
+/// demonstrator (its default variant), else the generic fallback, through the collection
+/// framework (src/collect).
+pub fn collect_demos(factory: &EnvFactory, episodes: u64, seed: u64) -> Result<Dataset, String> {
+    let crate::collect::Setup { mut env, mut demonstrator } =
+        crate::collect::setup(factory, None, seed).map_err(|e| format!("{e:#}"))?;
+    let opts = crate::collect::CollectOptions {
+        amount: crate::collect::Amount::Episodes(episodes.max(1) as usize),
+        seed,
+        obs_noise: None,
+    };
+    crate::collect::collect(&mut env, demonstrator.as_mut(), &opts, &mut |_| {})
+        .map(|c| c.dataset)
+        .map_err(|e| format!("collecting demonstrations in {}: {e:#}", factory.id))
 }

@@ -80,7 +80,7 @@ impl Workbench {
         let say = log.clone();
         let prepare = Box::new(move |job: &Job| -> Result<Plan, String> {
             let TrainRequest { env, model, config, steps_per_phase } = req;
-            let mut probe = EnvInstance::create(&env, &json!({})).map_err(|e| e.to_string())?;
+            let probe = EnvInstance::create(&env, &json!({})).map_err(|e| e.to_string())?;
             let spec = probe.spec().clone();
             let fits = |d: &Dataset| d.observation_dim == spec.observation.dim && d.action_dim == spec.action.dim;
             let (data, label, path) = match dataset {
@@ -107,7 +107,7 @@ impl Workbench {
                                     spec.id
                                 ),
                             );
-                            let ds = collect_demos(&mut probe, demos, 1000)?;
+                            let ds = collect_demos(&env, demos, 1000)?;
                             (Arc::new(ds), format!("demo:{demos}x{}", spec.id), None)
                         }
                     }

@@ -50,6 +50,8 @@ pub struct Factory<T> {
     pub version: String,
     pub description: String,
     pub path: Arc<PathBuf>,
+    /// Env factories only (ABI 1.1): the scripted demonstrator the env offers for collection.
+    pub demonstrator: Option<augur_plugin::DemonstratorOffer>,
     pub(crate) handle: FactoryHandle<T>,
 }
 
@@ -93,6 +95,18 @@ pub(crate) trait AbiFactory: Sized + 'static {
     unsafe fn struct_size(entry: *const Self) -> u32;
     /// `(id, version, description)`.
     fn strings(&self) -> [AugurStr; 3];
+    /// The entry's demonstrator offer (env entries of ABI 1.1 only), checked.
+    ///
+    /// # Safety
+    /// `entry` is a table entry of at least the 1.0 size in a never-unloaded plugin.
+    unsafe fn demonstrator(
+        path: &Path,
+        id: &str,
+        entry: *const Self,
+    ) -> Result<Option<augur_plugin::DemonstratorOffer>, LoadError> {
+        let _ = (path, id, entry);
+        Ok(None)
+    }
 }
 
 impl AbiFactory for AugurEnvFactory {
@@ -105,6 +119,50 @@ impl AbiFactory for AugurEnvFactory {
     fn strings(&self) -> [AugurStr; 3] {
         [self.id, self.version, self.description]
     }
+    unsafe fn demonstrator(
+        path: &Path,
+        id: &str,
+        entry: *const Self,
+    ) -> Result<Option<augur_plugin::DemonstratorOffer>, LoadError> {
+        // SAFETY: forwarded contract: `entry` is a checked table entry of a never-unloaded plugin.
+        let Some(d) = (unsafe { demonstrator_factory(entry) }) else { return Ok(None) };
+        let bad = |reason: String| LoadError::Malformed {
+            path: path.into(),
+            reason: format!("env factory '{id}': its demonstrator {reason}"),
+        };
+        // SAFETY: `d` is non-null and points to the plugin's static demonstrator entry, whose leading u32 is its size.
+        let size = unsafe { core::ptr::addr_of!((*d).struct_size).read() } as usize;
+        if size < core::mem::size_of::<AugurDemonstratorFactory>() {
+            return Err(bad(format!("factory struct_size {size} is below the ABI 1.1 size")));
+        }
+        // SAFETY: the entry covers the 1.1 layout (checked above), so the word at `create` is readable.
+        if unsafe { null_fn_at(d.cast(), core::mem::offset_of!(AugurDemonstratorFactory, create)) } {
+            return Err(bad("has a null `create` function pointer".into()));
+        }
+        // SAFETY: the entry covers the 1.1 layout and its `create` is non-null (checked), so a reference is valid.
+        let offer_text = read_str(path, &format!("env factory '{id}' demonstrator offer"), unsafe { (*d).offer })?;
+        let offer: augur_plugin::DemonstratorOffer =
+            serde_json::from_str(&offer_text).map_err(|e| bad(format!("offer is not valid JSON: {e}")))?;
+        offer.check().map_err(|e| bad(format!("offer: {e}")))?;
+        Ok(Some(offer))
+    }
+}
+
+/// The demonstrator entry an env factory entry points to, when its `struct_size` covers the
+/// ABI 1.1 field and the pointer is non-null.
+///
+/// # Safety
+/// `entry` is a table entry of at least the 1.0 size in a never-unloaded plugin.
+pub(crate) unsafe fn demonstrator_factory(entry: *const AugurEnvFactory) -> Option<*const AugurDemonstratorFactory> {
+    // SAFETY: the caller guarantees the leading u32 is readable.
+    let size = unsafe { core::ptr::addr_of!((*entry).struct_size).read() } as usize;
+    let end = core::mem::offset_of!(AugurEnvFactory, demonstrator) + core::mem::size_of::<*const ()>();
+    if size < end {
+        return None;
+    }
+    // SAFETY: `struct_size` covers the field (checked above); it is read as a raw pointer, which any bits are.
+    let d = unsafe { core::ptr::addr_of!((*entry).demonstrator).read_unaligned() };
+    (!d.is_null()).then_some(d)
 }
 
 impl AbiFactory for AugurModelFactory {
@@ -161,7 +219,6 @@ impl<T> FactoryPtr<T> {
 /// The size of the v1.0 descriptor: plugins of any 1.x minor have at least these fields.
 const DESCRIPTOR_V1_0_SIZE: usize =
     core::mem::offset_of!(AugurPluginDescriptor, model_factory_count) + core::mem::size_of::<usize>();
-const ENV_FACTORY_V1_0_SIZE: usize = core::mem::size_of::<AugurEnvFactory>();
 const MODEL_FACTORY_V1_0_SIZE: usize = core::mem::size_of::<AugurModelFactory>();
 
 fn read_str(path: &Path, what: &str, s: AugurStr) -> Result<String, LoadError> {
@@ -238,8 +295,12 @@ unsafe fn local_factories<T: AbiFactory>(
         }
         // SAFETY: `raw` points to a 'static entry of at least the 1.0 size whose `create` is non-null (checked).
         let [id, version, description] = unsafe { &*raw }.strings();
+        let id = read_str(path, &format!("{kind} factory id"), id)?;
+        // SAFETY: `raw` is a checked entry of a never-unloaded plugin (this function's contract).
+        let demonstrator = unsafe { T::demonstrator(path, &id, raw)? };
         out.push(Factory {
-            id: read_str(path, &format!("{kind} factory id"), id)?,
+            id,
+            demonstrator,
             version: read_str(path, &format!("{kind} factory version"), version)?,
             description: read_str(path, &format!("{kind} factory description"), description)?,
             path: shared_path.clone(),
@@ -305,6 +366,7 @@ pub fn load_plugin_as(path: &Path, mode: Isolation) -> Result<PluginLibrary, Loa
         list.into_iter()
             .map(|f| Factory {
                 id: f.id,
+                demonstrator: f.demonstrator,
                 version: f.version,
                 description: f.description,
                 path: path.clone(),
@@ -450,6 +512,7 @@ pub fn fuzz_descriptor(bytes: &[u8]) -> Result<usize, String> {
             description: b.string(),
             user_data: core::ptr::null(),
             create: refuse_env,
+            demonstrator: core::ptr::null(),
         })
         .collect();
     let models: Vec<AugurModelFactory> = (0..model_count.max(1))

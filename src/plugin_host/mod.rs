@@ -4,6 +4,7 @@
 #![warn(clippy::undocumented_unsafe_blocks)]
 
 mod call;
+mod demonstrator;
 pub mod discovery;
 mod env;
 pub mod fatal;
@@ -14,6 +15,7 @@ mod registry;
 pub mod validate;
 
 pub use call::CallError;
+pub use demonstrator::DemonstratorInstance;
 pub use env::{EnvInstance, StepOutcome, Transition};
 pub use isolation::Isolation;
 pub use loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, fuzz_descriptor, load_plugin, load_plugin_as};

@@ -1,4 +1,4 @@
-//! The AntMaze collector (src/collect/antmaze.rs) through the real `antmaze-*` plugin: D4RL's
+//! The AntMaze demonstrator (plugins/envs/antmaze/src/collection.rs) through the real `antmaze-*` plugin: D4RL's
 //! protocol (1000-step episodes with one target each, multistart starts outside the evaluation
 //! goal cells with a U(0, 1)² offset, rewards relabelled against the evaluation goal,
 //! `infos/qpos`/`infos/qvel`, the env id recorded in the file), the `*-retarget` variants with
@@ -9,29 +9,41 @@
 use crate::support;
 
 use augur::collect::replay::{self, ReplayReport, VerifyOptions};
-use augur::collect::{self, Amount, CollectOptions, Collection, antmaze};
+use augur::collect::{self, Amount, CollectOptions, Collection};
 use augur::data::{Dataset, LoadOptions, load};
-use augur::plugin_host::{EnvInstance, Registry};
+use augur::plugin_host::{DemonstratorInstance, EnvInstance, Registry};
 use serde_json::{Value, json};
 use support::*;
 
 const UMAZE: &str = "antmaze-umaze-v2";
 
-fn env(id: &str, config: &Value) -> EnvInstance {
-    let reg = Registry::from_files(&[built_plugin("libaugur_env_antmaze.so")]).unwrap();
-    EnvInstance::create(reg.env(id).unwrap(), config).unwrap()
+fn registry() -> Registry {
+    Registry::from_files(&[built_plugin("libaugur_env_antmaze.so")]).unwrap()
 }
 
-/// The env as the collector configures it (`{"max_steps": 1000}`).
+fn env(id: &str, config: &Value) -> EnvInstance {
+    EnvInstance::create(registry().env(id).unwrap(), config).unwrap()
+}
+
+/// The env as the demonstrator configures it (`{"max_steps": 1000}`).
 fn collector_env(id: &str) -> EnvInstance {
-    let config = collect::collector_for(id, None).unwrap().env_config();
+    let reg = registry();
+    let config = collect::offer_for(reg.env(id).unwrap()).env_config;
     assert_eq!(config, json!({"max_steps": 1000}));
     env(id, &config)
 }
 
+/// The plugin's demonstrator for `id` (variant `None` = its default).
+fn demonstrator(id: &str, variant: Option<&str>, seed: u64, spec: &augur_plugin::EnvSpec) -> DemonstratorInstance {
+    let reg = registry();
+    let factory = reg.env(id).unwrap();
+    let variant = collect::offer_for(factory).resolve(variant).unwrap();
+    DemonstratorInstance::create(factory, &variant, seed, spec).unwrap()
+}
+
 fn run(env: &mut EnvInstance, id: &str, variant: Option<&str>, amount: Amount, seed: u64) -> Collection {
-    let mut c = collect::collector_for(id, variant).unwrap();
-    collect::collect(env, c.as_mut(), &CollectOptions { amount, seed, obs_noise: None }, &mut |_| {}).unwrap()
+    let mut c = demonstrator(id, variant, seed, &env.spec().clone());
+    collect::collect(env, &mut c, &CollectOptions { amount, seed, obs_noise: None }, &mut |_| {}).unwrap()
 }
 
 fn verify(ds: &Dataset, env: &mut EnvInstance) -> ReplayReport {
@@ -212,25 +224,23 @@ fn variants_come_from_the_env_id_and_diverse_starts_and_goals_vary() {
         ("antmaze-large-play-v2", "play"),
         ("antmaze-large-diverse-v2", "diverse"),
     ] {
-        let c = collect::collector_for(id, None).unwrap();
-        assert_eq!((c.env_id(), c.variant()), (id, want));
-        assert_eq!(c.kinds(), antmaze::KINDS);
-        assert_eq!(c.default_episodes(), Some(1000), "D4RL's 1000 × 1000 steps");
-        assert!(c.continue_after_terminal());
+        let spec = collector_env(id).spec().clone();
+        let c = demonstrator(id, None, 0, &spec);
+        let info = c.info();
+        assert_eq!(info.variant, want, "{id}");
+        assert_eq!(info.kinds, ["fixed", "play", "diverse"]);
+        assert_eq!(info.default_episodes, Some(1000), "D4RL's 1000 × 1000 steps");
+        assert!(info.continue_after_terminal);
     }
-    assert_eq!(collect::collector_for("antmaze-large-play-v2", Some("diverse")).unwrap().variant(), "diverse");
-    let e = collect::collector_for("antmaze-umaze-v2", Some("paper")).err().unwrap().to_string();
+    let spec = collector_env("antmaze-large-play-v2").spec().clone();
+    assert_eq!(demonstrator("antmaze-large-play-v2", Some("diverse"), 0, &spec).info().variant, "diverse");
+    let reg = registry();
+    let e = collect::setup(reg.env(UMAZE).unwrap(), Some("paper"), 0).err().unwrap().to_string();
     assert_eq!(
         e,
-        "unknown variant 'paper' for antmaze-umaze-v2 (known: fixed, play, diverse, fixed-retarget, play-retarget, diverse-retarget)"
+        "antmaze-umaze-v2: unknown variant 'paper' (known: fixed, play, diverse, fixed-retarget, play-retarget, diverse-retarget)"
     );
-    assert!(
-        collect::collector_for("antmaze-huge-v9", None)
-            .err()
-            .unwrap()
-            .to_string()
-            .contains("unknown env id 'antmaze-huge-v9'")
-    );
+    assert!(reg.env("antmaze-huge-v9").is_err());
 
     let id = "antmaze-medium-diverse-v2";
     let config = json!({"max_steps": 150});

@@ -93,13 +93,10 @@ fn collect_errors_are_clear() {
     let o = s(&out);
     let missing_dir = dir.path().join("no/such/folder/x.hdf5");
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (
-            vec!["collect", "cartpole-v1", "--out", o],
-            "no collector for 'cartpole-v1' (collectors exist for: sawyer-reach*",
-        ),
+        (vec!["collect", "cartpole-v1", "--out", o], "no env plugin provides 'cartpole-v1' (known envs: "),
         (
             vec!["collect", "sawyer-reach-v0", "--out", o, "--variant", "diverse"],
-            "unknown variant 'diverse' for sawyer-reach-v0 (known: paper, play, completed)",
+            "sawyer-reach-v0: unknown variant 'diverse' (known: paper, play, completed)",
         ),
         (vec!["collect", "sawyer-reach-v0", "--out", o, "--episodes", "0"], "--episodes must be at least 1"),
         (vec!["collect", "sawyer-reach-v0", "--out", o, "--steps", "0"], "--steps must be at least 1"),
@@ -127,14 +124,6 @@ fn collect_errors_are_clear() {
     }
     assert!(!out.exists(), "no file is left behind by a failed command");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "no temporary files are left behind");
-
-    // An env id with a family but no demonstrator yet says so (once one is wired in, the
-    // missing folder is the error instead).
-    for id in ["antmaze-large-play-v2", "kitchen-mixed-v0"] {
-        let (code, _, err) = augur_run(&["collect", id, "--out", s(&missing_dir)]);
-        assert_eq!(code, 2);
-        assert!(err.contains(&format!("no collector for {id} yet")) || err.contains("does not exist"), "{err}");
-    }
 }
 
 /// `augur collect --suite d4rl` at scale 0.001: every Table I dataset plus Sawyer, each named by

@@ -1,4 +1,4 @@
-//! The Kitchen collector (src/collect/kitchen.rs) through the real `kitchen-*` plugin: scripted
+//! The Kitchen demonstrator (plugins/envs/kitchen/src/collection.rs) through the real `kitchen-*` plugin: scripted
 //! multi-task episodes, determinism, episode kinds per variant, partial and mixed sharing their
 //! demonstrations, the D4RL-style orders, and the replay check.
 
@@ -11,11 +11,10 @@ use support::*;
 
 fn run(id: &str, variant: Option<&str>, episodes: usize, seed: u64) -> (Collection, EnvInstance) {
     let reg = Registry::from_files(&[built_plugin("libaugur_env_kitchen.so")]).unwrap();
-    let mut c = collect::collector_for(id, variant).unwrap();
-    let mut env = EnvInstance::create(reg.env(id).unwrap(), &c.env_config()).unwrap();
+    let collect::Setup { mut env, mut demonstrator } = collect::setup(reg.env(id).unwrap(), variant, seed).unwrap();
     let col = collect::collect(
         &mut env,
-        c.as_mut(),
+        demonstrator.as_mut(),
         &CollectOptions { amount: Amount::Episodes(episodes), seed, obs_noise: None },
         &mut |_| {},
     )
@@ -42,28 +41,19 @@ fn complete_episodes_do_the_target_tasks_deterministically_and_replay_exactly() 
     assert_eq!(again.dataset.actions, ds.actions);
 }
 
-/// The orders: exactly one is partial's target set, none holds all of mixed's targets, none
-/// uses the unscripted hinge cabinet; mixed's episodes are never of the target kind.
+/// Mixed's episodes never attempt its whole target set (the orders are checked in the plugin's
+/// own tests), and an unknown variant is refused with the known ones named.
 #[test]
-fn orders_are_d4rl_style_and_mixed_never_attempts_the_whole_target_set() {
-    use augur::collect::kitchen::{ORDERS, UNSCRIPTED, is_target_set};
-    let idx = |names: &[&str]| -> Vec<usize> {
-        names.iter().map(|n| augur_env_kitchen::ELEMENTS.iter().position(|e| e.name == *n).unwrap()).collect()
-    };
-    let partial = idx(&["microwave", "kettle", "light switch", "slide cabinet"]);
-    let mixed = idx(&["microwave", "kettle", "bottom burner", "light switch"]);
-    assert_eq!(ORDERS.iter().filter(|o| is_target_set(&idx(&o[..]), &partial)).count(), 1);
-    for o in ORDERS {
-        let o = idx(&o);
-        assert!(!mixed.iter().all(|m| o.contains(m)), "{o:?} does all of mixed's targets");
-        assert!(o.iter().all(|&i| !UNSCRIPTED.contains(&augur_env_kitchen::ELEMENTS[i].name)));
-    }
+fn mixed_episodes_are_never_of_the_target_kind() {
     let (col, _) = run("kitchen-mixed-v0", None, 2, 5);
     let kinds = col.dataset.info("episode_kind").expect("episode kinds");
+    assert_eq!(col.kinds, ["target", "other"]);
     for e in &col.dataset.episodes {
-        assert_eq!(kinds.row(e.start)[0], collect::kitchen::OTHER as f32);
+        assert_eq!(kinds.row(e.start)[0], 1.0, "kind 'other'");
     }
-    assert!(collect::collector_for("kitchen-mixed-v0", Some("sideways")).is_err());
+    let reg = Registry::from_files(&[built_plugin("libaugur_env_kitchen.so")]).unwrap();
+    let e = collect::setup(reg.env("kitchen-mixed-v0").unwrap(), Some("sideways"), 0).err().unwrap().to_string();
+    assert!(e.contains("unknown variant 'sideways'") && e.contains("complete, partial, mixed"), "{e}");
 }
 
 /// Partial and mixed with one seed hold the same demonstrations (robot and object states,
@@ -111,8 +101,8 @@ fn the_shipped_kitchen_file_loads_and_its_first_episodes_replay() {
         a.shape[0] = keep;
     }
     let reg = Registry::from_files(&[built_plugin("libaugur_env_kitchen.so")]).unwrap();
-    let config = collect::collector_for("kitchen-mixed-v0", None).unwrap().env_config();
-    let mut env = EnvInstance::create(reg.env("kitchen-mixed-v0").unwrap(), &config).unwrap();
+    let factory = reg.env("kitchen-mixed-v0").unwrap();
+    let mut env = EnvInstance::create(factory, &collect::offer_for(factory).env_config).unwrap();
     let report = replay::verify(&ds, &mut env, &VerifyOptions::default(), &mut |_, _| {})
         .unwrap_or_else(|e| panic!("replay: {e}"));
     assert_eq!(report.episodes, 3);

@@ -1,26 +1,56 @@
-//! The collection framework and the Sawyer collector, through the real `sawyer-reach-v0`
+//! The collection framework and the Sawyer demonstrator, through the real `sawyer-reach-v0`
 //! plugin: the paper's 110 + 10 protocol, determinism, `--steps`, variants, and the replay
 //! consistency check (passing, and failing on tampered data with the episode and step named).
 
 use crate::support;
 
 use augur::collect::replay::{self, ReplayError, VerifyOptions};
-use augur::collect::{self, Amount, CollectOptions, Collection, sawyer};
+use augur::collect::{self, Amount, CollectOptions, Collection};
 use augur::data::{Dataset, LoadOptions, load};
 use augur::plugin_host::{EnvInstance, Registry};
 use serde_json::json;
 use std::ops::Range;
 use support::*;
 
+/// The protocol's facts (plugins/envs/sawyer: the env's workspace and evaluation region, the
+/// demonstrator's landmarks and episode kinds), as the test expects them.
+mod sawyer {
+    pub const ENV_ID: &str = "sawyer-reach-v0";
+    pub const WORKSPACE_LOW: [f64; 3] = [-0.2, 0.45, 0.04];
+    pub const WORKSPACE_HIGH: [f64; 3] = [0.2, 0.9, 0.35];
+    pub const GOAL_LOW: [f64; 3] = [-0.1, 0.8, 0.05];
+    pub const GOAL_HIGH: [f64; 3] = [0.1, 0.9, 0.3];
+    pub const PLAY: usize = 0;
+    pub const COMPLETED: usize = 1;
+    pub const LANDMARKS: [[f64; 3]; 10] = [
+        [-0.15, 0.50, 0.08],
+        [0.15, 0.50, 0.08],
+        [-0.15, 0.55, 0.28],
+        [0.15, 0.55, 0.28],
+        [-0.15, 0.72, 0.15],
+        [0.15, 0.72, 0.15],
+        [0.00, 0.72, 0.30],
+        [0.00, 0.70, 0.06],
+        [-0.14, 0.86, 0.10],
+        [0.14, 0.86, 0.24],
+    ];
+}
+
+fn registry() -> Registry {
+    Registry::from_files(&[built_plugin("libaugur_env_sawyer.so")]).unwrap()
+}
+
 fn sawyer_env() -> EnvInstance {
-    let reg = Registry::from_files(&[built_plugin("libaugur_env_sawyer.so")]).unwrap();
-    EnvInstance::create(reg.env(sawyer::ENV_ID).unwrap(), &json!({})).unwrap()
+    EnvInstance::create(registry().env(sawyer::ENV_ID).unwrap(), &json!({})).unwrap()
 }
 
 fn run(env: &mut EnvInstance, variant: Option<&str>, amount: Amount, seed: u64, obs_noise: Option<f64>) -> Collection {
-    let mut c = collect::collector_for(sawyer::ENV_ID, variant).unwrap();
+    let reg = registry();
+    let factory = reg.env(sawyer::ENV_ID).unwrap();
+    let variant = collect::offer_for(factory).resolve(variant).unwrap();
+    let mut c = augur::plugin_host::DemonstratorInstance::create(factory, &variant, seed, env.spec()).unwrap();
     let mut calls = 0;
-    let col = collect::collect(env, c.as_mut(), &CollectOptions { amount, seed, obs_noise }, &mut |p| {
+    let col = collect::collect(env, &mut c, &CollectOptions { amount, seed, obs_noise }, &mut |p| {
         calls += 1;
         assert_eq!(p.episodes, calls);
     })
@@ -170,8 +200,6 @@ fn same_seed_same_file_and_another_seed_differs() {
     // 12 episodes in the paper's ratio: round(12 / 12) = 1 completed, last.
     let kinds: Vec<usize> = a.0.episodes.iter().map(|e| e.kind).collect();
     assert_eq!(kinds, [vec![0; 11], vec![1]].concat());
-    assert_eq!(sawyer::completed_count(120), 10);
-    assert_eq!(sawyer::completed_count(1), 0);
 }
 
 #[test]
@@ -278,19 +306,26 @@ fn observation_noise_is_recorded_and_refused_by_the_replay_check() {
     assert!(msg.contains("observation noise (σ = 0.01)") && msg.contains("--no-obs-noise"), "{msg}");
 }
 
+/// The shipped env plugins offer their demonstrators through the ABI (1.1); a variant is
+/// resolved against the offer, which names the known ones.
 #[test]
-fn collector_registry_knows_sawyer_and_names_the_missing_ones() {
-    assert!(collect::collector_for("sawyer-reach-v0", None).is_ok());
-    assert_eq!(collect::collector_for("sawyer-reach-v0", None).unwrap().variant(), "paper");
-    let e = collect::collector_for("sawyer-reach-v0", Some("diverse")).err().unwrap().to_string();
-    assert_eq!(e, "unknown variant 'diverse' for sawyer-reach-v0 (known: paper, play, completed)");
-    let e = collect::collector_for("cartpole-v1", None).err().unwrap().to_string();
-    assert!(e.starts_with("no collector for 'cartpole-v1' (collectors exist for: sawyer-reach*"), "{e}");
-    for id in ["antmaze-large-play-v2", "kitchen-mixed-v0"] {
-        match collect::collector_for(id, None) {
-            Ok(c) => assert_eq!(c.env_id(), id),
-            Err(e) => assert!(e.to_string().starts_with(&format!("no collector for {id} yet")), "{e}"),
-        }
+fn env_plugins_offer_their_demonstrators() {
+    let reg = Registry::from_files(&[
+        built_plugin("libaugur_env_sawyer.so"),
+        built_plugin("libaugur_env_antmaze.so"),
+        built_plugin("libaugur_env_kitchen.so"),
+    ])
+    .unwrap();
+    let offer = collect::offer_for(reg.env("sawyer-reach-v0").unwrap());
+    assert_eq!(offer.resolve(None).unwrap(), "paper");
+    assert_eq!(
+        offer.resolve(Some("diverse")).unwrap_err(),
+        "unknown variant 'diverse' (known: paper, play, completed)"
+    );
+    for id in ["antmaze-large-play-v2", "kitchen-mixed-v0", "sawyer-reach-v0"] {
+        let f = reg.env(id).unwrap();
+        assert!(!collect::uses_generic(f), "{id} offers its own demonstrator");
+        assert!(f.demonstrator.as_ref().is_some_and(|d| !d.description.is_empty()));
     }
     assert_eq!(collect::episode_seed(0, 0), collect::episode_seed(0, 0));
     assert!((0..1000).all(|i| collect::episode_seed(42, i) < collect::EPISODE_SEED_LIMIT));

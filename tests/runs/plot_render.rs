@@ -101,8 +101,19 @@ fn every_printable_glyph_is_drawn_and_distinct() {
     assert_eq!(count(&c, Rgb::BLACK, |x, y| !Rect::new(2, 2, 13, 9).contains(x, y)), 0);
 }
 
-/// D4RL's HARDEST_MAZE_TEST (antmaze-large), row 0 first: the env plugin's own copy.
-const LARGE: [&str; 9] = augur_env_antmaze::maze::HARDEST_MAZE_TEST;
+/// D4RL's HARDEST_MAZE_TEST (antmaze-large), row 0 first (as plugins/envs/antmaze/src/maze.rs
+/// holds it; the host reads mazes from env specs, so the test keeps its own copy).
+const LARGE: [&str; 9] = [
+    "############",
+    "#R...#.....#",
+    "#.##.#.#.#.#",
+    "#......#...#",
+    "#.####.###.#",
+    "#..#.#.....#",
+    "##.#.#.#.###",
+    "#..#...#.E.#",
+    "############",
+];
 #[test]
 fn the_maze_drawing_has_walls_at_wall_cells_and_paths_in_the_d4rl_frame() {
     let maze = MazeGrid::parse(&LARGE, 4.0).unwrap();

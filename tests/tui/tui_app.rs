@@ -507,8 +507,8 @@ fn dt_goal_trained_in_the_tui_rolls_out_evaluates_and_saves_on_the_samplers_norm
 
     // What the sampler computes: the mean/std of the TUI's demo data (40 episodes, seed 1000),
     // goal dims from the position dims (c-pointmass's goal is its (x, y)).
+    let ds = worker::collect_demos(&env_f, 40, 1000).unwrap();
     let mut env = EnvInstance::create(&env_f, &json!({})).unwrap();
-    let ds = worker::collect_demos(&mut env, 40, 1000).unwrap();
     let expected = Normalization::from_dataset(&ds, &GoalProjection::Indices(vec![0, 1])).unwrap();
     assert!(
         expected.observation_std.iter().any(|&s| (s - 1.0).abs() > 0.05),

@@ -45,7 +45,7 @@ extern "C" {
 /* ABI major version: a host and a plugin with different majors refuse each other. */
 #define AUGUR_ABI_MAJOR 1
 /* ABI minor version: plugins with a minor at most the host's load; newer fields are skipped. */
-#define AUGUR_ABI_MINOR 0
+#define AUGUR_ABI_MINOR 1
 /* The one symbol every plugin exports: const AugurPluginDescriptor* augur_plugin_entry(void). */
 #define AUGUR_ENTRY_SYMBOL "augur_plugin_entry"
 
@@ -240,6 +240,55 @@ typedef struct AugurModelVtable {
 
 struct AugurEnvFactory;
 struct AugurModelFactory;
+struct AugurDemonstratorFactory;
+
+/* ABI 1.1: bits of AugurDemonstratorVtable.observe's flags_out. */
+#define AUGUR_DEMO_NEW_GOAL 1      /* goal_out holds a new goal for the env */
+#define AUGUR_DEMO_EPISODE_OVER 2  /* done with the episode: the host ends it here (a timeout) */
+
+/* ABI 1.1: a scripted demonstrator instance, one collection in one env. The host owns the loop,
+ * the env and the file. Per episode: plan, (host resets the env), begin, then act and observe
+ * once per step, then end_episode. */
+typedef struct AugurDemonstratorVtable {
+    uint32_t struct_size; /* sizeof(AugurDemonstratorVtable) */
+    /* [instance] Frees the instance. Allowed once, also after a panic. */
+    void (*destroy)(AugurInstance demo);
+    /* [instance] Writes the info JSON (variant, description, kinds, reset_options, extra_infos, default_episodes, default_obs_noise, relabel, continue_after_terminal) to host-owned out. */
+    AugurStatus (*describe)(AugurInstance demo, const AugurWriter* out, const AugurWriter* error);
+    /* [instance] Plans episode index of about planned: writes {"kind": k, "options": [["key", [numbers]], ...]} to host-owned out. */
+    AugurStatus (*plan)(AugurInstance demo, uint64_t index, uint64_t planned, const AugurWriter* out,
+                        const AugurWriter* error);
+    /* [instance] The env was reset: borrowed first observation (with the host's noise), the env's goal, the reset info JSON. */
+    AugurStatus (*begin)(AugurInstance demo, AugurF32View obs, AugurF32View goal, AugurStr info,
+                         const AugurWriter* error);
+    /* [instance] The action for step (0-based) of borrowed obs (clean_obs: without noise) into host-owned action_out, the step's extra infos (widths concatenated, pre-zeroed) into extras_out. */
+    AugurStatus (*act)(AugurInstance demo, AugurF32View obs, AugurF32View clean_obs, uint64_t step,
+                       AugurF32Mut action_out, AugurF32Mut extras_out, const AugurWriter* error);
+    /* [instance] After each step: borrowed next observation, ended = 1 on the episode's last step; sets flags in host-owned *flags_out (a new goal goes to goal_out). */
+    AugurStatus (*observe)(AugurInstance demo, AugurF32View next_obs, uint8_t ended, AugurF32Mut goal_out,
+                           uint32_t* flags_out, const AugurWriter* error);
+    /* [instance] The episode ended: *success_out = 1 succeeded, 0 failed, -1 the host's rule. */
+    AugurStatus (*end_episode)(AugurInstance demo, int32_t* success_out, const AugurWriter* error);
+} AugurDemonstratorVtable;
+
+/* [thread-safe] ABI 1.1: creates a demonstrator for one collection in instances of env_factory.
+ * config is a borrowed JSON object {"variant": ..., "seed": ..., "spec": <the env's spec>}. */
+typedef AugurStatus (*AugurDemonstratorCreateFn)(const struct AugurDemonstratorFactory* factory,
+                                                 const struct AugurEnvFactory* env_factory, AugurStr config,
+                                                 AugurInstance* instance_out,
+                                                 const AugurDemonstratorVtable** vtable_out,
+                                                 const AugurWriter* error);
+
+/* ABI 1.1: the scripted demonstrator an env factory offers. Static, plugin-owned. */
+typedef struct AugurDemonstratorFactory {
+    uint32_t struct_size; /* sizeof(AugurDemonstratorFactory) */
+    /* Static JSON: {"variants": [...], "default_variant": "...", "description": "...", "env_config": {...}}. */
+    AugurStr offer;
+    /* Plugin-private data for create (may be NULL). */
+    const void* user_data;
+    /* [thread-safe] See AugurDemonstratorCreateFn. */
+    AugurDemonstratorCreateFn create;
+} AugurDemonstratorFactory;
 
 /* [thread-safe] Creates an env of factory (the entry's own struct, so one function can serve
  * many ids). Writes the plugin-owned instance and its static vtable to the host-owned out
@@ -266,6 +315,8 @@ typedef struct AugurEnvFactory {
     const void* user_data;
     /* [thread-safe] See AugurEnvCreateFn; the plugin owns the instance it creates. */
     AugurEnvCreateFn create;
+    /* ABI 1.1: the env's demonstrator (static), or NULL for none. Read only when struct_size covers it. */
+    const AugurDemonstratorFactory* demonstrator;
 } AugurEnvFactory;
 
 /* One model kind a plugin offers, e.g. pcdt. Static, plugin-owned. */

@@ -27,7 +27,7 @@ use core::ffi::c_void;
 /// ABI major version. A host and a plugin with different majors refuse each other.
 pub const AUGUR_ABI_MAJOR: u16 = 1;
 /// ABI minor version. Plugins with a minor at most the host's load; newer fields are skipped.
-pub const AUGUR_ABI_MINOR: u16 = 0;
+pub const AUGUR_ABI_MINOR: u16 = 1;
 /// The one symbol every plugin exports: `const AugurPluginDescriptor* augur_plugin_entry(void)`.
 pub const AUGUR_ENTRY_SYMBOL: &str = "augur_plugin_entry";
 
@@ -343,6 +343,100 @@ pub struct AugurModelVtable {
         unsafe extern "C" fn(model: AugurInstance, input: *const AugurReader, error: *const AugurWriter) -> AugurStatus,
 }
 
+/// Bits of the `flags_out` word of [`AugurDemonstratorVtable::observe`].
+pub const AUGUR_DEMO_NEW_GOAL: u32 = 1;
+/// The demonstrator is done with the episode: the host ends it on this step (as a timeout).
+pub const AUGUR_DEMO_EPISODE_OVER: u32 = 2;
+
+/// The functions of a scripted demonstrator instance (ABI 1.1): one collection's worth of
+/// episodes in one env. The host owns the collection loop, the env and the file; the
+/// demonstrator plans each episode and picks each action. Call order per episode: `plan`, (the
+/// host resets the env), `begin`, then `act` and `observe` once per step, then `end_episode`.
+#[repr(C)]
+#[derive(Clone, Copy)]
+pub struct AugurDemonstratorVtable {
+    pub struct_size: u32,
+    /// [instance] Frees the instance. Allowed once, also after a panic.
+    pub destroy: unsafe extern "C" fn(demo: AugurInstance),
+    /// [instance] Writes the info JSON (see `spec::DemonstratorInfo`: kinds, reset options,
+    /// extra infos, defaults, relabel rule) to `out`. The host reads it once, after `create`.
+    pub describe:
+        unsafe extern "C" fn(demo: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus,
+    /// [instance] Plans episode `index` of about `planned`: writes the plan JSON (see
+    /// `spec::EpisodePlan`: the episode kind and reset options) to `out`.
+    pub plan: unsafe extern "C" fn(
+        demo: AugurInstance,
+        index: u64,
+        planned: u64,
+        out: *const AugurWriter,
+        error: *const AugurWriter,
+    ) -> AugurStatus,
+    /// [instance] The env was reset: its first observation (as the policy sees it, i.e. with the
+    /// host's observation noise), its goal, and the reset's info JSON (borrowed).
+    pub begin: unsafe extern "C" fn(
+        demo: AugurInstance,
+        obs: AugurF32View,
+        goal: AugurF32View,
+        info: AugurStr,
+        error: *const AugurWriter,
+    ) -> AugurStatus,
+    /// [instance] The action for step `step` (0-based) of observation `obs` (as the policy sees
+    /// it; `clean_obs` without noise) into `action_out` (action dim; the host clips it to the
+    /// action box), and the step's extra infos into `extras_out` (the widths of the info's
+    /// `extra_infos`, concatenated; pre-zeroed).
+    pub act: unsafe extern "C" fn(
+        demo: AugurInstance,
+        obs: AugurF32View,
+        clean_obs: AugurF32View,
+        step: u64,
+        action_out: AugurF32Mut,
+        extras_out: AugurF32Mut,
+        error: *const AugurWriter,
+    ) -> AugurStatus,
+    /// [instance] After each step: the next observation (as the policy sees it) and whether the
+    /// episode ends on this step (`ended` = 1). Sets `AUGUR_DEMO_NEW_GOAL` in `*flags_out` after
+    /// writing a new goal (goal dim) to `goal_out` (the host sets it on the env; ignored when
+    /// the episode ended), `AUGUR_DEMO_EPISODE_OVER` when done with the episode.
+    pub observe: unsafe extern "C" fn(
+        demo: AugurInstance,
+        next_obs: AugurF32View,
+        ended: u8,
+        goal_out: AugurF32Mut,
+        flags_out: *mut u32,
+        error: *const AugurWriter,
+    ) -> AugurStatus,
+    /// [instance] The episode ended: `*success_out` = 1 succeeded, 0 failed, -1 the host's
+    /// rule (some step had reward > 0 or `info.success`).
+    pub end_episode:
+        unsafe extern "C" fn(demo: AugurInstance, success_out: *mut i32, error: *const AugurWriter) -> AugurStatus,
+}
+
+/// Creates a demonstrator for one collection in instances of `env_factory`. `config` is the
+/// JSON object `{"variant": …, "seed": …, "spec": <the env instance's spec>}`.
+pub type AugurDemonstratorCreateFn = unsafe extern "C" fn(
+    factory: *const AugurDemonstratorFactory,
+    env_factory: *const AugurEnvFactory,
+    config: AugurStr,
+    instance_out: *mut AugurInstance,
+    vtable_out: *mut *const AugurDemonstratorVtable,
+    error: *const AugurWriter,
+) -> AugurStatus;
+
+/// The scripted demonstrator an env factory offers (ABI 1.1, optional: see
+/// [`AugurEnvFactory::demonstrator`]).
+#[repr(C)]
+#[derive(Clone, Copy)]
+pub struct AugurDemonstratorFactory {
+    pub struct_size: u32,
+    /// What it offers, as static JSON (see `spec::DemonstratorOffer`: variants, the default
+    /// variant, a one-line description, the env config collection needs).
+    pub offer: AugurStr,
+    /// Plugin-private data for `create`.
+    pub user_data: *const c_void,
+    /// [thread-safe] See [`AugurDemonstratorCreateFn`].
+    pub create: AugurDemonstratorCreateFn,
+}
+
 /// Creates an env of `factory` (the entry's own struct, so one function can serve many ids).
 /// Writes the instance and its vtable (plugin-owned, `'static`) to the out pointers. `config` is
 /// a JSON object, or empty for defaults.
@@ -375,7 +469,13 @@ pub struct AugurEnvFactory {
     pub user_data: *const c_void,
     /// [thread-safe] See [`AugurEnvCreateFn`].
     pub create: AugurEnvCreateFn,
+    /// ABI 1.1: the scripted demonstrator for this env (`'static`), or null for none. The host
+    /// reads it only when `struct_size` covers it.
+    pub demonstrator: *const AugurDemonstratorFactory,
 }
+
+/// The size of an ABI 1.0 env factory entry (before `demonstrator`).
+pub const ENV_FACTORY_V1_0_SIZE: usize = core::mem::offset_of!(AugurEnvFactory, demonstrator);
 
 /// One model kind a plugin offers, e.g. `pcdt`.
 #[repr(C)]

@@ -49,6 +49,8 @@ pub struct EnvRegistration {
     pub description: &'static str,
     /// Called with the requested id and the config object (`{}` when none was given).
     pub create: fn(id: &str, config: &Value) -> Result<Box<dyn Env>>,
+    /// The env's scripted demonstrator (ABI 1.1), if it offers one.
+    pub demonstrator: Option<&'static crate::demonstrator::DemonstratorRegistration>,
 }
 
 impl EnvRegistration {
@@ -57,7 +59,12 @@ impl EnvRegistration {
         description: &'static str,
         create: fn(&str, &Value) -> Result<Box<dyn Env>>,
     ) -> Self {
-        Self { id, version: "", description, create }
+        Self { id, version: "", description, create, demonstrator: None }
+    }
+
+    /// The same registration, offering `demonstrator` for data collection (`augur collect`).
+    pub const fn with_demonstrator(self, demonstrator: &'static crate::demonstrator::DemonstratorRegistration) -> Self {
+        Self { demonstrator: Some(demonstrator), ..self }
     }
 }
 

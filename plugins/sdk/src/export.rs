@@ -37,6 +37,7 @@ impl Plugin {
                     description: AugurStr::from_static(r.description),
                     user_data: (r as *const EnvRegistration).cast(),
                     create: crate::env::create,
+                    demonstrator: crate::demonstrator::factory(r).map_or(core::ptr::null(), |d| d as *const _),
                 }
             })
             .collect();

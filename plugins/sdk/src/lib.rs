@@ -11,6 +11,7 @@
 
 pub mod abi;
 pub mod buffers;
+mod demonstrator;
 mod env;
 mod error;
 mod export;
@@ -22,12 +23,16 @@ pub mod spec;
 mod tensor;
 pub mod testing;
 
+pub use demonstrator::{Demonstrator, DemonstratorConfig, DemonstratorRegistration, Observed};
 pub use env::{Env, EnvRegistration, Step};
 pub use error::{Error, Result, expect_len};
 pub use export::{__entry_impl, Plugin};
 pub use model::{Model, ModelRegistration};
 pub use rng::Rng;
-pub use spec::{BoxSpace, Dim, EnvSpec, FieldSpec, ModelDescription, PhaseSpec, SuccessMetric};
+pub use spec::{
+    BoxSpace, DemonstratorInfo, DemonstratorOffer, Dim, EnvSpec, EpisodePlan, FieldSpec, ModelDescription, PhaseSpec,
+    RelabelRule, SuccessMetric,
+};
 pub use tensor::{Batch, Tensor, TensorData, TensorRef, named_views};
 
 /// Re-exported so plugin crates need no direct serde_json dependency.

@@ -185,3 +185,113 @@ impl ModelDescription {
         Ok(d)
     }
 }
+
+/// What an env factory's scripted demonstrator offers (ABI 1.1, static JSON in its
+/// `AugurDemonstratorFactory::offer`), known before any instance exists.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DemonstratorOffer {
+    /// Dataset variants it can collect (`play`, `diverse`, ...), at least one.
+    pub variants: Vec<String>,
+    /// The variant used when none is asked for; empty = the first of `variants`.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub default_variant: String,
+    /// One line: what the demonstrator does.
+    pub description: String,
+    /// The env config a collection creates the env with (`{}` = the env's defaults), e.g.
+    /// AntMaze's `{"max_steps": 1000}` (D4RL's collection length).
+    #[serde(default = "empty_object", skip_serializing_if = "is_empty_object")]
+    pub env_config: serde_json::Value,
+}
+
+fn empty_object() -> serde_json::Value {
+    serde_json::Value::Object(Default::default())
+}
+
+fn is_empty_object(v: &serde_json::Value) -> bool {
+    v.as_object().is_some_and(|o| o.is_empty())
+}
+
+impl DemonstratorOffer {
+    /// The variant to use for `asked` (`None` = the default), or an error naming the known ones.
+    pub fn resolve(&self, asked: Option<&str>) -> Result<String, String> {
+        let default = if self.default_variant.is_empty() { self.variants.first() } else { Some(&self.default_variant) };
+        match asked {
+            Some(v) if self.variants.iter().any(|k| k == v) => Ok(v.to_string()),
+            Some(v) => Err(format!("unknown variant '{v}' (known: {})", self.variants.join(", "))),
+            None => default.cloned().ok_or_else(|| "the demonstrator offers no variants".to_string()),
+        }
+    }
+
+    pub fn check(&self) -> Result<(), String> {
+        if self.variants.is_empty() {
+            return Err("a demonstrator must offer at least one variant".into());
+        }
+        if !self.default_variant.is_empty() && !self.variants.contains(&self.default_variant) {
+            return Err(format!("default variant '{}' is not among {:?}", self.default_variant, self.variants));
+        }
+        if !self.env_config.is_object() {
+            return Err("env_config must be a JSON object".into());
+        }
+        Ok(())
+    }
+}
+
+/// A reward relabelling, as in D4RL's AntMaze v2 files (D4RL recomputed their rewards and
+/// terminals against the single evaluation goal): `reward = 1[‖next_obs[dims] − goal‖ ≤ radius]`,
+/// `terminal = reward > 0`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RelabelRule {
+    pub dims: Vec<usize>,
+    pub goal: Vec<f32>,
+    pub radius: f64,
+    /// What the goal is (for the file's attribute), e.g. "the mean evaluation target".
+    pub goal_is: String,
+}
+
+impl RelabelRule {
+    /// The relabelled reward of a transition ending in `next_obs`.
+    pub fn reward(&self, next_obs: &[f32]) -> f64 {
+        let d2: f64 = self.dims.iter().zip(&self.goal).map(|(&i, &g)| (next_obs[i] as f64 - g as f64).powi(2)).sum();
+        if d2.sqrt() <= self.radius { 1.0 } else { 0.0 }
+    }
+}
+
+/// What one demonstrator instance (one collection, one variant) does: its `describe` JSON.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DemonstratorInfo {
+    pub variant: String,
+    /// One line for the collection summary and the file's attribute.
+    pub description: String,
+    /// Names of the episode kinds, indexed by [`EpisodePlan::kind`] (`infos/episode_kind`).
+    pub kinds: Vec<String>,
+    /// Reset options it may pass, with their lengths; they fix the file's `infos/reset_<key>`.
+    #[serde(default)]
+    pub reset_options: Vec<(String, usize)>,
+    /// Extra per-step arrays (`infos/<key>`, width) that `act` fills.
+    #[serde(default)]
+    pub extra_infos: Vec<(String, usize)>,
+    /// Episodes collected when no amount is given.
+    #[serde(default)]
+    pub default_episodes: Option<usize>,
+    /// σ of the host's Gaussian observation noise when none is asked for.
+    #[serde(default)]
+    pub default_obs_noise: f64,
+    /// Relabels the file's rewards and terminals; needs `continue_after_terminal`.
+    #[serde(default)]
+    pub relabel: Option<RelabelRule>,
+    /// Whether an episode goes on after the env's `terminated` (until truncation or the spec's
+    /// `max_steps`), as D4RL's AntMaze collection does: `terminals` then mark goal reaches.
+    #[serde(default)]
+    pub continue_after_terminal: bool,
+}
+
+/// How one episode starts: its `plan` JSON.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EpisodePlan {
+    /// Index into [`DemonstratorInfo::kinds`].
+    pub kind: usize,
+    /// Reset options (keys among [`DemonstratorInfo::reset_options`], each an array of numbers;
+    /// the host rounds them to f32 before the reset). Options not listed are not passed.
+    #[serde(default)]
+    pub options: Vec<(String, Vec<f64>)>,
+}

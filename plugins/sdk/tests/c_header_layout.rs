@@ -119,7 +119,9 @@ layouts! {
     AugurStepResult { reward, terminated, truncated }
     AugurEnvVtable { struct_size, destroy, spec, reset, step, step_batch, set_goal, get_goal, get_state, set_state, render_text }
     AugurModelVtable { struct_size, destroy, describe, train_step, act, predict, save, load }
-    AugurEnvFactory { struct_size, id, version, description, user_data, create }
+    AugurEnvFactory { struct_size, id, version, description, user_data, create, demonstrator }
+    AugurDemonstratorVtable { struct_size, destroy, describe, plan, begin, act, observe, end_episode }
+    AugurDemonstratorFactory { struct_size, offer, user_data, create }
     AugurModelFactory { struct_size, id, version, description, user_data, create }
     AugurPluginDescriptor { abi_major, abi_minor, struct_size, name, version, env_factories, env_factory_count, model_factories, model_factory_count }
     // Scalar typedefs (no fields).
@@ -129,6 +131,7 @@ layouts! {
     AugurInstance {}
     AugurEnvCreateFn {}
     AugurModelCreateFn {}
+    AugurDemonstratorCreateFn {}
     AugurEntryFn {}
 }
 
@@ -151,6 +154,8 @@ fn constants() -> Vec<(&'static str, i64)> {
         ("AUGUR_OVERLAY_TRAIL", AugurOverlayKind::TRAIL.0 as i64),
         ("AUGUR_OVERLAY_GOAL", AugurOverlayKind::GOAL.0 as i64),
         ("AUGUR_OVERLAY_CURSOR", AugurOverlayKind::CURSOR.0 as i64),
+        ("AUGUR_DEMO_NEW_GOAL", AUGUR_DEMO_NEW_GOAL as i64),
+        ("AUGUR_DEMO_EPISODE_OVER", AUGUR_DEMO_EPISODE_OVER as i64),
     ]
 }
 

@@ -4,7 +4,7 @@
 
 use super::client::{ANSWER_OK, ANSWER_STATUS};
 use super::wire::{Fields, Frame, recv};
-use crate::plugin_host::{CallError, EnvInstance, ModelInstance, PluginLibrary, load_plugin};
+use crate::plugin_host::{CallError, DemonstratorInstance, EnvInstance, ModelInstance, PluginLibrary, load_plugin};
 use augur_plugin::abi::{AugurOverlayKind, AugurOverlayPoint, AugurStatus};
 use serde::{Deserialize, Serialize};
 use std::io::{BufReader, Write};
@@ -28,6 +28,11 @@ pub(crate) mod tag {
     pub const PREDICT: u8 = 22;
     pub const SAVE: u8 = 23;
     pub const LOAD: u8 = 24;
+    pub const DEMO_PLAN: u8 = 30;
+    pub const DEMO_BEGIN: u8 = 31;
+    pub const DEMO_ACT: u8 = 32;
+    pub const DEMO_OBSERVE: u8 = 33;
+    pub const DEMO_END: u8 = 34;
 }
 
 /// What a plugin file offers, as `--describe` prints it.
@@ -45,23 +50,27 @@ pub struct FactorySummary {
     pub id: String,
     pub version: String,
     pub description: String,
+    /// Env factories of ABI 1.1 plugins: the demonstrator they offer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub demonstrator: Option<augur_plugin::DemonstratorOffer>,
 }
 
 /// `augur plugin-server --describe FILE`: prints the plugin's summary as JSON, or `error: …`.
 pub fn describe(plugin: &Path) -> ExitCode {
     match load_plugin(plugin) {
         Ok(lib) => {
-            let f = |id: &str, version: &str, description: &str| FactorySummary {
+            let f = |id: &str, version: &str, description: &str, demonstrator: &Option<_>| FactorySummary {
                 id: id.into(),
                 version: version.into(),
                 description: description.into(),
+                demonstrator: demonstrator.clone(),
             };
             let summary = PluginSummary {
                 name: lib.name.clone(),
                 version: lib.version.clone(),
                 abi: lib.abi,
-                envs: lib.envs.iter().map(|e| f(&e.id, &e.version, &e.description)).collect(),
-                models: lib.models.iter().map(|m| f(&m.id, &m.version, &m.description)).collect(),
+                envs: lib.envs.iter().map(|e| f(&e.id, &e.version, &e.description, &e.demonstrator)).collect(),
+                models: lib.models.iter().map(|m| f(&m.id, &m.version, &m.description, &None)).collect(),
             };
             // On a line of its own, after anything the plugin printed while loading.
             println!("\n{}", serde_json::to_string(&summary).expect("a summary serialises"));
@@ -118,6 +127,7 @@ pub fn serve(plugin: &Path, socket: &Path) -> ExitCode {
 enum Instance {
     Env(EnvInstance),
     Model(ModelInstance),
+    Demonstrator(Box<DemonstratorInstance>),
 }
 
 fn answer_error(out: &mut UnixStream, e: &CallError) -> std::io::Result<()> {
@@ -155,6 +165,11 @@ fn connection(lib: &PluginLibrary, stream: UnixStream) {
                 Ok(Err(e)) => answer_error(&mut out, &e),
                 Err(m) => protocol_error(&mut out, m),
             },
+            (Ok(t), Some(Instance::Demonstrator(demo))) => match demonstrator_call(demo, t, &mut f) {
+                Ok(Ok(answer)) => answer.send(&mut out),
+                Ok(Err(e)) => answer_error(&mut out, &e),
+                Err(m) => protocol_error(&mut out, m),
+            },
             (t, _) => protocol_error(&mut out, format!("unexpected request {t:?}")),
         };
         if sent.is_err() {
@@ -169,6 +184,12 @@ fn create(lib: &PluginLibrary, f: &mut Fields) -> Created {
     let kind = f.u8().map_err(Err)?;
     let id = f.str().map_err(Err)?;
     let config: serde_json::Value = serde_json::from_str(&f.str().map_err(Err)?).map_err(|e| Err(e.to_string()))?;
+    if kind == 2 {
+        let factory = lib.envs.iter().find(|e| e.id == id).ok_or_else(|| Err(format!("no env factory '{id}'")))?;
+        let demo = DemonstratorInstance::create_from(factory, &config).map_err(Ok)?;
+        let info = serde_json::to_string(demo.info()).expect("an info serialises");
+        return Ok((Instance::Demonstrator(Box::new(demo)), info));
+    }
     if kind == 0 {
         let factory = lib.envs.iter().find(|e| e.id == id).ok_or_else(|| Err(format!("no env factory '{id}'")))?;
         let env = EnvInstance::create(factory, &config).map_err(Ok)?;
@@ -233,6 +254,42 @@ fn env_call(env: &mut EnvInstance, t: u8, f: &mut Fields) -> Result<Result<Frame
             env.render_text(cols, rows, &overlay).map(|s| ok().str(&s))
         }
         other => return Err(format!("request {other} is not an env request")),
+    })
+}
+
+fn demonstrator_call(
+    demo: &mut DemonstratorInstance,
+    t: u8,
+    f: &mut Fields,
+) -> Result<Result<Frame, CallError>, String> {
+    let ok = || Frame::new(ANSWER_OK);
+    Ok(match t {
+        tag::DEMO_PLAN => {
+            let (index, planned) = (f.u64()? as usize, f.u64()? as usize);
+            demo.plan(index, planned).map(|p| ok().str(&serde_json::to_string(&p).expect("a plan serialises")))
+        }
+        tag::DEMO_BEGIN => {
+            let (obs, goal, info) = (f.f32s()?, f.f32s()?, f.str()?);
+            let info: serde_json::Value = serde_json::from_str(&info).map_err(|e| e.to_string())?;
+            demo.begin(&obs, &goal, &info).map(|()| ok())
+        }
+        tag::DEMO_ACT => {
+            let (obs, clean, step) = (f.f32s()?, f.f32s()?, f.u64()? as usize);
+            let (ad, ed) = demo.buffer_sizes();
+            let (mut action, mut extras) = (vec![0.0; ad], vec![0.0; ed]);
+            demo.act(&obs, &clean, step, &mut action, &mut extras).map(|()| ok().f32s(&action).f32s(&extras))
+        }
+        tag::DEMO_OBSERVE => {
+            let (obs, ended) = (f.f32s()?, f.u8()? != 0);
+            let goal_dim = demo.goal_dim();
+            demo.observe(&obs, ended).map(|o| {
+                let flags = o.new_goal.is_some() as u32 * augur_plugin::abi::AUGUR_DEMO_NEW_GOAL
+                    + o.episode_over as u32 * augur_plugin::abi::AUGUR_DEMO_EPISODE_OVER;
+                ok().u32(flags).f32s(&o.new_goal.unwrap_or_else(|| vec![0.0; goal_dim]))
+            })
+        }
+        tag::DEMO_END => demo.end_episode().map(|s| ok().i32(s.map_or(-1, |b| b as i32))),
+        other => return Err(format!("request {other} is not a demonstrator request")),
     })
 }
 

@@ -1,10 +1,9 @@
-//! `collect(env_id, opts)`: the env's scripted collector into a D4RL file.
+//! `collect(env_id, opts)`: the env's scripted demonstrator (or the generic fallback) into a D4RL file.
 
 use super::dataset::{Ds, DsObj};
 use super::host::Host;
 use super::options::opt_bool;
 use crate::data::LoadOptions;
-use crate::plugin_host::EnvInstance;
 use crate::runs::progress::Progress;
 use crate::scripting::convert::*;
 use rhai::{Engine, Map};
@@ -16,7 +15,7 @@ use std::sync::Arc;
 pub const COLLECT_OPTS: &[&str] = &["episodes", "steps", "seed", "variant", "out", "force", "quiet"];
 
 /// `collect(env_id, #{ out, episodes | steps, seed, variant, force, quiet })`: runs the env's
-/// scripted collector (as `augur collect`), writes `out` in the D4RL layout and returns it loaded.
+/// scripted demonstrator (as `augur collect`), writes `out` in the D4RL layout and returns it loaded.
 pub(crate) fn do_collect(host: &Host, env_id: &str, opts: Map) -> RR<Ds> {
     use crate::collect::{self, Amount, CollectOptions};
     check_keys("collect", &opts, COLLECT_OPTS)?;
@@ -43,10 +42,13 @@ pub(crate) fn do_collect(host: &Host, env_id: &str, opts: Map) -> RR<Ds> {
     if out.exists() && !opt_bool(&opts, "force")? {
         return fail(format!("{} already exists (pass force: true to overwrite it)", out.display()));
     }
-    let mut collector = collect::collector_for(env_id, variant.as_deref()).map_err(|e| e.to_string())?;
     collect::check_writable(&out, true).map_err(|e| e.to_string())?;
     let factory = host.registry.env(env_id)?;
-    let mut env = EnvInstance::create(factory, &collector.env_config()).map_err(|e| e.to_string())?;
+    if collect::uses_generic(factory) && !quiet {
+        host.say(&format!("{env_id} offers no demonstrator of its own: collecting with the generic fallback"));
+    }
+    let collect::Setup { mut env, mut demonstrator } =
+        collect::setup(factory, variant.as_deref(), seed).map_err(|e| format!("{e:#}"))?;
     let label = format!("collect {env_id}");
     let mut on_progress = |p: &collect::Progress| {
         let (done, total) = match p.planned_transitions {
@@ -67,7 +69,7 @@ pub(crate) fn do_collect(host: &Host, env_id: &str, opts: Map) -> RR<Ds> {
     };
     let options = CollectOptions { amount, seed, obs_noise: None };
     let collection =
-        collect::collect(&mut env, collector.as_mut(), &options, &mut on_progress).map_err(|e| e.to_string())?;
+        collect::collect(&mut env, demonstrator.as_mut(), &options, &mut on_progress).map_err(|e| format!("{e:#}"))?;
     if host.cancelled() {
         return fail("collect cancelled");
     }

@@ -24,6 +24,7 @@
 //! - State: MuJoCo's integration state plus step count, RNG, goal and the render trail, tagged
 //!   with the maze's fingerprint; `set_state` restores all of it (the trail included).
 
+pub mod collection;
 pub mod collector;
 pub mod maze;
 pub mod model;
@@ -734,12 +735,12 @@ augur_plugin::export_plugin! {
     name: "antmaze",
     version: env!("CARGO_PKG_VERSION"),
     envs: [
-        EnvRegistration::new("antmaze-umaze-v2", "D4RL AntMaze v2, U maze (U_MAZE_TEST, 700 steps): D4RL ant (RK4, dt 0.1, gear 1, ±30) reaching a sampled goal", create),
-        EnvRegistration::new("antmaze-umaze-diverse-v2", "D4RL AntMaze v2, U maze, diverse dataset's eval env (U_MAZE_TEST, 700 steps)", create),
-        EnvRegistration::new("antmaze-medium-play-v2", "D4RL AntMaze v2, medium maze (BIG_MAZE_TEST, 1000 steps)", create),
-        EnvRegistration::new("antmaze-medium-diverse-v2", "D4RL AntMaze v2, medium maze, diverse dataset's eval env (BIG_MAZE_TEST, 1000 steps)", create),
-        EnvRegistration::new("antmaze-large-play-v2", "D4RL AntMaze v2, large maze (HARDEST_MAZE_TEST, 1000 steps)", create),
-        EnvRegistration::new("antmaze-large-diverse-v2", "D4RL AntMaze v2, large maze, diverse dataset's eval env (HARDEST_MAZE_TEST, 1000 steps)", create),
+        EnvRegistration::new("antmaze-umaze-v2", "D4RL AntMaze v2, U maze (U_MAZE_TEST, 700 steps): D4RL ant (RK4, dt 0.1, gear 1, ±30) reaching a sampled goal", create).with_demonstrator(&collection::REGISTRATION),
+        EnvRegistration::new("antmaze-umaze-diverse-v2", "D4RL AntMaze v2, U maze, diverse dataset's eval env (U_MAZE_TEST, 700 steps)", create).with_demonstrator(&collection::REGISTRATION),
+        EnvRegistration::new("antmaze-medium-play-v2", "D4RL AntMaze v2, medium maze (BIG_MAZE_TEST, 1000 steps)", create).with_demonstrator(&collection::REGISTRATION),
+        EnvRegistration::new("antmaze-medium-diverse-v2", "D4RL AntMaze v2, medium maze, diverse dataset's eval env (BIG_MAZE_TEST, 1000 steps)", create).with_demonstrator(&collection::REGISTRATION),
+        EnvRegistration::new("antmaze-large-play-v2", "D4RL AntMaze v2, large maze (HARDEST_MAZE_TEST, 1000 steps)", create).with_demonstrator(&collection::REGISTRATION),
+        EnvRegistration::new("antmaze-large-diverse-v2", "D4RL AntMaze v2, large maze, diverse dataset's eval env (HARDEST_MAZE_TEST, 1000 steps)", create).with_demonstrator(&collection::REGISTRATION),
     ],
     models: [],
 }

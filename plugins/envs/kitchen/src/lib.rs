@@ -900,17 +900,20 @@ augur_plugin::export_plugin! {
             "kitchen-complete-v0",
             "D4RL FrankaKitchen v0 (complete data): Franka arm brings microwave, kettle, light switch and slide cabinet to their goals",
             create,
-        ),
+        )
+        .with_demonstrator(&collection::REGISTRATION),
         EnvRegistration::new(
             "kitchen-partial-v0",
             "D4RL FrankaKitchen v0 (partial data): Franka arm brings microwave, kettle, light switch and slide cabinet to their goals",
             create,
-        ),
+        )
+        .with_demonstrator(&collection::REGISTRATION),
         EnvRegistration::new(
             "kitchen-mixed-v0",
             "D4RL FrankaKitchen v0 (mixed data): Franka arm brings microwave, kettle, bottom burner and light switch to their goals",
             create,
-        ),
+        )
+        .with_demonstrator(&collection::REGISTRATION),
     ],
     models: [],
 }
@@ -918,6 +921,7 @@ augur_plugin::export_plugin! {
 #[cfg(test)]
 mod tests;
 
+pub mod collection;
 pub mod demo;
 #[cfg(test)]
 mod demo_tests;

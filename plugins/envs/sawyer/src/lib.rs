@@ -789,9 +789,12 @@ augur_plugin::export_plugin! {
         ENV_ID,
         "Sawyer arm (metaworld 3.1.1 model, mocap-driven end effector) reaching 3-D goals in 20 steps",
         create,
-    )],
+    )
+    .with_demonstrator(&demonstrator::REGISTRATION)],
     models: [],
 }
+
+pub mod demonstrator;
 
 #[cfg(test)]
 mod tests;

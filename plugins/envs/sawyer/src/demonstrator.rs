@@ -1,5 +1,5 @@
-//! The `sawyer-reach-v0` collector: the paper's Sawyer protocol (paper §V and Fig. 7), in the
-//! style of AntMaze-large "play" data.
+//! The Sawyer demonstrator (ABI 1.1, for `augur collect sawyer-reach-v0`): the paper's Sawyer
+//! protocol (paper §V and Fig. 7), in the style of AntMaze-large "play" data.
 //!
 //! - **play** episodes (110 of 120): from a hand-picked start to a different hand-picked goal,
 //!   both drawn from [`LANDMARKS`] (pairs uniform over all ordered pairs of distinct landmarks),
@@ -9,8 +9,8 @@
 //!   alone never shows the evaluation task (collection goals differ from evaluation goals).
 //! - **completed** episodes (10 of 120): from the robot's initial position (a reset without
 //!   `start`, exactly as evaluation starts) to the task goal: a point drawn uniformly from the
-//!   evaluation region (reach-v3's goal_low–goal_high, the region centre plus uniform noise over
-//!   its extent, which is how the env samples its evaluation goals).
+//!   evaluation region (reach-v3's goal_low–goal_high, which is how the env samples its
+//!   evaluation goals).
 //! - **policy**: proportional in end-effector space, a = clip(K · (goal − ee) / 0.05) with
 //!   K = [`GAIN`] (0.05 m is the env's action scale), plus N(0, [`ACTION_NOISE`]²) per axis,
 //!   clipped to [−1, 1]. It reads only the observation (ee = obs[0..3]) and the env's goal.
@@ -19,13 +19,13 @@
 //! Variants: `paper` (the 110 : 10 mix; with N episodes, round(N/12) completed ones at the
 //! end), `play` (play only), `completed` (completed only).
 
-use super::{Collector, EpisodeContext, EpisodePlan};
-use crate::plugin_host::EnvInstance;
-use anyhow::{Result, anyhow, bail};
-use augur_plugin::Rng;
-use serde_json::Value;
+use crate::{ACTION_SCALE, GOAL_HIGH, GOAL_LOW, WORKSPACE_HIGH, WORKSPACE_LOW};
+use augur_plugin::serde_json::{Value, json};
+use augur_plugin::{
+    Demonstrator, DemonstratorConfig, DemonstratorInfo, DemonstratorOffer, DemonstratorRegistration, EpisodePlan,
+    Error, Result, Rng,
+};
 
-pub const ENV_ID: &str = "sawyer-reach-v0";
 pub const VARIANTS: &[&str] = &["paper", "play", "completed"];
 /// Episode kinds (`infos/episode_kind`).
 pub const KINDS: &[&str] = &["play", "completed"];
@@ -35,16 +35,6 @@ pub const COMPLETED: usize = 1;
 /// The paper's dataset: 110 play + 10 completed trajectories.
 pub const PLAY_EPISODES: usize = 110;
 pub const COMPLETED_EPISODES: usize = 10;
-
-/// The env's workspace box (plugins/envs/sawyer: WORKSPACE_LOW/HIGH): starts and goals must lie
-/// in it.
-pub const WORKSPACE_LOW: [f64; 3] = [-0.2, 0.45, 0.04];
-pub const WORKSPACE_HIGH: [f64; 3] = [0.2, 0.9, 0.35];
-/// The evaluation goal region (metaworld reach-v3 goal_low / goal_high).
-pub const GOAL_LOW: [f64; 3] = [-0.1, 0.8, 0.05];
-pub const GOAL_HIGH: [f64; 3] = [0.1, 0.9, 0.3];
-/// The env's action scale (m of mocap motion per unit action).
-pub const ACTION_SCALE: f64 = 0.05;
 
 /// Hand-picked start and goal points (x, y, z in metres, the env's world frame): the corners
 /// and edges of the workspace around the initial end-effector position (≈ (0, 0.6, 0.15)),
@@ -96,84 +86,55 @@ fn noisy_point(p: [f64; 3], sigma: f64, rng: &mut Rng) -> [f64; 3] {
     [0, 1, 2].map(|k| (p[k] + sigma * rng.normal()).clamp(WORKSPACE_LOW[k] + EDGE, WORKSPACE_HIGH[k] - EDGE))
 }
 
-/// Checks that the env's spec still has the workspace, goal region and action scale these
-/// constants copy (its `extra` facts), so the landmarks stay valid.
-pub fn check_spec(spec: &augur_plugin::spec::EnvSpec) -> Result<()> {
-    let x = &spec.extra;
-    let arr = |v: &Value| -> Option<Vec<f64>> { v.as_array()?.iter().map(Value::as_f64).collect() };
-    let facts = [
-        ("workspace.low", arr(&x["workspace"]["low"]), WORKSPACE_LOW.to_vec()),
-        ("workspace.high", arr(&x["workspace"]["high"]), WORKSPACE_HIGH.to_vec()),
-        ("goal_region.low", arr(&x["goal_region"]["low"]), GOAL_LOW.to_vec()),
-        ("goal_region.high", arr(&x["goal_region"]["high"]), GOAL_HIGH.to_vec()),
-        ("action_scale", x["action_scale"].as_f64().map(|v| vec![v]), vec![ACTION_SCALE]),
-    ];
-    for (name, have, want) in facts {
-        if have.as_deref() != Some(want.as_slice()) {
-            bail!(
-                "the {} spec's {name} is {have:?}, but the collector was written for {want:?} (update src/collect/sawyer.rs)",
-                spec.id
-            );
-        }
+/// The registration the env's `EnvRegistration` offers.
+pub static REGISTRATION: DemonstratorRegistration = DemonstratorRegistration { offer, create };
+
+fn offer(_env_id: &str) -> DemonstratorOffer {
+    DemonstratorOffer {
+        variants: VARIANTS.iter().map(|v| v.to_string()).collect(),
+        default_variant: "paper".into(),
+        description:
+            "scripted proportional reacher: 110 play + 10 completed trajectories of 20 steps (the paper's protocol)"
+                .into(),
+        env_config: json!({}),
     }
-    if spec.observation.dim != 6 || spec.action.dim != 3 || spec.goal.dim != 3 {
-        bail!(
-            "the {} spec has obs/action/goal dims {}/{}/{}, the collector expects 6/3/3",
-            spec.id,
-            spec.observation.dim,
-            spec.action.dim,
-            spec.goal.dim
-        );
-    }
-    Ok(())
 }
 
-pub struct SawyerCollector {
-    variant: &'static str,
-    goal: [f64; 3],
-    checked: bool,
-}
-
-pub fn create(env_id: &str, variant: &str) -> Result<Box<dyn Collector>> {
-    if env_id != ENV_ID {
-        bail!("no collector for '{env_id}' (the Sawyer collector drives {ENV_ID})");
-    }
+fn create(_env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstrator>> {
     let variant = VARIANTS
         .iter()
         .copied()
-        .find(|v| *v == variant)
-        .ok_or_else(|| anyhow!("unknown variant '{variant}' for {ENV_ID} (known: {})", VARIANTS.join(", ")))?;
-    Ok(Box::new(SawyerCollector { variant, goal: [0.0; 3], checked: false }))
+        .find(|v| *v == config.variant)
+        .ok_or_else(|| Error::invalid(format!("unknown variant '{}'", config.variant)))?;
+    Ok(Box::new(SawyerDemonstrator { variant, goal: [0.0; 3], rng: Rng::new(config.seed) }))
 }
 
-impl Collector for SawyerCollector {
-    fn env_id(&self) -> &str {
-        ENV_ID
-    }
-    fn variant(&self) -> &str {
-        self.variant
-    }
-    fn describe(&self) -> String {
-        format!(
-            "scripted proportional reacher (gain {GAIN}, action noise σ {ACTION_NOISE}); play: landmark → landmark (noise σ {START_NOISE} m / {GOAL_NOISE} m), completed: initial position → evaluation region"
-        )
-    }
-    fn kinds(&self) -> &'static [&'static str] {
-        KINDS
-    }
-    fn reset_options(&self) -> &'static [(&'static str, usize)] {
-        &[("start", 3), ("goal", 3)]
-    }
-    fn default_episodes(&self) -> Option<usize> {
-        Some(PLAY_EPISODES + COMPLETED_EPISODES)
+pub struct SawyerDemonstrator {
+    variant: &'static str,
+    goal: [f64; 3],
+    rng: Rng,
+}
+
+impl Demonstrator for SawyerDemonstrator {
+    fn info(&self) -> DemonstratorInfo {
+        DemonstratorInfo {
+            variant: self.variant.into(),
+            description: format!(
+                "scripted proportional reacher (gain {GAIN}, action noise σ {ACTION_NOISE}); play: landmark → landmark (noise σ {START_NOISE} m / {GOAL_NOISE} m), completed: initial position → evaluation region"
+            ),
+            kinds: KINDS.iter().map(|k| k.to_string()).collect(),
+            reset_options: vec![("start".into(), 3), ("goal".into(), 3)],
+            extra_infos: vec![],
+            default_episodes: Some(PLAY_EPISODES + COMPLETED_EPISODES),
+            default_obs_noise: 0.0,
+            relabel: None,
+            continue_after_terminal: false,
+        }
     }
 
-    fn plan(&mut self, ctx: &EpisodeContext, rng: &mut Rng) -> Result<EpisodePlan> {
-        if !self.checked {
-            check_spec(ctx.spec)?;
-            self.checked = true;
-        }
-        let kind = kind_of(self.variant, ctx.index, ctx.planned);
+    fn plan(&mut self, index: usize, planned: usize) -> Result<EpisodePlan> {
+        let kind = kind_of(self.variant, index, planned);
+        let rng = &mut self.rng;
         let options = if kind == PLAY {
             let n = LANDMARKS.len() as u64;
             let s = rng.below(n) as usize;
@@ -191,34 +152,49 @@ impl Collector for SawyerCollector {
         Ok(EpisodePlan { kind, options })
     }
 
-    fn begin(&mut self, env: &mut EnvInstance, _obs: &[f32], _info: &Value) -> Result<()> {
-        let g = env.goal().map_err(|e| anyhow!("{e}"))?;
-        if g.len() != 3 {
-            bail!("the Sawyer env's goal has {} values, expected 3", g.len());
-        }
-        self.goal = [g[0] as f64, g[1] as f64, g[2] as f64];
+    fn begin(&mut self, _obs: &[f32], goal: &[f32], _info: &Value) -> Result<()> {
+        self.goal = [goal[0] as f64, goal[1] as f64, goal[2] as f64];
         Ok(())
     }
 
     fn act(
         &mut self,
-        _env: &mut EnvInstance,
         obs: &[f32],
+        _clean: &[f32],
         _step: usize,
-        rng: &mut Rng,
         action: &mut [f32],
+        _extras: &mut [f32],
     ) -> Result<()> {
-        if obs.len() < 3 || action.len() != 3 {
-            bail!(
-                "the Sawyer collector needs a ≥3-D observation and a 3-D action (got {} and {})",
-                obs.len(),
-                action.len()
-            );
-        }
         for k in 0..3 {
             let p = GAIN * (self.goal[k] - obs[k] as f64) / ACTION_SCALE;
-            action[k] = (p.clamp(-1.0, 1.0) + ACTION_NOISE * rng.normal()).clamp(-1.0, 1.0) as f32;
+            action[k] = (p.clamp(-1.0, 1.0) + ACTION_NOISE * self.rng.normal()).clamp(-1.0, 1.0) as f32;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_ratio_and_play_plans_between_distinct_landmarks() {
+        assert_eq!(completed_count(120), 10);
+        assert_eq!(completed_count(1), 0);
+        assert_eq!(kind_of("paper", 119, 120), COMPLETED);
+        assert_eq!(kind_of("paper", 109, 120), PLAY);
+        let mut d = SawyerDemonstrator { variant: "play", goal: [0.0; 3], rng: Rng::new(3) };
+        for i in 0..50 {
+            let plan = d.plan(i, 50).unwrap();
+            let near = |p: &[f64]| {
+                (0..LANDMARKS.len())
+                    .map(|k| (k, (0..3).map(|a| (p[a] - LANDMARKS[k][a]).powi(2)).sum::<f64>().sqrt()))
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .unwrap()
+            };
+            let (s, ds) = near(&plan.options[0].1);
+            let (g, dg) = near(&plan.options[1].1);
+            assert!(ds < 0.1 && dg < 0.1 && s != g, "episode {i}: {plan:?}");
+        }
     }
 }

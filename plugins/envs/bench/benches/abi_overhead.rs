@@ -5,7 +5,7 @@
 //! (ABI / direct). Target (issue: foundation): under 1.05 for a MuJoCo env.
 //!
 //! Run: `make bench` (builds the release plugin first), or
-//! `cargo build --release -p augur-env-mujoco-pointmass && cargo bench --bench abi_overhead`.
+//! `cargo build --release -p augur-env-mujoco-pointmass && cargo bench -p augur-env-bench --bench abi_overhead`.
 
 use augur::plugin_host::{EnvInstance, Registry};
 use augur_env_mujoco_pointmass::PointMassEnv;

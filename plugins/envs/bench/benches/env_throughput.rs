@@ -4,9 +4,9 @@
 //! run (the machine is shared and noisy).
 //!
 //! Run: `make bench` (release plugins first), or
-//! `cargo build --release --workspace && cargo bench --bench env_throughput`.
+//! `cargo build --release --workspace && cargo bench -p augur-env-bench --bench env_throughput`.
 
-#[path = "support/env_rates.rs"]
+#[path = "../../../../benches/support/env_rates.rs"]
 mod env_rates;
 use augur::plugin_host::{EnvInstance, Registry};
 use augur_plugin::Rng;
