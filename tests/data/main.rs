@@ -9,6 +9,7 @@ mod support;
 mod collect_antmaze;
 mod collect_cli;
 mod collect_kitchen;
+mod collect_plugins;
 mod collect_sawyer;
 mod collect_shipped;
 mod data_d4rl;

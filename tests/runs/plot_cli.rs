@@ -210,3 +210,37 @@ fn errors_name_the_run_dir_the_file_and_the_line() {
     let e = plot_run(empty.path(), &PlotOptions::default()).unwrap_err();
     assert!(e.message.contains("nothing to plot"), "{e}");
 }
+
+/// The host binary links no env crate, so it needs no MuJoCo: a copy of it in a folder with no
+/// vendored MuJoCo beside it (its runpath finds nothing) still plots a run and describes a
+/// dataset, and the dynamic linker lists no libmujoco for it.
+#[test]
+fn plot_and_dataset_info_run_where_no_mujoco_is_present() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = dir.path().join("a/b/augur");
+    std::fs::create_dir_all(bin.parent().unwrap()).unwrap();
+    std::fs::copy(env!("CARGO_BIN_EXE_augur"), &bin).unwrap();
+    assert!(!dir.path().join("plugins").exists());
+    let isolated = |cmd: &mut Command| -> String {
+        let home = dir.path().join("home");
+        run_ok(
+            cmd.env("HOME", &home)
+                .env("XDG_CONFIG_HOME", home.join("config"))
+                .env("XDG_DATA_HOME", home.join("data"))
+                .env_remove("LD_LIBRARY_PATH")
+                .env_remove("AUGUR_PLUGIN_PATH"),
+        )
+    };
+    let run = dir.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    write_metrics(&run);
+    let text = isolated(Command::new(&bin).arg("plot").arg(&run).arg("--out").arg(dir.path().join("figs")));
+    assert!(text.contains("loss_curves.png"), "{text}");
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/sawyer-reach-v0.hdf5");
+    let text = isolated(Command::new(&bin).args(["dataset", "info"]).arg(&data));
+    assert!(text.contains("2400") && text.contains("120"), "{text}");
+    if let Ok(out) = Command::new("ldd").arg(&bin).output() {
+        let libs = String::from_utf8_lossy(&out.stdout);
+        assert!(!libs.contains("mujoco"), "the host binary needs libmujoco:\n{libs}");
+    }
+}

@@ -15,6 +15,7 @@
  *                goal more than 0.2 away, uniformly in the arena; options are a JSON object (or
  *                empty): {"goal": [gx, gy]} sets the goal, as every env must (the host passes
  *                the rollout goal this way); other keys are ignored
+ *   demonstrator (ABI 1.1) a noisy PD controller toward the goal, for `augur collect`
  *
  * Build:
  *   cc -std=c99 -Wall -Wextra -pedantic -shared -fPIC -I plugins/sdk/include \
@@ -605,6 +606,205 @@ static const AugurEnvVtable pm_vtable = {
     pm_render_text,
 };
 
+/* ---- the demonstrator (ABI 1.1): scripted data for `augur collect c-pointmass-v0` --------- */
+
+/* A PD controller toward the goal, a = clip(PM_DEMO_KP * (g - p) - PM_DEMO_KD * v + noise), with
+ * N(0, sigma^2) noise per axis from its own splitmix64 stream seeded by the collection's seed.
+ * Variants: "expert" (sigma 0.1) and "noisy" (sigma 0.5). The host runs the loop, the env and
+ * the file; this only picks actions. No reset options: each episode's start and goal come from
+ * the env's own reset. */
+#define PM_DEMO_KP 4.0
+#define PM_DEMO_KD 1.0
+#define PM_DEMO_EPISODES 200u
+
+typedef struct PointMassDemo {
+    double gx, gy;
+    double sigma;
+    int noisy;
+    uint64_t rng;
+} PointMassDemo;
+
+/* A standard normal draw (Box-Muller). */
+static double pm_normal(uint64_t* state) {
+    double u1 = pm_uniform(state), u2 = pm_uniform(state);
+    if (u1 < 1e-300) {
+        u1 = 1e-300;
+    }
+    return sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
+}
+
+/* Finds `"key"` in a NUL-terminated JSON object and returns the first byte of its value, or NULL.
+ * The host's create config is {"seed": n, "spec": {...}, "variant": "..."}; neither key occurs in a spec. */
+static const char* pm_json_value(const char* json, const char* key) {
+    char pattern[64];
+    const char* p;
+    snprintf(pattern, sizeof pattern, "\"%s\"", key);
+    p = strstr(json, pattern);
+    if (p == NULL) {
+        return NULL;
+    }
+    p = pm_skip_ws(p + strlen(pattern));
+    return *p == ':' ? pm_skip_ws(p + 1) : NULL;
+}
+
+#define PM_DEMO_SELF(demo, error)                                                                \
+    PointMassDemo* d = (PointMassDemo*)(demo);                                                   \
+    if (d == NULL) {                                                                             \
+        return pm_fail((error), AUGUR_STATUS_INVALID_ARGUMENT, "null demonstrator instance");   \
+    }
+
+static void pm_demo_destroy(AugurInstance demo) {
+    free(demo);
+}
+
+static AugurStatus pm_demo_describe(AugurInstance demo, const AugurWriter* out, const AugurWriter* error) {
+    char buf[1024];
+    int n;
+    PM_DEMO_SELF(demo, error);
+    n = snprintf(buf, sizeof buf,
+                 "{\"variant\":\"%s\",\"description\":\"PD controller toward the goal (kp %g, kd %g), action noise N(0, %g^2)\","
+                 "\"kinds\":[\"reach\"],\"reset_options\":[],\"extra_infos\":[],\"default_episodes\":%u,"
+                 "\"default_obs_noise\":0,\"relabel\":null,\"continue_after_terminal\":false}",
+                 d->noisy ? "noisy" : "expert", PM_DEMO_KP, PM_DEMO_KD, d->sigma, PM_DEMO_EPISODES);
+    if (n < 0 || (size_t)n >= sizeof buf) {
+        return pm_fail(error, AUGUR_STATUS_ERROR, "info JSON does not fit its buffer");
+    }
+    augur_write(out, buf, (size_t)n);
+    return AUGUR_STATUS_OK;
+}
+
+static AugurStatus pm_demo_plan(AugurInstance demo, uint64_t index, uint64_t planned, const AugurWriter* out,
+                                const AugurWriter* error) {
+    PM_DEMO_SELF(demo, error);
+    (void)d;
+    (void)index;
+    (void)planned;
+    augur_write_str(out, "{\"kind\":0,\"options\":[]}");
+    return AUGUR_STATUS_OK;
+}
+
+static AugurStatus pm_demo_begin(AugurInstance demo, AugurF32View obs, AugurF32View goal, AugurStr info,
+                                 const AugurWriter* error) {
+    AugurStatus st;
+    PM_DEMO_SELF(demo, error);
+    (void)info;
+    if ((st = pm_check_view("observation", obs, PM_OBS_DIM, error)) != AUGUR_STATUS_OK ||
+        (st = pm_check_view("goal", goal, PM_GOAL_DIM, error)) != AUGUR_STATUS_OK) {
+        return st;
+    }
+    d->gx = goal.ptr[0];
+    d->gy = goal.ptr[1];
+    return AUGUR_STATUS_OK;
+}
+
+static AugurStatus pm_demo_act(AugurInstance demo, AugurF32View obs, AugurF32View clean_obs, uint64_t step,
+                               AugurF32Mut action_out, AugurF32Mut extras_out, const AugurWriter* error) {
+    AugurStatus st;
+    double a[2];
+    size_t i;
+    PM_DEMO_SELF(demo, error);
+    (void)clean_obs;
+    (void)step;
+    if ((st = pm_check_view("observation", obs, PM_OBS_DIM, error)) != AUGUR_STATUS_OK ||
+        (st = pm_check_out("action buffer", action_out, PM_ACT_DIM, error)) != AUGUR_STATUS_OK ||
+        (st = pm_check_out("extras buffer", extras_out, 0, error)) != AUGUR_STATUS_OK) {
+        return st;
+    }
+    a[0] = PM_DEMO_KP * (d->gx - obs.ptr[0]) - PM_DEMO_KD * obs.ptr[2];
+    a[1] = PM_DEMO_KP * (d->gy - obs.ptr[1]) - PM_DEMO_KD * obs.ptr[3];
+    for (i = 0; i < 2; i++) {
+        action_out.ptr[i] = (float)pm_clamp(a[i] + d->sigma * pm_normal(&d->rng), -1.0, 1.0);
+    }
+    return AUGUR_STATUS_OK;
+}
+
+static AugurStatus pm_demo_observe(AugurInstance demo, AugurF32View next_obs, uint8_t ended, AugurF32Mut goal_out,
+                                   uint32_t* flags_out, const AugurWriter* error) {
+    PM_DEMO_SELF(demo, error);
+    (void)d;
+    (void)next_obs;
+    (void)ended;
+    (void)goal_out;
+    if (flags_out == NULL) {
+        return pm_fail(error, AUGUR_STATUS_INVALID_ARGUMENT, "null flags pointer");
+    }
+    *flags_out = 0; /* never retargets, never ends an episode early */
+    return AUGUR_STATUS_OK;
+}
+
+static AugurStatus pm_demo_end_episode(AugurInstance demo, int32_t* success_out, const AugurWriter* error) {
+    PM_DEMO_SELF(demo, error);
+    (void)d;
+    if (success_out == NULL) {
+        return pm_fail(error, AUGUR_STATUS_INVALID_ARGUMENT, "null success pointer");
+    }
+    *success_out = -1; /* the host's rule: some step had reward > 0 */
+    return AUGUR_STATUS_OK;
+}
+
+static const AugurDemonstratorVtable pm_demo_vtable = {
+    (uint32_t)sizeof(AugurDemonstratorVtable),
+    pm_demo_destroy,
+    pm_demo_describe,
+    pm_demo_plan,
+    pm_demo_begin,
+    pm_demo_act,
+    pm_demo_observe,
+    pm_demo_end_episode,
+};
+
+static AugurStatus pm_demo_create(const AugurDemonstratorFactory* factory, const AugurEnvFactory* env_factory,
+                                  AugurStr config, AugurInstance* instance_out,
+                                  const AugurDemonstratorVtable** vtable_out, const AugurWriter* error) {
+    char buf[8192];
+    const char* v;
+    char* end;
+    PointMassDemo* d;
+    int noisy;
+    unsigned long long seed;
+    (void)factory;
+    (void)env_factory;
+    if (instance_out == NULL || vtable_out == NULL) {
+        return pm_fail(error, AUGUR_STATUS_INVALID_ARGUMENT, "null out pointer");
+    }
+    if (config.len >= sizeof buf) {
+        return pm_fail(error, AUGUR_STATUS_INVALID_ARGUMENT, "config is longer than %u bytes", (unsigned)sizeof buf - 1);
+    }
+    memcpy(buf, config.ptr, config.len);
+    buf[config.len] = '\0';
+    v = pm_json_value(buf, "variant");
+    if (v != NULL && strncmp(v, "\"expert\"", 8) == 0) {
+        noisy = 0;
+    } else if (v != NULL && strncmp(v, "\"noisy\"", 7) == 0) {
+        noisy = 1;
+    } else {
+        return pm_fail(error, AUGUR_STATUS_INVALID_ARGUMENT, "config.variant must be \"expert\" or \"noisy\"");
+    }
+    v = pm_json_value(buf, "seed");
+    seed = v != NULL ? strtoull(v, &end, 10) : 0;
+    if (v == NULL || end == v) {
+        return pm_fail(error, AUGUR_STATUS_INVALID_ARGUMENT, "config.seed must be a non-negative integer");
+    }
+    d = (PointMassDemo*)calloc(1, sizeof *d);
+    if (d == NULL) {
+        return pm_fail(error, AUGUR_STATUS_ERROR, "out of memory");
+    }
+    d->noisy = noisy;
+    d->sigma = noisy ? 0.5 : 0.1;
+    d->rng = (uint64_t)seed ^ 0x64656D6Fu; /* "demo" */
+    *instance_out = d;
+    *vtable_out = &pm_demo_vtable;
+    return AUGUR_STATUS_OK;
+}
+
+static const AugurDemonstratorFactory pm_demonstrator = {
+    (uint32_t)sizeof(AugurDemonstratorFactory),
+    AUGUR_STR_LIT("{\"variants\":[\"expert\",\"noisy\"],\"default_variant\":\"expert\","
+                  "\"description\":\"PD controller toward the goal with Gaussian action noise\",\"env_config\":{}}"),
+    NULL,
+    pm_demo_create,
+};
+
 /* ---- the factory and the entry point ------------------------------------------------------ */
 
 static AugurStatus pm_create(const AugurEnvFactory* factory, AugurStr config, AugurInstance* instance_out,
@@ -635,6 +835,7 @@ static const AugurEnvFactory pm_env_factories[1] = {{
     AUGUR_STR_LIT("2-D point mass reaching a goal in [-1,1]^2 (example C plugin)"),
     NULL,
     pm_create,
+    &pm_demonstrator, /* ABI 1.1: optional, NULL for none */
 }};
 
 static const AugurPluginDescriptor pm_descriptor = {
