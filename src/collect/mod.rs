@@ -68,19 +68,9 @@ pub fn episode_seed(seed: u64, index: usize) -> u64 {
     (x ^ (x >> 31)) % EPISODE_SEED_LIMIT
 }
 
-/// A reset option's JSON value: integral values as JSON integers (envs read cell indices such
-/// as AntMaze's `start_cell` with `as_u64`), the others as floats. Used by the collection and
-/// by the replay, so both pass the env the same options.
-pub fn option_value(values: &[f32]) -> Value {
-    Value::Array(
-        values
-            .iter()
-            .map(|&v| {
-                if v.fract() == 0.0 && v.abs() < EPISODE_SEED_LIMIT as f32 { json!(v as i64) } else { json!(v as f64) }
-            })
-            .collect(),
-    )
-}
+/// A reset option's JSON value (see [`augur_plugin::spec::option_value`]); the collection and
+/// the replay both use it, so both pass the env the same options.
+pub use augur_plugin::spec::option_value;
 
 /// The relabel rule recorded in a file collected by augur (`augur_collection.relabel`).
 pub fn relabel_rule_of(ds: &Dataset) -> Option<Result<RelabelRule>> {

@@ -1,11 +1,12 @@
 //! Conformance checks for plugin factories (after Gymnasium's `check_env` and clap-validator):
 //! each check is run, recorded, and never allowed to take the host down with it.
 
+use super::demonstrator::DemonstratorInstance;
 use super::env::{EnvInstance, StepOutcome};
 use super::loader::{EnvFactory, ModelFactory};
 use super::model::ModelInstance;
-use augur_plugin::Rng;
 use augur_plugin::spec::{Dim, FieldSpec, ModelDescription};
+use augur_plugin::{DemonstratorInfo, Rng};
 use augur_plugin::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -406,7 +407,72 @@ pub fn validate_env_streaming(factory: &EnvFactory, sink: RowSink) -> FactoryRep
     } else {
         r.skip("render_text fits the requested size", "the spec says the env does not render text");
     }
+    drop(env);
+    const DEMO_CHECK: &str = "demonstrator plans and acts deterministically";
+    match &factory.demonstrator {
+        Some(_) => {
+            r.check(DEMO_CHECK, || demonstrator_check(factory));
+        }
+        None => r.skip(DEMO_CHECK, "the env offers no demonstrator (collections use the generic fallback)"),
+    }
     report(r)
+}
+
+/// Steps of the demonstrator check's episode at most.
+const DEMO_STEPS: usize = 40;
+
+/// One episode of the env's demonstrator (its default variant, env config and a fixed seed),
+/// twice from fresh instances: plans within the declared kinds and options, finite actions, the
+/// same actions both times.
+fn demonstrator_check(factory: &EnvFactory) -> Result<String, String> {
+    let offer = factory.demonstrator.clone().ok_or("no demonstrator")?;
+    let variant = offer.resolve(None)?;
+    let run = || -> Result<(Vec<Vec<f32>>, DemonstratorInfo), String> {
+        let mut env = EnvInstance::create(factory, &offer.env_config).map_err(|e| e.to_string())?;
+        let spec = env.spec().clone();
+        let mut demo = DemonstratorInstance::create(factory, &variant, 7, &spec).map_err(|e| e.to_string())?;
+        let info = demo.info().clone();
+        let plan = demo.plan(0, 2).map_err(|e| e.to_string())?;
+        if plan.kind >= info.kinds.len() {
+            return Err(format!("plan kind {} but only {} kinds {:?}", plan.kind, info.kinds.len(), info.kinds));
+        }
+        for (key, values) in &plan.options {
+            match info.reset_options.iter().find(|(k, _)| k == key) {
+                Some((_, n)) if *n == values.len() => {}
+                Some((_, n)) => return Err(format!("reset option '{key}' has {} values, declared {n}", values.len())),
+                None => return Err(format!("reset option '{key}' is not declared in reset_options")),
+            }
+        }
+        let (mut obs, reset_info) = env.reset(3, &plan.options_json()).map_err(|e| e.to_string())?;
+        let goal = env.goal().map_err(|e| e.to_string())?;
+        demo.begin(&obs, &goal, &reset_info).map_err(|e| e.to_string())?;
+        let mut extras = vec![0.0; info.extra_infos.iter().map(|(_, w)| w).sum()];
+        let mut actions = Vec::new();
+        for step in 0..DEMO_STEPS {
+            let mut a = vec![0.0; spec.action.dim];
+            demo.act(&obs, &obs, step, &mut a, &mut extras).map_err(|e| format!("act at step {step}: {e}"))?;
+            all_finite(&a).map_err(|e| format!("action at step {step}: {e}"))?;
+            let t = env.step(&a).map_err(|e| e.to_string())?;
+            let ended = t.terminated || t.truncated || step + 1 == DEMO_STEPS;
+            let seen = demo.observe(&t.observation, ended).map_err(|e| format!("observe at step {step}: {e}"))?;
+            actions.push(a);
+            obs = t.observation;
+            if ended || seen.episode_over {
+                break;
+            }
+            if let Some(g) = seen.new_goal {
+                env.set_goal(&g).map_err(|e| format!("set_goal of the demonstrator's new goal {g:?}: {e}"))?;
+            }
+        }
+        demo.end_episode().map_err(|e| e.to_string())?;
+        Ok((actions, info))
+    };
+    let (a, info) = run()?;
+    let (b, _) = run()?;
+    if let Some(d) = same_bits(&a, &b) {
+        return Err(format!("the same seed gave other actions: {d}"));
+    }
+    Ok(format!("variant {variant}: {} steps, kinds {:?}", a.len(), info.kinds))
 }
 
 /// Dims the validator builds models with.

@@ -408,3 +408,34 @@ fn a_plugin_whose_entry_point_crashes_is_named_and_isolated_it_is_one_warning() 
     assert!(out.status.success() && stdout.contains("pcdt"), "{stdout}\n{err}");
     assert!(err.contains("libaugur_faulty.so: loading it crashed its process (SIGSEGV)"), "{err}");
 }
+
+/// A demonstrator breaking its contract fails the validator's check, naming what is wrong; one
+/// that segfaults under isolation ends `augur collect` with an error naming the demonstrator,
+/// the call and the moment, and leaves no file behind.
+#[test]
+fn faulty_demonstrators_are_caught_by_the_validator_and_contained_by_isolation() {
+    let dir = tempfile::tempdir().unwrap();
+    let lib = faulty_plugin(dir.path());
+    let out = augur().env("AUGUR_FAULT", "demo_undeclared").args(["plugins", "validate"]).arg(&lib).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let row = text.lines().find(|l| l.contains("demonstrator plans")).unwrap_or_else(|| panic!("{text}"));
+    assert!(row.contains("FAIL") && row.contains("reset option 'speed' is not declared"), "{row}");
+
+    let file = dir.path().join("d.hdf5");
+    let out = augur()
+        .env("AUGUR_FAULT", "demo_segv")
+        .args(["--isolation", "plugin", "--plugin"])
+        .arg(&lib)
+        .args(["collect", "faulty-v0", "--episodes", "2", "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("faulty-v0 demonstrator.act crashed (SIGSEGV) in libaugur_faulty.so at episode 0 step 2"),
+        "{err}"
+    );
+    assert!(err.contains("about to dereference a null pointer"), "its last words: {err}");
+    assert!(!file.exists());
+}

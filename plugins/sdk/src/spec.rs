@@ -285,6 +285,23 @@ pub struct DemonstratorInfo {
     pub continue_after_terminal: bool,
 }
 
+/// A reset option's JSON value: integral values as JSON integers (envs read cell indices such
+/// as AntMaze's `start_cell` with `as_u64`), the others as floats.
+pub fn option_value(values: &[f32]) -> serde_json::Value {
+    serde_json::Value::Array(
+        values
+            .iter()
+            .map(|&v| {
+                if v.fract() == 0.0 && v.abs() < (1u64 << 24) as f32 {
+                    serde_json::json!(v as i64)
+                } else {
+                    serde_json::json!(v as f64)
+                }
+            })
+            .collect(),
+    )
+}
+
 /// How one episode starts: its `plan` JSON.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EpisodePlan {
@@ -294,4 +311,16 @@ pub struct EpisodePlan {
     /// the host rounds them to f32 before the reset). Options not listed are not passed.
     #[serde(default)]
     pub options: Vec<(String, Vec<f64>)>,
+}
+
+impl EpisodePlan {
+    /// The reset options object, each value rounded to f32 (what the host passes `reset`).
+    pub fn options_json(&self) -> serde_json::Value {
+        let map = self
+            .options
+            .iter()
+            .map(|(k, v)| (k.clone(), option_value(&v.iter().map(|&x| x as f32).collect::<Vec<_>>())))
+            .collect();
+        serde_json::Value::Object(map)
+    }
 }
