@@ -19,9 +19,10 @@ build-release: vendor
 	$(CARGO) build --workspace --release
 	@$(MAKE) --no-print-directory c-plugins PROFILE=release
 
-# The C example plugin goes beside the Rust plugins, in the build's plugin folder.
+# The C example plugins go beside the Rust plugins, in the build's plugin folder.
 c-plugins:
 	$(CC) $(C_PLUGIN_FLAGS) plugins/examples/c-pointmass/pointmass.c -o target/$(PROFILE)/libaugur_c_pointmass.so -lm
+	$(CC) $(C_PLUGIN_FLAGS) plugins/examples/c-linear-policy/linear.c -o target/$(PROFILE)/libaugur_c_linear.so -lm
 
 # The main job: list every plugin, validate each one found in the build folder, then open the
 # workbench on a ready default (Sawyer reach, a PCDT training on the shipped dataset). Without

@@ -556,6 +556,34 @@ pub fn validate_model_streaming(factory: &ModelFactory, sink: RowSink) -> Factor
         }
     };
     let desc = model.description().clone();
+    // Scripts create a probe with unit dims before any data exists (model(...) in rhai).
+    r.check("creates with placeholder dims 1/1/1", || {
+        let unit = json!({ "observation_dim": 1, "action_dim": 1, "goal_dim": 1 });
+        let m = ModelInstance::create(factory, &unit).map_err(|e| e.to_string())?;
+        let d = m.description();
+        if (d.observation_dim, d.action_dim) != (1, 1) {
+            return Err(format!("it describes dims {}/{} for a 1/1 config", d.observation_dim, d.action_dim));
+        }
+        Ok("observation, action and goal dims of 1".into())
+    });
+    r.check("batch and context fields are ones the host fills", || {
+        let listed = desc.phases.iter().flat_map(|p| p.fields.iter().map(move |f| (p.name.as_str(), f)));
+        let listed = listed.chain(desc.context.iter().map(|f| ("act/predict context", f)));
+        let mut names = Vec::new();
+        for (what, f) in listed {
+            if !augur_plugin::fields::ALL.contains(&f.name.as_str()) {
+                return Err(format!(
+                    "{what} asks for field '{}', which the host does not know (it fills: {})",
+                    f.name,
+                    augur_plugin::fields::ALL.join(", ")
+                ));
+            }
+            if !names.contains(&f.name.as_str()) {
+                names.push(f.name.as_str());
+            }
+        }
+        Ok(names.join(", "))
+    });
     for phase in &desc.phases {
         // Several steps, so a model that fails only after its first updates does not pass.
         r.check(&format!("{TRAIN_STEPS} train_steps of '{}' give finite losses", phase.name), || {

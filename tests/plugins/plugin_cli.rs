@@ -91,3 +91,55 @@ fn model_info_prints_pcdt_parameter_counts_at_the_paper_config() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("known models"));
 }
+
+/// The C model example (plugins/examples/c-linear-policy) passes every model check, and the
+/// workbench trains it on the shipped Sawyer data, saves a checkpoint, loads it back and
+/// evaluates it, like any model.
+#[test]
+fn the_c_model_example_validates_and_trains_saves_loads_and_evaluates() {
+    let dir = tempfile::tempdir().unwrap();
+    let lib = compile_c_plugin(&[&c_model_example()], dir.path(), "libaugur_c_linear.so");
+    let out = augur().args(["plugins", "validate"]).arg(&lib).output().unwrap();
+    let text = stdout_of(&out);
+    assert!(out.status.success() && text.contains("8 passed, 0 failed"), "{text}");
+    let script = dir.path().join("linear.rhai");
+    let ckpt = dir.path().join("linear.augur");
+    std::fs::write(
+        &script,
+        format!(
+            r#"
+let ds = dataset("sawyer-reach-v0");
+let m = model("c-linear-policy", #{{ lr: 0.05 }});
+let r = train(m, ds, #{{ steps: 300, batch: 64, seed: 0 }});
+print(`final loss ${{r.loss}}`);
+save(m, {ckpt:?});
+let m2 = load({ckpt:?});
+let ev = evaluate(m2, env("sawyer-reach-v0"), #{{ episodes: 10, seeds: 1 }});
+print(`success ${{ev.success_rate}}`);
+"#
+        ),
+    )
+    .unwrap();
+    let out = augur()
+        .arg("--plugin")
+        .arg(&lib)
+        .arg("run")
+        .arg(&script)
+        .arg("--runs-dir")
+        .arg(dir.path().join("runs"))
+        .output()
+        .unwrap();
+    let text = stdout_of(&out);
+    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    let loss: f64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("final loss "))
+        .unwrap_or_else(|| panic!("{text}"))
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(loss.is_finite() && loss < 0.5, "the linear policy fits the scripted reacher's actions: loss {loss}");
+    assert!(text.lines().any(|l| l.starts_with("success ")), "{text}");
+    assert!(ckpt.is_file());
+    eprintln!("{text}");
+}

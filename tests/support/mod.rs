@@ -53,6 +53,11 @@ pub fn c_example() -> PathBuf {
     repo_root().join("plugins/examples/c-pointmass/pointmass.c")
 }
 
+/// The C model example (plugins/examples/c-linear-policy).
+pub fn c_model_example() -> PathBuf {
+    repo_root().join("plugins/examples/c-linear-policy/linear.c")
+}
+
 pub fn c_fixture(name: &str) -> PathBuf {
     repo_root().join("tests/fixtures/c").join(name)
 }
