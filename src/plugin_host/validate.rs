@@ -619,21 +619,28 @@ pub fn validate_model_streaming(factory: &ModelFactory, sink: RowSink) -> Factor
             Ok(format!("{names:?}"))
         })
     });
-    r.check("save → load reproduces actions", || {
+    r.check("save → checkpoint → load reproduces actions", || {
         context.clone().and_then(|ctx| {
             let before = model.act(&ctx, 3).map_err(|e| e.to_string())?;
             let bytes = model.save().map_err(|e| e.to_string())?;
             // Checkpoints embed the stream, so it must be safetensors.
             crate::checkpoint::check_safetensors(&bytes)
                 .map_err(|e| format!("save must write a safetensors stream (checkpoints embed it): {e}"))?;
-            let mut fresh = create()?;
-            fresh.load(&bytes).map_err(|e| e.to_string())?;
-            let after = fresh.act(&ctx, 3).map_err(|e| e.to_string())?;
-            if before.iter().zip(&after).all(|(a, b)| a.to_bits() == b.to_bits()) {
-                Ok(format!("{} bytes", bytes.len()))
-            } else {
-                Err(format!("actions {before:?} became {after:?}"))
+            // Loading gets the stream as a checkpoint file holds it: augur's header added to
+            // `__metadata__` (so the plugin must find its tensors by name, not by header bytes).
+            let header =
+                crate::checkpoint::CheckpointHeader::for_model(model.description(), &factory.version, "validate");
+            let wrapped = crate::checkpoint::wrap(&bytes, &header)
+                .map_err(|e| format!("the save stream cannot be embedded in a checkpoint: {e}"))?;
+            for (what, stream) in [("its own stream", &bytes), ("the checkpoint's stream", &wrapped)] {
+                let mut fresh = create()?;
+                fresh.load(stream).map_err(|e| format!("load of {what}: {e}"))?;
+                let after = fresh.act(&ctx, 3).map_err(|e| e.to_string())?;
+                if !before.iter().zip(&after).all(|(a, b)| a.to_bits() == b.to_bits()) {
+                    return Err(format!("after load of {what}, actions {before:?} became {after:?}"));
+                }
             }
+            Ok(format!("{} bytes; also from a checkpoint ({} bytes)", bytes.len(), wrapped.len()))
         })
     });
     r.check("bad input is rejected", || {

@@ -66,7 +66,8 @@ fn validate_reports_a_panicking_env_as_failed_and_still_checks_the_rest() {
     );
     // The model in the same file is checked and passes.
     assert!(
-        text.lines().any(|l| l.contains("fixture-linear") && l.contains("PASS") && l.contains("save → load")),
+        text.lines()
+            .any(|l| l.contains("fixture-linear") && l.contains("PASS") && l.contains("save → checkpoint → load")),
         "{text}"
     );
     assert!(!text.lines().any(|l| l.contains("fixture-linear") && l.contains("FAIL")), "{text}");
@@ -142,4 +143,17 @@ print(`success ${{ev.success_rate}}`);
     assert!(text.lines().any(|l| l.starts_with("success ")), "{text}");
     assert!(ckpt.is_file());
     eprintln!("{text}");
+}
+
+/// A model whose `load` accepts only the exact bytes its `save` wrote (not the checkpoint's
+/// stream, which carries augur's `__metadata__`) fails the validator's checkpoint round trip.
+#[test]
+fn validate_catches_a_model_that_cannot_load_its_own_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let lib = compile_c_plugin(&[&c_fixture("strict_header_model.c")], dir.path(), "libaugur_strict.so");
+    let out = augur().args(["plugins", "validate"]).arg(&lib).output().unwrap();
+    let text = stdout_of(&out);
+    assert_eq!(out.status.code(), Some(1), "{text}");
+    let row = text.lines().find(|l| l.contains("save → checkpoint → load")).unwrap_or_else(|| panic!("{text}"));
+    assert!(row.contains("FAIL") && row.contains("load of the checkpoint's stream"), "{row}");
 }
