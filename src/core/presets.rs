@@ -1,5 +1,5 @@
-//! The workbench's defaults for a fresh model on an env (small and fast enough to train in
-//! seconds on a laptop CPU), the model's goal space, and a scripted demonstration set for envs
+//! The workbench's defaults for a fresh model on an env (the model's own `workbench` preset), the
+//! model's goal space, and a scripted demonstration set for envs
 //! that ship no dataset.
 
 use crate::data::Dataset;
@@ -8,25 +8,18 @@ use crate::rollout::model_goal_dim;
 use augur_plugin::spec::EnvSpec;
 use serde_json::{Value, json};
 
-/// The model config the workbench uses for a fresh model on an env: the dims, plus small,
-/// fast hyperparameters for PCDT (k and L from the paper's Sawyer setting; inputs scaled by the
-/// data's mean/std, which decides whether a small budget learns: see scripts/tutorial.rhai) and the DTs (the same 3-step context; a
-/// 20-step warm-up instead of DT's 10,000, since workbench training runs a few hundred steps).
-pub fn model_config(model_id: &str, spec: &EnvSpec) -> Value {
+/// The model config the workbench uses for a fresh model on an env: the dims, a seed, and the
+/// model's own `workbench` preset (small, fast hyperparameters it declares in its description;
+/// none for a model without one).
+pub fn model_config(factory: &ModelFactory, spec: &EnvSpec) -> Value {
     let goal_dim = model_goal_dim(spec);
     let mut c = json!({
         "observation_dim": spec.observation.dim, "action_dim": spec.action.dim, "goal_dim": goal_dim, "seed": 1,
     });
-    let extra = match model_id {
-        "pcdt" => json!({"k": 3, "L": 8, "hidden": 32, "encoder_layers": 1, "decoder_layers": 1, "ae_heads": 2,
-            "policy_layers": 1, "ae_dropout": 0.0, "policy_dropout": 0.0, "ae_lr": 3e-3, "policy_lr": 3e-3,
-            "state_normalization": "mean_std"}),
-        "dt-return" | "dt-goal" => {
-            json!({"k": 3, "hidden": 32, "layers": 1, "heads": 1, "dropout": 0.0, "lr": 3e-3, "warmup_steps": 20})
-        }
-        _ => json!({}),
-    };
-    for (k, v) in extra.as_object().into_iter().flatten() {
+    let unit = json!({"observation_dim": 1, "action_dim": 1, "goal_dim": 1});
+    let preset =
+        ModelInstance::create(factory, &unit).ok().and_then(|m| m.description().presets.get("workbench").cloned());
+    for (k, v) in preset.as_ref().and_then(Value::as_object).into_iter().flatten() {
         c[k] = v.clone();
     }
     c

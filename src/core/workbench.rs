@@ -122,7 +122,7 @@ impl Workbench {
                     data.episodes.len()
                 ),
             );
-            let mut cfg = config.unwrap_or_else(|| model_config(&model.id, &spec));
+            let mut cfg = config.unwrap_or_else(|| model_config(&model, &spec));
             cfg["observation_dim"] = json!(spec.observation.dim);
             cfg["action_dim"] = json!(spec.action.dim);
             let od = spec.observation.dim;
@@ -146,7 +146,7 @@ impl Workbench {
             if let Some(GoalChoice::Builtin { strategy, .. }) = &goal {
                 sampler.goal = strategy.clone();
             }
-            sampler.apply_model_config(&desc.config);
+            sampler.apply_model(&desc);
             sampler.batch_size = batch;
             sampler.projection = projection;
             let reads_keep = desc.phases_read(augur_plugin::fields::KEEP);

@@ -26,44 +26,15 @@
 use super::Dataset;
 use super::goal::GoalProjection;
 use serde::{Deserialize, Serialize};
-use serde_json::Value;
 
-/// The model config key that selects normalisation.
-pub const CONFIG_KEY: &str = "state_normalization";
+/// The model config key that selects normalisation (1.0 plugins; newer ones also say it in their
+/// description's `state_normalization`).
+pub const CONFIG_KEY: &str = augur_plugin::spec::STATE_NORMALIZATION_KEY;
 /// Below this a dimension's std counts as zero (the dim is centred only).
 pub const MIN_STD: f64 = 1e-6;
 
-/// What a model asks for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StateNormalization {
-    /// States reach the model in raw units.
-    None,
-    /// (s − mean) / std per dimension, with the training dataset's statistics.
-    MeanStd,
-}
-
-impl StateNormalization {
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::None => "none",
-            Self::MeanStd => "mean_std",
-        }
-    }
-
-    /// Reads [`CONFIG_KEY`] from a model's resolved config (absent or null → `None`); an
-    /// unknown value is an error naming the model, the key and the valid values.
-    pub fn from_config(model_id: &str, config: &Value) -> Result<Self, String> {
-        match config.get(CONFIG_KEY) {
-            None | Some(Value::Null) => Ok(Self::None),
-            Some(Value::String(s)) if s == "none" => Ok(Self::None),
-            Some(Value::String(s)) if s == "mean_std" => Ok(Self::MeanStd),
-            Some(other) => {
-                Err(format!("model '{model_id}': {CONFIG_KEY} is {other}; it must be \"none\" or \"mean_std\""))
-            }
-        }
-    }
-}
+/// What a model asks for: the SDK's one definition, which model plugins share.
+pub use augur_plugin::StateNormalization;
 
 /// Per-dimension statistics (stored in checkpoints as they are).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -101,13 +101,15 @@ impl SamplerConfig {
         self
     }
 
-    /// Takes `k`, `L`, `K`, `batch_size` from a model's resolved config where it has them.
-    pub fn apply_model_config(&mut self, config: &serde_json::Value) {
+    /// Takes k and L from a model's description, and `K`, `batch_size` from its resolved config
+    /// where it has them.
+    pub fn apply_model(&mut self, desc: &ModelDescription) {
+        let config = &desc.config;
         let get = |key: &str| config.get(key).and_then(|v| v.as_u64()).map(|v| v as usize);
-        if let Some(v) = get("k") {
-            self.k = v;
+        if desc.context_length.is_some() || config.get("k").is_some() {
+            self.k = desc.context_length();
         }
-        if let Some(v) = get("L") {
+        if let Some(v) = desc.horizon() {
             self.future_len = v;
         }
         if let Some(v) = get("K") {
@@ -251,10 +253,9 @@ impl Sampler {
         phase: &str,
         mask: Box<dyn MaskGenerator>,
     ) -> Result<Self> {
-        cfg.apply_model_config(&desc.config);
+        cfg.apply_model(desc);
         let file = ds.source.clone();
-        let mode = StateNormalization::from_config(&desc.id, &desc.config)
-            .map_err(|m| DataError::config(&file, Some(normalize::CONFIG_KEY), m))?;
+        let mode = desc.normalization().map_err(|m| DataError::config(&file, Some(normalize::CONFIG_KEY), m))?;
         match (mode, &cfg.normalization) {
             (StateNormalization::MeanStd, None) => {
                 let n =

@@ -173,7 +173,7 @@ pub fn evaluate_cancellable(
     if desc.action_dim != spec.action.dim {
         return Err(format!("the model acts in {} dims, env '{}' takes {}", desc.action_dim, spec.id, spec.action.dim));
     }
-    let k = desc.config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
+    let k = desc.context_length();
     let goal_dim = desc.config.get("goal_dim").and_then(Value::as_u64).map(|g| g as usize).unwrap_or(spec.goal.dim);
     let (od, ad) = (spec.observation.dim, spec.action.dim);
     check_normalization(&desc.id, &desc.config, opts.normalization.as_deref())?;

@@ -209,10 +209,11 @@ pub fn train(
             };
             let metrics = match model.train_step(phase, &batch) {
                 Ok(m) => m,
-                // Plugins may refuse a non-finite loss themselves ("loss is NaN; no update made").
-                Err(e) if refused_non_finite_loss(&e.message) => {
+                // A plugin that refuses a non-finite loss says so with its own status (ABI 1.1).
+                Err(e) if e.status == augur_plugin::abi::AugurStatus::DIVERGED => {
                     run.flush().map_err(&io)?;
-                    let value = if e.message.contains("NaN") { f64::NAN } else { f64::INFINITY };
+                    // The value only shows in the message; the status is what decides.
+                    let value = if e.message.contains("inf") { f64::INFINITY } else { f64::NAN };
                     return Ok(TrainOutcome {
                         status: TrainStatus::Diverged {
                             step: step + 1,
@@ -351,27 +352,4 @@ pub fn train(
         wall_s: started.elapsed().as_secs_f64(),
         normalization,
     })
-}
-
-/// Whether a plugin's error says it refused a non-finite *loss* ("loss is NaN", "loss is inf"):
-/// that is divergence. Other non-finite complaints (a NaN in an input field) are bad data, and
-/// stay errors.
-fn refused_non_finite_loss(message: &str) -> bool {
-    let m = message.to_ascii_lowercase();
-    ["loss is nan", "loss is inf", "loss is -inf", "loss is not finite", "loss is infinite"]
-        .iter()
-        .any(|w| m.contains(w))
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn only_a_refused_loss_counts_as_divergence() {
-        use super::refused_non_finite_loss as div;
-        assert!(div("phase 'policy': loss is NaN; no update made"));
-        assert!(div("loss is inf"));
-        assert!(div("phase 'autoencoder': loss is -inf; no update made"));
-        assert!(!div("field 'states' has a non-finite value at [3]"));
-        assert!(!div("gcbc.step crashed (SIGSEGV)"));
-    }
 }

@@ -246,7 +246,7 @@ fn start(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: Map
             other => return fail(format!("window must be \"any\" or \"full\", got \"{other}\"")),
         };
     }
-    sampler.apply_model_config(&desc.config);
+    sampler.apply_model(&desc);
     sampler.batch_size = batch;
     // State normalisation (DT normalises states by the dataset mean/std): a model keeps the
     // statistics of its first training data, so a resume on other data stays consistent with

@@ -13,7 +13,6 @@ use crate::core::WorkbenchCmd;
 use crate::core::command::{GoalChoice, MaskChoice, MirrorStep, ShownModel};
 use crate::data::Rng;
 use rhai::{Array, Dynamic, Engine, NativeCallContext};
-use serde_json::Value;
 use std::rc::Rc;
 use std::sync::Arc;
 
@@ -33,7 +32,7 @@ fn model_cmd(host: &Host, m: &Model) -> RR<ShownModel> {
         Some(i) if trained => Some(i.save().map_err(|e| e.to_string())?),
         _ => None,
     };
-    let k = desc.config.get("k").and_then(Value::as_u64).map(|k| k as usize);
+    let k = Some(desc.context_length());
     host.shown_k.set(k);
     Ok(ShownModel {
         uid: mo.uid,

@@ -293,7 +293,7 @@ impl Rollout {
             self.fail("load model", "pick an env first");
             return;
         };
-        match create_model(&f, &spec, &model_config(&f.id, &spec)) {
+        match create_model(&f, &spec, &model_config(&f, &spec)) {
             Ok(m) => {
                 self.describe_model(&m, &f.id);
                 // A fresh model has seen no data: no statistics until the trainer sends some.
@@ -315,11 +315,11 @@ impl Rollout {
 
     /// The view's model fields (id, k, L, device, normalisation mode) from its resolved config.
     fn describe_model(&mut self, m: &ModelInstance, id: &str) {
-        let c = &m.description().config;
-        self.view.state_normalization = StateNormalization::from_config(id, c).ok();
-        self.view.k = c.get("k").and_then(Value::as_u64).unwrap_or(1) as usize;
-        self.view.horizon = c.get("L").and_then(Value::as_u64).unwrap_or(0) as usize;
-        self.view.device = c.get("device").and_then(Value::as_str).map(String::from);
+        let d = m.description();
+        self.view.state_normalization = d.normalization().ok();
+        self.view.k = d.context_length();
+        self.view.horizon = d.horizon().unwrap_or(0);
+        self.view.device = Some(d.device());
         self.view.model_id = Some(id.to_string());
     }
 
@@ -452,7 +452,7 @@ impl Rollout {
         self.history.clear();
         self.trail.extend(position(&spec, &self.obs));
         let ctx = self.model.as_ref().map(|m| {
-            let k = m.description().config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
+            let k = m.description().context_length();
             let model_goal = self.model_goal(&spec, &goal)?;
             let mut c = ContextBuffer::new(1, k, spec.observation.dim, spec.action.dim, model_goal.len())
                 .with_normalization(self.norm.clone())?;
@@ -998,7 +998,7 @@ mod tests {
         let mut r = Rollout::new(events);
         r.load_env(env_f.clone());
         let spec = r.spec().unwrap().clone();
-        let mut cfg = model_config("pcdt", &spec);
+        let mut cfg = model_config(pcdt, &spec);
         cfg["state_normalization"] = json!("mean_std");
         let mut m = ModelInstance::create(pcdt, &cfg).unwrap();
         let bytes = m.save().unwrap();

@@ -56,6 +56,7 @@ fn desc(normalization: &str) -> ModelDescription {
         action_dim: 1,
         config: json!({ "k": 3, "L": 5, "K": 2, "state_normalization": normalization }),
         parameters: Default::default(),
+        ..Default::default()
     }
 }
 

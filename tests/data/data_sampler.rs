@@ -371,6 +371,7 @@ fn field_spec_resolution_and_errors() {
         observation_dim: 4,
         action_dim: 1,
         config: serde_json::json!({"k": 7, "L": 3, "batch_size": 5, "observation_dim": 4}),
+        ..Default::default()
     };
     let mut s =
         Sampler::for_model(ds.clone(), SamplerConfig::default(), &desc, "policy", Box::new(augur::data::mask::KeepAll))

@@ -250,15 +250,17 @@ static AugurStatus lin_train_step(AugurInstance model, AugurStr phase, const Aug
             grad[m->act * in + j] += (float)d;
         }
     }
+    loss /= (double)(n * m->act);
+    if (!isfinite(loss)) {
+        /* DIVERGED (ABI 1.1): the host reports the run as diverged; the instance stays usable. */
+        free(grad);
+        return lin_fail(error, AUGUR_STATUS_DIVERGED, "loss is %g; no update made", loss);
+    }
     for (k = 0; k < m->n_params; k++) {
         m->velocity[k] = (float)(m->momentum * m->velocity[k] + grad[k]);
         m->params[k] -= (float)(m->lr * m->velocity[k]);
     }
     free(grad);
-    loss /= (double)(n * m->act);
-    if (!isfinite(loss)) {
-        return lin_fail(error, AUGUR_STATUS_ERROR, "loss is NaN/inf");
-    }
     if (metrics != NULL) {
         metrics->put(metrics->ctx, (AugurStr)AUGUR_STR_LIT("loss"), loss);
     }

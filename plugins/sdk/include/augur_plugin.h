@@ -74,6 +74,8 @@ typedef int32_t AugurStatus;
 /* Host-side only, never returned by a plugin: the isolated process running the instance died
  * or hung during the call, so the instance is gone. */
 #define AUGUR_STATUS_CRASHED 6
+/* ABI 1.1, from train_step: the loss was not finite and no update was made; the instance stays usable. */
+#define AUGUR_STATUS_DIVERGED 7
 
 /* A borrowed UTF-8 string: not NUL-terminated; ptr may be NULL only when len is 0.
  * (Rust declares ptr as *const u8; char and uint8_t pointers have the same ABI.) */

@@ -51,6 +51,9 @@ impl AugurStatus {
     /// Host-side only, never returned by a plugin: the isolated process running the instance
     /// died or hung during the call, so the instance is gone.
     pub const CRASHED: Self = Self(6);
+    /// ABI 1.1, from `train_step`: the step's loss was not finite, so no update was made (the
+    /// host reports the run as diverged). The instance stays usable.
+    pub const DIVERGED: Self = Self(7);
 
     pub fn name(self) -> &'static str {
         match self.0 {
@@ -61,6 +64,7 @@ impl AugurStatus {
             4 => "poisoned",
             5 => "unsupported",
             6 => "crashed",
+            7 => "diverged",
             _ => "unknown status",
         }
     }

@@ -9,6 +9,8 @@ pub enum Error {
     Unsupported(String),
     /// Anything else: `ERROR`.
     Failed(String),
+    /// A training step's loss was not finite and no update was made: `DIVERGED`.
+    Diverged(String),
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
@@ -23,9 +25,12 @@ impl Error {
     pub fn failed(msg: impl Into<String>) -> Self {
         Self::Failed(msg.into())
     }
+    pub fn diverged(msg: impl Into<String>) -> Self {
+        Self::Diverged(msg.into())
+    }
     pub fn message(&self) -> &str {
         match self {
-            Self::InvalidArgument(m) | Self::Unsupported(m) | Self::Failed(m) => m,
+            Self::InvalidArgument(m) | Self::Unsupported(m) | Self::Failed(m) | Self::Diverged(m) => m,
         }
     }
     /// The same kind of error with `prefix: ` before its message.
@@ -34,6 +39,7 @@ impl Error {
             Self::InvalidArgument(m) => Self::InvalidArgument(format!("{prefix}: {m}")),
             Self::Unsupported(m) => Self::Unsupported(format!("{prefix}: {m}")),
             Self::Failed(m) => Self::Failed(format!("{prefix}: {m}")),
+            Self::Diverged(m) => Self::Diverged(format!("{prefix}: {m}")),
         }
     }
     pub(crate) fn status(&self) -> crate::abi::AugurStatus {
@@ -42,6 +48,7 @@ impl Error {
             Self::InvalidArgument(_) => AugurStatus::INVALID_ARGUMENT,
             Self::Unsupported(_) => AugurStatus::UNSUPPORTED,
             Self::Failed(_) => AugurStatus::ERROR,
+            Self::Diverged(_) => AugurStatus::DIVERGED,
         }
     }
 }

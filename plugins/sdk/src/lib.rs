@@ -31,7 +31,7 @@ pub use model::{Model, ModelRegistration};
 pub use rng::Rng;
 pub use spec::{
     BoxSpace, DemonstratorInfo, DemonstratorOffer, Dim, EnvSpec, EpisodePlan, FieldSpec, ModelDescription, PhaseSpec,
-    RelabelRule, SuccessMetric,
+    RelabelRule, StateNormalization, SuccessMetric,
 };
 pub use tensor::{Batch, Tensor, TensorData, TensorRef, named_views};
 

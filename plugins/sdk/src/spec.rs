@@ -146,8 +146,45 @@ pub struct PhaseSpec {
     pub fields: Vec<FieldSpec>,
 }
 
+/// The config key a model's state normalisation is read from (1.0 plugins) and set by.
+pub const STATE_NORMALIZATION_KEY: &str = "state_normalization";
+
+/// What a model asks the host to do to states before they reach it: the host computes the
+/// training dataset's per-dimension mean/std, normalises every state (and state-valued goal) it
+/// hands the model, keeps the statistics in checkpoints and maps predicted states back.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StateNormalization {
+    /// States reach the model in raw units.
+    None,
+    /// (s − mean) / std per dimension, with the training dataset's statistics.
+    MeanStd,
+}
+
+impl StateNormalization {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::MeanStd => "mean_std",
+        }
+    }
+
+    /// Reads [`STATE_NORMALIZATION_KEY`] from a model's config (absent or null → `None`); an
+    /// unknown value is an error naming the model, the key and the valid values.
+    pub fn from_config(model_id: &str, config: &serde_json::Value) -> Result<Self, String> {
+        match config.get(STATE_NORMALIZATION_KEY) {
+            None | Some(serde_json::Value::Null) => Ok(Self::None),
+            Some(serde_json::Value::String(s)) if s == "none" => Ok(Self::None),
+            Some(serde_json::Value::String(s)) if s == "mean_std" => Ok(Self::MeanStd),
+            Some(other) => Err(format!(
+                "model '{model_id}': {STATE_NORMALIZATION_KEY} is {other}; it must be \"none\" or \"mean_std\""
+            )),
+        }
+    }
+}
+
 /// What `describe` returns.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ModelDescription {
     pub id: String,
     /// Phases in training order.
@@ -166,9 +203,75 @@ pub struct ModelDescription {
     /// `augur model info`.
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub parameters: std::collections::BTreeMap<String, u64>,
+    /// The history length k of its contexts (the `k` of field shapes); absent: `config.k`,
+    /// else 1. Read with [`ModelDescription::context_length`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub context_length: Option<usize>,
+    /// The future horizon L (the `L` of field shapes); absent: `config.L`. Read with
+    /// [`ModelDescription::horizon`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<usize>,
+    /// Where it computes (`cpu`, `cuda`); absent: `config.device`, else `cpu`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub device: Option<String>,
+    /// What it asks the host to do to states; absent: `config.state_normalization`, else none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub state_normalization: Option<StateNormalization>,
+    /// Script keys that set other config keys: PCDT's `lr` sets `ae_lr` and `policy_lr`.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub aliases: std::collections::BTreeMap<String, Vec<String>>,
+    /// Named config overlays the host applies on request: `workbench` (small and fast, for a
+    /// model the workbench creates itself) and `paper:<env-id prefix>` (the paper's settings
+    /// for envs whose id starts with the prefix, e.g. `paper:antmaze` = k 10, L 100), applied
+    /// under the user's own keys.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub presets: std::collections::BTreeMap<String, serde_json::Value>,
 }
 
 impl ModelDescription {
+    /// The history length k (at least 1).
+    pub fn context_length(&self) -> usize {
+        self.context_length
+            .or_else(|| self.config.get("k").and_then(serde_json::Value::as_u64).map(|k| k as usize))
+            .unwrap_or(1)
+            .max(1)
+    }
+
+    /// The future horizon L, when the model has one.
+    pub fn horizon(&self) -> Option<usize> {
+        self.horizon.or_else(|| self.config.get("L").and_then(serde_json::Value::as_u64).map(|l| l as usize))
+    }
+
+    /// The device it computes on (`cpu` unless it says otherwise).
+    pub fn device(&self) -> String {
+        self.device
+            .clone()
+            .or_else(|| self.config.get("device").and_then(serde_json::Value::as_str).map(String::from))
+            .unwrap_or_else(|| "cpu".into())
+    }
+
+    /// The state normalisation it asks for.
+    pub fn normalization(&self) -> Result<StateNormalization, String> {
+        match self.state_normalization {
+            Some(n) => Ok(n),
+            None => StateNormalization::from_config(&self.id, &self.config),
+        }
+    }
+
+    /// The config keys a script key sets (itself, unless the model aliases it).
+    pub fn config_keys_of(&self, key: &str) -> Vec<String> {
+        self.aliases.get(key).cloned().unwrap_or_else(|| vec![key.to_string()])
+    }
+
+    /// The preset `paper:<prefix>` whose prefix starts `env_id` (the longest such prefix).
+    pub fn paper_preset(&self, env_id: &str) -> Option<&serde_json::Value> {
+        self.presets
+            .iter()
+            .filter_map(|(name, v)| name.strip_prefix("paper:").filter(|p| env_id.starts_with(p)).map(|p| (p.len(), v)))
+            .max_by_key(|(n, _)| *n)
+            .map(|(_, v)| v)
+    }
+
     /// Whether any training phase reads the batch field `name` (e.g. [`crate::fields::KEEP`]).
     pub fn phases_read(&self, name: &str) -> bool {
         self.phases.iter().any(|p| p.fields.iter().any(|f| f.name == name))

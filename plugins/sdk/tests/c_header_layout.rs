@@ -147,6 +147,7 @@ fn constants() -> Vec<(&'static str, i64)> {
         ("AUGUR_STATUS_POISONED", AugurStatus::POISONED.0 as i64),
         ("AUGUR_STATUS_UNSUPPORTED", AugurStatus::UNSUPPORTED.0 as i64),
         ("AUGUR_STATUS_CRASHED", AugurStatus::CRASHED.0 as i64),
+        ("AUGUR_STATUS_DIVERGED", AugurStatus::DIVERGED.0 as i64),
         ("AUGUR_DTYPE_F32", AugurDType::F32.0 as i64),
         ("AUGUR_DTYPE_I64", AugurDType::I64.0 as i64),
         ("AUGUR_DTYPE_BOOL", AugurDType::BOOL.0 as i64),

@@ -38,6 +38,8 @@ pub struct ModelObj {
     pub user: serde_json::Map<String, Value>,
     /// Config keys the plugin knows (from a probe instance).
     pub known: Vec<String>,
+    /// The probe instance's description: the model's aliases and presets.
+    pub schema: ModelDescription,
     pub inst: Option<ModelInstance>,
     pub step: u64,
     pub phase: Option<String>,
@@ -76,35 +78,15 @@ pub struct Pending {
 #[derive(Clone)]
 pub struct Model(pub Rc<RefCell<ModelObj>>);
 
-pub(crate) fn pcdt_alias(id: &str, key: &str) -> Vec<String> {
-    if id != "pcdt" {
-        return vec![key.to_string()];
-    }
-    match key {
-        "layers" => vec!["policy_layers".into()],
-        "dropout" => vec!["policy_dropout".into()],
-        "lr" => vec!["ae_lr".into(), "policy_lr".into()],
-        _ => vec![key.to_string()],
-    }
-}
-
-/// The paper's k / L per env family (plugins/models/pcdt/METHOD.md §4).
-pub(crate) fn env_horizons(env_id: &str) -> Option<(u64, u64)> {
-    if env_id.starts_with("antmaze") {
-        Some((10, 100))
-    } else if env_id.starts_with("kitchen") {
-        Some((5, 40))
-    } else if env_id.starts_with("sawyer") {
-        Some((3, 8))
-    } else {
-        None
-    }
-}
-
-pub(crate) fn expand(id: &str, user: &serde_json::Map<String, Value>) -> serde_json::Map<String, Value> {
+/// The script's keys as config keys: each through the model's aliases (PCDT's `lr` sets
+/// `ae_lr` and `policy_lr`).
+pub(crate) fn expand(
+    schema: &ModelDescription,
+    user: &serde_json::Map<String, Value>,
+) -> serde_json::Map<String, Value> {
     let mut out = serde_json::Map::new();
     for (k, v) in user {
-        for key in pcdt_alias(id, k) {
+        for key in schema.config_keys_of(k) {
             out.insert(key, v.clone());
         }
     }
@@ -136,7 +118,7 @@ impl ModelObj {
     }
     pub(crate) fn value(&self, key: &str) -> Option<Value> {
         if let Some(c) = self.resolved() {
-            let k = pcdt_alias(&self.id, key).remove(0);
+            let k = self.schema.config_keys_of(key).remove(0);
             if let Some(v) = c.get(&k) {
                 return Some(v.clone());
             }
@@ -185,9 +167,9 @@ pub(crate) fn ensure_model(
         }
         return Ok(());
     }
-    let mut cfg = expand(&m.id, &m.user);
+    let mut cfg = expand(&m.schema, &m.user);
     if let Some(lr) = lr {
-        for key in pcdt_alias(&m.id, "lr") {
+        for key in m.schema.config_keys_of("lr") {
             cfg.insert(key, json!(lr));
         }
     }
@@ -197,11 +179,11 @@ pub(crate) fn ensure_model(
     if !cfg.contains_key("seed") {
         cfg.insert("seed".into(), json!(seed.unwrap_or(0)));
     }
-    if m.id == "pcdt"
-        && let Some((k, l)) = env_id.and_then(env_horizons)
-    {
-        cfg.entry("k").or_insert(json!(k));
-        cfg.entry("L").or_insert(json!(l));
+    // The model's own preset for this env family (PCDT: the paper's k and L), under the user's keys.
+    if let Some(preset) = env_id.and_then(|e| m.schema.paper_preset(e)).and_then(Value::as_object) {
+        for (k, v) in preset {
+            cfg.entry(k.clone()).or_insert(v.clone());
+        }
     }
     let factory = host.registry.model(&m.id)?;
     let inst = ModelInstance::create(factory, &Value::Object(cfg)).map_err(|e| e.to_string())?;
@@ -273,19 +255,29 @@ pub(crate) fn new_model(host: &Host, id: &str, cfg: Map) -> RR<Model> {
             return fail(format!("'{k}' must be a positive integer, got {v}"));
         }
     }
-    // A probe instance with unit dims checks the config now and lists the plugin's keys.
-    let mut probe = expand(id, &user);
-    for key in ["observation_dim", "action_dim", "goal_dim"] {
-        probe.insert(key.into(), json!(1));
-    }
+    // A probe instance with unit dims tells the model's aliases; a second, with the script's
+    // keys, checks the config now and lists the plugin's keys.
+    let unit = || {
+        let mut m = serde_json::Map::new();
+        for key in ["observation_dim", "action_dim", "goal_dim"] {
+            m.insert(key.into(), json!(1));
+        }
+        m
+    };
+    let bare = ModelInstance::create(factory, &Value::Object(unit()))
+        .map_err(|e| format!("model(\"{id}\"): {}", e.message))?;
+    let mut probe = expand(bare.description(), &user);
+    probe.extend(unit());
     let inst = ModelInstance::create(factory, &Value::Object(probe))
         .map_err(|e| format!("model(\"{id}\", ...): {}", e.message))?;
     let known = inst.description().config.as_object().map(|o| o.keys().cloned().collect()).unwrap_or_default();
+    let schema = inst.description().clone();
     Ok(Model(Rc::new(RefCell::new(ModelObj {
         id: id.into(),
         version: factory.version.clone(),
         user,
         known,
+        schema,
         inst: None,
         step: 0,
         phase: None,
@@ -317,11 +309,13 @@ pub(crate) fn register_model(engine: &mut Engine, host: Rc<Host>) {
         inst.load(&bytes).map_err(|e| e.to_string())?;
         let user = header.config.as_object().cloned().unwrap_or_default();
         let known = user.keys().cloned().collect();
+        let schema = inst.description().clone();
         Ok(Model(Rc::new(RefCell::new(ModelObj {
             id: header.plugin_id.clone(),
             version: header.plugin_version.clone(),
             user,
             known,
+            schema,
             inst: Some(inst),
             step: header.training_step,
             phase: header.phase.clone(),
@@ -386,9 +380,7 @@ pub(crate) fn register_model(engine: &mut Engine, host: Rc<Host>) {
             other => {
                 if let Some(v) = o.value(other) {
                     from_json(&v)
-                } else if o.known.iter().any(|k| k == other)
-                    || (o.id == "pcdt" && matches!(other, "layers" | "dropout" | "lr"))
-                {
+                } else if o.known.iter().any(|k| k == other) || o.schema.aliases.contains_key(other) {
                     Dynamic::UNIT
                 } else {
                     let mut valid: Vec<&str> = MODEL_FIELDS.to_vec();
@@ -404,7 +396,7 @@ pub(crate) fn register_model(engine: &mut Engine, host: Rc<Host>) {
         if MODEL_FIELDS.contains(&p) && !matches!(p, "k" | "L") {
             return fail(format!("Model field '{p}' is read-only"));
         }
-        let known = o.known.iter().any(|k| k == p) || (o.id == "pcdt" && matches!(p, "layers" | "dropout" | "lr")) || matches!(p, "k" | "L");
+        let known = o.known.iter().any(|k| k == p) || o.schema.aliases.contains_key(p) || matches!(p, "k" | "L");
         if !known {
             let mut valid: Vec<&str> = vec!["k", "L"];
             valid.extend(o.known.iter().map(String::as_str).filter(|k| !MODEL_FIELDS.contains(k)));

@@ -49,8 +49,7 @@ pub(crate) fn new_rollout(host: &Host, model: &Model, env: &Env, opts: Map) -> R
     let od = spec.observation.dim;
     let mut mo = model.0.borrow_mut();
     let (gd, proj) = ready_for_env(host, &mut mo, &spec)?;
-    let k =
-        mo.inst.as_ref().unwrap().description().config.get("k").and_then(Value::as_u64).unwrap_or(1).max(1) as usize;
+    let k = mo.inst.as_ref().unwrap().description().context_length();
     needs_stats(&mo, "roll out")?;
     let desc = mo.inst.as_ref().unwrap().description();
     check_normalization(&mo.id, &desc.config, mo.normalization.as_deref())?;

@@ -21,12 +21,7 @@ use serde::{Deserialize, Serialize};
 /// host computes the dataset's per-dimension mean/std, normalises every state (and state-valued
 /// goal) it hands the model, stores the statistics in checkpoints and maps predicted states back
 /// (augur `src/data/normalize.rs`); the networks never see raw states of a `mean_std` model.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StateNormalization {
-    None,
-    MeanStd,
-}
+pub use augur_plugin::StateNormalization;
 
 /// DT_R / DT_G: the original DT normalises states by the dataset mean and std (plugins/models/pcdt/METHOD.md §8).
 pub fn d_mean_std() -> StateNormalization {

@@ -343,7 +343,18 @@ impl Net for DecisionTransformer {
             predictions: vec![field(predictions::ACTION, "f32", &["B", "action_dim"], "the action at step t")],
             observation_dim: c.observation_dim,
             action_dim: c.action_dim,
+            context_length: Some(c.k),
+            device: Some(c.device.clone()),
+            state_normalization: Some(c.state_normalization),
+            // Small and fast for the workbench: DT's 3-step context, a 20-step warm-up instead
+            // of DT's 10,000 (workbench training runs a few hundred steps).
+            presets: std::collections::BTreeMap::from([(
+                "workbench".to_string(),
+                serde_json::json!({"k": 3, "hidden": 32, "layers": 1, "heads": 1, "dropout": 0.0, "lr": 3e-3,
+                    "warmup_steps": 20}),
+            )]),
             config: serde_json::to_value(c).unwrap_or(Value::Null),
+            ..Default::default()
         }
     }
 

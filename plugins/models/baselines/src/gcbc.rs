@@ -160,7 +160,11 @@ impl Net for Gcbc {
             predictions: vec![field(predictions::ACTION, "f32", &["B", "action_dim"], "the Gaussian's mean at step t")],
             observation_dim: c.observation_dim,
             action_dim: c.action_dim,
+            context_length: Some(c.k),
+            device: Some(c.device.clone()),
+            state_normalization: Some(c.state_normalization),
             config: serde_json::to_value(c).unwrap_or(Value::Null),
+            ..Default::default()
         }
     }
 

@@ -382,7 +382,11 @@ impl Net for WaypointTransformer {
             ],
             observation_dim: c.observation_dim,
             action_dim: c.action_dim,
+            context_length: Some(c.k),
+            device: Some(c.device.clone()),
+            state_normalization: Some(c.state_normalization),
             config: serde_json::to_value(c).unwrap_or(Value::Null),
+            ..Default::default()
         }
     }
 

@@ -428,7 +428,7 @@ impl<N: Net> Model for CandleModel<N> {
         };
         let loss = out.loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
         if !loss.is_finite() {
-            return Err(Error::failed(format!("phase '{phase}': loss is {loss}; no update made")));
+            return Err(Error::diverged(format!("phase '{phase}': loss is {loss}; no update made")));
         }
         let grads = out.loss.backward()?;
         let opt = &mut self.optims[idx].1;

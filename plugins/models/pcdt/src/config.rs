@@ -112,15 +112,9 @@ augur_nn::serde_defaults! {
 
 /// The state normalisation PCDT asks the host for (config key `state_normalization`): the host
 /// normalises states and state-valued goals by the dataset's per-dimension mean/std, keeps the
-/// statistics in the checkpoint and maps predicted future states back to raw units.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StateNormalization {
-    /// Raw states (METHOD.md §7: normalisation "none" by default).
-    None,
-    /// (s − mean) / std per dimension (the §7 "optional mean/std").
-    MeanStd,
-}
+/// statistics in the checkpoint and maps predicted future states back to raw units. Raw states
+/// are the default (METHOD.md §7: normalisation "none"; mean/std is the §7 option).
+pub use augur_plugin::StateNormalization;
 
 fn d_no_normalization() -> StateNormalization {
     StateNormalization::None

@@ -54,6 +54,7 @@
 
 pub mod config;
 pub mod net;
+pub mod presets;
 
 pub use config::{
     ActionHead, Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, PolicyLoss, TimestepEmbedding,
@@ -347,6 +348,12 @@ impl Net for Pcdt {
             observation_dim: c.observation_dim,
             action_dim: c.action_dim,
             config: serde_json::to_value(c).unwrap_or(Value::Null),
+            context_length: Some(c.k),
+            horizon: Some(c.future_len),
+            device: Some(c.device.clone()),
+            state_normalization: Some(c.state_normalization),
+            aliases: presets::aliases(),
+            presets: presets::presets(),
         }
     }
 
