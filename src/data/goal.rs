@@ -65,9 +65,6 @@ impl GoalStrategy {
     }
 }
 
-/// The Kitchen goal dims the released code keeps (sequence.py:20-37): the task objects' qpos.
-pub const KITCHEN_GOAL_KEEP: [usize; 17] = [11, 12, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29];
-
 /// How a state becomes a goal vector.
 #[derive(Clone, Debug, PartialEq)]
 pub enum GoalProjection {
@@ -75,8 +72,8 @@ pub enum GoalProjection {
     Identity,
     /// A subset of dims in this order (e.g. AntMaze xy: `[0, 1]`).
     Indices(Vec<usize>),
-    /// The first `dim` dims with every dim not in `keep` zeroed (Kitchen: 30-D, keep
-    /// [`KITCHEN_GOAL_KEEP`]).
+    /// The first `dim` dims with every dim not in `keep` zeroed (Kitchen: 30-D, keeping the task
+    /// objects' dims, as its env spec's `training_goal` says).
     Masked { dim: usize, keep: Vec<usize> },
 }
 
@@ -84,10 +81,6 @@ impl GoalProjection {
     pub fn antmaze_xy() -> Self {
         GoalProjection::Indices(vec![0, 1])
     }
-    pub fn kitchen() -> Self {
-        GoalProjection::Masked { dim: 30, keep: KITCHEN_GOAL_KEEP.to_vec() }
-    }
-
     pub fn dim(&self, obs_dim: usize) -> usize {
         match self {
             GoalProjection::Identity => obs_dim,

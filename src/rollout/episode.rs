@@ -8,10 +8,7 @@ use augur_plugin::spec::EnvSpec;
 /// reward fires inside the goal radius (D4RL AntMaze, Sawyer); for task completion
 /// (FrankaKitchen), the episode terminates when every task is done.
 pub fn step_succeeds(spec: &EnvSpec, step: &StepOutcome) -> bool {
-    match spec.success.kind.as_str() {
-        "goal_distance" => step.reward > 0.0,
-        _ => step.terminated,
-    }
+    spec.success.reached(step.reward, step.terminated)
 }
 
 /// Euclidean distance from the agent's position (`spec.position_indices`) to `goal`; `None`
@@ -63,6 +60,7 @@ mod tests {
             state: false,
             render_text: false,
             extra: serde_json::Value::Null,
+            training_goal: None,
         }
     }
 

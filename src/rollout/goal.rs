@@ -4,7 +4,7 @@
 //! model acts ([`eval_projection`]).
 
 use crate::data::goal::GoalProjection as TrainProjection;
-use augur_plugin::spec::EnvSpec;
+use augur_plugin::spec::{EnvSpec, TrainingGoal};
 
 /// How the model's goal vector is built from the env's goal.
 #[derive(Clone, Debug, PartialEq)]
@@ -34,16 +34,22 @@ impl GoalProjection {
     }
 }
 
-/// The goal space of a model trained on `obs_dim`-D data for `spec`: Kitchen's 30-D task
-/// state (the released code's masked goal), AntMaze's full state (the released code conditions
-/// on a 29-D state), the env's position dims when its goal is a position (Sawyer), else the
-/// full state.
+/// The goal space of a model trained on `obs_dim`-D data for `spec`: what the env's spec says
+/// (`training_goal`: AntMaze the full state, Kitchen its 30 masked task dims), else the env's
+/// position dims when its goal is a position (Sawyer), else the full state.
 pub fn train_projection(spec: Option<&EnvSpec>, obs_dim: usize) -> TrainProjection {
     let Some(spec) = spec else { return TrainProjection::Identity };
-    if spec.id.starts_with("kitchen") && obs_dim >= 30 {
-        return TrainProjection::kitchen();
+    match &spec.training_goal {
+        Some(TrainingGoal::FullState) => return TrainProjection::Identity,
+        Some(TrainingGoal::Indices { indices }) if indices.iter().all(|&i| i < obs_dim) => {
+            return TrainProjection::Indices(indices.clone());
+        }
+        Some(TrainingGoal::Masked { dim, keep }) if *dim <= obs_dim => {
+            return TrainProjection::Masked { dim: *dim, keep: keep.clone() };
+        }
+        _ => {}
     }
-    if spec.goal.dim == obs_dim || spec.id.starts_with("antmaze") {
+    if spec.goal.dim == obs_dim {
         return TrainProjection::Identity;
     }
     if spec.goal.dim > 0 && spec.position_indices.len() == spec.goal.dim {

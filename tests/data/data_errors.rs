@@ -121,6 +121,7 @@ fn wrong_dims_for_the_chosen_env() {
         state: false,
         render_text: false,
         extra: serde_json::Value::Null,
+        training_goal: None,
     };
     ds.check_env(&spec(29, 8, 2)).unwrap();
     let p = path.display();

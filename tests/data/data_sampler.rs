@@ -226,8 +226,9 @@ fn fixed_goal_projections_and_future_until_goal() {
         let (_, start, _) = episode_of(last);
         assert_eq!(&g[i * 3..i * 3 + 3], &[last as f32, 0.0, (last - start) as f32]);
     }
-    // The Kitchen projection keeps dims 11, 12, 15..=29 of the first 30.
-    let kitchen = GoalProjection::kitchen();
+    // A masked projection (Kitchen's training goal) keeps dims 11, 12, 15..=29 of the first 30.
+    let keep: Vec<usize> = [11, 12].into_iter().chain(15..=29).collect();
+    let kitchen = GoalProjection::Masked { dim: 30, keep };
     let state: Vec<f32> = (0..60).map(|x| x as f32 + 1.0).collect();
     let mut out = vec![-1.0; 30];
     kitchen.project(&state, &mut out);

@@ -31,7 +31,7 @@ pub use model::{Model, ModelRegistration};
 pub use rng::Rng;
 pub use spec::{
     BoxSpace, DemonstratorInfo, DemonstratorOffer, Dim, EnvSpec, EpisodePlan, FieldSpec, ModelDescription, PhaseSpec,
-    RelabelRule, StateNormalization, SuccessMetric,
+    RelabelRule, StateNormalization, SuccessMetric, SuccessRule, TrainingGoal,
 };
 pub use tensor::{Batch, Tensor, TensorData, TensorRef, named_views};
 

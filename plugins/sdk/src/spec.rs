@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 /// A box of `dim` reals. `low`/`high` are empty (unbounded) or have `dim` entries; `null` entries
 /// are unbounded on that side (JSON has no infinity).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct BoxSpace {
     pub dim: usize,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -51,8 +51,19 @@ impl BoxSpace {
     }
 }
 
+/// When an episode counts as a success, as the host applies it ([`SuccessMetric::rule`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SuccessRule {
+    /// A step whose sparse reward fires, i.e. inside the goal radius (D4RL AntMaze, Sawyer):
+    /// kind `goal_distance`.
+    RewardFires,
+    /// The env terminates the episode on success (FrankaKitchen: every task done): kind
+    /// `tasks_completed`, `return`, or any other.
+    Terminates,
+}
+
 /// How an env judges an episode and scores it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SuccessMetric {
     /// `goal_distance` (success within `threshold` of the goal), `tasks_completed`, or `return`.
     pub kind: String,
@@ -63,8 +74,41 @@ pub struct SuccessMetric {
     pub score: String,
 }
 
-/// Everything the host needs to know about an env instance.
+impl SuccessMetric {
+    /// The rule `kind` names.
+    pub fn rule(&self) -> SuccessRule {
+        match self.kind.as_str() {
+            "goal_distance" => SuccessRule::RewardFires,
+            _ => SuccessRule::Terminates,
+        }
+    }
+
+    /// Whether a step with this reward and termination reaches success.
+    pub fn reached(&self, reward: f64, terminated: bool) -> bool {
+        match self.rule() {
+            SuccessRule::RewardFires => reward > 0.0,
+            SuccessRule::Terminates => terminated,
+        }
+    }
+}
+
+/// How a dataset state becomes the goal a model trains on for an env (the model's goal space),
+/// when the generic rule does not fit: the env's goal dims where `position_indices` has the
+/// goal's length, else the full state.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum TrainingGoal {
+    /// The whole state (AntMaze: the released PCDT code conditions on a 29-D state).
+    FullState,
+    /// `state[indices]`, in this order.
+    Indices { indices: Vec<usize> },
+    /// The first `dim` dims with every dim not in `keep` zeroed (FrankaKitchen: the 30 qpos
+    /// dims, keeping the task objects', as the released code masks its goals).
+    Masked { dim: usize, keep: Vec<usize> },
+}
+
+/// Everything the host needs to know about an env instance.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EnvSpec {
     pub id: String,
     pub observation: BoxSpace,
@@ -87,6 +131,10 @@ pub struct EnvSpec {
     /// Env-specific facts (maze grid, task list, ...).
     #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
     pub extra: serde_json::Value,
+    /// The goal space models train in on this env's data; absent: the generic rule (see
+    /// [`TrainingGoal`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training_goal: Option<TrainingGoal>,
 }
 
 impl EnvSpec {
@@ -109,6 +157,20 @@ impl EnvSpec {
         }
         if let Some(&i) = self.position_indices.iter().find(|&&i| i >= self.observation.dim) {
             return Err(format!("position index {i} is outside the observation (dim {})", self.observation.dim));
+        }
+        let od = self.observation.dim;
+        match &self.training_goal {
+            Some(TrainingGoal::Indices { indices }) if indices.is_empty() || indices.iter().any(|&i| i >= od) => {
+                return Err(format!(
+                    "training_goal indices {indices:?} must be non-empty and inside the observation (dim {od})"
+                ));
+            }
+            Some(TrainingGoal::Masked { dim, keep }) if *dim == 0 || *dim > od || keep.iter().any(|k| k >= dim) => {
+                return Err(format!(
+                    "training_goal masked dim {dim} / keep {keep:?} must fit the observation (dim {od})"
+                ));
+            }
+            _ => {}
         }
         Ok(())
     }

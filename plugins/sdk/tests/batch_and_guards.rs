@@ -26,6 +26,7 @@ impl Env for Counter {
             state: false,
             render_text: false,
             extra: Value::Null,
+            training_goal: None,
         }
     }
     fn reset(&mut self, seed: u64, _: &Value, obs: &mut [f32]) -> Result<Value> {

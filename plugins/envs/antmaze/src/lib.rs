@@ -33,7 +33,7 @@ use augur_mujoco::canvas::{Canvas, Projection};
 use augur_mujoco::state::{StateReader, StateWriter};
 use augur_plugin::abi::{AugurOverlayKind, AugurOverlayPoint};
 use augur_plugin::serde_json::{Value, json};
-use augur_plugin::{BoxSpace, Env, EnvRegistration, EnvSpec, Error, Result, Rng, Step, SuccessMetric};
+use augur_plugin::{BoxSpace, Env, EnvRegistration, EnvSpec, Error, Result, Rng, Step, SuccessMetric, TrainingGoal};
 use maze::{CellIndex, Maze};
 use mujoco_rs::prelude::{MjData, MjModel, MjtState};
 use std::sync::{Arc, Mutex};
@@ -468,6 +468,8 @@ impl Env for AntMazeEnv {
                 "mujoco_version": mujoco_rs::mujoco_version(),
                 "render_legend": { "#": "wall", "@": "ant", "G": "goal", "*": "trail", ".": "predicted", "g": "overlay goal", "+": "cursor", "orientation": "+x right, +y up (grid row 0 at the bottom)" },
             }),
+            // The released PCDT code conditions on a full 29-D state (its target written at xy).
+            training_goal: Some(TrainingGoal::FullState),
         }
     }
 

@@ -77,7 +77,9 @@ use augur_mujoco::canvas::{self, Canvas};
 use augur_mujoco::{StateReader, StateWriter};
 use augur_plugin::abi::AugurOverlayPoint;
 use augur_plugin::serde_json::{Value, json};
-use augur_plugin::{BoxSpace, Env, EnvRegistration, EnvSpec, Error, Result, Rng, Step, SuccessMetric, expect_len};
+use augur_plugin::{
+    BoxSpace, Env, EnvRegistration, EnvSpec, Error, Result, Rng, Step, SuccessMetric, TrainingGoal, expect_len,
+};
 use mujoco_rs::prelude::{MjData, MjModel, MjtState};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -104,6 +106,10 @@ pub const N_OBJECT: usize = 21;
 pub const OBS_DIM: usize = 60;
 pub const ACT_DIM: usize = 9;
 pub const GOAL_DIM: usize = 30;
+/// The qpos dims the released PCDT code keeps in its Kitchen goals (its sequence.py): the task
+/// objects' joints (burner knobs 2 and 4, light switch, slide and hinge doors, microwave,
+/// kettle); the others are zeroed.
+pub const TRAINING_GOAL_KEEP: [usize; 17] = [11, 12, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29];
 /// D4RL's declared observation (and goal) box: ±8 on every entry.
 pub const OBS_BOUND: f32 = 8.0;
 /// The model file inside the `kitchen_franka` assets folder.
@@ -684,6 +690,9 @@ impl Env for KitchenEnv {
                 "model": "gymnasium-robotics 1.4.2 kitchen_assets/kitchen_env_model.xml",
                 "mujoco_version": mujoco_rs::mujoco_version(),
             }),
+            // The released PCDT code trains on the 30 qpos dims with every non-task object's zeroed
+            // (its sequence.py), not on the 60-D observation.
+            training_goal: Some(TrainingGoal::Masked { dim: 30, keep: TRAINING_GOAL_KEEP.to_vec() }),
         }
     }
 

@@ -246,6 +246,7 @@ impl Env for PointMassEnv {
                 "mujoco_version": mujoco_rs::mujoco_version(),
                 "render_legend": { "#": "wall", "@": "agent", "G": "goal", ".": "predicted", "*": "trail", "g": "overlay goal", "+": "cursor", "?": "other overlay" },
             }),
+            training_goal: None,
         }
     }
 

@@ -499,6 +499,7 @@ impl Env for SawyerEnv {
                 "render_legend": { "@": "end effector", "G": "goal", "o": "goal radius", "_": "table top",
                     ".": "predicted", "*": "trail", "g": "overlay goal", "+": "cursor", "?": "other overlay" },
             }),
+            training_goal: None,
         }
     }
 
