@@ -566,6 +566,21 @@ pub fn validate_model_streaming(factory: &ModelFactory, sink: RowSink) -> Factor
         }
         Ok("observation, action and goal dims of 1".into())
     });
+    // goal_dim is the env's goal where the goal is a position (Sawyer), the whole state where it is
+    // a state (AntMaze's 29-D goals): a model must take either.
+    r.check("takes a full-state goal (goal_dim = observation_dim)", || {
+        let full = json!({ "observation_dim": MODEL_OBS, "action_dim": MODEL_ACT, "goal_dim": MODEL_OBS });
+        let mut m = ModelInstance::create(factory, &full).map_err(|e| e.to_string())?;
+        let d = m.description().clone();
+        let ctx = synthetic_fields(&d.context, 2, &d, 5)?;
+        if let Some((_, g)) = ctx.iter().find(|(n, _)| n == augur_plugin::fields::GOALS)
+            && g.shape.last() != Some(&(MODEL_OBS as i64))
+        {
+            return Err(format!("its goals field has shape {:?} for goal_dim {MODEL_OBS}", g.shape));
+        }
+        let a = m.act(&ctx, 2).map_err(|e| e.to_string())?;
+        all_finite(&a).map(|()| format!("goal_dim {MODEL_OBS}: {} actions", a.len()))
+    });
     r.check("batch and context fields are ones the host fills", || {
         let listed = desc.phases.iter().flat_map(|p| p.fields.iter().map(move |f| (p.name.as_str(), f)));
         let listed = listed.chain(desc.context.iter().map(|f| ("act/predict context", f)));

@@ -102,7 +102,7 @@ fn the_c_model_example_validates_and_trains_saves_loads_and_evaluates() {
     let lib = compile_c_plugin(&[&c_model_example()], dir.path(), "libaugur_c_linear.so");
     let out = augur().args(["plugins", "validate"]).arg(&lib).output().unwrap();
     let text = stdout_of(&out);
-    assert!(out.status.success() && text.contains("8 passed, 0 failed"), "{text}");
+    assert!(out.status.success() && text.contains("9 passed, 0 failed"), "{text}");
     let script = dir.path().join("linear.rhai");
     let ckpt = dir.path().join("linear.augur");
     std::fs::write(
@@ -145,15 +145,29 @@ print(`success ${{ev.success_rate}}`);
     eprintln!("{text}");
 }
 
-/// A model whose `load` accepts only the exact bytes its `save` wrote (not the checkpoint's
-/// stream, which carries augur's `__metadata__`) fails the validator's checkpoint round trip.
+/// A model breaking one of the contracts third-party authors tripped over fails the validator
+/// check for it (tests/fixtures/c/faulty_model.c): loading only its own bytes, not the
+/// checkpoint's stream; refusing the placeholder dims scripts probe with; asking for a batch
+/// field the host does not fill; refusing a full-state goal.
 #[test]
-fn validate_catches_a_model_that_cannot_load_its_own_checkpoint() {
+fn validate_catches_each_broken_model_contract() {
     let dir = tempfile::tempdir().unwrap();
-    let lib = compile_c_plugin(&[&c_fixture("strict_header_model.c")], dir.path(), "libaugur_strict.so");
+    let lib = compile_c_plugin(&[&c_fixture("faulty_model.c")], dir.path(), "libaugur_faulty_model.so");
+    for (fault, check, why) in [
+        ("strict_header", "save → checkpoint → load", "load of the checkpoint's stream"),
+        ("no_unit_dims", "creates with placeholder dims 1/1/1", "observation_dim must be at least 2"),
+        ("unknown_field", "batch and context fields are ones the host fills", "field 'proprio'"),
+        ("env_goal_only", "takes a full-state goal", "goal_dim must be the env's goal"),
+    ] {
+        let out = augur().env("AUGUR_FAULT", fault).args(["plugins", "validate"]).arg(&lib).output().unwrap();
+        let text = stdout_of(&out);
+        assert_eq!(out.status.code(), Some(1), "{fault}: {text}");
+        let row = text.lines().find(|l| l.contains(check)).unwrap_or_else(|| panic!("{fault}: {text}"));
+        assert!(row.contains("FAIL") && row.contains(why), "{fault}: {row}");
+        let failed: Vec<&str> = text.lines().filter(|l| l.contains("FAIL")).collect();
+        assert_eq!(failed.len(), 1, "{fault}: only its own check fails:\n{text}");
+    }
+    // Without a fault it passes everything.
     let out = augur().args(["plugins", "validate"]).arg(&lib).output().unwrap();
-    let text = stdout_of(&out);
-    assert_eq!(out.status.code(), Some(1), "{text}");
-    let row = text.lines().find(|l| l.contains("save → checkpoint → load")).unwrap_or_else(|| panic!("{text}"));
-    assert!(row.contains("FAIL") && row.contains("load of the checkpoint's stream"), "{row}");
+    assert!(out.status.success(), "{}", stdout_of(&out));
 }

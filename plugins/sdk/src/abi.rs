@@ -27,6 +27,10 @@ use core::ffi::c_void;
 /// ABI major version. A host and a plugin with different majors refuse each other.
 pub const AUGUR_ABI_MAJOR: u16 = 1;
 /// ABI minor version. Plugins with a minor at most the host's load; newer fields are skipped.
+/// 1.1 added the optional demonstrator of an env factory ([`AugurEnvFactory::demonstrator`]) and
+/// [`AugurStatus::DIVERGED`]; the JSON documents grew optional fields (`spec::ModelDescription`'s
+/// k/L/device/normalisation/aliases/presets, `spec::EnvSpec::training_goal`), which 1.0
+/// plugins simply leave out.
 pub const AUGUR_ABI_MINOR: u16 = 1;
 /// The one symbol every plugin exports: `const AugurPluginDescriptor* augur_plugin_entry(void)`.
 pub const AUGUR_ENTRY_SYMBOL: &str = "augur_plugin_entry";
