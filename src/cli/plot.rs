@@ -1,6 +1,6 @@
-//! `augur plot RUN_DIR [--out DIR] [--log-y] [--source auto|csv|events]`.
+//! `augur plot RUN_DIR [--out DIR] [--log-y] [--source auto|csv|events] [--format png|svg]`.
 
-use crate::plot::{PlotOptions, Source, plot_run};
+use crate::plot::{Format, PlotOptions, Source, plot_run};
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,6 +19,17 @@ pub struct PlotArgs {
     /// Where the scalars come from.
     #[arg(long, value_enum, default_value_t = SourceArg::Auto)]
     pub source: SourceArg,
+    /// The figures' file format.
+    #[arg(long, value_enum, default_value_t = FormatArg::Png)]
+    pub format: FormatArg,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FormatArg {
+    /// Raster images (text in DejaVu Sans).
+    Png,
+    /// Vector images, for papers and browsers.
+    Svg,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -35,7 +46,11 @@ pub fn run(args: PlotArgs) -> anyhow::Result<ExitCode> {
         SourceArg::Csv => Source::Csv,
         SourceArg::Events => Source::Events,
     };
-    let report = plot_run(&args.run_dir, &PlotOptions { out_dir: args.out, log_y: args.log_y, source })?;
+    let format = match args.format {
+        FormatArg::Png => Format::Png,
+        FormatArg::Svg => Format::Svg,
+    };
+    let report = plot_run(&args.run_dir, &PlotOptions { out_dir: args.out, log_y: args.log_y, source, format })?;
     for note in &report.notes {
         println!("note: {note}");
     }

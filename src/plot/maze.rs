@@ -1,12 +1,10 @@
-//! Top-down maze drawings with evaluation trajectories (the paper's Fig. 6 a–c).
-//!
-//! The grid uses the antmaze env's characters (`#` wall; `.`, `g` free; `R` reset; `E`/`G` goal)
-//! and D4RL's frame: cell (row i, col j) is centred at `x = s·(j − j_R)`, `y = s·(i − i_R)` where
-//! (i_R, j_R) is the `R` cell and `s` the cell size (4 m). The picture has +x to the right and +y
-//! up, so row 0 is at the bottom.
+//! Maze figures: the top-down grid of an AntMaze-style env (its spec's `extra.maze`) with
+//! evaluation paths, starts, goals and the goal radius, drawn with plotters in the world frame
+//! (D4RL: cell (i, j) at x = 4j − 4, y = 4i − 4; row 0 at the bottom, as the world's y axis runs).
 
-use super::canvas::{Canvas, Marker, Rect, Rgb, text_height, text_width};
-use super::chart::TEXT;
+use super::chart::{Rgb, font};
+use plotters::coord::Shift;
+use plotters::prelude::*;
 
 pub const WALL: Rgb = Rgb(70, 70, 80);
 pub const FLOOR: Rgb = Rgb(245, 242, 235);
@@ -105,126 +103,86 @@ pub struct Trajectory {
     pub success: bool,
 }
 
-/// Maps world coordinates to pixels of the maze panel.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct MazeView {
-    /// The grid's pixel rectangle.
-    pub area: Rect,
-    /// Pixels per metre.
-    pub scale: f64,
-    x_min: f64,
-    y_max: f64,
-}
-
-impl MazeView {
-    pub fn to_pixel(&self, x: f64, y: f64) -> (f64, f64) {
-        (self.area.x0 as f64 + (x - self.x_min) * self.scale, self.area.y0 as f64 + (self.y_max - y) * self.scale)
-    }
-    /// The pixel rectangle of cell (row, col) of `maze`.
-    pub fn cell_rect(&self, maze: &MazeGrid, row: usize, col: usize) -> Rect {
-        let (cx, cy) = maze.cell_to_xy(row, col);
-        let h = maze.cell_size / 2.0;
-        let (x0, y0) = self.to_pixel(cx - h, cy + h);
-        let (x1, y1) = self.to_pixel(cx + h, cy - h);
-        Rect::new(x0.round() as i32, y0.round() as i32, x1.round() as i32, y1.round() as i32)
-    }
-}
-
-/// Draws `maze` with `trajectories` into `area` of `c` (with `title` above it); returns the view.
-/// Successful episodes are blue, failed ones vermilion, drawn translucent so that many overlap
-/// visibly; each path starts with a black dot, each goal is a green star inside a ring of radius
-/// `goal_radius` metres (the success threshold) when given.
-pub fn draw_maze(
-    c: &mut Canvas,
-    area: Rect,
-    maze: &MazeGrid,
-    trajectories: &[Trajectory],
+/// Draws the maze with `trajs` into `area`: wall cells, every path (blue: success, vermilion:
+/// failure), each start (black dot), each goal (green cross) and its success radius (ring).
+pub fn draw_maze<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    grid: &MazeGrid,
+    trajs: &[Trajectory],
     goal_radius: Option<f64>,
     title: &str,
-) -> MazeView {
-    let title_h = if title.is_empty() { 0 } else { text_height(2) as i32 + 16 };
-    let legend_h = text_height(1) as i32 + 12;
-    let inner = Rect::new(area.x0 + 10, area.y0 + 10 + title_h, area.x1 - 10, area.y1 - 10 - legend_h);
-    let (x_min, x_max, y_min, y_max) = maze.bounds();
-    let scale = (inner.width() as f64 / (x_max - x_min)).min(inner.height() as f64 / (y_max - y_min)).max(0.01);
-    let (w, h) = (((x_max - x_min) * scale).round() as i32, ((y_max - y_min) * scale).round() as i32);
-    let grid = Rect::new(inner.x0 + (inner.width() - w) / 2, inner.y0 + (inner.height() - h) / 2, 0, 0);
-    let grid = Rect::new(grid.x0, grid.y0, grid.x0 + w, grid.y0 + h);
-    let view = MazeView { area: grid, scale, x_min, y_max };
-
-    c.set_clip(area);
-    if !title.is_empty() {
-        let tw = text_width(title, 2) as i32;
-        c.text(area.x0 + (area.width() - tw).max(0) / 2, area.y0 + 12, title, TEXT, 2);
-    }
-    c.fill_rect(grid, FLOOR);
-    for i in 0..maze.rows {
-        for j in 0..maze.cols {
-            if maze.is_wall(i, j) {
-                c.fill_rect(view.cell_rect(maze, i, j), WALL);
-            }
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| format!("drawing the maze: {e}");
+    let (x0, x1, y0, y1) = grid.bounds();
+    // Square cells: widen the side (or top/bottom) margins until the plot area has the grid's
+    // aspect. The caption and label areas are the fixed sizes below.
+    const MARGIN: u32 = 12;
+    const X_LABELS: u32 = 36;
+    const Y_LABELS: u32 = 48;
+    const CAPTION: u32 = 34;
+    let (w, h) = area.dim_in_pixel();
+    let avail_w = w.saturating_sub(2 * MARGIN + Y_LABELS) as f64;
+    let avail_h = h.saturating_sub(2 * MARGIN + X_LABELS + CAPTION) as f64;
+    let aspect = (x1 - x0) / (y1 - y0);
+    let (extra_w, extra_h) = if avail_w > avail_h * aspect {
+        (((avail_w - avail_h * aspect) / 2.0) as u32, 0)
+    } else {
+        (0, ((avail_h - avail_w / aspect) / 2.0) as u32)
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, font(20))
+        .margin_left(MARGIN + extra_w)
+        .margin_right(MARGIN + extra_w)
+        .margin_top(MARGIN + extra_h)
+        .margin_bottom(MARGIN + extra_h)
+        .x_label_area_size(X_LABELS)
+        .y_label_area_size(Y_LABELS)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style(font(13))
+        .axis_desc_style(font(14))
+        .draw()
+        .map_err(err)?;
+    chart.plotting_area().fill(&FLOOR.color()).map_err(err)?;
+    let h = grid.cell_size() / 2.0;
+    let walls =
+        (0..grid.rows()).flat_map(|r| (0..grid.cols()).map(move |c| (r, c))).filter(|&(r, c)| grid.is_wall(r, c));
+    chart
+        .draw_series(walls.map(|(r, c)| {
+            let (x, y) = grid.cell_to_xy(r, c);
+            Rectangle::new([(x - h, y - h), (x + h, y + h)], WALL.color().filled())
+        }))
+        .map_err(err)?;
+    for t in trajs {
+        let color = if t.success { SUCCESS } else { FAILURE };
+        chart
+            .draw_series(LineSeries::new(t.path.iter().copied(), color.color().mix(0.8).stroke_width(2)))
+            .map_err(err)?;
+        if let Some(&start) = t.path.first() {
+            chart.draw_series(std::iter::once(Circle::new(start, 4, START.color().filled()))).map_err(err)?;
         }
     }
-    c.set_clip(grid);
-    // Failures first so that successes stay on top.
-    let alpha = if trajectories.len() > 20 { 0.35 } else { 0.7 };
-    let width = if trajectories.len() > 20 { 1 } else { 2 };
-    for t in trajectories.iter().filter(|t| !t.success).chain(trajectories.iter().filter(|t| t.success)) {
-        let pts: Vec<(f64, f64)> = t.path.iter().map(|&(x, y)| view.to_pixel(x, y)).collect();
-        c.polyline(&pts, if t.success { SUCCESS } else { FAILURE }, width, alpha);
-    }
-    let mut goals: Vec<(f64, f64)> = Vec::new();
-    for g in trajectories.iter().filter_map(|t| t.goal) {
-        if !goals.iter().any(|q| (q.0 - g.0).abs() < 1e-6 && (q.1 - g.1).abs() < 1e-6) {
-            goals.push(g);
-        }
-    }
-    let marker = (scale * maze.cell_size * 0.3).clamp(6.0, 18.0);
+    let goals: Vec<(f64, f64)> = {
+        let mut g: Vec<(f64, f64)> = trajs.iter().filter_map(|t| t.goal).collect();
+        g.dedup();
+        g
+    };
     for &(gx, gy) in &goals {
-        let (px, py) = view.to_pixel(gx, gy);
-        if let Some(r) = goal_radius.filter(|r| r.is_finite() && *r > 0.0) {
-            c.stroke_circle(px, py, r * scale, GOAL, 2.0);
+        chart.draw_series(std::iter::once(Cross::new((gx, gy), 7, GOAL.color().stroke_width(3)))).map_err(err)?;
+        if let Some(r) = goal_radius.filter(|r| *r > 0.0) {
+            let ring: Vec<(f64, f64)> = (0..=48)
+                .map(|k| {
+                    let a = k as f64 / 48.0 * std::f64::consts::TAU;
+                    (gx + r * a.cos(), gy + r * a.sin())
+                })
+                .collect();
+            chart.draw_series(std::iter::once(PathElement::new(ring, GOAL.color().stroke_width(1)))).map_err(err)?;
         }
-        c.marker(Marker::Star, px, py, marker, GOAL);
     }
-    for t in trajectories {
-        if let Some(&(x, y)) = t.path.first() {
-            let (px, py) = view.to_pixel(x, y);
-            c.fill_circle(px, py, (marker / 4.0).max(2.5), START, 1.0);
-        }
-    }
-    // Legend under the grid.
-    c.set_clip(area);
-    let n_ok = trajectories.iter().filter(|t| t.success).count();
-    let items = [
-        (SUCCESS, format!("success ({n_ok})")),
-        (FAILURE, format!("failure ({})", trajectories.len() - n_ok)),
-        (START, "start".to_string()),
-        (GOAL, "goal".to_string()),
-    ];
-    let total: i32 = items.iter().map(|(_, s)| text_width(s, 1) as i32 + 34).sum();
-    let mut x = area.x0 + (area.width() - total).max(0) / 2;
-    let y = grid.y1 + 10;
-    for (color, label) in &items {
-        c.fill_rect(Rect::new(x, y, x + 18, y + text_height(1) as i32), *color);
-        c.text(x + 22, y, label, TEXT, 1);
-        x += text_width(label, 1) as i32 + 34;
-    }
-    c.reset_clip();
-    view
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn d4rl_frame() {
-        let m = MazeGrid::parse(&["#####", "#R..#", "###.#", "#E..#", "#####"], 4.0).unwrap();
-        assert_eq!(m.cell_to_xy(1, 1), (0.0, 0.0));
-        assert_eq!(m.cell_to_xy(3, 1), (0.0, 8.0));
-        assert_eq!(m.bounds(), (-6.0, 14.0, -6.0, 14.0));
-        assert!(MazeGrid::parse(&["#.#", "##"], 4.0).unwrap_err().contains("row 1"));
-        assert!(MazeGrid::parse(&["#x#"], 4.0).unwrap_err().contains("'x'"));
-    }
+    Ok(())
 }

@@ -1,5 +1,5 @@
-//! PNG plots of runs: a small raster library ([`canvas`], [`font`], [`chart`], [`maze`]) and
-//! `augur plot RUN_DIR` ([`run`]).
+//! Plots of runs, as PNG or SVG: line charts ([`chart`]) and maze figures ([`maze`]) drawn with
+//! plotters, written by [`output`], and `augur plot RUN_DIR [--format png|svg]` ([`run`]).
 //!
 //! # What `augur plot` reads
 //!
@@ -38,11 +38,11 @@
 //!   `extra.cell_size` (default 4). World frame: cell (i, j) is centred at
 //!   `x = s·(j − j_R)`, `y = s·(i − i_R)` (D4RL: `x = 4j − 4`, `y = 4i − 4`).
 //!
-//! # What it writes (to `RUN_DIR/plots/` or `--out DIR`)
+//! # What it writes (to `RUN_DIR/plots/` or `--out DIR`: `.png`, or `.svg` with `--format svg`)
 //!
 //! - `loss_curves.png`: one line per loss tag over steps (`--log-y` for a log10 axis).
-//! - `eval_scores.png`: score tags over steps (dots at the evaluations); with no `eval/` tags,
-//!   the per-episode scores of `episodes.json`.
+//! - `eval_scores.png`: score tags over steps (dots at the evaluations), shaded ± std where a
+//!   `<tag>_std` tag exists; with no `eval/` tags, the per-episode scores of `episodes.json`.
 //! - `trajectories.png` (maze envs with paths): the top-down maze with every episode's path
 //!   (blue: success, vermilion: failure), starts and goals, and the distance to the goal over
 //!   time (one line per episode and the mean), as the paper's Fig. 6.
@@ -50,13 +50,12 @@
 //! Missing optional parts are skipped with a note; a missing run directory, an unreadable file,
 //! a malformed CSV line (named by line number) or invalid JSON is an error.
 
-pub mod canvas;
 pub mod chart;
-pub mod font;
 pub mod maze;
+pub mod output;
 pub mod run;
 
-pub use canvas::{Canvas, Marker, Rect, Rgb};
-pub use chart::{ChartLayout, LineChart, Series};
-pub use maze::{MazeGrid, MazeView, Trajectory, draw_maze};
+pub use chart::{LineChart, Rgb, Series};
+pub use maze::{MazeGrid, Trajectory, draw_maze};
+pub use output::{Figure, Format};
 pub use run::{Episode, PlotError, PlotOptions, PlotReport, Scalar, Source, load_episodes, load_metrics_csv, plot_run};

@@ -1,9 +1,9 @@
 //! Reading a run directory and writing its plots (see the module docs of [`super`] for the
 //! file formats).
 
-use super::canvas::{Canvas, Marker, Rect, Rgb};
-use super::chart::{BACKGROUND, LineChart, PALETTE, Series};
-use super::maze::{FAILURE, MazeGrid, SUCCESS, Trajectory, draw_maze};
+use super::chart::{LineChart, PALETTE, Rgb, Series};
+use super::maze::{FAILURE, MazeGrid, SUCCESS, Trajectory};
+use super::output::{self, Figure, Format};
 use crate::runs::tfevents;
 use serde_json::Value;
 use std::fmt;
@@ -208,6 +208,8 @@ pub struct PlotOptions {
     /// log10 y axis for the loss curves.
     pub log_y: bool,
     pub source: Source,
+    /// PNG (default) or SVG.
+    pub format: Format,
 }
 
 /// What [`plot_run`] did.
@@ -298,9 +300,9 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
     let ensure_out = || -> Result<(), PlotError> {
         std::fs::create_dir_all(&out_dir).map_err(|e| PlotError::new(&out_dir, None, format!("cannot create: {e}")))
     };
-    let save = |c: &Canvas, name: &str, report: &mut PlotReport| -> Result<(), PlotError> {
-        let p = out_dir.join(name);
-        c.save_png(&p).map_err(|e| PlotError::new(&p, None, e.to_string()))?;
+    let save = |fig: &Figure, stem: &str, report: &mut PlotReport| -> Result<(), PlotError> {
+        let p = out_dir.join(format!("{stem}.{}", opts.format.extension()));
+        output::write(&p, fig, opts.format).map_err(|e| PlotError::new(&p, None, e))?;
         report.written.push(p);
         Ok(())
     };
@@ -328,7 +330,7 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                 chart.log_y = false;
             }
             ensure_out()?;
-            save(&chart.render().0, "loss_curves.png", &mut report)?;
+            save(&Figure::Chart(&chart), "loss_curves", &mut report)?;
         }
     }
 
@@ -342,8 +344,20 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
         }
         if !evals.is_empty() {
             let mut chart = LineChart::new("Evaluation", "step", "score");
+            let stds = group(scalars, is_std);
             for (tag, pts) in evals {
-                chart.add(tag, pts).marker = Some(Marker::Dot);
+                let std = stds.iter().find(|(t, _)| *t == format!("{tag}_std") || *t == format!("{tag}/std"));
+                let band = std
+                    .map(|(_, sd)| {
+                        pts.iter()
+                            .filter_map(|&(x, m)| sd.iter().find(|p| p.0 == x).map(|&(_, s)| (x, m - s, m + s)))
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                let name = if std.is_some() { format!("{tag} (± std)") } else { tag };
+                let s = chart.add(name, pts);
+                s.dots = true;
+                s.band = band;
             }
             eval_chart = Some(chart);
         }
@@ -356,7 +370,7 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
         let mut chart =
             LineChart::new(format!("Evaluation: mean score {mean:.1} over {} episodes", pts.len()), "episode", "score");
         let s = chart.add("score per episode (eval/episodes.json)", pts);
-        s.marker = Some(Marker::Dot);
+        s.dots = true;
         s.width = 1;
         eval_chart = Some(chart);
         report.notes.push(
@@ -366,7 +380,7 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
     match eval_chart {
         Some(chart) => {
             ensure_out()?;
-            save(&chart.render().0, "eval_scores.png", &mut report)?;
+            save(&Figure::Chart(&chart), "eval_scores", &mut report)?;
         }
         None => {
             report.notes.push("no evaluation scores (eval/ tags or episode scores): eval_scores.png not written".into())
@@ -405,9 +419,16 @@ pub fn plot_run(run_dir: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotEr
                 }
                 let threshold = spec.get("success").and_then(|s| s.get("threshold")).and_then(Value::as_f64);
                 let env_id = spec.get("id").and_then(Value::as_str).unwrap_or("maze");
-                let c = trajectories_figure(&grid, &eps, threshold, env_id);
+                let (trajectories, title, distance) = trajectories_figure(&eps, threshold, env_id);
+                let fig = Figure::Trajectories {
+                    grid: &grid,
+                    trajectories: &trajectories,
+                    goal_radius: threshold,
+                    title,
+                    distance: &distance,
+                };
                 ensure_out()?;
-                save(&c, "trajectories.png", &mut report)?;
+                save(&fig, "trajectories", &mut report)?;
                 if with_paths < eps.len() {
                     report.notes.push(format!(
                         "{} of {} episodes have no path and are not drawn",
@@ -427,12 +448,15 @@ pub fn distance_curve(e: &Episode) -> Option<Vec<f64>> {
     Some(e.path.iter().map(|&(x, y)| ((x - gx).powi(2) + (y - gy).powi(2)).sqrt()).collect())
 }
 
-/// The Fig. 6 figure: the maze with every episode's path (left) and distance to goal over time
-/// (right; one thin line per episode, and their mean, where an episode that ended holds its
-/// last distance).
-pub fn trajectories_figure(grid: &MazeGrid, eps: &[Episode], goal_radius: Option<f64>, env_id: &str) -> Canvas {
+/// The parts of the Fig. 6 figure: every episode's path over the maze (drawn on the left), its
+/// title, and the distance to the goal over time (right; one thin line per episode, and their
+/// mean, where an episode that ended holds its last distance).
+pub fn trajectories_figure(
+    eps: &[Episode],
+    goal_radius: Option<f64>,
+    env_id: &str,
+) -> (Vec<Trajectory>, String, LineChart) {
     let (w, h) = (1400u32, 660u32);
-    let mut c = Canvas::new(w, h, BACKGROUND);
     let trajs: Vec<Trajectory> = eps
         .iter()
         .filter(|e| !e.path.is_empty())
@@ -440,8 +464,6 @@ pub fn trajectories_figure(grid: &MazeGrid, eps: &[Episode], goal_radius: Option
         .collect();
     let n_ok = trajs.iter().filter(|t| t.success).count();
     let title = format!("{env_id}: {} episodes, {n_ok} reached the goal", trajs.len());
-    draw_maze(&mut c, Rect::new(0, 0, w as i32 / 2, h as i32), grid, &trajs, goal_radius, &title);
-
     let curves: Vec<(bool, Vec<f64>)> = eps.iter().filter_map(|e| distance_curve(e).map(|d| (e.success, d))).collect();
     let mut chart = LineChart::new("Distance to goal", "timestep", "distance (m)");
     chart.width = w / 2;
@@ -480,6 +502,5 @@ pub fn trajectories_figure(grid: &MazeGrid, eps: &[Episode], goal_radius: Option
     if top > 0.0 {
         chart.y_range = Some((0.0, top * 1.05));
     }
-    chart.render_into(&mut c, Rect::new(w as i32 / 2, 0, w as i32, h as i32));
-    c
+    (trajs, title, chart)
 }

@@ -104,6 +104,28 @@ fn plot_writes_the_three_pngs_of_an_antmaze_run() {
 }
 
 #[test]
+fn format_svg_writes_the_three_figures_as_svg() {
+    let run = tempfile::tempdir().unwrap();
+    write_metrics(run.path());
+    write_episodes(run.path(), true);
+    let text = run_ok(augur().arg("plot").arg(run.path()).args(["--format", "svg"]));
+    for name in ["loss_curves.svg", "eval_scores.svg", "trajectories.svg"] {
+        let path = run.path().join("plots").join(name);
+        assert!(text.contains(&format!("wrote {}", path.display())), "{name}:\n{text}");
+        let svg = std::fs::read_to_string(&path).unwrap();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{name}");
+        assert!(svg.contains("xmlns=\"http://www.w3.org/2000/svg\""), "{name}");
+        assert_eq!(svg.matches("<text").count(), svg.matches("</text>").count(), "{name}: balanced text elements");
+    }
+    let eval = std::fs::read_to_string(run.path().join("plots/eval_scores.svg")).unwrap();
+    assert!(eval.contains("eval/score (± std)") && eval.contains("<polygon"), "the score with its ± std band");
+    assert!(!run.path().join("plots/loss_curves.png").exists());
+    let bad = augur().arg("plot").arg(run.path()).args(["--format", "pdf"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("possible values: png, svg"));
+}
+
+#[test]
 fn default_out_dir_and_missing_optional_parts_are_noted() {
     let run = tempfile::tempdir().unwrap();
     write_metrics(run.path());
