@@ -116,9 +116,7 @@ impl App {
             log: VecDeque::new(),
             log_scroll: 0,
             repl: Repl {
-                lines: vec![String::new()],
-                row: 0,
-                col: 0,
+                editor: Repl::new_editor(),
                 history,
                 hist_pos: None,
                 output: vec![],
@@ -996,23 +994,11 @@ impl App {
     }
 
     fn insert_str(&mut self, s: &str) {
-        for ch in s.chars() {
-            if ch == '\n' {
-                self.newline();
-            } else if ch != '\r' {
-                let b = self.repl.byte_col();
-                self.repl.lines[self.repl.row].insert(b, ch);
-                self.repl.col += 1;
-            }
-        }
+        self.repl.editor.insert_str(s.replace("\r\n", "\n").replace('\r', ""));
     }
 
     fn newline(&mut self) {
-        let b = self.repl.byte_col();
-        let rest = self.repl.lines[self.repl.row].split_off(b);
-        self.repl.row += 1;
-        self.repl.lines.insert(self.repl.row, rest);
-        self.repl.col = 0;
+        self.repl.editor.insert_newline();
     }
 
     fn needs_more(src: &str) -> bool {
@@ -1031,9 +1017,13 @@ impl App {
         depth > 0 || src.trim_end().ends_with('\\')
     }
 
+    /// REPL keys: submission, history, completion and the pane's own keys here; editing
+    /// (cursor moves, word moves, selection, undo/redo, kill and yank) goes to the editor widget.
     fn repl_key(&mut self, k: KeyEvent) {
         let ctrl = k.modifiers.contains(KeyModifiers::CONTROL);
         let alt = k.modifiers.contains(KeyModifiers::ALT);
+        let (row, _) = self.repl.cursor();
+        let last_row = self.repl.lines().len() - 1;
         let r = &mut self.repl;
         match k.code {
             KeyCode::Esc => {
@@ -1055,7 +1045,7 @@ impl App {
                     let _ = s.tx.try_send(ScriptReq::Complete(w));
                 }
             }
-            KeyCode::Up if r.row == 0 => {
+            KeyCode::Up if row == 0 && !ctrl && !alt => {
                 if r.history.is_empty() {
                     return;
                 }
@@ -1064,7 +1054,7 @@ impl App {
                 let h = r.history[p].clone();
                 r.set_text(&h);
             }
-            KeyCode::Down if r.row + 1 == r.lines.len() => {
+            KeyCode::Down if row == last_row && !ctrl && !alt => {
                 if let Some(p) = r.hist_pos {
                     if p + 1 < r.history.len() {
                         r.hist_pos = Some(p + 1);
@@ -1076,67 +1066,20 @@ impl App {
                     }
                 }
             }
-            KeyCode::Up => {
-                r.row -= 1;
-                r.col = r.col.min(r.lines[r.row].chars().count());
-            }
-            KeyCode::Down => {
-                r.row += 1;
-                r.col = r.col.min(r.lines[r.row].chars().count());
-            }
-            KeyCode::Left => {
-                if r.col > 0 {
-                    r.col -= 1;
-                } else if r.row > 0 {
-                    r.row -= 1;
-                    r.col = r.lines[r.row].chars().count();
-                }
-            }
-            KeyCode::Right => {
-                if r.col < r.lines[r.row].chars().count() {
-                    r.col += 1;
-                } else if r.row + 1 < r.lines.len() {
-                    r.row += 1;
-                    r.col = 0;
-                }
-            }
-            KeyCode::Home => r.col = 0,
-            KeyCode::Char('a') if ctrl => r.col = 0,
-            KeyCode::End => r.col = r.lines[r.row].chars().count(),
-            KeyCode::Char('e') if ctrl => r.col = r.lines[r.row].chars().count(),
+            // Ctrl-U clears to the line start, as in a shell; undo is Ctrl-Z here (the widget's
+            // own undo key is Ctrl-U), redo the widget's Ctrl-R.
             KeyCode::Char('u') if ctrl => {
-                let b = r.byte_col();
-                r.lines[r.row].drain(..b);
-                r.col = 0;
+                r.editor.delete_line_by_head();
+            }
+            KeyCode::Char('z') if ctrl => {
+                r.editor.undo();
             }
             KeyCode::Char('l') if ctrl => r.output.clear(),
-            KeyCode::Backspace => {
-                if r.col > 0 {
-                    r.col -= 1;
-                    let b = r.byte_col();
-                    r.lines[r.row].remove(b);
-                } else if r.row > 0 {
-                    let line = r.lines.remove(r.row);
-                    r.row -= 1;
-                    r.col = r.lines[r.row].chars().count();
-                    r.lines[r.row].push_str(&line);
-                }
-            }
-            KeyCode::Delete => {
-                let b = r.byte_col();
-                if b < r.lines[r.row].len() {
-                    r.lines[r.row].remove(b);
-                } else if r.row + 1 < r.lines.len() {
-                    let next = r.lines.remove(r.row + 1);
-                    r.lines[r.row].push_str(&next);
-                }
-            }
             KeyCode::PageUp => self.log_scroll = self.log_scroll.saturating_add(5),
             KeyCode::PageDown => self.log_scroll = self.log_scroll.saturating_sub(5),
-            KeyCode::Char(c) if !ctrl => {
-                self.insert_str(&c.to_string());
+            _ => {
+                r.editor.input(k);
             }
-            _ => {}
         }
     }
 

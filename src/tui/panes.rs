@@ -497,7 +497,7 @@ fn repl(f: &mut Frame, app: &App, r: Rect) {
     if inner.height == 0 || inner.width == 0 {
         return;
     }
-    let input_h = (rp.lines.len() as u16).min(inner.height.saturating_sub(1).max(1)).min(6);
+    let input_h = (rp.lines().len() as u16).min(inner.height.saturating_sub(1).max(1)).min(6);
     let comp_h: u16 = if !rp.completions.is_empty() && inner.height > input_h + 1 { 1 } else { 0 };
     let out_h = inner.height.saturating_sub(input_h + comp_h);
     let out: Vec<Line> = rp
@@ -524,42 +524,35 @@ fn repl(f: &mut Frame, app: &App, r: Rect) {
         );
     }
     let ir = Rect { y: inner.y + out_h + comp_h, height: input_h, ..inner };
-    let first = (rp.row + 1).saturating_sub(input_h as usize);
     let focused = app.focus == Pane::Repl;
-    let lines: Vec<Line> = rp
-        .lines
-        .iter()
-        .enumerate()
-        .skip(first)
-        .take(input_h as usize)
-        .map(|(i, l)| {
-            let prompt = Span::styled(if i == 0 { "» " } else { "… " }, th.accent);
-            if focused && i == rp.row {
-                let (a, b): (String, String) = (l.chars().take(rp.col).collect(), l.chars().skip(rp.col).collect());
-                let mut bc = b.chars();
-                let cur = bc.next().map(|c| c.to_string()).unwrap_or_else(|| " ".into());
-                Line::from(vec![
-                    prompt,
-                    Span::raw(a),
-                    Span::styled(cur, Style::default().add_modifier(Modifier::REVERSED)),
-                    Span::raw(bc.collect::<String>()),
-                ])
-            } else {
-                Line::from(vec![prompt, Span::raw(l.clone())])
-            }
-        })
-        .collect();
-    let mut lines = lines;
-    if !focused && rp.lines.len() == 1 && rp.lines[0].is_empty() && !lines.is_empty() {
-        lines[0] = Line::from(vec![
+    if !focused && rp.lines().len() == 1 && rp.lines()[0].is_empty() {
+        let hint = Line::from(vec![
             Span::styled("» ", th.accent),
             Span::styled(
                 format!("{} to type (env ID, model ID, step N, train N, ...)", app.keymap.hint(Action::FocusRepl)),
                 th.dim,
             ),
         ]);
+        f.render_widget(Paragraph::new(hint), ir);
+        return;
     }
-    f.render_widget(Paragraph::new(lines), ir);
+    // A prompt gutter ("»" on the first line, "…" on continuations), then the editor widget,
+    // which scrolls itself to keep the cursor in view.
+    let (row, _) = rp.cursor();
+    let first = (row + 1).saturating_sub(input_h as usize);
+    let gutter: Vec<Line> = (first..first + input_h as usize)
+        .take_while(|&i| i < rp.lines().len())
+        .map(|i| Line::styled(if i == 0 { "» " } else { "… " }, th.accent))
+        .collect();
+    f.render_widget(Paragraph::new(gutter), Rect { width: 2.min(ir.width), ..ir });
+    let er = Rect { x: ir.x + 2.min(ir.width), width: ir.width.saturating_sub(2), ..ir };
+    if focused {
+        f.render_widget(&rp.editor, er);
+    } else {
+        let mut quiet = rp.editor.clone();
+        quiet.set_cursor_style(Style::default());
+        f.render_widget(&quiet, er);
+    }
 }
 
 pub fn status_bar(f: &mut Frame, app: &App, r: Rect) {

@@ -1,6 +1,8 @@
 //! The workbench's UI state types: panes, sides of a comparison, modals, the REPL's text.
 //! Data only: app.rs changes them, panes.rs draws them.
 
+use ratatui::style::{Modifier, Style};
+use ratatui_textarea::TextArea;
 use std::path::PathBuf;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -76,9 +78,9 @@ pub enum ReplKind {
 }
 
 pub struct Repl {
-    pub lines: Vec<String>,
-    pub row: usize,
-    pub col: usize,
+    /// The input being edited (a maintained multi-line editor widget: selection, undo/redo,
+    /// word moves, paste); history, completion and submission are the workbench's.
+    pub editor: TextArea<'static>,
     pub history: Vec<String>,
     pub hist_pos: Option<usize>,
     pub output: Vec<(ReplKind, String)>,
@@ -90,24 +92,36 @@ pub struct Repl {
 }
 
 impl Repl {
+    /// A fresh, empty editor with the workbench's look (reversed cursor, no cursor-line underline).
+    pub fn new_editor() -> TextArea<'static> {
+        let mut t = TextArea::default();
+        t.set_cursor_line_style(Style::default());
+        t.set_cursor_style(Style::default().add_modifier(Modifier::REVERSED));
+        t
+    }
+    /// The input's lines (at least one).
+    pub fn lines(&self) -> &[String] {
+        self.editor.lines()
+    }
+    /// The cursor's (row, column), the column in characters.
+    pub fn cursor(&self) -> (usize, usize) {
+        let c = self.editor.cursor();
+        (c.0, c.1)
+    }
     pub(super) fn text(&self) -> String {
-        self.lines.join("\n")
+        self.editor.lines().join("\n")
     }
+    /// Replaces the input (history recall), the cursor at its end.
     pub(super) fn set_text(&mut self, s: &str) {
-        self.lines = s.split('\n').map(String::from).collect();
-        if self.lines.is_empty() {
-            self.lines.push(String::new());
-        }
-        self.row = self.lines.len() - 1;
-        self.col = self.lines[self.row].chars().count();
-    }
-    pub(super) fn byte_col(&self) -> usize {
-        let l = &self.lines[self.row];
-        l.char_indices().nth(self.col).map(|(i, _)| i).unwrap_or(l.len())
+        let mut t = Self::new_editor();
+        t.insert_str(s);
+        self.editor = t;
     }
     /// The identifier (with dots) ending at the cursor.
     pub fn word_before_cursor(&self) -> String {
-        let l = &self.lines[self.row][..self.byte_col()];
+        let (row, col) = self.cursor();
+        let line = &self.lines()[row];
+        let l: &str = &line[..line.char_indices().nth(col).map(|(i, _)| i).unwrap_or(line.len())];
         let start =
             l.rfind(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.' || c == ':')).map(|i| i + 1).unwrap_or(0);
         l[start..].to_string()

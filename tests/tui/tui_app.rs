@@ -103,6 +103,33 @@ fn wait(app: &mut App, term: &mut Terminal<TestBackend>, secs: u64, mut done: im
     false
 }
 
+/// The REPL's input is a full editor widget: word deletion, undo and redo, selection with
+/// Shift and cut, and a multi-line paste (CRLF line ends included) become lines.
+#[test]
+fn repl_input_edits_with_words_undo_selection_and_multi_line_paste() {
+    let mut app = App::new(cfg(Registry::default(), true));
+    key(&mut app, KeyCode::Char(':'));
+    let ctrl = |app: &mut App, c: char| app.handle_key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::CONTROL));
+    typ(&mut app, "abc def");
+    ctrl(&mut app, 'w');
+    assert_eq!(app.repl.lines(), ["abc "]);
+    ctrl(&mut app, 'z');
+    assert_eq!(app.repl.lines(), ["abc def"]);
+    ctrl(&mut app, 'r');
+    assert_eq!(app.repl.lines(), ["abc "]);
+    ctrl(&mut app, 'z');
+    for _ in 0..3 {
+        app.handle_key(KeyEvent::new(KeyCode::Left, KeyModifiers::SHIFT));
+    }
+    ctrl(&mut app, 'x');
+    assert_eq!(app.repl.lines(), ["abc "]);
+    app.handle_event(Event::Paste("let x = [1,\r\n  2];".into()));
+    assert_eq!(app.repl.lines(), ["abc let x = [1,", "  2];"]);
+    assert_eq!(app.repl.cursor(), (1, 5));
+    ctrl(&mut app, 'u');
+    assert_eq!(app.repl.lines(), ["abc let x = [1,", ""]);
+}
+
 #[test]
 fn repl_evaluates_on_the_script_thread_with_errors_completion_history_and_interrupt() {
     let mut app = App::new(cfg(Registry::default(), true));
@@ -114,7 +141,7 @@ fn repl_evaluates_on_the_script_thread_with_errors_completion_history_and_interr
     typ(&mut app, "f(1,");
     key(&mut app, KeyCode::Enter);
     typ(&mut app, "2)");
-    assert_eq!(app.repl.lines, ["f(1,", "2)"]);
+    assert_eq!(app.repl.lines(), ["f(1,", "2)"]);
     key(&mut app, KeyCode::Enter);
     assert!(wait(&mut app, &mut term, 5, |a| a
         .repl
@@ -135,22 +162,22 @@ fn repl_evaluates_on_the_script_thread_with_errors_completion_history_and_interr
     // Tab completion: common prefix, then the candidates.
     typ(&mut app, "en");
     key(&mut app, KeyCode::Tab);
-    assert!(wait(&mut app, &mut term, 5, |a| a.repl.lines[0] == "env_"));
+    assert!(wait(&mut app, &mut term, 5, |a| a.repl.lines()[0] == "env_"));
     assert_eq!(app.repl.completions, ["env_reset", "env_step"]);
     typ(&mut app, "s");
     key(&mut app, KeyCode::Tab);
-    assert!(wait(&mut app, &mut term, 5, |a| a.repl.lines[0] == "env_step"));
+    assert!(wait(&mut app, &mut term, 5, |a| a.repl.lines()[0] == "env_step"));
     // History.
     key(&mut app, KeyCode::Char('u'));
     app.handle_key(KeyEvent::new(KeyCode::Char('u'), KeyModifiers::CONTROL));
-    assert_eq!(app.repl.lines[0], "");
+    assert_eq!(app.repl.lines()[0], "");
     key(&mut app, KeyCode::Up);
-    assert_eq!(app.repl.lines[0], "print hello");
+    assert_eq!(app.repl.lines()[0], "print hello");
     key(&mut app, KeyCode::Up);
-    assert_eq!(app.repl.lines[0], "abc!def");
+    assert_eq!(app.repl.lines()[0], "abc!def");
     key(&mut app, KeyCode::Down);
     key(&mut app, KeyCode::Down);
-    assert_eq!(app.repl.lines[0], "");
+    assert_eq!(app.repl.lines()[0], "");
     // Ctrl-C interrupts the running script, not the app.
     typ(&mut app, "loop");
     key(&mut app, KeyCode::Enter);
