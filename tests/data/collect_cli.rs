@@ -7,21 +7,12 @@ use crate::support;
 
 use augur::data::d4rl::{WriteOptions, write};
 use augur::data::{LoadOptions, load};
-use std::path::Path;
 use support::*;
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
 
 /// Runs `augur ARGS` and returns (exit code, stdout, stderr).
 fn augur_run(args: &[&str]) -> (i32, String, String) {
     let out = augur().args(args).output().unwrap();
     (out.status.code().unwrap_or(-1), text(&out.stdout), text(&out.stderr))
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 #[test]

@@ -8,17 +8,9 @@ use augur::data::{LoadOptions, load};
 use std::path::Path;
 use support::*;
 
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
 fn augur_with(plugin: &Path, args: &[&str]) -> (i32, String, String) {
     let out = augur().arg("--plugin").arg(plugin).args(args).output().unwrap();
     (out.status.code().unwrap_or(-1), text(&out.stdout), text(&out.stderr))
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 #[test]

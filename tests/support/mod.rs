@@ -80,3 +80,13 @@ pub fn assert_collected_keys(ds: &augur::data::Dataset, extra: &[&str]) {
         assert!(ds.keys.iter().any(|k| k.key == *key), "missing {key}");
     }
 }
+
+/// Process output as text.
+pub fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// A path as a command-line argument.
+pub fn s(p: &std::path::Path) -> &str {
+    p.to_str().unwrap()
+}
