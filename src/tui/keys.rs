@@ -195,28 +195,42 @@ impl Keymap {
 
     /// Applies a `[keys]` table: each named action gets exactly the listed keys (its defaults
     /// are dropped), and a key taken from another action moves here.
-    pub fn apply_toml(&mut self, src: &str) -> Result<(), String> {
-        let v: toml::Table = toml::from_str(src).map_err(|e| format!("keys: {e}"))?;
+    pub fn apply_toml(&mut self, src: &str) -> Result<(), KeymapError> {
+        let v: toml::Table = toml::from_str(src).map_err(|e| KeymapError::Toml(e.to_string()))?;
         let keys = match v.get("keys") {
             Some(toml::Value::Table(t)) => t.clone(),
-            Some(_) => return Err("keys: [keys] must be a table".into()),
+            Some(_) => return Err(KeymapError::NotATable),
             None => v,
         };
         for (name, val) in keys {
-            let a = Action::from_name(&name).ok_or_else(|| format!("keys: unknown action '{name}'"))?;
+            let a = Action::from_name(&name).ok_or_else(|| KeymapError::UnknownAction(name.clone()))?;
+            let bad = |why: String| KeymapError::BadKeys { action: name.clone(), why };
             let specs: Vec<String> = match val {
                 toml::Value::String(s) => vec![s],
                 toml::Value::Array(xs) => xs
                     .into_iter()
-                    .map(|x| x.as_str().map(String::from).ok_or_else(|| format!("keys: {name}: keys must be strings")))
+                    .map(|x| x.as_str().map(String::from).ok_or_else(|| bad("keys must be strings".into())))
                     .collect::<Result<_, _>>()?,
-                _ => return Err(format!("keys: {name}: want a key or a list of keys")),
+                _ => return Err(bad("want a key or a list of keys".into())),
             };
             self.map.retain(|_, x| *x != a);
             for s in specs {
-                self.map.insert(Key::parse(&s).map_err(|e| format!("keys: {name}: {e}"))?, a);
+                self.map.insert(Key::parse(&s).map_err(bad)?, a);
             }
         }
         Ok(())
     }
+}
+
+/// Why a keybinding table was refused; the message names the action and the key.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum KeymapError {
+    #[error("keys: {0}")]
+    Toml(String),
+    #[error("keys: [keys] must be a table")]
+    NotATable,
+    #[error("keys: unknown action '{0}' (`?` in the workbench lists them)")]
+    UnknownAction(String),
+    #[error("keys: {action}: {why}")]
+    BadKeys { action: String, why: String },
 }

@@ -76,15 +76,16 @@ pub fn resolve(opts: &Options, registry: crate::plugin_host::Registry) -> Result
     let no_color = theme::no_color_env();
     let theme_name =
         opts.theme.clone().or(std::env::var("AUGUR_THEME").ok()).or(file.theme).unwrap_or_else(|| "dark".into());
-    let theme = Theme::load(&theme_name, no_color)?;
+    let theme = Theme::load(&theme_name, no_color).map_err(|e| e.to_string())?;
     let mut keymap = Keymap::default();
     match &file.keys {
-        Some(toml::Value::Table(t)) => {
-            keymap.apply_toml(&toml::to_string(&toml::Value::Table(t.clone())).unwrap_or_default())?
-        }
-        Some(toml::Value::String(p)) if opts.keys.is_none() => {
-            keymap.apply_toml(&std::fs::read_to_string(p).map_err(|e| format!("{p}: {e}"))?)?
-        }
+        // The keys table of tui.toml, or the file it names.
+        Some(toml::Value::Table(t)) => keymap
+            .apply_toml(&toml::to_string(&toml::Value::Table(t.clone())).unwrap_or_default())
+            .map_err(|e| format!("tui.toml: {e}"))?,
+        Some(toml::Value::String(p)) if opts.keys.is_none() => keymap
+            .apply_toml(&std::fs::read_to_string(p).map_err(|e| format!("{p}: {e}"))?)
+            .map_err(|e| format!("{p}: {e}"))?,
         _ => {}
     }
     let keys_file = opts.keys.clone().or_else(|| config_dir().map(|d| d.join("keys.toml")).filter(|p| p.is_file()));

@@ -4,7 +4,7 @@
 
 use ratatui::style::{Color, Modifier, Style};
 use serde::Deserialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub const BUILTIN: [(&str, &str); 3] = [
     ("dark", include_str!("../../themes/dark.toml")),
@@ -59,6 +59,30 @@ pub struct Theme {
     pub colorless: bool,
 }
 
+/// Why a theme could not be used; the message names the file and the entry.
+#[derive(Debug, thiserror::Error)]
+pub enum ThemeError {
+    #[error("no theme '{0}' (built-in: dark, light, high-contrast; or a .toml path)")]
+    NotFound(String),
+    #[error("{}: {source}", path.display())]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("{}theme: {message}", path.as_ref().map(|p| format!("{}: ", p.display())).unwrap_or_default())]
+    Invalid { path: Option<PathBuf>, message: String },
+}
+
+impl ThemeError {
+    fn in_file(self, file: &Path) -> Self {
+        match self {
+            ThemeError::Invalid { path: None, message } => ThemeError::Invalid { path: Some(file.into()), message },
+            other => other,
+        }
+    }
+}
+
+fn invalid(message: impl Into<String>) -> ThemeError {
+    ThemeError::Invalid { path: None, message: message.into() }
+}
+
 pub fn parse_color(s: &str) -> Result<Color, String> {
     let s = s.trim();
     if let Some(hex) = s.strip_prefix('#') {
@@ -98,7 +122,7 @@ impl Theme {
     }
 
     /// Built-in `name`, or a file path; `no_color` strips colours.
-    pub fn load(name_or_path: &str, no_color: bool) -> Result<Self, String> {
+    pub fn load(name_or_path: &str, no_color: bool) -> Result<Self, ThemeError> {
         if let Some((_, src)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
             return Self::from_toml(src, no_color);
         }
@@ -108,32 +132,32 @@ impl Theme {
         }
         for c in candidates {
             if c.is_file() {
-                let src = std::fs::read_to_string(&c).map_err(|e| format!("{}: {e}", c.display()))?;
-                return Self::from_toml(&src, no_color).map_err(|e| format!("{}: {e}", c.display()));
+                let src = std::fs::read_to_string(&c).map_err(|source| ThemeError::Read { path: c.clone(), source })?;
+                return Self::from_toml(&src, no_color).map_err(|e| e.in_file(&c));
             }
         }
-        Err(format!("no theme '{name_or_path}' (built-in: dark, light, high-contrast; or a .toml path)"))
+        Err(ThemeError::NotFound(name_or_path.into()))
     }
 
-    pub fn load_path(path: &Path, no_color: bool) -> Result<Self, String> {
+    pub fn load_path(path: &Path, no_color: bool) -> Result<Self, ThemeError> {
         Self::load(&path.to_string_lossy(), no_color)
     }
 
     /// Parses a (partial) theme over the dark defaults.
-    pub fn from_toml(src: &str, no_color: bool) -> Result<Self, String> {
-        let base: ThemeFile = toml::from_str(BUILTIN[0].1).map_err(|e| e.to_string())?;
-        let over: ThemeFile = toml::from_str(src).map_err(|e| format!("theme: {e}"))?;
+    pub fn from_toml(src: &str, no_color: bool) -> Result<Self, ThemeError> {
+        let base: ThemeFile = toml::from_str(BUILTIN[0].1).map_err(|e| invalid(e.to_string()))?;
+        let over: ThemeFile = toml::from_str(src).map_err(|e| invalid(e.to_string()))?;
         macro_rules! pick {
             ($f:ident) => {
                 over.$f.clone().or(base.$f.clone()).unwrap_or_else(|| "reset".into())
             };
         }
         let bold = over.bold.or(base.bold).unwrap_or(false);
-        let fg = |s: String| -> Result<Style, String> {
+        let fg = |s: String| -> Result<Style, ThemeError> {
             if no_color {
                 return Ok(Style::default());
             }
-            let mut st = Style::default().fg(parse_color(&s)?);
+            let mut st = Style::default().fg(parse_color(&s).map_err(invalid)?);
             if bold {
                 st = st.add_modifier(Modifier::BOLD);
             }
@@ -142,7 +166,9 @@ impl Theme {
         let status = if no_color {
             Style::default().add_modifier(Modifier::REVERSED)
         } else {
-            Style::default().fg(parse_color(&pick!(status_fg))?).bg(parse_color(&pick!(status_bg))?)
+            Style::default()
+                .fg(parse_color(&pick!(status_fg)).map_err(invalid)?)
+                .bg(parse_color(&pick!(status_bg)).map_err(invalid)?)
         };
         let phases = over
             .phase_colors

@@ -24,8 +24,16 @@ fn partial_theme_overrides_only_its_keys() {
     assert_eq!(t.goal.fg, Some(Color::Rgb(255, 0, 0)));
     assert_eq!(t.trail, Theme::dark().trail);
     assert!(Theme::from_toml("nonsense = 1", false).is_err());
-    assert!(Theme::from_toml("goal = \"blurple\"", false).unwrap_err().contains("blurple"));
+    assert!(Theme::from_toml("goal = \"blurple\"", false).unwrap_err().to_string().contains("blurple"));
     assert!(parse_color("#12345").is_err());
+    // A bad theme file is named with what is wrong in it; an unknown name lists the built-ins.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("mine.toml");
+    std::fs::write(&file, "goal = \"blurple\"\n").unwrap();
+    let e = Theme::load(file.to_str().unwrap(), false).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}: theme: unknown colour 'blurple'", file.display())), "{e}");
+    let e = Theme::load("solarized", false).unwrap_err().to_string();
+    assert!(e.contains("no theme 'solarized'") && e.contains("built-in: dark, light, high-contrast"), "{e}");
 }
 
 #[test]
@@ -58,7 +66,7 @@ fn keys_parse_and_files_override_defaults() {
     assert_eq!(m.action(&KeyEvent::new(KeyCode::Char('s'), KeyModifiers::NONE)), None);
     // Shifted letters arrive as upper-case chars with SHIFT; they match the bare upper-case name.
     assert_eq!(m.action(&KeyEvent::new(KeyCode::Char('T'), KeyModifiers::SHIFT)), Some(Action::StopTrain));
-    assert!(m.apply_toml("[keys]\nfly = \"x\"").unwrap_err().contains("fly"));
+    assert!(m.apply_toml("[keys]\nfly = \"x\"").unwrap_err().to_string().contains("fly"));
     // Every action has a unique snake_case name that round-trips.
     for &a in Action::ALL {
         assert_eq!(Action::from_name(a.name()), Some(a));
