@@ -10,7 +10,9 @@
 //!   a constant learning rate).
 //! - Masked means, field specs.
 
-use augur_nn::{CandleModel, Ctx, Dropout, LayerNorm, Net, causal_mask, key_padding_mask, linear, linear_params};
+use augur_nn::{
+    CandleModel, Ctx, Dropout, LayerNorm, Net, causal_mask, key_padding_mask, linear, linear_forward, linear_params,
+};
 use augur_plugin::spec::Dim;
 use augur_plugin::{Batch, FieldSpec, Model, ModelDescription, Result};
 use candle_core::{D, DType, Module, Tensor};
@@ -153,9 +155,9 @@ impl SelfAttention {
         let split = |y: Tensor| -> candle_core::Result<Tensor> {
             y.reshape((b, t, self.heads, hd))?.transpose(1, 2)?.contiguous()
         };
-        let q = split(self.q.forward(x)?)?;
-        let k = split(self.k.forward(x)?)?;
-        let v = split(self.v.forward(x)?)?;
+        let q = split(linear_forward(&self.q, x)?)?;
+        let k = split(linear_forward(&self.k, x)?)?;
+        let v = split(linear_forward(&self.v, x)?)?;
         let mut scores = (q.matmul(&k.t()?.contiguous()?)? * (1.0 / (hd as f64).sqrt()))?;
         if let Some(m) = mask {
             scores = scores.broadcast_add(m)?;
@@ -163,7 +165,7 @@ impl SelfAttention {
         let p = candle_nn::ops::softmax(&scores, D::Minus1)?;
         let p = self.attn_drop.forward(&p, ctx)?;
         let y = p.matmul(&v)?.transpose(1, 2)?.contiguous()?.reshape((b, t, h))?;
-        self.resid_drop.forward(&self.out.forward(&y)?, ctx)
+        self.resid_drop.forward(&linear_forward(&self.out, &y)?, ctx)
     }
 }
 
@@ -195,7 +197,7 @@ impl GptBlock {
 
     fn forward(&self, x: &Tensor, mask: Option<&Tensor>, ctx: &mut Ctx) -> candle_core::Result<Tensor> {
         let x = (x + self.attn.forward(&self.ln1.forward(x)?, mask, ctx)?)?;
-        let m = self.fc2.forward(&self.act.apply(&self.fc1.forward(&self.ln2.forward(&x)?)?)?)?;
+        let m = linear_forward(&self.fc2, &self.act.apply(&linear_forward(&self.fc1, &self.ln2.forward(&x)?)?)?)?;
         &x + self.drop.forward(&m, ctx)?
     }
 }
@@ -273,7 +275,7 @@ impl Mlp {
     pub fn forward(&self, x: &Tensor, ctx: &mut Ctx) -> candle_core::Result<Tensor> {
         let mut x = x.clone();
         for l in &self.layers {
-            x = self.drop.forward(&self.act.apply(&l.forward(&x)?)?, ctx)?;
+            x = self.drop.forward(&self.act.apply(&linear_forward(l, &x)?)?, ctx)?;
         }
         Ok(x)
     }
@@ -299,7 +301,7 @@ impl DiagGaussian {
     }
 
     pub fn mean(&self, features: &Tensor) -> candle_core::Result<Tensor> {
-        self.mean.forward(features)
+        linear_forward(&self.mean, features)
     }
 
     /// −log p(a) summed over the action dims: `features` `[.., in]`, `actions` `[.., act]` →

@@ -258,10 +258,10 @@ impl DecisionTransformer {
         match self.conditioning {
             DtConditioning::Return => {
                 let r = (x.f32(fields::RETURNS_TO_GO, &[b, c.k])? / c.return_scale)?;
-                Ok(self.embed_cond.forward(&r.unsqueeze(2)?)?)
+                Ok(augur_nn::linear_forward(&self.embed_cond, &r.unsqueeze(2)?)?)
             }
             DtConditioning::Goal => {
-                let g = self.embed_cond.forward(&x.f32(fields::GOALS, &[b, c.goal_dim])?)?;
+                let g = augur_nn::linear_forward(&self.embed_cond, &x.f32(fields::GOALS, &[b, c.goal_dim])?)?;
                 Ok(g.unsqueeze(1)?.broadcast_as((b, c.k, c.hidden))?.contiguous()?)
             }
         }
@@ -281,15 +281,15 @@ impl DecisionTransformer {
         let h = self.config.hidden;
         let te = self.embed_timestep.forward(timesteps)?;
         let r = (cond + &te)?;
-        let s = (self.embed_state.forward(states)? + &te)?;
-        let a = (self.embed_action.forward(actions)? + &te)?;
+        let s = (augur_nn::linear_forward(&self.embed_state, states)? + &te)?;
+        let a = (augur_nn::linear_forward(&self.embed_action, actions)? + &te)?;
         let x = Tensor::stack(&[r, s, a], 2)?.reshape((b, 3 * k, h))?;
         let x = self.embed_drop.forward(&self.embed_ln.forward(&x)?, ctx)?;
         let keep = valid.unsqueeze(2)?.broadcast_as((b, k, 3))?.contiguous()?.reshape((b, 3 * k))?;
         let mask = attention_mask(3 * k, Some(&keep), states.device())?;
         let y = self.gpt.forward(&x, Some(&mask), ctx)?;
         let s_out = y.reshape((b, k, 3, h))?.narrow(2, 1, 1)?.squeeze(2)?;
-        let out = self.head.forward(&s_out)?;
+        let out = augur_nn::linear_forward(&self.head, &s_out)?;
         Ok(if self.config.action_tanh { out.tanh()? } else { out })
     }
 

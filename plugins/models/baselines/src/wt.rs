@@ -25,7 +25,7 @@ use augur_nn::{
 use augur_plugin::fields::{self, predictions};
 use augur_plugin::serde_json::{self, Value};
 use augur_plugin::{Error, ModelDescription, PhaseSpec, Result};
-use candle_core::{D, DType, Module, Tensor};
+use candle_core::{D, DType, Tensor};
 use candle_nn::{Init, Linear, VarBuilder};
 use serde::{Deserialize, Serialize};
 
@@ -223,7 +223,7 @@ impl WaypointNet {
         let (b, k, _) = states.dims3()?;
         let g = goals.dim(1)?;
         let om = goals.unsqueeze(1)?.broadcast_as((b, k, g))?.contiguous()?;
-        let delta = self.out.forward(&self.mlp.forward(&Tensor::cat(&[states, &om], 2)?, ctx)?)?;
+        let delta = augur_nn::linear_forward(&self.out, &self.mlp.forward(&Tensor::cat(&[states, &om], 2)?, ctx)?)?;
         self.project(states)? + delta
     }
 }
@@ -270,11 +270,11 @@ impl WtPolicy {
         let (b, k, _) = states.dims3()?;
         let g = goals.dim(1)?;
         let om = goals.unsqueeze(1)?.broadcast_as((b, k, g))?.contiguous()?;
-        let x = self.token.forward(&Tensor::cat(&[states, &om, waypoints], 2)?)?.tanh()?;
+        let x = augur_nn::linear_forward(&self.token, &Tensor::cat(&[states, &om, waypoints], 2)?)?.tanh()?;
         let x = self.embed_drop.forward(&x.broadcast_add(&self.pos)?, ctx)?;
         let mask = attention_mask(k, if self.padding_mask { Some(valid) } else { None }, states.device())?;
         let y = self.gpt.forward(&x, Some(&mask), ctx)?;
-        let z = self.head_in.forward(&y)?.tanh()?;
+        let z = augur_nn::linear_forward(&self.head_in, &y)?.tanh()?;
         self.head_mlp.forward(&z, ctx)
     }
 }

@@ -28,6 +28,9 @@ pub mod pos;
 pub mod transformer;
 
 pub use attention::{MASK_VALUE, MultiHeadAttention, causal_mask, key_padding_mask};
+/// `x Wᵀ + b` for a `candle_nn::Linear` as one fused graph node (forward and backward) on the
+/// CPU; the layer's own `forward` elsewhere. Every model's linear layers should go through it.
+pub use fused::linear as linear_forward;
 pub use fused::matmul_backend;
 pub use init::seeded_var_builder;
 pub use layers::{Ctx, Dropout, LayerNorm, linear, linear_params};

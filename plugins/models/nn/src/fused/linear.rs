@@ -17,23 +17,28 @@ struct Operand<'a> {
     /// Strides of the logical matrix: `(row stride, column stride)`.
     rs: usize,
     cs: usize,
+    /// Whether the logical matrix is the transpose of the stored one. Said explicitly: with one
+    /// stored column both strides are 1, and guessing from them gave BLAS a leading dimension of
+    /// 1 for a wide matrix (refused, "parameter number 8").
+    transposed: bool,
 }
 
 impl<'a> Operand<'a> {
     /// A row-major matrix with `cols` columns.
     fn rows(data: &'a [f32], cols: usize) -> Self {
-        Self { data, rs: cols, cs: 1 }
+        Self { data, rs: cols, cs: 1, transposed: false }
     }
     /// The transpose of a row-major matrix with `cols` columns.
     fn transposed(data: &'a [f32], cols: usize) -> Self {
-        Self { data, rs: 1, cs: cols }
+        Self { data, rs: 1, cs: cols, transposed: true }
     }
-    /// The same operand in CBLAS terms (row-major storage, maybe transposed).
+    /// The same operand in CBLAS terms (row-major storage, maybe transposed); the leading
+    /// dimension is the stored matrix's column count.
     fn as_blas(self) -> super::blas::Mat<'a> {
-        if self.cs == 1 {
-            super::blas::Mat { data: self.data, ld: self.rs, transposed: false }
-        } else {
+        if self.transposed {
             super::blas::Mat { data: self.data, ld: self.cs, transposed: true }
+        } else {
+            super::blas::Mat { data: self.data, ld: self.rs, transposed: false }
         }
     }
 }
@@ -235,7 +240,7 @@ impl CustomOp1 for ColumnSum {
 
 /// `x Wᵀ + b` for a [`candle_nn::Linear`], as its `forward` computes it, as one fused node for
 /// contiguous f32 inputs on the CPU (anything else goes through `forward` itself).
-pub(crate) fn linear(l: &candle_nn::Linear, x: &Tensor) -> Result<Tensor> {
+pub fn linear(l: &candle_nn::Linear, x: &Tensor) -> Result<Tensor> {
     use candle_core::Module;
     let w = l.weight();
     match l.bias() {

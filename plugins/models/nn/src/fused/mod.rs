@@ -22,7 +22,7 @@ mod math;
 pub(crate) use bmm::batched_matmul;
 pub(crate) use dropout::{dropout_add, dropout_mul};
 pub(crate) use heads::{merge_heads, split_heads};
-pub(crate) use linear::linear;
+pub use linear::linear;
 
 /// A raw output pointer shared by the workers of one kernel; each worker writes disjoint rows.
 #[derive(Clone, Copy)]
@@ -505,14 +505,22 @@ mod tests {
 
     #[test]
     fn linear_matches_candle_nn_with_gradients() {
+        // 3 × 700 rows: several column-sum blocks and (with ≥ 2 threads) the parallel path; and
+        // width-1 layers (DT_R's return embedding takes one value per token), where a BLAS call
+        // with a leading dimension of 1 was refused.
+        for (out_dim, in_dim) in [(24, 40), (24, 1), (1, 40), (1, 1)] {
+            linear_case(out_dim, in_dim);
+        }
+    }
+
+    fn linear_case(out_dim: usize, in_dim: usize) {
         use candle_core::Module;
         let dev = Device::Cpu;
-        let w = Var::from_tensor(&Tensor::randn(0f32, 0.3, (24, 40), &dev).unwrap()).unwrap();
-        let b = Var::from_tensor(&Tensor::randn(0f32, 0.3, 24, &dev).unwrap()).unwrap();
+        let w = Var::from_tensor(&Tensor::randn(0f32, 0.3, (out_dim, in_dim), &dev).unwrap()).unwrap();
+        let b = Var::from_tensor(&Tensor::randn(0f32, 0.3, out_dim, &dev).unwrap()).unwrap();
         let lin = candle_nn::Linear::new(w.as_tensor().clone(), Some(b.as_tensor().clone()));
-        // 3 × 700 rows: several column-sum blocks and (with ≥ 2 threads) the parallel path.
-        let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (3, 700, 40), &dev).unwrap()).unwrap();
-        let g = Tensor::randn(0f32, 1.0, (3, 700, 24), &dev).unwrap();
+        let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (3, 700, in_dim), &dev).unwrap()).unwrap();
+        let g = Tensor::randn(0f32, 1.0, (3, 700, out_dim), &dev).unwrap();
         let (yf, yc) = (linear(&lin, x.as_tensor()).unwrap(), lin.forward(x.as_tensor()).unwrap());
         assert_eq!(yf.dims(), yc.dims());
         // The fused op starts from the bias and accumulates x Wᵀ: one rounding order apart.
