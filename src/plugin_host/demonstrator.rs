@@ -1,12 +1,11 @@
 //! A safe handle to one scripted-demonstrator instance an env plugin offers (ABI 1.1), in this
 //! process or in the env's isolated plugin process.
 
-use super::call::{Backend, CallError, Health, Vtable, checked, create_checked};
-use super::discovery::file_label;
-use super::env::{FaultSite, create_remote};
+use super::call::{Backend, CallError, Health, checked, create_checked};
+use super::env::{FaultSite, SiteName, create_remote};
 use super::isolation::server::tag;
 use super::isolation::wire::{Fields, Frame};
-use super::loader::{EnvFactory, FactoryHandle, demonstrator_factory, null_fn_fields};
+use super::loader::{EnvFactory, FactoryHandle, abi_vtable, demonstrator_factory};
 use augur_plugin::abi::*;
 use augur_plugin::buffers::VecWriter;
 use augur_plugin::spec::EnvSpec;
@@ -32,18 +31,14 @@ unsafe impl Send for DemonstratorInstance {}
 /// Where the collection is, for fault messages.
 #[derive(Default)]
 struct Site {
-    id: String,
-    file: String,
+    name: SiteName,
     episode: u64,
     step: u64,
 }
 
 impl FaultSite for Site {
-    fn id(&self) -> &str {
-        &self.id
-    }
-    fn file(&self) -> &str {
-        &self.file
+    fn name(&self) -> &SiteName {
+        &self.name
     }
     fn at(&self, function: &str) -> String {
         match function {
@@ -54,16 +49,7 @@ impl FaultSite for Site {
     }
 }
 
-impl Vtable for AugurDemonstratorVtable {
-    const KIND: &'static str = "demonstrator";
-    fn null_fields(vt: *const Self) -> Vec<&'static str> {
-        null_fn_fields!(vt, AugurDemonstratorVtable, [destroy, describe, plan, begin, act, observe, end_episode])
-    }
-    unsafe fn destroy_of(vt: *const Self) -> unsafe extern "C" fn(AugurInstance) {
-        // SAFETY: the caller guarantees the 1.1 layout and a non-null `destroy`; only that field is read.
-        unsafe { core::ptr::addr_of!((*vt).destroy).read() }
-    }
-}
+abi_vtable!(AugurDemonstratorVtable, "demonstrator", [destroy, describe, plan, begin, act, observe, end_episode]);
 
 impl DemonstratorInstance {
     /// Creates `factory`'s demonstrator for one collection of `variant` seeded with `seed`, in an
@@ -77,7 +63,7 @@ impl DemonstratorInstance {
     pub(crate) fn create_from(factory: &EnvFactory, config: &Value) -> Result<Self, CallError> {
         let target = format!("demonstrator of env '{}' ({})", factory.id, factory.path.display());
         let site =
-            Site { id: format!("{} demonstrator", factory.id), file: file_label(&factory.path), ..Site::default() };
+            Site { name: SiteName::of(&format!("{} demonstrator", factory.id), &factory.path), ..Site::default() };
         let bad = |function: &'static str, message: String| CallError {
             target: target.clone(),
             function,

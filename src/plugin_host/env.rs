@@ -1,11 +1,11 @@
 //! A safe handle to one env instance living in a plugin.
 
-use super::call::{Backend, CallError, Health, Vtable, checked, create_checked};
+use super::call::{Backend, CallError, Health, checked, create_checked};
 use super::discovery::file_label;
 use super::isolation::Failure;
 use super::isolation::server::tag;
 use super::isolation::wire::{Fields, Frame};
-use super::loader::{EnvFactory, FactoryHandle, null_fn_fields};
+use super::loader::{EnvFactory, FactoryHandle, abi_vtable};
 use augur_plugin::abi::*;
 use augur_plugin::buffers::VecWriter;
 use augur_plugin::spec::EnvSpec;
@@ -42,13 +42,15 @@ pub struct EnvInstance {
 /// Where in its life the instance is, for fault messages: "at episode 3 step 2".
 #[derive(Default)]
 struct Site {
-    id: String,
-    file: String,
+    name: SiteName,
     episode: u64,
     step: u64,
 }
 
-impl Site {
+impl FaultSite for Site {
+    fn name(&self) -> &SiteName {
+        &self.name
+    }
     fn at(&self, function: &str) -> String {
         match function {
             "step" | "step_batch" => format!("at episode {} step {}", self.episode, self.step),
@@ -75,20 +77,11 @@ fn parse_info(target: &str, function: &'static str, w: &mut VecWriter) -> Result
     })
 }
 
-impl Vtable for AugurEnvVtable {
-    const KIND: &'static str = "env";
-    fn null_fields(vt: *const Self) -> Vec<&'static str> {
-        null_fn_fields!(
-            vt,
-            AugurEnvVtable,
-            [destroy, spec, reset, step, step_batch, set_goal, get_goal, get_state, set_state, render_text]
-        )
-    }
-    unsafe fn destroy_of(vt: *const Self) -> unsafe extern "C" fn(AugurInstance) {
-        // SAFETY: the caller guarantees the 1.0 layout and a non-null `destroy`; only that field is read.
-        unsafe { core::ptr::addr_of!((*vt).destroy).read() }
-    }
-}
+abi_vtable!(
+    AugurEnvVtable,
+    "env",
+    [destroy, spec, reset, step, step_batch, set_goal, get_goal, get_state, set_state, render_text]
+);
 
 /// The first non-finite value of `xs`, as "[i] = NaN".
 pub(crate) fn first_non_finite(xs: &[f32]) -> Option<String> {
@@ -100,7 +93,7 @@ impl EnvInstance {
     /// its spec. Isolated factories create it in their plugin process.
     pub fn create(factory: &EnvFactory, config: &Value) -> Result<Self, CallError> {
         let target = format!("env '{}' ({})", factory.id, factory.path.display());
-        let site = Site { id: factory.id.clone(), file: file_label(&factory.path), ..Site::default() };
+        let site = Site { name: SiteName::of(&factory.id, &factory.path), ..Site::default() };
         let config = serde_json::to_string(config).expect("a JSON value serialises");
         let bad = |function: &'static str, message: String| CallError {
             target: target.clone(),
@@ -170,7 +163,7 @@ impl EnvInstance {
             status: AugurStatus::ERROR,
             message: format!(
                 "{}.{function} returned a non-finite {what} {at} {}; the env plugin produced it",
-                self.site.id,
+                self.site.name.id,
                 self.site.at(function)
             ),
         }
@@ -581,8 +574,13 @@ pub(crate) fn remote_error(target: &str, site: &dyn FaultSite, function: &'stati
     match e {
         Failure::Status { status, message } => CallError { target: target.into(), function, status, message },
         other => {
-            let mut message =
-                format!("{}.{function} {} in {} {}", site.id(), other.describe(), site.file(), site.at(function));
+            let mut message = format!(
+                "{}.{function} {} in {} {}",
+                site.name().id,
+                other.describe(),
+                site.name().file,
+                site.at(function)
+            );
             if let Some(words) = other.last_words() {
                 message.push_str(&format!(" (its last output: {words})"));
             }
@@ -591,21 +589,22 @@ pub(crate) fn remote_error(target: &str, site: &dyn FaultSite, function: &'stati
     }
 }
 
-/// What a fault message says about where an instance was.
-pub(crate) trait FaultSite {
-    fn id(&self) -> &str;
-    fn file(&self) -> &str;
-    fn at(&self, function: &str) -> String;
+/// Which instance a fault message is about: its id ("gridreach-v0") and the plugin file's name.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct SiteName {
+    pub(crate) id: String,
+    pub(crate) file: String,
 }
 
-impl FaultSite for Site {
-    fn id(&self) -> &str {
-        &self.id
+impl SiteName {
+    pub(crate) fn of(id: &str, path: &std::path::Path) -> Self {
+        Self { id: id.to_string(), file: file_label(path) }
     }
-    fn file(&self) -> &str {
-        &self.file
-    }
-    fn at(&self, function: &str) -> String {
-        Site::at(self, function)
-    }
+}
+
+/// What a fault message says about where an instance was.
+pub(crate) trait FaultSite {
+    fn name(&self) -> &SiteName;
+    /// The moment, for `function`: "at episode 3 step 2".
+    fn at(&self, function: &str) -> String;
 }

@@ -335,6 +335,25 @@ macro_rules! null_fn_fields {
 }
 pub(crate) use null_fn_fields;
 
+/// Implements [`super::call::Vtable`] for an ABI vtable struct: its kind for messages and the
+/// function-pointer fields to check for null (`destroy` first: every vtable starts with it).
+macro_rules! abi_vtable {
+    ($ty:ty, $kind:literal, [$($field:ident),* $(,)?]) => {
+        impl $crate::plugin_host::call::Vtable for $ty {
+            const KIND: &'static str = $kind;
+            fn null_fields(vt: *const Self) -> Vec<&'static str> {
+                $crate::plugin_host::loader::null_fn_fields!(vt, $ty, [$($field),*])
+            }
+            unsafe fn destroy_of(vt: *const Self) -> unsafe extern "C" fn(augur_plugin::abi::AugurInstance) {
+                // SAFETY: the caller guarantees the table's layout and a non-null `destroy`; only that field is
+                // read.
+                unsafe { core::ptr::addr_of!((*vt).destroy).read() }
+            }
+        }
+    };
+}
+pub(crate) use abi_vtable;
+
 fn null_create(path: &Path, kind: &str, entry: *const u8) -> LoadError {
     // SAFETY: `entry` is a checked table entry; its id string sits at a fixed offset in every 1.x version.
     let id = unsafe { entry.add(core::mem::offset_of!(AugurEnvFactory, id)).cast::<AugurStr>().read_unaligned() };

@@ -1,11 +1,10 @@
 //! A safe handle to one model instance living in a plugin.
 
-use super::call::{Backend, CallError, Health, Vtable, checked, create_checked};
-use super::discovery::file_label;
-use super::env::{FaultSite, create_remote, first_non_finite};
+use super::call::{Backend, CallError, Health, checked, create_checked};
+use super::env::{FaultSite, SiteName, create_remote, first_non_finite};
 use super::isolation::server::tag;
 use super::isolation::wire::{Fields, Frame};
-use super::loader::{FactoryHandle, ModelFactory, null_fn_fields};
+use super::loader::{FactoryHandle, ModelFactory, abi_vtable};
 use augur_plugin::abi::*;
 use augur_plugin::buffers::{MetricCollector, SliceReader, TensorCollector, VecWriter};
 use augur_plugin::spec::ModelDescription;
@@ -24,18 +23,14 @@ pub struct ModelInstance {
 /// Where in its life the model is, for fault messages: "at train step 12".
 #[derive(Default)]
 struct Site {
-    id: String,
-    file: String,
+    name: SiteName,
     train_steps: u64,
     acts: u64,
 }
 
 impl FaultSite for Site {
-    fn id(&self) -> &str {
-        &self.id
-    }
-    fn file(&self) -> &str {
-        &self.file
+    fn name(&self) -> &SiteName {
+        &self.name
     }
     fn at(&self, function: &str) -> String {
         match function {
@@ -51,16 +46,7 @@ impl FaultSite for Site {
 // call here takes `&mut self` or runs in drop, and the type is not `Sync`. A remote instance is a socket.
 unsafe impl Send for ModelInstance {}
 
-impl Vtable for AugurModelVtable {
-    const KIND: &'static str = "model";
-    fn null_fields(vt: *const Self) -> Vec<&'static str> {
-        null_fn_fields!(vt, AugurModelVtable, [destroy, describe, train_step, act, predict, save, load])
-    }
-    unsafe fn destroy_of(vt: *const Self) -> unsafe extern "C" fn(AugurInstance) {
-        // SAFETY: the caller guarantees the 1.0 layout and a non-null `destroy`; only that field is read.
-        unsafe { core::ptr::addr_of!((*vt).destroy).read() }
-    }
-}
+abi_vtable!(AugurModelVtable, "model", [destroy, describe, train_step, act, predict, save, load]);
 
 impl ModelInstance {
     /// Creates a model with a JSON config (env dims such as `observation_dim`, `action_dim`,
@@ -68,7 +54,7 @@ impl ModelInstance {
     /// it in their plugin process.
     pub fn create(factory: &ModelFactory, config: &Value) -> Result<Self, CallError> {
         let target = format!("model '{}' ({})", factory.id, factory.path.display());
-        let site = Site { id: factory.id.clone(), file: file_label(&factory.path), ..Site::default() };
+        let site = Site { name: SiteName::of(&factory.id, &factory.path), ..Site::default() };
         let config = serde_json::to_string(config).expect("a JSON value serialises");
         let bad = |function: &'static str, message: String| CallError {
             target: target.clone(),
@@ -171,7 +157,7 @@ impl ModelInstance {
                 "train_step",
                 format!(
                     "{}.train_step reported no 'loss' metric (phase '{phase}'; it reported: {});                      every train_step must report one",
-                    self.site.id,
+                    self.site.name.id,
                     if names.is_empty() { "nothing".to_string() } else { names.join(", ") }
                 ),
             ));
@@ -202,7 +188,10 @@ impl ModelInstance {
         if let Some(at) = first_non_finite(&actions) {
             return Err(self.error(
                 "act",
-                format!("{}.act returned a non-finite action value {at}; the model plugin produced it", self.site.id),
+                format!(
+                    "{}.act returned a non-finite action value {at}; the model plugin produced it",
+                    self.site.name.id
+                ),
             ));
         }
         Ok(actions)
@@ -235,7 +224,7 @@ impl ModelInstance {
                     "predict",
                     format!(
                         "{}.predict returned a non-finite value {at} in '{name}'; the model plugin produced it",
-                        self.site.id
+                        self.site.name.id
                     ),
                 ));
             }

@@ -12,14 +12,10 @@ use serde_json::json;
 use std::ops::Range;
 use support::*;
 
-/// The protocol's facts (plugins/envs/sawyer: the env's workspace and evaluation region, the
-/// demonstrator's landmarks and episode kinds), as the test expects them.
+/// The demonstrator's protocol as the test expects it (plugins/envs/sawyer/src/demonstrator.rs:
+/// its landmarks and episode kinds); the env's boxes come from its spec ([`boxes`]).
 mod sawyer {
     pub const ENV_ID: &str = "sawyer-reach-v0";
-    pub const WORKSPACE_LOW: [f64; 3] = [-0.2, 0.45, 0.04];
-    pub const WORKSPACE_HIGH: [f64; 3] = [0.2, 0.9, 0.35];
-    pub const GOAL_LOW: [f64; 3] = [-0.1, 0.8, 0.05];
-    pub const GOAL_HIGH: [f64; 3] = [0.1, 0.9, 0.3];
     pub const PLAY: usize = 0;
     pub const COMPLETED: usize = 1;
     pub const LANDMARKS: [[f64; 3]; 10] = [
@@ -34,6 +30,16 @@ mod sawyer {
         [-0.14, 0.86, 0.10],
         [0.14, 0.86, 0.24],
     ];
+}
+
+/// The env spec's workspace box and evaluation goal region: (workspace low, high, goal low, high).
+fn boxes() -> [[f64; 3]; 4] {
+    let x = sawyer_env().spec().extra.clone();
+    let v = |a: &serde_json::Value| -> [f64; 3] {
+        let n: Vec<f64> = a.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        [n[0], n[1], n[2]]
+    };
+    [v(&x["workspace"]["low"]), v(&x["workspace"]["high"]), v(&x["goal_region"]["low"]), v(&x["goal_region"]["high"])]
 }
 
 fn registry() -> Registry {
@@ -83,6 +89,7 @@ fn full_protocol_collects_110_play_and_10_completed_trajectories() {
     let mut env = sawyer_env();
     let col = run(&mut env, None, Amount::Default, 0, None);
     let ds = &col.dataset;
+    let [workspace_low, workspace_high, goal_low, goal_high] = boxes();
     assert_eq!(col.variant, "paper");
     assert_eq!(ds.len(), 2400);
     assert_eq!(ds.episodes.len(), 120);
@@ -103,10 +110,7 @@ fn full_protocol_collects_110_play_and_10_completed_trajectories() {
             // Play: start and goal are noisy landmarks, different ones, inside the workspace.
             assert_eq!(start_given, 1.0);
             let start = info_at(ds, "reset_start", e.start);
-            assert!(
-                in_box(&start, sawyer::WORKSPACE_LOW, sawyer::WORKSPACE_HIGH)
-                    && in_box(&goal, sawyer::WORKSPACE_LOW, sawyer::WORKSPACE_HIGH)
-            );
+            assert!(in_box(&start, workspace_low, workspace_high) && in_box(&goal, workspace_low, workspace_high));
             let near = |p: &[f32]| {
                 (0..sawyer::LANDMARKS.len())
                     .min_by(|&a, &b| dist(p, &sawyer::LANDMARKS[a]).total_cmp(&dist(p, &sawyer::LANDMARKS[b])))
@@ -126,7 +130,7 @@ fn full_protocol_collects_110_play_and_10_completed_trajectories() {
         } else {
             // Completed: from the robot's initial position (no start option) to the evaluation region.
             assert_eq!(start_given, 0.0);
-            assert!(in_box(&goal, sawyer::GOAL_LOW, sawyer::GOAL_HIGH), "episode {i}: goal {goal:?}");
+            assert!(in_box(&goal, goal_low, goal_high), "episode {i}: goal {goal:?}");
             assert_eq!(
                 ds.observation(e.start),
                 ds.observation(ds.episodes[110].start),

@@ -1,9 +1,11 @@
 //! The figures (src/plot, drawn with plotters): a line chart and the maze figure rendered as PNG
 //! and as SVG, checked in the SVG's elements and the PNG's pixels.
 
+use crate::support::built_plugin;
 use augur::plot::chart::{LineChart, PALETTE, Rgb, Series};
 use augur::plot::maze::{FLOOR, MazeGrid, SUCCESS, Trajectory, WALL};
 use augur::plot::output::{Figure, Format, render};
+use augur::plugin_host::{EnvInstance, Registry};
 
 /// Decodes a PNG into (width, height, RGB pixels).
 fn decode(bytes: &[u8]) -> (u32, u32, Vec<Rgb>) {
@@ -71,23 +73,18 @@ fn log_axes_skip_non_positive_values_and_bands_are_shaded() {
     assert!(render(&Figure::Chart(&empty), Format::Png).is_ok());
 }
 
-/// D4RL's HARDEST_MAZE_TEST (antmaze-large), row 0 first (as plugins/envs/antmaze/src/maze.rs
-/// holds it; the host reads mazes from env specs, so the test keeps its own copy).
-const LARGE: [&str; 9] = [
-    "############",
-    "#R...#.....#",
-    "#.##.#.#.#.#",
-    "#......#...#",
-    "#.####.###.#",
-    "#..#.#.....#",
-    "##.#.#.#.###",
-    "#..#...#.E.#",
-    "############",
-];
+/// The maze of `antmaze-large-play-v2` as the env plugin's spec gives it (D4RL's
+/// HARDEST_MAZE_TEST, row 0 first): what `augur plot` reads from a run's env spec.
+fn large_maze() -> Vec<String> {
+    let reg = Registry::from_files(&[built_plugin("libaugur_env_antmaze.so")]).unwrap();
+    let env = EnvInstance::create(reg.env("antmaze-large-play-v2").unwrap(), &serde_json::json!({})).unwrap();
+    let rows = env.spec().extra["maze"].as_array().expect("the spec's extra.maze").clone();
+    rows.iter().map(|r| r.as_str().unwrap().to_string()).collect()
+}
 
 #[test]
 fn the_maze_figure_draws_every_wall_cell_as_a_square_in_the_d4rl_frame() {
-    let maze = MazeGrid::parse(&LARGE, 4.0).unwrap();
+    let maze = MazeGrid::parse(&large_maze(), 4.0).unwrap();
     assert_eq!((maze.rows(), maze.cols(), maze.reset_cell(), maze.goal_cells()), (9, 12, (1, 1), &[(7, 9)][..]));
     // D4RL: x = 4j - 4, y = 4i - 4.
     for (i, j) in [(1, 1), (7, 9), (3, 4)] {
