@@ -108,11 +108,14 @@ impl EnvInstance {
                 (Backend::Remote(ch), spec)
             }
             FactoryHandle::Local(ptr) => {
-                let f = ptr.get();
-                // SAFETY: `f` is a factory of a never-unloaded plugin (its `create` checked non-null at load) and
-                // `create` is [thread-safe]; `config`, the out pointers and `err` outlive the call.
+                let f = ptr.0;
+                // SAFETY: `f` is an entry of at least the 1.0 size in a never-unloaded plugin (checked at load), and
+                // `create` lies in the 1.0 layout; read alone, as an older entry is shorter than the struct.
+                let create = unsafe { core::ptr::addr_of!((*f).create).read() };
+                // SAFETY: `create` was checked non-null at load and is [thread-safe]; `config`, the out pointers and
+                // `err` outlive the call.
                 let (inst, vt) = create_checked::<AugurEnvVtable>(&target, |inst, vt, err| unsafe {
-                    (f.create)(f, AugurStr::from_str(&config), inst, vt, err)
+                    create(f, AugurStr::from_str(&config), inst, vt, err)
                 })?;
                 let mut out = VecWriter::new();
                 // SAFETY: `inst` is a fresh instance of `vt`, used only on this thread; `out` and `err` outlive the call.
@@ -337,6 +340,17 @@ impl EnvInstance {
             return Err(invalid("all instances of a batch must come from the same factory".into()));
         }
         let (ad, od) = (first.spec.action.dim, first.spec.observation.dim);
+        // One factory can still make instances of different dims (its config sets them), and the
+        // buffers below are sized by the first instance's.
+        if let Some((i, e)) =
+            envs.iter().enumerate().find(|(_, e)| e.spec.action.dim != ad || e.spec.observation.dim != od)
+        {
+            return Err(invalid(format!(
+                "instance {i} of the batch has action/observation dims {}/{}, instance 0 has {ad}/{od}: a batch \
+                 needs instances of one shape",
+                e.spec.action.dim, e.spec.observation.dim
+            )));
+        }
         let n = envs.len();
         if actions.len() != n * ad || obs.len() != n * od || results.len() != n {
             return Err(invalid(format!(
@@ -364,7 +378,7 @@ impl EnvInstance {
             .collect();
         let mut raw = vec![AugurStepResult::default(); n];
         // SAFETY: the instances are distinct (each `EnvInstance` owns its own; `envs` is `&mut`) and share `vt`; the
-        // buffers have n x the first spec's dims (checked above) and, with `insts` and `err`, outlive the call.
+        // buffers have n x the dims every instance shares (checked above) and, with `insts` and `err`, outlive the call.
         let r = checked(&target, "step_batch", |err| unsafe {
             (vt.step_batch)(
                 insts.as_ptr(),

@@ -93,8 +93,12 @@ pub(crate) trait AbiFactory: Sized + 'static {
     /// # Safety
     /// `entry` is non-null and points to at least that leading u32.
     unsafe fn struct_size(entry: *const Self) -> u32;
-    /// `(id, version, description)`.
-    fn strings(&self) -> [AugurStr; 3];
+    /// `(id, version, description)`, read field by field: an entry of an older minor is shorter
+    /// than `Self`, so no reference to a whole `Self` is made.
+    ///
+    /// # Safety
+    /// `entry` is a table entry of at least the 1.0 size.
+    unsafe fn strings(entry: *const Self) -> [AugurStr; 3];
     /// The entry's demonstrator offer (env entries of ABI 1.1 only), checked.
     ///
     /// # Safety
@@ -116,8 +120,15 @@ impl AbiFactory for AugurEnvFactory {
         // SAFETY: the caller guarantees the leading field is readable; only it is read.
         unsafe { core::ptr::addr_of!((*entry).struct_size).read() }
     }
-    fn strings(&self) -> [AugurStr; 3] {
-        [self.id, self.version, self.description]
+    unsafe fn strings(entry: *const Self) -> [AugurStr; 3] {
+        // SAFETY: the three fields lie inside the 1.0 layout, which the caller guarantees is readable.
+        unsafe {
+            [
+                core::ptr::addr_of!((*entry).id).read(),
+                core::ptr::addr_of!((*entry).version).read(),
+                core::ptr::addr_of!((*entry).description).read(),
+            ]
+        }
     }
     unsafe fn demonstrator(
         path: &Path,
@@ -172,8 +183,15 @@ impl AbiFactory for AugurModelFactory {
         // SAFETY: the caller guarantees the leading field is readable; only it is read.
         unsafe { core::ptr::addr_of!((*entry).struct_size).read() }
     }
-    fn strings(&self) -> [AugurStr; 3] {
-        [self.id, self.version, self.description]
+    unsafe fn strings(entry: *const Self) -> [AugurStr; 3] {
+        // SAFETY: the three fields lie inside the 1.0 layout, which the caller guarantees is readable.
+        unsafe {
+            [
+                core::ptr::addr_of!((*entry).id).read(),
+                core::ptr::addr_of!((*entry).version).read(),
+                core::ptr::addr_of!((*entry).description).read(),
+            ]
+        }
     }
 }
 
@@ -193,7 +211,8 @@ impl<T> fmt::Debug for FactoryHandle<T> {
     }
 }
 
-/// A pointer into a plugin's `'static` factory table.
+/// A pointer into a plugin's `'static` factory table (an entry of at least the 1.0 size; an older
+/// minor's entry is shorter than `T`, so its fields are read one by one, never through a `&T`).
 #[derive(Clone, Copy)]
 pub(crate) struct FactoryPtr<T>(pub(crate) *const T);
 
@@ -208,13 +227,6 @@ impl<T> fmt::Debug for FactoryPtr<T> {
 unsafe impl<T> Send for FactoryPtr<T> {}
 // SAFETY: shared use only reads the immutable table and calls `create`, which the ABI marks [thread-safe].
 unsafe impl<T> Sync for FactoryPtr<T> {}
-
-impl<T> FactoryPtr<T> {
-    pub(crate) fn get(&self) -> &'static T {
-        // SAFETY: `load_plugin` builds these only from checked, non-null entries of a table in a never-unloaded plugin.
-        unsafe { &*self.0 }
-    }
-}
 
 /// The size of the v1.0 descriptor: plugins of any 1.x minor have at least these fields.
 const DESCRIPTOR_V1_0_SIZE: usize =
@@ -259,7 +271,24 @@ unsafe fn factory_table<T>(
             reason: format!("implausible {kind} factory count {count}"),
         });
     }
+    if (base as usize) % std::mem::align_of::<T>() != 0 {
+        return Err(LoadError::Malformed {
+            path: path.into(),
+            reason: format!("{kind} factory table at {base:p} is not aligned to {} bytes", std::mem::align_of::<T>()),
+        });
+    }
     let stride = size_of(base) as usize;
+    // Every entry after the first starts `stride` bytes on, so a stride that is not a multiple of the
+    // alignment would make the host read misaligned entries.
+    if stride % std::mem::align_of::<T>() != 0 {
+        return Err(LoadError::Malformed {
+            path: path.into(),
+            reason: format!(
+                "{kind} factory struct_size {stride} is not a multiple of the entry's alignment ({} bytes)",
+                std::mem::align_of::<T>()
+            ),
+        });
+    }
     if stride < min_size {
         return Err(LoadError::Malformed {
             path: path.into(),
@@ -293,8 +322,8 @@ unsafe fn local_factories<T: AbiFactory>(
         if unsafe { null_fn_at(raw.cast(), T::CREATE_OFFSET) } {
             return Err(null_create(path, kind, raw.cast()));
         }
-        // SAFETY: `raw` points to a 'static entry of at least the 1.0 size whose `create` is non-null (checked).
-        let [id, version, description] = unsafe { &*raw }.strings();
+        // SAFETY: `raw` points to a 'static entry of at least the 1.0 size (checked in `factory_table`).
+        let [id, version, description] = unsafe { T::strings(raw) };
         let id = read_str(path, &format!("{kind} factory id"), id)?;
         // SAFETY: `raw` is a checked entry of a never-unloaded plugin (this function's contract).
         let demonstrator = unsafe { T::demonstrator(path, &id, raw)? };
@@ -443,6 +472,12 @@ pub(crate) unsafe fn read_descriptor(
 ) -> Result<PluginLibrary, LoadError> {
     if desc.is_null() {
         return Err(LoadError::EntryFailed { path: path.into() });
+    }
+    if (desc as usize) % std::mem::align_of::<AugurPluginDescriptor>() != 0 {
+        return Err(LoadError::Malformed {
+            path: path.into(),
+            reason: format!("descriptor at {desc:p} is misaligned"),
+        });
     }
     // The first three fields are at fixed offsets in every version: read them before anything.
     // SAFETY: `desc` is non-null (checked above), and these first three fields sit at the same offsets in every
@@ -608,5 +643,57 @@ impl FuzzBytes<'_> {
         let text: &'static [u8] = Box::leak(text.into_boxed_slice());
         let keep_len = !null || self.word(1) % 2 == 1;
         AugurStr { ptr: if null { core::ptr::null() } else { text.as_ptr() }, len: if keep_len { len } else { 0 } }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    unsafe extern "C" fn refuse_model(
+        _: *const AugurModelFactory,
+        _: AugurStr,
+        _: *mut AugurInstance,
+        _: *mut *const AugurModelVtable,
+        _: *const AugurWriter,
+    ) -> AugurStatus {
+        AugurStatus::ERROR
+    }
+
+    fn descriptor_with_model_stride(stride: u32) -> Result<PluginLibrary, LoadError> {
+        let entry = |id: &'static str| AugurModelFactory {
+            struct_size: stride,
+            id: AugurStr::from_static(id),
+            version: AugurStr::from_static("1"),
+            description: AugurStr::EMPTY,
+            user_data: core::ptr::null(),
+            create: refuse_model,
+        };
+        let table: &'static [AugurModelFactory] = Box::leak(Box::new([entry("a"), entry("b")]));
+        let desc: &'static AugurPluginDescriptor = Box::leak(Box::new(AugurPluginDescriptor {
+            abi_major: AUGUR_ABI_MAJOR,
+            abi_minor: AUGUR_ABI_MINOR,
+            struct_size: core::mem::size_of::<AugurPluginDescriptor>() as u32,
+            name: AugurStr::from_static("t"),
+            version: AugurStr::from_static("1"),
+            env_factories: core::ptr::null(),
+            env_factory_count: 0,
+            model_factories: table.as_ptr(),
+            model_factory_count: table.len(),
+        }));
+        // SAFETY: the descriptor and its table are leaked, so 'static; the table holds two entries of the full size,
+        // and a stride above that is refused before any entry past the first is read.
+        unsafe { read_descriptor(Path::new("t.so"), desc) }
+    }
+
+    #[test]
+    fn a_stride_that_breaks_alignment_is_refused() {
+        let size = core::mem::size_of::<AugurModelFactory>() as u32;
+        let lib = descriptor_with_model_stride(size).expect("the table's own size loads");
+        assert_eq!(lib.models.len(), 2);
+        let err = descriptor_with_model_stride(size - 4).expect_err("a stride below the 1.0 size or misaligned");
+        assert!(err.to_string().contains("alignment") || err.to_string().contains("below"), "{err}");
+        let err = descriptor_with_model_stride(size - 1).expect_err("a misaligned stride");
+        assert!(err.to_string().contains("not a multiple of the entry's alignment"), "{err}");
     }
 }

@@ -68,11 +68,14 @@ impl ModelInstance {
                 (Backend::Remote(ch), ModelDescription::parse(&text).map_err(|e| bad("describe", e))?)
             }
             FactoryHandle::Local(ptr) => {
-                let f = ptr.get();
-                // SAFETY: `f` is a factory of a never-unloaded plugin (its `create` checked non-null at load) and
-                // `create` is [thread-safe]; `config`, the out pointers and `err` outlive the call.
+                let f = ptr.0;
+                // SAFETY: `f` is an entry of at least the 1.0 size in a never-unloaded plugin (checked at load), and
+                // `create` lies in the 1.0 layout; read alone, as an older entry is shorter than the struct.
+                let create = unsafe { core::ptr::addr_of!((*f).create).read() };
+                // SAFETY: `create` was checked non-null at load and is [thread-safe]; `config`, the out pointers and
+                // `err` outlive the call.
                 let (inst, vt) = create_checked::<AugurModelVtable>(&target, |inst, vt, err| unsafe {
-                    (f.create)(f, AugurStr::from_str(&config), inst, vt, err)
+                    create(f, AugurStr::from_str(&config), inst, vt, err)
                 })?;
                 let mut out = VecWriter::new();
                 // SAFETY: `inst` is a fresh instance of `vt`, used only on this thread; `out` and `err` outlive the call.

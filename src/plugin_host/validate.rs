@@ -270,11 +270,14 @@ pub fn validate_env_streaming(factory: &EnvFactory, sink: RowSink) -> FactoryRep
         let _ = env.reset(1, &Value::Null);
         let mut o = vec![0.0; spec.observation.dim];
         let mut bad = || -> Result<String, String> {
+            // Both probes are views into one buffer longer than the action, so a plugin that ignores the
+            // length still reads valid memory: the check finds the bug instead of crashing the host.
+            let backing = vec![0.0f32; spec.action.dim + 1];
             for len in [spec.action.dim + 1, 0] {
-                let a = vec![0.0f32; len];
-                // SAFETY: `o` has the observation dim; the wrong-sized action is the probe, sound only if the
-                // plugin keeps the ABI and rejects it unread (one that trusts the length can crash the host here).
-                match unsafe { env.step_unchecked(&a, &mut o) } {
+                let a = &backing[..len];
+                // SAFETY: `o` has the observation dim; `a` starts a live buffer of action dim + 1 floats, so even
+                // a plugin that reads `action dim` floats regardless of the view's length stays inside it.
+                match unsafe { env.step_unchecked(a, &mut o) } {
                     Ok(_) => return Err(format!("an action of {len} values (want {}) was accepted", spec.action.dim)),
                     Err(e) if e.is_panic() => {
                         return Err(format!("an action of {len} values crashed the instance: {e}"));

@@ -200,7 +200,7 @@ typedef struct AugurEnvVtable {
     /* [instance] Applies borrowed action (len = action dim, else INVALID_ARGUMENT), writes the next observation to host-owned obs_out, the scalars to host-owned result and an info JSON object to info. */
     AugurStatus (*step)(AugurInstance env, AugurF32View action, AugurF32Mut obs_out,
                         AugurStepResult* result, const AugurWriter* info, const AugurWriter* error);
-    /* [instance, on each of envs] Steps count instances of this same vtable (e.g. in parallel): envs[i] takes actions[i*act_dim..], writes host-owned obs_out[i*obs_dim..] and results[i]; no info JSON; on error no instance is left half-stepped unless the message says which. */
+    /* [instance, on each of envs; all distinct, one shape] Steps count distinct instances of this same vtable and the same dims (e.g. in parallel): envs[i] takes actions[i*act_dim..], writes host-owned obs_out[i*obs_dim..] and results[i]; no info JSON; on error no instance is left half-stepped unless the message says which. */
     AugurStatus (*step_batch)(const AugurInstance* envs, size_t count, AugurF32View actions,
                               AugurF32Mut obs_out, AugurStepResult* results, const AugurWriter* error);
     /* [instance] Sets the goal the episode is judged against from borrowed goal (len = goal dim); copy it. */

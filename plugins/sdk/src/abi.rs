@@ -266,8 +266,8 @@ pub struct AugurEnvVtable {
         info: *const AugurWriter,
         error: *const AugurWriter,
     ) -> AugurStatus,
-    /// [each instance; all distinct] Steps `count` distinct instances of this same vtable at
-    /// once (e.g. in parallel): `envs[i]` takes `actions[i*act_dim..]`, writes
+    /// [each instance; all distinct, one shape] Steps `count` distinct instances of this same
+    /// vtable and the same dims at once (e.g. in parallel): `envs[i]` takes `actions[i*act_dim..]`, writes
     /// `obs_out[i*obs_dim..]` and `results[i]`. No info JSON. Sizes are checked before any
     /// instance steps; an error while stepping instance i leaves instances before i stepped
     /// (the message names i).

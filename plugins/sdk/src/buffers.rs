@@ -142,8 +142,18 @@ pub unsafe fn write_to(w: *const AugurWriter, bytes: &[u8]) {
     }
 }
 
-/// `std::io::Write` over a host writer, for streaming `save`.
-pub struct AbiWrite(pub *const AugurWriter);
+/// `std::io::Write` over a host writer, for streaming `save`. The pointer is private: only the
+/// SDK's thunks build one, around the writer the host lent for that call.
+pub struct AbiWrite(*const AugurWriter);
+
+impl AbiWrite {
+    /// # Safety
+    /// `out` is null or a host writer valid for the current ABI call, and the value is used only
+    /// on this thread during that call.
+    pub(crate) unsafe fn new(out: *const AugurWriter) -> Self {
+        Self(out)
+    }
+}
 
 impl std::io::Write for AbiWrite {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
@@ -157,8 +167,18 @@ impl std::io::Write for AbiWrite {
     }
 }
 
-/// `std::io::Read` over a host reader, for streaming `load`.
-pub struct AbiRead(pub *const AugurReader);
+/// `std::io::Read` over a host reader, for streaming `load`. The pointer is private, as for
+/// [`AbiWrite`].
+pub struct AbiRead(*const AugurReader);
+
+impl AbiRead {
+    /// # Safety
+    /// `input` is null or a host reader valid for the current ABI call, and the value is used
+    /// only on this thread during that call.
+    pub(crate) unsafe fn new(input: *const AugurReader) -> Self {
+        Self(input)
+    }
+}
 
 impl std::io::Read for AbiRead {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {

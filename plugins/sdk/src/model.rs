@@ -195,11 +195,11 @@ unsafe extern "C" fn predict(
 unsafe extern "C" fn save(model: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus {
     // SAFETY: `model` is our `ModelCell` ([instance]); `out` is null or the host's writer for this call, and
     // `AbiWrite` stays on this thread and inside this call (`save` only borrows it as a non-`Send` `&mut dyn Write`).
-    unsafe { guarded(model, error, |c: &mut ModelCell| c.model.save(&mut AbiWrite(out))) }
+    unsafe { guarded(model, error, |c: &mut ModelCell| c.model.save(&mut AbiWrite::new(out))) }
 }
 
 unsafe extern "C" fn load(model: AugurInstance, input: *const AugurReader, error: *const AugurWriter) -> AugurStatus {
     // SAFETY: `model` is our `ModelCell` ([instance]); `input` is null or the host's reader for this call, and
     // `AbiRead` stays on this thread and inside this call (`load` only borrows it as a non-`Send` `&mut dyn Read`).
-    unsafe { guarded(model, error, |c: &mut ModelCell| c.model.load(&mut AbiRead(input))) }
+    unsafe { guarded(model, error, |c: &mut ModelCell| c.model.load(&mut AbiRead::new(input))) }
 }

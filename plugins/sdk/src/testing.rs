@@ -21,12 +21,30 @@ fn call(f: impl FnOnce(*const AugurWriter) -> AugurStatus) -> Result<(), Failure
 }
 
 /// The env factory ids the entry point offers, in order.
+/// Empty when the entry point returns no descriptor or an empty table.
 pub fn env_ids(entry: AugurEntryFn) -> Vec<String> {
-    // SAFETY: `entry` must be a plugin's `augur_plugin_entry`, which returns a 'static descriptor; this assumes it
-    // is non-null (the SDK returns null if building the plugin panicked, and that is not checked here).
-    let d = unsafe { &*entry() };
-    // SAFETY: the descriptor's table holds `env_factory_count` 'static factories with 'static id strings.
+    let Ok(d) = descriptor(entry) else { return vec![] };
+    // SAFETY: `descriptor` checked the table is non-null when the count is not 0; it holds `env_factory_count`
+    // 'static factories of this SDK's layout with 'static id strings.
     (0..d.env_factory_count).map(|i| unsafe { (*d.env_factories.add(i)).id.to_string_lossy() }).collect()
+}
+
+/// The entry point's descriptor, refused when null (the SDK returns null if building the plugin's
+/// registration panicked) or when a non-empty env table is null.
+fn descriptor(entry: AugurEntryFn) -> Result<&'static AugurPluginDescriptor, Failure> {
+    let refuse = |m: &str| Failure { status: AugurStatus::ERROR, message: m.into() };
+    // SAFETY: `entry` is a plugin's `augur_plugin_entry` ([thread-safe], no side effects); it returns null or a
+    // pointer to a 'static descriptor.
+    let d = unsafe { entry() };
+    if d.is_null() {
+        return Err(refuse("the entry point returned no descriptor"));
+    }
+    // SAFETY: non-null (checked above) and 'static, of this SDK's layout.
+    let d = unsafe { &*d };
+    if d.env_factory_count > 0 && d.env_factories.is_null() {
+        return Err(refuse("the descriptor has env factories but a null table"));
+    }
+    Ok(d)
 }
 
 /// One env instance created through the raw factory; destroyed on drop.
@@ -39,11 +57,9 @@ pub struct EnvClient {
 impl EnvClient {
     /// Creates env `id` from the plugin's entry point with a JSON config string.
     pub fn create(entry: AugurEntryFn, id: &str, config: &str) -> Result<Self, Failure> {
-        // SAFETY: `entry` must be a plugin's `augur_plugin_entry`, which returns a 'static descriptor; this assumes it
-        // is non-null (the SDK returns null if building the plugin panicked, and that is not checked here).
-        let d = unsafe { &*entry() };
-        // SAFETY: the table holds `env_factory_count` 'static factories (same struct layout as this SDK's), each with
-        // a 'static id string.
+        let d = descriptor(entry)?;
+        // SAFETY: the table is non-null when the count is not 0 (checked by `descriptor`) and holds
+        // `env_factory_count` 'static factories (same struct layout as this SDK's), each with a 'static id string.
         let factory = (0..d.env_factory_count)
             .map(|i| unsafe { &*d.env_factories.add(i) })
             .find(|f| unsafe { f.id.as_bytes() } == id.as_bytes())
@@ -53,7 +69,16 @@ impl EnvClient {
         // SAFETY: `factory` is one of the plugin's 'static factories and `create` is [thread-safe]; the config string,
         // the out pointers and the error writer all outlive the call.
         call(|e| unsafe { (factory.create)(factory, AugurStr::from_str(config), &mut inst, &mut vt, e) })?;
-        // SAFETY: `create` returned OK, so it wrote its 'static vtable to `vt` (unlike the host, not null-checked).
+        if vt.is_null() || inst.is_null() {
+            return Err(Failure {
+                status: AugurStatus::ERROR,
+                message: format!(
+                    "'{id}' create returned OK but a null {}",
+                    if vt.is_null() { "vtable" } else { "instance" }
+                ),
+            });
+        }
+        // SAFETY: `create` returned OK with a non-null vtable (checked above), which the ABI makes 'static.
         let vt: &'static AugurEnvVtable = unsafe { &*vt };
         let mut out = VecWriter::new();
         let w = out.as_abi();
