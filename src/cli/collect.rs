@@ -205,7 +205,7 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
     };
     collect::check_writable(&out, args.force)?;
     let reg = Registry::discover(explicit)?;
-    let factory = reg.env(&env_id).map_err(|e| anyhow!(e))?;
+    let factory = reg.env(&env_id)?;
     if collect::uses_generic(factory) && !args.quiet {
         eprintln!("{env_id} offers no demonstrator of its own: using the generic fallback");
     }
@@ -270,7 +270,7 @@ pub(super) fn verify_file(
     }
     let ds = load(file, &LoadOptions::for_env(env_id))?;
     let reg = Registry::discover(explicit)?;
-    let factory = reg.env(env_id).map_err(|e| anyhow!(e))?;
+    let factory = reg.env(env_id)?;
     let config = collect::offer_for(factory).env_config;
     let mut env = EnvInstance::create(factory, &config).map_err(|e| anyhow!("{e}"))?;
     let mut rep = Reporter::new(format!("verify {}", file.display()), quiet);

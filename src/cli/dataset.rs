@@ -98,7 +98,7 @@ fn info(
         None => None,
         Some(id) => {
             let reg = Registry::discover(explicit)?;
-            let factory = reg.env(id).map_err(|e| anyhow!(e))?;
+            let factory = reg.env(id)?;
             let inst = EnvInstance::create(factory, &json!({})).map_err(|e| anyhow!("{e}"))?;
             ds.check_env(inst.spec())?;
             Some(id.to_string())

@@ -52,7 +52,7 @@ pub fn run(explicit: &[std::path::PathBuf], args: ModelArgs) -> Result<ExitCode>
 }
 
 fn dims_from_env(reg: &Registry, env_id: &str) -> Result<(usize, usize, usize)> {
-    let f = reg.env(env_id).map_err(|e| anyhow!(e))?;
+    let f = reg.env(env_id)?;
     let env = EnvInstance::create(f, &json!({}))?;
     let s = env.spec();
     // PCDT's goal is a full future state (plugins/models/pcdt/METHOD.md §7), so goal_dim defaults to the state dim.
@@ -73,7 +73,7 @@ fn shape(f: &FieldSpec) -> String {
 
 fn info(explicit: &[std::path::PathBuf], id: &str, env: Option<&str>, extra: &str, as_json: bool) -> Result<ExitCode> {
     let reg = Registry::discover(explicit)?;
-    let factory = reg.model(id).map_err(|e| anyhow!(e))?;
+    let factory = reg.model(id)?;
     let (obs, act, goal) = match env {
         Some(e) => dims_from_env(&reg, e)?,
         None => (29, 8, 29),

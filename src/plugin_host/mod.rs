@@ -20,4 +20,4 @@ pub use env::{EnvInstance, StepOutcome, Transition};
 pub use isolation::Isolation;
 pub use loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, fuzz_descriptor, load_plugin, load_plugin_as};
 pub use model::ModelInstance;
-pub use registry::{Registry, RegistryProblem};
+pub use registry::{Registry, RegistryProblem, UnknownFactory};

@@ -111,23 +111,36 @@ impl Registry {
     }
 
     /// The env factory `id`, or an error listing the ids that exist.
-    pub fn env(&self, id: &str) -> Result<&EnvFactory, String> {
-        self.find_env(id).ok_or_else(|| {
-            let ids: Vec<&str> = self.envs().map(|f| f.id.as_str()).collect();
-            format!(
-                "no env plugin provides '{id}' (known envs: {})",
-                if ids.is_empty() { "none".into() } else { ids.join(", ") }
-            )
-        })
+    pub fn env(&self, id: &str) -> Result<&EnvFactory, UnknownFactory> {
+        self.find_env(id).ok_or_else(|| UnknownFactory::new("env", id, self.envs().map(|f| f.id.as_str())))
     }
 
-    pub fn model(&self, id: &str) -> Result<&ModelFactory, String> {
-        self.find_model(id).ok_or_else(|| {
-            let ids: Vec<&str> = self.models().map(|f| f.id.as_str()).collect();
-            format!(
-                "no model plugin provides '{id}' (known models: {})",
-                if ids.is_empty() { "none".into() } else { ids.join(", ") }
-            )
-        })
+    /// The model factory `id`, or an error listing the ids that exist.
+    pub fn model(&self, id: &str) -> Result<&ModelFactory, UnknownFactory> {
+        self.find_model(id).ok_or_else(|| UnknownFactory::new("model", id, self.models().map(|f| f.id.as_str())))
+    }
+}
+
+/// No loaded plugin provides the asked factory id.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("no {kind} plugin provides '{id}' (known {kind}s: {})", if known.is_empty() { "none".to_string() } else { known.join(", ") })]
+pub struct UnknownFactory {
+    /// "env" or "model".
+    pub kind: &'static str,
+    pub id: String,
+    /// The ids of that kind that are loaded.
+    pub known: Vec<String>,
+}
+
+impl UnknownFactory {
+    fn new<'a>(kind: &'static str, id: &str, known: impl Iterator<Item = &'a str>) -> Self {
+        Self { kind, id: id.to_string(), known: known.map(str::to_string).collect() }
+    }
+}
+
+// Script and TUI callers report errors as text.
+impl From<UnknownFactory> for String {
+    fn from(e: UnknownFactory) -> String {
+        e.to_string()
     }
 }

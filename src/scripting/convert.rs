@@ -187,3 +187,11 @@ pub fn show(d: &Dynamic) -> String {
     }
     d.to_string()
 }
+
+/// A factory id no plugin provides, with the closest loaded id suggested.
+impl From<crate::plugin_host::UnknownFactory> for Box<EvalAltResult> {
+    fn from(e: crate::plugin_host::UnknownFactory) -> Self {
+        let known: Vec<&str> = e.known.iter().map(String::as_str).collect();
+        format!("{e}{}", suggest(&e.id, &known)).into()
+    }
+}

@@ -185,6 +185,12 @@ fn typos_in_fields_and_options_list_the_valid_names() {
     assert!(err.message.contains("did you mean 'hidden'"), "{err}");
     let err = t.s.eval_line("model(\"pcdt\", #{ hiddn: 8 })").unwrap_err();
     assert!(err.message.contains("hiddn"), "{err}");
+    // A misspelt plugin id lists the loaded ones and suggests the closest.
+    let err = t.s.eval_line("model(\"pcdtt\", #{})").unwrap_err();
+    assert!(
+        err.message.contains("no model plugin provides 'pcdtt'") && err.message.contains("did you mean 'pcdt'"),
+        "{err}"
+    );
     // Completion knows the API and the variables' fields.
     assert!(t.s.completions("mask_k").contains(&"mask_keep_last".to_string()));
     assert!(t.s.completions("m.enc").contains(&"m.encoder_layers".to_string()));
