@@ -24,6 +24,7 @@ pub mod core;
 pub mod data;
 pub mod plot;
 pub mod plugin_host;
+pub mod priority;
 pub mod rollout;
 pub mod runs;
 pub mod scripting;

@@ -330,6 +330,8 @@ impl JobBoard {
         }
         let j = job.clone();
         let handle = std::thread::Builder::new().name(format!("augur-job-{id}")).spawn(move || {
+            // Training yields to the workbench's interactive work (rollouts, drawing).
+            crate::priority::lower_for_training();
             let finished = run(&j, prepare, &sinks);
             let (state, message) = match &finished.result {
                 Ok(r) => match &r.outcome.status {

@@ -271,7 +271,7 @@ unsafe fn factory_table<T>(
             reason: format!("implausible {kind} factory count {count}"),
         });
     }
-    if (base as usize) % std::mem::align_of::<T>() != 0 {
+    if !base.is_aligned() {
         return Err(LoadError::Malformed {
             path: path.into(),
             reason: format!("{kind} factory table at {base:p} is not aligned to {} bytes", std::mem::align_of::<T>()),
@@ -280,7 +280,7 @@ unsafe fn factory_table<T>(
     let stride = size_of(base) as usize;
     // Every entry after the first starts `stride` bytes on, so a stride that is not a multiple of the
     // alignment would make the host read misaligned entries.
-    if stride % std::mem::align_of::<T>() != 0 {
+    if !stride.is_multiple_of(std::mem::align_of::<T>()) {
         return Err(LoadError::Malformed {
             path: path.into(),
             reason: format!(
@@ -473,7 +473,7 @@ pub(crate) unsafe fn read_descriptor(
     if desc.is_null() {
         return Err(LoadError::EntryFailed { path: path.into() });
     }
-    if (desc as usize) % std::mem::align_of::<AugurPluginDescriptor>() != 0 {
+    if !desc.is_aligned() {
         return Err(LoadError::Malformed {
             path: path.into(),
             reason: format!("descriptor at {desc:p} is misaligned"),

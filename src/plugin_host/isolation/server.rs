@@ -293,10 +293,20 @@ fn demonstrator_call(
     })
 }
 
+thread_local! {
+    /// Whether this connection's thread has run a train step (and so was lowered in priority).
+    static TRAINING_THREAD: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
 fn model_call(model: &mut ModelInstance, t: u8, f: &mut Fields) -> Result<Result<Frame, CallError>, String> {
     let ok = || Frame::new(ANSWER_OK);
     Ok(match t {
         tag::TRAIN_STEP => {
+            // This connection's thread serves a training instance from now on: as the host's job
+            // thread, it yields to interactive work (once; the priority cannot be raised back).
+            if !TRAINING_THREAD.with(|t| t.replace(true)) {
+                crate::priority::lower_for_training();
+            }
             let phase = f.str()?;
             let batch = f.tensors()?;
             model.train_step(&phase, &batch).map(|metrics| {

@@ -24,6 +24,7 @@ pub mod init;
 pub mod layers;
 pub mod model;
 pub mod optim;
+pub mod pool;
 pub mod pos;
 pub mod transformer;
 

@@ -165,6 +165,34 @@ pub struct CandleModel<N: Net> {
 }
 
 impl<N: Net> CandleModel<N> {
+    /// One optimiser step of `phase` on `batch` (`Model::train_step`'s body, on the caller's pool lane).
+    fn train_step_now(&mut self, phase: &str, batch: &Batch) -> Result<Vec<(String, f64)>> {
+        let idx = self.optims.iter().position(|(p, _)| p == phase).ok_or_else(|| {
+            let names: Vec<&str> = self.optims.iter().map(|(p, _)| p.as_str()).collect();
+            Error::invalid(format!("unknown phase '{phase}' (this model trains {names:?})"))
+        })?;
+        let inputs = Inputs::new(batch, &self.device);
+        let out = {
+            let mut ctx = Ctx::train(&mut self.rng);
+            self.net.loss(phase, &inputs, &mut ctx)?
+        };
+        let loss = out.loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
+        if !loss.is_finite() {
+            return Err(Error::diverged(format!("phase '{phase}': loss is {loss}; no update made")));
+        }
+        let grads = out.loss.backward()?;
+        let opt = &mut self.optims[idx].1;
+        let stats = opt.step(&grads)?;
+        self.step += 1;
+        let mut metrics = vec![
+            ("loss".to_string(), loss),
+            ("grad_norm".to_string(), stats.grad_norm),
+            ("lr".to_string(), opt.config.lr),
+        ];
+        metrics.extend(out.metrics);
+        Ok(metrics)
+    }
+
     /// Builds the net on `device` with parameters initialised from `seed` (see
     /// [`seeded_var_builder`]) and one optimiser per phase.
     pub fn new(
@@ -417,30 +445,8 @@ impl<N: Net> Model for CandleModel<N> {
     }
 
     fn train_step(&mut self, phase: &str, batch: &Batch) -> Result<Vec<(String, f64)>> {
-        let idx = self.optims.iter().position(|(p, _)| p == phase).ok_or_else(|| {
-            let names: Vec<&str> = self.optims.iter().map(|(p, _)| p.as_str()).collect();
-            Error::invalid(format!("unknown phase '{phase}' (this model trains {names:?})"))
-        })?;
-        let inputs = Inputs::new(batch, &self.device);
-        let out = {
-            let mut ctx = Ctx::train(&mut self.rng);
-            self.net.loss(phase, &inputs, &mut ctx)?
-        };
-        let loss = out.loss.to_dtype(DType::F64)?.to_scalar::<f64>()?;
-        if !loss.is_finite() {
-            return Err(Error::diverged(format!("phase '{phase}': loss is {loss}; no update made")));
-        }
-        let grads = out.loss.backward()?;
-        let opt = &mut self.optims[idx].1;
-        let stats = opt.step(&grads)?;
-        self.step += 1;
-        let mut metrics = vec![
-            ("loss".to_string(), loss),
-            ("grad_norm".to_string(), stats.grad_norm),
-            ("lr".to_string(), opt.config.lr),
-        ];
-        metrics.extend(out.metrics);
-        Ok(metrics)
+        // On the training pool, whose workers yield to interactive work (act) in the same process.
+        crate::pool::with_lane(crate::pool::Lane::Train, || self.train_step_now(phase, batch))
     }
 
     fn act(&mut self, context: &Batch, actions: &mut [f32]) -> Result<()> {

@@ -14,7 +14,8 @@
 //!   --phase ae|policy|act|all   what to time (all)
 //!   --background-train the workbench's normal state: act latency is timed once idle and once
 //!                      while a second PCDT trains (policy phase, batch 64) on a thread of this
-//!                      process, and the training rate alone and beside 10 Hz act calls
+//!                      process at the priority the workbench's job threads have (nice
+//!                      `AUGUR_TRAIN_NICE`, 10), and the training rate alone and beside 10 Hz act calls
 //!                      (`act_latency_loaded_ms`, `act_loaded_over_idle`, `background_train_*`)
 //!
 //! Prints one JSON line (plus `ae_cpu_ms` / `policy_cpu_ms`: median CPU time per step over all
@@ -164,6 +165,8 @@ fn background(
     let steps = Arc::new(AtomicU64::new(0));
     let (s2, n2, cfg) = (stop.clone(), steps.clone(), config.clone());
     let trainer = std::thread::spawn(move || {
+        // As the workbench's job thread: training yields to interactive work.
+        augur_nn::pool::lower_priority(augur_nn::pool::train_nice());
         let mut other = augur_model_pcdt::build(&cfg).expect("build pcdt");
         let data = synthetic(64, &mut Rng::new(9));
         let batch = as_batch(&data);

@@ -71,7 +71,7 @@ impl Blas {
                 .or_else(|_| lib.get::<Sgemm>(b"cblas_sgemm\0"))
                 .map_err(|e| format!("{path}: no cblas_sgemm: {e}"))?;
             let sgemm = *sgemm;
-            // One BLAS thread per call: the calls are split over candle's own worker threads
+            // One BLAS thread per call: the calls are split over augur-nn's worker pools
             // instead, because OpenBLAS's spinning pool next to candle's and rayon's pools
             // oversubscribes a small machine (4× slower policy steps on 2 cores when it ran
             // its own threads).
@@ -124,14 +124,14 @@ impl Blas {
     }
 
     /// `c[m×n] = a·b (+ c when accumulate)`, `c` row-major with `n` columns, split into one
-    /// block of rows (or columns, whichever is longer) per candle worker thread.
+    /// block of rows (or columns, whichever is longer) per thread of the caller's pool.
     ///
     /// # Safety
     /// `c` must point to `m·n` floats (initialised when `accumulate`); `a`, `b` must cover their
     /// matrices.
     #[allow(clippy::too_many_arguments)] // the BLAS sgemm signature
     pub(super) unsafe fn sgemm(&self, m: usize, n: usize, k: usize, c: *mut f32, accumulate: bool, a: Mat, b: Mat) {
-        let parts = candle_core::utils::get_num_threads().max(1);
+        let parts = crate::pool::threads();
         let (ap, bp) = (a.data.as_ptr(), b.data.as_ptr());
         if parts == 1 || m * n * k < SPLIT_MIN_MACS || m.max(n) < 2 * parts {
             return unsafe { self.call(m, n, k, c, n, accumulate, (ap, a), (bp, b)) };
@@ -142,7 +142,7 @@ impl Blas {
         let len = if by_rows { m } else { n };
         // One item per part; whichever worker is free takes the next (and a nested call runs
         // inline instead of deadlocking).
-        candle_core::utils::barrier_pool().execute_chunked(parts, |items| {
+        crate::pool::execute_chunked(parts, |items| {
             for part in items {
                 let (lo, hi) = (len * part / parts, len * (part + 1) / parts);
                 if lo >= hi {

@@ -128,8 +128,8 @@ impl CustomOp2 for BatchedMatmul {
         if k == 0 {
             out.resize(batch * m * n, 0.0);
         } else {
-            if batch > 1 && candle_core::utils::get_num_threads() > 1 {
-                candle_core::utils::barrier_pool().execute_chunked(batch, run);
+            if batch > 1 && crate::pool::threads() > 1 {
+                crate::pool::execute_chunked(batch, run);
             } else {
                 run(0..batch);
             }

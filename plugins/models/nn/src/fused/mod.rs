@@ -39,13 +39,13 @@ impl Out {
     }
 }
 
-/// Runs `f` over `0..rows` in chunks on candle's CPU worker pool when the work (`rows × cols`
-/// elements) is large enough to be worth it.
+/// Runs `f` over `0..rows` in chunks on this thread's worker pool (`crate::pool`) when the work
+/// (`rows × cols` elements) is large enough to be worth it.
 fn par_rows(rows: usize, cols: usize, f: impl Fn(Range<usize>) + Sync) {
-    if rows * cols < 1 << 15 || rows < 2 || candle_core::utils::get_num_threads() < 2 {
+    if rows * cols < 1 << 15 || rows < 2 || crate::pool::threads() < 2 {
         f(0..rows);
     } else {
-        candle_core::utils::barrier_pool().execute_chunked(rows, f);
+        crate::pool::execute_chunked(rows, f);
     }
 }
 
