@@ -1,9 +1,6 @@
 //! Building blocks shared by the baselines that `augur-nn` does not (yet) provide:
 //!
-//! - [`Gpt`]: a pre-LN GPT stack (GPT-2 / minGPT) with a choice of MLP activation (ReLU for
-//!   DT, GELU for minGPT), separate attention and residual dropout, a final LayerNorm and
-//!   GPT-2's N(0, 0.02) initialisation (`augur_nn::Transformer` is GELU-only with PyTorch's
-//!   default init).
+//! - [`gpt_config`]: DT's and WT's GPT stack as an `augur_nn::Transformer` config.
 //! - [`Mlp`], [`DiagGaussian`]: RvS / SB3-style MLP trunk and diagonal Gaussian head with a
 //!   state-independent log-std.
 //! - [`Warmup`]: a linear learning-rate warmup around [`CandleModel`] (augur-nn's optimiser has
@@ -11,13 +8,13 @@
 //! - Masked means, field specs.
 
 use augur_nn::{
-    CandleModel, Ctx, Dropout, LayerNorm, Net, causal_mask, key_padding_mask, linear, linear_forward, linear_params,
+    CandleModel, Ctx, Dropout, Net, NormPlacement, TransformerConfig, WeightInit, causal_mask, key_padding_mask,
+    linear, linear_forward, linear_params,
 };
 use augur_plugin::spec::Dim;
 use augur_plugin::{Batch, FieldSpec, Model, ModelDescription, Result};
-use candle_core::{D, DType, Module, Tensor};
+use candle_core::{D, DType, Tensor};
 use candle_nn::{Init, Linear, VarBuilder};
-use serde::{Deserialize, Serialize};
 
 /// The state normalisation a model asks the host for (config key `state_normalization`). The
 /// host computes the dataset's per-dimension mean/std, normalises every state (and state-valued
@@ -35,26 +32,8 @@ pub fn d_no_normalization() -> StateNormalization {
     StateNormalization::None
 }
 
-/// MLP non-linearity.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Activation {
-    Relu,
-    /// Exact (erf) GELU, PyTorch's `nn.GELU()` (minGPT).
-    Gelu,
-    /// Tanh-approximated GELU (HF GPT-2's `gelu_new`).
-    GeluTanh,
-}
-
-impl Activation {
-    pub fn apply(self, x: &Tensor) -> candle_core::Result<Tensor> {
-        match self {
-            Activation::Relu => x.relu(),
-            Activation::Gelu => x.gelu_erf(),
-            Activation::GeluTanh => x.gelu(),
-        }
-    }
-}
+/// MLP non-linearity (augur-nn's; DT's ReLU, minGPT's GELU).
+pub use augur_nn::Activation;
 
 /// The training phase of the single-phase models (and WT's second phase).
 pub const PHASE_POLICY: &str = "policy";
@@ -85,142 +64,27 @@ pub fn field(name: &str, dtype: &str, shape: &[&str], description: &str) -> Fiel
     }
 }
 
-/// A linear layer with weight ~ N(0, std) and zero bias (GPT-2 / minGPT initialisation).
-pub fn normal_linear(in_dim: usize, out_dim: usize, std: f64, vb: VarBuilder) -> candle_core::Result<Linear> {
-    let w = vb.get_with_hints((out_dim, in_dim), "weight", Init::Randn { mean: 0.0, stdev: std })?;
-    let b = vb.get_with_hints(out_dim, "bias", Init::Const(0.0))?;
-    Ok(Linear::new(w, Some(b)))
-}
-
-/// Hyperparameters of a [`Gpt`] stack.
-#[derive(Clone, Debug, PartialEq)]
-pub struct GptConfig {
-    pub hidden: usize,
-    pub heads: usize,
-    pub layers: usize,
-    pub ff: usize,
-    pub activation: Activation,
-    pub attn_dropout: f32,
-    pub resid_dropout: f32,
-    pub ln_eps: f64,
-    /// GPT-2: the residual projections (`attn.out`, `fc2`) start with std 0.02/√(2·layers).
-    pub scaled_residual_init: bool,
-}
-
-impl GptConfig {
-    pub fn block_params(&self) -> usize {
-        let (h, f) = (self.hidden, self.ff);
-        4 * linear_params(h, h) + 2 * LayerNorm::params(h) + linear_params(h, f) + linear_params(f, h)
-    }
-
-    /// Blocks plus the final LayerNorm.
-    pub fn params(&self) -> usize {
-        self.layers * self.block_params() + LayerNorm::params(self.hidden)
-    }
-}
-
-/// Multi-head self-attention (`q`, `k`, `v`, `out`) with attention-probability dropout and
-/// residual dropout on the output projection (GPT-2 / minGPT).
-struct SelfAttention {
-    q: Linear,
-    k: Linear,
-    v: Linear,
-    out: Linear,
+/// The pre-LN GPT stack DT and WT use (GPT-2 / minGPT: a final LayerNorm, N(0, 0.02) init), as
+/// augur-nn's transformer: its fused attention, LayerNorm, GELU and linear layers. Parameter names
+/// are `blocks.{i}.{ln1, attn.{q,k,v,out}, ln2, fc1, fc2}` and `ln_f`.
+pub fn gpt_config(
+    hidden: usize,
     heads: usize,
-    attn_drop: Dropout,
-    resid_drop: Dropout,
-}
-
-impl SelfAttention {
-    fn new(c: &GptConfig, vb: VarBuilder) -> candle_core::Result<Self> {
-        let h = c.hidden;
-        if c.heads == 0 || !h.is_multiple_of(c.heads) {
-            candle_core::bail!("hidden size {h} is not divisible by {} heads", c.heads);
-        }
-        let proj_std = if c.scaled_residual_init { 0.02 / (2.0 * c.layers.max(1) as f64).sqrt() } else { 0.02 };
-        Ok(Self {
-            q: normal_linear(h, h, 0.02, vb.pp("q"))?,
-            k: normal_linear(h, h, 0.02, vb.pp("k"))?,
-            v: normal_linear(h, h, 0.02, vb.pp("v"))?,
-            out: normal_linear(h, h, proj_std, vb.pp("out"))?,
-            heads: c.heads,
-            attn_drop: Dropout::new(c.attn_dropout),
-            resid_drop: Dropout::new(c.resid_dropout),
-        })
-    }
-
-    fn forward(&self, x: &Tensor, mask: Option<&Tensor>, ctx: &mut Ctx) -> candle_core::Result<Tensor> {
-        let (b, t, h) = x.dims3()?;
-        let hd = h / self.heads;
-        let split = |y: Tensor| -> candle_core::Result<Tensor> {
-            y.reshape((b, t, self.heads, hd))?.transpose(1, 2)?.contiguous()
-        };
-        let q = split(linear_forward(&self.q, x)?)?;
-        let k = split(linear_forward(&self.k, x)?)?;
-        let v = split(linear_forward(&self.v, x)?)?;
-        let mut scores = (q.matmul(&k.t()?.contiguous()?)? * (1.0 / (hd as f64).sqrt()))?;
-        if let Some(m) = mask {
-            scores = scores.broadcast_add(m)?;
-        }
-        let p = candle_nn::ops::softmax(&scores, D::Minus1)?;
-        let p = self.attn_drop.forward(&p, ctx)?;
-        let y = p.matmul(&v)?.transpose(1, 2)?.contiguous()?.reshape((b, t, h))?;
-        self.resid_drop.forward(&linear_forward(&self.out, &y)?, ctx)
-    }
-}
-
-/// Pre-LN block: `x += Attn(LN1 x)`, `x += Drop(fc2(act(fc1(LN2 x))))`; parameters `ln1`,
-/// `attn.{q,k,v,out}`, `ln2`, `fc1`, `fc2`.
-struct GptBlock {
-    ln1: LayerNorm,
-    attn: SelfAttention,
-    ln2: LayerNorm,
-    fc1: Linear,
-    fc2: Linear,
-    act: Activation,
-    drop: Dropout,
-}
-
-impl GptBlock {
-    fn new(c: &GptConfig, vb: VarBuilder) -> candle_core::Result<Self> {
-        let proj_std = if c.scaled_residual_init { 0.02 / (2.0 * c.layers.max(1) as f64).sqrt() } else { 0.02 };
-        Ok(Self {
-            ln1: LayerNorm::new(c.hidden, c.ln_eps, vb.pp("ln1"))?,
-            attn: SelfAttention::new(c, vb.pp("attn"))?,
-            ln2: LayerNorm::new(c.hidden, c.ln_eps, vb.pp("ln2"))?,
-            fc1: normal_linear(c.hidden, c.ff, 0.02, vb.pp("fc1"))?,
-            fc2: normal_linear(c.ff, c.hidden, proj_std, vb.pp("fc2"))?,
-            act: c.activation,
-            drop: Dropout::new(c.resid_dropout),
-        })
-    }
-
-    fn forward(&self, x: &Tensor, mask: Option<&Tensor>, ctx: &mut Ctx) -> candle_core::Result<Tensor> {
-        let x = (x + self.attn.forward(&self.ln1.forward(x)?, mask, ctx)?)?;
-        let m = linear_forward(&self.fc2, &self.act.apply(&linear_forward(&self.fc1, &self.ln2.forward(&x)?)?)?)?;
-        &x + self.drop.forward(&m, ctx)?
-    }
-}
-
-/// A pre-LN GPT stack (`blocks.{i}`) with a final LayerNorm (`ln_f`).
-pub struct Gpt {
-    blocks: Vec<GptBlock>,
-    ln_f: LayerNorm,
-}
-
-impl Gpt {
-    pub fn new(c: &GptConfig, vb: VarBuilder) -> candle_core::Result<Self> {
-        let blocks =
-            (0..c.layers).map(|i| GptBlock::new(c, vb.pp("blocks").pp(i))).collect::<candle_core::Result<_>>()?;
-        Ok(Self { blocks, ln_f: LayerNorm::new(c.hidden, c.ln_eps, vb.pp("ln_f"))? })
-    }
-
-    pub fn forward(&self, x: &Tensor, mask: Option<&Tensor>, ctx: &mut Ctx) -> candle_core::Result<Tensor> {
-        let mut x = x.clone();
-        for b in &self.blocks {
-            x = b.forward(&x, mask, ctx)?;
-        }
-        self.ln_f.forward(&x)
+    layers: usize,
+    ff: usize,
+    activation: Activation,
+    dropout: f32,
+    scaled_residual_init: bool,
+) -> TransformerConfig {
+    TransformerConfig {
+        ff: Some(ff),
+        dropout,
+        activation,
+        norm: NormPlacement::Pre,
+        final_norm: true,
+        ln_eps: 1e-5,
+        init: WeightInit::Gpt2 { scaled_residual: scaled_residual_init },
+        ..TransformerConfig::new(hidden, heads, layers)
     }
 }
 

@@ -11,9 +11,7 @@
 //! The unused `predict_state` / `predict_return` heads of the original are left out (they take
 //! no part in DT's loss).
 
-use crate::common::{
-    Activation, Gpt, GptConfig, Warmup, attention_mask, check_positive, check_prob, field, masked_mean,
-};
+use crate::common::{Activation, Warmup, attention_mask, check_positive, check_prob, field, gpt_config, masked_mean};
 use augur_nn::{
     CandleModel, Ctx, Dropout, Inputs, LayerNorm, Loss, Net, OptimConfig, OptimKind, PhaseOptimizer, linear,
     linear_params,
@@ -162,18 +160,8 @@ impl DtConfig {
         self.ff.unwrap_or(4 * self.hidden)
     }
 
-    pub fn gpt(&self) -> GptConfig {
-        GptConfig {
-            hidden: self.hidden,
-            heads: self.heads,
-            layers: self.layers,
-            ff: self.ff_dim(),
-            activation: self.activation,
-            attn_dropout: self.dropout,
-            resid_dropout: self.dropout,
-            ln_eps: 1e-5,
-            scaled_residual_init: true,
-        }
+    pub fn gpt(&self) -> augur_nn::TransformerConfig {
+        gpt_config(self.hidden, self.heads, self.layers, self.ff_dim(), self.activation, self.dropout, true)
     }
 
     pub fn optim(&self) -> OptimConfig {
@@ -212,7 +200,7 @@ pub struct DecisionTransformer {
     embed_action: Linear,
     embed_ln: LayerNorm,
     embed_drop: Dropout,
-    gpt: Gpt,
+    gpt: augur_nn::Transformer,
     head: Linear,
 }
 
@@ -236,7 +224,7 @@ impl DecisionTransformer {
             embed_action: linear(a, h, vb.pp("embed_action"))?,
             embed_ln: LayerNorm::new(h, 1e-5, vb.pp("embed_ln"))?,
             embed_drop: Dropout::new(config.dropout),
-            gpt: Gpt::new(&config.gpt(), vb.pp("gpt"))?,
+            gpt: augur_nn::Transformer::new(&config.gpt(), vb.pp("gpt"))?,
             head: linear(h, a, vb.pp("predict_action"))?,
             config,
             conditioning,

@@ -16,8 +16,7 @@
 //! Action tokens (optional in WT, off by default there) are not implemented.
 
 use crate::common::{
-    Activation, DiagGaussian, Gpt, GptConfig, Mlp, attention_mask, check_positive, check_prob, field, masked_mean,
-    normal_linear,
+    Activation, DiagGaussian, Mlp, attention_mask, check_positive, check_prob, field, gpt_config, masked_mean,
 };
 use augur_nn::{
     CandleModel, Ctx, Dropout, Inputs, Loss, Net, OptimConfig, OptimKind, PhaseOptimizer, linear, linear_params,
@@ -164,18 +163,8 @@ impl WtConfig {
         self.ff.unwrap_or(4 * self.hidden)
     }
 
-    pub fn gpt(&self) -> GptConfig {
-        GptConfig {
-            hidden: self.hidden,
-            heads: self.heads,
-            layers: self.layers,
-            ff: self.ff_dim(),
-            activation: self.activation,
-            attn_dropout: self.dropout,
-            resid_dropout: self.dropout,
-            ln_eps: 1e-5,
-            scaled_residual_init: false,
-        }
+    pub fn gpt(&self) -> augur_nn::TransformerConfig {
+        gpt_config(self.hidden, self.heads, self.layers, self.ff_dim(), self.activation, self.dropout, false)
     }
 
     fn head_out(&self) -> usize {
@@ -233,7 +222,7 @@ pub struct WtPolicy {
     token: Linear,
     pos: Tensor,
     embed_drop: Dropout,
-    gpt: Gpt,
+    gpt: augur_nn::Transformer,
     head_in: Linear,
     head_mlp: Mlp,
     dist: DiagGaussian,
@@ -247,10 +236,15 @@ impl WtPolicy {
         Ok(Self {
             // minGPT init inside the GPT (N(0, 0.02), zero bias, zero positional embedding);
             // the RvS/SB3 head keeps PyTorch's default init.
-            token: normal_linear(c.observation_dim + 2 * c.goal_dim, h, 0.02, vb.pp("token"))?,
+            token: augur_nn::linear_init(
+                c.observation_dim + 2 * c.goal_dim,
+                h,
+                augur_nn::LinearInit::Normal { std: 0.02 },
+                vb.pp("token"),
+            )?,
             pos: vb.get_with_hints((c.k, h), "pos_emb", Init::Const(0.0))?,
             embed_drop: Dropout::new(c.embed_dropout.unwrap_or(c.dropout)),
-            gpt: Gpt::new(&c.gpt(), vb.pp("gpt"))?,
+            gpt: augur_nn::Transformer::new(&c.gpt(), vb.pp("gpt"))?,
             head_in: linear(h, c.head_hidden, vb.pp("head_in"))?,
             dist: DiagGaussian::new(head_mlp.out_dim(), c.action_dim, c.log_std_init, vb.pp("dist"))?,
             head_mlp,

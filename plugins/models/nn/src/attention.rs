@@ -1,6 +1,6 @@
 //! Multi-head self-attention with additive masks.
 
-use crate::layers::{Ctx, Dropout, linear, linear_params};
+use crate::layers::{Ctx, Dropout, LinearInit, linear_init, linear_params};
 use candle_core::{D, DType, Device, Result, Tensor};
 use candle_nn::{Linear, VarBuilder};
 
@@ -37,14 +37,26 @@ pub struct MultiHeadAttention {
 
 impl MultiHeadAttention {
     pub fn new(hidden: usize, heads: usize, attn_dropout: f32, vb: VarBuilder) -> Result<Self> {
+        Self::with_init(hidden, heads, attn_dropout, LinearInit::Torch, LinearInit::Torch, vb)
+    }
+
+    /// As [`Self::new`], with `q`/`k`/`v` started as `init` and `out` as `out_init`.
+    pub fn with_init(
+        hidden: usize,
+        heads: usize,
+        attn_dropout: f32,
+        init: LinearInit,
+        out_init: LinearInit,
+        vb: VarBuilder,
+    ) -> Result<Self> {
         if heads == 0 || !hidden.is_multiple_of(heads) {
             candle_core::bail!("hidden size {hidden} is not divisible by {heads} heads");
         }
         Ok(Self {
-            q: linear(hidden, hidden, vb.pp("q"))?,
-            k: linear(hidden, hidden, vb.pp("k"))?,
-            v: linear(hidden, hidden, vb.pp("v"))?,
-            out: linear(hidden, hidden, vb.pp("out"))?,
+            q: linear_init(hidden, hidden, init, vb.pp("q"))?,
+            k: linear_init(hidden, hidden, init, vb.pp("k"))?,
+            v: linear_init(hidden, hidden, init, vb.pp("v"))?,
+            out: linear_init(hidden, hidden, out_init, vb.pp("out"))?,
             heads,
             attn_drop: Dropout::new(attn_dropout),
         })

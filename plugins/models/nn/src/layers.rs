@@ -160,6 +160,49 @@ pub fn linear(in_dim: usize, out_dim: usize, vb: VarBuilder) -> Result<Linear> {
     Ok(Linear::new(w, Some(b)))
 }
 
+/// How a linear layer's parameters start.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LinearInit {
+    /// PyTorch's `nn.Linear` default (see [`linear`]).
+    Torch,
+    /// Weights N(0, std²), bias 0 (GPT-2 / minGPT).
+    Normal { std: f64 },
+}
+
+/// A linear layer `in_dim → out_dim` (parameters `weight`, `bias`) started as `init` says.
+pub fn linear_init(in_dim: usize, out_dim: usize, init: LinearInit, vb: VarBuilder) -> Result<Linear> {
+    match init {
+        LinearInit::Torch => linear(in_dim, out_dim, vb),
+        LinearInit::Normal { std } => {
+            let w = vb.get_with_hints((out_dim, in_dim), "weight", Init::Randn { mean: 0.0, stdev: std })?;
+            let b = vb.get_with_hints(out_dim, "bias", Init::Const(0.0))?;
+            Ok(Linear::new(w, Some(b)))
+        }
+    }
+}
+
+/// MLP non-linearity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Activation {
+    Relu,
+    /// Exact (erf) GELU, PyTorch's `nn.GELU()` (one fused node on CPU).
+    Gelu,
+    /// Tanh-approximated GELU (HF GPT-2's `gelu_new`).
+    GeluTanh,
+}
+
+impl Activation {
+    pub fn apply(self, x: &Tensor) -> Result<Tensor> {
+        match self {
+            Activation::Relu => x.relu(),
+            Activation::Gelu if crate::fused::usable(x) => crate::fused::gelu_erf(x),
+            Activation::Gelu => x.gelu_erf(),
+            Activation::GeluTanh => x.gelu(),
+        }
+    }
+}
+
 /// Parameter count of [`linear`]`(in_dim, out_dim)`.
 pub fn linear_params(in_dim: usize, out_dim: usize) -> usize {
     in_dim * out_dim + out_dim

@@ -34,11 +34,11 @@ pub use attention::{MASK_VALUE, MultiHeadAttention, causal_mask, key_padding_mas
 pub use fused::linear as linear_forward;
 pub use fused::matmul_backend;
 pub use init::seeded_var_builder;
-pub use layers::{Ctx, Dropout, LayerNorm, linear, linear_params};
+pub use layers::{Activation, Ctx, Dropout, LayerNorm, LinearInit, linear, linear_init, linear_params};
 pub use model::{CandleModel, Inputs, Loss, Net, PhaseOptimizer, device_from_name, parse_config};
 pub use optim::{OptimConfig, OptimKind, Optimizer, StepStats};
 pub use pos::{PeKind, sinusoidal};
-pub use transformer::{Block, NormPlacement, Transformer, TransformerConfig};
+pub use transformer::{Block, NormPlacement, Transformer, TransformerConfig, WeightInit};
 
 pub use candle_core;
 pub use candle_nn;

@@ -1,7 +1,7 @@
 //! Transformer blocks (pre-LN or post-LN, GELU MLP) and a stack of them.
 
 use crate::attention::MultiHeadAttention;
-use crate::layers::{Ctx, Dropout, LayerNorm, linear, linear_params};
+use crate::layers::{Activation, Ctx, Dropout, LayerNorm, LinearInit, linear_init, linear_params};
 use candle_core::{Module, Result, Tensor};
 use candle_nn::{Linear, VarBuilder};
 use serde::{Deserialize, Serialize};
@@ -16,7 +16,20 @@ pub enum NormPlacement {
     Post,
 }
 
+/// How a stack's linear layers start.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeightInit {
+    /// PyTorch's `nn.Linear` default everywhere.
+    Torch,
+    /// GPT-2 / minGPT: weights N(0, 0.02²), biases 0; with `scaled_residual`, the residual
+    /// projections (`attn.out`, `fc2`) start with std 0.02/√(2·layers).
+    Gpt2 { scaled_residual: bool },
+}
+
 crate::serde_defaults! {
+    d_activation: Activation = Activation::Gelu;
+    d_init: WeightInit = WeightInit::Torch;
     d_heads: usize = 1;
     d_layers: usize = 1;
     d_dropout: f32 = 0.1;
@@ -39,6 +52,14 @@ pub struct TransformerConfig {
     /// Attention-probability, residual and MLP dropout.
     #[serde(default = "d_dropout")]
     pub dropout: f32,
+    /// Attention-probability dropout when it differs from `dropout`.
+    #[serde(default)]
+    pub attn_dropout: Option<f32>,
+    /// The MLP's non-linearity.
+    #[serde(default = "d_activation")]
+    pub activation: Activation,
+    #[serde(default = "d_init")]
+    pub init: WeightInit,
     #[serde(default = "d_norm")]
     pub norm: NormPlacement,
     /// A LayerNorm after the last block.
@@ -56,6 +77,9 @@ impl TransformerConfig {
             layers,
             ff: None,
             dropout: d_dropout(),
+            attn_dropout: None,
+            activation: d_activation(),
+            init: d_init(),
             norm: d_norm(),
             final_norm: false,
             ln_eps: d_eps(),
@@ -64,6 +88,18 @@ impl TransformerConfig {
 
     pub fn ff_dim(&self) -> usize {
         self.ff.unwrap_or(4 * self.hidden)
+    }
+
+    /// How the input-side (`q`, `k`, `v`, `fc1`) and residual-side (`attn.out`, `fc2`) linear
+    /// layers start.
+    fn linear_inits(&self) -> (LinearInit, LinearInit) {
+        match self.init {
+            WeightInit::Torch => (LinearInit::Torch, LinearInit::Torch),
+            WeightInit::Gpt2 { scaled_residual } => {
+                let out = if scaled_residual { 0.02 / (2.0 * self.layers.max(1) as f64).sqrt() } else { 0.02 };
+                (LinearInit::Normal { std: 0.02 }, LinearInit::Normal { std: out })
+            }
+        }
     }
 
     pub fn block_params(&self) -> usize {
@@ -87,26 +123,29 @@ pub struct Block {
     fc2: Linear,
     drop: Dropout,
     norm: NormPlacement,
+    activation: Activation,
 }
 
 impl Block {
     pub fn new(cfg: &TransformerConfig, vb: VarBuilder) -> Result<Self> {
         let (h, f) = (cfg.hidden, cfg.ff_dim());
+        let (init, out_init) = cfg.linear_inits();
+        let attn_dropout = cfg.attn_dropout.unwrap_or(cfg.dropout);
         Ok(Self {
             ln1: LayerNorm::new(h, cfg.ln_eps, vb.pp("ln1"))?,
-            attn: MultiHeadAttention::new(h, cfg.heads, cfg.dropout, vb.pp("attn"))?,
+            attn: MultiHeadAttention::with_init(h, cfg.heads, attn_dropout, init, out_init, vb.pp("attn"))?,
             ln2: LayerNorm::new(h, cfg.ln_eps, vb.pp("ln2"))?,
-            fc1: linear(h, f, vb.pp("fc1"))?,
-            fc2: linear(f, h, vb.pp("fc2"))?,
+            fc1: linear_init(h, f, init, vb.pp("fc1"))?,
+            fc2: linear_init(f, h, out_init, vb.pp("fc2"))?,
             drop: Dropout::new(cfg.dropout),
             norm: cfg.norm,
+            activation: cfg.activation,
         })
     }
 
-    /// fc2(GELU(fc1(x))); its dropout is applied with the residual add.
+    /// fc2(act(fc1(x))); its dropout is applied with the residual add.
     fn mlp(&self, x: &Tensor) -> Result<Tensor> {
-        let h = crate::fused::linear(&self.fc1, x)?;
-        let h = if crate::fused::usable(&h) { crate::fused::gelu_erf(&h)? } else { h.gelu_erf()? };
+        let h = self.activation.apply(&crate::fused::linear(&self.fc1, x)?)?;
         crate::fused::linear(&self.fc2, &h)
     }
 
@@ -160,6 +199,7 @@ mod tests {
     use super::*;
     use crate::attention::{causal_mask, key_padding_mask};
     use crate::init::seeded_var_builder;
+    use crate::layers::Activation;
     use candle_core::{DType, Device};
     use candle_nn::VarMap;
 
@@ -226,5 +266,37 @@ mod tests {
         let e1 = t.forward(&x, None, &mut Ctx::eval()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
         let e2 = t.forward(&x, None, &mut Ctx::eval()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
         assert_eq!(e1, e2);
+    }
+
+    #[test]
+    fn gpt2_init_and_the_activation_are_the_configs() {
+        let vm = VarMap::new();
+        let vb = seeded_var_builder(&vm, 5, DType::F32, &Device::Cpu);
+        let mut cfg = TransformerConfig::new(64, 2, 3);
+        cfg.init = WeightInit::Gpt2 { scaled_residual: true };
+        cfg.activation = Activation::Relu;
+        let t = Transformer::new(&cfg, vb).unwrap();
+        let data = vm.data().lock().unwrap();
+        let std_of = |name: &str| {
+            let v = data[name].as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+            let m = v.iter().sum::<f32>() / v.len() as f32;
+            (v.iter().map(|x| (x - m) * (x - m)).sum::<f32>() / v.len() as f32).sqrt()
+        };
+        // q and fc1 start at N(0, 0.02²); attn.out and fc2 at 0.02/√(2·3); biases at 0.
+        assert!((std_of("blocks.0.attn.q.weight") - 0.02).abs() < 0.002);
+        assert!((std_of("blocks.1.fc1.weight") - 0.02).abs() < 0.002);
+        let scaled = 0.02 / 6f32.sqrt();
+        assert!((std_of("blocks.2.attn.out.weight") - scaled).abs() < 0.001);
+        assert!((std_of("blocks.0.fc2.weight") - scaled).abs() < 0.001);
+        assert_eq!(std_of("blocks.0.fc1.bias"), 0.0);
+        drop(data);
+        // ReLU in the MLP: a block on a ReLU config differs from the same weights with GELU.
+        let x = Tensor::randn(0f32, 1.0, (1, 3, 64), &Device::Cpu).unwrap();
+        let relu = t.forward(&x, None, &mut Ctx::eval()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        cfg.activation = Activation::Gelu;
+        let vb = VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
+        let gelu = Transformer::new(&cfg, vb).unwrap();
+        let g = gelu.forward(&x, None, &mut Ctx::eval()).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert!(relu.iter().zip(&g).any(|(a, b)| (a - b).abs() > 1e-4));
     }
 }

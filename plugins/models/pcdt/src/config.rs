@@ -281,6 +281,7 @@ impl PcdtConfig {
             norm: augur_nn::NormPlacement::Pre,
             final_norm: true,
             ln_eps: 1e-5,
+            ..augur_nn::TransformerConfig::new(self.hidden, self.ae_heads, self.encoder_layers)
         }
     }
 
@@ -298,6 +299,7 @@ impl PcdtConfig {
             norm: self.policy_norm,
             final_norm: self.policy_final_norm,
             ln_eps: 1e-5,
+            ..augur_nn::TransformerConfig::new(self.policy_hidden(), self.policy_heads, self.policy_layers)
         }
     }
 
