@@ -7,7 +7,6 @@
 
 use crate::abi::*;
 use crate::buffers::write_to;
-use crate::env::EnvRegistration;
 use crate::error::{Error, Result, expect_len};
 use crate::guard::{guarded, parse_json_arg};
 use crate::spec::{DemonstratorInfo, DemonstratorOffer, EnvSpec, EpisodePlan};
@@ -71,7 +70,7 @@ pub struct DemonstratorConfig {
     pub spec: EnvSpec,
 }
 
-/// How an env registration builds its demonstrator: see [`EnvRegistration::with_demonstrator`].
+/// How an env registration builds its demonstrator (`EnvRegistration::with_demonstrator`).
 #[derive(Clone, Copy)]
 pub struct DemonstratorRegistration {
     /// The static offer for an env id (called once per id, when the plugin's descriptor is built).
@@ -96,17 +95,25 @@ impl crate::guard::Poison for DemoCell {
     }
 }
 
-/// The factory entry of `reg`'s demonstrator (leaked; built once per env id in `Plugin::new`).
-pub(crate) fn factory(reg: &'static EnvRegistration) -> Option<&'static AugurDemonstratorFactory> {
-    let d = reg.demonstrator?;
-    let offer = (d.offer)(reg.id);
+/// Which env id a demonstrator factory serves, and how it builds demonstrators (its factory's
+/// `user_data`).
+struct DemoEntry {
+    env_id: &'static str,
+    reg: &'static DemonstratorRegistration,
+}
+
+/// The factory entry of env `env_id`'s demonstrator `d` (leaked; built once per env id in
+/// `Plugin::new`).
+pub(crate) fn factory(env_id: &'static str, d: &'static DemonstratorRegistration) -> &'static AugurDemonstratorFactory {
+    let offer = (d.offer)(env_id);
     let json: &'static str = Box::leak(serde_json::to_string(&offer).expect("an offer serialises").into_boxed_str());
-    Some(Box::leak(Box::new(AugurDemonstratorFactory {
+    let entry: &'static DemoEntry = Box::leak(Box::new(DemoEntry { env_id, reg: d }));
+    Box::leak(Box::new(AugurDemonstratorFactory {
         struct_size: struct_size_of::<AugurDemonstratorFactory>(),
         offer: AugurStr::from_static(json),
-        user_data: (reg as *const EnvRegistration).cast(),
+        user_data: (entry as *const DemoEntry).cast(),
         create,
-    })))
+    }))
 }
 
 unsafe extern "C" fn create(
@@ -119,21 +126,21 @@ unsafe extern "C" fn create(
 ) -> AugurStatus {
     crate::guard::guarded_free(error, || {
         // SAFETY: `factory` is null or the host's pointer to an entry `factory()` leaked, whose `user_data` is the
-        // leaked `&'static EnvRegistration` it was built from; `as_ref` maps null to `None` in both.
-        let reg = unsafe { factory.as_ref() }
-            .and_then(|f| unsafe { (f.user_data as *const EnvRegistration).as_ref() })
+        // leaked `&'static DemoEntry` it was built with; `as_ref` maps null to `None` in both.
+        let entry = unsafe { factory.as_ref() }
+            .and_then(|f| unsafe { (f.user_data as *const DemoEntry).as_ref() })
             .ok_or_else(|| Error::invalid("null demonstrator factory"))?;
-        let d = reg.demonstrator.ok_or_else(|| Error::invalid("this env registration has no demonstrator"))?;
+        let (env_id, d) = (entry.env_id, entry.reg);
         if instance_out.is_null() || vtable_out.is_null() {
             return Err(Error::invalid("null out pointer"));
         }
         let config = parse_json_arg("config", config)?;
         let variant = config["variant"].as_str().ok_or_else(|| Error::invalid("config.variant is missing"))?;
-        let offer = (d.offer)(reg.id);
+        let offer = (d.offer)(env_id);
         if !offer.variants.iter().any(|v| v == variant) {
             return Err(Error::invalid(format!(
                 "unknown variant '{variant}' for {} (known: {})",
-                reg.id,
+                env_id,
                 offer.variants.join(", ")
             )));
         }
@@ -142,10 +149,10 @@ unsafe extern "C" fn create(
             .map_err(|e| Error::invalid(format!("config.spec is not an env spec: {e}")))?;
         let (obs_dim, action_dim, goal_dim) = (spec.observation.dim, spec.action.dim, spec.goal.dim);
         let cfg = DemonstratorConfig { variant: variant.to_string(), seed, spec };
-        let demo = (d.create)(reg.id, &cfg)?;
+        let demo = (d.create)(env_id, &cfg)?;
         let info = demo.info();
         if info.kinds.is_empty() {
-            return Err(Error::failed(format!("the {} demonstrator names no episode kinds", reg.id)));
+            return Err(Error::failed(format!("the {} demonstrator names no episode kinds", env_id)));
         }
         let extras = info.extra_infos.iter().map(|(_, w)| w).sum();
         let info_json = serde_json::to_string(&info)?;

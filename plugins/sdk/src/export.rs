@@ -37,7 +37,9 @@ impl Plugin {
                     description: AugurStr::from_static(r.description),
                     user_data: (r as *const EnvRegistration).cast(),
                     create: crate::env::create,
-                    demonstrator: crate::demonstrator::factory(r).map_or(core::ptr::null(), |d| d as *const _),
+                    demonstrator: r
+                        .demonstrator
+                        .map_or(core::ptr::null(), |d| crate::demonstrator::factory(r.id, d) as *const _),
                 }
             })
             .collect();

@@ -5,12 +5,15 @@
 //!
 //! Options (all optional):
 //!   --batch N          training batch size (256)
+//!   --hidden N         hidden size of every transformer (256, the paper's)
 //!   --steps N          timed steps per phase; the median is reported (5)
 //!   --warmup N         untimed steps first (2)
 //!   --act-steps N      timed act calls (50, after 5 warmup calls)
 //!   --threads N        CPU threads for candle's matmuls and rayon (2; sets RAYON_NUM_THREADS
 //!                      unless it is already set in the environment)
 //!   --no-action-tokens (z_t, s_t) tokens, the layout torch_pcdt.py uses without --action-tokens
+//!   --act-batch N      contexts of the batched act call timed beside the single one (100):
+//!                      `act_batch_ms` and `act_batch_speedup` (contexts/s batched over single)
 //!   --phase ae|policy|act|all   what to time (all)
 //!   --background-train the workbench's normal state: act latency is timed once idle and once
 //!                      while a second PCDT trains (policy phase, batch 64) on a thread of this
@@ -40,6 +43,8 @@ struct Args {
     action_tokens: bool,
     phase: String,
     background_train: bool,
+    act_batch: usize,
+    hidden: usize,
 }
 
 fn parse_args() -> Args {
@@ -52,6 +57,8 @@ fn parse_args() -> Args {
         action_tokens: true,
         phase: "all".into(),
         background_train: false,
+        act_batch: 100,
+        hidden: 256,
     };
     let mut it = std::env::args().skip(1);
     while let Some(arg) = it.next() {
@@ -66,6 +73,8 @@ fn parse_args() -> Args {
             "--threads" => a.threads = num("--threads").max(1),
             "--no-action-tokens" => a.action_tokens = false,
             "--background-train" => a.background_train = true,
+            "--act-batch" => a.act_batch = num("--act-batch").max(1),
+            "--hidden" => a.hidden = num("--hidden").max(1),
             "--phase" => a.phase = it.next().expect("--phase needs ae|policy|act|all"),
             // `cargo bench` passes `--bench`; ignore it and anything unknown.
             _ => {}
@@ -211,7 +220,7 @@ fn main() {
 
     let config = json!({
         "observation_dim": OBS, "action_dim": ACT, "goal_dim": GOAL,
-        "k": K, "L": L, "hidden": 256,
+        "k": K, "L": L, "hidden": a.hidden,
         "action_tokens": a.action_tokens,
         "policy_optimizer": "adamw", "policy_weight_decay": 1e-4,
         "seed": 0,
@@ -224,7 +233,7 @@ fn main() {
     let want = |p: &str| a.phase == "all" || a.phase == p;
 
     let mut out = json!({
-        "candle": "0.11", "threads": threads, "batch": a.batch, "k": K, "L": L, "layers": 4,
+        "candle": "0.11", "threads": threads, "batch": a.batch, "k": K, "L": L, "layers": 4, "hidden": a.hidden,
         "action_tokens": a.action_tokens, "steps": a.steps,
     });
     if want("ae") {
@@ -256,6 +265,20 @@ fn main() {
         let (t, lo, hi, _) = time_it(5, a.act_steps, || model.act(&ctx, &mut action).expect("act"));
         out["act_latency_ms"] = json!(t * 1e3);
         out["act_latency_ms_range"] = json!([lo * 1e3, hi * 1e3]);
+        // N contexts in one call, as parallel evaluation episodes are acted on.
+        let n = a.act_batch;
+        let mut many = synthetic(n, &mut rng);
+        for (name, t) in many.iter_mut() {
+            if name == "keep" {
+                *t = boolt(&[n, K], vec![1; n * K]);
+            }
+        }
+        let ctxs = as_batch(&many);
+        let mut actions = vec![0f32; n * ACT];
+        let (tb, _, _, _) = time_it(2, (a.act_steps / 5).max(3), || model.act(&ctxs, &mut actions).expect("act"));
+        out["act_batch"] = json!(n);
+        out["act_batch_ms"] = json!(tb * 1e3);
+        out["act_batch_speedup"] = json!(n as f64 * t / tb);
         if a.background_train {
             let (loaded, alone, beside) = background(&config, &mut model, &ctx, a.act_steps);
             out["act_latency_loaded_ms"] = json!(loaded * 1e3);
