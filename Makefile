@@ -3,7 +3,7 @@ CARGO ?= cargo
 CC ?= cc
 C_PLUGIN_FLAGS := -std=c99 -O2 -Wall -Wextra -shared -fPIC -I plugins/sdk/include
 
-.PHONY: all vendor build build-release c-plugins run test bench fuzz clean tmux suite
+.PHONY: all vendor build build-release c-plugins run test bench fuzz clean tmux suite cuda-check
 
 all: build
 
@@ -45,6 +45,17 @@ test: build tmux
 # both cores busy; re-running skips the files already there. SUITE_DIR=... writes elsewhere.
 suite: build-release
 	./target/release/augur collect --suite d4rl $(if $(SUITE_DIR),--out $(SUITE_DIR))
+
+# The model plugins' `cuda` feature compiles without a GPU (a compile check: candle's CUDA kernels
+# are built with nvcc from NVIDIA's PyPI wheels, plugins/vendor/cuda.sh). Its own target folder;
+# about 20 min on 2 cores, most of it nvcc.
+CUDA_ROOT_DIR := $(CURDIR)/plugins/vendor/cuda
+cuda-check:
+	@./plugins/vendor/cuda.sh
+	CUDA_ROOT=$(CUDA_ROOT_DIR) CUDA_PATH=$(CUDA_ROOT_DIR) PATH=$(CUDA_ROOT_DIR)/bin:$$PATH CUDA_COMPUTE_CAP=80 \
+	CPLUS_INCLUDE_PATH=$(CUDA_ROOT_DIR)/include/cccl \
+	$(CARGO) check -p augur-model-pcdt -p augur-model-baselines \
+	--features augur-model-pcdt/cuda,augur-model-baselines/cuda --target-dir target/cuda
 
 bench: build-release
 	$(CARGO) bench -p augur-env-bench --bench abi_overhead --bench env_throughput

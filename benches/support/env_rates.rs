@@ -54,3 +54,27 @@ pub fn batched(envs: &mut [EnvInstance], window: Duration) -> f64 {
     }
     steps as f64 / start.elapsed().as_secs_f64()
 }
+
+/// Resets `envs` and steps them together `steps` times with random actions (episodes that end
+/// early are reset); returns the env steps taken.
+#[allow(dead_code)] // used by eval_speed, not by every bench that includes this file
+pub fn batched_steps(envs: &mut [EnvInstance], steps: usize) -> u64 {
+    let n = envs.len();
+    let (od, ad) = (envs[0].spec().observation.dim, envs[0].spec().action.dim);
+    let mut rng = Rng::new(3);
+    let mut obs = vec![0.0; n * od];
+    let mut results = vec![StepOutcome::default(); n];
+    for (i, e) in envs.iter_mut().enumerate() {
+        e.reset(i as u64, &Value::Null).unwrap();
+    }
+    for s in 0..steps {
+        let a = random_actions(&mut rng, n * ad);
+        EnvInstance::step_batch(envs, &a, &mut obs, &mut results).unwrap();
+        for (i, r) in results.iter().enumerate() {
+            if r.terminated || r.truncated {
+                envs[i].reset((s * n + i) as u64, &Value::Null).unwrap();
+            }
+        }
+    }
+    (n * steps) as u64
+}

@@ -219,6 +219,14 @@ struct Rollout {
     history: Vec<Snapshot>,
     rng: Rng,
     events: EventSink,
+    /// The model's action for the context `predict` last saw (the action it returned beside its
+    /// predictions), so the next step does not run the model again on the same context.
+    act_cache: Option<ActCache>,
+}
+
+struct ActCache {
+    fields: Vec<(String, augur_plugin::Tensor)>,
+    action: Vec<f32>,
 }
 
 const MAX_HISTORY: usize = 2000;
@@ -237,6 +245,7 @@ impl Rollout {
             history: vec![],
             rng: Rng::new(7),
             events,
+            act_cache: None,
         }
     }
 
@@ -370,6 +379,7 @@ impl Rollout {
     }
 
     fn weights(&mut self, w: Weights) {
+        self.act_cache = None;
         let Some(m) = self.model.as_mut() else {
             return self.fail("load weights", "no model loaded");
         };
@@ -427,6 +437,7 @@ impl Rollout {
     }
 
     fn reset(&mut self, seed: Option<u64>) {
+        self.act_cache = None;
         let seed = seed.unwrap_or_else(|| self.view.seed.wrapping_add(1));
         self.view.seed = seed;
         let Some(env) = self.env.as_mut() else { return };
@@ -481,7 +492,12 @@ impl Rollout {
         let a = match (self.model.as_mut(), self.ctx.as_ref()) {
             (Some(m), Some(c)) => {
                 let fields = c.fields(&m.description().context)?;
-                m.act(&fields, 1).map_err(|e| e.to_string())?
+                match self.act_cache.take() {
+                    // The same model and weights (the cache is dropped when they change) on the same
+                    // context: the same action.
+                    Some(cached) if cached.fields == fields => cached.action,
+                    _ => m.act(&fields, 1).map_err(|e| e.to_string())?,
+                }
             }
             // Only when building the context failed (see `reset`): never act at random for it.
             (Some(_), None) => {
@@ -600,6 +616,7 @@ impl Rollout {
     }
 
     fn predict(&mut self) {
+        self.act_cache = None;
         self.view.predicted_path.clear();
         self.view.z_stats = None;
         let Some(spec) = self.spec().cloned() else { return };
@@ -608,11 +625,21 @@ impl Rollout {
             return;
         };
         let Ok(fields) = c.fields(&m.description().context) else { return };
-        if let Ok(a) = m.act(&fields, 1) {
-            self.view.predicted_action = a;
-        }
         match m.predict(&fields) {
             Ok(mut preds) => {
+                // A model that returns its action among its predictions is not asked twice.
+                let action = preds.iter().find(|(n, _)| n == "action").and_then(|(_, t)| match &t.data {
+                    TensorData::F32(v) => Some(v.clone()),
+                    _ => None,
+                });
+                match action {
+                    Some(a) => self.act_cache = Some(ActCache { fields: fields.clone(), action: a }),
+                    None => {
+                        if let Ok(a) = m.act(&fields, 1) {
+                            self.view.predicted_action = a;
+                        }
+                    }
+                }
                 // State-valued outputs back in raw units (what the env draws).
                 c.raw_predictions(&mut preds);
                 for (name, t) in preds {
@@ -633,7 +660,12 @@ impl Rollout {
                     }
                 }
             }
-            Err(e) => self.events.log(Level::Warn, format!("predict: {e}")),
+            Err(e) => {
+                self.events.log(Level::Warn, format!("predict: {e}"));
+                if let Ok(a) = m.act(&fields, 1) {
+                    self.view.predicted_action = a;
+                }
+            }
         }
     }
 
@@ -983,6 +1015,47 @@ mod tests {
         let (_, t) = preds.iter().find(|(n, _)| n == "future_states").expect("PCDT predicts future states");
         let TensorData::F32(v) = &t.data else { panic!("f32 future states") };
         v.chunks(spec.observation.dim).filter_map(|s| position(spec, s)).collect()
+    }
+
+    /// Each step acts as a fresh `act` on the step's context would, and after a step the
+    /// worker holds the action `predict` returned for the new context, so the next step does not
+    /// run the model a second time on it.
+    #[test]
+    fn rollout_steps_with_the_action_predict_returned_for_the_same_context() {
+        let reg = Registry::discover(&[]).unwrap();
+        let (Ok(env_f), Ok(pcdt)) = (reg.env("c-pointmass-v0"), reg.model("pcdt")) else {
+            panic!("build the plugins first (make build)");
+        };
+        let (events, _rx) = EventSink::channel(256);
+        let mut r = Rollout::new(events);
+        r.load_env(env_f.clone());
+        let spec = r.spec().unwrap().clone();
+        let cfg = model_config(pcdt, &spec);
+        let mut m = ModelInstance::create(pcdt, &cfg).unwrap();
+        let bytes = m.save().unwrap();
+        let mut probe = ModelInstance::create(pcdt, &cfg).unwrap();
+        probe.load(&bytes).unwrap();
+        r.describe_model(&m, "pcdt");
+        r.model = Some(m);
+        r.reset(Some(5));
+        for _ in 0..4 {
+            let fields = r.ctx.as_ref().unwrap().fields(&probe.description().context.clone()).unwrap();
+            let cached = r.act_cache.as_ref().expect("predict left the action for this context");
+            assert_eq!(cached.fields, fields);
+            let want: Vec<f32> = probe
+                .act(&fields, 1)
+                .unwrap()
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| v.clamp(spec.action.low(i), spec.action.high(i)))
+                .collect();
+            r.step();
+            assert_eq!(r.view.executed_action, want);
+        }
+        // New weights drop the cached action (it belonged to the old ones).
+        r.act_cache.as_mut().unwrap().action = vec![9.0; spec.action.dim];
+        r.weights(w(&bytes, "again", None));
+        assert!(r.act_cache.as_ref().is_none_or(|c| c.action != vec![9.0; spec.action.dim]));
     }
 
     /// A `mean_std` model in the rollout worker: contexts carry the statistics that came with

@@ -50,7 +50,8 @@ pub mod predictions {
     pub const RECONSTRUCTION: &str = "reconstruction";
     /// `[B, k, hidden]` f32: latent codes (PCDT's z).
     pub const LATENTS: &str = "latents";
-    /// `[B, action_dim]` f32: the action the model would take.
+    /// `[B, action_dim]` f32: the action the model would take, the same values `act` returns
+    /// for this context (the workbench steps with it instead of calling `act` again).
     pub const ACTION: &str = "action";
     /// `[B, goal_dim]` f32: a predicted waypoint (WT).
     pub const WAYPOINT: &str = "waypoint";
