@@ -65,6 +65,9 @@ pub struct App {
     board_seen: u64,
     pub env_id: Option<String>,
     pub model_id: Option<String>,
+    /// The plugin id and config of a checkpoint loaded onto the pane: `t` trains a model built
+    /// like it (the job's weights must fit the pane's model).
+    pub pane_checkpoint: Option<(String, serde_json::Value)>,
     pub quit: bool,
     pub dirty: bool,
     pub rects: Vec<(Pane, Rect)>,
@@ -137,6 +140,7 @@ impl App {
             board_seen: 0,
             env_id: None,
             model_id: None,
+            pane_checkpoint: None,
             quit: false,
             dirty: true,
             rects: vec![],
@@ -485,6 +489,7 @@ impl App {
             _ => {}
         }
         self.model_id = Some(m.plugin_id.clone());
+        self.pane_checkpoint = None;
         let mut kept = m.clone();
         kept.weights = None;
         self.core.shown = Some(kept);
@@ -597,6 +602,7 @@ impl App {
                 self.model_id = Some(f.id.clone());
                 // The pane now shows the workbench's own model: `t` trains that one.
                 self.core.shown = None;
+                self.pane_checkpoint = None;
                 self.send(RolloutCmd::LoadModel(f));
                 self.resync_compare();
             }
@@ -605,6 +611,12 @@ impl App {
     }
 
     fn load_checkpoint(&mut self, p: PathBuf) {
+        // The worker reports a file it cannot load; a readable header is remembered for `t`.
+        if let Ok((h, _)) = crate::checkpoint::read(&p) {
+            self.model_id = Some(h.plugin_id.clone());
+            self.core.shown = None;
+            self.pane_checkpoint = Some((h.plugin_id, h.config));
+        }
         let models: Vec<_> = self.registry.models().cloned().collect();
         self.send(RolloutCmd::LoadCheckpoint(p, models));
         self.resync_compare();
@@ -633,8 +645,26 @@ impl App {
         let (Ok(env), Ok(model)) = (self.registry.env(&env).cloned(), self.registry.model(&model).cloned()) else {
             return;
         };
-        // A scripted model on show is trained as itself (its config); otherwise the preset.
-        let config = self.core.shown.as_ref().filter(|s| s.plugin_id == model.id).map(|s| s.config.clone());
+        // A scripted model on show is trained as itself (its config), a checkpoint on the pane as
+        // a fresh model of its config; otherwise the preset.
+        let from_checkpoint =
+            self.core.shown.is_none() && self.pane_checkpoint.as_ref().is_some_and(|(id, _)| *id == model.id);
+        let config = self
+            .core
+            .shown
+            .as_ref()
+            .filter(|s| s.plugin_id == model.id)
+            .map(|s| s.config.clone())
+            .or_else(|| self.pane_checkpoint.as_ref().filter(|(id, _)| *id == model.id).map(|(_, c)| c.clone()));
+        if from_checkpoint {
+            self.push_log(
+                Level::Info,
+                format!(
+                    "t trains a new {} built like the checkpoint on the pane (its config, fresh weights)",
+                    model.id
+                ),
+            );
+        }
         if !self.workers {
             return;
         }
@@ -667,7 +697,8 @@ impl App {
 
     /// The ready default `augur tui --demo` opens on: Sawyer reach, the workbench PCDT, and a
     /// job training it on the shipped dataset; the pane follows its weights as they improve.
-    /// Loads a pretrained checkpoint onto the panes; `t` then trains the same plugin further.
+    /// Loads a pretrained checkpoint onto the panes; `t` then trains a fresh model of the same
+    /// plugin and config, which the pane follows.
     pub fn pick_pretrained(&mut self, path: &std::path::Path) {
         match crate::checkpoint::read(path) {
             Ok((h, _)) => {

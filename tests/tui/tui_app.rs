@@ -679,3 +679,32 @@ fn script_rollouts_of_the_shown_model_step_on_the_rollout_pane() {
     run(&mut app, &mut term, "r2.run(3); `t=${r2.t}`", "t=7");
     assert!(wait(&mut app, &mut term, 20, |a| a.rollout.t == 7), "t = {}", app.rollout.t);
 }
+
+/// A pretrained checkpoint on the pane, then `t`: the job trains a model built like the
+/// checkpoint (its config), so every weights update fits the pane's model and it follows the
+/// job (with the preset's config the updates were refused: "checkpoint config differs").
+#[test]
+fn training_after_a_pretrained_checkpoint_trains_a_model_the_pane_can_follow() {
+    let reg = built_plugins("sawyer-reach-v0", Some("pcdt"));
+    let mut app = App::new(cfg(reg, false));
+    let mut term = Terminal::new(TestBackend::new(160, 45)).unwrap();
+    app.pick_env("sawyer-reach-v0");
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.env_id.as_deref() == Some("sawyer-reach-v0")));
+    let ckpt = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/pretrained/pcdt-sawyer-reach-v0.augur");
+    app.pick_pretrained(&ckpt);
+    assert!(
+        wait(&mut app, &mut term, 20, |a| a.rollout.weights.contains("pcdt-sawyer-reach-v0")),
+        "{}",
+        app.rollout.weights
+    );
+    key(&mut app, KeyCode::Char('t'));
+    assert!(
+        wait(&mut app, &mut term, 180, |a| a.train.state == TrainState::Done),
+        "training did not finish: {:?}",
+        app.train.state
+    );
+    assert!(wait(&mut app, &mut term, 20, |a| a.rollout.weights.starts_with("trained")), "{}", app.rollout.weights);
+    let log: Vec<&String> = app.log.iter().map(|(_, m)| m).collect();
+    assert!(log.iter().any(|m| m.contains("built like the checkpoint on the pane")), "{log:?}");
+    assert!(!log.iter().any(|m| m.contains("load weights")), "{log:?}");
+}
