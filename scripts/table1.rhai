@@ -8,6 +8,16 @@
 // few hundred updates per model, 1 training seed, 3 evaluation seeds: a smoke test of the whole
 // pipeline on a CPU (see scripts/README.md for the time), not a reproduction of the numbers.
 //
+// CPU mode (`cpu = true`): the generated D4RL-scale suite (`make suite` writes it to the user
+// data folder, which `dataset(name)` searches; `AUGUR_DATA_PATH=DIR` adds another), and every
+// method gets the same wall-clock training budget per (dataset, seed), `budget_min` minutes on
+// this machine (train's `seconds` option; a two-phase method splits it), so each does what it
+// can in that time. PCDT's recipe: hidden 64, the paper's layer counts and per-dataset policy
+// depth/dropout, batch 128, lr 1e-3, states scaled by the data's mean/std; PCDT with raw states
+// (the paper's default) runs beside it. 3 training seeds, 100 (AntMaze) / 50 (Kitchen)
+// evaluation episodes; the table shows the training samples each method saw. At 15 minutes the
+// whole table is 8 datasets x 7 rows x 3 seeds, about 4 days; set `only` to run some datasets.
+//
 // Full mode (`full = true`): the paper's settings (plugins/models/pcdt/METHOD.md §4 and §7): hidden 256, batch 1024,
 // 80 epochs per stage, lr 1e-4, k / L = 10 / 100 (AntMaze) and 5 / 40 (Kitchen), per-dataset
 // policy layers and dropout, 100 (AntMaze) / 50 (Kitchen) evaluation episodes per training seed,
@@ -16,6 +26,10 @@
 // datasets/README.md). Expect days of CPU time; a GPU build of the model plugins helps.
 
 let full = false;
+let cpu = false;
+let budget_min = 15.0;
+// CPU mode: the datasets to run (empty: all eight).
+let only = [];
 // The test suite (tests/scripts/script_experiments.rs) defines AUGUR_SMOKE before running a script to
 // make every run a few steps long; its presence is the flag.
 let smoke = is_def_var("AUGUR_SMOKE");
@@ -31,6 +45,9 @@ let data = #{
     "kitchen-partial-v0": "d4rl/kitchen-partial-v0.hdf5",
     "kitchen-mixed-v0": "d4rl/kitchen-mixed-v0.hdf5",
 };
+// CPU mode: the generated suite's files, found by name in the dataset folders.
+let cpu_data = #{};
+for id in data.keys() { cpu_data[id] = id; }
 // Quick mode: the shipped small datasets (found by name in datasets/).
 let quick_data = #{
     "antmaze-umaze-v2": "antmaze-umaze-v2-small",
@@ -52,21 +69,57 @@ let paper = #{
     "overall average":           #{ "dt-return": "19.1", "dt-goal": "50.8", wt: "68.1", gcbc: "49.3", bc: "23.7", pcdt: "74.9" },
 };
 
+// `key` names a row (a method or a variant of one), `id` its model plugin.
 let methods = [
-    #{ id: "pcdt", name: "PCDT" },
-    #{ id: "dt-return", name: "DT_R" },
-    #{ id: "dt-goal", name: "DT_G" },
-    #{ id: "wt", name: "WT" },
-    #{ id: "gcbc", name: "GCBC" },
-    #{ id: "bc", name: "BC" },
+    #{ key: "pcdt", id: "pcdt", name: "PCDT" },
+    #{ key: "dt-return", id: "dt-return", name: "DT_R" },
+    #{ key: "dt-goal", id: "dt-goal", name: "DT_G" },
+    #{ key: "wt", id: "wt", name: "WT" },
+    #{ key: "gcbc", id: "gcbc", name: "GCBC" },
+    #{ key: "bc", id: "bc", name: "BC" },
 ];
+// The paper's default (raw states) beside the CPU recipe's mean/std inputs.
+if cpu { methods.insert(1, #{ key: "pcdt-raw", id: "pcdt", name: "PCDT (raw)" }); }
 
 // ---------------------------------------------------------------------------------------------
-// Settings per method and dataset. `size` is "full", "quick" or "smoke".
+// Settings per method and dataset. `size` is "full", "cpu", "quick" or "smoke".
 
 // Policy layers / dropout per dataset (plugins/models/pcdt/METHOD.md §7).
 fn pcdt_policy(ds_id) {
     if ds_id.starts_with("kitchen") { [5, 0.05] } else if ds_id == "antmaze-medium-diverse-v2" { [3, 0.1] } else { [4, 0.1] }
+}
+
+// CPU mode: the same wall-clock budget for every method, `secs` seconds per (dataset, seed).
+fn cpu_plan(key, ds_id, secs) {
+    let ant = ds_id.starts_with("antmaze");
+    let p = pcdt_policy(ds_id);
+    switch key {
+        "pcdt" | "pcdt-raw" => {
+            let cfg = #{ k: if ant { 10 } else { 5 }, L: if ant { 100 } else { 40 }, hidden: 64, encoder_layers: 2, decoder_layers: 1,
+                         ae_heads: 4, policy_layers: p[0], policy_dropout: p[1],
+                         state_normalization: if key == "pcdt" { "mean_std" } else { "none" } };
+            // One call, both phases: `seconds` is per phase, half the budget each.
+            #{ cfg: cfg, phases: [["", #{ seconds: secs / 2.0, batch: 128, lr: 1e-3 }]] }
+        }
+        "dt-return" | "dt-goal" => {
+            let cfg = #{ k: 20, hidden: 128, layers: 3, heads: 1, dropout: 0.1, warmup_steps: 1000 };
+            let r = #{ cfg: cfg, phases: [["", #{ seconds: secs, batch: 64, lr: 1e-4 }]] };
+            if key == "dt-return" { r.target_return = if ant { 1.0 } else { "data" }; }
+            r
+        }
+        "wt" => {
+            let w = #{ seconds: secs * 0.4, batch: 256 };
+            let pol = #{ seconds: secs * 0.6, batch: 256 };
+            if ant { w.goal_dims = [0, 1]; pol.goal_dims = [0, 1]; }
+            #{ cfg: #{}, phases: [["waypoint", w], ["policy", pol]] }
+        }
+        "gcbc" | "bc" => {
+            let t = #{ seconds: secs, batch: if ant { 1024 } else { 256 }, lr: 1e-3 };
+            if ant && key == "gcbc" { t.goal_dims = [0, 1]; }
+            #{ cfg: #{ hidden: [256, 256], dropout: if ant { 0.0 } else { 0.1 } }, phases: [["", t]] }
+        }
+        _ => { throw `no cpu plan for '${key}'`; }
+    }
 }
 
 // #{ cfg: model config, phases: [[phase ("" = all), train options]], target_return } for one method.
@@ -127,6 +180,11 @@ fn plan(id, ds_id, size) {
     }
 }
 
+// The paper's average for a row, "–" for a row the paper does not have (PCDT with raw states).
+fn paper_avg(paper, row, key) {
+    if key in paper[row] { paper[row][key] } else { "–" }
+}
+
 fn mean_std(xs) {
     let n = xs.len();
     if n == 0 { return [0.0, 0.0]; }
@@ -140,17 +198,18 @@ fn mean_std(xs) {
 
 // ---------------------------------------------------------------------------------------------
 
-let size = if smoke { "smoke" } else if full { "full" } else { "quick" };
-let sources = if full { data } else { quick_data };
+let size = if smoke { "smoke" } else if full { "full" } else if cpu { "cpu" } else { "quick" };
+let sources = if full { data } else if cpu && !smoke { cpu_data } else { quick_data };
 let datasets = sources.keys();
+if cpu && !only.is_empty() { datasets = datasets.filter(|d| d in only); }
 datasets.sort();
-let train_seeds = if full { [0, 1, 2, 3, 4] } else { [0] };
+let train_seeds = if full { [0, 1, 2, 3, 4] } else if cpu && !smoke { [0, 1, 2] } else { [0] };
 
 let available = [];
 for m in methods {
     if has_model(m.id) { available.push(m); } else { print(`skipping ${m.name}: no '${m.id}' model plugin is installed`); }
 }
-let ids = available.map(|m| m.id);
+let keys = available.map(|m| m.key);
 
 // One cell of the table: train one model per training seed, evaluate each. Each dataset is
 // loaded once, then the methods are swept over it.
@@ -159,35 +218,40 @@ for ds_id in datasets {
   let ant = ds_id.starts_with("antmaze");
   let ds = dataset(sources[ds_id], #{ env: ds_id });
   let e = if smoke { env(ds_id, #{ max_steps: 5 }) } else { env(ds_id) };
-  rows += sweep(#{ dataset: [ds_id], method: ids }, |p| {
-    let episodes = if smoke { 1 } else if full { if ant { 100 } else { 50 } } else { if ant { 10 } else { 5 } };
-    let pl = plan(p.method, ds_id, size);
+  rows += sweep(#{ dataset: [ds_id], method: keys }, |p| {
+    let per_seed = size == "full" || size == "cpu";
+    let episodes = if smoke { 1 } else if per_seed { if ant { 100 } else { 50 } } else { if ant { 10 } else { 5 } };
+    let m = available.filter(|x| x.key == p.method)[0];
+    let pl = if size == "cpu" { cpu_plan(m.key, ds_id, budget_min * 60.0) } else { plan(m.id, ds_id, size) };
     let scores = [];
+    let samples = 0;
     let last = ();
     for seed in train_seeds {
-        let net = model(p.method, pl.cfg);
+        let net = model(m.id, pl.cfg);
         for ph in pl.phases {
             let t = ph[1];
             t.seed = seed;
-            t.name = `table1-${ds_id}-${p.method}-s${seed}`;
+            t.name = `table1-${ds_id}-${m.key}-s${seed}`;
             if ph[0] != "" { t.phase = ph[0]; }
-            train(net, ds, t);
+            samples += train(net, ds, t).samples;
         }
-        let eo = #{ episodes: episodes, seeds: if full { [seed] } else if smoke { 1 } else { 3 }, name: `table1-eval-${ds_id}-${p.method}-s${seed}` };
+        let eo = #{ episodes: episodes, seeds: if per_seed { [seed] } else if smoke { 1 } else { 3 }, name: `table1-eval-${ds_id}-${m.key}-s${seed}` };
         if "target_return" in pl { eo.target_return = if pl.target_return == "data" { ds.max_return } else { pl.target_return }; }
         last = evaluate(net, e, eo);
         scores.push(last.mean);
     }
-    // Full: spread over training seeds; quick (one training seed): over evaluation seeds.
+    // Full and cpu: spread over training seeds; quick (one training seed): over evaluation seeds.
     let ms = if scores.len() > 1 { mean_std(scores) } else { [last.mean, last.std] };
-    #{ score: ms[0], std: ms[1], paper: paper[ds_id][p.method] }
+    let paper_cell = if m.key in paper[ds_id] { paper[ds_id][m.key] } else { "–" };
+    #{ score: ms[0], std: ms[1], paper: paper_cell, samples: `${fmt(samples.to_float() / train_seeds.len().to_float() / 1e6, 2)}M` }
   });
 }
 
 // Long format: one row per (dataset, method).
 for i in 0..rows.len() { rows[i].ours = `${fmt(rows[i].score, 1)}±${fmt(rows[i].std, 1)}`; }
 print("");
-print(table(rows, ["dataset", "method", "ours", "paper"]));
+print(table(rows, ["dataset", "method", "ours", "paper", "samples"]));
+print("(samples: training windows per seed, all phases)");
 
 // Table I layout: datasets down, methods across, "ours (paper)" per cell, with averages.
 let pivot = [];
@@ -200,22 +264,22 @@ for fam in families {
     for d in fam_rows {
         let row = #{ dataset: d };
         for m in available {
-            let r = rows.filter(|x| x.dataset == d && x.method == m.id)[0];
+            let r = rows.filter(|x| x.dataset == d && x.method == m.key)[0];
             row[m.name] = `${fmt(r.score, 1)}±${fmt(r.std, 1)} (${r.paper})`;
-            sums[m.id] = (if m.id in sums { sums[m.id] } else { [] }) + [r.score];
-            all_means[m.id] = (if m.id in all_means { all_means[m.id] } else { [] }) + [r.score];
+            sums[m.key] = (if m.key in sums { sums[m.key] } else { [] }) + [r.score];
+            all_means[m.key] = (if m.key in all_means { all_means[m.key] } else { [] }) + [r.score];
         }
         pivot.push(row);
     }
     let avg = #{ dataset: fam[1] };
-    for m in available { avg[m.name] = `${fmt(mean_std(sums[m.id])[0], 1)} (${paper[fam[1]][m.id]})`; }
+    for m in available { avg[m.name] = `${fmt(mean_std(sums[m.key])[0], 1)} (${paper_avg(paper, fam[1], m.key)})`; }
     pivot.push(avg);
 }
 let overall = #{ dataset: "overall average" };
-for m in available { overall[m.name] = `${fmt(mean_std(all_means[m.id])[0], 1)} (${paper["overall average"][m.id]})`; }
+for m in available { overall[m.name] = `${fmt(mean_std(all_means[m.key])[0], 1)} (${paper_avg(paper, "overall average", m.key)})`; }
 pivot.push(overall);
 
-let note = if full { "mean ± std over 5 training seeds" } else { "quick mode: small shipped datasets, tiny models, mean ± std over evaluation seeds" };
+let note = if full { "mean ± std over 5 training seeds" } else if cpu && !smoke { `mean ± std over 3 training seeds, ${budget_min} min of training per method, dataset and seed` } else { "quick mode: small shipped datasets, tiny models, mean ± std over evaluation seeds" };
 print("");
 print(`Table I: D4RL normalised score, ours (paper); ${note}`);
 print("(the paper's averages are over all 6 AntMaze / 2 Kitchen datasets; ours over the datasets run)");

@@ -442,7 +442,7 @@ fn run(job: &Job, prepare: Prepare, sinks: &Sinks) -> Finished {
     job.update(|v| {
         v.phases = names.clone();
         v.curves = vec![vec![]; names.len()];
-        v.total = phases.iter().map(|p| p.steps).sum();
+        v.total = phases.iter().fold(0u64, |t, p| t.saturating_add(p.steps));
         v.dataset = dataset_label.clone();
         v.mask = mask_label.clone();
         v.goal = goal_label.clone();
@@ -495,6 +495,8 @@ fn run(job: &Job, prepare: Prepare, sinks: &Sinks) -> Finished {
         mask: header.mask.clone(),
         template: (!data.is_empty()).then(|| data.observation(0).to_vec()),
     };
+    // A phase with a wall-clock budget has no fixed length: the board shows its projection.
+    let plans = phases.clone();
     let spec = TrainSpec {
         phases,
         sampler,
@@ -509,6 +511,12 @@ fn run(job: &Job, prepare: Prepare, sinks: &Sinks) -> Finished {
     };
     let progress = sinks.progress.clone();
     let mut report = |p: &Progress| {
+        if plans.iter().any(|q| q.budget.is_some()) {
+            job.update(|v| {
+                let after = plans.iter().skip(v.phase + 1).fold(0u64, |t, q| t.saturating_add(q.steps));
+                v.total = (v.step - p.done.min(v.step)).saturating_add(p.total).saturating_add(after);
+            });
+        }
         if let Some(f) = &progress {
             (lock(f))(p)
         }

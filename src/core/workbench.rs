@@ -190,7 +190,7 @@ impl Workbench {
             header.mask = reads_keep.then(|| mask_label.clone());
             header.dataset_hash = path.as_deref().and_then(|p| crate::runs::file_hash(p).ok());
             let phases: Vec<PhasePlan> =
-                desc.phases.iter().map(|p| PhasePlan { phase: p.name.clone(), steps: steps_per_phase }).collect();
+                desc.phases.iter().map(|p| PhasePlan::steps(p.name.clone(), steps_per_phase)).collect();
             let run_json = json!({
                 "kind": "train",
                 "started_by": "workbench key",

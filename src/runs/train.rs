@@ -18,13 +18,34 @@ use crate::data::sampler::{GoalIndexFn, Sampler, SamplerConfig};
 use crate::plugin_host::ModelInstance;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
-/// One phase to train for `steps` optimiser steps.
+/// One phase to train for `steps` optimiser steps, or until `budget` of wall time has passed
+/// (whichever comes first): methods compared at the same wall-clock budget each get what they
+/// can do in it.
 #[derive(Clone, Debug)]
 pub struct PhasePlan {
     pub phase: String,
     pub steps: u64,
+    pub budget: Option<Duration>,
+}
+
+impl PhasePlan {
+    pub fn steps(phase: impl Into<String>, steps: u64) -> Self {
+        Self { phase: phase.into(), steps, budget: None }
+    }
+
+    /// The steps this phase is expected to reach after `done` steps in `elapsed`: `steps`, or
+    /// fewer when the budget runs out first at the rate so far (what progress bars show).
+    pub fn projected_steps(&self, done: u64, elapsed: Duration) -> u64 {
+        match self.budget {
+            Some(b) if done > 0 => {
+                let rate = done as f64 / elapsed.as_secs_f64().max(1e-9);
+                ((rate * b.as_secs_f64()).ceil() as u64).clamp(done, self.steps.max(done))
+            }
+            _ => self.steps,
+        }
+    }
 }
 
 /// An evaluation: the score (higher is better) and metrics to log.
@@ -264,7 +285,9 @@ pub fn train(
                 }
             }
             let done = i + 1;
-            let boundary = done % every == 0 || done == plan.steps;
+            let out_of_time = plan.budget.is_some_and(|b| phase_start.elapsed() >= b);
+            let phase_end = done == plan.steps || out_of_time;
+            let boundary = done % every == 0 || phase_end;
             if boundary {
                 let means: Vec<(String, f64)> = sums.iter().map(|(n, s, c)| (n.clone(), s / *c as f64)).collect();
                 sums.clear();
@@ -294,7 +317,7 @@ pub fn train(
             }
             if last_phase
                 && let Some(hook) = eval.as_mut()
-                && (done % hook.every.max(1) == 0 || done == plan.steps)
+                && (done % hook.every.max(1) == 0 || phase_end)
             {
                 if let Some(o) = observer.as_deref_mut() {
                     o.evaluating(true);
@@ -329,14 +352,18 @@ pub fn train(
                     best = Some((step, score, "eval/score (highest)".into()));
                 }
             }
+            let elapsed = phase_start.elapsed();
             progress(&Progress {
                 label: label.clone(),
                 done,
-                total: plan.steps,
-                elapsed: phase_start.elapsed(),
+                total: if phase_end { done } else { plan.projected_steps(done, elapsed) },
+                elapsed,
                 metrics: shown.clone(),
-                finished: done == plan.steps,
+                finished: phase_end,
             });
+            if phase_end {
+                break;
+            }
         }
         if plan.steps == 0 {
             continue;

@@ -29,6 +29,7 @@ use std::time::Duration;
 pub const TRAIN_OPTIONS: &[(&str, &str)] = &[
     ("steps", "optimiser steps per phase (or epochs)"),
     ("epochs", "passes over the data per phase, instead of steps"),
+    ("seconds", "none — a wall-clock budget per phase: it ends then, or at its steps if given and sooner"),
     ("phase", "a phase name or a list; default: all, or the ones after the last trained"),
     ("batch", "256"),
     ("lr", "the plugin's default (fixed once the model exists)"),
@@ -38,9 +39,9 @@ pub const TRAIN_OPTIONS: &[(&str, &str)] = &[
     ("goal_dims", "the env's position indices when the goal is a position, else the full state"),
     ("env", "the dataset's env — an id or env(...)"),
     ("name", "\"train-<model>\" (the run directory's name)"),
-    ("checkpoint_every", "steps / 10"),
+    ("checkpoint_every", "steps / 10 (with seconds and no steps: at the phase's end)"),
     ("eval_env", "none — an env(...) to evaluate on during the last phase"),
-    ("eval_every", "steps / 5"),
+    ("eval_every", "steps / 5 (with seconds and no steps: at the end)"),
     ("eval_episodes", "10"),
     ("window", "\"any\" (or \"full\": only windows with a full history)"),
     ("released", "false (the released code's sampler variant)"),
@@ -155,6 +156,7 @@ fn finish(host: &Host, mo: &mut ModelObj, p: &Pending, r: crate::core::jobs::Rep
         .set("status", outcome.status.name().to_string())
         .set("step", outcome.step as i64)
         .set("steps", (outcome.step - start_step) as i64)
+        .set("samples", ((outcome.step - start_step) * p.batch as u64) as i64)
         .set("loss", loss.map(Dynamic::from_float).unwrap_or(Dynamic::UNIT))
         .set("metrics", from_json(&Value::Object(metrics)))
         .set("best_step", outcome.best.as_ref().map(|b| Dynamic::from_int(b.0 as i64)).unwrap_or(Dynamic::UNIT))
@@ -220,11 +222,20 @@ fn start(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: Map
         }
     }
     let batch = opts.get("batch").map(|b| want_u64("batch", b)).transpose()?.unwrap_or(256).max(1) as usize;
+    let budget = match opts.get("seconds").map(|s| want_f64("seconds", s)).transpose()? {
+        Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
+        Some(s) => return fail(format!("seconds must be a positive number of seconds, got {s}")),
+        None => None,
+    };
     let steps = match (opts.get("steps"), opts.get("epochs")) {
         (Some(_), Some(_)) => return fail("give train either steps or epochs, not both"),
         (Some(s), None) => want_u64("steps", s)?,
         (None, Some(e)) => (want_f64("epochs", e)? * data.len() as f64 / batch as f64).ceil().max(1.0) as u64,
-        (None, None) => return fail("train needs steps or epochs, e.g. train(m, ds, #{ steps: 200 })"),
+        // Only the clock ends the phase.
+        (None, None) if budget.is_some() => u64::MAX,
+        (None, None) => {
+            return fail("train needs steps, epochs or seconds, e.g. train(m, ds, #{ steps: 200 })");
+        }
     };
     let mut sampler = SamplerConfig {
         batch_size: batch,
@@ -333,7 +344,8 @@ fn start(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: Map
         "env_id": env_id,
         "dataset": { "path": ds.0.path.display().to_string(), "hash": mo.dataset_hash, "transitions": data.len(), "episodes": data.episodes.len() },
         "phases": phases,
-        "steps_per_phase": steps,
+        "steps_per_phase": (steps != u64::MAX).then_some(steps),
+        "seconds_per_phase": budget.map(|b| b.as_secs_f64()),
         "start_step": start_step,
         "batch": batch,
         "seed": seed.unwrap_or(0),
@@ -363,7 +375,7 @@ fn start(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: Map
         model: instance,
         data: data.clone(),
         dataset_label: ds.0.name.clone(),
-        phases: phases.iter().map(|p| PhasePlan { phase: p.clone(), steps }).collect(),
+        phases: phases.iter().map(|p| PhasePlan { phase: p.clone(), steps, budget }).collect(),
         sampler,
         masks: generators,
         mask_label: if run_mask.is_some() { mask_text.clone() } else { "none".into() },
@@ -390,7 +402,7 @@ fn start(host: &Host, ctx: &NativeCallContext, model: &Model, ds: &Ds, opts: Map
     };
     let label = format!("{}@{}", mo.id, env_id.clone().unwrap_or_else(|| ds.0.name.clone()));
     let job = host.jobs.spawn(&label, mo.uid, prepare, sinks);
-    mo.pending = Some(Pending { job: job.clone(), quiet, goal_server, run_mask, goal: goal_text });
+    mo.pending = Some(Pending { job: job.clone(), quiet, goal_server, run_mask, goal: goal_text, batch });
     drop(mo);
     Ok(JobRef(Rc::new(JobObj { job, model: model.clone() })))
 }

@@ -297,6 +297,35 @@ fn a_cancelled_job_stops_and_keeps_its_last_checkpoint() {
     assert_eq!(v.into_string().unwrap(), "completed");
 }
 
+/// A wall-clock budget ends each phase (methods compared at the same budget), steps or not;
+/// the result says how many windows the model saw.
+#[test]
+fn a_seconds_budget_ends_each_phase_and_the_result_counts_samples() {
+    let mut t = session();
+    let setup = setup_lines(&t);
+    let _ = t.s.eval_line(&setup).unwrap();
+    let r = t.s.eval_line("let r = train(m, ds, #{ seconds: 0.6, batch: 8, quiet: true }); [r.status, r.steps, r.samples, r.wall_s, r.run_dir]").unwrap();
+    let r = r.into_array().unwrap();
+    assert_eq!(r[0].clone().into_string().unwrap(), "completed");
+    let (steps, samples, wall) = (r[1].as_int().unwrap(), r[2].as_int().unwrap(), r[3].as_float().unwrap());
+    // Two phases (autoencoder, policy) of 0.6 s each: a few steps each, then done.
+    assert!(steps >= 2, "steps {steps}");
+    assert_eq!(samples, steps * 8);
+    assert!((1.2..30.0).contains(&wall), "wall {wall} s");
+    let run: std::path::PathBuf = r[4].clone().into_string().unwrap().into();
+    assert!(run.join("checkpoints/last.augur").is_file());
+    let cfg: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    assert_eq!(cfg["seconds_per_phase"], 0.6, "{cfg}");
+    assert!(cfg["steps_per_phase"].is_null(), "{cfg}");
+    // With steps too, whichever comes first: 3 steps end it long before the budget.
+    let steps =
+        t.s.eval_line("train(m, ds, #{ phase: \"policy\", steps: 3, seconds: 600, batch: 8, quiet: true }).steps")
+            .unwrap();
+    assert_eq!(steps.as_int().unwrap(), 3);
+    let err = t.s.eval_line("train(m, ds, #{ seconds: -1, batch: 8 })").unwrap_err();
+    assert!(err.message.contains("seconds must be a positive number"), "{err}");
+}
+
 /// Found by `make fuzz` (rhai harness): a huge seed count allocated a range of that many seeds
 /// and panicked with "capacity overflow"; it is an error now.
 #[test]

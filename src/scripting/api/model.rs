@@ -73,6 +73,8 @@ pub struct Pending {
     pub goal_server: Option<u64>,
     pub run_mask: Option<String>,
     pub goal: String,
+    /// Windows per step (the result's `samples`).
+    pub batch: usize,
 }
 
 #[derive(Clone)]
