@@ -28,8 +28,11 @@
 let full = false;
 let cpu = false;
 let budget_min = 15.0;
-// CPU mode: the datasets to run (empty: all eight).
+// CPU mode: the datasets and rows (method keys, e.g. "pcdt", "pcdt-raw", "gcbc") to run
+// (empty: all), and the training seeds.
 let only = [];
+let only_methods = [];
+let cpu_seeds = [0, 1, 2];
 // The test suite (tests/scripts/script_experiments.rs) defines AUGUR_SMOKE before running a script to
 // make every run a few steps long; its presence is the flag.
 let smoke = is_def_var("AUGUR_SMOKE");
@@ -203,7 +206,8 @@ let sources = if full { data } else if cpu && !smoke { cpu_data } else { quick_d
 let datasets = sources.keys();
 if cpu && !only.is_empty() { datasets = datasets.filter(|d| d in only); }
 datasets.sort();
-let train_seeds = if full { [0, 1, 2, 3, 4] } else if cpu && !smoke { [0, 1, 2] } else { [0] };
+let train_seeds = if full { [0, 1, 2, 3, 4] } else if cpu && !smoke { cpu_seeds } else { [0] };
+if cpu && !only_methods.is_empty() { methods = methods.filter(|m| m.key in only_methods); }
 
 let available = [];
 for m in methods {
@@ -279,7 +283,7 @@ let overall = #{ dataset: "overall average" };
 for m in available { overall[m.name] = `${fmt(mean_std(all_means[m.key])[0], 1)} (${paper_avg(paper, "overall average", m.key)})`; }
 pivot.push(overall);
 
-let note = if full { "mean ± std over 5 training seeds" } else if cpu && !smoke { `mean ± std over 3 training seeds, ${budget_min} min of training per method, dataset and seed` } else { "quick mode: small shipped datasets, tiny models, mean ± std over evaluation seeds" };
+let note = if full { "mean ± std over 5 training seeds" } else if cpu && !smoke { `mean ± std over ${train_seeds.len()} training seed(s), ${budget_min} min of training per method, dataset and seed` } else { "quick mode: small shipped datasets, tiny models, mean ± std over evaluation seeds" };
 print("");
 print(`Table I: D4RL normalised score, ours (paper); ${note}`);
 print("(the paper's averages are over all 6 AntMaze / 2 Kitchen datasets; ours over the datasets run)");
