@@ -442,7 +442,9 @@ fn run(job: &Job, prepare: Prepare, sinks: &Sinks) -> Finished {
     job.update(|v| {
         v.phases = names.clone();
         v.curves = vec![vec![]; names.len()];
-        v.total = phases.iter().fold(0u64, |t, p| t.saturating_add(p.steps));
+        // A phase that only the clock ends counts from its first progress report on.
+        let known = |p: &PhasePlan| if p.budget.is_some() && p.steps == u64::MAX { 0 } else { p.steps };
+        v.total = phases.iter().fold(0u64, |t, p| t.saturating_add(known(p)));
         v.dataset = dataset_label.clone();
         v.mask = mask_label.clone();
         v.goal = goal_label.clone();
@@ -512,8 +514,10 @@ fn run(job: &Job, prepare: Prepare, sinks: &Sinks) -> Finished {
     let progress = sinks.progress.clone();
     let mut report = |p: &Progress| {
         if plans.iter().any(|q| q.budget.is_some()) {
+            // Later timed phases are assumed to run at this phase's rate until they start.
+            let rate = (p.done > 0).then(|| p.done as f64 / p.elapsed.as_secs_f64().max(1e-9));
             job.update(|v| {
-                let after = plans.iter().skip(v.phase + 1).fold(0u64, |t, q| t.saturating_add(q.steps));
+                let after = plans.iter().skip(v.phase + 1).fold(0u64, |t, q| t.saturating_add(q.expected_steps(rate)));
                 v.total = (v.step - p.done.min(v.step)).saturating_add(p.total).saturating_add(after);
             });
         }

@@ -38,11 +38,15 @@ impl PhasePlan {
     /// The steps this phase is expected to reach after `done` steps in `elapsed`: `steps`, or
     /// fewer when the budget runs out first at the rate so far (what progress bars show).
     pub fn projected_steps(&self, done: u64, elapsed: Duration) -> u64 {
-        match self.budget {
-            Some(b) if done > 0 => {
-                let rate = done as f64 / elapsed.as_secs_f64().max(1e-9);
-                ((rate * b.as_secs_f64()).ceil() as u64).clamp(done, self.steps.max(done))
-            }
+        let rate = (done > 0).then(|| done as f64 / elapsed.as_secs_f64().max(1e-9));
+        self.expected_steps(rate).max(done)
+    }
+
+    /// The steps this phase takes at `rate` steps/s (`steps` when it has no budget or the
+    /// rate is unknown): what a board shows for a phase that has not started.
+    pub fn expected_steps(&self, rate: Option<f64>) -> u64 {
+        match (self.budget, rate) {
+            (Some(b), Some(r)) => ((r * b.as_secs_f64()).ceil() as u64).min(self.steps),
             _ => self.steps,
         }
     }
@@ -379,4 +383,25 @@ pub fn train(
         wall_s: started.elapsed().as_secs_f64(),
         normalization,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PhasePlan;
+    use std::time::Duration;
+
+    #[test]
+    fn a_timed_phase_projects_its_steps_from_the_rate_so_far() {
+        let timed = PhasePlan { phase: "policy".into(), steps: u64::MAX, budget: Some(Duration::from_secs(20)) };
+        // 50 steps in 5 s: 10 steps/s for 20 s.
+        assert_eq!(timed.projected_steps(50, Duration::from_secs(5)), 200);
+        assert_eq!(timed.expected_steps(Some(10.0)), 200);
+        // Unknown rate: only the bound.
+        assert_eq!(timed.expected_steps(None), u64::MAX);
+        // Steps cap the projection, and it never falls below what is done.
+        let capped = PhasePlan { steps: 120, ..timed.clone() };
+        assert_eq!(capped.projected_steps(50, Duration::from_secs(5)), 120);
+        assert_eq!(timed.projected_steps(300, Duration::from_secs(30)), 300);
+        assert_eq!(PhasePlan::steps("ae", 7).projected_steps(3, Duration::from_secs(1)), 7);
+    }
 }
