@@ -6,38 +6,11 @@
 //! plugins built on augur-nn nice their training pools' workers. Measured with
 //! `cargo bench -p augur-model-pcdt --bench train_throughput -- --phase act --background-train`.
 
-/// The nice increment for training threads: `AUGUR_TRAIN_NICE`, else 10.
-pub fn train_nice() -> i32 {
-    std::env::var("AUGUR_TRAIN_NICE").ok().and_then(|v| v.trim().parse().ok()).unwrap_or(10)
-}
+pub use augur_plugin::priority::{current_nice, train_nice};
 
-/// Lowers the calling thread's priority by [`train_nice`] (Linux: per thread; unprivileged
-/// threads cannot raise it back, so call it only on threads that train from then on). Best
-/// effort: a failure leaves the thread as it was.
+/// Lowers the calling thread's priority by [`train_nice`]: for threads that train from then on.
 pub fn lower_for_training() {
-    let nice = train_nice();
-    if nice <= 0 {
-        return;
-    }
-    #[cfg(target_os = "linux")]
-    // SAFETY: gettid and setpriority take no pointers; PRIO_PROCESS with a thread id changes only
-    // that thread's nice value.
-    unsafe {
-        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        libc::setpriority(libc::PRIO_PROCESS, tid, nice);
-    }
-}
-
-/// The calling thread's nice value (for tests and reports).
-pub fn current_nice() -> i32 {
-    #[cfg(target_os = "linux")]
-    // SAFETY: as above; getpriority reads only.
-    unsafe {
-        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        libc::getpriority(libc::PRIO_PROCESS, tid)
-    }
-    #[cfg(not(target_os = "linux"))]
-    0
+    augur_plugin::priority::lower_thread_priority(train_nice());
 }
 
 #[cfg(test)]

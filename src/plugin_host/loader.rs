@@ -522,26 +522,30 @@ pub(crate) unsafe fn read_descriptor(
 /// [`read_descriptor`] can be fuzzed without a shared library: every field the reader checks
 /// (versions, sizes, counts, string bytes and lengths, null pointers) comes from `bytes`;
 /// pointers and counts stay within the memory built here, since no reader can check those.
+/// Factory `create` functions that refuse every instance: descriptors built by the fuzzer and
+/// the tests only need to be read, never instantiated.
+unsafe extern "C" fn refuse_env(
+    _: *const AugurEnvFactory,
+    _: AugurStr,
+    _: *mut AugurInstance,
+    _: *mut *const AugurEnvVtable,
+    _: *const AugurWriter,
+) -> AugurStatus {
+    AugurStatus::ERROR
+}
+
+unsafe extern "C" fn refuse_model(
+    _: *const AugurModelFactory,
+    _: AugurStr,
+    _: *mut AugurInstance,
+    _: *mut *const AugurModelVtable,
+    _: *const AugurWriter,
+) -> AugurStatus {
+    AugurStatus::ERROR
+}
+
 #[doc(hidden)]
 pub fn fuzz_descriptor(bytes: &[u8]) -> Result<usize, String> {
-    unsafe extern "C" fn refuse_env(
-        _: *const AugurEnvFactory,
-        _: AugurStr,
-        _: *mut AugurInstance,
-        _: *mut *const AugurEnvVtable,
-        _: *const AugurWriter,
-    ) -> AugurStatus {
-        AugurStatus::ERROR
-    }
-    unsafe extern "C" fn refuse_model(
-        _: *const AugurModelFactory,
-        _: AugurStr,
-        _: *mut AugurInstance,
-        _: *mut *const AugurModelVtable,
-        _: *const AugurWriter,
-    ) -> AugurStatus {
-        AugurStatus::ERROR
-    }
     let mut b = FuzzBytes { data: bytes, at: 0 };
     let abi_major = if b.one_in(8) { b.word(2) as u16 } else { AUGUR_ABI_MAJOR };
     let abi_minor = b.word(1) as u16;
@@ -649,16 +653,6 @@ impl FuzzBytes<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    unsafe extern "C" fn refuse_model(
-        _: *const AugurModelFactory,
-        _: AugurStr,
-        _: *mut AugurInstance,
-        _: *mut *const AugurModelVtable,
-        _: *const AugurWriter,
-    ) -> AugurStatus {
-        AugurStatus::ERROR
-    }
 
     fn descriptor_with_model_stride(stride: u32) -> Result<PluginLibrary, LoadError> {
         let entry = |id: &'static str| AugurModelFactory {

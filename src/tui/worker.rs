@@ -1006,6 +1006,29 @@ mod tests {
         Arc::new(n)
     }
 
+    /// A rollout worker on the C point mass, with PCDT's factory; the registry and the event
+    /// receiver are kept alive with it.
+    struct PointMass {
+        r: Rollout,
+        spec: EnvSpec,
+        pcdt: ModelFactory,
+        env: EnvFactory,
+        _rx: Receiver<Event>,
+        _reg: Registry,
+    }
+
+    fn pointmass_rollout() -> PointMass {
+        let reg = Registry::discover(&[]).unwrap();
+        let (Ok(env_f), Ok(pcdt)) = (reg.env("c-pointmass-v0").cloned(), reg.model("pcdt").cloned()) else {
+            panic!("build the plugins first (make build)");
+        };
+        let (events, rx) = EventSink::channel(256);
+        let mut r = Rollout::new(events);
+        r.load_env(env_f.clone());
+        let spec = r.spec().unwrap().clone();
+        PointMass { r, spec, pcdt, env: env_f, _rx: rx, _reg: reg }
+    }
+
     /// The positions of PCDT's `future_states` for `ctx`, denormalised with `norm` or not.
     fn path(m: &mut ModelInstance, ctx: &ContextBuffer, spec: &EnvSpec, norm: Option<&Normalization>) -> Vec<[f32; 3]> {
         let mut preds = m.predict(&ctx.fields(&m.description().context.clone()).unwrap()).unwrap();
@@ -1022,14 +1045,8 @@ mod tests {
     /// run the model a second time on it.
     #[test]
     fn rollout_steps_with_the_action_predict_returned_for_the_same_context() {
-        let reg = Registry::discover(&[]).unwrap();
-        let (Ok(env_f), Ok(pcdt)) = (reg.env("c-pointmass-v0"), reg.model("pcdt")) else {
-            panic!("build the plugins first (make build)");
-        };
-        let (events, _rx) = EventSink::channel(256);
-        let mut r = Rollout::new(events);
-        r.load_env(env_f.clone());
-        let spec = r.spec().unwrap().clone();
+        let PointMass { mut r, spec, pcdt, _rx, .. } = pointmass_rollout();
+        let pcdt = &pcdt;
         let cfg = model_config(pcdt, &spec);
         let mut m = ModelInstance::create(pcdt, &cfg).unwrap();
         let bytes = m.save().unwrap();
@@ -1063,14 +1080,8 @@ mod tests {
     /// is drawn in raw units, and a saved checkpoint carries the statistics and loads back.
     #[test]
     fn rollout_worker_normalises_contexts_draws_raw_predictions_and_checkpoints_the_statistics() {
-        let reg = Registry::discover(&[]).unwrap();
-        let (Ok(env_f), Ok(pcdt)) = (reg.env("c-pointmass-v0"), reg.model("pcdt")) else {
-            panic!("build the plugins first (make build)");
-        };
-        let (events, _rx) = EventSink::channel(256);
-        let mut r = Rollout::new(events);
-        r.load_env(env_f.clone());
-        let spec = r.spec().unwrap().clone();
+        let PointMass { mut r, spec, pcdt, env: env_f, _rx, .. } = pointmass_rollout();
+        let pcdt = &pcdt;
         let mut cfg = model_config(pcdt, &spec);
         cfg["state_normalization"] = json!("mean_std");
         let mut m = ModelInstance::create(pcdt, &cfg).unwrap();

@@ -18,6 +18,7 @@ mod export;
 pub mod fields;
 mod guard;
 mod model;
+pub mod priority;
 mod rng;
 pub mod spec;
 mod tensor;

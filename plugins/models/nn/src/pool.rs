@@ -15,6 +15,7 @@
 //!   same lane) or that is itself a worker runs the whole range inline instead of waiting.
 //! - Idle workers spin briefly (kernels come in quick succession during a step), then park.
 
+pub use augur_plugin::priority::{lower_thread_priority, train_nice};
 use std::cell::Cell;
 use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -142,7 +143,7 @@ impl Pool {
                 .name(format!("{name}-{i}"))
                 .spawn(move || {
                     IS_WORKER.with(|w| w.set(true));
-                    lower_priority(nice);
+                    lower_thread_priority(nice);
                     tx.send(std::thread::current()).ok();
                     drop(tx);
                     // The first job's unpark comes after the pools are stored.
@@ -244,27 +245,6 @@ impl Pool {
         if let Some(payload) = self.panicked.lock().unwrap_or_else(|p| p.into_inner()).take() {
             std::panic::resume_unwind(payload);
         }
-    }
-}
-
-/// How much the training pool's workers are niced: `AUGUR_TRAIN_NICE` (0 turns it off), else 10.
-/// A workbench running a training job on a thread of its own lowers that thread by the same.
-pub fn train_nice() -> i32 {
-    std::env::var("AUGUR_TRAIN_NICE").ok().and_then(|v| v.parse().ok()).unwrap_or(10)
-}
-
-/// Lowers the calling thread's scheduling priority by `nice` (Linux: per thread; it cannot be
-/// raised back without privileges). Best effort: a failure leaves the thread as it was.
-pub fn lower_priority(nice: i32) {
-    if nice <= 0 {
-        return;
-    }
-    #[cfg(target_os = "linux")]
-    // SAFETY: gettid and setpriority take no pointers; PRIO_PROCESS with a thread id changes only
-    // that thread's nice value.
-    unsafe {
-        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        libc::setpriority(libc::PRIO_PROCESS, tid, nice);
     }
 }
 

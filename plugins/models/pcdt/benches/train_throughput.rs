@@ -175,7 +175,7 @@ fn background(
     let (s2, n2, cfg) = (stop.clone(), steps.clone(), config.clone());
     let trainer = std::thread::spawn(move || {
         // As the workbench's job thread: training yields to interactive work.
-        augur_nn::pool::lower_priority(augur_nn::pool::train_nice());
+        augur_nn::pool::lower_thread_priority(augur_nn::pool::train_nice());
         let mut other = augur_model_pcdt::build(&cfg).expect("build pcdt");
         let data = synthetic(64, &mut Rng::new(9));
         let batch = as_batch(&data);
