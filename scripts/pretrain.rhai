@@ -25,9 +25,12 @@ save(m, `${out}/pcdt-sawyer-reach-v0.augur`);
 print(`sawyer-reach-v0: success ${fmt(ev.success_rate, 3)} over ${ev.episodes.len()} episodes`);
 
 // AntMaze umaze: 500k transitions from the scripted demonstrator (written to the runs folder,
-// not shipped: 60 MB), the paper's AntMaze horizons k 10, L 100, on a hidden-64 model.
+// not shipped: 60 MB), the paper's AntMaze horizons k 10, L 100, on a hidden-64 model. The
+// shipped checkpoint was trained on the collector's earlier default, which is the variant
+// named here (a new target after each reach, committed waypoints; datasets/README.md).
 let ant = env("antmaze-umaze-v2");
 let data = collect("antmaze-umaze-v2", #{ steps: if smoke { 3000 } else { 500000 }, seed: 0, force: true,
+                                          variant: "fixed-retarget-committed",
                                           out: `${runs_dir()}/antmaze-umaze-v2-500k.hdf5` });
 let a = model("pcdt", #{ k: 10, L: if smoke { 8 } else { 100 }, hidden: if smoke { 16 } else { 64 },
                          state_normalization: "mean_std", seed: 0 });

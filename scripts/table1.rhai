@@ -117,9 +117,11 @@ fn cpu_plan(key, ds_id, secs) {
             #{ cfg: #{}, phases: [["waypoint", w], ["policy", pol]] }
         }
         "gcbc" | "bc" => {
+            // mean/std inputs: at this budget they help GCBC as they help PCDT (generated
+            // medium-play, 300 episodes, 4 min: 40 % against 0-20 % success at goals 2-4 cells away).
             let t = #{ seconds: secs, batch: if ant { 1024 } else { 256 }, lr: 1e-3 };
             if ant && key == "gcbc" { t.goal_dims = [0, 1]; }
-            #{ cfg: #{ hidden: [256, 256], dropout: if ant { 0.0 } else { 0.1 } }, phases: [["", t]] }
+            #{ cfg: #{ hidden: [256, 256], dropout: if ant { 0.0 } else { 0.1 }, state_normalization: "mean_std" }, phases: [["", t]] }
         }
         _ => { throw `no cpu plan for '${key}'`; }
     }

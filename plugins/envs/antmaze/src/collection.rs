@@ -31,7 +31,9 @@
 //!   comes from one `Rng` seeded with the collection's seed, the env's reset noise from the
 //!   episode seed; no observation noise by default, so the files pass `augur dataset verify`.
 
-use crate::collector::{Demonstrator as Walker, DemonstratorConfig as WalkerConfig, EPISODE_STEPS, Retarget, Variant};
+use crate::collector::{
+    Demonstrator as Walker, DemonstratorConfig as WalkerConfig, EPISODE_STEPS, Retarget, Variant, WaypointRule,
+};
 use crate::{GOAL_THRESHOLD, builtin_maze};
 use augur_plugin::serde_json::{Value, json};
 use augur_plugin::{
@@ -40,11 +42,26 @@ use augur_plugin::{
 };
 
 /// The variants (`--variant`); the default comes from the env id ([`Variant::for_env_id`]).
-pub const VARIANTS: &[&str] = &["fixed", "play", "diverse", "fixed-retarget", "play-retarget", "diverse-retarget"];
+pub const VARIANTS: &[&str] = &[
+    "fixed",
+    "play",
+    "diverse",
+    "fixed-retarget",
+    "play-retarget",
+    "diverse-retarget",
+    "fixed-committed",
+    "play-committed",
+    "diverse-committed",
+    "fixed-retarget-committed",
+    "play-retarget-committed",
+    "diverse-retarget-committed",
+];
 /// Episode kinds (`infos/episode_kind`): the start/goal scheme of the episode.
 pub const KINDS: &[&str] = &["fixed", "play", "diverse"];
 /// The suffix of the variants that draw a new target after each reach.
 const RETARGET_SUFFIX: &str = "-retarget";
+/// The suffix of the variants with the committed waypoints of augur's earlier collector.
+const COMMITTED_SUFFIX: &str = "-committed";
 
 /// The registration every AntMaze `EnvRegistration` offers.
 pub static REGISTRATION: DemonstratorRegistration = DemonstratorRegistration { offer, create };
@@ -72,10 +89,13 @@ fn create(env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstra
             config.spec.extra["maze"]
         )));
     }
-    let retarget = name.ends_with(RETARGET_SUFFIX);
-    let variant = Variant::parse(name.trim_end_matches(RETARGET_SUFFIX)).expect("every name in VARIANTS parses");
+    let committed = name.ends_with(COMMITTED_SUFFIX);
+    let base = name.trim_end_matches(COMMITTED_SUFFIX);
+    let retarget = base.ends_with(RETARGET_SUFFIX);
+    let variant = Variant::parse(base.trim_end_matches(RETARGET_SUFFIX)).expect("every name in VARIANTS parses");
     let walker_config = WalkerConfig {
         retarget: if retarget { Retarget::AfterReach } else { Retarget::Never },
+        waypoint_rule: if committed { WaypointRule::Committed } else { WaypointRule::PerStep },
         ..WalkerConfig::default()
     };
     Ok(Box::new(AntMazeDemonstrator {
@@ -116,7 +136,11 @@ impl Demonstrator for AntMazeDemonstrator {
         DemonstratorInfo {
             variant: self.name.into(),
             description: format!(
-                "BFS waypoint planner (waypoint noise U(0, {} m)) over a steered trot with PD joint control, action noise N(0, {}²); {} starts/goals; {EPISODE_STEPS}-step episodes, {}; rewards relabelled against the evaluation goal",
+                "BFS waypoint planner ({}, waypoint noise U(0, {} m)) over a steered trot with PD joint control, action noise N(0, {}²); {} starts/goals; {EPISODE_STEPS}-step episodes, {}; rewards relabelled against the evaluation goal",
+                match c.waypoint_rule {
+                    WaypointRule::PerStep => "D4RL's per-step waypoints",
+                    WaypointRule::Committed => "committed waypoints",
+                },
                 c.waypoint_noise,
                 c.action_noise,
                 self.variant.name(),

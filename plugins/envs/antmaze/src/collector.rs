@@ -9,12 +9,16 @@
 //!
 //! - **High level ([`WaypointPlanner`])**: BFS over the maze cells ([`Maze::bfs_path`]) from
 //!   the torso's cell ([`Maze::xy_to_cell`]) to the goal's cell. The waypoint is the next
-//!   cell's centre plus U(0, `waypoint_noise`) per axis (D4RL: U(0, 0.25·scale) = U(0, 1)), or
-//!   the target itself once the torso is in the goal's cell. Differences from D4RL (documented
-//!   choices): the noise is drawn once per waypoint, not every step; the exact cell inverse is
-//!   used (not D4RL's half-cell-shifted `_xy_to_rowcol`); and at a turn of the path the
-//!   waypoint moves on only once the torso is within `turn_radius` of it (on straight runs it
-//!   moves on as soon as the torso enters the cell), which keeps the ant off wall corners.
+//!   cell's centre plus U(0, `waypoint_noise`) per axis drawn every step (D4RL: U(0,
+//!   0.25·scale) = U(0, 1)), or the target itself once the next cell is the goal's
+//!   ([`WaypointRule::PerStep`], the default). So what the ant aims at is a function of where
+//!   it is (plus i.i.d. noise), as in D4RL, and a policy that sees the state can imitate it.
+//!   One difference from D4RL: the exact cell inverse is used (not D4RL's half-cell-shifted
+//!   `_xy_to_rowcol`). [`WaypointRule::Committed`] (the `*-committed` variants; augur's
+//!   earlier collector) draws the noise once per waypoint and at a turn keeps the waypoint
+//!   until the torso is within `turn_radius` of it: fewer wall-corner contacts, but the aim
+//!   then depends on the ant's history, and GCBC cloned from such data stalls at turns
+//!   (medium-play, 300 episodes, 4 min of training: 0 % against 8 % with per-step waypoints).
 //! - **Low level ([`GaitController`])**: a trot (central pattern generator) in the torso frame
 //!   with PD joint control, steered in closed loop. Each step it rotates the direction to the
 //!   waypoint into the torso frame (yaw from the quaternion), so heading drift never
@@ -293,6 +297,19 @@ pub fn episode_plan(maze: &Maze, variant: Variant, rng: &mut Rng) -> EpisodePlan
 // High level: BFS waypoints
 // ---------------------------------------------------------------------------------------------
 
+/// How the planner picks the waypoint (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WaypointRule {
+    /// D4RL's rule: every step, the next BFS cell's centre from the torso's cell plus fresh
+    /// U(0, noise)² — a function of the position alone (and i.i.d. noise), so a state-conditioned
+    /// policy can imitate it.
+    PerStep,
+    /// The noise drawn once per waypoint, and at a turn the waypoint kept until the torso is
+    /// within `turn_radius` of it: fewer wall-corner contacts, but what the ant aims at depends
+    /// on its history, which a cloned policy cannot see (it stalls at turns).
+    Committed,
+}
+
 /// The BFS waypoint planner (see the module docs).
 #[derive(Clone, Debug)]
 pub struct WaypointPlanner {
@@ -305,6 +322,7 @@ pub struct WaypointPlanner {
     prev_cell: Option<CellIndex>,
     pub waypoint_noise: f64,
     pub turn_radius: f64,
+    pub rule: WaypointRule,
 }
 
 impl WaypointPlanner {
@@ -318,6 +336,7 @@ impl WaypointPlanner {
             prev_cell: None,
             waypoint_noise: DEFAULT_WAYPOINT_NOISE,
             turn_radius: DEFAULT_TURN_RADIUS,
+            rule: WaypointRule::PerStep,
         }
     }
 
@@ -356,6 +375,13 @@ impl WaypointPlanner {
         }
         let Some(path) = self.maze.bfs_path(cell, goal_cell) else { return self.goal_xy };
         let next = path[1];
+        if self.rule == WaypointRule::PerStep {
+            if next == goal_cell {
+                return self.goal_xy;
+            }
+            self.commit(cell, next, rng);
+            return self.wp_xy;
+        }
         if self.wp_cell == Some(cell) {
             // In the waypoint's cell: move on when the path runs straight through it, or when
             // close enough to the waypoint at a turn.
@@ -521,8 +547,9 @@ pub struct DemonstratorConfig {
     pub action_noise: f64,
     /// Waypoint noise U(0, this) per axis (D4RL: 1 m).
     pub waypoint_noise: f64,
-    /// See [`DEFAULT_TURN_RADIUS`].
+    /// See [`DEFAULT_TURN_RADIUS`] (only with [`WaypointRule::Committed`]).
     pub turn_radius: f64,
+    pub waypoint_rule: WaypointRule,
     /// What happens when the target is reached (see [`Retarget`]).
     pub retarget: Retarget,
     pub gait: GaitParams,
@@ -534,6 +561,7 @@ impl Default for DemonstratorConfig {
             action_noise: DEFAULT_ACTION_NOISE,
             waypoint_noise: DEFAULT_WAYPOINT_NOISE,
             turn_radius: DEFAULT_TURN_RADIUS,
+            waypoint_rule: WaypointRule::PerStep,
             retarget: Retarget::AfterReach,
             gait: GaitParams::default(),
         }
@@ -561,6 +589,7 @@ impl Demonstrator {
         let mut planner = WaypointPlanner::new(maze);
         planner.waypoint_noise = config.waypoint_noise;
         planner.turn_radius = config.turn_radius;
+        planner.rule = config.waypoint_rule;
         Self {
             maze: maze.clone(),
             variant,

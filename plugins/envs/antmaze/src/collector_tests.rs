@@ -205,9 +205,39 @@ fn episode_plans_follow_the_variants() {
 }
 
 #[test]
-fn planner_follows_the_bfs_path_and_ends_at_the_target() {
+fn per_step_waypoints_depend_on_the_position_alone() {
+    // D4RL's rule (the default): the next BFS cell's centre from the torso's cell, fresh noise
+    // every step; nothing carries over from earlier calls.
     let maze = Maze::umaze();
     let mut p = WaypointPlanner::new(&maze);
+    assert_eq!(p.rule, WaypointRule::PerStep);
+    p.waypoint_noise = 0.0;
+    let target = [0.7, 8.9];
+    p.set_goal(target);
+    let mut rng = Rng::new(0);
+    // Aiming at (1, 3)'s centre from (1, 2), then in (1, 3), where the path turns toward
+    // (2, 3): the next cell's centre at once (the committed rule keeps (1, 3)'s centre until
+    // the torso is within the turn radius of it).
+    assert_eq!(p.waypoint([2.5, 0.0], &mut rng), [8.0, 0.0]);
+    assert_eq!(p.waypoint([6.5, 0.0], &mut rng), [8.0, 4.0]);
+    let mut fresh = WaypointPlanner::new(&maze);
+    fresh.waypoint_noise = 0.0;
+    fresh.set_goal(target);
+    assert_eq!(fresh.waypoint([6.5, 0.0], &mut rng), [8.0, 4.0]);
+    // The cell before the goal's: the target itself.
+    assert_eq!(p.waypoint([4.0, 8.0], &mut rng), target);
+    // Noise: within [c, c + 1] per axis and drawn anew on every call.
+    p.waypoint_noise = 1.0;
+    let ws: Vec<[f64; 2]> = (0..20).map(|_| p.waypoint([0.0, 0.0], &mut rng)).collect();
+    assert!(ws.iter().all(|w| (4.0..5.0).contains(&w[0]) && (0.0..1.0).contains(&w[1])), "{ws:?}");
+    assert!(ws.windows(2).all(|w| w[0] != w[1]), "noise repeated between steps: {ws:?}");
+}
+
+#[test]
+fn committed_waypoints_follow_the_bfs_path_and_end_at_the_target() {
+    let maze = Maze::umaze();
+    let mut p = WaypointPlanner::new(&maze);
+    p.rule = WaypointRule::Committed;
     p.waypoint_noise = 0.0;
     let target = [0.7, 8.9];
     p.set_goal(target);
