@@ -195,6 +195,23 @@ fn umaze_episodes_follow_the_d4rl_protocol_and_replay() {
     assert_ne!(info_row(&other.dataset, "goal", 0), info_row(ds, "goal", 0));
 }
 
+/// The `*-committed` variants (augur's earlier waypoints) through the plugin: the description
+/// says which planner ran, the data differ from the default's from the first turn on, and the
+/// episode still reaches its goal and replays.
+#[test]
+fn committed_variant_keeps_the_earlier_waypoints() {
+    let mut env = collector_env(UMAZE);
+    let committed = run(&mut env, UMAZE, Some("fixed-committed"), Amount::Episodes(1), 0);
+    let per_step = run(&mut env, UMAZE, None, Amount::Episodes(1), 0);
+    assert_eq!(committed.variant, "fixed-committed");
+    assert!(committed.description.contains("committed waypoints"), "{}", committed.description);
+    assert!(per_step.description.contains("per-step waypoints"), "{}", per_step.description);
+    assert_ne!(committed.dataset.actions, per_step.dataset.actions);
+    let reached = |c: &Collection| (0..c.dataset.len()).any(|r| env_reach(&c.dataset, r));
+    assert!(reached(&committed) && reached(&per_step));
+    assert_eq!(verify(&committed.dataset, &mut collector_env(UMAZE)).transitions, 1000);
+}
+
 /// The `fixed-retarget` variant (augur's earlier default): a new target after each reach, the
 /// goal per row changing exactly after the env's reaches, still replayable.
 #[test]
@@ -238,7 +255,7 @@ fn variants_come_from_the_env_id_and_diverse_starts_and_goals_vary() {
     let e = collect::setup(reg.env(UMAZE).unwrap(), Some("paper"), 0).err().unwrap().to_string();
     assert_eq!(
         e,
-        "antmaze-umaze-v2: unknown variant 'paper' (known: fixed, play, diverse, fixed-retarget, play-retarget, diverse-retarget)"
+        "antmaze-umaze-v2: unknown variant 'paper' (known: fixed, play, diverse, fixed-retarget, play-retarget, diverse-retarget, fixed-committed, play-committed, diverse-committed, fixed-retarget-committed, play-retarget-committed, diverse-retarget-committed)"
     );
     assert!(reg.env("antmaze-huge-v9").is_err());
 

@@ -38,7 +38,7 @@
 //! = within 0.5 m inside 150 steps: 40/40 with the N(0, 0.2²) action noise (mean 38 steps) and
 //! 40/40 without (mean 37), i.e. ≈ 1.1 m/s; 1000-step noisy runs never tip the ant over. In
 //! the mazes it covers ≈ 35 steps per 4 m cell of BFS path, corners included; U maze start to
-//! goal: 12/12 within 700 steps (199–248 steps).
+//! goal: 12/12 within 700 steps (174–215 steps; 199–248 with the committed waypoints).
 //!
 //! # Episodes (D4RL style)
 //!

@@ -6,6 +6,9 @@
 //! Options (all optional):
 //!   --batch N          training batch size (256)
 //!   --hidden N         hidden size of every transformer (256, the paper's)
+//!   --obs N --act N    state (= goal) and action sizes (29, 8: AntMaze; Kitchen is 60, 9)
+//!   --k N --L N        history and future lengths (10, 100: AntMaze; Kitchen 5, 40)
+//!   --layers N         policy layers (4; the paper's Kitchen recipes use 5 or 6)
 //!   --steps N          timed steps per phase; the median is reported (5)
 //!   --warmup N         untimed steps first (2)
 //!   --act-steps N      timed act calls (50, after 5 warmup calls)
@@ -45,6 +48,11 @@ struct Args {
     background_train: bool,
     act_batch: usize,
     hidden: usize,
+    obs: usize,
+    act: usize,
+    k: usize,
+    l: usize,
+    layers: usize,
 }
 
 fn parse_args() -> Args {
@@ -59,6 +67,11 @@ fn parse_args() -> Args {
         background_train: false,
         act_batch: 100,
         hidden: 256,
+        obs: 29,
+        act: 8,
+        k: 10,
+        l: 100,
+        layers: 4,
     };
     let mut it = std::env::args().skip(1);
     while let Some(arg) = it.next() {
@@ -75,6 +88,11 @@ fn parse_args() -> Args {
             "--background-train" => a.background_train = true,
             "--act-batch" => a.act_batch = num("--act-batch").max(1),
             "--hidden" => a.hidden = num("--hidden").max(1),
+            "--obs" => a.obs = num("--obs").max(1),
+            "--act" => a.act = num("--act").max(1),
+            "--k" => a.k = num("--k").max(1),
+            "--L" => a.l = num("--L"),
+            "--layers" => a.layers = num("--layers").max(1),
             "--phase" => a.phase = it.next().expect("--phase needs ae|policy|act|all"),
             // `cargo bench` passes `--bench`; ignore it and anything unknown.
             _ => {}
@@ -82,12 +100,6 @@ fn parse_args() -> Args {
     }
     a
 }
-
-const OBS: usize = 29;
-const ACT: usize = 8;
-const GOAL: usize = 29;
-const K: usize = 10;
-const L: usize = 100;
 
 fn f32t(shape: &[usize], data: Vec<f32>) -> Tensor {
     Tensor::f32(shape.iter().map(|&d| d as i64).collect(), data)
@@ -99,21 +111,22 @@ fn boolt(shape: &[usize], data: Vec<u8>) -> Tensor {
 
 /// A synthetic batch like torch_pcdt.py's: normal states/goals, uniform actions in [-1, 1],
 /// ~70% of history states kept, everything valid.
-fn synthetic(b: usize, rng: &mut Rng) -> Vec<(String, Tensor)> {
+fn synthetic(b: usize, a: &Args, rng: &mut Rng) -> Vec<(String, Tensor)> {
+    let (obs, act, k, l) = (a.obs, a.act, a.k, a.l);
     let mut normal = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.normal() as f32).collect() };
-    let states = normal(b * K * OBS);
-    let future = normal(b * L * OBS);
-    let goals = normal(b * GOAL);
-    let actions: Vec<f32> = (0..b * K * ACT).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
-    let keep: Vec<u8> = (0..b * K).map(|_| u8::from(rng.next_f64() > 0.3)).collect();
+    let states = normal(b * k * obs);
+    let future = normal(b * l * obs);
+    let goals = normal(b * obs);
+    let actions: Vec<f32> = (0..b * k * act).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
+    let keep: Vec<u8> = (0..b * k).map(|_| u8::from(rng.next_f64() > 0.3)).collect();
     vec![
-        ("states".into(), f32t(&[b, K, OBS], states)),
-        ("valid".into(), boolt(&[b, K], vec![1; b * K])),
-        ("keep".into(), boolt(&[b, K], keep)),
-        ("goals".into(), f32t(&[b, GOAL], goals)),
-        ("future_states".into(), f32t(&[b, L, OBS], future)),
-        ("future_valid".into(), boolt(&[b, L], vec![1; b * L])),
-        ("actions".into(), f32t(&[b, K, ACT], actions)),
+        ("states".into(), f32t(&[b, k, obs], states)),
+        ("valid".into(), boolt(&[b, k], vec![1; b * k])),
+        ("keep".into(), boolt(&[b, k], keep)),
+        ("goals".into(), f32t(&[b, obs], goals)),
+        ("future_states".into(), f32t(&[b, l, obs], future)),
+        ("future_valid".into(), boolt(&[b, l], vec![1; b * l])),
+        ("actions".into(), f32t(&[b, k, act], actions)),
     ]
 }
 
@@ -167,6 +180,7 @@ fn background(
     model: &mut impl Model,
     ctx: &Batch,
     act_steps: usize,
+    act_dim: usize,
 ) -> (f64, f64, f64) {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -195,7 +209,7 @@ fn background(
         (steps.load(Ordering::SeqCst) - n0) as f64 / t0.elapsed().as_secs_f64()
     };
     let alone = rate(4.0, &mut || std::thread::sleep(std::time::Duration::from_millis(20)));
-    let mut action = vec![0f32; ACT];
+    let mut action = vec![0f32; act_dim];
     let mut times = Vec::new();
     let beside = rate(4.0, &mut || {
         let t = Instant::now();
@@ -219,21 +233,21 @@ fn main() {
     let threads = candle_core::utils::get_num_threads();
 
     let config = json!({
-        "observation_dim": OBS, "action_dim": ACT, "goal_dim": GOAL,
-        "k": K, "L": L, "hidden": a.hidden,
+        "observation_dim": a.obs, "action_dim": a.act, "goal_dim": a.obs,
+        "k": a.k, "L": a.l, "hidden": a.hidden, "policy_layers": a.layers,
         "action_tokens": a.action_tokens,
         "policy_optimizer": "adamw", "policy_weight_decay": 1e-4,
         "seed": 0,
     });
     let mut model = augur_model_pcdt::build(&config).expect("build pcdt");
     let mut rng = Rng::new(0);
-    let data = synthetic(a.batch, &mut rng);
+    let data = synthetic(a.batch, &a, &mut rng);
     let batch = as_batch(&data);
     let b = a.batch as f64;
     let want = |p: &str| a.phase == "all" || a.phase == p;
 
     let mut out = json!({
-        "candle": "0.11", "threads": threads, "batch": a.batch, "k": K, "L": L, "layers": 4, "hidden": a.hidden,
+        "candle": "0.11", "threads": threads, "batch": a.batch, "obs": a.obs, "act": a.act, "k": a.k, "L": a.l, "layers": a.layers, "hidden": a.hidden,
         "action_tokens": a.action_tokens, "steps": a.steps,
     });
     if want("ae") {
@@ -254,33 +268,33 @@ fn main() {
     }
     if want("act") {
         // One context (B = 1): the last window of the batch, all history valid and kept.
-        let mut one = synthetic(1, &mut rng);
+        let mut one = synthetic(1, &a, &mut rng);
         for (name, t) in one.iter_mut() {
             if name == "keep" {
-                *t = boolt(&[1, K], vec![1; K]);
+                *t = boolt(&[1, a.k], vec![1; a.k]);
             }
         }
         let ctx = as_batch(&one);
-        let mut action = vec![0f32; ACT];
+        let mut action = vec![0f32; a.act];
         let (t, lo, hi, _) = time_it(5, a.act_steps, || model.act(&ctx, &mut action).expect("act"));
         out["act_latency_ms"] = json!(t * 1e3);
         out["act_latency_ms_range"] = json!([lo * 1e3, hi * 1e3]);
         // N contexts in one call, as parallel evaluation episodes are acted on.
         let n = a.act_batch;
-        let mut many = synthetic(n, &mut rng);
+        let mut many = synthetic(n, &a, &mut rng);
         for (name, t) in many.iter_mut() {
             if name == "keep" {
-                *t = boolt(&[n, K], vec![1; n * K]);
+                *t = boolt(&[n, a.k], vec![1; n * a.k]);
             }
         }
         let ctxs = as_batch(&many);
-        let mut actions = vec![0f32; n * ACT];
+        let mut actions = vec![0f32; n * a.act];
         let (tb, _, _, _) = time_it(2, (a.act_steps / 5).max(3), || model.act(&ctxs, &mut actions).expect("act"));
         out["act_batch"] = json!(n);
         out["act_batch_ms"] = json!(tb * 1e3);
         out["act_batch_speedup"] = json!(n as f64 * t / tb);
         if a.background_train {
-            let (loaded, alone, beside) = background(&config, &mut model, &ctx, a.act_steps);
+            let (loaded, alone, beside) = background(&config, &mut model, &ctx, a.act_steps, a.act);
             out["act_latency_loaded_ms"] = json!(loaded * 1e3);
             out["act_loaded_over_idle"] = json!(loaded / t);
             out["background_train_steps_per_s_alone"] = json!(alone);
