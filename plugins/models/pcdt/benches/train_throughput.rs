@@ -179,19 +179,18 @@ fn background(
     config: &augur_plugin::serde_json::Value,
     model: &mut impl Model,
     ctx: &Batch,
-    act_steps: usize,
-    act_dim: usize,
+    a: &Args,
 ) -> (f64, f64, f64) {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
     let stop = Arc::new(AtomicBool::new(false));
     let steps = Arc::new(AtomicU64::new(0));
     let (s2, n2, cfg) = (stop.clone(), steps.clone(), config.clone());
+    let data = synthetic(64, a, &mut Rng::new(9));
     let trainer = std::thread::spawn(move || {
         // As the workbench's job thread: training yields to interactive work.
         augur_nn::pool::lower_thread_priority(augur_nn::pool::train_nice());
         let mut other = augur_model_pcdt::build(&cfg).expect("build pcdt");
-        let data = synthetic(64, &mut Rng::new(9));
         let batch = as_batch(&data);
         while !s2.load(Ordering::SeqCst) {
             other.train_step(augur_model_pcdt::PHASE_POLICY, &batch).expect("background step");
@@ -209,7 +208,7 @@ fn background(
         (steps.load(Ordering::SeqCst) - n0) as f64 / t0.elapsed().as_secs_f64()
     };
     let alone = rate(4.0, &mut || std::thread::sleep(std::time::Duration::from_millis(20)));
-    let mut action = vec![0f32; act_dim];
+    let mut action = vec![0f32; a.act];
     let mut times = Vec::new();
     let beside = rate(4.0, &mut || {
         let t = Instant::now();
@@ -217,7 +216,7 @@ fn background(
         times.push(t.elapsed().as_secs_f64());
         std::thread::sleep(std::time::Duration::from_millis(100).saturating_sub(t.elapsed()));
     });
-    let (loaded, _, _, _) = time_it(0, act_steps, || model.act(ctx, &mut action).expect("act"));
+    let (loaded, _, _, _) = time_it(0, a.act_steps, || model.act(ctx, &mut action).expect("act"));
     times.push(loaded);
     stop.store(true, Ordering::SeqCst);
     trainer.join().unwrap();
@@ -294,7 +293,7 @@ fn main() {
         out["act_batch_ms"] = json!(tb * 1e3);
         out["act_batch_speedup"] = json!(n as f64 * t / tb);
         if a.background_train {
-            let (loaded, alone, beside) = background(&config, &mut model, &ctx, a.act_steps, a.act);
+            let (loaded, alone, beside) = background(&config, &mut model, &ctx, &a);
             out["act_latency_loaded_ms"] = json!(loaded * 1e3);
             out["act_loaded_over_idle"] = json!(loaded / t);
             out["background_train_steps_per_s_alone"] = json!(alone);
