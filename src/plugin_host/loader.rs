@@ -522,23 +522,14 @@ pub(crate) unsafe fn read_descriptor(
 /// [`read_descriptor`] can be fuzzed without a shared library: every field the reader checks
 /// (versions, sizes, counts, string bytes and lengths, null pointers) comes from `bytes`;
 /// pointers and counts stay within the memory built here, since no reader can check those.
-/// Factory `create` functions that refuse every instance: descriptors built by the fuzzer and
-/// the tests only need to be read, never instantiated.
-unsafe extern "C" fn refuse_env(
-    _: *const AugurEnvFactory,
+/// A factory `create` that refuses every instance, for either factory kind (`F`, `V`: the
+/// factory and vtable types): descriptors built by the fuzzer and the tests only need to be
+/// read, never instantiated.
+unsafe extern "C" fn refuse<F, V>(
+    _: *const F,
     _: AugurStr,
     _: *mut AugurInstance,
-    _: *mut *const AugurEnvVtable,
-    _: *const AugurWriter,
-) -> AugurStatus {
-    AugurStatus::ERROR
-}
-
-unsafe extern "C" fn refuse_model(
-    _: *const AugurModelFactory,
-    _: AugurStr,
-    _: *mut AugurInstance,
-    _: *mut *const AugurModelVtable,
+    _: *mut *const V,
     _: *const AugurWriter,
 ) -> AugurStatus {
     AugurStatus::ERROR
@@ -569,7 +560,7 @@ pub fn fuzz_descriptor(bytes: &[u8]) -> Result<usize, String> {
             version: b.string(),
             description: b.string(),
             user_data: core::ptr::null(),
-            create: refuse_env,
+            create: refuse::<AugurEnvFactory, AugurEnvVtable>,
             demonstrator: core::ptr::null(),
         })
         .collect();
@@ -584,7 +575,7 @@ pub fn fuzz_descriptor(bytes: &[u8]) -> Result<usize, String> {
             version: b.string(),
             description: b.string(),
             user_data: core::ptr::null(),
-            create: refuse_model,
+            create: refuse::<AugurModelFactory, AugurModelVtable>,
         })
         .collect();
     let envs: &'static mut [AugurEnvFactory] = Box::leak(envs.into_boxed_slice());
@@ -661,7 +652,7 @@ mod tests {
             version: AugurStr::from_static("1"),
             description: AugurStr::EMPTY,
             user_data: core::ptr::null(),
-            create: refuse_model,
+            create: refuse::<AugurModelFactory, AugurModelVtable>,
         };
         let table: &'static [AugurModelFactory] = Box::leak(Box::new([entry("a"), entry("b")]));
         let desc: &'static AugurPluginDescriptor = Box::leak(Box::new(AugurPluginDescriptor {

@@ -204,25 +204,29 @@ fn episode_plans_follow_the_variants() {
     assert_eq!(Variant::parse("play"), Some(Variant::Play));
 }
 
+/// A noise-free planner in the U maze with `rule`, aiming at `target`.
+fn quiet_planner(rule: WaypointRule, target: [f64; 2]) -> WaypointPlanner {
+    let mut p = WaypointPlanner::new(&Maze::umaze());
+    p.rule = rule;
+    p.waypoint_noise = 0.0;
+    p.set_goal(target);
+    p
+}
+
 #[test]
 fn per_step_waypoints_depend_on_the_position_alone() {
     // D4RL's rule (the default): the next BFS cell's centre from the torso's cell, fresh noise
     // every step; nothing carries over from earlier calls.
-    let maze = Maze::umaze();
-    let mut p = WaypointPlanner::new(&maze);
-    assert_eq!(p.rule, WaypointRule::PerStep);
-    p.waypoint_noise = 0.0;
+    assert_eq!(WaypointPlanner::new(&Maze::umaze()).rule, WaypointRule::PerStep);
     let target = [0.7, 8.9];
-    p.set_goal(target);
+    let mut p = quiet_planner(WaypointRule::PerStep, target);
     let mut rng = Rng::new(0);
     // Aiming at (1, 3)'s centre from (1, 2), then in (1, 3), where the path turns toward
     // (2, 3): the next cell's centre at once (the committed rule keeps (1, 3)'s centre until
     // the torso is within the turn radius of it).
     assert_eq!(p.waypoint([2.5, 0.0], &mut rng), [8.0, 0.0]);
     assert_eq!(p.waypoint([6.5, 0.0], &mut rng), [8.0, 4.0]);
-    let mut fresh = WaypointPlanner::new(&maze);
-    fresh.waypoint_noise = 0.0;
-    fresh.set_goal(target);
+    let mut fresh = quiet_planner(WaypointRule::PerStep, target);
     assert_eq!(fresh.waypoint([6.5, 0.0], &mut rng), [8.0, 4.0]);
     // The cell before the goal's: the target itself.
     assert_eq!(p.waypoint([4.0, 8.0], &mut rng), target);
@@ -235,12 +239,8 @@ fn per_step_waypoints_depend_on_the_position_alone() {
 
 #[test]
 fn committed_waypoints_follow_the_bfs_path_and_end_at_the_target() {
-    let maze = Maze::umaze();
-    let mut p = WaypointPlanner::new(&maze);
-    p.rule = WaypointRule::Committed;
-    p.waypoint_noise = 0.0;
     let target = [0.7, 8.9];
-    p.set_goal(target);
+    let mut p = quiet_planner(WaypointRule::Committed, target);
     let mut rng = Rng::new(0);
     // In the R cell (1, 1): the next cell is (1, 2), centred at (4, 0).
     assert_eq!(p.waypoint([0.0, 0.0], &mut rng), [4.0, 0.0]);
