@@ -85,7 +85,7 @@ fn the_shipped_kitchen_file_loads_and_its_first_episodes_replay() {
     use augur::data::{LoadOptions, load};
     let path = repo_root().join("datasets/kitchen-mixed-v0-small.hdf5");
     let mut ds = load(&path, &LoadOptions::for_env("kitchen-mixed-v0")).unwrap();
-    assert_eq!((ds.episodes.len(), ds.len()), (50, 14264));
+    assert_eq!((ds.episodes.len(), ds.len()), (50, 15676));
     assert_eq!(ds.metadata["env_id"], serde_json::json!("kitchen-mixed-v0"));
     // Replaying all 50 episodes takes ~35 s in debug; the first 3 show the file is consistent.
     let keep = ds.episodes[2].end;

@@ -8,10 +8,10 @@
 //! (some of them solve partial's targets, none solves mixed's), and `complete` holds only
 //! demonstrations of its target order. This demonstrator does the same:
 //!
-//! - **Orders** ([`ORDERS`]): eight 4-subtask sequences in the style of D4RL's human data
-//!   (microwave or kettle first, burners in the middle, light switch / slide cabinet last). The
-//!   hinge cabinet has no script yet, so no order uses it. Exactly one order is partial's target
-//!   set and none holds all of mixed's (microwave, kettle, bottom burner, light switch).
+//! - **Orders** ([`ORDERS`]): ten 4-subtask sequences in the style of D4RL's human data
+//!   (microwave or kettle first, burners in the middle, light switch / slide cabinet / hinge
+//!   cabinet last). Exactly one order is partial's target set and none holds all of mixed's
+//!   (microwave, kettle, bottom burner, light switch).
 //! - **complete** (`kitchen-complete-v0`): every episode performs microwave, kettle, light
 //!   switch, slide cabinet (D4RL's complete order).
 //! - **partial** and **mixed**: episode `i` performs an order drawn from [`ORDERS`] by the
@@ -67,7 +67,7 @@ pub const SPEED: f64 = 3.0;
 pub const HORIZON: usize = 280;
 
 /// The 4-subtask orders of partial and mixed (see the module docs).
-pub const ORDERS: [[&str; 4]; 8] = [
+pub const ORDERS: [[&str; 4]; 10] = [
     ["microwave", "kettle", "light switch", "slide cabinet"],
     ["microwave", "kettle", "top burner", "light switch"],
     ["microwave", "kettle", "bottom burner", "slide cabinet"],
@@ -76,10 +76,11 @@ pub const ORDERS: [[&str; 4]; 8] = [
     ["kettle", "bottom burner", "top burner", "light switch"],
     ["microwave", "kettle", "bottom burner", "top burner"],
     ["kettle", "light switch", "top burner", "slide cabinet"],
+    // The hinge cabinet takes ~110 of the 280 steps, so these rarely finish all 4 within the
+    // evaluation horizon (they do within the collection's 450).
+    ["microwave", "kettle", "bottom burner", "hinge cabinet"],
+    ["microwave", "kettle", "hinge cabinet", "slide cabinet"],
 ];
-
-/// Elements the demonstrator has no script for; no order uses them.
-pub const UNSCRIPTED: &[&str] = &["hinge cabinet"];
 
 /// `complete`, `partial` or `mixed` from the env id.
 pub fn default_variant(env_id: &str) -> &'static str {
@@ -171,7 +172,7 @@ impl Demonstrator for KitchenDemonstrator {
                 "scripted Cartesian demonstrator (damped least squares, waypoint scripts per subtask, speed {SPEED}), action noise N(0, {ACTION_NOISE}²), D4RL observation noise; {TASKS_PER_EPISODE} subtasks per episode ({}), up to {MAX_STEPS} steps; success = all own subtasks done within {HORIZON} steps",
                 match self.variant {
                     "complete" => "the target tasks in D4RL's order",
-                    _ => "one of 8 D4RL-style orders, the same demonstrations for partial and mixed",
+                    _ => "one of 10 D4RL-style orders, the same demonstrations for partial and mixed",
                 }
             ),
             kinds: KINDS.iter().map(|k| k.to_string()).collect(),
@@ -234,8 +235,8 @@ impl Demonstrator for KitchenDemonstrator {
 mod tests {
     use super::*;
 
-    /// Exactly one order is partial's target set, none holds all of mixed's targets, none uses
-    /// the unscripted hinge cabinet.
+    /// Exactly one order is partial's target set, none holds all of mixed's targets, every
+    /// element the demonstrator scripts (all seven, the hinge cabinet included) is in some order.
     #[test]
     fn orders_are_d4rl_style() {
         let idx = |names: &[&str]| -> Vec<usize> { names.iter().map(|n| element(n)).collect() };
@@ -245,7 +246,9 @@ mod tests {
         for o in ORDERS {
             let o = idx(&o);
             assert!(!mixed.iter().all(|m| o.contains(m)), "{o:?} does all of mixed's targets");
-            assert!(o.iter().all(|&i| !UNSCRIPTED.contains(&ELEMENTS[i].name)));
+        }
+        for e in ELEMENTS.iter() {
+            assert!(ORDERS.iter().any(|o| o.contains(&e.name)), "no order uses the {}", e.name);
         }
         assert_eq!(offer("kitchen-partial-v0").default_variant, "partial");
         assert_eq!(offer("kitchen-complete-v0").env_config, json!({ "max_steps": MAX_STEPS }));

@@ -40,8 +40,9 @@
 //! # Subtask scripts
 //! Each subtask is a short list of waypoints computed when it starts, relative to the object's
 //! site in the kinematics copy (see [`SUBTASKS`]): approach in front of the handle/lever/knob,
-//! move in, grasp or cage it, perform the motion (microwave: follow the door's arc about its
-//! hinge while yawing the hand, re-grasping after each slip; kettle: grasp the handle with the fingers closing vertically,
+//! move in, grasp or cage it, perform the motion (microwave and the hinge cabinet's right door:
+//! follow the door's arc about its hinge while yawing the hand, re-grasping after each slip, then
+//! for the cabinet retreat unyawed from the open door; kettle: grasp the handle with the fingers closing vertically,
 //! lift, carry to the top-left burner, put down; light switch: sweep the lever to the left with
 //! the closed fingers; slide cabinet: cage the handle and slide right; burners: grasp the knob bar
 //! and roll the hand by ~1 rad), release and back off. A waypoint is done when the end effector
@@ -53,13 +54,16 @@
 //! Seeds 0–9: microwave 10/10 (71–113 steps), kettle 10/10, slide cabinet 10/10, light switch
 //! 9/10, bottom burner 9/10 (82–111 steps). The D4RL order (microwave, kettle, light switch,
 //! slide cabinet) completes 3 tasks in 280 steps in 7 of 10 episodes (at least the microwave in
-//! all).
+//! all). Hinge cabinet: 20/20 from the reset pose at speeds 1 and 3 (106–159 steps: two pulls of
+//! ~0.85 and ~0.3 rad); after another subtask, measured at speed 3 over 8 seeds: after the
+//! microwave, top burner, light switch or slide cabinet 8/8, after the bottom burner 6/8, after
+//! the kettle 4/8 (the hand sometimes fails to close around the bar).
 //!
 //! Notes. A closed-grip waypoint commands the fingers with −1 so the servo target saturates at 0
 //! whatever the action noise (a proportional command left the noisy target near the finger and
 //! the grip at a few N). The microwave's friction grasp of the 2 cm bar still slips after
 //! ~0.2 rad, so the script is a ratchet: grasp, pull along the arc until the hand is
-//! `MICRO_SLIP` from the handle, release, back off, and re-plan from the new door angle (about
+//! `DOOR_SLIP` from the handle, release, back off, and re-plan from the new door angle (about
 //! three grasps). Arm limits include the actuators' ctrlrange.
 //!
 //! Success is judged by the env (`completed_tasks`: observed element qpos within
@@ -187,24 +191,29 @@ struct Waypoint {
     /// Part of the script's tail (release, back off): once the element is at its goal, the
     /// script jumps to its first tail waypoint, so no step is spent finishing a done motion.
     exit: bool,
+    /// Skipped unless the element is at its goal (a retreat that only the last ratchet pull
+    /// needs).
+    when_done: bool,
 }
 
 /// Waypoints that follow an articulated element, recomputed every step from the observation.
 #[derive(Clone, Copy, Debug)]
 enum Track {
     Fixed,
-    /// Pull the microwave handle `ahead` rad further along its arc about the hinge `c`, yawing the
-    /// hand by `follow` × the door angle; done when the door angle (qpos 22) ≤ `until`.
+    /// Pull `door`'s handle `ahead` rad further (in its opening direction) along its arc about
+    /// the hinge `c`, yawing the hand with the door; done when the door is open by `until` rad.
     Door {
+        door: DoorKind,
         c: V3,
         psi0: f64,
         local: V3,
         ahead: f64,
         until: f64,
     },
-    /// `off` metres in front of the microwave handle (along the door's outward normal), the hand
+    /// `off` metres in front of `door`'s handle (along the door's outward normal), the hand
     /// facing the door; follows the current door angle.
     Handle {
+        door: DoorKind,
         off: f64,
     },
     /// Roll the hand about world +y to `ahead` rad past the knob angle −qpos[idx]; done when
@@ -229,10 +238,15 @@ impl Waypoint {
             max_steps: 40,
             track: Track::Fixed,
             exit: false,
+            when_done: false,
         }
     }
     fn exit(mut self) -> Self {
         self.exit = true;
+        self
+    }
+    fn when_done(mut self) -> Self {
+        self.when_done = true;
         self
     }
     fn track(mut self, t: Track) -> Self {
@@ -259,6 +273,48 @@ impl Waypoint {
         self.max_steps = max;
         self
     }
+}
+
+/// The two hinged doors the demonstrator pulls open by their handle bars.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum DoorKind {
+    Microwave,
+    /// The hinge cabinet's right door (the D4RL task's qpos 21; the left door stays shut).
+    HingeCabinet,
+}
+
+impl DoorKind {
+    /// The door's qpos index and the sign of its opening direction (the microwave opens toward
+    /// negative angles, the cabinet's right door toward positive ones).
+    fn joint(self) -> (usize, f64) {
+        match self {
+            DoorKind::Microwave => (22, -1.0),
+            DoorKind::HingeCabinet => (21, 1.0),
+        }
+    }
+
+    /// How far the door is open (rad, ≥ 0 when open) in an observation.
+    fn opening(self, obs: &[f32]) -> f64 {
+        let (q, sign) = self.joint();
+        sign * obs[q] as f64
+    }
+}
+
+/// The door a subtask pulls open, if it is one.
+fn door_of(name: &str) -> Option<DoorKind> {
+    match name {
+        "microwave" => Some(DoorKind::Microwave),
+        "hinge cabinet" => Some(DoorKind::HingeCabinet),
+        _ => None,
+    }
+}
+
+/// One door's model ids in the kinematics copy.
+#[derive(Clone, Copy, Debug)]
+struct DoorSites {
+    handle: usize,
+    body: usize,
+    joint: usize,
 }
 
 /// Per-subtask progress record.
@@ -308,14 +364,13 @@ pub struct Demonstrator {
 
 #[derive(Clone, Copy, Debug)]
 struct Sites {
-    microhandle: usize,
+    microwave: DoorSites,
+    hinge: DoorSites,
     kettle: usize,
     light: usize,
     slide: usize,
     knob2: usize,
     knob4: usize,
-    microdoor_body: usize,
-    micro_joint: usize,
 }
 
 impl Demonstrator {
@@ -343,14 +398,21 @@ impl Demonstrator {
                 .ok_or_else(|| Error::failed(format!("kitchen model has no joint '{n}'")))
         };
         let sites = Sites {
-            microhandle: site("microhandle_site")?,
+            microwave: DoorSites {
+                handle: site("microhandle_site")?,
+                body: body("microdoorroot")?,
+                joint: joint("microwave")?,
+            },
+            hinge: DoorSites {
+                handle: site("hinge_site2")?,
+                body: body("hingerightdoor")?,
+                joint: joint("right_hinge_cabinet")?,
+            },
             kettle: site("kettle_site")?,
             light: site("light_site")?,
             slide: site("slide_site")?,
             knob2: site("knob2_site")?,
             knob4: site("knob4_site")?,
-            microdoor_body: body("microdoorroot")?,
-            micro_joint: joint("microwave")?,
         };
         let ee_site = site("end_effector")?;
         let mut kp = [0.0; N_ROBOT];
@@ -453,7 +515,7 @@ impl Demonstrator {
             let Some(_) = self.current else {
                 break self.idle.unwrap_or_else(|| self.hold_here());
             };
-            if self.task_steps >= self.cfg.subtask_budget {
+            if self.task_steps >= self.budget() {
                 if let Some(r) = self.records.last_mut() {
                     r.timed_out = true;
                 }
@@ -477,9 +539,9 @@ impl Demonstrator {
                 }
             }
             if self.wp >= self.script.len() {
-                // the microwave ratchet: re-grasp until the door is open
+                // the door ratchet: re-grasp until the door is open
                 let i = self.current.unwrap();
-                if ELEMENTS[i].name == "microwave" && !element_done(obs, i) {
+                if door_of(ELEMENTS[i].name).is_some() && !element_done(obs, i) {
                     self.script = self.plan(i);
                     self.wp = 0;
                     self.wp_steps = 0;
@@ -489,6 +551,10 @@ impl Demonstrator {
                     }
                 }
                 self.end_subtask(obs);
+                continue;
+            }
+            if self.script[self.wp].when_done && !element_done(obs, i) {
+                self.wp += 1;
                 continue;
             }
             let (w, cond) = self.resolve(self.script[self.wp], obs);
@@ -553,19 +619,20 @@ impl Demonstrator {
     fn resolve(&self, w: Waypoint, obs: &[f32]) -> (Waypoint, Option<bool>) {
         match w.track {
             Track::Fixed => (w, None),
-            Track::Door { c, psi0, local, ahead, until } => {
-                let phi = obs[22] as f64;
-                let ang = psi0 + phi - ahead;
+            Track::Door { door, c, psi0, local, ahead, until } => {
+                let (q, sign) = door.joint();
+                let phi = obs[q] as f64;
+                let ang = psi0 + phi + sign * ahead;
                 let w0 = rot_z_apply(ang, local);
                 let pos = [c[0] + w0[0], c[1] + w0[1], w.pos[2]];
-                let rot = mat_mul(&rot_z(ang + MICRO_HOOK_YAW), &forward_rot());
+                let rot = mat_mul(&rot_z(ang), &forward_rot());
                 // the grasp slipped: end this pull (the script re-grasps)
                 let (p, _) = self.ee();
-                let slipped = norm(sub(p, self.site(self.sites.microhandle))) > MICRO_SLIP;
-                (Waypoint { pos, rot, ..w }, Some(phi <= until || slipped))
+                let slipped = norm(sub(p, self.site(self.door_sites(door).handle))) > DOOR_SLIP;
+                (Waypoint { pos, rot, ..w }, Some(door.opening(obs) >= until || slipped))
             }
-            Track::Handle { off } => {
-                let (h, a) = self.handle_pose();
+            Track::Handle { door, off } => {
+                let (h, a) = self.handle_pose(door);
                 let n = rot_z_apply(a, [0.0, -1.0, 0.0]);
                 let pos = add(h, scale(n, off));
                 let rot = mat_mul(&rot_z(a), &forward_rot());
@@ -576,6 +643,15 @@ impl Demonstrator {
                 let rot = mat_mul(&rot_y(-th + ahead), &forward_rot());
                 (Waypoint { rot, ..w }, Some(th <= until))
             }
+        }
+    }
+
+    /// The current subtask's step budget: the hinge cabinet's door swings 1.15 rad (two grasps,
+    /// ~110 steps from the reset pose at speed 3), so it gets [`HINGE_BUDGET_SCALE`] × the others'.
+    fn budget(&self) -> u32 {
+        match self.current.map(|i| ELEMENTS[i].name) {
+            Some("hinge cabinet") => (self.cfg.subtask_budget as f64 * HINGE_BUDGET_SCALE) as u32,
+            _ => self.cfg.subtask_budget,
         }
     }
 
@@ -709,7 +785,8 @@ impl Demonstrator {
     /// The waypoint script of element `i`, from the current kinematics.
     fn plan(&self, i: usize) -> Vec<Waypoint> {
         match ELEMENTS[i].name {
-            "microwave" => self.plan_microwave(),
+            "microwave" => self.plan_door(DoorKind::Microwave),
+            "hinge cabinet" => self.plan_door(DoorKind::HingeCabinet),
             "kettle" => self.plan_kettle(),
             "light switch" => self.plan_light(),
             "slide cabinet" => self.plan_slide(),
@@ -763,48 +840,86 @@ impl Demonstrator {
         v
     }
 
-    /// The microwave handle site and the door's current yaw (world).
-    fn handle_pose(&self) -> (V3, f64) {
-        let xm = self.data.xmat()[self.sites.microdoor_body];
-        (self.site(self.sites.microhandle), xm[3].atan2(xm[0]))
+    fn door_sites(&self, door: DoorKind) -> DoorSites {
+        match door {
+            DoorKind::Microwave => self.sites.microwave,
+            DoorKind::HingeCabinet => self.sites.hinge,
+        }
     }
 
-    /// Microwave: approach the handle bar along the door normal, grasp it, and pull it along the
-    /// door's arc about the hinge (the target stays `MICRO_AHEAD` rad ahead of the observed door
-    /// angle), yawing the hand with the door. The friction grasp of the thin bar slips after
-    /// ~0.2 rad, so the pull ends when the hand is `MICRO_SLIP` from the handle (or the door is
-    /// open), the hand releases and backs off, and [`Demonstrator::action`] re-plans this script
-    /// from the new door angle until the door is open (a ratchet of ~3 grasps).
-    fn plan_microwave(&self) -> Vec<Waypoint> {
-        let c = self.data.xanchor()[self.sites.micro_joint];
-        let phi0 = self.data.qpos()[22];
-        let (h, a0) = self.handle_pose();
+    /// A door's handle site and the door's current yaw (world).
+    fn handle_pose(&self, door: DoorKind) -> (V3, f64) {
+        let d = self.door_sites(door);
+        let xm = self.data.xmat()[d.body];
+        (self.site(d.handle), xm[3].atan2(xm[0]))
+    }
+
+    /// A hinged door (the microwave, the hinge cabinet's right door): approach the handle bar
+    /// along the door normal, grasp it, and pull it along the door's arc about the hinge (the
+    /// target stays `DOOR_AHEAD` rad ahead of the observed door angle), yawing the hand with the
+    /// door. The friction grasp of the bar slips after ~0.2 rad, so the pull ends when the hand
+    /// is `DOOR_SLIP` from the handle (or the door is open), the hand releases and backs off,
+    /// and [`Demonstrator::action`] re-plans this script from the new door angle until the door
+    /// is open (a ratchet of ~3 grasps for the microwave).
+    fn plan_door(&self, door: DoorKind) -> Vec<Waypoint> {
+        let d = self.door_sites(door);
+        let c = self.data.xanchor()[d.joint];
+        let phi0 = self.data.qpos()[door.joint().0];
+        let (h, a0) = self.handle_pose(door);
         // door yaw at angle 0
         let psi0 = a0 - phi0;
-        // handle in door coordinates (≈ 0.475, −0.108)
+        // handle in door coordinates (microwave ≈ 0.475, −0.108; cabinet −0.302, −0.128)
         let rel = rot_z_apply(-a0, sub(h, c));
         let r = mat_mul(&rot_z(a0), &forward_rot());
         let local = [rel[0], rel[1], 0.0];
         let n = rot_z_apply(a0, [0.0, -1.0, 0.0]);
-        let grasp = add(h, scale(n, MICRO_GRASP_OFF));
+        let grasp = add(h, scale(n, DOOR_GRASP_OFF));
+        // How far to open, the pull's speed and step limit.
+        let (until, speed, pull_steps) = match door {
+            DoorKind::Microwave => (MICRO_UNTIL, DOOR_PULL_SPEED, 40),
+            DoorKind::HingeCabinet => (HINGE_UNTIL, HINGE_PULL_SPEED, HINGE_PULL_STEPS),
+        };
         let (p, _) = self.ee();
         let mut v = vec![];
+        if door == DoorKind::HingeCabinet && norm(sub(p, h)) > 0.3 {
+            // From low poses (after the kettle, the burners) the arm stalls reaching straight up
+            // to the cabinet: go to a point well in front of the handle first.
+            v.push(Waypoint::new(h, r, OPEN).track(Track::Handle { door, off: HINGE_VIA }).tol(0.08).rot_tol(0.5));
+        }
         if norm(sub(p, h)) > 0.2 {
             // first approach: from well in front
-            v.push(Waypoint::new(h, r, OPEN).track(Track::Handle { off: 0.14 }).tol(0.03));
+            v.push(Waypoint::new(h, r, OPEN).track(Track::Handle { door, off: 0.14 }).tol(0.03));
         }
         v.extend([
-            Waypoint::new(h, r, OPEN).track(Track::Handle { off: MICRO_PRE }).tol(0.02).limit(25),
+            Waypoint::new(h, r, OPEN).track(Track::Handle { door, off: DOOR_PRE }).tol(0.02).limit(25),
             // fixed targets: tracking the handle here would chase it while pushing it shut
             Waypoint::new(grasp, r, OPEN).tol(0.012).speed(0.25).limit(20),
-            Waypoint::new(grasp, r, CLOSED).hold(MICRO_CLOSE_STEPS).tol(0.02),
+            Waypoint::new(grasp, r, CLOSED).hold(DOOR_CLOSE_STEPS).tol(0.02),
             Waypoint::new(h, r, CLOSED)
-                .track(Track::Door { c, psi0, local, ahead: MICRO_AHEAD, until: MICRO_UNTIL })
-                .speed(MICRO_PULL_SPEED)
-                .limit(40),
-            Waypoint::new(h, r, OPEN).track(Track::Handle { off: 0.0 }).hold(3).tol(1.0).rot_tol(9.0).limit(3).exit(),
-            Waypoint::new(h, r, OPEN).track(Track::Handle { off: MICRO_PRE }).tol(0.03).rot_tol(0.5).limit(15).exit(),
+                .track(Track::Door { door, c, psi0, local, ahead: DOOR_AHEAD, until })
+                .speed(speed)
+                .limit(pull_steps),
+            Waypoint::new(h, r, OPEN)
+                .track(Track::Handle { door, off: 0.0 })
+                .hold(3)
+                .tol(1.0)
+                .rot_tol(9.0)
+                .limit(3)
+                .exit(),
+            Waypoint::new(h, r, OPEN)
+                .track(Track::Handle { door, off: DOOR_PRE })
+                .tol(0.03)
+                .rot_tol(0.5)
+                .limit(15)
+                .exit(),
         ]);
+        if door == DoorKind::HingeCabinet {
+            // The open door stands out from the cabinet toward the robot, beside the slide
+            // cabinet: leave it unyawed and clear of the door, or the next approach turns the
+            // hand into the door panel.
+            let out = add(add(h, scale(n, HINGE_CLEAR)), [0.0, -HINGE_CLEAR, 0.0]);
+            v.push(Waypoint::new(out, forward_rot(), OPEN).tol(0.05).rot_tol(0.3).limit(25).exit().when_done());
+        }
         v
     }
 
@@ -857,19 +972,28 @@ const KNOB_ALIGN_STEPS: u32 = 30;
 const KNOB_INSERT_SPEED: f64 = 0.15;
 const KNOB_INSERT_STEPS: u32 = 25;
 const KNOB_UNTIL: f64 = -0.95;
-const MICRO_AHEAD: f64 = 0.12;
-/// The pull ends at this door angle (success: < −0.45).
-const MICRO_UNTIL: f64 = -0.65;
+const DOOR_AHEAD: f64 = 0.12;
+/// The microwave's pull ends with the door open this far (the door angle −0.65; success: < −0.45).
+const MICRO_UNTIL: f64 = 0.65;
+/// The hinge cabinet's (success: the right door above 1.15 rad, its goal 1.45 less the 0.3 threshold).
+const HINGE_UNTIL: f64 = 1.3;
 /// Hand–handle distance (m) that counts as a slipped grasp.
-const MICRO_SLIP: f64 = 0.05;
+const DOOR_SLIP: f64 = 0.05;
 /// Grasp point in front of the handle axis (m).
-const MICRO_GRASP_OFF: f64 = 0.005;
+const DOOR_GRASP_OFF: f64 = 0.005;
 /// Pre-grasp / back-off distance in front of the handle (m).
-const MICRO_PRE: f64 = 0.07;
-const MICRO_CLOSE_STEPS: u32 = 6;
-const MICRO_PULL_SPEED: f64 = 0.15;
-/// Hand yaw relative to the door frame (0: pointing into the door along −normal).
-const MICRO_HOOK_YAW: f64 = 0.0;
+const DOOR_PRE: f64 = 0.07;
+const DOOR_CLOSE_STEPS: u32 = 6;
+const DOOR_PULL_SPEED: f64 = 0.15;
+/// The cabinet door's 4.4 cm bar holds the grasp further (0.8 rad in one pull at 0.15 m/s,
+/// where the microwave's 2 cm bar slips after ~0.2), so one long, faster pull opens it.
+const HINGE_PULL_SPEED: f64 = 0.25;
+const HINGE_PULL_STEPS: u32 = 70;
+const HINGE_BUDGET_SCALE: f64 = 2.0;
+/// How far the hand retreats from the opened cabinet door (m, out along its normal and back).
+const HINGE_CLEAR: f64 = 0.15;
+/// Distance in front of the cabinet handle of the approach's first waypoint (m).
+const HINGE_VIA: f64 = 0.35;
 const KETTLE_ROLL: f64 = -std::f64::consts::FRAC_PI_2;
 
 /// Damped least squares with joint weights `w` and a null-space velocity `z`:
@@ -998,7 +1122,7 @@ impl Demonstrator {
                     w.pos[0],
                     w.pos[1],
                     w.pos[2],
-                    self.site(self.sites.microhandle)
+                    self.site(self.sites.microwave.handle)
                 )
             }
             _ => "idle".into(),

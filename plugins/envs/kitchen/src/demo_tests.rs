@@ -77,10 +77,12 @@ fn probe() {
     let task = std::env::var("TASK").unwrap_or("light switch".into());
     let n: u64 = std::env::var("N").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
     let noise: f64 = std::env::var("NOISE").ok().and_then(|s| s.parse().ok()).unwrap_or(0.1);
+    let speed: f64 = std::env::var("SPEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1.0);
     let tasks: Vec<&str> = task.split(',').collect();
+    let first: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
     let mut ok = 0;
-    for seed in 0..n {
-        let o = run("kitchen-complete-v0", &tasks, seed, json!({"action_noise": noise}), n == 1);
+    for seed in first..first + n {
+        let o = run("kitchen-complete-v0", &tasks, seed, json!({"action_noise": noise, "speed": speed}), n == 1);
         println!(
             "seed {seed} completed {:?} at {:?} steps {} records {:?}",
             o.completed, o.done_at, o.steps, o.records
@@ -155,6 +157,29 @@ fn bottom_burner_succeeds_in_80_percent() {
 fn microwave_succeeds_in_70_percent() {
     let (ok, steps) = success_count("microwave", 0..10);
     assert!(ok >= 7, "microwave: {ok}/10 successes (steps {steps:?})");
+}
+
+/// The hinge cabinet (the right door to within 0.3 of 1.45 rad): a grasp-and-pull ratchet of
+/// about two pulls. Measured 20/20 over seeds 0..20 at speed 1 (119–159 steps) and at the
+/// collection's speed 3 (106–138 steps); the left door stays shut.
+#[test]
+fn hinge_cabinet_opens_from_reset() {
+    let (ok, steps) = success_count("hinge cabinet", 0..6);
+    assert!(ok >= 5, "hinge cabinet: {ok}/6 successes (steps {steps:?})");
+    assert!(steps.iter().all(|&s| s < 200), "hinge cabinet: steps {steps:?}");
+}
+
+/// After the hinge cabinet the hand leaves the open door unyawed, so the next subtask beside it
+/// (the slide cabinet) is reached: measured 7/8 at speed 3 (it was 1/8 before the retreat).
+#[test]
+fn slide_cabinet_follows_the_open_hinge_door() {
+    let tasks = ["hinge cabinet", "slide cabinet"];
+    let mut both = 0;
+    for seed in 0..4 {
+        let o = run("kitchen-complete-v0", &tasks, seed, json!({"speed": 3.0}), false);
+        both += usize::from(o.completed.len() == 2);
+    }
+    assert!(both >= 3, "hinge then slide: both done in {both}/4");
 }
 
 /// The D4RL order (microwave, kettle, light switch, slide cabinet) in one 280-step episode.
