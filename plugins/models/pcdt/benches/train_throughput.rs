@@ -24,6 +24,13 @@
 //!                      `AUGUR_TRAIN_NICE`, 10), and the training rate alone and beside 10 Hz act calls
 //!                      (`act_latency_loaded_ms`, `act_loaded_over_idle`, `background_train_*`)
 //!
+//! The roofline: the bench also times augur-nn's fused linear on a large square product
+//! (`gemm_peak_gflops`, the most this machine's matmul path reaches, measured in the same run)
+//! and counts each phase's matmul work from the config (`*_gflop_per_sample`, forward + backward;
+//! the policy phase includes the frozen encoder's forward pass), so `*_gflops` and `*_of_peak`
+//! say how close a phase is to what the arithmetic allows: a speed target whose GFLOP/s exceeds
+//! `gemm_peak_gflops` cannot be met without doing less arithmetic.
+//!
 //! Prints one JSON line (plus `ae_cpu_ms` / `policy_cpu_ms`: median CPU time per step over all
 //! threads, steadier than wall time on a loaded machine) in the same shape as the PyTorch yardstick `torch_pcdt.py` (kept outside this repository), so the two can be
 //! compared directly (run torch_pcdt.py with `--threads` equal to this bench's `--threads`, and
@@ -223,6 +230,45 @@ fn background(
     (median(times), alone, beside)
 }
 
+/// Multiply-adds of one transformer layer over `n` tokens of width `h` with feed-forward width
+/// `f`: the four attention projections, the MLP, and the n×n scores and weighted sum.
+fn layer_macs(n: usize, h: usize, f: usize) -> f64 {
+    (n * (4 * h * h + 2 * h * f) + 2 * n * n * h) as f64
+}
+
+/// Matmul FLOPs per sample of (autoencoder step, policy step, one act), counted from the bench's
+/// config (the PCDT defaults: 2 encoder layers, 1 decoder layer, feed-forward 4·hidden, no latent
+/// projection). A training step costs 3× its forward pass (forward, and two products per layer
+/// backward); the policy step also runs the frozen encoder forward. Elementwise work (LayerNorm,
+/// softmax, GELU, the optimizer) is not counted: it is a few per cent of the FLOPs here.
+fn matmul_flops(a: &Args) -> (f64, f64, f64) {
+    let (h, f, k, l, o) = (a.hidden, 4 * a.hidden, a.k, a.l, a.obs);
+    // Encoder: [g, E_1..E_k, s_1..s_k], 2 layers; goal and state embeddings.
+    let encoder = 2.0 * layer_macs(1 + 2 * k, h, f) + ((1 + k) * o * h) as f64;
+    // Decoder: k codes + k+L mask tokens, 1 layer; the state head on the k+L targets.
+    let decoder = layer_macs(2 * k + l, h, f) + ((k + l) * h * o) as f64;
+    // Policy: (z, s[, a]) tokens per step, `layers` layers; embeddings and the action head.
+    let per_step = if a.action_tokens { 3 } else { 2 };
+    let policy = a.layers as f64 * layer_macs(per_step * k, h, f)
+        + (k * (o * h + if a.action_tokens { a.act * h } else { 0 } + h * a.act)) as f64;
+    let fwd = |macs: f64| 2.0 * macs;
+    (3.0 * fwd(encoder + decoder), fwd(encoder) + 3.0 * fwd(policy), fwd(encoder + policy))
+}
+
+/// GFLOP/s of augur-nn's fused linear (the path every layer's matmuls take, on its worker
+/// threads) on a 1536² × 1536² product: the ceiling for this machine's matmuls.
+fn gemm_peak_gflops() -> f64 {
+    use augur_nn::candle_core::{Device, Tensor as T};
+    let n = 1536;
+    let w = T::randn(0f32, 1.0, (n, n), &Device::Cpu).expect("weight");
+    let x = T::randn(0f32, 1.0, (n, n), &Device::Cpu).expect("input");
+    let layer = augur_nn::candle_nn::Linear::new(w, None);
+    let (t, _, _, _) = time_it(2, 7, || {
+        augur_nn::linear_forward(&layer, &x).expect("matmul");
+    });
+    2.0 * (n * n * n) as f64 / t / 1e9
+}
+
 fn main() {
     let a = parse_args();
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
@@ -249,6 +295,18 @@ fn main() {
         "candle": "0.11", "threads": threads, "batch": a.batch, "obs": a.obs, "act": a.act, "k": a.k, "L": a.l, "layers": a.layers, "hidden": a.hidden,
         "action_tokens": a.action_tokens, "steps": a.steps,
     });
+    let peak = gemm_peak_gflops();
+    let (ae_flop, policy_flop, act_flop) = matmul_flops(&a);
+    out["gemm_peak_gflops"] = json!(peak);
+    out["ae_gflop_per_sample"] = json!(ae_flop / 1e9);
+    out["policy_gflop_per_sample"] = json!(policy_flop / 1e9);
+    out["act_gflop"] = json!(act_flop / 1e9);
+    // What a phase achieves at `samples_per_s`, and its share of the measured ceiling.
+    let roofline = |out: &mut augur_plugin::serde_json::Value, phase: &str, samples_per_s: f64, flop: f64| {
+        let gflops = samples_per_s * flop / 1e9;
+        out[format!("{phase}_gflops")] = json!(gflops);
+        out[format!("{phase}_of_peak")] = json!(gflops / peak);
+    };
     if want("ae") {
         let (t, lo, hi, cpu) = time_it(a.warmup, a.steps, || {
             model.train_step(augur_model_pcdt::PHASE_AUTOENCODER, &batch).expect("autoencoder step");
@@ -256,6 +314,7 @@ fn main() {
         out["ae_samples_per_s"] = json!(b / t);
         out["ae_step_ms"] = json!({"median": t * 1e3, "min": lo * 1e3, "max": hi * 1e3});
         out["ae_cpu_ms"] = json!(cpu.map(|c| c * 1e3));
+        roofline(&mut out, "ae", b / t, ae_flop);
     }
     if want("policy") {
         let (t, lo, hi, cpu) = time_it(a.warmup, a.steps, || {
@@ -264,6 +323,7 @@ fn main() {
         out["policy_samples_per_s"] = json!(b / t);
         out["policy_step_ms"] = json!({"median": t * 1e3, "min": lo * 1e3, "max": hi * 1e3});
         out["policy_cpu_ms"] = json!(cpu.map(|c| c * 1e3));
+        roofline(&mut out, "policy", b / t, policy_flop);
     }
     if want("act") {
         // One context (B = 1): the last window of the batch, all history valid and kept.
@@ -278,6 +338,7 @@ fn main() {
         let (t, lo, hi, _) = time_it(5, a.act_steps, || model.act(&ctx, &mut action).expect("act"));
         out["act_latency_ms"] = json!(t * 1e3);
         out["act_latency_ms_range"] = json!([lo * 1e3, hi * 1e3]);
+        roofline(&mut out, "act", 1.0 / t, act_flop);
         // N contexts in one call, as parallel evaluation episodes are acted on.
         let n = a.act_batch;
         let mut many = synthetic(n, &a, &mut rng);
@@ -292,6 +353,7 @@ fn main() {
         out["act_batch"] = json!(n);
         out["act_batch_ms"] = json!(tb * 1e3);
         out["act_batch_speedup"] = json!(n as f64 * t / tb);
+        roofline(&mut out, "act_batch", n as f64 / tb, act_flop);
         if a.background_train {
             let (loaded, alone, beside) = background(&config, &mut model, &ctx, &a);
             out["act_latency_loaded_ms"] = json!(loaded * 1e3);
