@@ -77,7 +77,8 @@ fn a_trained_policy_reaches_goals_and_evaluation_is_deterministic() {
 /// and scripts/kitchen_cpu.rhai) loads through the real plugins and still does its task: a
 /// short fixed-seed evaluation on seeds it was not scored on must stay above a floor well below
 /// its recorded result (success rate for goal reaching; for Kitchen, where the recorded success
-/// rate is 0, the normalised score: at least one task over its 10 episodes).
+/// rate is 0, the normalised score: the shipped one completes 2 of the 4 targets in every
+/// episode, score 50; the floor asks for half that over its 10 episodes).
 #[test]
 fn pretrained_checkpoints_load_and_score_above_a_floor() {
     use augur::checkpoint;
@@ -90,7 +91,7 @@ fn pretrained_checkpoints_load_and_score_above_a_floor() {
     let expected = [
         ("pcdt-sawyer-reach-v0.augur", 20, 0.8, 0.0),
         ("pcdt-antmaze-umaze-v2.augur", 10, 0.5, 0.0),
-        ("pcdt-kitchen-mixed-v0.augur", 10, 0.0, 2.5),
+        ("pcdt-kitchen-mixed-v0.augur", 10, 0.0, 25.0),
     ];
     for (file, episodes, floor, score_floor) in expected {
         let path = dir.join(file);
