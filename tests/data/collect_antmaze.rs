@@ -195,21 +195,26 @@ fn umaze_episodes_follow_the_d4rl_protocol_and_replay() {
     assert_ne!(info_row(&other.dataset, "goal", 0), info_row(ds, "goal", 0));
 }
 
-/// The `*-committed` variants (augur's earlier waypoints) through the plugin: the description
-/// says which planner ran, the data differ from the default's from the first turn on, and the
-/// episode still reaches its goal and replays.
+/// The `*-committed` and `*-exact-cells` variants (augur's earlier planners) through the
+/// plugin: the description says which planner ran, the data differ from the default's (D4RL's
+/// half-cell-shifted cells) from the first turn on, and the episodes still reach their goal and
+/// replay.
 #[test]
-fn committed_variant_keeps_the_earlier_waypoints() {
+fn earlier_planner_variants_keep_their_waypoints() {
     let mut env = collector_env(UMAZE);
     let committed = run(&mut env, UMAZE, Some("fixed-committed"), Amount::Episodes(1), 0);
-    let per_step = run(&mut env, UMAZE, None, Amount::Episodes(1), 0);
-    assert_eq!(committed.variant, "fixed-committed");
+    let exact = run(&mut env, UMAZE, Some("fixed-exact-cells"), Amount::Episodes(1), 0);
+    let d4rl = run(&mut env, UMAZE, None, Amount::Episodes(1), 0);
+    assert_eq!((committed.variant.as_str(), exact.variant.as_str()), ("fixed-committed", "fixed-exact-cells"));
     assert!(committed.description.contains("committed waypoints"), "{}", committed.description);
-    assert!(per_step.description.contains("per-step waypoints"), "{}", per_step.description);
-    assert_ne!(committed.dataset.actions, per_step.dataset.actions);
+    assert!(exact.description.contains("waypoints from the exact cells"), "{}", exact.description);
+    assert!(d4rl.description.contains("half-cell-shifted cells"), "{}", d4rl.description);
+    assert_ne!(committed.dataset.actions, d4rl.dataset.actions);
+    assert_ne!(exact.dataset.actions, d4rl.dataset.actions);
     let reached = |c: &Collection| (0..c.dataset.len()).any(|r| env_reach(&c.dataset, r));
-    assert!(reached(&committed) && reached(&per_step));
+    assert!(reached(&committed) && reached(&exact) && reached(&d4rl));
     assert_eq!(verify(&committed.dataset, &mut collector_env(UMAZE)).transitions, 1000);
+    assert_eq!(verify(&exact.dataset, &mut collector_env(UMAZE)).transitions, 1000);
 }
 
 /// The `fixed-retarget` variant (augur's earlier default): a new target after each reach, the
@@ -255,7 +260,7 @@ fn variants_come_from_the_env_id_and_diverse_starts_and_goals_vary() {
     let e = collect::setup(reg.env(UMAZE).unwrap(), Some("paper"), 0).err().unwrap().to_string();
     assert_eq!(
         e,
-        "antmaze-umaze-v2: unknown variant 'paper' (known: fixed, play, diverse, fixed-retarget, play-retarget, diverse-retarget, fixed-committed, play-committed, diverse-committed, fixed-retarget-committed, play-retarget-committed, diverse-retarget-committed)"
+        "antmaze-umaze-v2: unknown variant 'paper' (known: fixed, play, diverse, fixed-retarget, play-retarget, diverse-retarget, fixed-committed, play-committed, diverse-committed, fixed-retarget-committed, play-retarget-committed, diverse-retarget-committed, fixed-exact-cells, play-exact-cells, diverse-exact-cells, fixed-retarget-exact-cells, play-retarget-exact-cells, diverse-retarget-exact-cells)"
     );
     assert!(reg.env("antmaze-huge-v9").is_err());
 

@@ -55,6 +55,12 @@ pub const VARIANTS: &[&str] = &[
     "fixed-retarget-committed",
     "play-retarget-committed",
     "diverse-retarget-committed",
+    "fixed-exact-cells",
+    "play-exact-cells",
+    "diverse-exact-cells",
+    "fixed-retarget-exact-cells",
+    "play-retarget-exact-cells",
+    "diverse-retarget-exact-cells",
 ];
 /// Episode kinds (`infos/episode_kind`): the start/goal scheme of the episode.
 pub const KINDS: &[&str] = &["fixed", "play", "diverse"];
@@ -62,6 +68,9 @@ pub const KINDS: &[&str] = &["fixed", "play", "diverse"];
 const RETARGET_SUFFIX: &str = "-retarget";
 /// The suffix of the variants with the committed waypoints of augur's earlier collector.
 const COMMITTED_SUFFIX: &str = "-committed";
+/// The suffix of the variants whose planner finds the torso's cell by the exact inverse of the
+/// cell centres (augur's earlier default) instead of D4RL's half-cell-shifted lookup.
+const EXACT_CELLS_SUFFIX: &str = "-exact-cells";
 
 /// The registration every AntMaze `EnvRegistration` offers.
 pub static REGISTRATION: DemonstratorRegistration = DemonstratorRegistration { offer, create };
@@ -90,12 +99,19 @@ fn create(env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstra
         )));
     }
     let committed = name.ends_with(COMMITTED_SUFFIX);
-    let base = name.trim_end_matches(COMMITTED_SUFFIX);
+    let exact_cells = name.ends_with(EXACT_CELLS_SUFFIX);
+    let base = name.trim_end_matches(COMMITTED_SUFFIX).trim_end_matches(EXACT_CELLS_SUFFIX);
     let retarget = base.ends_with(RETARGET_SUFFIX);
     let variant = Variant::parse(base.trim_end_matches(RETARGET_SUFFIX)).expect("every name in VARIANTS parses");
     let walker_config = WalkerConfig {
         retarget: if retarget { Retarget::AfterReach } else { Retarget::Never },
-        waypoint_rule: if committed { WaypointRule::Committed } else { WaypointRule::PerStep },
+        waypoint_rule: if committed {
+            WaypointRule::Committed
+        } else if exact_cells {
+            WaypointRule::ExactCells
+        } else {
+            WaypointRule::D4rl
+        },
         ..WalkerConfig::default()
     };
     Ok(Box::new(AntMazeDemonstrator {
@@ -138,7 +154,8 @@ impl Demonstrator for AntMazeDemonstrator {
             description: format!(
                 "BFS waypoint planner ({}, waypoint noise U(0, {} m)) over a steered trot with PD joint control, action noise N(0, {}²); {} starts/goals; {EPISODE_STEPS}-step episodes, {}; rewards relabelled against the evaluation goal",
                 match c.waypoint_rule {
-                    WaypointRule::PerStep => "D4RL's per-step waypoints",
+                    WaypointRule::D4rl => "D4RL's per-step waypoints from its half-cell-shifted cells",
+                    WaypointRule::ExactCells => "per-step waypoints from the exact cells",
                     WaypointRule::Committed => "committed waypoints",
                 },
                 c.waypoint_noise,

@@ -7,14 +7,21 @@
 //! added N(0, 0.2²) action noise. This module does the same with a hand-designed low-level
 //! controller, so it needs no weights file:
 //!
-//! - **High level ([`WaypointPlanner`])**: BFS over the maze cells ([`Maze::bfs_path`]) from
-//!   the torso's cell ([`Maze::xy_to_cell`]) to the goal's cell. The waypoint is the next
-//!   cell's centre plus U(0, `waypoint_noise`) per axis drawn every step (D4RL: U(0,
-//!   0.25·scale) = U(0, 1)), or the target itself once the next cell is the goal's
-//!   ([`WaypointRule::PerStep`], the default). So what the ant aims at is a function of where
-//!   it is (plus i.i.d. noise), as in D4RL, and a policy that sees the state can imitate it.
-//!   One difference from D4RL: the exact cell inverse is used (not D4RL's half-cell-shifted
-//!   `_xy_to_rowcol`). [`WaypointRule::Committed`] (the `*-committed` variants; augur's
+//! - **High level ([`WaypointPlanner`])**: D4RL's navigation ([`WaypointRule::D4rl`], the
+//!   default): a breadth-first search over the maze cells ([`Maze::d4rl_next_cell`]) from the
+//!   torso's cell to the target's, both found by D4RL's `_xy_to_rowcol`
+//!   ([`Maze::d4rl_xy_to_rowcol`]). The waypoint is the next cell's centre plus U(0,
+//!   `waypoint_noise`) per axis drawn every step (D4RL: U(0, 0.25·scale) = U(0, 1)), or the
+//!   target itself once the next cell is the target's. So what the ant aims at is a function
+//!   of where it is (plus i.i.d. noise), as in D4RL, and a policy that sees the state can
+//!   imitate it. D4RL's lookup is shifted by half a cell (cell j spans the centres of j and
+//!   j + 1), so a path turns only after it passes the centre of each cell it enters moving +x
+//!   or +y, and with the positive noise it crosses the cell's [c, c + 1]² corner, where the
+//!   evaluation targets ([c, c + 1.5]²) lie. On the medium maze the only way into the play
+//!   target cell (6, 5) is through the evaluation cell (6, 6): with D4RL's lookup 196 of 1000
+//!   medium-play episodes come within 0.5 m of the evaluation goal, with the exact inverse of
+//!   the cell centres ([`WaypointRule::ExactCells`], the `*-exact-cells` variants, augur's
+//!   earlier default) 0 of 60 (the paths cut the corner). [`WaypointRule::Committed`] (the `*-committed` variants; augur's
 //!   earlier collector) draws the noise once per waypoint and at a turn keeps the waypoint
 //!   until the torso is within `turn_radius` of it: fewer wall-corner contacts, but the aim
 //!   then depends on the ant's history, and GCBC cloned from such data stalls at turns
@@ -300,10 +307,18 @@ pub fn episode_plan(maze: &Maze, variant: Variant, rng: &mut Rng) -> EpisodePlan
 /// How the planner picks the waypoint (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum WaypointRule {
-    /// D4RL's rule: every step, the next BFS cell's centre from the torso's cell plus fresh
-    /// U(0, noise)² — a function of the position alone (and i.i.d. noise), so a state-conditioned
-    /// policy can imitate it.
-    PerStep,
+    /// D4RL's navigation (`create_navigation_policy`, the default): every step, the next
+    /// cell's centre plus fresh U(0, noise)², the cells found by D4RL's half-cell-shifted
+    /// lookup ([`Maze::d4rl_xy_to_rowcol`], for the torso and the target) and its search
+    /// ([`Maze::d4rl_next_cell`]). A function of the position alone (and i.i.d. noise), so a
+    /// state-conditioned policy can imitate it. With the shift a path turns only after the
+    /// centre of each cell it enters moving +x or +y, so with the noise it runs through the
+    /// cell's corner where the evaluation target lies (see the module docs).
+    D4rl,
+    /// The same per-step rule with the torso's cell found by the exact inverse of the cell
+    /// centres ([`Maze::xy_to_cell`]) and a shortest path by [`Maze::bfs_path`]: paths cut the
+    /// corners at the cell boundaries, and pass the evaluation target far less often.
+    ExactCells,
     /// The noise drawn once per waypoint, and at a turn the waypoint kept until the torso is
     /// within `turn_radius` of it: fewer wall-corner contacts, but what the ant aims at depends
     /// on its history, which a cloned policy cannot see (it stalls at turns).
@@ -336,7 +351,7 @@ impl WaypointPlanner {
             prev_cell: None,
             waypoint_noise: DEFAULT_WAYPOINT_NOISE,
             turn_radius: DEFAULT_TURN_RADIUS,
-            rule: WaypointRule::PerStep,
+            rule: WaypointRule::D4rl,
         }
     }
 
@@ -363,6 +378,9 @@ impl WaypointPlanner {
 
     /// The waypoint for a torso at `xy` (may draw waypoint noise from `rng`).
     pub fn waypoint(&mut self, xy: [f64; 2], rng: &mut Rng) -> [f64; 2] {
+        if self.rule == WaypointRule::D4rl {
+            return self.d4rl_waypoint(xy, rng);
+        }
         let Some(goal_cell) = self.goal_cell else { return self.goal_xy };
         let cell = match self.maze.xy_to_cell(xy[0], xy[1]) {
             Some((r, c)) if self.maze.is_free(r, c) => (r, c),
@@ -375,7 +393,7 @@ impl WaypointPlanner {
         }
         let Some(path) = self.maze.bfs_path(cell, goal_cell) else { return self.goal_xy };
         let next = path[1];
-        if self.rule == WaypointRule::PerStep {
+        if self.rule == WaypointRule::ExactCells {
             if next == goal_cell {
                 return self.goal_xy;
             }
@@ -401,6 +419,20 @@ impl WaypointPlanner {
             return self.goal_xy;
         }
         self.wp_xy
+    }
+
+    /// [`WaypointRule::D4rl`]: D4RL's `create_navigation_policy`.
+    fn d4rl_waypoint(&mut self, xy: [f64; 2], rng: &mut Rng) -> [f64; 2] {
+        let cell = self.maze.d4rl_xy_to_rowcol(xy[0], xy[1]);
+        let target = self.maze.d4rl_xy_to_rowcol(self.goal_xy[0], self.goal_xy[1]);
+        match self.maze.d4rl_next_cell(cell, target) {
+            Some(next) if next != target => {
+                self.commit(cell, next, rng);
+                self.wp_xy
+            }
+            // In the target's cell, next to it, or cut off from it: the target itself.
+            _ => self.goal_xy,
+        }
     }
 }
 
@@ -561,7 +593,7 @@ impl Default for DemonstratorConfig {
             action_noise: DEFAULT_ACTION_NOISE,
             waypoint_noise: DEFAULT_WAYPOINT_NOISE,
             turn_radius: DEFAULT_TURN_RADIUS,
-            waypoint_rule: WaypointRule::PerStep,
+            waypoint_rule: WaypointRule::D4rl,
             retarget: Retarget::AfterReach,
             gait: GaitParams::default(),
         }

@@ -215,18 +215,18 @@ fn quiet_planner(rule: WaypointRule, target: [f64; 2]) -> WaypointPlanner {
 
 #[test]
 fn per_step_waypoints_depend_on_the_position_alone() {
-    // D4RL's rule (the default): the next BFS cell's centre from the torso's cell, fresh noise
-    // every step; nothing carries over from earlier calls.
-    assert_eq!(WaypointPlanner::new(&Maze::umaze()).rule, WaypointRule::PerStep);
+    // The per-step rule (with the exact cells here): the next BFS cell's centre from the
+    // torso's cell, fresh noise every step; nothing carries over from earlier calls.
+    assert_eq!(WaypointPlanner::new(&Maze::umaze()).rule, WaypointRule::D4rl, "D4RL's navigation is the default");
     let target = [0.7, 8.9];
-    let mut p = quiet_planner(WaypointRule::PerStep, target);
+    let mut p = quiet_planner(WaypointRule::ExactCells, target);
     let mut rng = Rng::new(0);
     // Aiming at (1, 3)'s centre from (1, 2), then in (1, 3), where the path turns toward
     // (2, 3): the next cell's centre at once (the committed rule keeps (1, 3)'s centre until
     // the torso is within the turn radius of it).
     assert_eq!(p.waypoint([2.5, 0.0], &mut rng), [8.0, 0.0]);
     assert_eq!(p.waypoint([6.5, 0.0], &mut rng), [8.0, 4.0]);
-    let mut fresh = quiet_planner(WaypointRule::PerStep, target);
+    let mut fresh = quiet_planner(WaypointRule::ExactCells, target);
     assert_eq!(fresh.waypoint([6.5, 0.0], &mut rng), [8.0, 4.0]);
     // The cell before the goal's: the target itself.
     assert_eq!(p.waypoint([4.0, 8.0], &mut rng), target);
@@ -400,4 +400,53 @@ fn before_reach_retargeting_keeps_the_env_from_terminating() {
     println!("before-reach retargeting: {} targets approached within 1 m in 1000 steps", demo.reached());
     assert_eq!(s.reached, 0);
     assert!(demo.reached() >= 3 && goals >= 3, "{} targets", demo.reached());
+}
+
+#[test]
+fn d4rl_search_steps_along_a_shortest_path_and_out_of_walls() {
+    for maze in [Maze::umaze(), Maze::medium(), Maze::large()] {
+        let free = maze.free_cells();
+        for &from in &free {
+            for &to in &free {
+                let next = maze.d4rl_next_cell(from, to).expect("the built-in mazes are connected");
+                let (d, dn) = (maze.bfs_distance(from, to).unwrap(), maze.bfs_distance(next, to).unwrap());
+                assert_eq!(dn, d.saturating_sub(1), "{from:?} → {to:?}: {next:?} is not one step closer");
+                let step = from.0.abs_diff(next.0) + from.1.abs_diff(next.1);
+                assert_eq!(step, usize::from(from != to), "{from:?} → {next:?} is not a neighbour");
+            }
+        }
+    }
+    // A torso counted in a wall cell (the half-cell shift does that beside a wall): the free
+    // neighbour on a shortest path. Medium maze, (1, 3) is a wall beside (1, 2).
+    let m = Maze::medium();
+    assert!(!m.is_free(1, 3));
+    assert_eq!(m.d4rl_next_cell((1, 3), (1, 1)), Some((1, 2)));
+    // A wall with no free neighbour connects to nothing.
+    assert_eq!(m.d4rl_next_cell((0, 0), (1, 1)), None);
+}
+
+#[test]
+fn d4rl_cells_turn_after_the_cell_centre_through_the_evaluation_corner() {
+    // Medium maze: the only way into the play target cell (6, 5) is through the evaluation
+    // goal cell (6, 6), entered from (5, 6) moving +y. A torso at y = 18.5 has just crossed into
+    // (6, 6) (centre (20, 20)). The exact lookup puts it there and aims at the target at once,
+    // cutting the corner; D4RL's shifted lookup still counts row 5 until y = 20, so it aims at
+    // (6, 6)'s centre + U(0, 1)²: into [20, 21]², inside the evaluation target's [20, 21.5]².
+    let target = [16.7, 20.6];
+    let mut rng = Rng::new(3);
+    let planner = |rule| {
+        let mut p = WaypointPlanner::new(&Maze::medium());
+        p.rule = rule;
+        p.set_goal(target);
+        p
+    };
+    let torso = [20.4, 18.5];
+    assert_eq!(planner(WaypointRule::ExactCells).waypoint(torso, &mut rng), target);
+    let mut d4rl = planner(WaypointRule::D4rl);
+    for _ in 0..20 {
+        let w = d4rl.waypoint(torso, &mut rng);
+        assert!((20.0..21.0).contains(&w[0]) && (20.0..21.0).contains(&w[1]), "{w:?}");
+    }
+    // Past the centre the shifted lookup reaches (6, 6) too: on to the target.
+    assert_eq!(d4rl.waypoint([20.4, 20.2], &mut rng), target);
 }

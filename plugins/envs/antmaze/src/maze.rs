@@ -308,6 +308,44 @@ impl Maze {
         None
     }
 
+    /// D4RL's `_get_best_next_rowcol` (maze_env.py): the next cell from `current` toward
+    /// `target`, found by a breadth-first search outward from `target` over free cells that
+    /// returns the first visited cell with `current` as a neighbour (neighbours in D4RL's order:
+    /// left, right, up, down). `current` may be a wall cell: D4RL's half-cell-shifted
+    /// [`Maze::d4rl_xy_to_rowcol`] puts a torso near a wall in one, and the search then returns
+    /// a free cell beside it. `target` itself when `current == target`; `None` when no free
+    /// cell next to `current` connects to `target`.
+    pub fn d4rl_next_cell(&self, current: CellIndex, target: CellIndex) -> Option<CellIndex> {
+        if current == target {
+            return Some(target);
+        }
+        if !self.is_free(target.0, target.1) {
+            return None;
+        }
+        let mut visited = vec![false; self.cells.len()];
+        let mut to_visit = vec![target];
+        while !to_visit.is_empty() {
+            // D4RL's list may hold a cell twice; only its first place in the order matters.
+            let mut queued = vec![false; self.cells.len()];
+            let mut next_visit = Vec::new();
+            for &(r, c) in &to_visit {
+                visited[r * self.cols + c] = true;
+                let neighbours = [(r, c.wrapping_sub(1)), (r, c + 1), (r.wrapping_sub(1), c), (r + 1, c)];
+                for n in neighbours {
+                    if n == current {
+                        return Some((r, c));
+                    }
+                    if self.is_free(n.0, n.1) && !visited[n.0 * self.cols + n.1] && !queued[n.0 * self.cols + n.1] {
+                        queued[n.0 * self.cols + n.1] = true;
+                        next_visit.push(n);
+                    }
+                }
+            }
+            to_visit = next_visit;
+        }
+        None
+    }
+
     /// The number of moves on a shortest path (0 when `from == to`).
     pub fn bfs_distance(&self, from: CellIndex, to: CellIndex) -> Option<usize> {
         self.bfs_path(from, to).map(|p| p.len() - 1)
