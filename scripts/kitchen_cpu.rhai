@@ -7,7 +7,8 @@
 //   AUGUR_DATA_PATH=DIR augur run scripts/kitchen_cpu.rhai      (release: about 20 min on 2 cores)
 //
 // Hyperparameters, in one place: GCBC as RvS-G's Kitchen setting at a CPU size (hidden
-// [256, 256], dropout 0.1, batch 256, lr 1e-3); PCDT with the paper's Kitchen horizons (k 5,
+// [256, 256], dropout 0.1, batch 256, lr 1e-3, conditioned on the full 60-D observation: the
+// "all tasks complete" state at evaluation); PCDT with the paper's Kitchen horizons (k 5,
 // L 40) and policy depth/dropout (5 layers, 0.05; plugins/models/pcdt/METHOD.md §7) at hidden 64,
 // with mean/std inputs (raw states beside it, the paper's default).
 
@@ -20,7 +21,9 @@ let episodes = if smoke { 1 } else { 50 };
 let rows = [];
 
 let g = model("gcbc", #{ hidden: if smoke { [16] } else { [256, 256] }, dropout: 0.1, seed: 0 });
-train(g, ds, #{ steps: if smoke { 2 } else { 6000 }, batch: 256, lr: 1e-3, seed: 0, name: "kitchen-cpu-gcbc" });
+let full_observation = [];
+for i in 0..60 { full_observation.push(i); }
+train(g, ds, #{ steps: if smoke { 2 } else { 6000 }, batch: 256, lr: 1e-3, seed: 0, goal_dims: full_observation, name: "kitchen-cpu-gcbc" });
 let ev = evaluate(g, e, #{ episodes: episodes, seed: 1000, name: "kitchen-cpu-eval-gcbc" });
 rows.push(#{ method: "GCBC", score: fmt(ev.mean, 1), std: fmt(ev.std, 1), samples: "1.5M" });
 

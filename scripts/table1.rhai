@@ -92,6 +92,15 @@ fn pcdt_policy(ds_id) {
     if ds_id.starts_with("kitchen") { [5, 0.05] } else if ds_id == "antmaze-medium-diverse-v2" { [3, 0.1] } else { [4, 0.1] }
 }
 
+// Kitchen's goal space for GCBC and WT: the full 60-D observation, as RvS-G and the Waypoint
+// Transformer condition (PCDT and DT_G use the 30-D masked goal). Evaluation fills in the "all
+// tasks complete" state: the training data's first (reset) state with the tasks' goal values.
+fn kitchen_full_observation() {
+    let dims = [];
+    for i in 0..60 { dims.push(i); }
+    dims
+}
+
 // CPU mode: the same wall-clock budget for every method, `secs` seconds per (dataset, seed).
 fn cpu_plan(key, ds_id, secs) {
     let ant = ds_id.starts_with("antmaze");
@@ -113,14 +122,15 @@ fn cpu_plan(key, ds_id, secs) {
         "wt" => {
             let w = #{ seconds: secs * 0.4, batch: 256 };
             let pol = #{ seconds: secs * 0.6, batch: 256 };
-            if ant { w.goal_dims = [0, 1]; pol.goal_dims = [0, 1]; }
+            let g = if ant { [0, 1] } else { kitchen_full_observation() };
+            w.goal_dims = g; pol.goal_dims = g;
             #{ cfg: #{}, phases: [["waypoint", w], ["policy", pol]] }
         }
         "gcbc" | "bc" => {
             // mean/std inputs: at this budget they help GCBC as they help PCDT (generated
             // medium-play, 300 episodes, 4 min: 40 % against 0-20 % success at goals 2-4 cells away).
             let t = #{ seconds: secs, batch: if ant { 1024 } else { 256 }, lr: 1e-3 };
-            if ant && key == "gcbc" { t.goal_dims = [0, 1]; }
+            if key == "gcbc" { t.goal_dims = if ant { [0, 1] } else { kitchen_full_observation() }; }
             #{ cfg: #{ hidden: [256, 256], dropout: if ant { 0.0 } else { 0.1 }, state_normalization: "mean_std" }, phases: [["", t]] }
         }
         _ => { throw `no cpu plan for '${key}'`; }
@@ -163,13 +173,14 @@ fn plan(id, ds_id, size) {
         }
         "wt" => {
             // The released WT code: waypoint net 40k steps, policy 30k steps, batch 1024, lr 1e-3
-            // (the plugin's defaults); the goal space is xy on AntMaze, the full goal on Kitchen.
+            // (the plugin's defaults); the goal space is xy on AntMaze, the full observation on Kitchen.
             let cfg = if full { #{} }
                       else { #{ hidden: if smoke { 16 } else { 32 }, heads: 2, layers: 1, waypoint_hidden: if smoke { [16] } else { [128, 128] },
                                 head_hidden: if smoke { 16 } else { 64 }, head_mlp: if smoke { [16] } else { [128] } } };
             let w = if full { #{ steps: 40000, batch: 1024 } } else { #{ steps: steps, batch: batch } };
             let pol = if full { #{ steps: 30000, batch: 1024 } } else { #{ steps: steps, batch: batch } };
-            if ant { w.goal_dims = [0, 1]; pol.goal_dims = [0, 1]; }
+            let g = if ant { [0, 1] } else { kitchen_full_observation() };
+            w.goal_dims = g; pol.goal_dims = g;
             #{ cfg: cfg, phases: [["waypoint", w], ["policy", pol]] }
         }
         "gcbc" | "bc" => {
@@ -178,7 +189,7 @@ fn plan(id, ds_id, size) {
                       else { #{ hidden: if smoke { [16] } else { [128, 128] }, dropout: if ant { 0.0 } else { 0.1 } } };
             let t = if full { if ant { #{ steps: 20000, batch: 16384, lr: 1e-3 } } else { #{ epochs: 50, batch: 256, lr: 1e-3 } } }
                     else { #{ steps: 2 * steps, batch: if smoke { 8 } else { 256 }, lr: qlr } };
-            if ant && id == "gcbc" { t.goal_dims = [0, 1]; }
+            if id == "gcbc" { t.goal_dims = if ant { [0, 1] } else { kitchen_full_observation() }; }
             #{ cfg: cfg, phases: [["", t]] }
         }
         _ => { throw `no plan for model '${id}'`; }

@@ -15,6 +15,14 @@ pub enum GoalProjection {
     /// eval goal: a dataset state with xy overwritten by the target (PCDT's released
     /// evaluation; the paper conditions on the goal state, Sec. IV-A).
     Template { template: Vec<f32>, indices: Vec<usize> },
+    /// A full-state template with the env goal's own entries copied in place wherever they are
+    /// set (g[i] = env_goal[i] for each i in `dims` with env_goal[i] ≠ 0): the Kitchen goal of
+    /// RvS-G and the Waypoint Transformer, the "all tasks complete" state. D4RL's Kitchen goal
+    /// vector is zero outside its tasks' dims (kitchen_multitask_v0), so the template (the
+    /// training data's first state, the reset pose) keeps every other dim; a task dim whose
+    /// goal value is exactly 0 (the hinge's left door, the kettle's quaternion x and y) is at
+    /// that value in the reset pose too.
+    Overlay { template: Vec<f32>, dims: Vec<usize> },
 }
 
 impl GoalProjection {
@@ -26,6 +34,17 @@ impl GoalProjection {
                 for (&i, &v) in indices.iter().zip(env_goal) {
                     if i < g.len() {
                         g[i] = v;
+                    }
+                }
+                g
+            }
+            Self::Overlay { template, dims } => {
+                let mut g = template.clone();
+                for &i in dims {
+                    if let (Some(&v), Some(slot)) = (env_goal.get(i), g.get_mut(i))
+                        && v != 0.0
+                    {
+                        *slot = v;
                     }
                 }
                 g
@@ -75,6 +94,21 @@ pub fn eval_projection(
         return Ok(GoalProjection::EnvGoal);
     }
     let od = spec.observation.dim;
+    // A full-state goal for an env whose own goal is a masked state (Kitchen: GCBC and WT with
+    // `goal_dims` = every observation dim, as their papers condition).
+    if model_goal_dim == od
+        && let Some(TrainingGoal::Masked { dim, keep }) = &spec.training_goal
+        && *dim == spec.goal.dim
+        && keep.iter().all(|&i| i < od)
+    {
+        let Some(template) = template.filter(|t| t.len() == od) else {
+            return Err(format!(
+                "a full-state goal for env '{}' needs a state of the training data to fill in (the model has none: train it first)",
+                spec.id
+            ));
+        };
+        return Ok(GoalProjection::Overlay { template: template.to_vec(), dims: keep.clone() });
+    }
     if model_goal_dim == od && spec.position_indices.len() >= spec.goal.dim {
         let template = template.filter(|t| t.len() == od).map(<[f32]>::to_vec).unwrap_or_else(|| vec![0.0; od]);
         return Ok(GoalProjection::Template { template, indices: spec.position_indices[..spec.goal.dim].to_vec() });
@@ -83,4 +117,31 @@ pub fn eval_projection(
         "the model's goal has {model_goal_dim} dims, env '{}' gives a {}-dim goal and no projection fits",
         spec.id, spec.goal.dim
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use augur_plugin::spec::BoxSpace;
+
+    fn kitchen_like() -> EnvSpec {
+        let mut spec = EnvSpec { id: "kitchen-like".into(), ..Default::default() };
+        spec.observation = BoxSpace { dim: 6, ..Default::default() };
+        spec.goal = BoxSpace { dim: 3, ..Default::default() };
+        spec.training_goal = Some(TrainingGoal::Masked { dim: 3, keep: vec![1, 2] });
+        spec
+    }
+
+    #[test]
+    fn a_full_state_goal_overlays_the_set_task_dims_on_the_template() {
+        let spec = kitchen_like();
+        let template = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
+        let p = eval_projection(&spec, 6, Some(&template)).unwrap();
+        // Dim 0 is not a task dim, dim 1 is a task dim without a goal value in this task set.
+        assert_eq!(p.project(&[9.0, 0.0, -2.0]), vec![0.5, 0.6, -2.0, 0.8, 0.9, 1.0]);
+        // The masked goal itself still goes through as it is; without a template: an error.
+        assert_eq!(eval_projection(&spec, 3, None).unwrap(), GoalProjection::EnvGoal);
+        let e = eval_projection(&spec, 6, None).unwrap_err();
+        assert!(e.contains("needs a state of the training data"), "{e}");
+    }
 }

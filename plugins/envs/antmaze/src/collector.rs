@@ -21,11 +21,12 @@
 //!   target cell (6, 5) is through the evaluation cell (6, 6): with D4RL's lookup 196 of 1000
 //!   medium-play episodes come within 0.5 m of the evaluation goal, with the exact inverse of
 //!   the cell centres ([`WaypointRule::ExactCells`], the `*-exact-cells` variants, augur's
-//!   earlier default) 0 of 60 (the paths cut the corner). [`WaypointRule::Committed`] (the `*-committed` variants; augur's
-//!   earlier collector) draws the noise once per waypoint and at a turn keeps the waypoint
-//!   until the torso is within `turn_radius` of it: fewer wall-corner contacts, but the aim
-//!   then depends on the ant's history, and GCBC cloned from such data stalls at turns
-//!   (medium-play, 300 episodes, 4 min of training: 0 % against 8 % with per-step waypoints).
+//!   earlier default) 0 of 60 (the paths cut the corner). [`WaypointRule::Committed`] (the
+//!   `*-committed` variants; augur's first collector) draws the noise once per waypoint and at
+//!   a turn keeps the waypoint until the torso is within `turn_radius` of it: fewer
+//!   wall-corner contacts, but the aim then depends on the ant's history, and GCBC cloned from
+//!   such data stalls at turns (medium-play, 300 episodes, 4 min of training: 0 % against 8 %
+//!   with per-step waypoints).
 //! - **Low level ([`GaitController`])**: a trot (central pattern generator) in the torso frame
 //!   with PD joint control, steered in closed loop. Each step it rotates the direction to the
 //!   waypoint into the torso frame (yaw from the quaternion), so heading drift never
