@@ -32,7 +32,8 @@
 //!   episode seed; no observation noise by default, so the files pass `augur dataset verify`.
 
 use crate::collector::{
-    Demonstrator as Walker, DemonstratorConfig as WalkerConfig, EPISODE_STEPS, Retarget, Variant, WaypointRule,
+    Demonstrator as Walker, DemonstratorConfig as WalkerConfig, EPISODE_STEPS, GaitParams, PhaseSource, Retarget,
+    Variant, WaypointRule,
 };
 use crate::{GOAL_THRESHOLD, builtin_maze};
 use augur_plugin::serde_json::{Value, json};
@@ -61,6 +62,12 @@ pub const VARIANTS: &[&str] = &[
     "fixed-retarget-exact-cells",
     "play-retarget-exact-cells",
     "diverse-retarget-exact-cells",
+    "fixed-clock",
+    "play-clock",
+    "diverse-clock",
+    "fixed-retarget-clock",
+    "play-retarget-clock",
+    "diverse-retarget-clock",
 ];
 /// Episode kinds (`infos/episode_kind`): the start/goal scheme of the episode.
 pub const KINDS: &[&str] = &["fixed", "play", "diverse"];
@@ -71,6 +78,10 @@ const COMMITTED_SUFFIX: &str = "-committed";
 /// The suffix of the variants whose planner finds the torso's cell by the exact inverse of the
 /// cell centres (augur's earlier default) instead of D4RL's half-cell-shifted lookup.
 const EXACT_CELLS_SUFFIX: &str = "-exact-cells";
+/// The suffix of the variants whose gait keeps its phase on an internal clock (augur's earlier
+/// gait; the `*-committed` and `*-exact-cells` variants use it too, so they reproduce the
+/// earlier files) instead of reading it from the observed legs.
+const CLOCK_SUFFIX: &str = "-clock";
 
 /// The registration every AntMaze `EnvRegistration` offers.
 pub static REGISTRATION: DemonstratorRegistration = DemonstratorRegistration { offer, create };
@@ -100,7 +111,9 @@ fn create(env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstra
     }
     let committed = name.ends_with(COMMITTED_SUFFIX);
     let exact_cells = name.ends_with(EXACT_CELLS_SUFFIX);
-    let base = name.trim_end_matches(COMMITTED_SUFFIX).trim_end_matches(EXACT_CELLS_SUFFIX);
+    let clock = committed || exact_cells || name.ends_with(CLOCK_SUFFIX);
+    let base =
+        name.trim_end_matches(COMMITTED_SUFFIX).trim_end_matches(EXACT_CELLS_SUFFIX).trim_end_matches(CLOCK_SUFFIX);
     let retarget = base.ends_with(RETARGET_SUFFIX);
     let variant = Variant::parse(base.trim_end_matches(RETARGET_SUFFIX)).expect("every name in VARIANTS parses");
     let walker_config = WalkerConfig {
@@ -111,6 +124,11 @@ fn create(env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstra
             WaypointRule::ExactCells
         } else {
             WaypointRule::D4rl
+        },
+        gait: if clock {
+            GaitParams { phase: PhaseSource::Clock, ..GaitParams::default() }
+        } else {
+            GaitParams::default()
         },
         ..WalkerConfig::default()
     };
@@ -152,13 +170,17 @@ impl Demonstrator for AntMazeDemonstrator {
         DemonstratorInfo {
             variant: self.name.into(),
             description: format!(
-                "BFS waypoint planner ({}, waypoint noise U(0, {} m)) over a steered trot with PD joint control, action noise N(0, {}²); {} starts/goals; {EPISODE_STEPS}-step episodes, {}; rewards relabelled against the evaluation goal",
+                "BFS waypoint planner ({}, waypoint noise U(0, {} m)) over a steered trot with PD joint control ({}), action noise N(0, {}²); {} starts/goals; {EPISODE_STEPS}-step episodes, {}; rewards relabelled against the evaluation goal",
                 match c.waypoint_rule {
                     WaypointRule::D4rl => "D4RL's per-step waypoints from its half-cell-shifted cells",
                     WaypointRule::ExactCells => "per-step waypoints from the exact cells",
                     WaypointRule::Committed => "committed waypoints",
                 },
                 c.waypoint_noise,
+                match c.gait.phase {
+                    PhaseSource::Feedback { .. } => "gait phase read from the observed ankles",
+                    PhaseSource::Clock => "gait phase from an internal clock",
+                },
                 c.action_noise,
                 self.variant.name(),
                 if self.retarget { "a new target after each reach" } else { "one target per episode (D4RL)" }

@@ -27,8 +27,15 @@
 //!   wall-corner contacts, but the aim then depends on the ant's history, and GCBC cloned from
 //!   such data stalls at turns (medium-play, 300 episodes, 4 min of training: 0 % against 8 %
 //!   with per-step waypoints).
-//! - **Low level ([`GaitController`])**: a trot (central pattern generator) in the torso frame
-//!   with PD joint control, steered in closed loop. Each step it rotates the direction to the
+//! - **Low level ([`GaitController`])**: a trot in the torso frame with PD joint control,
+//!   steered in closed loop. Its phase is read from the legs each step ([`observed_phase`]:
+//!   the ankles' mean deviation and rate give sin θ and cos θ) plus a lead of
+//!   [`FEEDBACK_LEAD`], so the action is a function of the observation and the waypoint, as
+//!   D4RL's SAC policy's was. The `*-clock` variants keep augur's earlier phase, an internal
+//!   clock (a central pattern generator) that the observation does not show: GCBC cloned from
+//!   such data must guess the phase from the legs, and on medium-play its gait lost its stride
+//!   and stalled (3 % success at the cpu budget against 12 % with the phase read from the
+//!   legs; scripts/README.md). Each step it rotates the direction to the
 //!   waypoint into the torso frame (yaw from the quaternion), so heading drift never
 //!   accumulates: the ant is 4-way symmetric and walks in any body-frame direction `u` by
 //!   scaling each leg's hip swing by the tangential component `t_k·u` of its foot stroke
@@ -43,8 +50,9 @@
 //!
 //! Measured (`collector_tests.rs`, MuJoCo 3 on CPU): on an open floor (7 × 7 free cells), from
 //! the R cell with the env's reset noise, to targets 4 m away at seeded random angles, success
-//! = within 0.5 m inside 150 steps: 40/40 with the N(0, 0.2²) action noise (mean 38 steps) and
-//! 40/40 without (mean 37), i.e. ≈ 1.1 m/s; 1000-step noisy runs never tip the ant over. In
+//! = within 0.5 m inside 150 steps: 40/40 with the N(0, 0.2²) action noise and 40/40 without
+//! (the clock gait: mean 38 and 37 steps, i.e. ≈ 1.1 m/s; the feedback gait 20/20 in 40.5 and
+//! 37.8 on `search_feedback_lead`'s trials); 1000-step noisy runs never tip the ant over. In
 //! the mazes it covers ≈ 35 steps per 4 m cell of BFS path, corners included; U maze start to
 //! goal: 12/12 within 700 steps (174–215 steps; 199–248 with the committed waypoints).
 //!
@@ -471,12 +479,54 @@ pub struct GaitParams {
     pub hip_phase: f64,
     pub kp: f64,
     pub kd: f64,
+    /// Where the gait phase comes from.
+    pub phase: PhaseSource,
+}
+
+/// The feedback gait's phase lead (rad): open-floor reach trials (`search_feedback_lead`, 20
+/// targets 4 m away, N(0, 0.2²) action noise) reach 20/20 from 0.8 to 1.35 rad, fastest at
+/// 1.25–1.3 (40.5 steps on average; the clock's gait 38); 8/20 at π/2, 0/20 at 0.
+pub const FEEDBACK_LEAD: f64 = 1.25;
+
+/// Where [`GaitController`]'s phase comes from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PhaseSource {
+    /// An internal clock advancing `2π / period` per step (augur's first collector): the
+    /// action then depends on a variable the observation does not hold.
+    Clock,
+    /// Read from the observed ankles each step ([`observed_phase`]) plus `lead` rad: the action
+    /// is a function of the observation and the waypoint, as D4RL's (Markov) SAC policy's was.
+    Feedback { lead: f64 },
 }
 
 impl Default for GaitParams {
     fn default() -> Self {
-        Self { period: 8.52, hip_amp: 0.572, ankle_mid: 0.554, ankle_amp: 0.179, hip_phase: 0.780, kp: 85.3, kd: 5.06 }
+        Self {
+            period: 8.52,
+            hip_amp: 0.572,
+            ankle_mid: 0.554,
+            ankle_amp: 0.179,
+            hip_phase: 0.780,
+            kp: 85.3,
+            kd: 5.06,
+            phase: PhaseSource::Feedback { lead: FEEDBACK_LEAD },
+        }
     }
+}
+
+/// The gait phase the ankles show (rad): legs 1 and 3 swing in phase, 2 and 4 in antiphase,
+/// and each ankle tracks `ankle_mid + ankle_amp·sin θ`, so the mean sign-corrected deviation
+/// from `ankle_mid` is ∝ sin θ and its rate ∝ ω·cos θ (ω the cycle's angular speed in rad/s).
+pub fn observed_phase(obs: &[f32], p: &GaitParams) -> f64 {
+    let omega = TAU / p.period / crate::DT;
+    let (mut s, mut c) = (0.0, 0.0);
+    for (k, sign) in ANKLE_SIGN.iter().enumerate() {
+        let o = hip_obs(k) + 1;
+        let pair = if k % 2 == 1 { -1.0 } else { 1.0 };
+        s += pair * (sign * obs[o] as f64 - p.ankle_mid);
+        c += pair * sign * obs[o + 14] as f64 / omega;
+    }
+    s.atan2(c)
 }
 
 /// The torso's yaw (rad) from the observation's quaternion (w, x, y, z) at obs[3..7].
@@ -519,9 +569,13 @@ impl GaitController {
             -a.sin() * u[0] + a.cos() * u[1]
         });
         let m = proj.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        let phase = match p.phase {
+            PhaseSource::Clock => self.phase,
+            PhaseSource::Feedback { lead } => observed_phase(obs, &p) + lead,
+        };
         let mut act = [0.0f32; ACT_DIM];
         for k in 0..4 {
-            let th = self.phase + if k % 2 == 1 { PI } else { 0.0 };
+            let th = phase + if k % 2 == 1 { PI } else { 0.0 };
             let amp = if m > 1e-9 { p.hip_amp * proj[k] / m } else { 0.0 };
             let hip_target = amp * (th + p.hip_phase).cos();
             let ankle_target = ANKLE_SIGN[k] * (p.ankle_mid + p.ankle_amp * th.sin());

@@ -291,6 +291,33 @@ fn demonstrator_is_deterministic_and_noisy_actions_are_clipped() {
     assert_ne!(d1.action(&obs, &mut Rng::new(1)), clean);
 }
 
+/// The default gait's action is a function of the observation and the target alone (so a
+/// policy that sees the state can clone it exactly); the clock gait's also depends on how many
+/// steps the controller has taken.
+#[test]
+fn feedback_gait_actions_depend_on_the_observation_alone() {
+    let mut env = open_env();
+    let goal = [4.0, 1.0];
+    let mut obs = [0.0f32; OBS_DIM];
+    env.reset(3, &json!({ "goal": goal }), &mut obs).unwrap();
+    // Walk a few steps so the legs are mid-stride.
+    let mut walker = GaitController::new(GaitParams::default());
+    let mut rng = Rng::new(9);
+    for _ in 0..13 {
+        let mut a = walker.action(&obs, goal);
+        add_action_noise(&mut a, DEFAULT_ACTION_NOISE, &mut rng);
+        env.step(&a, &mut obs).unwrap();
+    }
+    let fresh = GaitController::new(GaitParams::default()).action(&obs, goal);
+    assert_eq!(walker.action(&obs, goal), fresh, "the feedback gait's action depends on its history");
+    let clock = GaitParams { phase: PhaseSource::Clock, ..GaitParams::default() };
+    let (mut old, mut new) = (GaitController::new(clock), GaitController::new(clock));
+    for _ in 0..3 {
+        old.action(&obs, goal);
+    }
+    assert_ne!(old.action(&obs, goal), new.action(&obs, goal), "the clock gait ignores its clock");
+}
+
 /// How the default gait was found: random search over [`GaitParams`] maximising the mean plus
 /// half the worst progress toward far targets in 6 directions over 60 steps (no noise).
 #[test]
@@ -326,6 +353,7 @@ fn search_gait() {
             hip_phase: rng.uniform(0.0, std::f64::consts::TAU),
             kp: rng.uniform(10.0, 100.0),
             kd: rng.uniform(0.0, 6.0),
+            phase: PhaseSource::Clock,
         };
         let score = progress(&mut env, p);
         if score > best {
@@ -449,4 +477,20 @@ fn d4rl_cells_turn_after_the_cell_centre_through_the_evaluation_corner() {
     }
     // Past the centre the shifted lookup reaches (6, 6) too: on to the target.
     assert_eq!(d4rl.waypoint([20.4, 20.2], &mut rng), target);
+}
+
+/// How the feedback gait's lead was chosen: open-floor reach trials (noise 0.2) over a grid.
+#[test]
+#[ignore]
+fn search_feedback_lead() {
+    let mut env = open_env();
+    let leads: Vec<f64> = std::env::var("LEADS")
+        .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or_else(|_| (0..16).map(|i| i as f64 * std::f64::consts::PI / 8.0).collect());
+    for lead in leads {
+        let p = GaitParams { phase: PhaseSource::Feedback { lead }, ..GaitParams::default() };
+        let (ok, mean) = reach_trials(&mut env, p, DEFAULT_ACTION_NOISE, 20, 150, 11);
+        let (ok0, mean0) = reach_trials(&mut env, p, 0.0, 20, 150, 12);
+        println!("lead {lead:.3}: noisy {ok}/20 mean {mean:.1}; clean {ok0}/20 mean {mean0:.1}");
+    }
 }
