@@ -18,8 +18,8 @@
 //!   j + 1), so a path turns only after it passes the centre of each cell it enters moving +x
 //!   or +y, and with the positive noise it crosses the cell's [c, c + 1]² corner, where the
 //!   evaluation targets ([c, c + 1.5]²) lie. On the medium maze the only way into the play
-//!   target cell (6, 5) is through the evaluation cell (6, 6): with D4RL's lookup 196 of 1000
-//!   medium-play episodes come within 0.5 m of the evaluation goal, with the exact inverse of
+//!   target cell (6, 5) is through the evaluation cell (6, 6): with D4RL's lookup 152 of 1000
+//!   medium-play episodes (196 with the clock gait) come within 0.5 m of the evaluation goal, with the exact inverse of
 //!   the cell centres ([`WaypointRule::ExactCells`], the `*-exact-cells` variants, augur's
 //!   earlier default) 0 of 60 (the paths cut the corner). [`WaypointRule::Committed`] (the
 //!   `*-committed` variants; augur's first collector) draws the noise once per waypoint and at
