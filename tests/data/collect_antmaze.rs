@@ -196,16 +196,19 @@ fn umaze_episodes_follow_the_d4rl_protocol_and_replay() {
 }
 
 /// The `*-committed`, `*-exact-cells` and `*-clock` variants (augur's earlier planners and
-/// gait) through the plugin: the description says which planner and gait ran, the data differ
-/// from the default's (D4RL's half-cell-shifted cells, the phase read from the legs), and the
-/// episodes still reach their goal and replay.
+/// gait) and `*-wall-safe` through the plugin: the description says which planner and gait
+/// ran, the earlier ones' data differ from the default's (D4RL's half-cell-shifted cells, the
+/// phase read from the legs), and the episodes still reach their goal and replay.
 #[test]
 fn earlier_planner_variants_keep_their_waypoints() {
     let mut env = collector_env(UMAZE);
     let committed = run(&mut env, UMAZE, Some("fixed-committed"), Amount::Episodes(1), 0);
     let exact = run(&mut env, UMAZE, Some("fixed-exact-cells"), Amount::Episodes(1), 0);
     let clock = run(&mut env, UMAZE, Some("fixed-clock"), Amount::Episodes(1), 0);
+    let wall_safe = run(&mut env, UMAZE, Some("fixed-wall-safe"), Amount::Episodes(1), 0);
     let d4rl = run(&mut env, UMAZE, None, Amount::Episodes(1), 0);
+    assert!(wall_safe.description.contains("own cell where the shift lands in a wall"), "{}", wall_safe.description);
+    assert!(wall_safe.description.contains("gait phase read from the observed ankles"), "{}", wall_safe.description);
     assert_eq!((committed.variant.as_str(), exact.variant.as_str()), ("fixed-committed", "fixed-exact-cells"));
     for c in [&committed, &exact, &clock] {
         assert!(c.description.contains("gait phase from an internal clock"), "{}", c.description);
@@ -219,7 +222,8 @@ fn earlier_planner_variants_keep_their_waypoints() {
     assert_ne!(exact.dataset.actions, d4rl.dataset.actions);
     assert_ne!(clock.dataset.actions, d4rl.dataset.actions);
     let reached = |c: &Collection| (0..c.dataset.len()).any(|r| env_reach(&c.dataset, r));
-    assert!(reached(&committed) && reached(&exact) && reached(&clock) && reached(&d4rl));
+    assert!(reached(&committed) && reached(&exact) && reached(&clock) && reached(&wall_safe) && reached(&d4rl));
+    assert_eq!(verify(&wall_safe.dataset, &mut collector_env(UMAZE)).transitions, 1000);
     assert_eq!(verify(&committed.dataset, &mut collector_env(UMAZE)).transitions, 1000);
     assert_eq!(verify(&clock.dataset, &mut collector_env(UMAZE)).transitions, 1000);
     assert_eq!(verify(&exact.dataset, &mut collector_env(UMAZE)).transitions, 1000);
@@ -268,7 +272,7 @@ fn variants_come_from_the_env_id_and_diverse_starts_and_goals_vary() {
     let e = collect::setup(reg.env(UMAZE).unwrap(), Some("paper"), 0).err().unwrap().to_string();
     assert_eq!(
         e,
-        "antmaze-umaze-v2: unknown variant 'paper' (known: fixed, play, diverse, fixed-retarget, play-retarget, diverse-retarget, fixed-committed, play-committed, diverse-committed, fixed-retarget-committed, play-retarget-committed, diverse-retarget-committed, fixed-exact-cells, play-exact-cells, diverse-exact-cells, fixed-retarget-exact-cells, play-retarget-exact-cells, diverse-retarget-exact-cells, fixed-clock, play-clock, diverse-clock, fixed-retarget-clock, play-retarget-clock, diverse-retarget-clock)"
+        "antmaze-umaze-v2: unknown variant 'paper' (known: fixed, play, diverse, fixed-retarget, play-retarget, diverse-retarget, fixed-committed, play-committed, diverse-committed, fixed-retarget-committed, play-retarget-committed, diverse-retarget-committed, fixed-exact-cells, play-exact-cells, diverse-exact-cells, fixed-retarget-exact-cells, play-retarget-exact-cells, diverse-retarget-exact-cells, fixed-clock, play-clock, diverse-clock, fixed-retarget-clock, play-retarget-clock, diverse-retarget-clock, fixed-wall-safe, play-wall-safe, diverse-wall-safe, fixed-retarget-wall-safe, play-retarget-wall-safe, diverse-retarget-wall-safe)"
     );
     assert!(reg.env("antmaze-huge-v9").is_err());
 

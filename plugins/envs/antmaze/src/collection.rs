@@ -68,6 +68,12 @@ pub const VARIANTS: &[&str] = &[
     "fixed-retarget-clock",
     "play-retarget-clock",
     "diverse-retarget-clock",
+    "fixed-wall-safe",
+    "play-wall-safe",
+    "diverse-wall-safe",
+    "fixed-retarget-wall-safe",
+    "play-retarget-wall-safe",
+    "diverse-retarget-wall-safe",
 ];
 /// Episode kinds (`infos/episode_kind`): the start/goal scheme of the episode.
 pub const KINDS: &[&str] = &["fixed", "play", "diverse"];
@@ -82,6 +88,9 @@ const EXACT_CELLS_SUFFIX: &str = "-exact-cells";
 /// gait; the `*-committed` and `*-exact-cells` variants use it too, so they reproduce the
 /// earlier files) instead of reading it from the observed legs.
 const CLOCK_SUFFIX: &str = "-clock";
+/// The suffix of the variants whose planner uses the torso's own cell where D4RL's shifted
+/// lookup puts it in a wall cell (`WaypointRule::D4rlWallSafe`); the gait as the default's.
+const WALL_SAFE_SUFFIX: &str = "-wall-safe";
 
 /// The registration every AntMaze `EnvRegistration` offers.
 pub static REGISTRATION: DemonstratorRegistration = DemonstratorRegistration { offer, create };
@@ -111,9 +120,11 @@ fn create(env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstra
     }
     let committed = name.ends_with(COMMITTED_SUFFIX);
     let exact_cells = name.ends_with(EXACT_CELLS_SUFFIX);
+    let wall_safe = name.ends_with(WALL_SAFE_SUFFIX);
     let clock = committed || exact_cells || name.ends_with(CLOCK_SUFFIX);
-    let base =
-        name.trim_end_matches(COMMITTED_SUFFIX).trim_end_matches(EXACT_CELLS_SUFFIX).trim_end_matches(CLOCK_SUFFIX);
+    let base = [COMMITTED_SUFFIX, EXACT_CELLS_SUFFIX, CLOCK_SUFFIX, WALL_SAFE_SUFFIX]
+        .iter()
+        .fold(name, |n, suffix| n.trim_end_matches(suffix));
     let retarget = base.ends_with(RETARGET_SUFFIX);
     let variant = Variant::parse(base.trim_end_matches(RETARGET_SUFFIX)).expect("every name in VARIANTS parses");
     let walker_config = WalkerConfig {
@@ -122,6 +133,8 @@ fn create(env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstra
             WaypointRule::Committed
         } else if exact_cells {
             WaypointRule::ExactCells
+        } else if wall_safe {
+            WaypointRule::D4rlWallSafe
         } else {
             WaypointRule::D4rl
         },
@@ -173,6 +186,8 @@ impl Demonstrator for AntMazeDemonstrator {
                 "BFS waypoint planner ({}, waypoint noise U(0, {} m)) over a steered trot with PD joint control ({}), action noise N(0, {}²); {} starts/goals; {EPISODE_STEPS}-step episodes, {}; rewards relabelled against the evaluation goal",
                 match c.waypoint_rule {
                     WaypointRule::D4rl => "D4RL's per-step waypoints from its half-cell-shifted cells",
+                    WaypointRule::D4rlWallSafe =>
+                        "D4RL's per-step waypoints from its half-cell-shifted cells, the torso's own cell where the shift lands in a wall",
                     WaypointRule::ExactCells => "per-step waypoints from the exact cells",
                     WaypointRule::Committed => "committed waypoints",
                 },

@@ -324,6 +324,12 @@ pub enum WaypointRule {
     /// centre of each cell it enters moving +x or +y, so with the noise it runs through the
     /// cell's corner where the evaluation target lies (see the module docs).
     D4rl,
+    /// D4RL's rule, except where its shifted lookup puts the torso in a wall cell: there the
+    /// torso's own cell ([`Maze::xy_to_cell`]) is used. D4RL's search from a wall cell aims at
+    /// the wall's free neighbour nearest the target, which can lie through the wall or back
+    /// along the path (medium maze, the lower-left quarter of cell (3, 4): back to (3, 3)), so
+    /// the demonstrator presses a wall or turns back until the action noise frees it.
+    D4rlWallSafe,
     /// The same per-step rule with the torso's cell found by the exact inverse of the cell
     /// centres ([`Maze::xy_to_cell`]) and a shortest path by [`Maze::bfs_path`]: paths cut the
     /// corners at the cell boundaries, and pass the evaluation target far less often.
@@ -387,7 +393,7 @@ impl WaypointPlanner {
 
     /// The waypoint for a torso at `xy` (may draw waypoint noise from `rng`).
     pub fn waypoint(&mut self, xy: [f64; 2], rng: &mut Rng) -> [f64; 2] {
-        if self.rule == WaypointRule::D4rl {
+        if matches!(self.rule, WaypointRule::D4rl | WaypointRule::D4rlWallSafe) {
             return self.d4rl_waypoint(xy, rng);
         }
         let Some(goal_cell) = self.goal_cell else { return self.goal_xy };
@@ -430,9 +436,14 @@ impl WaypointPlanner {
         self.wp_xy
     }
 
-    /// [`WaypointRule::D4rl`]: D4RL's `create_navigation_policy`.
+    /// [`WaypointRule::D4rl`]: D4RL's `create_navigation_policy` (and its wall-safe form).
     fn d4rl_waypoint(&mut self, xy: [f64; 2], rng: &mut Rng) -> [f64; 2] {
-        let cell = self.maze.d4rl_xy_to_rowcol(xy[0], xy[1]);
+        let mut cell = self.maze.d4rl_xy_to_rowcol(xy[0], xy[1]);
+        if self.rule == WaypointRule::D4rlWallSafe && !self.maze.is_free(cell.0, cell.1) {
+            if let Some(own) = self.maze.xy_to_cell(xy[0], xy[1]).filter(|&(r, c)| self.maze.is_free(r, c)) {
+                cell = own;
+            }
+        }
         let target = self.maze.d4rl_xy_to_rowcol(self.goal_xy[0], self.goal_xy[1]);
         match self.maze.d4rl_next_cell(cell, target) {
             Some(next) if next != target => {

@@ -479,6 +479,43 @@ fn d4rl_cells_turn_after_the_cell_centre_through_the_evaluation_corner() {
     assert_eq!(d4rl.waypoint([20.4, 20.2], &mut rng), target);
 }
 
+#[test]
+fn wall_safe_lookup_aims_from_the_torsos_own_cell_where_d4rls_lands_in_a_wall() {
+    // Medium maze, heading for the evaluation goal cell (6, 6). A torso in the lower-left
+    // quarter of (3, 4) (centre (12, 8)) is in D4RL's shifted cell (2, 3), a wall. D4RL's
+    // search then aims at that wall's free neighbour nearest the target, (3, 3): back along
+    // the route, away from its next cell (4, 4). The wall-safe rule uses (3, 4) itself and aims
+    // up at (4, 4); where the shifted cell is free, both rules agree.
+    let maze = Maze::medium();
+    let target = [20.75, 20.75];
+    let torso = [11.0, 7.0];
+    assert_eq!(maze.d4rl_xy_to_rowcol(torso[0], torso[1]), (2, 3));
+    assert!(!maze.is_free(2, 3));
+    let planner = |rule| {
+        let mut p = WaypointPlanner::new(&maze);
+        p.rule = rule;
+        p.set_goal(target);
+        p
+    };
+    let (mut d4rl, mut safe) = (planner(WaypointRule::D4rl), planner(WaypointRule::D4rlWallSafe));
+    let mut rng = Rng::new(5);
+    let in_cell = |w: [f64; 2], (r, c): (usize, usize)| {
+        let [x, y] = maze.cell_to_xy(r, c);
+        (x..x + 1.0).contains(&w[0]) && (y..y + 1.0).contains(&w[1])
+    };
+    for _ in 0..20 {
+        let w = d4rl.waypoint(torso, &mut rng);
+        assert!(in_cell(w, (3, 3)), "D4RL's rule aims at {w:?}");
+        let w = safe.waypoint(torso, &mut rng);
+        assert!(in_cell(w, (4, 4)), "the wall-safe rule aims at {w:?}");
+    }
+    // The upper-right quarter of (3, 4): the shifted cell is (3, 4), free; the same waypoint
+    // from the same noise.
+    let torso = [13.0, 9.0];
+    let (mut r1, mut r2) = (Rng::new(8), Rng::new(8));
+    assert_eq!(d4rl.waypoint(torso, &mut r1), safe.waypoint(torso, &mut r2));
+}
+
 /// How the feedback gait's lead was chosen: open-floor reach trials (noise 0.2) over a grid.
 #[test]
 #[ignore]
