@@ -27,6 +27,13 @@
 //!   wall-corner contacts, but the aim then depends on the ant's history, and GCBC cloned from
 //!   such data stalls at turns (medium-play, 300 episodes, 4 min of training: 0 % against 8 %
 //!   with per-step waypoints).
+//!   [`WaypointRule::D4rlWallSafe`] (the `*-wall-safe` variants) is D4RL's rule except where
+//!   the shifted lookup puts the torso in a wall cell: there it plans from the torso's own
+//!   cell. From a wall cell D4RL's search aims at the wall's free neighbour nearest the
+//!   target, which can lie through the wall or back along the path; the trot then presses the
+//!   wall or turns back until the noise frees it. On medium-play (1000 episodes, seed 0) the
+//!   demonstrations stall (< 0.5 m in 100 steps before the reach) 123 times with D4RL's rule
+//!   and 28 times wall-safe; 968 and 999 episodes reach their target.
 //! - **Low level ([`GaitController`])**: a trot in the torso frame with PD joint control,
 //!   steered in closed loop. Its phase is read from the legs each step ([`observed_phase`]:
 //!   the ankles' mean deviation and rate give sin θ and cos θ) plus a lead of

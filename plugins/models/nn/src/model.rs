@@ -162,6 +162,8 @@ pub struct CandleModel<N: Net> {
     optims: Vec<(String, Optimizer)>,
     step: u64,
     rng: Rng,
+    /// The parameters hold their moving averages (swapped in for inference, `OptimConfig::ema`).
+    averaged: bool,
 }
 
 impl<N: Net> CandleModel<N> {
@@ -171,6 +173,7 @@ impl<N: Net> CandleModel<N> {
             let names: Vec<&str> = self.optims.iter().map(|(p, _)| p.as_str()).collect();
             Error::invalid(format!("unknown phase '{phase}' (this model trains {names:?})"))
         })?;
+        self.use_averages(false)?;
         let inputs = Inputs::new(batch, &self.device);
         let out = {
             let mut ctx = Ctx::train(&mut self.rng);
@@ -234,7 +237,25 @@ impl<N: Net> CandleModel<N> {
             optims,
             step: 0,
             rng: Rng::new(seed ^ 0x5EED_D80F_0000_0001),
+            averaged: false,
         })
+    }
+
+    /// Puts the moving averages (`true`, for inference) or the raw parameters (`false`, for
+    /// training) into the variables; nothing to do without an averaging optimiser.
+    fn use_averages(&mut self, on: bool) -> Result<()> {
+        if self.averaged != on {
+            for (_, o) in &self.optims {
+                o.swap_average()?;
+            }
+            self.averaged = on;
+        }
+        Ok(())
+    }
+
+    /// Whether some phase keeps a moving average of its parameters.
+    pub fn has_averages(&self) -> bool {
+        self.optims.iter().any(|(_, o)| o.has_average())
     }
 
     pub fn device(&self) -> &Device {
@@ -294,6 +315,20 @@ impl<N: Net> CandleModel<N> {
         for (phase, o) in &self.optims {
             for (k, t) in o.state_tensors(&format!("optim.{phase}"))? {
                 tensors.push((k, t.to_device(&cpu)?));
+            }
+        }
+        if self.averaged {
+            // The averages are in the variables: save the raw parameters under their names.
+            for (phase, o) in &self.optims {
+                for name in o.var_names() {
+                    let avg = format!("optim.{phase}.ema.{name}");
+                    let i = tensors.iter().position(|(k, _)| k == name);
+                    let j = tensors.iter().position(|(k, _)| *k == avg);
+                    if let (Some(i), Some(j)) = (i, j) {
+                        let t = tensors[i].1.clone();
+                        tensors[i].1 = std::mem::replace(&mut tensors[j].1, t);
+                    }
+                }
             }
         }
         tensors.push((STEP_TENSOR.into(), Tensor::new(&[self.step as i64], &cpu)?));
@@ -382,6 +417,7 @@ impl<N: Net> CandleModel<N> {
         let rng: Vec<u8> =
             st.tensor(RNG_TENSOR).map_err(|e| Error::failed(e.to_string()))?.load(&cpu)?.to_vec1::<u8>()?;
         self.rng = Rng::from_bytes(&rng.try_into().map_err(|_| Error::invalid("rng state is not 32 bytes"))?);
+        self.averaged = false;
         Ok(())
     }
 }
@@ -450,6 +486,7 @@ impl<N: Net> Model for CandleModel<N> {
     }
 
     fn act(&mut self, context: &Batch, actions: &mut [f32]) -> Result<()> {
+        self.use_averages(true)?;
         let a = self.net.act(&Inputs::new(context, &self.device))?;
         let v = a.flatten_all()?.to_vec1::<f32>()?;
         augur_plugin::expect_len("actions buffer", actions.len(), v.len())?;
@@ -458,6 +495,7 @@ impl<N: Net> Model for CandleModel<N> {
     }
 
     fn predict(&mut self, context: &Batch) -> Result<Vec<(String, augur_plugin::Tensor)>> {
+        self.use_averages(true)?;
         let outs = self.net.predict(&Inputs::new(context, &self.device))?;
         outs.into_iter()
             .map(|(name, t)| {

@@ -41,6 +41,11 @@ pub struct OptimConfig {
     /// Clip the global gradient norm to this value (`None`: no clipping).
     #[serde(default)]
     pub grad_clip: Option<f64>,
+    /// Keep an exponential moving average of the parameters with this decay (in (0, 1); `None`:
+    /// none). Inference uses the average ([`CandleModel`](crate::CandleModel) swaps it in for
+    /// `act`/`predict`); training updates the raw parameters.
+    #[serde(default)]
+    pub ema: Option<f64>,
 }
 
 impl Default for OptimConfig {
@@ -53,6 +58,7 @@ impl Default for OptimConfig {
             eps: d_eps(),
             weight_decay: 0.0,
             grad_clip: None,
+            ema: None,
         }
     }
 }
@@ -71,6 +77,8 @@ struct Slot {
     var: Var,
     m: Var,
     v: Var,
+    /// The parameters' moving average (with `config.ema`); it starts at the initial values.
+    ema: Option<Var>,
 }
 
 pub struct Optimizer {
@@ -89,7 +97,8 @@ impl Optimizer {
             .map(|(name, var)| {
                 let m = Var::zeros(var.shape(), var.dtype(), var.device())?;
                 let v = Var::zeros(var.shape(), var.dtype(), var.device())?;
-                Ok(Slot { name, var, m, v })
+                let ema = config.ema.map(|_| Var::from_tensor(&var.as_tensor().copy()?)).transpose()?;
+                Ok(Slot { name, var, m, v, ema })
             })
             .collect::<Result<_>>()?;
         Ok(Self { config, slots, t: 0 })
@@ -140,17 +149,48 @@ impl Optimizer {
             s.v.set(&v)?;
             s.var.set(&next)?;
         }
+        if let Some(d) = c.ema {
+            // The usual warm-up, so the average forgets the initial values within the first
+            // few hundred steps: decay min(d, (1 + t) / (10 + t)).
+            let decay = d.min((1.0 + self.t as f64) / (10.0 + self.t as f64));
+            for s in &self.slots {
+                if let Some(e) = &s.ema {
+                    e.set(&((e.as_tensor() * decay)? + (s.var.as_tensor() * (1.0 - decay))?)?)?;
+                }
+            }
+        }
         Ok(StepStats { grad_norm: norm, clipped: scale != 1.0 })
     }
 
-    /// The state as named tensors under `prefix`: `{prefix}.m.{var}`, `{prefix}.v.{var}` and
-    /// `{prefix}.t` (an i64 `[1]` step count).
+    /// Whether this optimiser keeps a moving average of its parameters.
+    pub fn has_average(&self) -> bool {
+        self.slots.iter().any(|s| s.ema.is_some())
+    }
+
+    /// Exchanges the parameters' values with their moving average's (a no-op without one):
+    /// called twice, everything is back where it was.
+    pub fn swap_average(&self) -> Result<()> {
+        for s in &self.slots {
+            if let Some(e) = &s.ema {
+                let raw = s.var.as_tensor().copy()?;
+                s.var.set(e.as_tensor())?;
+                e.set(&raw)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The state as named tensors under `prefix`: `{prefix}.m.{var}`, `{prefix}.v.{var}`,
+    /// `{prefix}.t` (an i64 `[1]` step count) and, with a moving average, `{prefix}.ema.{var}`.
     pub fn state_tensors(&self, prefix: &str) -> Result<Vec<(String, Tensor)>> {
         let dev = self.slots.first().map(|s| s.var.device().clone()).unwrap_or(candle_core::Device::Cpu);
         let mut out = vec![(format!("{prefix}.t"), Tensor::new(&[self.t as i64], &dev)?)];
         for s in &self.slots {
             out.push((format!("{prefix}.m.{}", s.name), s.m.as_tensor().clone()));
             out.push((format!("{prefix}.v.{}", s.name), s.v.as_tensor().clone()));
+            if let Some(e) = &s.ema {
+                out.push((format!("{prefix}.ema.{}", s.name), e.as_tensor().clone()));
+            }
         }
         Ok(out)
     }
@@ -161,6 +201,9 @@ impl Optimizer {
         for s in &self.slots {
             out.push((format!("{prefix}.m.{}", s.name), s.var.dims().to_vec(), s.var.dtype()));
             out.push((format!("{prefix}.v.{}", s.name), s.var.dims().to_vec(), s.var.dtype()));
+            if s.ema.is_some() {
+                out.push((format!("{prefix}.ema.{}", s.name), s.var.dims().to_vec(), s.var.dtype()));
+            }
         }
         out
     }
@@ -173,7 +216,8 @@ impl Optimizer {
         let t = get(&tn).ok_or_else(|| missing(&tn))?;
         self.t = t.flatten_all()?.to_vec1::<i64>()?.first().copied().unwrap_or(0).max(0) as u64;
         for s in &self.slots {
-            for (kind, var) in [("m", &s.m), ("v", &s.v)] {
+            for (kind, var) in [("m", Some(&s.m)), ("v", Some(&s.v)), ("ema", s.ema.as_ref())] {
+                let Some(var) = var else { continue };
                 let n = format!("{prefix}.{kind}.{}", s.name);
                 var.set(&get(&n).ok_or_else(|| missing(&n))?.to_device(var.device())?)?;
             }
@@ -206,6 +250,44 @@ mod tests {
         assert_eq!(opt.steps(), 301);
         let st = opt.state_tensors("o").unwrap();
         assert_eq!(st.len(), 3);
+    }
+
+    #[test]
+    fn the_moving_average_follows_the_steps_and_swaps_back_and_forth() {
+        let x = Var::from_tensor(&Tensor::new(&[3f32, -2.0], &Device::Cpu).unwrap()).unwrap();
+        let cfg = OptimConfig { lr: 0.1, ema: Some(0.9), ..Default::default() };
+        let mut opt = Optimizer::new(cfg, vec![("x".into(), x.clone())]).unwrap();
+        assert!(opt.has_average());
+        let mut want = [3f64, -2.0];
+        for t in 1..=10u64 {
+            let loss = x.as_tensor().sqr().unwrap().sum_all().unwrap();
+            opt.step(&loss.backward().unwrap()).unwrap();
+            let d = 0.9f64.min((1.0 + t as f64) / (10.0 + t as f64));
+            let now = x.as_tensor().to_vec1::<f32>().unwrap();
+            for (w, n) in want.iter_mut().zip(&now) {
+                *w = d * *w + (1.0 - d) * *n as f64;
+            }
+        }
+        let raw = x.as_tensor().to_vec1::<f32>().unwrap();
+        let ema = |o: &Optimizer| o.state_tensors("o").unwrap().into_iter().find(|(n, _)| n == "o.ema.x").unwrap().1;
+        let avg = ema(&opt).to_vec1::<f32>().unwrap();
+        for (a, w) in avg.iter().zip(want) {
+            assert!((*a as f64 - w).abs() < 1e-5, "{avg:?} against {want:?}");
+        }
+        // The average lags behind the descent toward 0.
+        assert!(avg[0] > raw[0] && avg[1] < raw[1], "{avg:?} {raw:?}");
+        opt.swap_average().unwrap();
+        assert_eq!(x.as_tensor().to_vec1::<f32>().unwrap(), avg);
+        assert_eq!(ema(&opt).to_vec1::<f32>().unwrap(), raw);
+        opt.swap_average().unwrap();
+        assert_eq!(x.as_tensor().to_vec1::<f32>().unwrap(), raw);
+        // Saved and restored with the rest of the state.
+        assert_eq!(opt.state_shapes("o").len(), 4);
+        let saved = opt.state_tensors("o").unwrap();
+        let y = Var::from_tensor(&Tensor::new(&[0f32, 0.0], &Device::Cpu).unwrap()).unwrap();
+        let mut back = Optimizer::new(opt.config.clone(), vec![("x".into(), y)]).unwrap();
+        back.load_state("o", &|n| saved.iter().find(|(k, _)| k == n).map(|(_, t)| t.clone())).unwrap();
+        assert_eq!(ema(&back).to_vec1::<f32>().unwrap(), avg);
     }
 
     #[test]

@@ -205,6 +205,11 @@ pub struct PcdtConfig {
     pub policy_weight_decay: Option<f64>,
     #[serde(default)]
     pub policy_grad_clip: Option<f64>,
+    /// Decay of a moving average of the policy's weights, used for acting (null: none, as the
+    /// paper and the released code). Not one of the paper's knobs: it steadies a policy whose
+    /// closed-loop score swings from checkpoint to checkpoint.
+    #[serde(default)]
+    pub policy_ema: Option<f64>,
     #[serde(default = "d_head")]
     pub action_head: ActionHead,
     #[serde(default = "d_timestep")]
@@ -263,6 +268,9 @@ impl PcdtConfig {
                 return Err(format!("'{name}' must be in [0, 1), got {p}"));
             }
         }
+        if let Some(d) = self.policy_ema.filter(|d| !(*d > 0.0 && *d < 1.0)) {
+            return Err(format!("'policy_ema' must be in (0, 1) (or null for none), got {d}"));
+        }
         Ok(())
     }
 
@@ -313,6 +321,7 @@ impl PcdtConfig {
             lr: self.policy_lr,
             weight_decay: self.policy_weight_decay.unwrap_or(0.0),
             grad_clip: self.policy_grad_clip,
+            ema: self.policy_ema,
             ..Default::default()
         }
     }

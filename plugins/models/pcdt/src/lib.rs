@@ -41,6 +41,7 @@
 //! | `encoder_dropout_in_policy` | false (eval mode, §7) | true: dropout active (§6.13) |
 //! | `policy_optimizer` / `policy_lr` / `policy_weight_decay` | `"adam"` / 1e-4 / null (0; 1e-4 for AdamW) | `"adamw"` + 1e-4 (§6.14) |
 //! | `policy_grad_clip` | null (none, §6.14) | |
+//! | `policy_ema` | null (none; paper and released code) | a decay in (0, 1): act with a moving average of the policy's weights (not in the paper) |
 //! | `action_head` | `"tanh_mse"` (DT, released code; §3) | `"gaussian_nll"`: tanh mean, learned state-independent log-std, full NLL (§7) |
 //! | `timestep_embedding` / `max_timestep` | `"sinusoidal"` over token index (paper §IV-A) / 1000 | `"learned"`: DT's embedding of the episode timestep (§7 `use_pe_as_timestep`) |
 //!

@@ -321,6 +321,44 @@ fn save_load_reproduces_predictions_and_resumes_training() {
 }
 
 #[test]
+fn policy_ema_acts_with_the_average_and_trains_the_raw_weights() {
+    let data = toy_dataset(8);
+    let cfg = tiny(json!({"policy_ema": 0.9, "policy_lr": 3e-3, "policy_dropout": 0.0}));
+    let (mut m, mut plain) =
+        (build(&cfg).unwrap(), build(&tiny(json!({"policy_lr": 3e-3, "policy_dropout": 0.0}))).unwrap());
+    let mut with_acts = build(&cfg).unwrap();
+    for step in 0..30 {
+        for x in [&mut m, &mut plain, &mut with_acts] {
+            x.train_step(PHASE_POLICY, &batch(&data)).unwrap();
+        }
+        if step % 7 == 0 {
+            predict_map(&mut with_acts, &data);
+        }
+    }
+    // Acting in between (the averages swapped in and out) leaves training where it was, and the
+    // raw weights are the plain model's: the average does not feed back into the updates.
+    assert_eq!(with_acts.parameters(), m.parameters());
+    assert_eq!(m.parameters(), plain.parameters());
+    // The actions come from the average, not the raw weights.
+    let (avg, raw) = (predict_map(&mut m, &data), predict_map(&mut plain, &data));
+    assert_ne!(output(&avg, "action"), output(&raw, "action"));
+    // A checkpoint written while the average is in place holds both; loaded, it acts the same
+    // and resumes training from the raw weights.
+    let mut bytes = vec![];
+    m.save(&mut bytes).unwrap();
+    let mut fresh = build(&cfg).unwrap();
+    fresh.load(&mut bytes.as_slice()).unwrap();
+    assert_eq!(output(&predict_map(&mut fresh, &data), "action"), output(&avg, "action"));
+    for x in [&mut m, &mut fresh, &mut plain] {
+        x.train_step(PHASE_POLICY, &batch(&data)).unwrap();
+    }
+    assert_eq!(fresh.parameters(), plain.parameters());
+    assert_eq!(m.parameters(), plain.parameters());
+    let bad = build(&tiny(json!({"policy_ema": 1.0}))).err().unwrap().to_string();
+    assert!(bad.contains("'policy_ema' must be in (0, 1)"), "{bad}");
+}
+
+#[test]
 fn broken_checkpoints_are_refused_with_the_tensor_named() {
     let cfg = tiny(json!({}));
     let m = build(&cfg).unwrap();
