@@ -280,6 +280,39 @@ fn start_trains_in_the_background_and_wait_returns_the_result() {
     assert!(t.printed().contains("batch              256"), "{}", t.printed());
 }
 
+/// `evaluate`'s `reset` option passes more of the env's reset options (here the point mass's
+/// start) to every episode; a non-map, or a key the goal also sets, is an error naming it.
+#[test]
+fn evaluate_passes_reset_options_to_every_episode() {
+    let mut t = session();
+    let setup = setup_lines(&t);
+    let _ = t.s.eval_line(&setup).unwrap();
+    let dir = t
+        .s
+        .eval_line("train(m, ds, #{ steps: 2, batch: 8, quiet: true }); evaluate(m, e, #{ episodes: 3, quiet: true, reset: #{ start: [0.5, -0.25] } }).run_dir")
+        .unwrap()
+        .into_string()
+        .unwrap();
+    let eps: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(std::path::Path::new(&dir).join("eval/episodes.json")).unwrap())
+            .unwrap();
+    let eps = eps.as_array().unwrap();
+    assert_eq!(eps.len(), 3);
+    for e in eps {
+        let p0 = &e["path"][0];
+        let (x, y) = (p0[0].as_f64().unwrap(), p0[1].as_f64().unwrap());
+        assert!((x - 0.5).abs() < 1e-6 && (y + 0.25).abs() < 1e-6, "episode starts at ({x}, {y})");
+    }
+    let err = t.s.eval_line("evaluate(m, e, #{ episodes: 1, quiet: true, reset: 3 })").unwrap_err();
+    assert!(err.message.contains("'reset' must be a map of the env's reset options"), "{err}");
+    let err =
+        t.s.eval_line(
+            "evaluate(m, e, #{ episodes: 1, quiet: true, goal: goal_xy(0.1, 0.1), reset: #{ goal: [0.2, 0.2] } })",
+        )
+        .unwrap_err();
+    assert!(err.message.contains("reset option 'goal' is also set by 'goal'"), "{err}");
+}
+
 /// A cancelled job stops at its next step, keeps `last.augur`, and `wait` says so.
 #[test]
 fn a_cancelled_job_stops_and_keeps_its_last_checkpoint() {

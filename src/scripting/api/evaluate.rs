@@ -13,7 +13,32 @@ use rhai::{Dynamic, Engine, Map};
 use serde_json::json;
 use std::rc::Rc;
 
-pub const EVAL_OPTS: &[&str] = &["episodes", "seeds", "seed", "goal", "target_return", "parallel", "name", "quiet"];
+pub const EVAL_OPTS: &[&str] =
+    &["episodes", "seeds", "seed", "goal", "reset", "target_return", "parallel", "name", "quiet"];
+
+/// `evaluate`'s `reset` option (more of the env's reset options, e.g. AntMaze's
+/// `#{ start_cell: [3, 3] }`) merged over the goal's; the env checks the values.
+fn with_reset_options(goal: serde_json::Value, reset: &Dynamic) -> RR<serde_json::Value> {
+    if !reset.is_map() {
+        return fail(format!(
+            "evaluate: 'reset' must be a map of the env's reset options (e.g. #{{ start_cell: [3, 3] }}), got {}",
+            reset.type_name()
+        ));
+    }
+    let mut out = match goal {
+        serde_json::Value::Object(m) => m,
+        _ => serde_json::Map::new(),
+    };
+    if let serde_json::Value::Object(extra) = to_json(reset)? {
+        for (k, v) in extra {
+            if out.contains_key(&k) {
+                return fail(format!("evaluate: reset option '{k}' is also set by 'goal'; give it in one place"));
+            }
+            out.insert(k, v);
+        }
+    }
+    Ok(serde_json::Value::Object(out))
+}
 
 pub(crate) fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> RR<Record> {
     check_keys("evaluate", &opts, EVAL_OPTS)?;
@@ -29,6 +54,9 @@ pub(crate) fn do_evaluate(host: &Host, model: &Model, env: &Env, opts: Map) -> R
     let mut base = EvalOptions { episodes, goal, normalization: mo.normalization.clone(), ..Default::default() };
     if let Some(g) = opts.get("goal") {
         base.reset_options = goal_from(g)?.reset_options();
+    }
+    if let Some(r) = opts.get("reset") {
+        base.reset_options = with_reset_options(base.reset_options, r)?;
     }
     if let Some(t) = opts.get("target_return") {
         base.target_return = want_f64("target_return", t)? as f32;
