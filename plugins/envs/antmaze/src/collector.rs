@@ -446,10 +446,11 @@ impl WaypointPlanner {
     /// [`WaypointRule::D4rl`]: D4RL's `create_navigation_policy` (and its wall-safe form).
     fn d4rl_waypoint(&mut self, xy: [f64; 2], rng: &mut Rng) -> [f64; 2] {
         let mut cell = self.maze.d4rl_xy_to_rowcol(xy[0], xy[1]);
-        if self.rule == WaypointRule::D4rlWallSafe && !self.maze.is_free(cell.0, cell.1) {
-            if let Some(own) = self.maze.xy_to_cell(xy[0], xy[1]).filter(|&(r, c)| self.maze.is_free(r, c)) {
-                cell = own;
-            }
+        if self.rule == WaypointRule::D4rlWallSafe
+            && !self.maze.is_free(cell.0, cell.1)
+            && let Some(own) = self.maze.xy_to_cell(xy[0], xy[1]).filter(|&(r, c)| self.maze.is_free(r, c))
+        {
+            cell = own;
         }
         let target = self.maze.d4rl_xy_to_rowcol(self.goal_xy[0], self.goal_xy[1]);
         match self.maze.d4rl_next_cell(cell, target) {
