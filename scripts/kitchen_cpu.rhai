@@ -36,4 +36,15 @@ for norm in ["mean_std", "none"] {
     rows.push(#{ method: `PCDT (${norm})`, score: fmt(ev.mean, 1), std: fmt(ev.std, 1), samples: "0.19M per phase" });
     if norm == "mean_std" && !smoke { save(p, `${runs_dir()}/pcdt-kitchen-mixed-v0.augur`); }
 }
+// The mean/std PCDT with a moving average of its policy's weights (`policy_ema`, not one of the
+// paper's knobs) and twice the steps: without it the final checkpoint's score swings from
+// 0 to 40 between checkpoints 250 steps apart, so it differs wildly from seed to seed
+// (29.2 ± 21.0 over seeds 0-2 at 1500 + 1500; with the average 35.0, 36.0, 48.0 at 3000 + 3000,
+// 39.7 ± 5.9; datasets/README.md).
+let p = model("pcdt", #{ k: 5, L: if smoke { 8 } else { 40 }, hidden: if smoke { 16 } else { 64 },
+                         policy_layers: if smoke { 1 } else { 5 }, policy_dropout: 0.05, policy_ema: 0.999,
+                         state_normalization: "mean_std", seed: 0 });
+train(p, ds, #{ steps: if smoke { 2 } else { 3000 }, batch: 128, lr: 1e-3, seed: 0, name: "kitchen-cpu-pcdt-ema" });
+let ev = evaluate(p, e, #{ episodes: episodes, seed: 1000, name: "kitchen-cpu-eval-pcdt-ema" });
+rows.push(#{ method: "PCDT (mean_std, policy EMA 0.999)", score: fmt(ev.mean, 1), std: fmt(ev.std, 1), samples: "0.38M per phase" });
 print(table(rows, ["method", "score", "std", "samples"]));
