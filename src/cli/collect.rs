@@ -1,6 +1,7 @@
 //! `augur collect ENV_ID --out FILE [--episodes N | --steps N] [--seed S] [--variant V]
-//! [--obs-noise SIGMA | --no-obs-noise] [--force] [--verify] [--quiet]`: runs the env's scripted
-//! demonstrator (or the generic fallback) and writes the D4RL layout; `augur collect --suite d4rl` runs a whole suite
+//! [--obs-noise SIGMA | --no-obs-noise] [--relabel-from FILE] [--force] [--verify] [--quiet]`: runs the env's
+//! scripted demonstrator (or the generic fallback), or relabels another collection's file, and writes the D4RL
+//! layout; `augur collect --suite d4rl` runs a whole suite
 //! (src/cli/suite.rs); and the replay check behind `augur dataset verify`.
 
 use crate::collect::replay::{self, VerifyOptions};
@@ -44,6 +45,11 @@ pub struct CollectArgs {
     /// Number of transitions (the last episode is cut to fit).
     #[arg(long, value_name = "N")]
     pub steps: Option<usize>,
+    /// Make the dataset by relabelling FILE, a collection of the same demonstrations for another
+    /// env id (kitchen-partial-v0 from a kitchen-mixed-v0 file, as D4RL made them), without
+    /// simulating; the seed, noise and size are FILE's.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["suite", "episodes", "steps", "obs_noise", "no_obs_noise"])]
+    pub relabel_from: Option<PathBuf>,
     /// Seed of the whole collection (the same seed writes the same file).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -212,8 +218,9 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
     let collect::Setup { mut env, mut demonstrator } = collect::setup(factory, args.variant.as_deref(), args.seed)?;
 
     let opts = CollectOptions { amount, seed: args.seed, obs_noise };
+    let verb = if args.relabel_from.is_some() { "relabel" } else { "collect" };
     let mut rep =
-        if args.progress_lines { Reporter::machine() } else { Reporter::new(format!("collect {env_id}"), args.quiet) };
+        if args.progress_lines { Reporter::machine() } else { Reporter::new(format!("{verb} {env_id}"), args.quiet) };
     let mut on_progress = |p: &Progress| {
         let (done, total, unit, extra) = match p.planned_transitions {
             Some(n) => (p.transitions, n, "steps", format!(" ({} episodes)", p.episodes)),
@@ -221,12 +228,22 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
         };
         rep.update(done, total, unit, &extra, p.fraction(), p.elapsed, p.eta());
     };
-    let collection = collect::collect(&mut env, demonstrator.as_mut(), &opts, &mut on_progress)?;
+    let collection = match &args.relabel_from {
+        Some(file) => {
+            let Some(source) = demonstrator.info().relabel_source.clone() else {
+                bail!("{env_id} ({}) is not made by relabelling another collection", demonstrator.info().variant);
+            };
+            let ds = load(file, &LoadOptions::for_env(&source.env_id))?;
+            collect::relabel::relabel(&ds, env.spec(), demonstrator.as_mut(), &mut on_progress)?
+        }
+        None => collect::collect(&mut env, demonstrator.as_mut(), &opts, &mut on_progress)?,
+    };
     rep.finish();
     collect::write(&out, &collection)?;
 
     println!(
-        "collected {} episodes, {} transitions in {} (variant {}, seed {}, observation noise σ {}) in {}",
+        "{} {} episodes, {} transitions in {} (variant {}, seed {}, observation noise σ {}) in {}",
+        if args.relabel_from.is_some() { "relabelled" } else { "collected" },
         collection.episodes.len(),
         collection.dataset.len(),
         collection.env_id,

@@ -27,23 +27,32 @@ pub enum Size {
 #[derive(Clone, Copy, Debug)]
 pub struct SuiteDataset {
     pub env_id: &'static str,
+    /// What the collection holds; for a relabelled dataset, its source's size.
     pub size: Size,
+    /// Made by relabelling this suite dataset's file once it is written (`augur collect ID
+    /// --relabel-from FILE`), not by simulating.
+    pub relabel_of: Option<&'static str>,
+}
+
+const fn collected(env_id: &'static str, size: Size) -> SuiteDataset {
+    SuiteDataset { env_id, size, relabel_of: None }
 }
 
 /// D4RL's sizes (D4RL, arXiv:2004.07219, Table 5): AntMaze 1M transitions each (1000 episodes ×
 /// 1000 steps), Kitchen complete 3,680 and partial/mixed 136,950 transitions; Sawyer the paper's
-/// 120 trajectories. Ordered longest first (the scheduler starts them in this order).
+/// 120 trajectories. Partial is mixed's demonstrations relabelled, as D4RL made it. Ordered
+/// longest first (the scheduler starts them in this order).
 pub const D4RL_SUITE: &[SuiteDataset] = &[
-    SuiteDataset { env_id: "antmaze-large-play-v2", size: Size::Episodes(1000) },
-    SuiteDataset { env_id: "antmaze-large-diverse-v2", size: Size::Episodes(1000) },
-    SuiteDataset { env_id: "antmaze-medium-play-v2", size: Size::Episodes(1000) },
-    SuiteDataset { env_id: "antmaze-medium-diverse-v2", size: Size::Episodes(1000) },
-    SuiteDataset { env_id: "antmaze-umaze-v2", size: Size::Episodes(1000) },
-    SuiteDataset { env_id: "antmaze-umaze-diverse-v2", size: Size::Episodes(1000) },
-    SuiteDataset { env_id: "kitchen-mixed-v0", size: Size::Steps(136_950) },
-    SuiteDataset { env_id: "kitchen-partial-v0", size: Size::Steps(136_950) },
-    SuiteDataset { env_id: "kitchen-complete-v0", size: Size::Steps(3_680) },
-    SuiteDataset { env_id: "sawyer-reach-v0", size: Size::Episodes(120) },
+    collected("antmaze-large-play-v2", Size::Episodes(1000)),
+    collected("antmaze-large-diverse-v2", Size::Episodes(1000)),
+    collected("antmaze-medium-play-v2", Size::Episodes(1000)),
+    collected("antmaze-medium-diverse-v2", Size::Episodes(1000)),
+    collected("antmaze-umaze-v2", Size::Episodes(1000)),
+    collected("antmaze-umaze-diverse-v2", Size::Episodes(1000)),
+    collected("kitchen-mixed-v0", Size::Steps(136_950)),
+    SuiteDataset { env_id: "kitchen-partial-v0", size: Size::Steps(136_950), relabel_of: Some("kitchen-mixed-v0") },
+    collected("kitchen-complete-v0", Size::Steps(3_680)),
+    collected("sawyer-reach-v0", Size::Episodes(120)),
 ];
 
 /// The suites by name.
@@ -137,14 +146,29 @@ pub fn run(explicit: &[PathBuf], opts: SuiteOptions) -> Result<ExitCode> {
         // Start waiting jobs while slots are free.
         let running = jobs.iter().filter(|j| matches!(j.state, State::Running { .. })).count();
         let mut free = opts.jobs.saturating_sub(running);
-        for (i, job) in jobs.iter_mut().enumerate() {
+        for i in 0..jobs.len() {
             if free == 0 {
                 break;
             }
-            if matches!(job.state, State::Waiting) {
-                spawn(&exe, explicit, &opts, i, job, &tx)?;
-                free -= 1;
+            if !matches!(jobs[i].state, State::Waiting) {
+                continue;
             }
+            let source = jobs[i].entry.relabel_of.map(|id| jobs.iter().find(|j| j.entry.env_id == id));
+            let source_path = match source {
+                None => None,
+                Some(Some(src)) => match &src.state {
+                    State::Done { .. } | State::Skipped => Some(src.path.clone()),
+                    State::Failed { .. } => {
+                        let why = format!("its source {} failed", src.entry.env_id);
+                        jobs[i].state = State::Failed { elapsed: Duration::ZERO, why };
+                        continue;
+                    }
+                    State::Waiting | State::Running { .. } => continue,
+                },
+                Some(None) => bail!("suite {}: {} relabels a dataset the suite lacks", opts.name, jobs[i].entry.env_id),
+            };
+            spawn(&exe, explicit, &opts, i, &mut jobs[i], source_path.as_deref(), &tx)?;
+            free -= 1;
         }
         if jobs.iter().all(|j| matches!(j.state, State::Done { .. } | State::Skipped | State::Failed { .. })) {
             break;
@@ -191,6 +215,7 @@ fn spawn(
     opts: &SuiteOptions,
     index: usize,
     job: &mut Job,
+    relabel_from: Option<&Path>,
     tx: &mpsc::Sender<Report>,
 ) -> Result<()> {
     let mut cmd = Command::new(exe);
@@ -198,9 +223,10 @@ fn spawn(
         cmd.arg("--plugin").arg(p);
     }
     cmd.args(["collect", job.entry.env_id, "--out"]).arg(&job.path);
-    match job.size {
-        Size::Episodes(n) => cmd.args(["--episodes", &n.to_string()]),
-        Size::Steps(n) => cmd.args(["--steps", &n.to_string()]),
+    match (relabel_from, job.size) {
+        (Some(file), _) => cmd.arg("--relabel-from").arg(file),
+        (None, Size::Episodes(n)) => cmd.args(["--episodes", &n.to_string()]),
+        (None, Size::Steps(n)) => cmd.args(["--steps", &n.to_string()]),
     };
     cmd.args(["--seed", &opts.seed.to_string(), "--force", PROGRESS_FLAG]);
     cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
@@ -234,6 +260,9 @@ fn spawn(
     Ok(())
 }
 
+/// How a child's summary line starts (`augur collect`, with or without `--relabel-from`).
+const SUMMARY_PREFIXES: [&str; 2] = ["collected ", "relabelled "];
+
 /// `@progress DONE TOTAL UNIT` (what `augur collect --progress-lines` prints on stderr).
 fn parse_progress(line: &str) -> Option<(usize, usize, String)> {
     let mut it = line.strip_prefix(PROGRESS_PREFIX)?.split_whitespace();
@@ -250,7 +279,7 @@ fn apply(jobs: &mut [Job], report: Report) {
         Report::Line { job, line } => jobs[job].log.push(line),
         Report::Stdout { job, line } => {
             // The child's summary line ("collected N episodes, M transitions ...").
-            if line.starts_with("collected ") {
+            if SUMMARY_PREFIXES.iter().any(|p| line.starts_with(p)) {
                 jobs[job].log.push(line);
             }
         }
@@ -276,7 +305,7 @@ fn reap(jobs: &mut [Job]) {
             let summary = job
                 .log
                 .iter()
-                .find_map(|l| l.strip_prefix("collected "))
+                .find(|l| SUMMARY_PREFIXES.iter().any(|p| l.starts_with(p)))
                 .and_then(|l| l.split(" in ").next())
                 .unwrap_or("collected")
                 .to_string();
@@ -407,6 +436,10 @@ mod tests {
         let antmaze: Vec<_> = s.iter().filter(|d| d.env_id.starts_with("antmaze-")).collect();
         assert_eq!(antmaze.len(), 6);
         assert!(antmaze.iter().all(|d| d.size == Size::Episodes(1000)));
+        // Partial is mixed's demonstrations relabelled, as in D4RL; every source is in the suite.
+        let relabelled: Vec<_> = s.iter().filter_map(|d| d.relabel_of.map(|src| (d.env_id, src))).collect();
+        assert_eq!(relabelled, [("kitchen-partial-v0", "kitchen-mixed-v0")]);
+        assert!(relabelled.iter().all(|(_, src)| s.iter().any(|d| d.env_id == *src && d.relabel_of.is_none())));
         assert!(suite("minari").unwrap_err().to_string().contains("unknown suite 'minari'"));
     }
 }

@@ -88,6 +88,7 @@ impl GenericDemonstrator {
                 default_obs_noise: 0.0,
                 relabel: None,
                 continue_after_terminal: false,
+                relabel_source: None,
             },
             goal_directed,
             position: spec.position_indices.clone(),

@@ -36,13 +36,14 @@
 //! [`setup`] finds the demonstrator for an env factory and creates the env with its config.
 
 pub mod generic;
+pub mod relabel;
 pub mod replay;
 
 use crate::data::d4rl::{self, WriteOptions};
 use crate::data::{Dataset, DatasetBuilder, SegmentOptions};
-use crate::plugin_host::{DemonstratorInstance, EnvFactory, EnvInstance};
+use crate::plugin_host::{DemonstratorInstance, EnvFactory, EnvInstance, RelabelArrays};
 use anyhow::{Context, Result, anyhow, bail};
-use augur_plugin::{DemonstratorInfo, DemonstratorOffer, EpisodePlan, Observed, RelabelRule, Rng};
+use augur_plugin::{DemonstratorInfo, DemonstratorOffer, EpisodePlan, Observed, RelabelRule, Relabelled, Rng};
 use serde_json::{Map, Value, json};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -89,6 +90,11 @@ pub trait Demonstrator {
     fn act(&mut self, obs: &[f32], clean: &[f32], step: usize, action: &mut [f32], extras: &mut [f32]) -> Result<()>;
     fn observe(&mut self, next_obs: &[f32], ended: bool) -> Result<Observed>;
     fn end_episode(&mut self) -> Result<Option<bool>>;
+    /// One episode of a `relabel_source` file as this variant's ([`relabel::relabel`]).
+    fn relabel(&mut self, arrays: &mut RelabelArrays) -> Result<Relabelled> {
+        let _ = arrays;
+        bail!("the {} demonstrator relabels no other collection", self.info().variant)
+    }
 }
 
 impl Demonstrator for DemonstratorInstance {
@@ -109,6 +115,9 @@ impl Demonstrator for DemonstratorInstance {
     }
     fn end_episode(&mut self) -> Result<Option<bool>> {
         Ok(DemonstratorInstance::end_episode(self)?)
+    }
+    fn relabel(&mut self, arrays: &mut RelabelArrays) -> Result<Relabelled> {
+        Ok(DemonstratorInstance::relabel(self, arrays)?)
     }
 }
 
@@ -457,34 +466,45 @@ pub fn collect(
             elapsed: start.elapsed(),
         });
     }
-    // Episodes are the explicit ends (terminals may be mid-episode goal reaches).
+    let collection = json!({
+        "variant": info.variant,
+        "seed": opts.seed,
+        "obs_noise": obs_noise,
+        "demonstrator": info.description,
+        "relabel": relabel,
+    });
+    finish(builder, &spec.id, &info, collection, summaries, start)
+}
+
+/// The collected rows as a [`Collection`]: episodes segmented at the explicit ends (terminals
+/// may be mid-episode goal reaches), one-wide infos stored `[N]` as D4RL does, the file's
+/// attributes (`collection` is the `augur_collection` JSON).
+fn finish(
+    builder: DatasetBuilder,
+    env_id: &str,
+    info: &DemonstratorInfo,
+    collection: Value,
+    episodes: Vec<EpisodeSummary>,
+    start: Instant,
+) -> Result<Collection> {
     let mut dataset = builder.finish(&SegmentOptions { timeouts: true, terminals: false, jump: None });
-    // One value per transition is stored `[N]`, as D4RL does, not `[N, 1]`.
     for a in dataset.infos.values_mut() {
         if a.shape.len() == 2 && a.shape[1] == 1 {
             a.shape.truncate(1);
         }
     }
     dataset.validate().map_err(|e| anyhow!("the collected dataset is inconsistent: {e}"))?;
-    dataset.metadata = json!({
-        "env_id": spec.id,
-        "collection": {
-            "variant": info.variant,
-            "seed": opts.seed,
-            "obs_noise": obs_noise,
-            "demonstrator": info.description,
-            "relabel": relabel,
-        },
-    });
+    let (seed, obs_noise) = (collection["seed"].as_u64().unwrap_or(0), collection["obs_noise"].as_f64().unwrap_or(0.0));
+    dataset.metadata = json!({ "env_id": env_id, "collection": collection });
     Ok(Collection {
         dataset,
-        env_id: spec.id.clone(),
+        env_id: env_id.to_string(),
         variant: info.variant.clone(),
         description: info.description.clone(),
-        seed: opts.seed,
+        seed,
         obs_noise,
-        kinds: kinds.clone(),
-        episodes: summaries,
+        kinds: info.kinds.clone(),
+        episodes,
         elapsed: start.elapsed(),
     })
 }

@@ -90,8 +90,11 @@ impl Health {
 
 /// A vtable as `create` hands it out: every ABI vtable starts with `struct_size: u32` and then
 /// `destroy`.
-pub(crate) trait Vtable: 'static {
+pub(crate) trait Vtable: Sized + 'static {
     const KIND: &'static str;
+    /// The smallest `struct_size` accepted: the oldest layout still served (fields appended
+    /// later are read only where `struct_size` covers them).
+    const MIN_SIZE: usize = core::mem::size_of::<Self>();
     /// The names of the vtable's function pointers that are null (read as raw words).
     fn null_fields(vt: *const Self) -> Vec<&'static str>;
     /// `destroy`, once `null_fields` found it non-null; read through the raw pointer, since the
@@ -124,9 +127,9 @@ pub(crate) fn create_checked<V: Vtable>(
     }
     // SAFETY: `vt` is non-null (checked above) and every ABI vtable starts with its u32 struct_size.
     let size = unsafe { *(vt as *const u32) } as usize;
-    if size < core::mem::size_of::<V>() {
+    if size < V::MIN_SIZE {
         // Cannot trust the table enough to call destroy; leak the instance.
-        return Err(bad(format!("{} vtable struct_size {size} is below the ABI 1.0 size", V::KIND)));
+        return Err(bad(format!("{} vtable struct_size {size} is below the oldest supported size", V::KIND)));
     }
     let nulls = V::null_fields(vt);
     if !nulls.is_empty() {

@@ -9,7 +9,7 @@ use super::loader::{EnvFactory, FactoryHandle, abi_vtable, demonstrator_factory}
 use augur_plugin::abi::*;
 use augur_plugin::buffers::VecWriter;
 use augur_plugin::spec::EnvSpec;
-use augur_plugin::{DemonstratorInfo, EpisodePlan, Observed};
+use augur_plugin::{DemonstratorInfo, EpisodePlan, Observed, Relabelled};
 use serde_json::{Value, json};
 
 /// A demonstrator instance for one collection. [instance]: any thread, one at a time.
@@ -49,7 +49,28 @@ impl FaultSite for Site {
     }
 }
 
-abi_vtable!(AugurDemonstratorVtable, "demonstrator", [destroy, describe, plan, begin, act, observe, end_episode]);
+abi_vtable!(
+    AugurDemonstratorVtable,
+    "demonstrator",
+    DEMONSTRATOR_VTABLE_V1_1_SIZE,
+    [destroy, describe, plan, begin, act, observe, end_episode]
+);
+
+/// One episode of a `relabel_source` file, as the host lends it to
+/// [`DemonstratorInstance::relabel`]: row-major arrays of `rows` rows, the first four rewritten
+/// in place, `rewards` and `terminals` filled.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RelabelArrays {
+    pub rows: usize,
+    pub obs: Vec<f32>,
+    pub next_obs: Vec<f32>,
+    pub goals: Vec<f32>,
+    pub extras: Vec<f32>,
+    /// The episode kind in the source file.
+    pub source_kind: usize,
+    pub rewards: Vec<f32>,
+    pub terminals: Vec<f32>,
+}
 
 impl DemonstratorInstance {
     /// Creates `factory`'s demonstrator for one collection of `variant` seeded with `seed`, in an
@@ -271,6 +292,67 @@ impl DemonstratorInstance {
             return Err(self.bad("observe", format!("the demonstrator's new goal is not finite: {bad}")));
         }
         Ok(Observed { new_goal, episode_over: flags & AUGUR_DEMO_EPISODE_OVER != 0 })
+    }
+
+    /// Relabels one episode of a `relabel_source` file (ABI 1.2) in place; `rewards` and
+    /// `terminals` are resized to the rows and filled.
+    pub fn relabel(&mut self, a: &mut RelabelArrays) -> Result<Relabelled, CallError> {
+        let n = a.rows;
+        a.rewards = vec![0.0; n];
+        a.terminals = vec![0.0; n];
+        let (kind, rows, success) = if self.backend.is_remote() {
+            let req = Frame::new(tag::DEMO_RELABEL)
+                .u64(n as u64)
+                .f32s(&a.obs)
+                .f32s(&a.next_obs)
+                .f32s(&a.goals)
+                .f32s(&a.extras)
+                .u32(a.source_kind as u32);
+            self.remote("relabel", req, |f| {
+                for buf in [&mut a.obs, &mut a.next_obs, &mut a.goals, &mut a.extras, &mut a.rewards, &mut a.terminals] {
+                    f.f32s_into(buf)?;
+                }
+                Ok((f.u32()?, f.u64()?, f.i32()?))
+            })?
+        } else {
+            let Backend::Local { vt, .. } = self.backend else { unreachable!("a local instance") };
+            let end = core::mem::offset_of!(AugurDemonstratorVtable, relabel) + core::mem::size_of::<usize>();
+            // SAFETY: `vt` is the plugin's static vtable; its leading u32 is its size, and the `relabel` word is read
+            // only when that size covers it (an ABI 1.1 table ends before it).
+            let f = (vt.struct_size as usize >= end)
+                .then(|| unsafe { core::ptr::addr_of!(vt.relabel).read() })
+                .flatten()
+                .ok_or_else(|| self.bad("relabel", "the plugin's demonstrator offers no relabel (ABI 1.2)".into()))?;
+            let (mut kind, mut rows, mut success) = (a.source_kind as u32, 0u64, -1i32);
+            // SAFETY: as in `plan`; the six views are distinct host buffers of the sizes the call documents, and the
+            // three out pointers are host-owned words.
+            self.local("relabel", |inst, _, err| unsafe {
+                f(
+                    inst,
+                    n as u64,
+                    AugurF32Mut::from_slice(&mut a.obs),
+                    AugurF32Mut::from_slice(&mut a.next_obs),
+                    AugurF32Mut::from_slice(&mut a.goals),
+                    AugurF32Mut::from_slice(&mut a.extras),
+                    AugurF32Mut::from_slice(&mut a.rewards),
+                    AugurF32Mut::from_slice(&mut a.terminals),
+                    &mut kind,
+                    &mut rows,
+                    &mut success,
+                    err,
+                )
+            })?;
+            (kind, rows, success)
+        };
+        if rows == 0 || rows as usize > n {
+            return Err(self.bad("relabel", format!("it kept {rows} of {n} rows (must be 1..={n})")));
+        }
+        let success = match success {
+            1 => Some(true),
+            0 => Some(false),
+            _ => None,
+        };
+        Ok(Relabelled { kind: kind as usize, rows: rows as usize, success })
     }
 
     /// The episode ended: its success by the demonstrator's rule, `None` for the host's.

@@ -368,8 +368,12 @@ pub(crate) use null_fn_fields;
 /// function-pointer fields to check for null (`destroy` first: every vtable starts with it).
 macro_rules! abi_vtable {
     ($ty:ty, $kind:literal, [$($field:ident),* $(,)?]) => {
+        $crate::plugin_host::loader::abi_vtable!($ty, $kind, core::mem::size_of::<$ty>(), [$($field),*]);
+    };
+    ($ty:ty, $kind:literal, $min_size:expr, [$($field:ident),* $(,)?]) => {
         impl $crate::plugin_host::call::Vtable for $ty {
             const KIND: &'static str = $kind;
+            const MIN_SIZE: usize = $min_size;
             fn null_fields(vt: *const Self) -> Vec<&'static str> {
                 $crate::plugin_host::loader::null_fn_fields!(vt, $ty, [$($field),*])
             }

@@ -15,7 +15,7 @@ mod registry;
 pub mod validate;
 
 pub use call::CallError;
-pub use demonstrator::DemonstratorInstance;
+pub use demonstrator::{DemonstratorInstance, RelabelArrays};
 pub use env::{EnvInstance, StepOutcome, Transition};
 pub use isolation::Isolation;
 pub use loader::{EnvFactory, LoadError, ModelFactory, PluginLibrary, fuzz_descriptor, load_plugin, load_plugin_as};

@@ -149,6 +149,12 @@ fn the_d4rl_suite_writes_every_dataset_and_resumes() {
         }
     }
     assert!(out.contains("suite d4rl: finished in") && out.contains("(0 failed)"), "{out}");
+    // Partial is mixed's demonstrations relabelled (as D4RL made them), not a second collection.
+    let load_id = |id: &str| load(&out_dir.join(format!("{id}.hdf5")), &LoadOptions::for_env(id)).unwrap();
+    let (mixed, partial) = (load_id("kitchen-mixed-v0"), load_id("kitchen-partial-v0"));
+    assert_eq!(partial.actions, mixed.actions[..partial.actions.len()]);
+    assert_eq!(partial.metadata["collection"]["relabelled_from"]["env_id"], "kitchen-mixed-v0");
+    assert!(out.lines().any(|l| l.contains("kitchen-partial-v0") && l.contains("relabelled")), "{out}");
     // No temporary files are left.
     assert_eq!(std::fs::read_dir(&out_dir).unwrap().count(), ids.len());
 

@@ -108,3 +108,39 @@ fn the_shipped_kitchen_file_loads_and_its_first_episodes_replay() {
     assert_eq!(report.episodes, 3);
     assert_eq!(report.max_observation_error, 0.0);
 }
+
+/// Partial made the D4RL way, by relabelling mixed's file (`augur collect kitchen-partial-v0
+/// --relabel-from`), is the file a partial collection writes, array for array: here with an
+/// episode of partial's target order, which partial's env ends at its terminal. The result
+/// replays in partial's env; a file of the wrong env is refused with both named.
+#[test]
+fn partial_relabelled_from_mixed_is_partial_collected() {
+    let (p, _) = run("kitchen-partial-v0", None, 2, 3);
+    let (m, _) = run("kitchen-mixed-v0", None, 2, 3);
+    assert_eq!(p.by_kind()[0].episodes, 1, "seed 3 draws one episode of partial's target order");
+    let reg = Registry::from_files(&[built_plugin("libaugur_env_kitchen.so")]).unwrap();
+    let collect::Setup { mut env, mut demonstrator } =
+        collect::setup(reg.env("kitchen-partial-v0").unwrap(), None, 0).unwrap();
+    let spec = env.spec().clone();
+    let r = collect::relabel::relabel(&m.dataset, &spec, demonstrator.as_mut(), &mut |_| {}).unwrap();
+    let (pd, rd) = (&p.dataset, &r.dataset);
+    assert_eq!(rd.episodes, pd.episodes);
+    assert_eq!(rd.observations, pd.observations);
+    assert_eq!(rd.actions, pd.actions);
+    assert_eq!(rd.rewards, pd.rewards);
+    assert_eq!(rd.terminals, pd.terminals);
+    assert_eq!(rd.timeouts, pd.timeouts);
+    assert_eq!(rd.infos, pd.infos);
+    assert!(rd.terminals.contains(&1), "the target-order episode ends at partial's terminal");
+    assert_eq!(r.by_kind(), p.by_kind());
+    assert_eq!(rd.metadata["collection"]["relabelled_from"]["env_id"], "kitchen-mixed-v0");
+    let report = replay::verify(rd, &mut env, &VerifyOptions::default(), &mut |_, _| {}).unwrap();
+    assert_eq!((report.episodes, report.max_observation_error), (2, 0.0));
+
+    let e = collect::relabel::relabel(pd, &spec, demonstrator.as_mut(), &mut |_| {}).unwrap_err().to_string();
+    assert!(e.contains("holds kitchen-partial-v0 (partial)") && e.contains("`augur collect kitchen-mixed-v0` wrote"), "{e}");
+    let collect::Setup { env: menv, demonstrator: mut mixed } =
+        collect::setup(reg.env("kitchen-mixed-v0").unwrap(), None, 0).unwrap();
+    let e = collect::relabel::relabel(&m.dataset, menv.spec(), mixed.as_mut(), &mut |_| {}).unwrap_err().to_string();
+    assert!(e.contains("relabels no other collection"), "{e}");
+}

@@ -751,6 +751,7 @@ static const AugurDemonstratorVtable pm_demo_vtable = {
     pm_demo_act,
     pm_demo_observe,
     pm_demo_end_episode,
+    NULL, /* relabel (ABI 1.2): this demonstrator has no relabel_source */
 };
 
 static AugurStatus pm_demo_create(const AugurDemonstratorFactory* factory, const AugurEnvFactory* env_factory,

@@ -45,7 +45,7 @@ extern "C" {
 /* ABI major version: a host and a plugin with different majors refuse each other. */
 #define AUGUR_ABI_MAJOR 1
 /* ABI minor version: plugins with a minor at most the host's load; newer fields are skipped. */
-#define AUGUR_ABI_MINOR 1
+#define AUGUR_ABI_MINOR 2
 /* The one symbol every plugin exports: const AugurPluginDescriptor* augur_plugin_entry(void). */
 #define AUGUR_ENTRY_SYMBOL "augur_plugin_entry"
 
@@ -271,6 +271,10 @@ typedef struct AugurDemonstratorVtable {
                            uint32_t* flags_out, const AugurWriter* error);
     /* [instance] The episode ended: *success_out = 1 succeeded, 0 failed, -1 the host's rule. */
     AugurStatus (*end_episode)(AugurInstance demo, int32_t* success_out, const AugurWriter* error);
+    /* [instance] ABI 1.2, optional (NULL unless describe names a relabel_source; outside episodes): rewrites one episode of rows steps from a relabel_source file as this variant's: obs, next_obs (rows x obs dim), goals (rows x goal dim), extras (rows x extras width) in place; host-owned rewards_out, terminals_out (rows, 0/1); *kind_inout source kind in, this variant's out; *rows_out steps kept (1..rows); *success_out as end_episode. */
+    AugurStatus (*relabel)(AugurInstance demo, uint64_t rows, AugurF32Mut obs, AugurF32Mut next_obs, AugurF32Mut goals,
+                           AugurF32Mut extras, AugurF32Mut rewards_out, AugurF32Mut terminals_out, uint32_t* kind_inout,
+                           uint64_t* rows_out, int32_t* success_out, const AugurWriter* error);
 } AugurDemonstratorVtable;
 
 /* [thread-safe] ABI 1.1: creates a demonstrator for one collection in instances of env_factory.

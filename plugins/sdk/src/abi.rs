@@ -30,8 +30,8 @@ pub const AUGUR_ABI_MAJOR: u16 = 1;
 /// 1.1 added the optional demonstrator of an env factory ([`AugurEnvFactory::demonstrator`]) and
 /// [`AugurStatus::DIVERGED`]; the JSON documents grew optional fields (`spec::ModelDescription`'s
 /// k/L/device/normalisation/aliases/presets, `spec::EnvSpec::training_goal`), which 1.0
-/// plugins simply leave out.
-pub const AUGUR_ABI_MINOR: u16 = 1;
+/// plugins simply leave out. 1.2 appended the optional [`AugurDemonstratorVtable::relabel`].
+pub const AUGUR_ABI_MINOR: u16 = 2;
 /// The one symbol every plugin exports: `const AugurPluginDescriptor* augur_plugin_entry(void)`.
 pub const AUGUR_ENTRY_SYMBOL: &str = "augur_plugin_entry";
 
@@ -417,7 +417,33 @@ pub struct AugurDemonstratorVtable {
     /// rule (some step had reward > 0 or `info.success`).
     pub end_episode:
         unsafe extern "C" fn(demo: AugurInstance, success_out: *mut i32, error: *const AugurWriter) -> AugurStatus,
+    /// [instance] ABI 1.2, optional (null, or past `struct_size`; called only when the info's
+    /// `relabel_source` is set, outside any episode): rewrites one episode of `rows` steps from a
+    /// file of `relabel_source` as this variant's. `obs`, `next_obs` (rows × obs dim), `goals`
+    /// (rows × goal dim) and `extras` (rows × extras width) are rewritten in place; `rewards_out`
+    /// and `terminals_out` (rows, 0 or 1) are host-owned outputs; `*kind_inout` holds the
+    /// source's episode kind and receives this variant's; `*rows_out` receives the steps kept
+    /// (1..=rows: the episode ends there), `*success_out` the episode's success as `end_episode`.
+    pub relabel: Option<
+        unsafe extern "C" fn(
+            demo: AugurInstance,
+            rows: u64,
+            obs: AugurF32Mut,
+            next_obs: AugurF32Mut,
+            goals: AugurF32Mut,
+            extras: AugurF32Mut,
+            rewards_out: AugurF32Mut,
+            terminals_out: AugurF32Mut,
+            kind_inout: *mut u32,
+            rows_out: *mut u64,
+            success_out: *mut i32,
+            error: *const AugurWriter,
+        ) -> AugurStatus,
+    >,
 }
+
+/// The size of an ABI 1.1 demonstrator vtable (before `relabel`).
+pub const DEMONSTRATOR_VTABLE_V1_1_SIZE: usize = core::mem::offset_of!(AugurDemonstratorVtable, relabel);
 
 /// Creates a demonstrator for one collection in instances of `env_factory`. `config` is the
 /// JSON object `{"variant": …, "seed": …, "spec": <the env instance's spec>}`.

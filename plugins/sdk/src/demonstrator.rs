@@ -57,6 +57,41 @@ pub trait Demonstrator: Send + 'static {
     fn end_episode(&mut self) -> Result<Option<bool>> {
         Ok(None)
     }
+    /// ABI 1.2, for a variant whose info names a `relabel_source`: rewrites one episode of a file
+    /// of that source as this variant's (see [`RelabelEpisode`]), without simulating.
+    fn relabel(&mut self, episode: RelabelEpisode<'_>) -> Result<Relabelled> {
+        let _ = episode;
+        Err(Error::unsupported("this demonstrator relabels no other collection"))
+    }
+}
+
+/// One episode of a `relabel_source` file, lent to [`Demonstrator::relabel`]. Row-major arrays
+/// of `rows` rows; the first four are rewritten in place, the last two are outputs.
+pub struct RelabelEpisode<'a> {
+    pub rows: usize,
+    /// The observations as recorded (with any noise), and the ones after each step.
+    pub obs: &'a mut [f32],
+    pub next_obs: &'a mut [f32],
+    /// The env's goal per step (`infos/goal`).
+    pub goals: &'a mut [f32],
+    /// The demonstrator's extra infos per step, in its `extra_infos` layout.
+    pub extras: &'a mut [f32],
+    /// The episode kind in the source file.
+    pub source_kind: usize,
+    pub rewards: &'a mut [f32],
+    /// 1 where the env would have reported `terminated`.
+    pub terminals: &'a mut [f32],
+}
+
+/// What [`Demonstrator::relabel`] decided about an episode.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Relabelled {
+    /// The episode kind under this variant.
+    pub kind: usize,
+    /// Steps kept (1..=rows): fewer where this variant's env would have ended the episode earlier.
+    pub rows: usize,
+    /// As [`Demonstrator::end_episode`].
+    pub success: Option<bool>,
 }
 
 /// What a demonstrator is created from.
@@ -176,6 +211,7 @@ static VTABLE: AugurDemonstratorVtable = AugurDemonstratorVtable {
     act,
     observe,
     end_episode,
+    relabel: Some(relabel),
 };
 
 unsafe extern "C" fn destroy(demo: AugurInstance) {
@@ -295,6 +331,59 @@ unsafe extern "C" fn end_episode(demo: AugurInstance, success_out: *mut i32, err
         guarded(demo, error, |c: &mut DemoCell| {
             let out = success_out.as_mut().ok_or_else(|| Error::invalid("null success pointer"))?;
             *out = match c.demo.end_episode()? {
+                Some(true) => 1,
+                Some(false) => 0,
+                None => -1,
+            };
+            Ok(())
+        })
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+unsafe extern "C" fn relabel(
+    demo: AugurInstance,
+    rows: u64,
+    obs: AugurF32Mut,
+    next_obs: AugurF32Mut,
+    goals: AugurF32Mut,
+    extras: AugurF32Mut,
+    rewards_out: AugurF32Mut,
+    terminals_out: AugurF32Mut,
+    kind_inout: *mut u32,
+    rows_out: *mut u64,
+    success_out: *mut i32,
+    error: *const AugurWriter,
+) -> AugurStatus {
+    // SAFETY: as in `describe`; the six arrays are distinct host buffers lent for this call and the three out
+    // pointers are null or host-owned words.
+    unsafe {
+        guarded(demo, error, |c: &mut DemoCell| {
+            let n = rows as usize;
+            if n == 0 {
+                return Err(Error::invalid("an episode to relabel has no rows"));
+            }
+            let (obs, next_obs, goals) = (obs.as_mut_slice(), next_obs.as_mut_slice(), goals.as_mut_slice());
+            let (extras, rewards, terminals) =
+                (extras.as_mut_slice(), rewards_out.as_mut_slice(), terminals_out.as_mut_slice());
+            expect_len("observations", obs.len(), n * c.obs_dim)?;
+            expect_len("next observations", next_obs.len(), n * c.obs_dim)?;
+            expect_len("goals", goals.len(), n * c.goal_dim)?;
+            expect_len("extras", extras.len(), n * c.extras)?;
+            expect_len("rewards buffer", rewards.len(), n)?;
+            expect_len("terminals buffer", terminals.len(), n)?;
+            let kind = kind_inout.as_mut().ok_or_else(|| Error::invalid("null kind pointer"))?;
+            let kept = rows_out.as_mut().ok_or_else(|| Error::invalid("null rows pointer"))?;
+            let success = success_out.as_mut().ok_or_else(|| Error::invalid("null success pointer"))?;
+            let episode =
+                RelabelEpisode { rows: n, obs, next_obs, goals, extras, source_kind: *kind as usize, rewards, terminals };
+            let r = c.demo.relabel(episode)?;
+            if r.rows == 0 || r.rows > n {
+                return Err(Error::failed(format!("relabel kept {} of {n} rows (must be 1..={n})", r.rows)));
+            }
+            *kind = r.kind as u32;
+            *kept = r.rows as u64;
+            *success = match r.success {
                 Some(true) => 1,
                 Some(false) => 0,
                 None => -1,

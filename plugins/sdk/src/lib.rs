@@ -24,7 +24,7 @@ pub mod spec;
 mod tensor;
 pub mod testing;
 
-pub use demonstrator::{Demonstrator, DemonstratorConfig, DemonstratorRegistration, Observed};
+pub use demonstrator::{Demonstrator, DemonstratorConfig, DemonstratorRegistration, Observed, RelabelEpisode, Relabelled};
 pub use env::{Env, EnvRegistration, Step};
 pub use error::{Error, Result, expect_len};
 pub use export::{__entry_impl, Plugin};
@@ -32,7 +32,7 @@ pub use model::{Model, ModelRegistration};
 pub use rng::Rng;
 pub use spec::{
     BoxSpace, DemonstratorInfo, DemonstratorOffer, Dim, EnvSpec, EpisodePlan, FieldSpec, ModelDescription, PhaseSpec,
-    RelabelRule, StateNormalization, SuccessMetric, SuccessRule, TrainingGoal,
+    RelabelRule, RelabelSource, StateNormalization, SuccessMetric, SuccessRule, TrainingGoal,
 };
 pub use tensor::{Batch, Tensor, TensorData, TensorRef, named_views};
 

@@ -448,6 +448,19 @@ pub struct DemonstratorInfo {
     /// `max_steps`), as D4RL's AntMaze collection does: `terminals` then mark goal reaches.
     #[serde(default)]
     pub continue_after_terminal: bool,
+    /// ABI 1.2: the collection this variant can be made from without simulating, by relabelling
+    /// its episodes (`relabel` in the demonstrator vtable), or `None`.
+    #[serde(default)]
+    pub relabel_source: Option<RelabelSource>,
+}
+
+/// Which collection a variant relabels (ABI 1.2): a file `augur collect` wrote for `env_id` with
+/// `variant` and the same seed holds the same demonstrations, labelled for another task set
+/// (D4RL's kitchen partial and mixed are one set of demonstrations labelled twice).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RelabelSource {
+    pub env_id: String,
+    pub variant: String,
 }
 
 /// A reset option's JSON value: integral values as JSON integers (envs read cell indices such

@@ -33,6 +33,7 @@ pub(crate) mod tag {
     pub const DEMO_ACT: u8 = 32;
     pub const DEMO_OBSERVE: u8 = 33;
     pub const DEMO_END: u8 = 34;
+    pub const DEMO_RELABEL: u8 = 35;
 }
 
 /// What a plugin file offers, as `--describe` prints it.
@@ -289,6 +290,31 @@ fn demonstrator_call(
             })
         }
         tag::DEMO_END => demo.end_episode().map(|s| ok().i32(s.map_or(-1, |b| b as i32))),
+        tag::DEMO_RELABEL => {
+            let rows = f.u64()? as usize;
+            let (obs, next_obs, goals, extras) = (f.f32s()?, f.f32s()?, f.f32s()?, f.f32s()?);
+            let source_kind = f.u32()? as usize;
+            let mut a = super::super::demonstrator::RelabelArrays {
+                rows,
+                obs,
+                next_obs,
+                goals,
+                extras,
+                source_kind,
+                ..Default::default()
+            };
+            demo.relabel(&mut a).map(|r| {
+                ok().f32s(&a.obs)
+                    .f32s(&a.next_obs)
+                    .f32s(&a.goals)
+                    .f32s(&a.extras)
+                    .f32s(&a.rewards)
+                    .f32s(&a.terminals)
+                    .u32(r.kind as u32)
+                    .u64(r.rows as u64)
+                    .i32(r.success.map_or(-1, |b| b as i32))
+            })
+        }
         other => return Err(format!("request {other} is not a demonstrator request")),
     })
 }

@@ -208,6 +208,7 @@ impl Demonstrator for AntMazeDemonstrator {
             default_obs_noise: 0.0,
             relabel,
             continue_after_terminal: true,
+            relabel_source: None,
         }
     }
 

@@ -39,11 +39,11 @@
 //! the ones completed on it: recompute them from the observations if needed.)
 
 use crate::demo::{Demonstrator as Script, element_done};
-use crate::{ELEMENTS, TaskSet};
+use crate::{ELEMENTS, GOAL_DIM, OBS_DIM, TaskSet};
 use augur_plugin::serde_json::{Value, json};
 use augur_plugin::{
     Demonstrator, DemonstratorConfig, DemonstratorInfo, DemonstratorOffer, DemonstratorRegistration, EpisodePlan,
-    Error, Observed, Result, Rng,
+    Error, Observed, RelabelEpisode, RelabelSource, Relabelled, Result, Rng,
 };
 
 pub const VARIANTS: &[&str] = &["complete", "partial", "mixed"];
@@ -132,8 +132,11 @@ fn create(env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstra
     }
     let script = Script::new(&json!({ "action_noise": ACTION_NOISE, "speed": SPEED }))
         .map_err(|e| e.prefixed("building the Kitchen demonstrator"))?;
+    let target_goal = TaskSet::for_id(env_id)?.goal().map(|g| g as f32);
     Ok(Box::new(KitchenDemonstrator {
         variant,
+        relabels_mixed: env_id == "kitchen-partial-v0" && variant != "complete",
+        target_goal,
         target,
         script,
         sequence: Vec::new(),
@@ -147,6 +150,11 @@ fn create(env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstra
 
 pub struct KitchenDemonstrator {
     variant: &'static str,
+    /// Whether this collection can be made by relabelling a kitchen-mixed file (partial's
+    /// demonstrations are mixed's, as in D4RL).
+    relabels_mixed: bool,
+    /// The env id's goal vector (obs[30:60]).
+    target_goal: [f32; GOAL_DIM],
     /// The env id's target tasks, in D4RL's order (element indices).
     target: Vec<usize>,
     script: Script,
@@ -182,6 +190,10 @@ impl Demonstrator for KitchenDemonstrator {
             default_obs_noise: 0.0,
             relabel: None,
             continue_after_terminal: false,
+            relabel_source: self.relabels_mixed.then(|| RelabelSource {
+                env_id: "kitchen-mixed-v0".into(),
+                variant: "mixed".into(),
+            }),
         }
     }
 
@@ -228,6 +240,45 @@ impl Demonstrator for KitchenDemonstrator {
 
     fn end_episode(&mut self) -> Result<Option<bool>> {
         Ok(Some(self.all_done_at.is_some_and(|t| t <= HORIZON)))
+    }
+
+    /// A mixed episode as partial's: the same demonstration with partial's goal in obs[30:60]
+    /// and `infos/goal`, partial's rewards (target tasks newly done on each step, judged on the
+    /// observed next state as the env does) and its terminal, where the episode then ends.
+    fn relabel(&mut self, ep: RelabelEpisode<'_>) -> Result<Relabelled> {
+        if !self.relabels_mixed {
+            return Err(Error::unsupported(format!("the {} demonstrator relabels no other collection", self.variant)));
+        }
+        let goal = self.target_goal;
+        for row in ep.obs.chunks_mut(OBS_DIM).chain(ep.next_obs.chunks_mut(OBS_DIM)) {
+            row[OBS_DIM - GOAL_DIM..].copy_from_slice(&goal);
+        }
+        for row in ep.goals.chunks_mut(GOAL_DIM) {
+            row.copy_from_slice(&goal);
+        }
+        let width = ep.extras.len() / ep.rows;
+        let sequence: Vec<usize> =
+            ep.extras[..TASKS_PER_EPISODE].iter().filter(|&&v| v >= 0.0).map(|&v| v as usize).collect();
+        if width < TASKS_PER_EPISODE || sequence.iter().any(|&i| i >= ELEMENTS.len()) {
+            return Err(Error::invalid(format!("infos/demo_tasks of the episode is not a task order: {sequence:?}")));
+        }
+        let (mut completed, mut rows, mut all_done_at) = (0u8, ep.rows, None);
+        for (t, next) in ep.next_obs.chunks(OBS_DIM).enumerate() {
+            if all_done_at.is_none() && sequence.iter().all(|&i| element_done(next, i)) {
+                all_done_at = Some(t + 1);
+            }
+            let newly = self.target.iter().filter(|&&i| completed & (1 << i) == 0 && element_done(next, i));
+            let newly = newly.fold(0u8, |m, &i| m | (1 << i));
+            completed |= newly;
+            ep.rewards[t] = newly.count_ones() as f32;
+            if self.target.iter().all(|&i| completed & (1 << i) != 0) {
+                ep.terminals[t] = 1.0;
+                rows = t + 1;
+                break;
+            }
+        }
+        let kind = if is_target_set(&sequence, &self.target) { TARGET } else { OTHER };
+        Ok(Relabelled { kind, rows, success: Some(all_done_at.is_some_and(|t| t <= HORIZON)) })
     }
 }
 

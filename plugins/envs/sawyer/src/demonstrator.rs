@@ -129,6 +129,7 @@ impl Demonstrator for SawyerDemonstrator {
             default_obs_noise: 0.0,
             relabel: None,
             continue_after_terminal: false,
+            relabel_source: None,
         }
     }
 
