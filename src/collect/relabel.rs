@@ -86,7 +86,10 @@ pub fn relabel(
     let goes_on = info.continue_after_terminal;
     for (index, ep) in source.episodes.iter().enumerate() {
         let rows = ep.len();
-        let rows_of = |key: &str| source.infos[key].data[ep.start * source.infos[key].row_len()..][..rows * source.infos[key].row_len()].to_vec();
+        let rows_of = |key: &str| {
+            source.infos[key].data[ep.start * source.infos[key].row_len()..][..rows * source.infos[key].row_len()]
+                .to_vec()
+        };
         let mut extras = Vec::with_capacity(rows * extras_width);
         for r in ep.clone() {
             for (key, _) in &info.extra_infos {
@@ -104,7 +107,11 @@ pub fn relabel(
         };
         let r = demo.relabel(&mut a).with_context(|| format!("{from}: relabelling episode {index}"))?;
         if r.kind >= info.kinds.len() {
-            bail!("episode {index}: relabelled as kind {} but the demonstrator has only {} kinds", r.kind, info.kinds.len());
+            bail!(
+                "episode {index}: relabelled as kind {} but the demonstrator has only {} kinds",
+                r.kind,
+                info.kinds.len()
+            );
         }
         let bad_flag = a.terminals[..r.rows].iter().position(|&t| t != 0.0 && t != 1.0);
         let bad_reward = a.rewards[..r.rows].iter().position(|v| !v.is_finite());
@@ -141,7 +148,14 @@ pub fn relabel(
             let terminal = a.terminals[t] == 1.0;
             // The source's cut (its last row's timeout) stands unless this env terminates there.
             let timeout = t == last && source.timeouts[row] == 1 && (goes_on || !terminal);
-            builder.push(&a.obs[t * od..(t + 1) * od], source.action(row), a.rewards[t] as f64, terminal, timeout, &infos);
+            builder.push(
+                &a.obs[t * od..(t + 1) * od],
+                source.action(row),
+                a.rewards[t] as f64,
+                terminal,
+                timeout,
+                &infos,
+            );
         }
         builder.end_episode();
         let success = r.success.unwrap_or_else(|| a.rewards[..r.rows].iter().any(|&v| v > 0.0));

@@ -309,7 +309,8 @@ impl DemonstratorInstance {
                 .f32s(&a.extras)
                 .u32(a.source_kind as u32);
             self.remote("relabel", req, |f| {
-                for buf in [&mut a.obs, &mut a.next_obs, &mut a.goals, &mut a.extras, &mut a.rewards, &mut a.terminals] {
+                for buf in [&mut a.obs, &mut a.next_obs, &mut a.goals, &mut a.extras, &mut a.rewards, &mut a.terminals]
+                {
                     f.f32s_into(buf)?;
                 }
                 Ok((f.u32()?, f.u64()?, f.i32()?))

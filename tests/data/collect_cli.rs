@@ -163,3 +163,42 @@ fn the_d4rl_suite_writes_every_dataset_and_resumes() {
     assert!(out.contains("10 already there, skipped"), "{out}");
     assert_eq!(out.lines().filter(|l| l.trim_start().starts_with("skipped")).count(), ids.len(), "{out}");
 }
+
+/// `augur collect kitchen-partial-v0 --relabel-from MIXED`, with the plugin in its own process:
+/// the file a partial collection with the same seed writes; an env that relabels nothing, or a
+/// size given beside the source, is refused.
+#[test]
+fn collect_relabels_a_mixed_file_as_partial_in_an_isolated_plugin() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = |name: &str| dir.path().join(name);
+    let base = ["--episodes", "2", "--seed", "3", "-q"];
+    for (id, name) in [("kitchen-mixed-v0", "mixed.hdf5"), ("kitchen-partial-v0", "partial.hdf5")] {
+        let (code, out, err) = augur_run(&[&["collect", id, "--out", s(&file(name))][..], &base].concat());
+        assert_eq!(code, 0, "{out}\n{err}");
+    }
+    let mixed = file("mixed.hdf5");
+    let relabel = ["--isolation", "plugin", "collect", "kitchen-partial-v0", "--relabel-from", s(&mixed)];
+    let (code, out, err) = augur_run(&[&relabel[..], &["--out", s(&file("relabelled.hdf5"))]].concat());
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(out.starts_with("relabelled 2 episodes"), "{out}");
+    let load_p = |name: &str| load(&file(name), &LoadOptions::for_env("kitchen-partial-v0")).unwrap();
+    let (direct, relabelled) = (load_p("partial.hdf5"), load_p("relabelled.hdf5"));
+    assert_eq!(relabelled.observations, direct.observations);
+    assert_eq!(relabelled.rewards, direct.rewards);
+    assert_eq!(relabelled.terminals, direct.terminals);
+    assert_eq!(relabelled.infos, direct.infos);
+
+    let (code, _, err) = augur_run(&[
+        "collect",
+        "kitchen-mixed-v0",
+        "--relabel-from",
+        s(&file("partial.hdf5")),
+        "--out",
+        s(&file("x.hdf5")),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("kitchen-mixed-v0 (mixed) is not made by relabelling"), "{err}");
+    let (code, _, err) = augur_run(&[&relabel[..], &["--out", s(&file("y.hdf5")), "--steps", "9"]].concat());
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--steps") && err.contains("--relabel-from"), "{err}");
+}

@@ -138,7 +138,10 @@ fn partial_relabelled_from_mixed_is_partial_collected() {
     assert_eq!((report.episodes, report.max_observation_error), (2, 0.0));
 
     let e = collect::relabel::relabel(pd, &spec, demonstrator.as_mut(), &mut |_| {}).unwrap_err().to_string();
-    assert!(e.contains("holds kitchen-partial-v0 (partial)") && e.contains("`augur collect kitchen-mixed-v0` wrote"), "{e}");
+    assert!(
+        e.contains("holds kitchen-partial-v0 (partial)") && e.contains("`augur collect kitchen-mixed-v0` wrote"),
+        "{e}"
+    );
     let collect::Setup { env: menv, demonstrator: mut mixed } =
         collect::setup(reg.env("kitchen-mixed-v0").unwrap(), None, 0).unwrap();
     let e = collect::relabel::relabel(&m.dataset, menv.spec(), mixed.as_mut(), &mut |_| {}).unwrap_err().to_string();

@@ -375,8 +375,16 @@ unsafe extern "C" fn relabel(
             let kind = kind_inout.as_mut().ok_or_else(|| Error::invalid("null kind pointer"))?;
             let kept = rows_out.as_mut().ok_or_else(|| Error::invalid("null rows pointer"))?;
             let success = success_out.as_mut().ok_or_else(|| Error::invalid("null success pointer"))?;
-            let episode =
-                RelabelEpisode { rows: n, obs, next_obs, goals, extras, source_kind: *kind as usize, rewards, terminals };
+            let episode = RelabelEpisode {
+                rows: n,
+                obs,
+                next_obs,
+                goals,
+                extras,
+                source_kind: *kind as usize,
+                rewards,
+                terminals,
+            };
             let r = c.demo.relabel(episode)?;
             if r.rows == 0 || r.rows > n {
                 return Err(Error::failed(format!("relabel kept {} of {n} rows (must be 1..={n})", r.rows)));

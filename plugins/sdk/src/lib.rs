@@ -24,7 +24,9 @@ pub mod spec;
 mod tensor;
 pub mod testing;
 
-pub use demonstrator::{Demonstrator, DemonstratorConfig, DemonstratorRegistration, Observed, RelabelEpisode, Relabelled};
+pub use demonstrator::{
+    Demonstrator, DemonstratorConfig, DemonstratorRegistration, Observed, RelabelEpisode, Relabelled,
+};
 pub use env::{Env, EnvRegistration, Step};
 pub use error::{Error, Result, expect_len};
 pub use export::{__entry_impl, Plugin};

@@ -190,10 +190,9 @@ impl Demonstrator for KitchenDemonstrator {
             default_obs_noise: 0.0,
             relabel: None,
             continue_after_terminal: false,
-            relabel_source: self.relabels_mixed.then(|| RelabelSource {
-                env_id: "kitchen-mixed-v0".into(),
-                variant: "mixed".into(),
-            }),
+            relabel_source: self
+                .relabels_mixed
+                .then(|| RelabelSource { env_id: "kitchen-mixed-v0".into(), variant: "mixed".into() }),
         }
     }
 
