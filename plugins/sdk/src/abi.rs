@@ -424,23 +424,24 @@ pub struct AugurDemonstratorVtable {
     /// and `terminals_out` (rows, 0 or 1) are host-owned outputs; `*kind_inout` holds the
     /// source's episode kind and receives this variant's; `*rows_out` receives the steps kept
     /// (1..=rows: the episode ends there), `*success_out` the episode's success as `end_episode`.
-    pub relabel: Option<
-        unsafe extern "C" fn(
-            demo: AugurInstance,
-            rows: u64,
-            obs: AugurF32Mut,
-            next_obs: AugurF32Mut,
-            goals: AugurF32Mut,
-            extras: AugurF32Mut,
-            rewards_out: AugurF32Mut,
-            terminals_out: AugurF32Mut,
-            kind_inout: *mut u32,
-            rows_out: *mut u64,
-            success_out: *mut i32,
-            error: *const AugurWriter,
-        ) -> AugurStatus,
-    >,
+    pub relabel: Option<AugurDemonstratorRelabelFn>,
 }
+
+/// [`AugurDemonstratorVtable::relabel`]'s type (ABI 1.2).
+pub type AugurDemonstratorRelabelFn = unsafe extern "C" fn(
+    demo: AugurInstance,
+    rows: u64,
+    obs: AugurF32Mut,
+    next_obs: AugurF32Mut,
+    goals: AugurF32Mut,
+    extras: AugurF32Mut,
+    rewards_out: AugurF32Mut,
+    terminals_out: AugurF32Mut,
+    kind_inout: *mut u32,
+    rows_out: *mut u64,
+    success_out: *mut i32,
+    error: *const AugurWriter,
+) -> AugurStatus;
 
 /// The size of an ABI 1.1 demonstrator vtable (before `relabel`).
 pub const DEMONSTRATOR_VTABLE_V1_1_SIZE: usize = core::mem::offset_of!(AugurDemonstratorVtable, relabel);
