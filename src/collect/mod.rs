@@ -33,7 +33,8 @@
 //! stream starts from the seed, the observation noise has its own stream, and episode `i`
 //! resets with [`episode_seed`]`(seed, i)`.
 //!
-//! [`setup`] finds the demonstrator for an env factory and creates the env with its config.
+//! [`setup`] finds the demonstrator for an env factory and creates the env with its config;
+//! [`relabel`] makes a collection from another's file where the demonstrator can (ABI 1.2).
 
 pub mod generic;
 pub mod relabel;

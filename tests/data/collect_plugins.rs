@@ -105,3 +105,26 @@ fn a_c_env_with_its_own_demonstrator_collects_through_it_in_process_and_isolated
     assert_eq!(code, 0, "{out}\n{err}");
     assert!(out.contains("collected 200 episodes") && out.contains("variant expert"), "{out}");
 }
+
+/// A demonstrator built against the ABI 1.1 header (its vtable ends before 1.2's `relabel`)
+/// still loads and collects, in-process and isolated, and is refused as a relabel source by name.
+#[test]
+fn an_abi_1_1_demonstrator_vtable_still_collects() {
+    let dir = tempfile::tempdir().unwrap();
+    let lib = compile_c_plugin(&[&c_fixture("pointmass_abi_1_1.c")], dir.path(), "libaugur_pm_abi_1_1.so");
+    let file = dir.path().join("pm.hdf5");
+    for mode in ["none", "plugin"] {
+        let (code, out, err) = augur_with(
+            &lib,
+            &["--isolation", mode, "collect", "c-pointmass-v0", "--out", s(&file), "--episodes", "3", "--force"],
+        );
+        assert_eq!(code, 0, "{mode}: {out}\n{err}");
+        assert!(out.contains("collected 3 episodes"), "{mode}: {out}");
+    }
+    let (code, _, err) = augur_with(
+        &lib,
+        &["collect", "c-pointmass-v0", "--relabel-from", s(&file), "--out", s(&dir.path().join("r.hdf5"))],
+    );
+    assert_eq!(code, 2);
+    assert!(err.contains("c-pointmass-v0 (expert) is not made by relabelling another collection"), "{err}");
+}

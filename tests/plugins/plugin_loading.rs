@@ -10,10 +10,10 @@ fn abi_major_mismatch_is_refused_naming_file_and_both_versions() {
     let dir = tempfile::tempdir().unwrap();
     let lib = compile_c_plugin(&[&c_fixture("abi_major_mismatch.c")], dir.path(), "libaugur_future.so");
     let err = load_plugin(&lib).unwrap_err();
-    assert!(matches!(err, LoadError::AbiMajorMismatch { plugin: (99, 3), host: (1, 1), .. }), "{err:?}");
+    assert!(matches!(err, LoadError::AbiMajorMismatch { plugin: (99, 3), host: (1, 2), .. }), "{err:?}");
     let msg = err.to_string();
     assert!(msg.contains(&lib.display().to_string()), "{msg}");
-    assert!(msg.contains("99.3") && msg.contains("1.1"), "{msg}");
+    assert!(msg.contains("99.3") && msg.contains("1.2"), "{msg}");
 }
 
 #[test]

@@ -742,8 +742,14 @@ static AugurStatus pm_demo_end_episode(AugurInstance demo, int32_t* success_out,
     return AUGUR_STATUS_OK;
 }
 
+/* The vtable size this plugin declares: its header's struct (tests/fixtures/pointmass_abi_1_1.c
+ * declares the ABI 1.1 size, before `relabel`, to check that 1.1 plugins still load). */
+#ifndef PM_DEMO_VTABLE_SIZE
+#define PM_DEMO_VTABLE_SIZE sizeof(AugurDemonstratorVtable)
+#endif
+
 static const AugurDemonstratorVtable pm_demo_vtable = {
-    (uint32_t)sizeof(AugurDemonstratorVtable),
+    (uint32_t)PM_DEMO_VTABLE_SIZE,
     pm_demo_destroy,
     pm_demo_describe,
     pm_demo_plan,

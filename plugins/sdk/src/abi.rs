@@ -367,7 +367,8 @@ pub struct AugurDemonstratorVtable {
     /// [instance] Frees the instance. Allowed once, also after a panic.
     pub destroy: unsafe extern "C" fn(demo: AugurInstance),
     /// [instance] Writes the info JSON (see `spec::DemonstratorInfo`: kinds, reset options,
-    /// extra infos, defaults, relabel rule) to `out`. The host reads it once, after `create`.
+    /// extra infos, defaults, relabel rule, since 1.2 the relabel source) to `out`. The host
+    /// reads it once, after `create`.
     pub describe:
         unsafe extern "C" fn(demo: AugurInstance, out: *const AugurWriter, error: *const AugurWriter) -> AugurStatus,
     /// [instance] Plans episode `index` of about `planned`: writes the plan JSON (see

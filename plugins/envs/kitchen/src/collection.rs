@@ -18,7 +18,10 @@
 //!   collection's random stream, identically for both variants, so with the same seed both files
 //!   hold the same demonstrations (the same robot and object states, the same actions); they
 //!   differ in the goal part of the observation (`obs[30:60]`, the env id's targets), in the
-//!   rewards, and where partial's env ends an episode on completing its 4 targets.
+//!   rewards, and where partial's env ends an episode on completing its 4 targets. So partial
+//!   is also made the D4RL way, from a mixed file without simulating (ABI 1.2 `relabel`,
+//!   `augur collect kitchen-partial-v0 --relabel-from MIXED.hdf5`; the suite does this): the
+//!   result is the file a partial collection with the same seed writes, array for array.
 //!
 //! Episode kinds (`infos/episode_kind`): 0 `target` (the order is the env's target set), 1
 //! `other`. The order is recorded per row in `infos/demo_tasks` (4 indices into [`ELEMENTS`]),
