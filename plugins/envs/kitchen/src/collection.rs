@@ -258,10 +258,12 @@ impl Demonstrator for KitchenDemonstrator {
         for row in ep.goals.chunks_mut(GOAL_DIM) {
             row.copy_from_slice(&goal);
         }
-        let width = ep.extras.len() / ep.rows;
+        if ep.extras.len() / ep.rows < TASKS_PER_EPISODE {
+            return Err(Error::invalid("the episode's extra infos hold no infos/demo_tasks"));
+        }
         let sequence: Vec<usize> =
             ep.extras[..TASKS_PER_EPISODE].iter().filter(|&&v| v >= 0.0).map(|&v| v as usize).collect();
-        if width < TASKS_PER_EPISODE || sequence.iter().any(|&i| i >= ELEMENTS.len()) {
+        if sequence.iter().any(|&i| i >= ELEMENTS.len()) {
             return Err(Error::invalid(format!("infos/demo_tasks of the episode is not a task order: {sequence:?}")));
         }
         let (mut completed, mut rows, mut all_done_at) = (0u8, ep.rows, None);
