@@ -324,26 +324,22 @@ impl DemonstratorInstance {
                 .then(|| unsafe { core::ptr::addr_of!(vt.relabel).read() })
                 .flatten()
                 .ok_or_else(|| self.bad("relabel", "the plugin's demonstrator offers no relabel (ABI 1.2)".into()))?;
-            let (mut kind, mut rows, mut success) = (a.source_kind as u32, 0u64, -1i32);
-            // SAFETY: as in `plan`; the six views are distinct host buffers of the sizes the call documents, and the
-            // three out pointers are host-owned words.
-            self.local("relabel", |inst, _, err| unsafe {
-                f(
-                    inst,
-                    n as u64,
-                    AugurF32Mut::from_slice(&mut a.obs),
-                    AugurF32Mut::from_slice(&mut a.next_obs),
-                    AugurF32Mut::from_slice(&mut a.goals),
-                    AugurF32Mut::from_slice(&mut a.extras),
-                    AugurF32Mut::from_slice(&mut a.rewards),
-                    AugurF32Mut::from_slice(&mut a.terminals),
-                    &mut kind,
-                    &mut rows,
-                    &mut success,
-                    err,
-                )
-            })?;
-            (kind, rows, success)
+            let mut e = AugurRelabelEpisode {
+                rows: n as u64,
+                obs: AugurF32Mut::from_slice(&mut a.obs),
+                next_obs: AugurF32Mut::from_slice(&mut a.next_obs),
+                goals: AugurF32Mut::from_slice(&mut a.goals),
+                extras: AugurF32Mut::from_slice(&mut a.extras),
+                rewards: AugurF32Mut::from_slice(&mut a.rewards),
+                terminals: AugurF32Mut::from_slice(&mut a.terminals),
+                kind: a.source_kind as u32,
+                rows_kept: 0,
+                success: -1,
+            };
+            // SAFETY: as in `plan`; `e` is host-owned for the call and its six views are distinct host buffers of
+            // the sizes the ABI documents.
+            self.local("relabel", |inst, _, err| unsafe { f(inst, &mut e, err) })?;
+            (e.kind, e.rows_kept, e.success)
         };
         if rows == 0 || rows as usize > n {
             return Err(self.bad("relabel", format!("it kept {rows} of {n} rows (must be 1..={n})")));

@@ -248,6 +248,24 @@ struct AugurDemonstratorFactory;
 #define AUGUR_DEMO_NEW_GOAL 1      /* goal_out holds a new goal for the env */
 #define AUGUR_DEMO_EPISODE_OVER 2  /* done with the episode: the host ends it here (a timeout) */
 
+/* ABI 1.2: one episode lent to a demonstrator's relabel, row-major arrays of `rows` rows, all
+ * host-owned: obs, next_obs (rows x obs dim), goals (rows x goal dim) and extras (rows x extras
+ * width) are rewritten in place; rewards and terminals (rows, 0/1), kind (in: the source's
+ * episode kind, out: this variant's), rows_kept (1..rows) and success (as end_episode) are
+ * outputs. */
+typedef struct AugurRelabelEpisode {
+    uint64_t rows;
+    AugurF32Mut obs;
+    AugurF32Mut next_obs;
+    AugurF32Mut goals;
+    AugurF32Mut extras;
+    AugurF32Mut rewards;
+    AugurF32Mut terminals;
+    uint32_t kind;
+    uint64_t rows_kept;
+    int32_t success;
+} AugurRelabelEpisode;
+
 /* ABI 1.1: a scripted demonstrator instance, one collection in one env. The host owns the loop,
  * the env and the file. Per episode: plan, (host resets the env), begin, then act and observe
  * once per step, then end_episode. */
@@ -271,10 +289,8 @@ typedef struct AugurDemonstratorVtable {
                            uint32_t* flags_out, const AugurWriter* error);
     /* [instance] The episode ended: *success_out = 1 succeeded, 0 failed, -1 the host's rule. */
     AugurStatus (*end_episode)(AugurInstance demo, int32_t* success_out, const AugurWriter* error);
-    /* [instance] ABI 1.2, optional (NULL unless describe names a relabel_source; outside episodes): rewrites one episode of rows steps from a relabel_source file as this variant's: obs, next_obs (rows x obs dim), goals (rows x goal dim), extras (rows x extras width) in place; host-owned rewards_out, terminals_out (rows, 0/1); *kind_inout source kind in, this variant's out; *rows_out steps kept (1..rows); *success_out as end_episode. */
-    AugurStatus (*relabel)(AugurInstance demo, uint64_t rows, AugurF32Mut obs, AugurF32Mut next_obs, AugurF32Mut goals,
-                           AugurF32Mut extras, AugurF32Mut rewards_out, AugurF32Mut terminals_out, uint32_t* kind_inout,
-                           uint64_t* rows_out, int32_t* success_out, const AugurWriter* error);
+    /* [instance] ABI 1.2, optional (NULL unless describe names a relabel_source; outside episodes): rewrites one episode of a relabel_source file as this variant's, in the host-owned *episode (see AugurRelabelEpisode). */
+    AugurStatus (*relabel)(AugurInstance demo, AugurRelabelEpisode* episode, const AugurWriter* error);
 } AugurDemonstratorVtable;
 
 /* [thread-safe] ABI 1.1: creates a demonstrator for one collection in instances of env_factory.

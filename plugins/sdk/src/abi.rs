@@ -419,30 +419,40 @@ pub struct AugurDemonstratorVtable {
     pub end_episode:
         unsafe extern "C" fn(demo: AugurInstance, success_out: *mut i32, error: *const AugurWriter) -> AugurStatus,
     /// [instance] ABI 1.2, optional (null, or past `struct_size`; called only when the info's
-    /// `relabel_source` is set, outside any episode): rewrites one episode of `rows` steps from a
-    /// file of `relabel_source` as this variant's. `obs`, `next_obs` (rows × obs dim), `goals`
-    /// (rows × goal dim) and `extras` (rows × extras width) are rewritten in place; `rewards_out`
-    /// and `terminals_out` (rows, 0 or 1) are host-owned outputs; `*kind_inout` holds the
-    /// source's episode kind and receives this variant's; `*rows_out` receives the steps kept
-    /// (1..=rows: the episode ends there), `*success_out` the episode's success as `end_episode`.
-    pub relabel: Option<AugurDemonstratorRelabelFn>,
+    /// `relabel_source` is set, outside any episode): rewrites one episode of a file of
+    /// `relabel_source` as this variant's, in the host-owned [`AugurRelabelEpisode`].
+    pub relabel: Option<
+        unsafe extern "C" fn(
+            demo: AugurInstance,
+            episode: *mut AugurRelabelEpisode,
+            error: *const AugurWriter,
+        ) -> AugurStatus,
+    >,
 }
 
-/// [`AugurDemonstratorVtable::relabel`]'s type (ABI 1.2).
-pub type AugurDemonstratorRelabelFn = unsafe extern "C" fn(
-    demo: AugurInstance,
-    rows: u64,
-    obs: AugurF32Mut,
-    next_obs: AugurF32Mut,
-    goals: AugurF32Mut,
-    extras: AugurF32Mut,
-    rewards_out: AugurF32Mut,
-    terminals_out: AugurF32Mut,
-    kind_inout: *mut u32,
-    rows_out: *mut u64,
-    success_out: *mut i32,
-    error: *const AugurWriter,
-) -> AugurStatus;
+/// One episode lent to [`AugurDemonstratorVtable::relabel`] (ABI 1.2), row-major arrays of
+/// `rows` rows, all host-owned: the plugin rewrites the first four in place and fills the rest.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct AugurRelabelEpisode {
+    pub rows: u64,
+    /// rows × observation dim: as recorded, then this variant's.
+    pub obs: AugurF32Mut,
+    pub next_obs: AugurF32Mut,
+    /// rows × goal dim (`infos/goal`).
+    pub goals: AugurF32Mut,
+    /// rows × the extra infos' total width, in `extra_infos` order.
+    pub extras: AugurF32Mut,
+    /// rows each: this variant's rewards and terminals (0 or 1).
+    pub rewards: AugurF32Mut,
+    pub terminals: AugurF32Mut,
+    /// In: the source's episode kind; out: this variant's.
+    pub kind: u32,
+    /// Out: the steps kept (1..=rows: the episode ends there).
+    pub rows_kept: u64,
+    /// Out: 1 succeeded, 0 failed, -1 the host's rule (as `end_episode`).
+    pub success: i32,
+}
 
 /// The size of an ABI 1.1 demonstrator vtable (before `relabel`).
 pub const DEMONSTRATOR_VTABLE_V1_1_SIZE: usize = core::mem::offset_of!(AugurDemonstratorVtable, relabel);

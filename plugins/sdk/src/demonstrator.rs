@@ -340,58 +340,38 @@ unsafe extern "C" fn end_episode(demo: AugurInstance, success_out: *mut i32, err
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 unsafe extern "C" fn relabel(
     demo: AugurInstance,
-    rows: u64,
-    obs: AugurF32Mut,
-    next_obs: AugurF32Mut,
-    goals: AugurF32Mut,
-    extras: AugurF32Mut,
-    rewards_out: AugurF32Mut,
-    terminals_out: AugurF32Mut,
-    kind_inout: *mut u32,
-    rows_out: *mut u64,
-    success_out: *mut i32,
+    episode: *mut AugurRelabelEpisode,
     error: *const AugurWriter,
 ) -> AugurStatus {
-    // SAFETY: as in `describe`; the six arrays are distinct host buffers lent for this call and the three out
-    // pointers are null or host-owned words.
+    // SAFETY: as in `describe`; `episode` is null or the host's struct for this call, whose six arrays are distinct
+    // host buffers.
     unsafe {
         guarded(demo, error, |c: &mut DemoCell| {
-            let n = rows as usize;
+            let e = episode.as_mut().ok_or_else(|| Error::invalid("null episode pointer"))?;
+            let n = e.rows as usize;
             if n == 0 {
                 return Err(Error::invalid("an episode to relabel has no rows"));
             }
-            let (obs, next_obs, goals) = (obs.as_mut_slice(), next_obs.as_mut_slice(), goals.as_mut_slice());
+            let (obs, next_obs, goals) = (e.obs.as_mut_slice(), e.next_obs.as_mut_slice(), e.goals.as_mut_slice());
             let (extras, rewards, terminals) =
-                (extras.as_mut_slice(), rewards_out.as_mut_slice(), terminals_out.as_mut_slice());
+                (e.extras.as_mut_slice(), e.rewards.as_mut_slice(), e.terminals.as_mut_slice());
             expect_len("observations", obs.len(), n * c.obs_dim)?;
             expect_len("next observations", next_obs.len(), n * c.obs_dim)?;
             expect_len("goals", goals.len(), n * c.goal_dim)?;
             expect_len("extras", extras.len(), n * c.extras)?;
             expect_len("rewards buffer", rewards.len(), n)?;
             expect_len("terminals buffer", terminals.len(), n)?;
-            let kind = kind_inout.as_mut().ok_or_else(|| Error::invalid("null kind pointer"))?;
-            let kept = rows_out.as_mut().ok_or_else(|| Error::invalid("null rows pointer"))?;
-            let success = success_out.as_mut().ok_or_else(|| Error::invalid("null success pointer"))?;
-            let episode = RelabelEpisode {
-                rows: n,
-                obs,
-                next_obs,
-                goals,
-                extras,
-                source_kind: *kind as usize,
-                rewards,
-                terminals,
-            };
-            let r = c.demo.relabel(episode)?;
+            let source_kind = e.kind as usize;
+            let lent = RelabelEpisode { rows: n, obs, next_obs, goals, extras, source_kind, rewards, terminals };
+            let r = c.demo.relabel(lent)?;
             if r.rows == 0 || r.rows > n {
                 return Err(Error::failed(format!("relabel kept {} of {n} rows (must be 1..={n})", r.rows)));
             }
-            *kind = r.kind as u32;
-            *kept = r.rows as u64;
-            *success = match r.success {
+            e.kind = r.kind as u32;
+            e.rows_kept = r.rows as u64;
+            e.success = match r.success {
                 Some(true) => 1,
                 Some(false) => 0,
                 None => -1,
