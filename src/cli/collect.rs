@@ -1,7 +1,8 @@
 //! `augur collect ENV_ID --out FILE [--episodes N | --steps N] [--seed S] [--variant V]
 //! [--obs-noise SIGMA | --no-obs-noise] [--relabel-from FILE] [--force] [--verify] [--quiet]`: runs the env's
 //! scripted demonstrator (or the generic fallback), or relabels another collection's file, and writes the D4RL
-//! layout; `augur collect --suite d4rl` runs a whole suite
+//! layout; `--first-episode A` collects a part of the seed's collection and `augur collect
+//! --join PART... --out FILE` joins the parts; `augur collect --suite d4rl` runs a whole suite
 //! (src/cli/suite.rs); and the replay check behind `augur dataset verify`.
 
 use crate::collect::replay::{self, VerifyOptions};
@@ -23,7 +24,7 @@ pub(super) const PROGRESS_PREFIX: &str = "@progress ";
 #[derive(Args, Debug)]
 pub struct CollectArgs {
     /// The env to collect in (e.g. sawyer-reach-v0).
-    #[arg(required_unless_present = "suite", conflicts_with = "suite")]
+    #[arg(required_unless_present_any = ["suite", "join"], conflicts_with_all = ["suite", "join"])]
     pub env: Option<String>,
     /// The D4RL `.hdf5` file to write (with --suite: the folder, default the user data folder,
     /// where scripts find datasets by env id).
@@ -50,6 +51,15 @@ pub struct CollectArgs {
     /// simulating; the seed, noise and size are FILE's.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["suite", "episodes", "steps", "obs_noise", "no_obs_noise"])]
     pub relabel_from: Option<PathBuf>,
+    /// Collect the seed's collection from episode A on (with --episodes N: episodes A..A+N), a
+    /// part to `--join` with the others; for demonstrators whose episodes are independent
+    /// (AntMaze).
+    #[arg(long, value_name = "A", default_value_t = 0, conflicts_with_all = ["suite", "relabel_from"])]
+    pub first_episode: usize,
+    /// Join the parts of one collection (files of consecutive `--first-episode` ranges, in
+    /// order) into --out, the file one process would have written.
+    #[arg(long, value_name = "PART", num_args = 1.., conflicts_with_all = ["suite", "relabel_from", "episodes", "steps", "variant", "obs_noise", "no_obs_noise", "verify"])]
+    pub join: Vec<PathBuf>,
     /// Seed of the whole collection (the same seed writes the same file).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -192,6 +202,10 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
         };
         return super::suite::run(explicit, opts);
     }
+    if !args.join.is_empty() {
+        let Some(out) = args.out else { bail!("give --out FILE for the joined collection") };
+        return join_parts(&args.join, &out, args.force);
+    }
     let (Some(env_id), Some(out)) = (args.env.clone(), args.out.clone()) else {
         bail!("give the env to collect in and --out FILE (or --suite NAME)");
     };
@@ -217,7 +231,7 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
     }
     let collect::Setup { mut env, mut demonstrator } = collect::setup(factory, args.variant.as_deref(), args.seed)?;
 
-    let opts = CollectOptions { amount, seed: args.seed, obs_noise };
+    let opts = CollectOptions { amount, seed: args.seed, obs_noise, first_episode: args.first_episode };
     let verb = if args.relabel_from.is_some() { "relabel" } else { "collect" };
     let mut rep =
         if args.progress_lines { Reporter::machine() } else { Reporter::new(format!("{verb} {env_id}"), args.quiet) };
@@ -270,6 +284,36 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
         drop(env);
         return verify_file(explicit, &out, &env_id, replay::DEFAULT_TOLERANCE, args.quiet);
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `augur collect --join PART... --out FILE`: one collection's parts into one file.
+fn join_parts(parts: &[PathBuf], out: &Path, force: bool) -> Result<ExitCode> {
+    if parts.iter().any(|p| p == out) {
+        bail!("--out {} is one of the parts: write the joined file elsewhere", out.display());
+    }
+    collect::check_writable(out, force)?;
+    let start = Instant::now();
+    // Segmented as their env's files are (AntMaze's terminals are goal reaches, not ends).
+    let options = |p: &Path| {
+        crate::data::d4rl::recorded_env_id(p).map_or_else(LoadOptions::default, |id| LoadOptions::for_env(&id))
+    };
+    let loaded = parts.iter().map(|p| load(p, &options(p))).collect::<Result<Vec<_>, _>>()?;
+    let joined = collect::join::join(loaded)?;
+    collect::write_dataset(out, &joined)?;
+    let c = &joined.metadata["collection"];
+    println!(
+        "joined {} episodes, {} transitions in {} (variant {}, seed {}, observation noise σ {}) from {} parts in {}",
+        joined.episodes.len(),
+        joined.len(),
+        joined.metadata["env_id"].as_str().unwrap_or("?"),
+        c["variant"].as_str().unwrap_or("?"),
+        c["seed"],
+        c["obs_noise"].as_f64().unwrap_or(0.0),
+        parts.len(),
+        human(start.elapsed())
+    );
+    println!("wrote {} ({})", out.display(), file_size(out));
     Ok(ExitCode::SUCCESS)
 }
 

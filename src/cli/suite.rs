@@ -2,9 +2,14 @@
 //! dataset of the paper's Table I at D4RL's sizes, plus Sawyer, in one command.
 //!
 //! Each dataset is one `augur collect ENV_ID` child process (so a crash in one env takes down
-//! only its own dataset), `--jobs` at a time (default: the machine's cores), longest first.
-//! Children write through a temporary file, so an interrupted suite leaves no half-written
-//! file; a dataset whose file already exists is skipped unless `--force`, so re-running resumes.
+//! only its own dataset), or, for the AntMaze datasets, whose episodes are independent, two
+//! processes of half the episodes each (`--first-episode`) and a third that joins the halves
+//! (`--join`) into the file one process would write: seven jobs of 7–8 min cannot share two
+//! cores evenly, fourteen of ~4 min can. Jobs run `--jobs` at a time (default: the machine's
+//! cores), longest first. Children write through a temporary file, so an interrupted suite
+//! leaves no half-written file; a dataset (or a half) whose file already exists is skipped
+//! unless `--force`, so re-running resumes. The halves are hidden files (`.ENV_ID.part1of2.hdf5`)
+//! removed once joined.
 //! Files are named `ENV_ID.hdf5` and default to the user data folder, where `dataset("ENV_ID")`
 //! in scripts and the workbench find them.
 
@@ -32,25 +37,38 @@ pub struct SuiteDataset {
     /// Made by relabelling this suite dataset's file once it is written (`augur collect ID
     /// --relabel-from FILE`), not by simulating.
     pub relabel_of: Option<&'static str>,
+    /// Collected as this many episode ranges in parallel, then joined (needs a size in episodes
+    /// and a demonstrator with independent episodes).
+    pub parts: usize,
 }
 
 const fn collected(env_id: &'static str, size: Size) -> SuiteDataset {
-    SuiteDataset { env_id, size, relabel_of: None }
+    SuiteDataset { env_id, size, relabel_of: None, parts: 1 }
+}
+
+const fn halves(env_id: &'static str, size: Size) -> SuiteDataset {
+    SuiteDataset { env_id, size, relabel_of: None, parts: 2 }
 }
 
 /// D4RL's sizes (D4RL, arXiv:2004.07219, Table 5): AntMaze 1M transitions each (1000 episodes ×
 /// 1000 steps), Kitchen complete 3,680 and partial/mixed 136,950 transitions; Sawyer the paper's
-/// 120 trajectories. Partial is mixed's demonstrations relabelled, as D4RL made it. Ordered
-/// longest first (the scheduler starts them in this order).
+/// 120 trajectories. Partial is mixed's demonstrations relabelled, as D4RL made it. Ordered by
+/// the longest job first (the scheduler starts them in this order): mixed ~6.7 min, then the
+/// AntMaze halves ~4 min each (measured on 2 cores).
 pub const D4RL_SUITE: &[SuiteDataset] = &[
-    collected("antmaze-large-play-v2", Size::Episodes(1000)),
-    collected("antmaze-large-diverse-v2", Size::Episodes(1000)),
-    collected("antmaze-medium-play-v2", Size::Episodes(1000)),
-    collected("antmaze-medium-diverse-v2", Size::Episodes(1000)),
-    collected("antmaze-umaze-v2", Size::Episodes(1000)),
-    collected("antmaze-umaze-diverse-v2", Size::Episodes(1000)),
     collected("kitchen-mixed-v0", Size::Steps(136_950)),
-    SuiteDataset { env_id: "kitchen-partial-v0", size: Size::Steps(136_950), relabel_of: Some("kitchen-mixed-v0") },
+    halves("antmaze-large-play-v2", Size::Episodes(1000)),
+    halves("antmaze-large-diverse-v2", Size::Episodes(1000)),
+    halves("antmaze-medium-play-v2", Size::Episodes(1000)),
+    halves("antmaze-medium-diverse-v2", Size::Episodes(1000)),
+    halves("antmaze-umaze-v2", Size::Episodes(1000)),
+    halves("antmaze-umaze-diverse-v2", Size::Episodes(1000)),
+    SuiteDataset {
+        env_id: "kitchen-partial-v0",
+        size: Size::Steps(136_950),
+        relabel_of: Some("kitchen-mixed-v0"),
+        parts: 1,
+    },
     collected("kitchen-complete-v0", Size::Steps(3_680)),
     collected("sawyer-reach-v0", Size::Episodes(120)),
 ];
@@ -92,10 +110,28 @@ enum State {
     Failed { elapsed: Duration, why: String },
 }
 
+/// What one job's child process does.
+#[derive(Clone, Debug)]
+enum Task {
+    /// `augur collect ENV_ID` of the job's size.
+    Collect,
+    /// `augur collect ENV_ID --first-episode A` of the job's size: a part of a dataset.
+    Part { first_episode: usize },
+    /// `augur collect ENV_ID --relabel-from FILE`.
+    Relabel { source: PathBuf },
+    /// `augur collect --join PART...`; the parts' files are removed once it succeeds.
+    Join { parts: Vec<PathBuf> },
+}
+
 struct Job {
     entry: SuiteDataset,
+    /// The env id, or "ENV_ID part K/N" for a part.
+    label: String,
+    task: Task,
     size: Size,
     path: PathBuf,
+    /// Jobs that must be done first (the relabel source, the parts to join).
+    after: Vec<usize>,
     state: State,
     /// The child's stderr lines other than progress (shown when it fails).
     log: Vec<String>,
@@ -109,6 +145,62 @@ enum Report {
     Stdout { job: usize, line: String },
 }
 
+/// `n` episodes as `parts` consecutive ranges `(first, count)`, the first ones one longer.
+pub fn split_episodes(n: usize, parts: usize) -> Vec<(usize, usize)> {
+    let parts = parts.clamp(1, n.max(1));
+    let mut first = 0;
+    (0..parts)
+        .map(|k| {
+            let count = n / parts + usize::from(k < n % parts);
+            let range = (first, count);
+            first += count;
+            range
+        })
+        .collect()
+}
+
+/// The jobs for `entries`: one per dataset, or its parts and their join; a dataset whose file
+/// exists (without `force`) is one skipped job.
+fn plan_jobs(entries: &[SuiteDataset], opts: &SuiteOptions) -> Result<Vec<Job>> {
+    let mut jobs: Vec<Job> = Vec::new();
+    let job = |entry: SuiteDataset, label: String, task, size, path: PathBuf, after: Vec<usize>| {
+        let state = if path.exists() && !opts.force { State::Skipped } else { State::Waiting };
+        Job { entry, label, task, size, path, after, state, log: Vec::new(), child: None }
+    };
+    for &entry in entries {
+        let size = scaled(entry.size, opts.scale);
+        let path = opts.out.join(format!("{}.hdf5", entry.env_id));
+        let label = entry.env_id.to_string();
+        if let Some(src) = entry.relabel_of {
+            let Some(at) = jobs.iter().rposition(|j| j.entry.env_id == src) else {
+                bail!("suite {}: {} relabels {src}, which is not listed before it", opts.name, entry.env_id);
+            };
+            let source = jobs[at].path.clone();
+            jobs.push(job(entry, label, Task::Relabel { source }, size, path, vec![at]));
+            continue;
+        }
+        let ranges = match size {
+            Size::Episodes(n) if entry.parts > 1 && !(path.exists() && !opts.force) => split_episodes(n, entry.parts),
+            _ => vec![(0, 0)],
+        };
+        if ranges.len() == 1 {
+            jobs.push(job(entry, label, Task::Collect, size, path, Vec::new()));
+            continue;
+        }
+        let n = ranges.len();
+        let mut parts = Vec::new();
+        for (k, &(first_episode, count)) in ranges.iter().enumerate() {
+            let part = opts.out.join(format!(".{}.part{}of{n}.hdf5", entry.env_id, k + 1));
+            let label = format!("{} part {}/{n}", entry.env_id, k + 1);
+            parts.push(part.clone());
+            jobs.push(job(entry, label, Task::Part { first_episode }, Size::Episodes(count), part, Vec::new()));
+        }
+        let after = (jobs.len() - n..jobs.len()).collect();
+        jobs.push(job(entry, label, Task::Join { parts }, size, path, after));
+    }
+    Ok(jobs)
+}
+
 pub fn run(explicit: &[PathBuf], opts: SuiteOptions) -> Result<ExitCode> {
     let entries = suite(&opts.name)?;
     if !(opts.scale.is_finite() && opts.scale > 0.0) {
@@ -119,19 +211,12 @@ pub fn run(explicit: &[PathBuf], opts: SuiteOptions) -> Result<ExitCode> {
     }
     std::fs::create_dir_all(&opts.out).with_context(|| format!("creating the suite folder {}", opts.out.display()))?;
     let exe = std::env::current_exe().context("finding the augur binary to run the collections")?;
-    let mut jobs: Vec<Job> = entries
-        .iter()
-        .map(|&entry| {
-            let path = opts.out.join(format!("{}.hdf5", entry.env_id));
-            let state = if path.exists() && !opts.force { State::Skipped } else { State::Waiting };
-            Job { entry, size: scaled(entry.size, opts.scale), path, state, log: Vec::new(), child: None }
-        })
-        .collect();
-    let skipped = jobs.iter().filter(|j| matches!(j.state, State::Skipped)).count();
+    let mut jobs = plan_jobs(entries, &opts)?;
+    let skipped = jobs.iter().filter(|j| matches!(j.state, State::Skipped) && !is_part(j)).count();
     println!(
         "suite {}: {} datasets into {} ({} jobs at a time, scale {}, seed {}){}",
         opts.name,
-        jobs.len(),
+        entries.len(),
         opts.out.display(),
         opts.jobs,
         opts.scale,
@@ -153,21 +238,15 @@ pub fn run(explicit: &[PathBuf], opts: SuiteOptions) -> Result<ExitCode> {
             if !matches!(jobs[i].state, State::Waiting) {
                 continue;
             }
-            let source = jobs[i].entry.relabel_of.map(|id| jobs.iter().find(|j| j.entry.env_id == id));
-            let source_path = match source {
-                None => None,
-                Some(Some(src)) => match &src.state {
-                    State::Done { .. } | State::Skipped => Some(src.path.clone()),
-                    State::Failed { .. } => {
-                        let why = format!("its source {} failed", src.entry.env_id);
-                        jobs[i].state = State::Failed { elapsed: Duration::ZERO, why };
-                        continue;
-                    }
-                    State::Waiting | State::Running { .. } => continue,
-                },
-                Some(None) => bail!("suite {}: {} relabels a dataset the suite lacks", opts.name, jobs[i].entry.env_id),
-            };
-            spawn(&exe, explicit, &opts, i, &mut jobs[i], source_path.as_deref(), &tx)?;
+            if let Some(&f) = jobs[i].after.iter().find(|&&j| matches!(jobs[j].state, State::Failed { .. })) {
+                let why = format!("{} failed", jobs[f].label);
+                jobs[i].state = State::Failed { elapsed: Duration::ZERO, why };
+                continue;
+            }
+            if !jobs[i].after.iter().all(|&j| matches!(jobs[j].state, State::Done { .. } | State::Skipped)) {
+                continue;
+            }
+            spawn(&exe, explicit, &opts, i, &mut jobs[i], &tx)?;
             free -= 1;
         }
         if jobs.iter().all(|j| matches!(j.state, State::Done { .. } | State::Skipped | State::Failed { .. })) {
@@ -192,12 +271,12 @@ pub fn run(explicit: &[PathBuf], opts: SuiteOptions) -> Result<ExitCode> {
     for job in &jobs {
         match &job.state {
             State::Done { elapsed, summary } => {
-                println!("  ok      {:<28} {} in {}", job.entry.env_id, summary, human(*elapsed))
+                println!("  ok      {:<36} {} in {}", job.label, summary, human(*elapsed))
             }
-            State::Skipped => println!("  skipped {:<28} {} exists", job.entry.env_id, job.path.display()),
+            State::Skipped => println!("  skipped {:<36} {} exists", job.label, job.path.display()),
             State::Failed { elapsed, why } => {
                 failed += 1;
-                println!("  FAILED  {:<28} after {}: {why}", job.entry.env_id, human(*elapsed));
+                println!("  FAILED  {:<36} after {}: {why}", job.label, human(*elapsed));
                 for line in job.log.iter().rev().take(5).rev() {
                     println!("          {line}");
                 }
@@ -209,26 +288,40 @@ pub fn run(explicit: &[PathBuf], opts: SuiteOptions) -> Result<ExitCode> {
     Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
+fn is_part(job: &Job) -> bool {
+    matches!(job.task, Task::Part { .. })
+}
+
 fn spawn(
     exe: &Path,
     explicit: &[PathBuf],
     opts: &SuiteOptions,
     index: usize,
     job: &mut Job,
-    relabel_from: Option<&Path>,
     tx: &mpsc::Sender<Report>,
 ) -> Result<()> {
     let mut cmd = Command::new(exe);
     for p in explicit {
         cmd.arg("--plugin").arg(p);
     }
-    cmd.args(["collect", job.entry.env_id, "--out"]).arg(&job.path);
-    match (relabel_from, job.size) {
-        (Some(file), _) => cmd.arg("--relabel-from").arg(file),
-        (None, Size::Episodes(n)) => cmd.args(["--episodes", &n.to_string()]),
-        (None, Size::Steps(n)) => cmd.args(["--steps", &n.to_string()]),
+    match &job.task {
+        Task::Join { parts } => cmd.args(["collect", "--join"]).args(parts),
+        _ => cmd.args(["collect", job.entry.env_id]).args(["--seed", &opts.seed.to_string(), PROGRESS_FLAG]),
     };
-    cmd.args(["--seed", &opts.seed.to_string(), "--force", PROGRESS_FLAG]);
+    cmd.arg("--out").arg(&job.path).arg("--force");
+    match (&job.task, job.size) {
+        (Task::Join { .. }, _) => &mut cmd,
+        (Task::Relabel { source }, _) => cmd.arg("--relabel-from").arg(source),
+        (Task::Collect | Task::Part { .. }, size) => {
+            if let Task::Part { first_episode } = job.task {
+                cmd.args(["--first-episode", &first_episode.to_string()]);
+            }
+            match size {
+                Size::Episodes(n) => cmd.args(["--episodes", &n.to_string()]),
+                Size::Steps(n) => cmd.args(["--steps", &n.to_string()]),
+            }
+        }
+    };
     cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = cmd.spawn().with_context(|| format!("starting {} for {}", exe.display(), job.entry.env_id))?;
     let (out, err) = (child.stdout.take().expect("piped"), child.stderr.take().expect("piped"));
@@ -251,17 +344,18 @@ fn spawn(
             }
         }
     });
-    let total = match job.size {
-        Size::Episodes(n) | Size::Steps(n) => n,
+    let (total, unit) = match (&job.task, job.size) {
+        (Task::Join { parts }, _) => (parts.len(), "parts"),
+        (_, Size::Episodes(n)) => (n, "episodes"),
+        (_, Size::Steps(n)) => (n, "steps"),
     };
-    let unit = if matches!(job.size, Size::Episodes(_)) { "episodes" } else { "steps" };
     job.state = State::Running { started: Instant::now(), done: 0, total, unit: unit.into() };
     job.child = Some(child);
     Ok(())
 }
 
-/// How a child's summary line starts (`augur collect`, with or without `--relabel-from`).
-const SUMMARY_PREFIXES: [&str; 2] = ["collected ", "relabelled "];
+/// How a child's summary line starts (`augur collect`, `--relabel-from`, `--join`).
+const SUMMARY_PREFIXES: [&str; 3] = ["collected ", "relabelled ", "joined "];
 
 /// `@progress DONE TOTAL UNIT` (what `augur collect --progress-lines` prints on stderr).
 fn parse_progress(line: &str) -> Option<(usize, usize, String)> {
@@ -301,6 +395,13 @@ fn reap(jobs: &mut [Job]) {
         };
         job.child = None;
         let elapsed = started.elapsed();
+        if status.success()
+            && let Task::Join { parts } = &job.task
+        {
+            for part in parts {
+                let _ = std::fs::remove_file(part);
+            }
+        }
         job.state = if status.success() {
             let summary = job
                 .log
@@ -353,7 +454,7 @@ impl Screen {
                 .iter()
                 .filter_map(|j| match &j.state {
                     State::Running { done, total, .. } => {
-                        Some(format!("{} {:.0}%", j.entry.env_id, 100.0 * *done as f64 / (*total).max(1) as f64))
+                        Some(format!("{} {:.0}%", j.label, 100.0 * *done as f64 / (*total).max(1) as f64))
                     }
                     _ => None,
                 })
@@ -389,12 +490,12 @@ impl Screen {
 }
 
 fn line(job: &Job) -> String {
-    let id = job.entry.env_id;
+    let id = &job.label;
     match &job.state {
-        State::Waiting => format!("{id:<28} waiting"),
-        State::Skipped => format!("{id:<28} skipped (exists)"),
-        State::Done { elapsed, .. } => format!("{id:<28} done in {}", human(*elapsed)),
-        State::Failed { why, .. } => format!("{id:<28} FAILED: {why}"),
+        State::Waiting => format!("{id:<36} waiting"),
+        State::Skipped => format!("{id:<36} skipped (exists)"),
+        State::Done { elapsed, .. } => format!("{id:<36} done in {}", human(*elapsed)),
+        State::Failed { why, .. } => format!("{id:<36} FAILED: {why}"),
         State::Running { started, done, total, unit } => {
             let f = (*done as f64 / (*total).max(1) as f64).clamp(0.0, 1.0);
             let width = 24;
@@ -402,7 +503,7 @@ fn line(job: &Job) -> String {
             let el = started.elapsed();
             let eta = if f > 0.0 { format!("  ETA {}", human(el.mul_f64((1.0 - f) / f))) } else { String::new() };
             format!(
-                "{id:<28} [{}{}] {done}/{total} {unit}  {}{eta}",
+                "{id:<36} [{}{}] {done}/{total} {unit}  {}{eta}",
                 "#".repeat(filled),
                 ".".repeat(width - filled),
                 human(el)
@@ -423,6 +524,13 @@ mod tests {
     }
 
     #[test]
+    fn episodes_split_into_consecutive_ranges_that_cover_them() {
+        assert_eq!(split_episodes(1000, 2), [(0, 500), (500, 500)]);
+        assert_eq!(split_episodes(7, 3), [(0, 3), (3, 2), (5, 2)]);
+        assert_eq!(split_episodes(1, 2), [(0, 1)], "never an empty part");
+    }
+
+    #[test]
     fn progress_lines_parse_and_other_lines_do_not() {
         assert_eq!(parse_progress("@progress 3 10 episodes"), Some((3, 10, "episodes".into())));
         assert_eq!(parse_progress("augur: error: x"), None);
@@ -435,7 +543,7 @@ mod tests {
         assert_eq!(s.len(), 10);
         let antmaze: Vec<_> = s.iter().filter(|d| d.env_id.starts_with("antmaze-")).collect();
         assert_eq!(antmaze.len(), 6);
-        assert!(antmaze.iter().all(|d| d.size == Size::Episodes(1000)));
+        assert!(antmaze.iter().all(|d| d.size == Size::Episodes(1000) && d.parts == 2));
         // Partial is mixed's demonstrations relabelled, as in D4RL; every source is in the suite.
         let relabelled: Vec<_> = s.iter().filter_map(|d| d.relabel_of.map(|src| (d.env_id, src))).collect();
         assert_eq!(relabelled, [("kitchen-partial-v0", "kitchen-mixed-v0")]);

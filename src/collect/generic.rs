@@ -89,6 +89,7 @@ impl GenericDemonstrator {
                 relabel: None,
                 continue_after_terminal: false,
                 relabel_source: None,
+                independent_episodes: false,
             },
             goal_directed,
             position: spec.position_indices.clone(),

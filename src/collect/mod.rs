@@ -26,17 +26,21 @@
 //!
 //! The file's root attributes say where it came from: `env_id` (so loading needs no `--env`)
 //! and `augur_collection`, JSON with the variant, seed, observation noise, the demonstrator's
-//! one-line description and the relabel rule.
+//! one-line description, the relabel rule and, for a part of a collection, its
+//! `first_episode`.
 //!
 //! Option values are rounded to f32 *before* the reset, so the stored values are exactly the
 //! ones the env saw. Collection is deterministic given the seed: the demonstrator's random
-//! stream starts from the seed, the observation noise has its own stream, and episode `i`
-//! resets with [`episode_seed`]`(seed, i)`.
+//! stream starts from the seed, the observation noise of episode `i` has its own stream, and
+//! episode `i` resets with [`episode_seed`]`(seed, i)`. Where the demonstrator's streams are
+//! per episode too (`independent_episodes`), a collection can start at any episode
+//! ([`CollectOptions::first_episode`]) and the parts be [`join`]ed into the whole.
 //!
 //! [`setup`] finds the demonstrator for an env factory and creates the env with its config;
 //! [`relabel`] makes a collection from another's file where the demonstrator can (ABI 1.2).
 
 pub mod generic;
+pub mod join;
 pub mod relabel;
 pub mod replay;
 
@@ -56,6 +60,11 @@ pub const EPISODE_SEED_LIMIT: u64 = 1 << 24;
 pub const RESET_PREFIX: &str = "reset_";
 /// The suffix of the "option was given" flags.
 pub const GIVEN_SUFFIX: &str = "_given";
+
+/// Mixed into the seed for the host's observation-noise streams.
+const OBS_NOISE_STREAM: u64 = 0x6F62_735F_6E6F_6973;
+/// The `augur_collection` key of a part's first episode (absent when it is 0).
+pub const FIRST_EPISODE_KEY: &str = "first_episode";
 
 /// Hard cap on one episode's length, for envs that never end their episodes.
 const MAX_EPISODE_STEPS: usize = 10_000_000;
@@ -170,11 +179,15 @@ pub struct CollectOptions {
     pub seed: u64,
     /// σ of the Gaussian observation noise; `None` = the demonstrator's default.
     pub obs_noise: Option<f64>,
+    /// The index of the first episode: above 0, this is the part of the seed's collection from
+    /// there on (for a collection split across processes, then [`join`]ed); needs a
+    /// demonstrator with `independent_episodes`.
+    pub first_episode: usize,
 }
 
 impl Default for CollectOptions {
     fn default() -> Self {
-        Self { amount: Amount::Default, seed: 0, obs_noise: None }
+        Self { amount: Amount::Default, seed: 0, obs_noise: None, first_episode: 0 }
     }
 }
 
@@ -290,6 +303,14 @@ pub fn collect(
             None => bail!("the {} demonstrator has no default size: give --episodes N or --steps N", spec.id),
         },
     };
+    let first = opts.first_episode;
+    if first > 0 && !info.independent_episodes {
+        bail!(
+            "the {} demonstrator ({}) draws each episode from a stream shared with the ones before it, so a collection cannot start at episode {first} (its info does not declare independent_episodes)",
+            spec.id,
+            info.variant
+        );
+    }
     let relabel = info.relabel.clone();
     let goes_on = info.continue_after_terminal;
     if relabel.is_some() && !goes_on {
@@ -309,13 +330,12 @@ pub fn collect(
     let extras = &info.extra_infos;
     let (od, ad, gd) = (spec.observation.dim, spec.action.dim, spec.goal.dim);
     let mut builder = DatasetBuilder::new(od, ad);
-    let mut noise_rng = Rng::new(opts.seed ^ 0x6F62_735F_6E6F_6973);
     let mut summaries = Vec::new();
     let mut extra_flat = vec![0.0f32; extras.iter().map(|(_, w)| w).sum()];
     let (lo, hi) = (&spec.action.low, &spec.action.high);
     let start = Instant::now();
     let mut transitions = 0usize;
-    let mut index = 0usize;
+    let mut index = first;
     let noisy = |obs: &[f32], rng: &mut Rng| -> Vec<f32> {
         if obs_noise == 0.0 {
             obs.to_vec()
@@ -327,12 +347,13 @@ pub fn collect(
     loop {
         let done = match step_budget {
             Some(n) => transitions >= n,
-            None => index >= planned,
+            None => index - first >= planned,
         };
         if done {
             break;
         }
-        let plan = demo.plan(index, planned.max(index + 1)).with_context(|| format!("planning episode {index}"))?;
+        let plan =
+            demo.plan(index, (first + planned).max(index + 1)).with_context(|| format!("planning episode {index}"))?;
         if plan.kind >= kinds.len() {
             bail!("episode {index}: the demonstrator planned kind {} but has only {} kinds", plan.kind, kinds.len());
         }
@@ -367,6 +388,8 @@ pub fn collect(
         if goal.len() != gd {
             bail!("episode {index}: the env's goal has {} values, its spec says {gd}", goal.len());
         }
+        // Each episode's own noise stream, so episode ranges collected apart join exactly.
+        let mut noise_rng = Rng::for_episode(opts.seed ^ OBS_NOISE_STREAM, index);
         let mut seen = noisy(&obs0, &mut noise_rng);
         let mut clean = obs0;
         demo.begin(&seen, &goal, &reset_info).with_context(|| format!("episode {index}: starting the demonstrator"))?;
@@ -460,20 +483,23 @@ pub fn collect(
         summaries.push(EpisodeSummary { kind: plan.kind, length, success, final_distance });
         index += 1;
         progress(&Progress {
-            episodes: index,
-            planned_episodes: planned.max(index),
+            episodes: index - first,
+            planned_episodes: planned.max(index - first),
             transitions,
             planned_transitions: step_budget,
             elapsed: start.elapsed(),
         });
     }
-    let collection = json!({
+    let mut collection = json!({
         "variant": info.variant,
         "seed": opts.seed,
         "obs_noise": obs_noise,
         "demonstrator": info.description,
         "relabel": relabel,
     });
+    if first > 0 {
+        collection[FIRST_EPISODE_KEY] = json!(first);
+    }
     finish(builder, &spec.id, &info, collection, summaries, start)
 }
 
@@ -547,8 +573,13 @@ fn temp_path(path: &Path) -> PathBuf {
 /// Writes a collection in the D4RL layout (gzip, f32 rewards, enum-bool flags), through a
 /// temporary file in the same folder so a failed write never leaves half a file.
 pub fn write(path: &Path, collection: &Collection) -> Result<()> {
+    write_dataset(path, &collection.dataset)
+}
+
+/// [`write`] for a dataset with the collection attributes in its metadata (a [`join`]).
+pub fn write_dataset(path: &Path, dataset: &Dataset) -> Result<()> {
     let tmp = temp_path(path);
-    let result = d4rl::write(&tmp, &collection.dataset, &WriteOptions::default()).map_err(|e| anyhow!("{e}"));
+    let result = d4rl::write(&tmp, dataset, &WriteOptions::default()).map_err(|e| anyhow!("{e}"));
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp);
         return Err(e).with_context(|| format!("writing {}", path.display()));

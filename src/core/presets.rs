@@ -55,7 +55,7 @@ pub fn collect_demos(factory: &EnvFactory, episodes: u64, seed: u64) -> Result<D
     let opts = crate::collect::CollectOptions {
         amount: crate::collect::Amount::Episodes(episodes.max(1) as usize),
         seed,
-        obs_noise: None,
+        ..Default::default()
     };
     crate::collect::collect(&mut env, demonstrator.as_mut(), &opts, &mut |_| {})
         .map(|c| c.dataset)

@@ -43,7 +43,7 @@ fn demonstrator(id: &str, variant: Option<&str>, seed: u64, spec: &augur_plugin:
 
 fn run(env: &mut EnvInstance, id: &str, variant: Option<&str>, amount: Amount, seed: u64) -> Collection {
     let mut c = demonstrator(id, variant, seed, &env.spec().clone());
-    collect::collect(env, &mut c, &CollectOptions { amount, seed, obs_noise: None }, &mut |_| {}).unwrap()
+    collect::collect(env, &mut c, &CollectOptions { amount, seed, ..Default::default() }, &mut |_| {}).unwrap()
 }
 
 fn verify(ds: &Dataset, env: &mut EnvInstance) -> ReplayReport {

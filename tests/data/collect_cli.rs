@@ -117,13 +117,14 @@ fn collect_errors_are_clear() {
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "no temporary files are left behind");
 }
 
-/// `augur collect --suite d4rl` at scale 0.001: every Table I dataset plus Sawyer, each named by
-/// its env id and recording it, in child processes two at a time; a second run skips them all.
+/// `augur collect --suite d4rl` at scale 0.002: every Table I dataset plus Sawyer, each named by
+/// its env id and recording it, in child processes two at a time (each AntMaze dataset as two
+/// halves, joined); a second run skips them all.
 #[test]
 fn the_d4rl_suite_writes_every_dataset_and_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("suite");
-    let args = ["collect", "--suite", "d4rl", "--out", s(&out_dir), "--scale", "0.001", "--jobs", "2"];
+    let args = ["collect", "--suite", "d4rl", "--out", s(&out_dir), "--scale", "0.002", "--jobs", "2"];
     let (code, out, err) = augur_run(&args);
     assert_eq!(code, 0, "{out}\n{err}");
     let ids = [
@@ -144,8 +145,14 @@ fn the_d4rl_suite_writes_every_dataset_and_resumes() {
         assert!(out.lines().any(|l| l.contains("ok ") && l.contains(id)), "{id} in:\n{out}");
         let ds = load(&file, &LoadOptions::for_env(id)).unwrap();
         if id.starts_with("antmaze-") {
-            // 0.001 × 1000 episodes: one full 1000-step episode.
-            assert_eq!((ds.len(), ds.episodes.len()), (1000, 1));
+            // 0.002 × 1000 episodes: two full 1000-step episodes, one from each half.
+            assert_eq!((ds.len(), ds.episodes.len()), (2000, 2));
+            assert_eq!(ds.info("episode").unwrap().data[1000], 1.0);
+            assert!(out.lines().any(|l| l.contains("ok ") && l.contains(&format!("{id} part 2/2"))), "{out}");
+            assert!(
+                out.lines().any(|l| l.contains("ok ") && l.contains(id) && l.contains("joined 2 episodes")),
+                "{out}"
+            );
         }
     }
     assert!(out.contains("suite d4rl: finished in") && out.contains("(0 failed)"), "{out}");
@@ -162,6 +169,69 @@ fn the_d4rl_suite_writes_every_dataset_and_resumes() {
     assert_eq!(code, 0, "{out}\n{err}");
     assert!(out.contains("10 already there, skipped"), "{out}");
     assert_eq!(out.lines().filter(|l| l.trim_start().starts_with("skipped")).count(), ids.len(), "{out}");
+}
+
+/// An AntMaze collection made as two parts (`--first-episode`) and joined (`--join`) is the
+/// file one process writes, byte for byte; parts out of order, of another seed, or of a
+/// demonstrator whose episodes share one stream are refused by name.
+#[test]
+fn antmaze_parts_join_into_the_file_one_process_writes() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = |name: &str| dir.path().join(name);
+    let id = "antmaze-medium-play-v2";
+    let part = |name: &str, first: &str, episodes: &str, seed: &str| {
+        let out = file(name);
+        let args = ["collect", id, "--out", s(&out), "--first-episode", first, "--episodes", episodes];
+        let (code, out, err) = augur_run(&[&args[..], &["--seed", seed, "-q"]].concat());
+        assert_eq!(code, 0, "{out}\n{err}");
+    };
+    part("whole.hdf5", "0", "3", "4");
+    part("a.hdf5", "0", "2", "4");
+    part("b.hdf5", "2", "1", "4");
+    let (code, out, err) =
+        augur_run(&["collect", "--join", s(&file("a.hdf5")), s(&file("b.hdf5")), "--out", s(&file("joined.hdf5"))]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(
+        out.starts_with("joined 3 episodes, 3000 transitions in antmaze-medium-play-v2 (variant play, seed 4"),
+        "{out}"
+    );
+    assert!(
+        std::fs::read(file("whole.hdf5")).unwrap() == std::fs::read(file("joined.hdf5")).unwrap(),
+        "the joined file differs from the whole collection's"
+    );
+    let b = load(&file("b.hdf5"), &LoadOptions::for_env(id)).unwrap();
+    assert_eq!(b.metadata["collection"]["first_episode"], 2);
+    assert_eq!(b.info("episode").unwrap().data[0], 2.0);
+
+    let join = |parts: &[&str]| {
+        let files: Vec<String> = parts.iter().map(|p| s(&file(p)).to_string()).collect();
+        let mut args = vec!["collect", "--join"];
+        args.extend(files.iter().map(String::as_str));
+        let out = file("bad.hdf5");
+        args.extend(["--out", s(&out), "--force"]);
+        let (code, _, err) = augur_run(&args);
+        (code, err)
+    };
+    let (code, err) = join(&["b.hdf5", "a.hdf5"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("a.hdf5 starts at episode 0, but the part before it ends at episode 2"), "{err}");
+    part("other_seed.hdf5", "2", "1", "5");
+    let (code, err) = join(&["a.hdf5", "other_seed.hdf5"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("other_seed.hdf5 is not a part of the first part's collection"), "{err}");
+    let (code, _, err) = augur_run(&[
+        "collect",
+        "kitchen-mixed-v0",
+        "--out",
+        s(&file("k.hdf5")),
+        "--first-episode",
+        "1",
+        "--episodes",
+        "1",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("cannot start at episode 1") && err.contains("independent_episodes"), "{err}");
+    assert!(!file("k.hdf5").exists() && !file("bad.hdf5").exists());
 }
 
 /// `augur collect kitchen-partial-v0 --relabel-from MIXED`, with the plugin in its own process:

@@ -15,7 +15,7 @@ fn run(id: &str, variant: Option<&str>, episodes: usize, seed: u64) -> (Collecti
     let col = collect::collect(
         &mut env,
         demonstrator.as_mut(),
-        &CollectOptions { amount: Amount::Episodes(episodes), seed, obs_noise: None },
+        &CollectOptions { amount: Amount::Episodes(episodes), seed, ..Default::default() },
         &mut |_| {},
     )
     .unwrap();

@@ -56,11 +56,12 @@ fn run(env: &mut EnvInstance, variant: Option<&str>, amount: Amount, seed: u64, 
     let variant = collect::offer_for(factory).resolve(variant).unwrap();
     let mut c = augur::plugin_host::DemonstratorInstance::create(factory, &variant, seed, env.spec()).unwrap();
     let mut calls = 0;
-    let col = collect::collect(env, &mut c, &CollectOptions { amount, seed, obs_noise }, &mut |p| {
-        calls += 1;
-        assert_eq!(p.episodes, calls);
-    })
-    .unwrap();
+    let col =
+        collect::collect(env, &mut c, &CollectOptions { amount, seed, obs_noise, ..Default::default() }, &mut |p| {
+            calls += 1;
+            assert_eq!(p.episodes, calls);
+        })
+        .unwrap();
     assert_eq!(calls, col.episodes.len(), "one progress call per episode");
     col
 }

@@ -273,9 +273,9 @@ typedef struct AugurDemonstratorVtable {
     uint32_t struct_size; /* sizeof(AugurDemonstratorVtable) */
     /* [instance] Frees the instance. Allowed once, also after a panic. */
     void (*destroy)(AugurInstance demo);
-    /* [instance] Writes the info JSON (variant, description, kinds, reset_options, extra_infos, default_episodes, default_obs_noise, relabel, continue_after_terminal, 1.2: relabel_source) to host-owned out. */
+    /* [instance] Writes the info JSON (variant, description, kinds, reset_options, extra_infos, default_episodes, default_obs_noise, relabel, continue_after_terminal, 1.2: relabel_source, independent_episodes) to host-owned out. */
     AugurStatus (*describe)(AugurInstance demo, const AugurWriter* out, const AugurWriter* error);
-    /* [instance] Plans episode index of about planned: writes {"kind": k, "options": [["key", [numbers]], ...]} to host-owned out. */
+    /* [instance] Plans episode index of about planned (the first index is 0 unless the info says independent_episodes): writes {"kind": k, "options": [["key", [numbers]], ...]} to host-owned out. */
     AugurStatus (*plan)(AugurInstance demo, uint64_t index, uint64_t planned, const AugurWriter* out,
                         const AugurWriter* error);
     /* [instance] The env was reset: borrowed first observation (with the host's noise), the env's goal, the reset info JSON. */

@@ -18,6 +18,16 @@ impl Rng {
         Self { s: [next(), next(), next(), next()] }
     }
 
+    /// The stream of episode `index` of a collection seeded with `seed`: a demonstrator that
+    /// draws each episode from its own stream can have its episodes collected apart (in
+    /// several processes) and still write the same file (`independent_episodes`).
+    pub fn for_episode(seed: u64, index: usize) -> Self {
+        // Mix the pair through one splitmix step so neighbouring indices share no state.
+        let mut z = seed ^ (index as u64).wrapping_add(1).wrapping_mul(0xD1B5_4A32_D192_ED03);
+        z = (z ^ (z >> 32)).wrapping_mul(0xA24B_AED4_963E_E407);
+        Self::new(z ^ (z >> 29))
+    }
+
     pub fn next_u64(&mut self) -> u64 {
         let s = &mut self.s;
         let result = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
@@ -74,6 +84,17 @@ impl Rng {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn episode_streams_are_fixed_by_seed_and_index_and_differ_between_them() {
+        let draw = |seed, i| Rng::for_episode(seed, i).next_u64();
+        assert_eq!(draw(3, 7), draw(3, 7));
+        let mut firsts: Vec<u64> = (0..1000).map(|i| draw(3, i)).chain((0..1000).map(|i| draw(4, i))).collect();
+        firsts.sort_unstable();
+        firsts.dedup();
+        assert_eq!(firsts.len(), 2000, "every (seed, episode) pair has its own stream");
+        assert_ne!(draw(0, 0), Rng::new(0).next_u64());
+    }
 
     #[test]
     fn same_seed_same_stream_and_state_round_trips() {

@@ -452,6 +452,12 @@ pub struct DemonstratorInfo {
     /// its episodes (`relabel` in the demonstrator vtable), or `None`.
     #[serde(default)]
     pub relabel_source: Option<RelabelSource>,
+    /// ABI 1.2: every random draw of episode `index` depends only on the collection's seed and
+    /// `index` (e.g. [`crate::Rng::for_episode`] in `plan`) and no state crosses episodes, so
+    /// the host may collect a range of episodes in its own process (`augur collect
+    /// --first-episode`) and join the ranges into the file one process would write.
+    #[serde(default)]
+    pub independent_episodes: bool,
 }
 
 /// Which collection a variant relabels (ABI 1.2): a file `augur collect` wrote for `env_id` with

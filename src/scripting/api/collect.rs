@@ -67,7 +67,7 @@ pub(crate) fn do_collect(host: &Host, env_id: &str, opts: Map) -> RR<Ds> {
             },
         );
     };
-    let options = CollectOptions { amount, seed, obs_noise: None };
+    let options = CollectOptions { amount, seed, ..Default::default() };
     let collection =
         collect::collect(&mut env, demonstrator.as_mut(), &options, &mut on_progress).map_err(|e| format!("{e:#}"))?;
     if host.cancelled() {

@@ -27,9 +27,13 @@
 //!   *not* episode ends: `timeouts` = 1 marks the last (1000th) step of every episode.
 //! - **`infos/qpos` (15) and `infos/qvel` (14)**, as D4RL records them (the observation is
 //!   exactly `qpos ++ qvel`).
-//! - **Determinism**: all randomness (plans, offsets, waypoint noise, action noise, retargets)
-//!   comes from one `Rng` seeded with the collection's seed, the env's reset noise from the
-//!   episode seed; no observation noise by default, so the files pass `augur dataset verify`.
+//! - **Determinism**: all randomness of episode i (its plan, offsets, waypoint noise, action
+//!   noise, retargets) comes from its own stream, `Rng::for_episode(seed, i)`, the env's reset
+//!   noise from the episode seed; so the episodes are independent (`independent_episodes`) and
+//!   the suite collects each dataset's halves on both cores (`--first-episode`), writing the
+//!   file one process would. The legacy `*-committed`, `*-exact-cells` and `*-clock` variants
+//!   keep the earlier single collection-wide stream, so they still reproduce their files. No
+//!   observation noise by default, so the files pass `augur dataset verify`.
 
 use crate::collector::{
     Demonstrator as Walker, DemonstratorConfig as WalkerConfig, EPISODE_STEPS, GaitParams, PhaseSource, Retarget,
@@ -121,7 +125,8 @@ fn create(env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstra
     let committed = name.ends_with(COMMITTED_SUFFIX);
     let exact_cells = name.ends_with(EXACT_CELLS_SUFFIX);
     let wall_safe = name.ends_with(WALL_SAFE_SUFFIX);
-    let clock = committed || exact_cells || name.ends_with(CLOCK_SUFFIX);
+    // The earlier collectors' variants: the clock gait and one collection-wide stream.
+    let legacy = committed || exact_cells || name.ends_with(CLOCK_SUFFIX);
     let base = [COMMITTED_SUFFIX, EXACT_CELLS_SUFFIX, CLOCK_SUFFIX, WALL_SAFE_SUFFIX]
         .iter()
         .fold(name, |n, suffix| n.trim_end_matches(suffix));
@@ -138,7 +143,7 @@ fn create(env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstra
         } else {
             WaypointRule::D4rl
         },
-        gait: if clock {
+        gait: if legacy {
             GaitParams { phase: PhaseSource::Clock, ..GaitParams::default() }
         } else {
             GaitParams::default()
@@ -150,9 +155,20 @@ fn create(env_id: &str, config: &DemonstratorConfig) -> Result<Box<dyn Demonstra
         variant,
         retarget,
         walker: Walker::with_config(&maze, variant, walker_config),
+        seed: config.seed,
+        streams: if legacy { Streams::Collection } else { Streams::PerEpisode },
         rng: Rng::new(config.seed),
         pending: None,
     }))
+}
+
+/// Where the demonstrator's random draws come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Streams {
+    /// One stream for the whole collection (the legacy variants, as their files were made).
+    Collection,
+    /// Episode i's own stream, `Rng::for_episode(seed, i)`.
+    PerEpisode,
 }
 
 pub struct AntMazeDemonstrator {
@@ -161,6 +177,8 @@ pub struct AntMazeDemonstrator {
     variant: Variant,
     retarget: bool,
     walker: Walker,
+    seed: u64,
+    streams: Streams,
     rng: Rng,
     /// The goal read at `begin`; the walker starts on the first `act` (as the host's first
     /// framework did, so the random stream is the same).
@@ -209,10 +227,14 @@ impl Demonstrator for AntMazeDemonstrator {
             relabel,
             continue_after_terminal: true,
             relabel_source: None,
+            independent_episodes: self.streams == Streams::PerEpisode,
         }
     }
 
-    fn plan(&mut self, _index: usize, _planned: usize) -> Result<EpisodePlan> {
+    fn plan(&mut self, index: usize, _planned: usize) -> Result<EpisodePlan> {
+        if self.streams == Streams::PerEpisode {
+            self.rng = Rng::for_episode(self.seed, index);
+        }
         let plan = self.walker.plan_episode(&mut self.rng);
         let options = plan.option_pairs().into_iter().map(|(k, v)| (k.to_string(), v)).collect();
         let kind = KINDS.iter().position(|n| *n == self.variant.name()).unwrap_or(0);

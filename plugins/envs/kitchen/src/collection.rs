@@ -196,6 +196,8 @@ impl Demonstrator for KitchenDemonstrator {
             relabel_source: self
                 .relabels_mixed
                 .then(|| RelabelSource { env_id: "kitchen-mixed-v0".into(), variant: "mixed".into() }),
+            // Each episode's order and stream come from one collection-wide stream.
+            independent_episodes: false,
         }
     }
 

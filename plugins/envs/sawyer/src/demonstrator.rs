@@ -130,6 +130,7 @@ impl Demonstrator for SawyerDemonstrator {
             relabel: None,
             continue_after_terminal: false,
             relabel_source: None,
+            independent_episodes: false,
         }
     }
 
