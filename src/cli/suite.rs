@@ -179,8 +179,10 @@ fn plan_jobs(entries: &[SuiteDataset], opts: &SuiteOptions) -> Result<Vec<Job>> 
             jobs.push(job(entry, label, Task::Relabel { source }, size, path, vec![at]));
             continue;
         }
+        // A dataset whose file is there is one skipped job, not its parts.
+        let redo = opts.force || !path.exists();
         let ranges = match size {
-            Size::Episodes(n) if entry.parts > 1 && !(path.exists() && !opts.force) => split_episodes(n, entry.parts),
+            Size::Episodes(n) if entry.parts > 1 && redo => split_episodes(n, entry.parts),
             _ => vec![(0, 0)],
         };
         if ranges.len() == 1 {
