@@ -73,6 +73,9 @@ pub struct CollectArgs {
     /// No observation noise (needed for `augur dataset verify`).
     #[arg(long)]
     pub no_obs_noise: bool,
+    /// Write FILE without gzip: larger, but faster to write and to join (the suite's halves).
+    #[arg(long, conflicts_with = "suite")]
+    pub no_gzip: bool,
     /// Overwrite FILE if it exists.
     #[arg(long)]
     pub force: bool,
@@ -204,7 +207,7 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
     }
     if !args.join.is_empty() {
         let Some(out) = args.out else { bail!("give --out FILE for the joined collection") };
-        return join_parts(&args.join, &out, args.force);
+        return join_parts(&args.join, &out, args.force, !args.no_gzip);
     }
     let (Some(env_id), Some(out)) = (args.env.clone(), args.out.clone()) else {
         bail!("give the env to collect in and --out FILE (or --suite NAME)");
@@ -253,7 +256,7 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
         None => collect::collect(&mut env, demonstrator.as_mut(), &opts, &mut on_progress)?,
     };
     rep.finish();
-    collect::write(&out, &collection)?;
+    collect::write_dataset(&out, &collection.dataset, !args.no_gzip)?;
 
     println!(
         "{} {} episodes, {} transitions in {} (variant {}, seed {}, observation noise σ {}) in {}",
@@ -288,7 +291,7 @@ pub fn run(explicit: &[PathBuf], args: CollectArgs) -> Result<ExitCode> {
 }
 
 /// `augur collect --join PART... --out FILE`: one collection's parts into one file.
-fn join_parts(parts: &[PathBuf], out: &Path, force: bool) -> Result<ExitCode> {
+fn join_parts(parts: &[PathBuf], out: &Path, force: bool, gzip: bool) -> Result<ExitCode> {
     if parts.iter().any(|p| p == out) {
         bail!("--out {} is one of the parts: write the joined file elsewhere", out.display());
     }
@@ -300,7 +303,7 @@ fn join_parts(parts: &[PathBuf], out: &Path, force: bool) -> Result<ExitCode> {
     };
     let loaded = parts.iter().map(|p| load(p, &options(p))).collect::<Result<Vec<_>, _>>()?;
     let joined = collect::join::join(loaded)?;
-    collect::write_dataset(out, &joined)?;
+    collect::write_dataset(out, &joined, gzip)?;
     let c = &joined.metadata["collection"];
     println!(
         "joined {} episodes, {} transitions in {} (variant {}, seed {}, observation noise σ {}) from {} parts in {}",

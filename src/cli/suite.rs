@@ -8,8 +8,8 @@
 //! cores evenly, fourteen of ~4 min can. Jobs run `--jobs` at a time (default: the machine's
 //! cores), longest first. Children write through a temporary file, so an interrupted suite
 //! leaves no half-written file; a dataset (or a half) whose file already exists is skipped
-//! unless `--force`, so re-running resumes. The halves are hidden files (`.ENV_ID.part1of2.hdf5`)
-//! removed once joined.
+//! unless `--force`, so re-running resumes. The halves are hidden uncompressed files
+//! (`.ENV_ID.part1of2.hdf5`) removed once joined.
 //! Files are named `ENV_ID.hdf5` and default to the user data folder, where `dataset("ENV_ID")`
 //! in scripts and the workbench find them.
 
@@ -316,7 +316,8 @@ fn spawn(
         (Task::Relabel { source }, _) => cmd.arg("--relabel-from").arg(source),
         (Task::Collect | Task::Part { .. }, size) => {
             if let Task::Part { first_episode } = job.task {
-                cmd.args(["--first-episode", &first_episode.to_string()]);
+                // Read back once by the join: gzip would cost both the part and the join.
+                cmd.args(["--first-episode", &first_episode.to_string(), "--no-gzip"]);
             }
             match size {
                 Size::Episodes(n) => cmd.args(["--episodes", &n.to_string()]),

@@ -573,13 +573,19 @@ fn temp_path(path: &Path) -> PathBuf {
 /// Writes a collection in the D4RL layout (gzip, f32 rewards, enum-bool flags), through a
 /// temporary file in the same folder so a failed write never leaves half a file.
 pub fn write(path: &Path, collection: &Collection) -> Result<()> {
-    write_dataset(path, &collection.dataset)
+    write_dataset(path, &collection.dataset, true)
 }
 
-/// [`write`] for a dataset with the collection attributes in its metadata (a [`join`]).
-pub fn write_dataset(path: &Path, dataset: &Dataset) -> Result<()> {
+/// [`write`] for a dataset with the collection attributes in its metadata (a [`join`]);
+/// `gzip: false` writes the arrays uncompressed (larger, but faster to write and to read back,
+/// for the parts of a collection that are joined at once).
+pub fn write_dataset(path: &Path, dataset: &Dataset, gzip: bool) -> Result<()> {
     let tmp = temp_path(path);
-    let result = d4rl::write(&tmp, dataset, &WriteOptions::default()).map_err(|e| anyhow!("{e}"));
+    let mut options = WriteOptions::default();
+    if !gzip {
+        options.gzip = None;
+    }
+    let result = d4rl::write(&tmp, dataset, &options).map_err(|e| anyhow!("{e}"));
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp);
         return Err(e).with_context(|| format!("writing {}", path.display()));

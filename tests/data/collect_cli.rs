@@ -171,23 +171,25 @@ fn the_d4rl_suite_writes_every_dataset_and_resumes() {
     assert_eq!(out.lines().filter(|l| l.trim_start().starts_with("skipped")).count(), ids.len(), "{out}");
 }
 
-/// An AntMaze collection made as two parts (`--first-episode`) and joined (`--join`) is the
-/// file one process writes, byte for byte; parts out of order, of another seed, or of a
+/// An AntMaze collection made as two parts (`--first-episode`, one of them `--no-gzip`) and
+/// joined (`--join`) is the file one process writes, byte for byte; parts out of order, of another seed, or of a
 /// demonstrator whose episodes share one stream are refused by name.
 #[test]
 fn antmaze_parts_join_into_the_file_one_process_writes() {
     let dir = tempfile::tempdir().unwrap();
     let file = |name: &str| dir.path().join(name);
     let id = "antmaze-medium-play-v2";
-    let part = |name: &str, first: &str, episodes: &str, seed: &str| {
+    let part = |name: &str, first: &str, episodes: &str, seed: &str, gzip: bool| {
         let out = file(name);
         let args = ["collect", id, "--out", s(&out), "--first-episode", first, "--episodes", episodes];
-        let (code, out, err) = augur_run(&[&args[..], &["--seed", seed, "-q"]].concat());
+        let plain: &[&str] = if gzip { &[] } else { &["--no-gzip"] };
+        let (code, out, err) = augur_run(&[&args[..], &["--seed", seed, "-q"], plain].concat());
         assert_eq!(code, 0, "{out}\n{err}");
     };
-    part("whole.hdf5", "0", "3", "4");
-    part("a.hdf5", "0", "2", "4");
-    part("b.hdf5", "2", "1", "4");
+    // One part compressed, one not (as the suite writes them): the join is the same.
+    part("whole.hdf5", "0", "3", "4", true);
+    part("a.hdf5", "0", "2", "4", true);
+    part("b.hdf5", "2", "1", "4", false);
     let (code, out, err) =
         augur_run(&["collect", "--join", s(&file("a.hdf5")), s(&file("b.hdf5")), "--out", s(&file("joined.hdf5"))]);
     assert_eq!(code, 0, "{out}\n{err}");
@@ -202,6 +204,10 @@ fn antmaze_parts_join_into_the_file_one_process_writes() {
     let b = load(&file("b.hdf5"), &LoadOptions::for_env(id)).unwrap();
     assert_eq!(b.metadata["collection"]["first_episode"], 2);
     assert_eq!(b.info("episode").unwrap().data[0], 2.0);
+    let chunked =
+        |ds: &augur::data::Dataset| ds.keys.iter().find(|k| k.key == "observations").unwrap().chunks.is_some();
+    assert!(!chunked(&b), "--no-gzip writes contiguous arrays");
+    assert!(chunked(&load(&file("joined.hdf5"), &LoadOptions::for_env(id)).unwrap()), "the join is compressed");
 
     let join = |parts: &[&str]| {
         let files: Vec<String> = parts.iter().map(|p| s(&file(p)).to_string()).collect();
@@ -215,7 +221,7 @@ fn antmaze_parts_join_into_the_file_one_process_writes() {
     let (code, err) = join(&["b.hdf5", "a.hdf5"]);
     assert_eq!(code, 2);
     assert!(err.contains("a.hdf5 starts at episode 0, but the part before it ends at episode 2"), "{err}");
-    part("other_seed.hdf5", "2", "1", "5");
+    part("other_seed.hdf5", "2", "1", "5", false);
     let (code, err) = join(&["a.hdf5", "other_seed.hdf5"]);
     assert_eq!(code, 2);
     assert!(err.contains("other_seed.hdf5 is not a part of the first part's collection"), "{err}");
