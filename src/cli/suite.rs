@@ -534,6 +534,40 @@ mod tests {
     }
 
     #[test]
+    fn a_split_dataset_is_its_parts_then_a_join_and_a_resumed_suite_keeps_the_finished_part() {
+        let dir = tempfile::tempdir().unwrap();
+        let opts = SuiteOptions {
+            name: "test".into(),
+            out: dir.path().to_path_buf(),
+            jobs: 2,
+            scale: 1.0,
+            seed: 0,
+            force: false,
+            quiet: true,
+        };
+        let entries = [halves("antmaze-umaze-v2", Size::Episodes(5)), collected("sawyer-reach-v0", Size::Episodes(3))];
+        std::fs::write(dir.path().join(".antmaze-umaze-v2.part1of2.hdf5"), b"").unwrap();
+        let jobs = plan_jobs(&entries, &opts).unwrap();
+        let labels: Vec<&str> = jobs.iter().map(|j| j.label.as_str()).collect();
+        assert_eq!(
+            labels,
+            ["antmaze-umaze-v2 part 1/2", "antmaze-umaze-v2 part 2/2", "antmaze-umaze-v2", "sawyer-reach-v0"]
+        );
+        assert!(matches!(jobs[0].state, State::Skipped), "the part already written is kept");
+        assert!(matches!(jobs[1].task, Task::Part { first_episode: 3 }) && jobs[1].size == Size::Episodes(2));
+        assert!(
+            matches!(&jobs[2].task, Task::Join { parts } if parts == &[jobs[0].path.clone(), jobs[1].path.clone()])
+        );
+        assert_eq!(jobs[2].after, [0, 1]);
+        assert!(jobs[3].after.is_empty() && matches!(jobs[3].task, Task::Collect));
+        // Once the dataset's file is there, it is one skipped job, parts and all.
+        std::fs::write(dir.path().join("antmaze-umaze-v2.hdf5"), b"").unwrap();
+        let jobs = plan_jobs(&entries, &opts).unwrap();
+        assert_eq!(jobs.len(), 2);
+        assert!(matches!(jobs[0].state, State::Skipped) && matches!(jobs[0].task, Task::Collect));
+    }
+
+    #[test]
     fn progress_lines_parse_and_other_lines_do_not() {
         assert_eq!(parse_progress("@progress 3 10 episodes"), Some((3, 10, "episodes".into())));
         assert_eq!(parse_progress("augur: error: x"), None);
