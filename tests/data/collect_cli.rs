@@ -15,6 +15,17 @@ fn augur_run(args: &[&str]) -> (i32, String, String) {
     (out.status.code().unwrap_or(-1), text(&out.stdout), text(&out.stderr))
 }
 
+/// Runs `augur ARGS`, which must be refused (exit 2, no panic) with an error naming every one of
+/// `why`.
+fn assert_refused(args: &[&str], why: &[&str]) {
+    let (code, out, err) = augur_run(args);
+    assert_eq!(code, 2, "{args:?}: {out}\n{err}");
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    for w in why {
+        assert!(err.contains(w), "{args:?}: expected {w:?} in:\n{err}");
+    }
+}
+
 #[test]
 fn collect_writes_a_file_that_loads_and_verifies_and_a_tampered_copy_fails() {
     let dir = tempfile::tempdir().unwrap();
@@ -43,9 +54,10 @@ fn collect_writes_a_file_that_loads_and_verifies_and_a_tampered_copy_fails() {
     );
 
     // Existing files are kept unless --force.
-    let (code, _, err) = augur_run(&["collect", "sawyer-reach-v0", "--out", s(&file), "--episodes", "1"]);
-    assert_eq!(code, 2);
-    assert!(err.contains("already exists (pass --force to overwrite it)"), "{err}");
+    assert_refused(
+        &["collect", "sawyer-reach-v0", "--out", s(&file), "--episodes", "1"],
+        &["already exists (pass --force to overwrite it)"],
+    );
     let (code, out, err) = augur_run(&[
         "collect",
         "sawyer-reach-v0",
@@ -104,14 +116,14 @@ fn collect_errors_are_clear() {
         (vec!["collect", "--suite", "minari", "--out", s(dir.path())], "unknown suite 'minari' (known: d4rl)"),
         (vec!["collect", "--suite", "d4rl", "--scale", "0", "--out", s(dir.path())], "--scale must be a positive"),
         (vec!["collect", "sawyer-reach-v0", "--suite", "d4rl"], "cannot be used with"),
+        (vec!["collect", "--join", o], "give --out FILE for the joined collection"),
+        (vec!["collect", "--join", o, "--out", o], "is one of the parts"),
+        (vec!["collect", "--join", o, "--episodes", "3", "--out", s(&missing_dir)], "cannot be used with"),
         (vec!["dataset", "verify", o], "records no env id (it was not written by `augur collect`): give --env ID"),
         (vec!["dataset", "verify", o, "--env", "sawyer-reach-v0"], "x.hdf5"),
     ];
     for (args, needle) in cases {
-        let (code, stdout, err) = augur_run(&args);
-        assert_eq!(code, 2, "{args:?}: {stdout}\n{err}");
-        assert!(err.contains(needle), "{args:?}: expected {needle:?} in:\n{err}");
-        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_refused(&args, &[needle]);
     }
     assert!(!out.exists(), "no file is left behind by a failed command");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "no temporary files are left behind");
@@ -209,35 +221,23 @@ fn antmaze_parts_join_into_the_file_one_process_writes() {
     assert!(!chunked(&b), "--no-gzip writes contiguous arrays");
     assert!(chunked(&load(&file("joined.hdf5"), &LoadOptions::for_env(id)).unwrap()), "the join is compressed");
 
-    let join = |parts: &[&str]| {
+    let refused_join = |parts: &[&str], why: &str| {
         let files: Vec<String> = parts.iter().map(|p| s(&file(p)).to_string()).collect();
+        let out = file("bad.hdf5");
         let mut args = vec!["collect", "--join"];
         args.extend(files.iter().map(String::as_str));
-        let out = file("bad.hdf5");
         args.extend(["--out", s(&out), "--force"]);
-        let (code, _, err) = augur_run(&args);
-        (code, err)
+        assert_refused(&args, &[why]);
     };
-    let (code, err) = join(&["b.hdf5", "a.hdf5"]);
-    assert_eq!(code, 2);
-    assert!(err.contains("a.hdf5 starts at episode 0, but the part before it ends at episode 2"), "{err}");
+    refused_join(&["b.hdf5", "a.hdf5"], "a.hdf5 starts at episode 0, but the part before it ends at episode 2");
     part("other_seed.hdf5", "2", "1", "5", false);
-    let (code, err) = join(&["a.hdf5", "other_seed.hdf5"]);
-    assert_eq!(code, 2);
-    assert!(err.contains("other_seed.hdf5 is not a part of the first part's collection"), "{err}");
-    let (code, _, err) = augur_run(&[
-        "collect",
-        "kitchen-mixed-v0",
-        "--out",
-        s(&file("k.hdf5")),
-        "--first-episode",
-        "1",
-        "--episodes",
-        "1",
-    ]);
-    assert_eq!(code, 2);
-    assert!(err.contains("cannot start at episode 1") && err.contains("independent_episodes"), "{err}");
-    assert!(!file("k.hdf5").exists() && !file("bad.hdf5").exists());
+    refused_join(&["a.hdf5", "other_seed.hdf5"], "other_seed.hdf5 is not a part of the first part's collection");
+    let kitchen = file("k.hdf5");
+    assert_refused(
+        &["collect", "kitchen-mixed-v0", "--out", s(&kitchen), "--first-episode", "1", "--episodes", "1"],
+        &["cannot start at episode 1", "independent_episodes"],
+    );
+    assert!(!kitchen.exists() && !file("bad.hdf5").exists());
 }
 
 /// `augur collect kitchen-partial-v0 --relabel-from MIXED`, with the plugin in its own process:
@@ -264,17 +264,10 @@ fn collect_relabels_a_mixed_file_as_partial_in_an_isolated_plugin() {
     assert_eq!(relabelled.terminals, direct.terminals);
     assert_eq!(relabelled.infos, direct.infos);
 
-    let (code, _, err) = augur_run(&[
-        "collect",
-        "kitchen-mixed-v0",
-        "--relabel-from",
-        s(&file("partial.hdf5")),
-        "--out",
-        s(&file("x.hdf5")),
-    ]);
-    assert_eq!(code, 2);
-    assert!(err.contains("kitchen-mixed-v0 (mixed) is not made by relabelling"), "{err}");
-    let (code, _, err) = augur_run(&[&relabel[..], &["--out", s(&file("y.hdf5")), "--steps", "9"]].concat());
-    assert_eq!(code, 2, "{err}");
-    assert!(err.contains("--steps") && err.contains("--relabel-from"), "{err}");
+    let (partial, x, y) = (file("partial.hdf5"), file("x.hdf5"), file("y.hdf5"));
+    assert_refused(
+        &["collect", "kitchen-mixed-v0", "--relabel-from", s(&partial), "--out", s(&x)],
+        &["kitchen-mixed-v0 (mixed) is not made by relabelling"],
+    );
+    assert_refused(&[&relabel[..], &["--out", s(&y), "--steps", "9"]].concat(), &["--steps", "--relabel-from"]);
 }
