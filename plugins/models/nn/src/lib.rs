@@ -10,6 +10,7 @@
 //! - [`pos`]: sinusoidal positional encodings (interleaved sin/cos, or `[sin | cos]` halves).
 //! - [`attention`]: multi-head self-attention with additive masks (causal, key-padding).
 //! - [`transformer`]: pre-/post-LN blocks with a GELU MLP and a stack with optional final LN.
+//! - [`mixture`]: a mixture-of-Gaussians action head's outputs (density, most probable mean).
 //! - [`optim`]: Adam/AdamW with global-norm clipping and state that saves as tensors.
 //! - [`alloc`]: the model plugins' caching allocator (feature `mimalloc`).
 //! - [`model`]: the [`Net`] trait and [`CandleModel`], which turns a `Net` into an
@@ -22,6 +23,7 @@ pub mod attention;
 mod fused;
 pub mod init;
 pub mod layers;
+pub mod mixture;
 pub mod model;
 pub mod optim;
 pub mod pool;
@@ -35,6 +37,7 @@ pub use fused::linear as linear_forward;
 pub use fused::matmul_backend;
 pub use init::seeded_var_builder;
 pub use layers::{Activation, Ctx, Dropout, LayerNorm, LinearInit, linear, linear_init, linear_params};
+pub use mixture::GaussianMixture;
 pub use model::{CandleModel, Inputs, Loss, Net, PhaseOptimizer, device_from_name, parse_config};
 pub use optim::{OptimConfig, OptimKind, Optimizer, StepStats};
 pub use pos::{PeKind, sinusoidal};

@@ -71,7 +71,28 @@ pub enum ActionHead {
     /// A diagonal Gaussian with the tanh output as its mean and a learned, state-independent
     /// log-std, trained with the full NLL; acting uses the mean.
     GaussianNll,
+    /// A mixture of `action_components` diagonal Gaussians (tanh means, state-dependent
+    /// log-stds, softmax weights), trained with the mixture's NLL; acting uses the mean of the
+    /// most probable component. Where the data continue in several ways from one state (a
+    /// Kitchen arm after two subtasks goes on to any of five), one Gaussian's mean lies between
+    /// them and the arm stalls; a mixture keeps each continuation and commits to one.
+    Mixture,
 }
+
+/// How the `mixture` head picks an action.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MixtureAct {
+    /// The mean of a component drawn by weight each step (robomimic's GMM, with σ → 0); the
+    /// draws come from a stream seeded by `seed`, so a loaded model acts the same each run.
+    Sample,
+    /// The mean of the most probable component: deterministic, but a component that holds
+    /// still (as the data do just before a grasp) can win every step and the arm stops for good.
+    Mode,
+}
+
+/// Components of the `mixture` head when `action_components` is null (robomimic's GMM default).
+pub const DEFAULT_ACTION_COMPONENTS: usize = 5;
 
 /// Where the policy's tokens get their time (paper §IV-A).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -212,6 +233,13 @@ pub struct PcdtConfig {
     pub policy_ema: Option<f64>,
     #[serde(default = "d_head")]
     pub action_head: ActionHead,
+    /// Components of the `mixture` head (null = [`DEFAULT_ACTION_COMPONENTS`]); read by no
+    /// other head.
+    #[serde(default)]
+    pub action_components: Option<usize>,
+    /// How the `mixture` head acts (null = `sample`); read by no other head.
+    #[serde(default)]
+    pub mixture_act: Option<MixtureAct>,
     #[serde(default = "d_timestep")]
     pub timestep_embedding: TimestepEmbedding,
     /// Rows of the learned timestep table (DT's `max_ep_len`); later steps use the last row.
@@ -234,6 +262,10 @@ impl PcdtConfig {
             OptimKind::AdamW => 1e-4,
         }));
         c.check().map_err(|e| Error::invalid(format!("{id} config: {e}")))?;
+        if c.action_head == ActionHead::Mixture {
+            c.action_components = Some(c.action_components.unwrap_or(DEFAULT_ACTION_COMPONENTS));
+            c.mixture_act = Some(c.mixture_act.unwrap_or(MixtureAct::Sample));
+        }
         Ok(c)
     }
 
@@ -266,6 +298,21 @@ impl PcdtConfig {
         for (name, p) in [("ae_dropout", self.ae_dropout), ("policy_dropout", self.policy_dropout)] {
             if !(0.0..1.0).contains(&p) {
                 return Err(format!("'{name}' must be in [0, 1), got {p}"));
+            }
+        }
+        if self.action_head == ActionHead::Mixture && self.action_components == Some(0) {
+            return Err("'action_components' must be positive".into());
+        }
+        if self.action_head != ActionHead::Mixture {
+            for (key, set) in
+                [("action_components", self.action_components.is_some()), ("mixture_act", self.mixture_act.is_some())]
+            {
+                if set {
+                    return Err(format!(
+                        "'{key}' is read only by action_head \"mixture\" (this config's head is {})",
+                        augur_plugin::serde_json::to_string(&self.action_head).unwrap_or_default()
+                    ));
+                }
             }
         }
         if let Some(d) = self.policy_ema.filter(|d| !(*d > 0.0 && *d < 1.0)) {
@@ -323,6 +370,23 @@ impl PcdtConfig {
             grad_clip: self.policy_grad_clip,
             ema: self.policy_ema,
             ..Default::default()
+        }
+    }
+
+    /// The mixture head's component count (1 for the single-output heads).
+    pub fn action_components(&self) -> usize {
+        match self.action_head {
+            ActionHead::Mixture => self.action_components.unwrap_or(DEFAULT_ACTION_COMPONENTS),
+            ActionHead::TanhMse | ActionHead::GaussianNll => 1,
+        }
+    }
+
+    /// Outputs of the policy's head: the action, or per component a mean, a log-std and a
+    /// weight logit.
+    pub fn head_outputs(&self) -> usize {
+        match self.action_head {
+            ActionHead::Mixture => self.action_components() * (2 * self.action_dim + 1),
+            ActionHead::TanhMse | ActionHead::GaussianNll => self.action_dim,
         }
     }
 

@@ -42,7 +42,9 @@
 //! | `policy_optimizer` / `policy_lr` / `policy_weight_decay` | `"adam"` / 1e-4 / null (0; 1e-4 for AdamW) | `"adamw"` + 1e-4 (§6.14) |
 //! | `policy_grad_clip` | null (none, §6.14) | |
 //! | `policy_ema` | null (none; paper and released code) | a decay in (0, 1): act with a moving average of the policy's weights (not in the paper) |
-//! | `action_head` | `"tanh_mse"` (DT, released code; §3) | `"gaussian_nll"`: tanh mean, learned state-independent log-std, full NLL (§7) |
+//! | `action_head` | `"tanh_mse"` (DT, released code; §3) | `"gaussian_nll"`: tanh mean, learned state-independent log-std, full NLL (§7); `"mixture"`: a mixture of Gaussians, acts with the most probable component's mean (not in the paper) |
+//! | `action_components` | null (5 for `"mixture"`) | the mixture's component count; refused with another head |
+//! | `mixture_act` | null (`"sample"` for `"mixture"`: a component drawn by weight, its mean) | `"mode"`: the most probable component's mean |
 //! | `timestep_embedding` / `max_timestep` | `"sinusoidal"` over token index (paper §IV-A) / 1000 | `"learned"`: DT's embedding of the episode timestep (§7 `use_pe_as_timestep`) |
 //!
 //! Choices where the paper is silent follow the released code (METHOD.md §7): encoder PE is
@@ -58,17 +60,19 @@ pub mod net;
 pub mod presets;
 
 pub use config::{
-    ActionHead, Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, PolicyLoss, TimestepEmbedding,
+    ActionHead, Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, MixtureAct, PcdtConfig, PolicyLoss,
+    TimestepEmbedding,
 };
 
 use augur_nn::{CandleModel, Ctx, Inputs, LayerNorm, Loss, Net, PhaseOptimizer, linear_params};
 use augur_plugin::fields::{self, predictions};
 use augur_plugin::serde_json::{self, Value};
 use augur_plugin::spec::Dim;
-use augur_plugin::{FieldSpec, Model, ModelDescription, ModelRegistration, PhaseSpec, Result};
+use augur_plugin::{FieldSpec, Model, ModelDescription, ModelRegistration, PhaseSpec, Result, Rng};
 use candle_core::{D, DType, Tensor};
 use candle_nn::VarBuilder;
 use net::{Decoder, Encoder, Policy, latents};
+use std::sync::Mutex;
 
 pub const MODEL_ID: &str = "pcdt";
 pub const PHASE_AUTOENCODER: &str = "autoencoder";
@@ -80,7 +84,12 @@ pub struct Pcdt {
     pub encoder: Encoder,
     pub decoder: Decoder,
     pub policy: Policy,
+    /// The `mixture` head's component draws when acting (`mixture_act: "sample"`).
+    act_draws: Mutex<Rng>,
 }
+
+/// Keeps the act stream apart from the streams `seed` also seeds (initialisation, dropout).
+const ACT_STREAM: u64 = 0x6d69_7874_7572_6521;
 
 /// Parameter counts per component (`encoder`, `decoder`, `policy`, `total`) for a config, by
 /// formula (the test checks it against the built model and a hand computation).
@@ -88,7 +97,8 @@ pub fn parameter_counts(c: &PcdtConfig) -> Vec<(String, usize)> {
     let (h, ph, k) = (c.hidden, c.policy_hidden(), c.k);
     let encoder = linear_params(c.goal_dim, h) + linear_params(c.observation_dim, h) + k * h + c.encoder_tf().params();
     let decoder = h + c.decoder_tf().params() + linear_params(h, c.observation_dim);
-    let mut policy = linear_params(c.observation_dim, ph) + c.policy_tf().params() + linear_params(ph, c.action_dim);
+    let mut policy =
+        linear_params(c.observation_dim, ph) + c.policy_tf().params() + linear_params(ph, c.head_outputs());
     if c.action_tokens {
         policy += linear_params(c.action_dim, ph);
     }
@@ -134,6 +144,7 @@ impl Pcdt {
             encoder: Encoder::new(&config, vb.pp("encoder"))?,
             decoder: Decoder::new(&config, vb.pp("decoder"))?,
             policy: Policy::new(&config, vb.pp("policy"))?,
+            act_draws: Mutex::new(Rng::new(config.seed ^ ACT_STREAM)),
             config,
         })
     }
@@ -229,7 +240,7 @@ impl Pcdt {
         };
         let acts = self.actions(x, b)?;
         let ts = self.timesteps(x, b)?;
-        let pred = self.policy.forward(&cond, &states, acts.as_ref(), ts.as_ref(), &valid, ctx)?;
+        let out = self.policy.head(&cond, &states, acts.as_ref(), ts.as_ref(), &valid, ctx)?;
         let w = match self.config.policy_loss {
             PolicyLoss::All => valid,
             PolicyLoss::Last => {
@@ -244,6 +255,20 @@ impl Pcdt {
             }
         };
         let n = (w.sum_all()?.to_scalar::<f32>()? as f64).max(1.0);
+        if self.config.action_head == ActionHead::Mixture {
+            // −log Σ_c π_c N(a; μ_c, σ_c²) (Eq. 2 with a mixture for p), averaged over the valid
+            // positions.
+            let mix = self.policy.mixture(&out)?;
+            let nll = ((mix.log_likelihood(&target)? * &w)?.sum_all()? * (-1.0 / n))?;
+            let mode_err = (mix.mode()? - &target)?.sqr()?.sum(D::Minus1)?;
+            let mse = (mode_err * &w)?.sum_all()?.to_scalar::<f32>()? as f64 / (n * a as f64);
+            let metrics = vec![
+                ("action_mse".into(), mse),
+                ("log_std_mean".into(), mix.log_std.mean_all()?.to_scalar::<f32>()? as f64),
+            ];
+            return Ok(Loss { loss: nll, metrics });
+        }
+        let pred = out.tanh()?;
         let err = (pred - &target)?;
         let se = err.sqr()?.sum(D::Minus1)?; // [B, k]
         let mse = ((&se * &w)?.sum_all()? / (n * a as f64))?;
@@ -271,9 +296,21 @@ impl Pcdt {
         let (cond, z) = self.condition(&states, &keep, &goals, &mut Ctx::eval())?;
         let acts = self.actions(x, b)?;
         let ts = self.timesteps(x, b)?;
-        let pred = self.policy.forward(&cond, &states, acts.as_ref(), ts.as_ref(), &valid, &mut Ctx::eval())?;
+        let out = self.policy.head(&cond, &states, acts.as_ref(), ts.as_ref(), &valid, &mut Ctx::eval())?;
         let k = self.config.k;
-        Ok((pred.narrow(1, k - 1, 1)?.squeeze(1)?, z, keep))
+        let last = out.narrow(1, k - 1, 1)?.squeeze(1)?;
+        let action = match (self.config.action_head, self.config.mixture_act) {
+            (ActionHead::Mixture, Some(MixtureAct::Mode)) => self.policy.mixture(&last)?.mode()?,
+            (ActionHead::Mixture, _) => {
+                let u: Vec<f64> = {
+                    let mut rng = self.act_draws.lock().unwrap_or_else(|p| p.into_inner());
+                    (0..b).map(|_| rng.next_f64()).collect()
+                };
+                self.policy.mixture(&last)?.sample_mean(&u)?
+            }
+            (ActionHead::TanhMse | ActionHead::GaussianNll, _) => last.tanh()?,
+        };
+        Ok((action, z, keep))
     }
 }
 

@@ -3,7 +3,9 @@
 use crate::config::{
     ActionHead, Conditioning, EncoderLayout, LatentEncoding, MaskedTokens, PcdtConfig, TimestepEmbedding,
 };
-use augur_nn::{Ctx, LayerNorm, PeKind, Transformer, causal_mask, key_padding_mask, linear, sinusoidal};
+use augur_nn::{
+    Ctx, GaussianMixture, LayerNorm, PeKind, Transformer, causal_mask, key_padding_mask, linear, sinusoidal,
+};
 use candle_core::{DType, Module, Result, Tensor};
 use candle_nn::{Embedding, Init, Linear, VarBuilder};
 
@@ -145,11 +147,13 @@ pub struct Policy {
     timestep_embed: Option<Embedding>,
     /// The Gaussian head's state-independent log-std, [act] (`action_head: "gaussian_nll"`).
     log_std: Option<Tensor>,
+    /// The `mixture` head's component count (1 otherwise).
+    components: usize,
     n: usize,
 }
 
 /// The Gaussian head's log-std is kept in this range (as SB3 / DT-style heads clamp it).
-pub const LOG_STD_RANGE: (f64, f64) = (-5.0, 2.0);
+pub use augur_nn::mixture::LOG_STD_RANGE;
 
 impl Policy {
     pub fn new(c: &PcdtConfig, vb: VarBuilder) -> Result<Self> {
@@ -170,7 +174,7 @@ impl Policy {
             },
             embed_ln: if c.policy_embed_ln { Some(LayerNorm::new(ph, 1e-5, vb.pp("embed_ln"))?) } else { None },
             tf: Transformer::new(&c.policy_tf(), vb.pp("tf"))?,
-            head: linear(ph, c.action_dim, vb.pp("head"))?,
+            head: linear(ph, c.head_outputs(), vb.pp("head"))?,
             // 0.5 × [sin | cos] over the token index (METHOD.md §6.7), in place of DT's learned
             // timestep embedding (paper §IV-A).
             pe: sinusoidal(PeKind::Halves, n * c.k, ph, c.policy_pe_scale, vb.device())?,
@@ -187,9 +191,10 @@ impl Policy {
                 }
             },
             log_std: match c.action_head {
-                ActionHead::TanhMse => None,
+                ActionHead::TanhMse | ActionHead::Mixture => None,
                 ActionHead::GaussianNll => Some(vb.get_with_hints(c.action_dim, "log_std", Init::Const(0.0))?),
             },
+            components: c.action_components(),
             n,
         })
     }
@@ -219,10 +224,15 @@ impl Policy {
         }
     }
 
+    /// The `mixture` head's raw output [.., C·(2·act+1)] as a mixture per position.
+    pub fn mixture(&self, out: &Tensor) -> Result<GaussianMixture> {
+        GaussianMixture::split(out, self.components)
+    }
+
     /// `cond` [B,k,ph], `states` [B,k,obs], `actions` [B,k,act] (when action tokens are on),
-    /// `timesteps` [B,k] u32 (learned timestep embedding), `valid` [B,k] → tanh actions (the
-    /// Gaussian head's means) at every s_t token, [B,k,act].
-    pub fn forward(
+    /// `timesteps` [B,k] u32 (learned timestep embedding), `valid` [B,k] → the head's raw output
+    /// at every s_t token, [B,k,head_outputs] (before the tanh).
+    pub fn head(
         &self,
         cond: &Tensor,
         states: &Tensor,
@@ -255,7 +265,7 @@ impl Policy {
         let mask = causal_mask(t, states.device())?.broadcast_add(&key_padding_mask(&keep)?)?;
         let y = self.tf.forward(&x, Some(&mask), ctx)?;
         let s_out = y.reshape((b, k, self.n, ph))?.narrow(2, 1, 1)?.squeeze(2)?;
-        self.head.forward(&s_out.contiguous()?)?.tanh()
+        self.head.forward(&s_out.contiguous()?)
     }
 }
 

@@ -139,7 +139,7 @@ fn policy_is_causal_bit_exactly() {
         let valid = candle_core::Tensor::ones((2, K), candle_core::DType::F32, &dev).unwrap();
         let p = &m.net.policy;
         let run = |c: &candle_core::Tensor, s: &candle_core::Tensor, a: &candle_core::Tensor| {
-            p.forward(c, s, Some(a), None, &valid, &mut Ctx::eval()).unwrap().to_vec3::<f32>().unwrap()
+            p.head(c, s, Some(a), None, &valid, &mut Ctx::eval()).unwrap().to_vec3::<f32>().unwrap()
         };
         let base = run(&cond, &states, &actions);
         for t in 0..K - 1 {
@@ -422,6 +422,8 @@ fn parameter_counts_match_a_hand_computation_and_the_model() {
     for extra in [
         json!({"action_tokens": false, "policy_hidden": 16, "latent_projection": true, "policy_heads": 2}),
         json!({"conditioning": "goal"}),
+        json!({"action_head": "gaussian_nll"}),
+        json!({"action_head": "mixture", "action_components": 3}),
     ] {
         let c = PcdtConfig::from_json("pcdt", &tiny(extra.clone())).unwrap();
         let built = build(&tiny(extra.clone())).unwrap().parameter_counts_by_prefix();
@@ -533,6 +535,74 @@ fn gaussian_nll_head_trains_its_mean_and_variance() {
     // The description is unchanged apart from the config; act is deterministic (the mean).
     let ctx = rollout_context(&(0..8).map(|t| state(3, t)).collect::<Vec<_>>(), 5);
     assert_eq!(output(&predict_map(&mut m, &ctx), "action"), output(&predict_map(&mut m, &ctx), "action"));
+}
+
+/// Data in which every window continues in one of two ways (the same states and goal, the
+/// actions +m or −m): the tanh/MSE head learns their average, near 0, while the mixture head
+/// learns both: its mode is one of them, and its draws pick each about half the time.
+#[test]
+fn mixture_head_keeps_both_modes_where_mse_averages_them() {
+    let n = 64;
+    let mut data = toy_dataset(n);
+    let mode = [0.7f32, -0.5];
+    let (mut s, mut a) = (vec![], vec![]);
+    for w in 0..n {
+        let sign = if w < n / 2 { 1.0 } else { -1.0 };
+        for t in 0..K {
+            s.extend(state(w % (n / 2), t));
+            a.extend(mode.map(|m| sign * m));
+        }
+    }
+    *get(&mut data, "states") = f32t(&[n, K, O], s);
+    *get(&mut data, "actions") = f32t(&[n, K, A], a);
+    *get(&mut data, "goals") = f32t(&[n, G], vec![0.3; n * G]);
+    // No action tokens: earlier actions would tell the two modes apart.
+    let act_with = |extra: Value| {
+        let mut c = json!({"action_tokens": false, "policy_lr": 3e-3, "policy_dropout": 0.0});
+        for (key, v) in extra.as_object().unwrap() {
+            c[key] = v.clone();
+        }
+        let mut m = build(&tiny(c)).unwrap();
+        let first = m.train_step(PHASE_POLICY, &batch(&data)).unwrap()[0].1;
+        let mut last = first;
+        for _ in 0..300 {
+            last = m.train_step(PHASE_POLICY, &batch(&data)).unwrap()[0].1;
+        }
+        assert!(last < first, "{extra}: loss {first} -> {last}");
+        let mut out = vec![0.0; n * A];
+        m.act(&batch(&data), &mut out).unwrap();
+        out.chunks(A).map(|a| a.to_vec()).collect::<Vec<_>>()
+    };
+    // Which mode (+1 / −1) an action is within 0.15 of, if any.
+    let mode_of = |a: &[f32]| {
+        [1.0f32, -1.0].into_iter().find(|sign| a.iter().zip(mode).all(|(x, m)| (x - sign * m).abs() < 0.15))
+    };
+    for (w, avg) in act_with(json!({"action_head": "tanh_mse"})).iter().enumerate() {
+        assert!(avg.iter().all(|x| x.abs() < 0.25), "window {w}: the MSE head should average the modes, got {avg:?}");
+    }
+    for (w, pick) in act_with(json!({"action_head": "mixture", "mixture_act": "mode"})).iter().enumerate() {
+        assert!(mode_of(pick).is_some(), "window {w}: the mixture's mode {pick:?} is not one of the data's modes");
+    }
+    // Sampling draws between the modes (and rarely a component the data left with little weight).
+    let sampled: Vec<Option<f32>> = act_with(json!({"action_head": "mixture"})).iter().map(|a| mode_of(a)).collect();
+    let count = |s: f32| sampled.iter().filter(|m| **m == Some(s)).count();
+    assert!(count(1.0) >= 10 && count(-1.0) >= 10 && count(1.0) + count(-1.0) >= n * 9 / 10, "{sampled:?}");
+}
+
+/// The mixture head's component count is checked and only read by that head.
+#[test]
+fn mixture_components_are_checked() {
+    let err = |extra: Value| build(&tiny(extra)).err().expect("config accepted").to_string();
+    assert!(
+        err(json!({"action_head": "mixture", "action_components": 0})).contains("'action_components' must be positive")
+    );
+    let e = err(json!({"action_components": 3}));
+    assert!(e.contains("'action_components'") && e.contains("tanh_mse"), "{e}");
+    let e = err(json!({"action_head": "gaussian_nll", "mixture_act": "mode"}));
+    assert!(e.contains("'mixture_act'") && e.contains("gaussian_nll"), "{e}");
+    let m = build(&tiny(json!({"action_head": "mixture"}))).unwrap();
+    assert_eq!(m.describe().config["action_components"], 5);
+    assert_eq!(m.describe().config["mixture_act"], "sample");
 }
 
 /// The learned timestep embedding: `timesteps` joins the policy's batch and context fields,
