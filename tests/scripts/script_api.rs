@@ -125,6 +125,34 @@ fn scripted_goals_reach_the_env() {
     assert_eq!(v[2].as_int().unwrap(), 4, "L predicted future states");
 }
 
+/// A model that draws its actions (PCDT's mixture head): `predictions().action` is the action
+/// the next `step()` takes, however often it is asked, and later steps draw again.
+#[test]
+fn a_drawn_action_shown_by_predictions_is_the_one_step_takes() {
+    let mut t = session();
+    let mixture = TINY_PCDT.replace("#{ ", "#{ action_head: \"mixture\", action_components: 8, ");
+    let src = format!(
+        "let e = env(\"mujoco-pointmass-v0\"); let m = model(\"pcdt\", {mixture}); let r = rollout(m, e, #{{ seed: 1 }});
+         let shown = []; let taken = [];
+         for i in 0..6 {{ shown.push(r.predictions().action); shown.push(r.predictions().action); taken.push(r.step().action); }}
+         [shown, taken]"
+    );
+    let v = t.s.eval_line(&src).unwrap().into_array().unwrap();
+    let floats = |d: &rhai::Dynamic| -> Vec<Vec<f64>> {
+        d.clone()
+            .into_array()
+            .unwrap()
+            .iter()
+            .map(|a| a.clone().into_array().unwrap().iter().map(|x| x.as_float().unwrap()).collect())
+            .collect()
+    };
+    let (shown, taken) = (floats(&v[0]), floats(&v[1]));
+    for (i, a) in taken.iter().enumerate() {
+        assert_eq!(&shown[2 * i], a, "step {i}: predictions() showed another action than step() took");
+        assert_eq!(&shown[2 * i + 1], a, "step {i}: a second predictions() call drew again");
+    }
+}
+
 #[test]
 fn horizons_are_settable_before_training_and_refused_after() {
     let mut t = session();

@@ -32,6 +32,9 @@ pub struct RolloutObj {
     pub(crate) seed: u64,
     /// Whether each step is mirrored on the panes (after `show(ro)`).
     pub(crate) mirrored: bool,
+    /// The action `predictions()` reported for the current step, which `step()` then takes: a
+    /// model that draws its actions (PCDT's mixture head) would draw another on a second call.
+    pending_action: Option<Vec<f32>>,
 }
 
 #[derive(Clone)]
@@ -75,6 +78,7 @@ pub(crate) fn new_rollout(host: &Host, model: &Model, env: &Env, opts: Map) -> R
         actions: Vec::new(),
         seed,
         mirrored: false,
+        pending_action: None,
     })));
     // A rollout of the model on the panes plays there too (`show(m)`, then `rollout(m, e)`).
     if host.panes.is_some() && host.shown_model.get() == Some(model.0.borrow().uid) {
@@ -93,7 +97,10 @@ fn rollout_step(host: &Host, r: &mut RolloutObj) -> RR<Record> {
     let mut mo = r.model.0.borrow_mut();
     let inst = mo.inst.as_mut().ok_or("the rollout's model is training in a job or was reset (its config changed)")?;
     let fields = r.ctx.fields(&inst.description().context)?;
-    let action = inst.act(&fields, 1).map_err(|e| e.to_string())?;
+    let action = match r.pending_action.take() {
+        Some(a) => a,
+        None => inst.act(&fields, 1).map_err(|e| e.to_string())?,
+    };
     drop(mo);
     let mut e = r.env.0.borrow_mut();
     let t = e.inst.step(&action).map_err(|e| e.to_string())?;
@@ -174,13 +181,19 @@ pub(crate) fn register_rollout(engine: &mut Engine, host: Rc<Host>) {
     });
     engine.register_fn("state", |r: &mut Rollout| rollout_state(&r.0.borrow()));
     engine.register_fn("predictions", |r: &mut Rollout| -> RR<Record> {
-        let o = r.0.borrow();
-        let mut mo = o.model.0.borrow_mut();
+        let mut o = r.0.borrow_mut();
+        let model = o.model.clone();
+        let mut mo = model.0.borrow_mut();
         let inst =
             mo.inst.as_mut().ok_or("the rollout's model is training in a job or was reset (its config changed)")?;
         let fields = o.ctx.fields(&inst.description().context)?;
-        let action = inst.act(&fields, 1).map_err(|e| e.to_string())?;
+        let action = match &o.pending_action {
+            Some(a) => a.clone(),
+            None => inst.act(&fields, 1).map_err(|e| e.to_string())?,
+        };
+        o.pending_action = Some(action.clone());
         let mut preds = inst.predict(&fields).map_err(|e| e.to_string())?;
+        preds.retain(|(name, _)| name != "action");
         // Predicted states (PCDT's future, WT's waypoint) in raw units, as the env shows them.
         o.ctx.raw_predictions(&mut preds);
         let mut rec = Record::new("Predictions");
