@@ -84,7 +84,7 @@ pub enum ActionHead {
 #[serde(rename_all = "snake_case")]
 pub enum MixtureAct {
     /// The mean of a component drawn by weight each step (robomimic's GMM, with σ → 0); the
-    /// draws come from a stream seeded by `seed`, so a loaded model acts the same each run.
+    /// draw is a hash of `seed` and the context, so acting stays a function of the context.
     Sample,
     /// The mean of the most probable component: deterministic, but a component that holds
     /// still (as the data do just before a grasp) can win every step and the arm stops for good.

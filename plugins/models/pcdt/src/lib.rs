@@ -72,7 +72,6 @@ use augur_plugin::{FieldSpec, Model, ModelDescription, ModelRegistration, PhaseS
 use candle_core::{D, DType, Tensor};
 use candle_nn::VarBuilder;
 use net::{Decoder, Encoder, Policy, latents};
-use std::sync::Mutex;
 
 pub const MODEL_ID: &str = "pcdt";
 pub const PHASE_AUTOENCODER: &str = "autoencoder";
@@ -84,12 +83,29 @@ pub struct Pcdt {
     pub encoder: Encoder,
     pub decoder: Decoder,
     pub policy: Policy,
-    /// The `mixture` head's component draws when acting (`mixture_act: "sample"`).
-    act_draws: Mutex<Rng>,
 }
 
-/// Keeps the act stream apart from the streams `seed` also seeds (initialisation, dropout).
+/// Keeps the act draws apart from the streams `seed` also seeds (initialisation, dropout).
 const ACT_STREAM: u64 = 0x6d69_7874_7572_6521;
+
+/// One U(0, 1) draw per context row for the mixture head's component, a function of the seed
+/// and the row's values alone. So acting stays a pure function of the context: the same
+/// evaluation gives the same actions however its episodes are batched or interleaved, and
+/// asking twice for one step's action gives one answer; a new step (new states) draws anew.
+fn context_draws(seed: u64, rows: &[&Tensor]) -> Result<Vec<f64>> {
+    let b = rows.first().map(|t| t.dim(0)).transpose()?.unwrap_or(0);
+    let mut hashes = vec![seed ^ ACT_STREAM; b];
+    for t in rows {
+        let flat = t.flatten_from(1)?.to_dtype(DType::F32)?.to_vec2::<f32>()?;
+        for (h, row) in hashes.iter_mut().zip(&flat) {
+            for x in row {
+                // FNV-1a over the values' bits, then a full mix by the SDK's generator.
+                *h = (*h ^ x.to_bits() as u64).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+    }
+    Ok(hashes.into_iter().map(|h| Rng::new(h).next_f64()).collect())
+}
 
 /// Parameter counts per component (`encoder`, `decoder`, `policy`, `total`) for a config, by
 /// formula (the test checks it against the built model and a hand computation).
@@ -144,7 +160,6 @@ impl Pcdt {
             encoder: Encoder::new(&config, vb.pp("encoder"))?,
             decoder: Decoder::new(&config, vb.pp("decoder"))?,
             policy: Policy::new(&config, vb.pp("policy"))?,
-            act_draws: Mutex::new(Rng::new(config.seed ^ ACT_STREAM)),
             config,
         })
     }
@@ -302,10 +317,14 @@ impl Pcdt {
         let action = match (self.config.action_head, self.config.mixture_act) {
             (ActionHead::Mixture, Some(MixtureAct::Mode)) => self.policy.mixture(&last)?.mode()?,
             (ActionHead::Mixture, _) => {
-                let u: Vec<f64> = {
-                    let mut rng = self.act_draws.lock().unwrap_or_else(|p| p.into_inner());
-                    (0..b).map(|_| rng.next_f64()).collect()
+                // a_t, the context's last action, is not an input (it is not taken yet).
+                let earlier = match &acts {
+                    Some(a) if k > 1 => Some(a.narrow(1, 0, k - 1)?),
+                    _ => None,
                 };
+                let mut rows = vec![&states, &goals, &valid];
+                rows.extend(earlier.as_ref());
+                let u = context_draws(self.config.seed, &rows)?;
                 self.policy.mixture(&last)?.sample_mean(&u)?
             }
             (ActionHead::TanhMse | ActionHead::GaussianNll, _) => last.tanh()?,

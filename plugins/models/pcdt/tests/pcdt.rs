@@ -589,6 +589,48 @@ fn mixture_head_keeps_both_modes_where_mse_averages_them() {
     assert!(count(1.0) >= 10 && count(-1.0) >= 10 && count(1.0) + count(-1.0) >= n * 9 / 10, "{sampled:?}");
 }
 
+/// The mixture head's draws are a function of the context: acting twice, or on the rows one
+/// at a time instead of as a batch, gives the same actions; yet they are draws, not the mode.
+#[test]
+fn mixture_draws_depend_on_the_context_alone() {
+    let data = toy_dataset(32);
+    let act = |extra: Value, items: &[(String, Tensor)], n: usize| {
+        let mut m = build(&tiny(extra)).unwrap();
+        let mut out = vec![0.0; n * A];
+        m.act(&batch(items), &mut out).unwrap();
+        out
+    };
+    let sample = json!({"action_head": "mixture", "action_components": 8});
+    let all = act(sample.clone(), &data, 32);
+    assert_eq!(all, act(sample.clone(), &data, 32));
+    for w in [0, 7, 31] {
+        let row: Vec<(String, Tensor)> = data
+            .iter()
+            .map(|(name, t)| {
+                let per = t.shape.iter().skip(1).product::<i64>() as usize;
+                let shape: Vec<usize> = std::iter::once(1).chain(t.shape.iter().skip(1).map(|&d| d as usize)).collect();
+                let v = match &t.data {
+                    TensorData::F32(v) => {
+                        Tensor { shape: t.shape.clone(), data: TensorData::F32(v[w * per..(w + 1) * per].to_vec()) }
+                    }
+                    TensorData::Bool(v) => {
+                        Tensor { shape: t.shape.clone(), data: TensorData::Bool(v[w * per..(w + 1) * per].to_vec()) }
+                    }
+                    other => panic!("{name}: {other:?}"),
+                };
+                (name.clone(), Tensor { shape: shape.iter().map(|&d| d as i64).collect(), ..v })
+            })
+            .collect();
+        // The same component (a batch of one rounds its matmuls differently, by ~1e-7).
+        let alone = act(sample.clone(), &row, 1);
+        let close = alone.iter().zip(&all[w * A..(w + 1) * A]).all(|(x, y)| (x - y).abs() < 1e-5);
+        assert!(close, "window {w} alone: {alone:?} vs {:?} in the batch", &all[w * A..(w + 1) * A]);
+    }
+    let mode = act(json!({"action_head": "mixture", "action_components": 8, "mixture_act": "mode"}), &data, 32);
+    let differ = all.chunks(A).zip(mode.chunks(A)).filter(|(s, m)| s != m).count();
+    assert!(differ > 4, "only {differ} of 32 draws differ from the most probable component");
+}
+
 /// The mixture head's component count is checked and only read by that head.
 #[test]
 fn mixture_components_are_checked() {
