@@ -4,7 +4,7 @@
 // target tasks completed / 4 × 100 (D4RL's normalised score).
 //
 //   augur collect kitchen-mixed-v0 --steps 136950 --out DIR/kitchen-mixed-v0.hdf5
-//   AUGUR_DATA_PATH=DIR augur run scripts/kitchen_cpu.rhai      (release: about 20 min on 2 cores)
+//   AUGUR_DATA_PATH=DIR augur run scripts/kitchen_cpu.rhai      (release: about 50 min on 2 cores)
 //
 // Hyperparameters, in one place: GCBC as RvS-G's Kitchen setting at a CPU size (hidden
 // [256, 256], dropout 0.1, batch 256, lr 1e-3, conditioned on the full 60-D observation: the
@@ -47,4 +47,15 @@ let p = model("pcdt", #{ k: 5, L: if smoke { 8 } else { 40 }, hidden: if smoke {
 train(p, ds, #{ steps: if smoke { 2 } else { 3000 }, batch: 128, lr: 1e-3, seed: 0, name: "kitchen-cpu-pcdt-ema" });
 let ev = evaluate(p, e, #{ episodes: episodes, seed: 1000, name: "kitchen-cpu-eval-pcdt-ema" });
 rows.push(#{ method: "PCDT (mean_std, policy EMA 0.999)", score: fmt(ev.mean, 1), std: fmt(ev.std, 1), samples: "0.38M per phase" });
+// The same with a mixture-of-Gaussians action head (`action_head: "mixture"`, 5 components, not
+// in the paper): after the microwave and the kettle the data go on to one of four subtasks, and
+// one Gaussian's mean between them is where the arm stops. Acting with a component drawn by
+// weight: 42.0 and 37.5 with seeds 0 and 1 (datasets/README.md); with the most probable
+// component the arm stops at the first handle (0.0).
+let p = model("pcdt", #{ k: 5, L: if smoke { 8 } else { 40 }, hidden: if smoke { 16 } else { 64 },
+                         policy_layers: if smoke { 1 } else { 5 }, policy_dropout: 0.05, policy_ema: 0.999,
+                         action_head: "mixture", state_normalization: "mean_std", seed: 0 });
+train(p, ds, #{ steps: if smoke { 2 } else { 3000 }, batch: 128, lr: 1e-3, seed: 0, name: "kitchen-cpu-pcdt-mixture" });
+let ev = evaluate(p, e, #{ episodes: episodes, seed: 1000, name: "kitchen-cpu-eval-pcdt-mixture" });
+rows.push(#{ method: "PCDT (mean_std, policy EMA 0.999, mixture head)", score: fmt(ev.mean, 1), std: fmt(ev.std, 1), samples: "0.38M per phase" });
 print(table(rows, ["method", "score", "std", "samples"]));
