@@ -15,7 +15,31 @@ use std::collections::{BTreeMap, HashMap};
 /// invalid-argument error prefixed with the model id.
 pub fn parse_config<C: serde::de::DeserializeOwned>(model_id: &str, config: &Value) -> Result<C> {
     let config = if config.is_null() { Value::Object(Default::default()) } else { config.clone() };
-    serde_json::from_value(config).map_err(|e| Error::invalid(format!("{model_id} config: {e}")))
+    serde_json::from_value::<C>(config.clone()).map_err(|e| {
+        let message = e.to_string();
+        match offending_key::<C>(&config, &message) {
+            Some(key) => Error::invalid(format!("{model_id} config: '{key}': {message}")),
+            None => Error::invalid(format!("{model_id} config: {message}")),
+        }
+    })
+}
+
+/// The key whose value serde refused (an unknown enum variant, a string for a number), where
+/// the message does not name it: the one key whose removal changes the error. serde_json's
+/// errors carry no path, and configs have a few dozen keys, so trying each is cheap.
+fn offending_key<C: serde::de::DeserializeOwned>(config: &Value, message: &str) -> Option<String> {
+    let obj = config.as_object()?;
+    if obj.keys().any(|k| message.contains(&format!("`{k}`"))) {
+        return None;
+    }
+    obj.keys()
+        .find(|key| {
+            let mut without = obj.clone();
+            without.remove(*key);
+            serde_json::from_value::<C>(Value::Object(without)).map_err(|e| e.to_string()).err().as_deref()
+                != Some(message)
+        })
+        .cloned()
 }
 
 /// `"cpu"` (default), `"cuda"` or `"cuda:N"` (the latter need the crate's `cuda` feature).
@@ -519,8 +543,42 @@ impl<N: Net> Model for CandleModel<N> {
 
 #[cfg(test)]
 mod tests {
-    use super::config_differences;
+    use super::{config_differences, parse_config};
     use serde_json::json;
+
+    #[derive(serde::Deserialize, Debug)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Toy {
+        k: usize,
+        #[serde(default)]
+        head: Option<Head>,
+        #[serde(default)]
+        lr: f64,
+    }
+
+    #[derive(serde::Deserialize, Debug)]
+    #[serde(rename_all = "snake_case")]
+    enum Head {
+        Sample,
+        Mode,
+    }
+
+    /// serde_json's errors carry no path: a refused value gets its key named; messages that
+    /// already name one (unknown or missing keys) are left as they are.
+    #[test]
+    fn a_refused_value_is_reported_with_its_key() {
+        let err = |v| parse_config::<Toy>("toy", &v).unwrap_err().to_string();
+        let e = err(json!({"k": 3, "lr": 0.1, "head": "modee"}));
+        assert!(e.contains("toy config: 'head': unknown variant `modee`, expected `sample` or `mode`"), "{e}");
+        let e = err(json!({"k": 3, "lr": "fast"}));
+        assert!(e.contains("'lr': invalid type: string \"fast\""), "{e}");
+        let e = err(json!({"k": 3, "heads": 2}));
+        assert!(e.contains("toy config: unknown field `heads`"), "{e}");
+        let e = err(json!({"lr": 0.1}));
+        assert!(e.contains("toy config: missing field `k`"), "{e}");
+        assert!(parse_config::<Toy>("toy", &json!({"k": 1, "head": "mode"})).is_ok());
+    }
 
     #[test]
     fn keys_added_after_a_checkpoint_are_not_differences_but_changed_or_unknown_keys_are() {
