@@ -385,7 +385,7 @@ impl PcdtConfig {
     /// weight logit.
     pub fn head_outputs(&self) -> usize {
         match self.action_head {
-            ActionHead::Mixture => self.action_components() * (2 * self.action_dim + 1),
+            ActionHead::Mixture => augur_nn::mixture::outputs(self.action_components(), self.action_dim),
             ActionHead::TanhMse | ActionHead::GaussianNll => self.action_dim,
         }
     }
