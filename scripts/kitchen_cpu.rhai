@@ -50,7 +50,8 @@ rows.push(#{ method: "PCDT (mean_std, policy EMA 0.999)", score: fmt(ev.mean, 1)
 // The same with a mixture-of-Gaussians action head (`action_head: "mixture"`, 5 components, not
 // in the paper): after the microwave and the kettle the data go on to one of four subtasks, and
 // one Gaussian's mean between them is where the arm stops. Acting with a component drawn by
-// weight: 42.0 and 37.5 with seeds 0 and 1 (datasets/README.md); with the most probable
+// weight: 42.0, 37.5 and 35.0 with seeds 0-2, 38.2 ± 3.5 (54.5 with seed 0 at 8000 + 8000 steps,
+// beyond the budget; datasets/README.md); with the most probable
 // component the arm stops at the first handle (0.0).
 let p = model("pcdt", #{ k: 5, L: if smoke { 8 } else { 40 }, hidden: if smoke { 16 } else { 64 },
                          policy_layers: if smoke { 1 } else { 5 }, policy_dropout: 0.05, policy_ema: 0.999,
