@@ -8,6 +8,27 @@
 
 pub use augur_plugin::priority::{current_nice, train_nice};
 
+/// candle's environment variable for the size of its own process-wide worker pool.
+pub const CANDLE_POOL_ENV: &str = "CANDLE_NUM_THREADS";
+
+/// Leaves candle's own worker pool without workers (`CANDLE_NUM_THREADS=1`, unless the user set
+/// it), for this process and the plugin servers it starts. Call first in `main`, before any
+/// thread exists (setting the environment is only sound then).
+///
+/// Why: the model plugins built on augur-nn split their kernels over augur-nn's per-lane pools
+/// (training niced, rollouts not). candle's pool, which its elementwise ops on ≥ 64K elements
+/// use (the gradient sums of every backward pass), adds a worker that spins at normal priority
+/// beside them: three busy threads on two cores, and one a rollout cannot preempt. Without it
+/// the Kitchen recipe's policy phase trains about 1.25× faster and its autoencoder about 1.3×
+/// (`cargo bench -p augur-model-pcdt --bench train_throughput`, README Benchmarks).
+pub fn keep_candle_pool_serial() {
+    if std::env::var_os(CANDLE_POOL_ENV).is_none() {
+        // SAFETY: called before any other thread starts (see above), so nothing reads the
+        // environment concurrently.
+        unsafe { std::env::set_var(CANDLE_POOL_ENV, "1") };
+    }
+}
+
 /// Lowers the calling thread's priority by [`train_nice`]: for threads that train from then on.
 pub fn lower_for_training() {
     augur_plugin::priority::lower_thread_priority(train_nice());

@@ -72,6 +72,7 @@ pub enum Command {
 
 /// Parses the command line and runs it; errors print as one message, never a panic.
 pub fn main() -> ExitCode {
+    crate::priority::keep_candle_pool_serial();
     let cli = Cli::parse();
     // A plugin server dies by its signal, so that the host can name it; everything else explains a crash.
     if !matches!(cli.command, Some(Command::PluginServer { .. })) {

@@ -3,7 +3,8 @@
 //! config, on a synthetic batch built from its own description.
 //!
 //! Run: `cargo bench -p augur-model-baselines --bench train_throughput [-- --batch N --steps N]`.
-//! Threads: candle's (`RAYON_NUM_THREADS`, default all cores).
+//! Threads: candle's (`RAYON_NUM_THREADS`, default all cores); candle's own pool gets no workers
+//! (`CANDLE_NUM_THREADS=1` unless set), as in the augur binary.
 
 use augur_plugin::serde_json::{Value, json};
 use augur_plugin::spec::{Dim, FieldSpec, ModelDescription};
@@ -45,6 +46,11 @@ fn synthetic(fields: &[FieldSpec], batch: usize, desc: &ModelDescription, rng: &
 }
 
 fn main() {
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        // As the augur binary runs its plugins (src/priority.rs): candle's own pool without
+        // workers, augur-nn's pools doing the splitting. SAFETY: no other thread exists yet.
+        unsafe { std::env::set_var("CANDLE_NUM_THREADS", "1") };
+    }
     let mut args = std::env::args().skip(1);
     let (mut batch, mut steps, mut only) = (256usize, 10usize, None);
     while let Some(a) = args.next() {

@@ -13,7 +13,8 @@
 //!   --warmup N         untimed steps first (2)
 //!   --act-steps N      timed act calls (50, after 5 warmup calls)
 //!   --threads N        CPU threads for candle's matmuls and rayon (2; sets RAYON_NUM_THREADS
-//!                      unless it is already set in the environment)
+//!                      unless it is already set in the environment; candle's own pool gets
+//!                      no workers, CANDLE_NUM_THREADS=1, as in the augur binary, unless set)
 //!   --no-action-tokens (z_t, s_t) tokens, the layout torch_pcdt.py uses without --action-tokens
 //!   --act-batch N      contexts of the batched act call timed beside the single one (100):
 //!                      `act_batch_ms` and `act_batch_speedup` (contexts/s batched over single)
@@ -275,6 +276,11 @@ fn main() {
         // SAFETY: single-threaded here, before candle or rayon start any thread.
         unsafe { std::env::set_var("RAYON_NUM_THREADS", a.threads.to_string()) };
     }
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        // As the augur binary runs its plugins (src/priority.rs): candle's own pool without
+        // workers, augur-nn's pools doing the splitting. SAFETY: as above.
+        unsafe { std::env::set_var("CANDLE_NUM_THREADS", "1") };
+    }
     let threads = candle_core::utils::get_num_threads();
 
     let config = json!({
@@ -292,7 +298,7 @@ fn main() {
     let want = |p: &str| a.phase == "all" || a.phase == p;
 
     let mut out = json!({
-        "candle": "0.11", "threads": threads, "batch": a.batch, "obs": a.obs, "act": a.act, "k": a.k, "L": a.l, "layers": a.layers, "hidden": a.hidden,
+        "candle": "0.11", "threads": threads, "candle_pool_threads": std::env::var("CANDLE_NUM_THREADS").ok(), "batch": a.batch, "obs": a.obs, "act": a.act, "k": a.k, "L": a.l, "layers": a.layers, "hidden": a.hidden,
         "action_tokens": a.action_tokens, "steps": a.steps,
     });
     let peak = gemm_peak_gflops();
