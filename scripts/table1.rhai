@@ -13,8 +13,10 @@
 // method gets the same wall-clock training budget per (dataset, seed), `budget_min` minutes on
 // this machine (train's `seconds` option; a two-phase method splits it), so each does what it
 // can in that time. PCDT's recipe: hidden 64, the paper's layer counts and per-dataset policy
-// depth/dropout, batch 128, lr 1e-3, states scaled by the data's mean/std; PCDT with raw states
-// (the paper's default) runs beside it. 3 training seeds, 100 (AntMaze) / 50 (Kitchen)
+// depth/dropout, batch 128, lr 1e-3, states scaled by the data's mean/std; on Kitchen also a
+// mixture action head and a moving average of the policy's weights, with 2 minutes for the
+// autoencoder and the rest for the policy (see `cpu_plan`). PCDT with raw states (the paper's
+// default) runs beside it, the same otherwise. 3 training seeds, 100 (AntMaze) / 50 (Kitchen)
 // evaluation episodes; the table shows the training samples each method saw. At 15 minutes the
 // whole table is 8 datasets x 7 rows x 3 seeds, about 4 days; set `only` to run some datasets.
 //
@@ -110,8 +112,20 @@ fn cpu_plan(key, ds_id, secs) {
             let cfg = #{ k: if ant { 10 } else { 5 }, L: if ant { 100 } else { 40 }, hidden: 64, encoder_layers: 2, decoder_layers: 1,
                          ae_heads: 4, policy_layers: p[0], policy_dropout: p[1],
                          state_normalization: if key == "pcdt" { "mean_std" } else { "none" } };
-            // One call, both phases: `seconds` is per phase, half the budget each.
-            #{ cfg: cfg, phases: [["", #{ seconds: secs / 2.0, batch: 128, lr: 1e-3 }]] }
+            if ant {
+                // One call, both phases: `seconds` is per phase, half the budget each.
+                return #{ cfg: cfg, phases: [["", #{ seconds: secs / 2.0, batch: 128, lr: 1e-3 }]] };
+            }
+            // Kitchen: the policy's steps are what the score follows (datasets/README.md,
+            // "Kitchen on a CPU"), so the autoencoder gets 2 minutes and the policy the rest; a
+            // mixture-of-Gaussians action head for the data's several continuations and a
+            // moving average of the policy's weights, which steadies its grasps (neither is in
+            // the paper; plugins/models/pcdt/METHOD.md §7).
+            cfg.action_head = "mixture";
+            cfg.policy_ema = 0.999;
+            let ae = (secs / 2.0).min(120.0);
+            #{ cfg: cfg, phases: [["autoencoder", #{ seconds: ae, batch: 128, lr: 1e-3 }],
+                                  ["policy", #{ seconds: secs - ae, batch: 128, lr: 1e-3 }]] }
         }
         "dt-return" | "dt-goal" => {
             let cfg = #{ k: 20, hidden: 128, layers: 3, heads: 1, dropout: 0.1, warmup_steps: 1000 };
