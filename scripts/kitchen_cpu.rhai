@@ -52,16 +52,16 @@ rows.push(#{ method: "PCDT (mean_std, policy EMA 0.999)", score: fmt(ev.mean, 1)
 // Acting with a component drawn by weight (with the most probable component the arm stops at
 // the first handle: 0.0). At 3000 + 3000 steps it scored 42.0, 37.5 and 35.0 with seeds 0-2;
 // the score follows the policy's steps, not the autoencoder's (1000 + 5500 steps: 49.5), so
-// this row is table1.rhai's cpu recipe for Kitchen: 2 minutes of autoencoder, 13 of policy
-// (about 1,150 + 9,600 steps × 128 on 2 cores; datasets/README.md has the seeds' scores).
+// this row is table1.rhai's cpu recipe for Kitchen: 4 minutes of autoencoder, 11 of policy
+// (about 2,700 + 8,500 steps × 128 on 2 cores; datasets/README.md has the seeds' scores).
 let p = model("pcdt", #{ k: 5, L: if smoke { 8 } else { 40 }, hidden: if smoke { 16 } else { 64 },
                          policy_layers: if smoke { 1 } else { 5 }, policy_dropout: 0.05, policy_ema: 0.999,
                          action_head: "mixture", state_normalization: "mean_std", seed: 0 });
-let budget = if smoke { #{ steps: 2 } } else { #{ seconds: 120.0 } };
+let budget = if smoke { #{ steps: 2 } } else { #{ seconds: 240.0 } };
 train(p, ds, budget + #{ phase: "autoencoder", batch: 128, lr: 1e-3, seed: 0, name: "kitchen-cpu-pcdt-mixture-ae" });
-let budget = if smoke { #{ steps: 2 } } else { #{ seconds: 780.0 } };
+let budget = if smoke { #{ steps: 2 } } else { #{ seconds: 660.0 } };
 let r = train(p, ds, budget + #{ phase: "policy", batch: 128, lr: 1e-3, seed: 0, name: "kitchen-cpu-pcdt-mixture" });
 let ev = evaluate(p, e, #{ episodes: episodes, seed: 1000, name: "kitchen-cpu-eval-pcdt-mixture" });
-rows.push(#{ method: "PCDT (mean_std, policy EMA 0.999, mixture head, 2 + 13 min)", score: fmt(ev.mean, 1), std: fmt(ev.std, 1),
+rows.push(#{ method: "PCDT (mean_std, policy EMA 0.999, mixture head, 4 + 11 min)", score: fmt(ev.mean, 1), std: fmt(ev.std, 1),
              samples: `${fmt(r.samples.to_float() / 1e6, 2)}M policy` });
 print(table(rows, ["method", "score", "std", "samples"]));

@@ -14,7 +14,7 @@
 // this machine (train's `seconds` option; a two-phase method splits it), so each does what it
 // can in that time. PCDT's recipe: hidden 64, the paper's layer counts and per-dataset policy
 // depth/dropout, batch 128, lr 1e-3, states scaled by the data's mean/std; on Kitchen also a
-// mixture action head and a moving average of the policy's weights, with 2 minutes for the
+// mixture action head and a moving average of the policy's weights, with 4 minutes for the
 // autoencoder and the rest for the policy (see `cpu_plan`). PCDT with raw states (the paper's
 // default) runs beside it, the same otherwise. 3 training seeds, 100 (AntMaze) / 50 (Kitchen)
 // evaluation episodes; the table shows the training samples each method saw. At 15 minutes the
@@ -116,14 +116,14 @@ fn cpu_plan(key, ds_id, secs) {
                 // One call, both phases: `seconds` is per phase, half the budget each.
                 return #{ cfg: cfg, phases: [["", #{ seconds: secs / 2.0, batch: 128, lr: 1e-3 }]] };
             }
-            // Kitchen: the policy's steps are what the score follows (datasets/README.md,
-            // "Kitchen on a CPU"), so the autoencoder gets 2 minutes and the policy the rest; a
+            // Kitchen: the policy's steps are what the score follows most (datasets/README.md,
+            // "Kitchen on a CPU"), so the autoencoder gets 4 minutes and the policy the rest; a
             // mixture-of-Gaussians action head for the data's several continuations and a
             // moving average of the policy's weights, which steadies its grasps (neither is in
             // the paper; plugins/models/pcdt/METHOD.md §7).
             cfg.action_head = "mixture";
             cfg.policy_ema = 0.999;
-            let ae = (secs / 2.0).min(120.0);
+            let ae = (secs / 2.0).min(240.0);
             #{ cfg: cfg, phases: [["autoencoder", #{ seconds: ae, batch: 128, lr: 1e-3 }],
                                   ["policy", #{ seconds: secs - ae, batch: 128, lr: 1e-3 }]] }
         }
