@@ -74,11 +74,11 @@ fn a_trained_policy_reaches_goals_and_evaluation_is_deterministic() {
 }
 
 /// Every pretrained checkpoint in the box (datasets/pretrained/, made by scripts/pretrain.rhai
-/// and scripts/kitchen_cpu.rhai) loads through the real plugins and still does its task: a
+/// and scripts/pretrain_kitchen.rhai) loads through the real plugins and still does its task: a
 /// short fixed-seed evaluation on seeds it was not scored on must stay above a floor well below
 /// its recorded result (success rate for goal reaching; for Kitchen, where the recorded success
-/// rate is 0, the normalised score: the shipped one completes 2 of the 4 targets in every
-/// episode, score 50; the floor asks for half that over its 10 episodes).
+/// rate is 0, the normalised score: the shipped one scored 51 over 50 episodes, 2 or 3 of the 4
+/// targets in most; the floor asks for half that over its 10 episodes).
 #[test]
 fn pretrained_checkpoints_load_and_score_above_a_floor() {
     use augur::checkpoint;

@@ -230,21 +230,46 @@ fn collect_writes_a_dataset_that_scripts_can_train_on() {
     assert!(t.s.completions("coll").contains(&"collect".to_string()));
 }
 
+/// Reads a checkpoint a smoke run saved under runs_dir()/pretrained and checks it is for `env`
+/// and records the evaluation of `episodes` episodes it was saved after.
+fn saved_pretrained(
+    t: &mut T,
+    printed: &str,
+    file: &str,
+    env: &str,
+    episodes: usize,
+) -> augur::checkpoint::CheckpointHeader {
+    let runs = t.s.eval_line("runs_dir()").unwrap().into_string().unwrap();
+    let path = std::path::Path::new(&runs).join("pretrained").join(file);
+    let (h, _) = augur::checkpoint::read(&path).unwrap_or_else(|e| panic!("{e}\n{printed}"));
+    assert_eq!(h.env_id, env);
+    let e = h.evaluation.as_ref().unwrap_or_else(|| panic!("{file} records no evaluation"));
+    assert_eq!((e.env_id.as_str(), e.episodes, e.training_step), (env, episodes, h.training_step));
+    h
+}
+
 #[test]
 fn pretrain_saves_checkpoints_that_record_their_evaluation() {
     let (mut t, printed) = smoke_run("pretrain.rhai");
     assert_eq!(count(&t, "evaluate"), 2, "{}", t.s.summary_table());
-    let runs = t.s.eval_line("runs_dir()").unwrap().into_string().unwrap();
     for (file, env) in
         [("pcdt-sawyer-reach-v0.augur", "sawyer-reach-v0"), ("pcdt-antmaze-umaze-v2.augur", "antmaze-umaze-v2")]
     {
-        let path = std::path::Path::new(&runs).join("pretrained").join(file);
-        let (h, _) = augur::checkpoint::read(&path).unwrap_or_else(|e| panic!("{e}\n{printed}"));
-        assert_eq!(h.env_id, env);
-        let e = h.evaluation.unwrap_or_else(|| panic!("{file} records no evaluation"));
-        assert_eq!((e.env_id.as_str(), e.episodes, e.training_step), (env, 2, h.training_step));
+        let h = saved_pretrained(&mut t, &printed, file, env, 2);
         assert!(printed.contains(&format!("{env}: success")), "{printed}");
         // AntMaze goals are full states: the checkpoint carries the data state they are written into.
         assert_eq!(h.goal_template.map(|g| g.len()), if env.starts_with("antmaze") { Some(29) } else { Some(6) });
     }
+}
+
+#[test]
+fn pretrain_kitchen_saves_the_mixture_recipe_with_its_evaluation() {
+    let (mut t, printed) = smoke_run("pretrain_kitchen.rhai");
+    // Two phases trained, one evaluation.
+    assert_eq!((count(&t, "train"), count(&t, "evaluate")), (2, 1), "{}", t.s.summary_table());
+    let h = saved_pretrained(&mut t, &printed, "pcdt-kitchen-mixed-v0.augur", "kitchen-mixed-v0", 1);
+    assert_eq!(h.config["action_head"], "mixture", "{}", h.config);
+    assert_eq!(h.config["policy_ema"], 0.999, "{}", h.config);
+    assert!(h.normalization.is_some(), "a mean/std model saves its statistics");
+    assert!(printed.contains("kitchen-mixed-v0: score"), "{printed}");
 }
