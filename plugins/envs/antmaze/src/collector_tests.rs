@@ -115,6 +115,33 @@ fn umaze_start_to_goal_within_700_steps() {
     assert!(ok * 4 >= trials * 3, "only {ok}/{trials}");
 }
 
+/// Diagnostics: the demonstrator itself on each maze's evaluation task (start cell (1, 1), the
+/// evaluation goal, 1000 steps, D4RL's action noise): how often, and how fast, the policy that
+/// writes the data solves the task a cloned policy is scored on.
+#[test]
+#[ignore]
+fn survey_demonstrator_on_the_evaluation_task() {
+    for id in ["antmaze-medium-play-v2", "antmaze-large-play-v2"] {
+        let mut env = AntMazeEnv::new(id, &json!({})).unwrap();
+        let mut demo = Demonstrator::new(env.maze(), Variant::Fixed);
+        let mut rng = Rng::new(5);
+        let trials = 40;
+        let mut steps = Vec::new();
+        for t in 0..trials {
+            let plan = demo.plan_episode(&mut rng);
+            assert_eq!(plan.start_cell, (1, 1));
+            let s = run_episode(&mut env, &mut demo, &plan, 500 + t, EPISODE_STEPS, true, &mut rng, |_| {}).unwrap();
+            steps.extend(s.first_reach);
+        }
+        steps.sort_unstable();
+        let median = steps.get(steps.len() / 2).copied().unwrap_or(0);
+        println!(
+            "{id}: {}/{trials} reach the evaluation goal within {EPISODE_STEPS} steps, median {median} steps: {steps:?}",
+            steps.len()
+        );
+    }
+}
+
 /// Runs `episodes` full 1000-step collection episodes; returns targets reached per episode.
 fn collect_reaches(id: &str, variant: Variant, episodes: u64, seed: u64) -> Vec<usize> {
     let mut env = AntMazeEnv::new(id, &json!({})).unwrap();
