@@ -16,7 +16,8 @@
 // depth/dropout, batch 128, lr 1e-3, states scaled by the data's mean/std; on Kitchen also a
 // mixture action head and a moving average of the policy's weights, with 4 minutes for the
 // autoencoder and the rest for the policy (see `cpu_plan`). PCDT with raw states (the paper's
-// default) runs beside it, the same otherwise. 3 training seeds, 100 (AntMaze) / 50 (Kitchen)
+// default) runs beside it, the same otherwise. The baselines' sizes are in `cpu_plan` (WT narrower
+// than the released code's, which saw a tenth of the samples in the budget). 3 training seeds, 100 (AntMaze) / 50 (Kitchen)
 // evaluation episodes; the table shows the training samples each method saw. At 15 minutes the
 // whole table is 8 datasets x 7 rows x 3 seeds, about 4 days; set `only` to run some datasets.
 //
@@ -138,7 +139,10 @@ fn cpu_plan(key, ds_id, secs) {
             let pol = #{ seconds: secs * 0.6, batch: 256 };
             let g = if ant { [0, 1] } else { kitchen_full_observation() };
             w.goal_dims = g; pol.goal_dims = g;
-            #{ cfg: #{}, phases: [["waypoint", w], ["policy", pol]] }
+            // Narrower than the released code's (a 4 x 1024 waypoint MLP, 16 heads of 128, a
+            // 1024 action MLP), which saw 0.39M samples in 15 min and scored 1.5 on kitchen-mixed.
+            let cfg = #{ hidden: 64, heads: 4, layers: 2, waypoint_hidden: [256, 256], head_hidden: 128, head_mlp: [256] };
+            #{ cfg: cfg, phases: [["waypoint", w], ["policy", pol]] }
         }
         "gcbc" | "bc" => {
             // mean/std inputs: at this budget they help GCBC as they help PCDT (generated
