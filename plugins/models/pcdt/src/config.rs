@@ -185,6 +185,11 @@ pub struct PcdtConfig {
     pub ae_lr: f64,
     #[serde(default = "d_clip")]
     pub ae_grad_clip: Option<f64>,
+    /// State dims the autoencoder's loss covers (null: all of them, as the paper's Eq. 3). Not
+    /// one of the paper's knobs: on AntMaze all but the torso's xy are a gait that decorrelates
+    /// within a few steps, and weighing them equally leaves the codes' position coarse.
+    #[serde(default)]
+    pub ae_loss_dims: Option<Vec<usize>>,
 
     /// Policy width (null = hidden).
     #[serde(default)]
@@ -313,6 +318,17 @@ impl PcdtConfig {
                         augur_plugin::serde_json::to_string(&self.action_head).unwrap_or_default()
                     ));
                 }
+            }
+        }
+        if let Some(dims) = &self.ae_loss_dims {
+            if dims.is_empty() {
+                return Err("'ae_loss_dims' must name at least one state dim (or be null for all)".into());
+            }
+            // Their range is checked against the data's states when training starts (the host
+            // probes configs with unit dims).
+            let mut seen = std::collections::HashSet::new();
+            if let Some(d) = dims.iter().find(|d| !seen.insert(**d)) {
+                return Err(format!("'ae_loss_dims' names dim {d} twice"));
             }
         }
         if let Some(d) = self.policy_ema.filter(|d| !(*d > 0.0 && *d < 1.0)) {

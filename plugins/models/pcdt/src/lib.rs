@@ -28,6 +28,7 @@
 //! | `masked_tokens` | `"drop"` (paper/MAE, §2) | `"zero"`: zeroed, PE kept (§6.2 `padding_zeros`) |
 //! | `encoder_layout` | `"blocks"` `[g, E.., s..]` (§2) | `"interleaved"` PE indices (§6.1) |
 //! | `ae_lr` / `ae_grad_clip` | 1e-4 / 1.0 | (§4, §6.4) |
+//! | `ae_loss_dims` | null: the loss covers every state dim (Eq. 3) | a list of state dims: the loss covers only those (not in the paper; the other dims' predictions are then untrained) |
 //! | `policy_hidden` | null = hidden | needs `latent_projection` if different |
 //! | `policy_layers` / `policy_heads` / `policy_dropout` | 4 / 1 / 0.1 | 3/0.1 medium-diverse, 5/0.05 Kitchen (§4, §7) |
 //! | `policy_ff` | null = 4·policy_hidden | (§6.7) |
@@ -83,6 +84,8 @@ pub struct Pcdt {
     pub encoder: Encoder,
     pub decoder: Decoder,
     pub policy: Policy,
+    /// `ae_loss_dims` as an index tensor (None: the loss covers every dim).
+    loss_dims: Option<Tensor>,
 }
 
 /// Keeps the act draws apart from the streams `seed` also seeds (initialisation, dropout).
@@ -160,6 +163,12 @@ impl Pcdt {
             encoder: Encoder::new(&config, vb.pp("encoder"))?,
             decoder: Decoder::new(&config, vb.pp("decoder"))?,
             policy: Policy::new(&config, vb.pp("policy"))?,
+            loss_dims: match &config.ae_loss_dims {
+                Some(d) => {
+                    Some(Tensor::from_vec(d.iter().map(|&i| i as u32).collect::<Vec<_>>(), d.len(), vb.device())?)
+                }
+                None => None,
+            },
             config,
         })
     }
@@ -227,6 +236,16 @@ impl Pcdt {
             (states, valid)
         };
         // Eq. 3 over s_{t-k+1..t+L}; padding excluded, normalised per valid element (§6.4).
+        // `ae_loss_dims` (not in the paper) restricts it to some state dims.
+        if let Some(d) = self.config.ae_loss_dims.iter().flatten().find(|d| **d >= o) {
+            return Err(augur_plugin::Error::invalid(format!(
+                "pcdt: 'ae_loss_dims' has {d}, but states have {o} dims (0..{o})"
+            )));
+        }
+        let (pred, target, o) = match &self.loss_dims {
+            Some(idx) => (pred.index_select(idx, 2)?, target.index_select(idx, 2)?, idx.dim(0)?),
+            None => (pred, target, o),
+        };
         let se = (pred - &target)?.sqr()?.sum(D::Minus1)?; // [B, k+L]
         let wse = (&se * &w)?;
         let denom = (w.sum_all()?.to_scalar::<f32>()? as f64).max(1.0) * o as f64;

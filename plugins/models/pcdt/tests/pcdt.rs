@@ -680,3 +680,35 @@ fn learned_timestep_embedding_reads_episode_time() {
         output(&predict_map(&mut paper, &with_t(&ctx, 30)), "action")
     );
 }
+
+#[test]
+fn ae_loss_dims_restrict_the_autoencoder_loss_to_those_dims() {
+    // Targets changed only outside the chosen dims leave the loss unchanged; with the full
+    // loss (the paper's) they change it.
+    let first_loss = |extra: Value, shift_dims: &[usize]| {
+        let mut m = build(&tiny(extra)).unwrap();
+        let mut data = toy_dataset(8);
+        for (i, v) in f32_mut(get(&mut data, "future_states")).iter_mut().enumerate() {
+            if shift_dims.contains(&(i % O)) {
+                *v += 5.0;
+            }
+        }
+        let metrics = m.train_step(PHASE_AUTOENCODER, &batch(&data)).unwrap();
+        metrics.iter().find(|(n, _)| n == "loss").unwrap().1
+    };
+    let xy = json!({"ae_loss_dims": [0, 1], "ae_dropout": 0.0});
+    assert_eq!(first_loss(xy.clone(), &[]), first_loss(xy.clone(), &[2, 3]));
+    assert_ne!(first_loss(xy.clone(), &[]), first_loss(xy, &[1]));
+    let all = json!({"ae_dropout": 0.0});
+    assert!(first_loss(all.clone(), &[2, 3]) > first_loss(all, &[]) + 1.0);
+    // It still learns the dims it covers.
+    overfit(PHASE_AUTOENCODER, tiny(json!({"ae_lr": 3e-3, "ae_dropout": 0.0, "ae_loss_dims": [0, 3]})), 3000);
+    // Bad lists are named.
+    let err = build(&tiny(json!({"ae_loss_dims": [1, 1]}))).err().unwrap().to_string();
+    assert!(err.contains("'ae_loss_dims' names dim 1 twice"), "{err}");
+    let err = build(&tiny(json!({"ae_loss_dims": []}))).err().unwrap().to_string();
+    assert!(err.contains("at least one"), "{err}");
+    let mut m = build(&tiny(json!({"ae_loss_dims": [0, 9]}))).unwrap();
+    let err = m.train_step(PHASE_AUTOENCODER, &batch(&toy_dataset(2))).unwrap_err().to_string();
+    assert!(err.contains("'ae_loss_dims' has 9, but states have 4 dims"), "{err}");
+}
