@@ -53,4 +53,23 @@ mod tests {
         }
         assert_eq!(super::current_nice(), before, "the calling thread keeps its priority");
     }
+
+    /// Under `nice augur ...` the training threads go lower still, never back up to the default.
+    #[test]
+    fn lowering_is_relative_to_the_threads_own_priority() {
+        if !cfg!(target_os = "linux") {
+            return;
+        }
+        let (outer, trained) = std::thread::scope(|s| {
+            s.spawn(|| {
+                augur_plugin::priority::lower_thread_priority(5);
+                let outer = super::current_nice();
+                augur_plugin::priority::lower_thread_priority(3);
+                (outer, super::current_nice())
+            })
+            .join()
+            .unwrap()
+        });
+        assert_eq!(trained, (outer + 3).min(19));
+    }
 }

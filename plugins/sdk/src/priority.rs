@@ -15,13 +15,18 @@ pub fn lower_thread_priority(nice: i32) {
     if nice <= 0 {
         return;
     }
+    // Relative to the thread's own value: under `nice augur ...` an absolute value would raise
+    // a training thread's priority above the rest of the process (or fail without privilege).
+    let target = (current_nice() + nice).min(19);
     #[cfg(target_os = "linux")]
     // SAFETY: gettid and setpriority take no pointers; PRIO_PROCESS with a thread id changes only
     // that thread's nice value.
     unsafe {
         let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        libc::setpriority(libc::PRIO_PROCESS, tid, nice);
+        libc::setpriority(libc::PRIO_PROCESS, tid, target);
     }
+    #[cfg(not(target_os = "linux"))]
+    let _ = target;
 }
 
 /// The calling thread's nice value (for tests and reports).
