@@ -93,6 +93,9 @@ pub struct App {
 /// Mirrored steps held back at most; beyond this the pane stops following (and says so).
 const MAX_MIRROR_BACKLOG: usize = 100_000;
 
+/// The quit confirmation's text once the job it warned about has ended.
+pub const QUIT_NOTHING_RUNS: &str = "the job has ended; nothing runs now";
+
 impl App {
     pub fn new(cfg: AppConfig) -> Self {
         let (events, events_rx) = EventSink::channel(1024);
@@ -346,6 +349,15 @@ impl App {
         }
         for e in script_events {
             self.on_script_event(e);
+        }
+        // A job that ends while the user is asked whether to quit: say so, not "running".
+        let busy = self.training_active() || self.script_busy();
+        if let Some(Modal::ConfirmQuit(what)) = &mut self.modal
+            && !busy
+            && what != QUIT_NOTHING_RUNS
+        {
+            *what = QUIT_NOTHING_RUNS.into();
+            self.dirty = true;
         }
         self.dirty
     }

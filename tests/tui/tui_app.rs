@@ -2,7 +2,7 @@
 //! Sawyer env + PCDT model driven by keys (picker, step, step back, goal cursor, training).
 
 use augur::plugin_host::Registry;
-use augur::tui::app::{App, AppConfig, Pane, ReplKind, Side};
+use augur::tui::app::{App, AppConfig, Modal, Pane, QUIT_NOTHING_RUNS, ReplKind, Side};
 use augur::tui::keys::Keymap;
 use augur::tui::script::{BackendCtx, ScriptBackend, ScriptFailure, WorkbenchCmd, default_backend};
 use augur::tui::theme::Theme;
@@ -268,7 +268,19 @@ fn sawyer_and_pcdt_through_picker_keys_step_back_goal_and_training() {
     let (h, _) = augur::checkpoint::read(&run.join("checkpoints/last.augur")).unwrap();
     assert_eq!((h.training_step, h.mask.as_deref()), (60, Some("mask_random(0.3)")));
     assert_eq!(h.env_id, "sawyer-reach-v0");
+    // Quitting while a job runs asks first; when the job ends under the question, it says so.
+    key(&mut app, KeyCode::Char('t'));
+    assert!(app.training_active());
     key(&mut app, KeyCode::Char('q'));
+    assert!(!app.quit);
+    assert!(matches!(&app.modal, Some(Modal::ConfirmQuit(w)) if w.contains("running")), "{:?}", app.modal);
+    assert!(
+        wait(&mut app, &mut term, 120, |a| !a.training_active()
+            && matches!(&a.modal, Some(Modal::ConfirmQuit(w)) if w == QUIT_NOTHING_RUNS)),
+        "{:?}",
+        app.modal
+    );
+    key(&mut app, KeyCode::Char('y'));
     assert!(app.quit);
 }
 
