@@ -19,7 +19,7 @@
 // default) runs beside it, the same otherwise. The baselines' sizes are in `cpu_plan` (WT narrower
 // than the released code's, which saw a tenth of the samples in the budget). 3 training seeds, 100 (AntMaze) / 50 (Kitchen)
 // evaluation episodes; the table shows the training samples each method saw. At 15 minutes the
-// whole table is 8 datasets x 7 rows x 3 seeds, about 4 days; set `only` to run some datasets.
+// whole table is 8 datasets x 8 rows x 3 seeds, about 4.5 days; set `only` to run some datasets.
 //
 // Full mode (`full = true`): the paper's settings (plugins/models/pcdt/METHOD.md §4 and §7): hidden 256, batch 1024,
 // 80 epochs per stage, lr 1e-4, k / L = 10 / 100 (AntMaze) and 5 / 40 (Kitchen), per-dataset
@@ -75,7 +75,8 @@ let paper = #{
     "overall average":           #{ "dt-return": "19.1", "dt-goal": "50.8", wt: "68.1", gcbc: "49.3", bc: "23.7", pcdt: "74.9" },
 };
 
-// `key` names a row (a method or a variant of one), `id` its model plugin.
+// `key` names a row (a method or a variant of one), `id` its model plugin, `paper` (if set) the
+// paper's row it is compared with.
 let methods = [
     #{ key: "pcdt", id: "pcdt", name: "PCDT" },
     #{ key: "dt-return", id: "dt-return", name: "DT_R" },
@@ -86,6 +87,8 @@ let methods = [
 ];
 // The paper's default (raw states) beside the CPU recipe's mean/std inputs.
 if cpu { methods.insert(1, #{ key: "pcdt-raw", id: "pcdt", name: "PCDT (raw)" }); }
+// DT_G sized for the budget, with GCBC's and WT's xy goal on AntMaze (cpu_plan says why).
+if cpu { methods.insert(4, #{ key: "dt-goal-narrow", id: "dt-goal", name: "DT_G (narrow)", paper: "dt-goal" }); }
 
 // ---------------------------------------------------------------------------------------------
 // Settings per method and dataset. `size` is "full", "cpu", "quick" or "smoke".
@@ -133,6 +136,16 @@ fn cpu_plan(key, ds_id, secs) {
             let r = #{ cfg: cfg, phases: [["", #{ seconds: secs, batch: 64, lr: 1e-4 }]] };
             if key == "dt-return" { r.target_return = if ant { 1.0 } else { "data" }; }
             r
+        }
+        "dt-goal-narrow" => {
+            // At the DT paper's size DT saw 0.3M samples in 15 min and scored 0 past umaze, so
+            // this row is narrowed as WT is (6x the samples; on umaze that alone gave 16 against
+            // 18). On AntMaze its goal is xy, as GCBC's and WT's: the default full-state goal is
+            // at evaluation a data state with xy overwritten (its joints are the start's), and
+            // with xy the same DT scores 64 on umaze (scripts/README.md).
+            let t = #{ seconds: secs, batch: 128, lr: 1e-3 };
+            if ant { t.goal_dims = [0, 1]; }
+            #{ cfg: #{ k: 10, hidden: 64, layers: 2, heads: 4, dropout: 0.1, warmup_steps: 1000 }, phases: [["", t]] }
         }
         "wt" => {
             let w = #{ seconds: secs * 0.4, batch: 256 };
@@ -214,9 +227,14 @@ fn plan(id, ds_id, size) {
     }
 }
 
-// The paper's average for a row, "–" for a row the paper does not have (PCDT with raw states).
+// The paper's cell (a dataset or an average) for a row, "–" for a row the paper does not have
+// (PCDT with raw states).
 fn paper_avg(paper, row, key) {
     if key in paper[row] { paper[row][key] } else { "–" }
+}
+
+fn paper_key(m) {
+    if "paper" in m { m.paper } else { m.key }
 }
 
 fn mean_std(xs) {
@@ -277,7 +295,7 @@ for ds_id in datasets {
     }
     // Full and cpu: spread over training seeds; quick (one training seed): over evaluation seeds.
     let ms = if scores.len() > 1 { mean_std(scores) } else { [last.mean, last.std] };
-    let paper_cell = if m.key in paper[ds_id] { paper[ds_id][m.key] } else { "–" };
+    let paper_cell = paper_avg(paper, ds_id, paper_key(m));
     #{ score: ms[0], std: ms[1], paper: paper_cell, samples: `${fmt(samples.to_float() / train_seeds.len().to_float() / 1e6, 2)}M` }
   });
 }
@@ -307,11 +325,11 @@ for fam in families {
         pivot.push(row);
     }
     let avg = #{ dataset: fam[1] };
-    for m in available { avg[m.name] = `${fmt(mean_std(sums[m.key])[0], 1)} (${paper_avg(paper, fam[1], m.key)})`; }
+    for m in available { avg[m.name] = `${fmt(mean_std(sums[m.key])[0], 1)} (${paper_avg(paper, fam[1], paper_key(m))})`; }
     pivot.push(avg);
 }
 let overall = #{ dataset: "overall average" };
-for m in available { overall[m.name] = `${fmt(mean_std(all_means[m.key])[0], 1)} (${paper_avg(paper, "overall average", m.key)})`; }
+for m in available { overall[m.name] = `${fmt(mean_std(all_means[m.key])[0], 1)} (${paper_avg(paper, "overall average", paper_key(m))})`; }
 pivot.push(overall);
 
 let note = if full { "mean ± std over 5 training seeds" } else if cpu && !smoke { `mean ± std over ${train_seeds.len()} training seed(s), ${budget_min} min of training per method, dataset and seed` } else { "quick mode: small shipped datasets, tiny models, mean ± std over evaluation seeds" };
